@@ -1,0 +1,29 @@
+# Eigenstructure tracking controller (seed paper, section 2.2) and its run-time companions.
+model: platform_model.yaml          # relative to this file's folder, or absolute
+sample_rate_hz: 1000.0
+# discrete: design on the ZOH-discretised augmented plant with z = exp(lambda T)
+# continuous: design in continuous time and reuse K at the sample rate
+design: discrete
+eigenvector_strategy: decoupled     # decoupled | desired | robust
+# The same three closed-loop poles for every tracked leg (rad/s): the most robust choice
+# on this model (shared/reference/control.md) and unique, so it has a closed form.
+poles_per_output_rad_s: [-4.0, -6.0, -8.0]
+voltage_limit_v: 12.0
+anti_windup:
+  # none | clamp | backcalc | direction_backcalc (direction-preserving desaturation
+  # u * min(1, Vmax / max|u_i|) plus back-calculation of the integrators)
+  method: direction_backcalc
+  tracking_time_s: 0.05
+reference_shaping:
+  enabled: true
+  # leg speed / acceleration limits of the shaped references; null takes the platform's
+  # limits (config/platform.yaml)
+  max_speed_mps: null
+  max_accel_mps2: null
+observer:
+  enabled: true
+  measurement_noise_m: 1.0e-4      # 1-sigma of the leg-length sensors
+  process_noise_accel_mps2: 0.01   # 1-sigma of unmodelled leg acceleration
+plant:
+  sensor_noise_m: 0.0              # 1-sigma noise added to measured leg lengths
+  seed: 0

@@ -1,0 +1,230 @@
+"""Platform geometry and limits, loaded from YAML: the :class:`Platform` object.
+
+A :class:`Platform` knows its joints, neutral and parked poses, stroke, joint
+cones, leg clearance, leg speed/acceleration limits and the static hold-voltage
+limit implied by the linear model (holding a pose off the operating point costs
+voltage on this negative-stiffness platform). ``check(poses)`` evaluates every
+static limit for many poses at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from .config import Strict, config_dir, load
+from .errors import ConfigError
+from .kinematics import Joints, R_platform2base, joints
+from .model import LinearModel
+
+
+class GeometryConfig(Strict):
+    base_radius_m: float = Field(gt=0)
+    platform_radius_m: float = Field(gt=0)
+    lambda_f_deg: float = Field(ge=0, lt=30)
+    lambda_m_deg: float = Field(ge=0, lt=30)
+    neutral_pose: tuple[float, float, float, float, float, float]
+    leg_min_length_m: float = Field(gt=0)
+    leg_max_length_m: float = Field(gt=0)
+    stroke_margin_m: float = Field(0.005, ge=0)
+    park_margin_m: float = Field(0.01, ge=0)
+    base_joint_max_angle_deg: float = Field(gt=0, lt=90)
+    platform_joint_max_angle_deg: float = Field(gt=0, lt=90)
+    joint_angle_margin_deg: float = Field(1.0, ge=0)
+    leg_diameter_m: float = Field(ge=0)
+    leg_clearance_margin_m: float = Field(0.002, ge=0)
+    leg_max_speed_mps: float | None = Field(None, gt=0)
+    leg_max_accel_mps2: float | None = Field(None, gt=0)
+    hold_voltage_fraction: float = Field(0.5, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _stroke(self):
+        if self.leg_max_length_m <= self.leg_min_length_m + 2 * self.stroke_margin_m:
+            raise ValueError(f"leg_max_length_m ({self.leg_max_length_m}) must exceed leg_min_length_m "
+                             f"({self.leg_min_length_m}) plus twice stroke_margin_m")
+        return self
+
+
+LIMITS = ("nonfinite", "stroke", "joint_angle", "leg_clearance", "hold_voltage", "leg_speed", "leg_accel")
+
+
+def _segment_distances(P0: np.ndarray, P1: np.ndarray, Q0: np.ndarray, Q1: np.ndarray) -> np.ndarray:
+    """Minimum distance between segments [P0, P1] and [Q0, Q1], vectorised over leading axes."""
+    d1 = P1 - P0
+    d2 = Q1 - Q0
+    r = P0 - Q0
+    a = np.sum(d1 * d1, -1)
+    e = np.sum(d2 * d2, -1)
+    f = np.sum(d2 * r, -1)
+    c = np.sum(d1 * r, -1)
+    b = np.sum(d1 * d2, -1)
+    den = a * e - b * b
+    s = np.where(den > 1e-15, np.clip((b * f - c * e) / np.where(den > 1e-15, den, 1.0), 0, 1), 0.0)
+    t = (b * s + f) / e
+    t_cl = np.clip(t, 0, 1)
+    s = np.where(t < 0, np.clip(-c / a, 0, 1), np.where(t > 1, np.clip((b - c) / a, 0, 1), s))
+    t = t_cl
+    diff = (P0 + d1 * s[..., None]) - (Q0 + d2 * t[..., None])
+    return np.sqrt(np.sum(diff * diff, -1))
+
+
+_PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
+
+
+@dataclass
+class Platform:
+    cfg: GeometryConfig
+    joints: Joints
+    neutral_abs: np.ndarray
+    neutral_lengths_m: np.ndarray
+    parked_abs: np.ndarray
+    parked_lengths_m: np.ndarray
+    base_axes: np.ndarray       # neutral leg directions (6 x 3) in F
+    platform_axes: np.ndarray   # neutral leg directions (6 x 3) in M
+    leg_max_speed_mps: float
+    leg_max_accel_mps2: float
+    hold_gain: np.ndarray | None   # (6 x 6): static voltage per metre of leg deviation
+    hold_voltage_limit_v: float
+    source: str = ""
+
+    # ---- limits with margins (the clamp's targets) and without (violations) ----
+    def stroke_bounds(self, with_margin: bool = True) -> tuple[float, float]:
+        m = self.cfg.stroke_margin_m if with_margin else 0.0
+        return self.cfg.leg_min_length_m + m, self.cfg.leg_max_length_m - m
+
+    def usable_stroke_m(self) -> float:
+        lo, hi = self.stroke_bounds(True)
+        return hi - lo
+
+    def check(self, poses_abs: np.ndarray, with_margin: bool = True) -> dict[str, np.ndarray]:
+        """Static limits for (N, 6) absolute poses: {limit: bool array (N,) True where violated}."""
+        P = np.atleast_2d(np.asarray(poses_abs, float))
+        finite = np.all(np.isfinite(P), axis=1)
+        P = np.where(finite[:, None], P, self.neutral_abs)
+        V = self.joints.leg_vectors(P)               # (N, 6, 3) in F
+        L = np.linalg.norm(V, axis=2)
+        lo, hi = self.stroke_bounds(with_margin)
+        out = {"nonfinite": ~finite}
+        out["stroke"] = np.any((L < lo) | (L > hi), axis=1)
+        n = V / L[..., None]
+        am = np.deg2rad(self.cfg.joint_angle_margin_deg) if with_margin else 0.0
+        cos_b = np.sum(n * self.base_axes[None], axis=2)
+        R = R_platform2base(P[:, 3], P[:, 4], P[:, 5])
+        ax_p = np.einsum("nij,kj->nki", R, self.platform_axes)
+        cos_p = np.sum(n * ax_p, axis=2)
+        out["joint_angle"] = (np.any(cos_b < np.cos(np.deg2rad(self.cfg.base_joint_max_angle_deg) - am), axis=1)
+                              | np.any(cos_p < np.cos(np.deg2rad(self.cfg.platform_joint_max_angle_deg) - am), axis=1))
+        Fj = np.broadcast_to(self.joints.base_joints_m, V.shape)
+        Mj = Fj + V
+        i, j = _PAIRS[:, 0], _PAIRS[:, 1]
+        dist = _segment_distances(Fj[:, i], Mj[:, i], Fj[:, j], Mj[:, j])
+        need = self.cfg.leg_diameter_m + (self.cfg.leg_clearance_margin_m if with_margin else 0.0)
+        out["leg_clearance"] = np.any(dist < need, axis=1)
+        if self.hold_gain is not None:
+            hv = np.abs((L - self.neutral_lengths_m) @ self.hold_gain.T).max(axis=1)
+            lim = self.hold_voltage_limit_v if with_margin else self.hold_voltage_limit_v / self.cfg.hold_voltage_fraction
+            out["hold_voltage"] = hv > lim
+        else:
+            out["hold_voltage"] = np.zeros(len(P), bool)
+        out["nonfinite"] = ~finite
+        return out
+
+    def feasible(self, poses_abs: np.ndarray, with_margin: bool = True) -> np.ndarray:
+        c = self.check(poses_abs, with_margin)
+        return ~np.any(np.stack(list(c.values())), axis=0)
+
+    def geometry_json(self) -> dict:
+        c = self.cfg
+        return {
+            "base_radius_m": c.base_radius_m,
+            "platform_radius_m": c.platform_radius_m,
+            "lambda_f_rad": float(np.deg2rad(c.lambda_f_deg)),
+            "lambda_m_rad": float(np.deg2rad(c.lambda_m_deg)),
+            "base_joints_m": self.joints.base_joints_m.tolist(),
+            "platform_joints_m": self.joints.platform_joints_m.tolist(),
+            "neutral_pose": self.neutral_abs.tolist(),
+            "neutral_lengths_m": self.neutral_lengths_m.tolist(),
+            "parked_pose": self.parked_abs.tolist(),
+            "leg_min_length_m": c.leg_min_length_m,
+            "leg_max_length_m": c.leg_max_length_m,
+            "stroke_margin_m": c.stroke_margin_m,
+            "base_joint_max_angle_rad": float(np.deg2rad(c.base_joint_max_angle_deg)),
+            "platform_joint_max_angle_rad": float(np.deg2rad(c.platform_joint_max_angle_deg)),
+            "leg_diameter_m": c.leg_diameter_m,
+            "leg_max_speed_mps": self.leg_max_speed_mps,
+            "leg_max_accel_mps2": self.leg_max_accel_mps2,
+            "hold_voltage_limit_v": self.hold_voltage_limit_v,
+        }
+
+
+def model_leg_capability(model: LinearModel, voltage_limit_v: float) -> tuple[np.ndarray, float]:
+    """(hold gain G, box acceleration) from the linear model, in SI.
+
+    In leg coordinates l = P q the model reads l'' = P M P^-1 l + P B6 u. Holding a
+    deviation l at rest takes u = G l with G = -(P B6)^-1 P M P^-1. Any leg
+    acceleration vector with |a_i| <= a_box can be produced with |u_i| <= Vmax when
+    a_box = Vmax / ||(P B6)^-1||_inf.
+    """
+    if model.n != 12 or model.m != 6 or model.E.shape[0] != 6:
+        raise ConfigError("leg capability needs a 12-state, 6-input model tracking six legs")
+    P = model.E[:, 1::2]
+    B6 = model.B[0::2]
+    M = model.A[0::2, 1::2]
+    PB = P @ B6
+    iPB = np.linalg.inv(PB)
+    G = -iPB @ (P @ M @ np.linalg.inv(P))
+    a_box = voltage_limit_v / np.abs(iPB).sum(axis=1).max()
+    return G, float(a_box)
+
+
+def default_platform_path() -> Path:
+    return config_dir() / "platform.yaml"
+
+
+def load_platform(path: str | Path | None = None, model: LinearModel | None = None,
+                  voltage_limit_v: float = 12.0) -> Platform:
+    p = Path(path) if path is not None else default_platform_path()
+    cfg = load(GeometryConfig, p, prefix="platform")
+    return build_platform(cfg, model, voltage_limit_v, str(p))
+
+
+def build_platform(cfg: GeometryConfig, model: LinearModel | None, voltage_limit_v: float, src: str = "") -> Platform:
+    F, M = joints(cfg.base_radius_m, cfg.platform_radius_m, np.deg2rad(cfg.lambda_f_deg), np.deg2rad(cfg.lambda_m_deg))
+    J = Joints(F, M)
+    neutral = np.array(cfg.neutral_pose, float)
+    Ln = J.lengths(neutral[None])[0]
+    lo, hi = cfg.leg_min_length_m + cfg.stroke_margin_m, cfg.leg_max_length_m - cfg.stroke_margin_m
+    if np.any(Ln < lo) or np.any(Ln > hi):
+        raise ConfigError(f"platform.neutral_pose: neutral leg lengths {np.round(Ln, 4).tolist()} m are outside the "
+                          f"usable stroke [{lo}, {hi}] m ({src})")
+    V = J.leg_vectors(neutral[None])[0]
+    base_axes = V / np.linalg.norm(V, axis=1)[:, None]
+    Rn = R_platform2base(*neutral[3:])
+    platform_axes = base_axes @ Rn  # R^T n, row-wise
+    Lpark = np.full(6, cfg.leg_min_length_m + cfg.park_margin_m)
+    guess = neutral.copy()
+    guess[2] = neutral[2] - (Ln[0] - Lpark[0])
+    try:
+        parked, _, _ = J.forward(Lpark, guess)
+    except Exception as exc:  # noqa: BLE001 - re-raised with the culprit named
+        raise ConfigError(f"platform: cannot find the parked pose with all legs at {Lpark[0]:.4f} m: {exc} ({src})") from None
+    G, a_box = (None, None)
+    hold_lim = np.inf
+    if model is not None:
+        G, a_box = model_leg_capability(model, voltage_limit_v)
+        hold_lim = cfg.hold_voltage_fraction * voltage_limit_v
+    accel = cfg.leg_max_accel_mps2
+    if accel is None:
+        if a_box is None:
+            raise ConfigError(f"platform.leg_max_accel_mps2: null needs the linear model to derive it ({src})")
+        accel = (1.0 - cfg.hold_voltage_fraction) * a_box
+        if accel <= 0:
+            accel = 0.25 * a_box
+    speed = cfg.leg_max_speed_mps if cfg.leg_max_speed_mps is not None else 0.05
+    return Platform(cfg=cfg, joints=J, neutral_abs=neutral, neutral_lengths_m=Ln, parked_abs=parked,
+                    parked_lengths_m=Lpark, base_axes=base_axes, platform_axes=platform_axes,
+                    leg_max_speed_mps=float(speed), leg_max_accel_mps2=float(accel), hold_gain=G,
+                    hold_voltage_limit_v=float(hold_lim), source=src)
