@@ -13,7 +13,7 @@ leg_max_length_m: 0.60         # joint-to-joint, fully extended ("600 mm maximum
 stroke_margin_m: 0.005         # the clamp keeps legs this far inside the stroke
 park_margin_m: 0.010           # parked legs sit this far above the minimum length
 base_joint_max_angle_deg: 40.0      # cone half-angle about the neutral leg direction
-platform_joint_max_angle_deg: 40.0  # ditto, fixed in the platform frame
+platform_joint_max_angle_deg: 50.0  # ditto, fixed in the platform frame
 joint_angle_margin_deg: 1.0
 leg_diameter_m: 0.04           # legs are cylinders of this diameter (clearance check)
 leg_clearance_margin_m: 0.002

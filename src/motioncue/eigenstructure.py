@@ -230,9 +230,12 @@ def assign(Abar: np.ndarray, Bbar: np.ndarray, eigenvalues: Sequence[complex], *
         for k in output_of:
             if not 0 <= int(k) < q:
                 raise DesignError(f"output_of entry {k} is not a tracked output index in [0, {q - 1}]")
+        for k in range(q):
+            if k not in set(int(o) for o in output_of):
+                raise DesignError(f"tracked output {k} has no eigenvalue attached: every tracked output needs at least one mode")
         seen: set[tuple[int, complex]] = set()
         for lam, k in zip(lams, output_of):
-            key = (int(k), complex(round(lam.real, 9), round(abs(lam.imag), 9)))
+            key = (int(k), complex(round(lam.real, 9), round(lam.imag, 9)))
             if key in seen:
                 raise DesignError(f"eigenvalue {lam:.6g} is attached twice to tracked output {k}: the decoupled strategy needs distinct eigenvalues per output")
             seen.add(key)

@@ -132,6 +132,15 @@ class Platform:
         out["nonfinite"] = ~finite
         return out
 
+    def hold_voltages(self, poses_abs: np.ndarray) -> np.ndarray:
+        """Peak static motor voltage |G (L - L_neutral)|_inf needed to hold each pose (V); 0 without a model."""
+        P = np.atleast_2d(np.asarray(poses_abs, float))
+        if self.hold_gain is None:
+            return np.zeros(len(P))
+        P = np.where(np.all(np.isfinite(P), axis=1)[:, None], P, self.neutral_abs)
+        L = self.joints.lengths(P)
+        return np.abs((L - self.neutral_lengths_m) @ self.hold_gain.T).max(axis=1)
+
     def feasible(self, poses_abs: np.ndarray, with_margin: bool = True) -> np.ndarray:
         c = self.check(poses_abs, with_margin)
         return ~np.any(np.stack(list(c.values())), axis=0)

@@ -1,0 +1,224 @@
+"""The ``motioncue`` command line. Every subcommand has ``--help``."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from .errors import MotioncueError
+
+
+def _fail(msg: str, code: int = 2) -> None:
+    click.echo(f"motioncue: error: {msg}", err=True)
+    sys.exit(code)
+
+
+class _Group(click.Group):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except MotioncueError as exc:
+            _fail(str(exc))
+
+
+def _dump(obj) -> str:
+    return json.dumps(obj, indent=2, allow_nan=True)
+
+
+def _json_safe(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items() if not k.startswith("_")}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="motioncue")
+def main() -> None:
+    """motioncue: flight-simulator motion cueing for a 6-6 Stewart platform.
+
+    JSBSim -> washout -> inverse kinematics + workspace clamp -> eigenstructure
+    tracking controller -> platform (simulated, or hardware over zenoh).
+    """
+
+
+# ---------------------------------------------------------------- design
+def _load_design(config: str | None):
+    from .controller import design, load_controller_config
+    from .model import load_model
+
+    cfg, path = load_controller_config(config)
+    mpath = Path(cfg.model)
+    if not mpath.is_absolute():
+        mpath = path.parent / mpath
+    model = load_model(mpath)
+    return design(model, cfg, str(path))
+
+
+def _load_platform(platform: str | None, d=None):
+    from .geometry import load_platform
+
+    return load_platform(platform, model=None if d is None else d.model,
+                         voltage_limit_v=12.0 if d is None else d.config.voltage_limit_v)
+
+
+@main.command("design")
+@click.option("--config", "config", type=click.Path(dir_okay=False), default=None,
+              help="controller YAML (default: config/controller.yaml)")
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+def design_cmd(config, as_json):
+    """Design the eigenstructure tracking controller and print its report."""
+    d = _load_design(config)
+    rep = d.report()
+    if as_json:
+        click.echo(json.dumps(rep))
+        return
+    click.echo(f"model            {rep['model']} (lengths in {rep['model_length_unit']})")
+    click.echo(f"rank of eq. (17) {rep['rank_eq17']} (needs {rep['n_augmented']})")
+    click.echo(f"strategy         {rep['eigenvector_strategy']}, {rep['design']} design at {rep['sample_rate_hz']:g} Hz")
+    click.echo(f"cond(V)          {rep['cond_V']:.4g}")
+    click.echo(f"||K||_2          {rep['K_norm']:.4g} (V per mm)")
+    click.echo(f"leg coupling     {rep['leg_coupling']:.3g} (other legs' peak / step)")
+    click.echo("peak |u| per 1 mm reference step (V): " + ", ".join(f"{v:.3f}" for v in rep["peak_voltage_per_mm_step_v"]))
+    click.echo("eigenvalue          requested                achieved            kappa")
+    for rq, ac, kp in zip(rep["eigenvalues_requested"], rep["eigenvalues_achieved"], rep["eigenvalue_condition_numbers"]):
+        click.echo(f"  {rq[0]:+10.4f}{rq[1]:+9.4f}j   {ac[0]:+14.10f}{ac[1]:+9.2e}j   {kp:9.3g}")
+
+
+# ---------------------------------------------------------------- kinematics
+#: limits that decide kinematic reachability; the hold voltage is reported separately
+KINEMATIC_LIMITS = ("nonfinite", "stroke", "joint_angle", "leg_clearance")
+POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
+
+
+def _read_poses_csv(path: str) -> np.ndarray:
+    p = Path(path)
+    try:
+        with p.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+    except FileNotFoundError:
+        raise MotioncueError(f"poses file not found: {p}") from None
+    if not rows:
+        raise MotioncueError(f"{p}: no pose rows (expected header {','.join(POSE_COLUMNS)})")
+    missing = [c for c in POSE_COLUMNS if c not in rows[0]]
+    if missing:
+        raise MotioncueError(f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(POSE_COLUMNS)})")
+    out = np.empty((len(rows), 6))
+    for i, row in enumerate(rows):
+        for j, c in enumerate(POSE_COLUMNS):
+            try:
+                out[i, j] = float(row[c])
+            except (TypeError, ValueError):
+                raise MotioncueError(f"{p}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
+    return out
+
+
+@main.command("ik")
+@click.option("--pose", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
+              help="pose offset from neutral (m, rad); with --absolute, pose of frame M in frame F")
+@click.option("--poses", "poses_file", type=click.Path(dir_okay=False), default=None,
+              help="CSV with columns x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad")
+@click.option("--absolute", is_flag=True, help="poses are absolute (M in F), not offsets from neutral")
+@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--json", "as_json", is_flag=True, help="print JSON")
+def ik_cmd(pose, poses_file, absolute, platform, as_json):
+    """Inverse kinematics (eqs. 1-6): pose -> six leg lengths, with limit checks."""
+    if (pose is None) == (poses_file is None):
+        _fail("give exactly one of --pose X Y Z ROLL PITCH YAW or --poses FILE.csv")
+    d = _load_design(None)
+    pl = _load_platform(platform, d)
+    P = np.array([pose], float) if pose is not None else _read_poses_csv(poses_file)
+    P_abs = P if absolute else P + pl.neutral_abs
+    L = pl.joints.lengths(P_abs)
+    checks = pl.check(P_abs, with_margin=False)
+    hold = pl.hold_voltages(P_abs)
+    results = []
+    for i in range(len(P)):
+        viol = [k for k, v in checks.items() if v[i] and k in KINEMATIC_LIMITS]
+        finite = bool(np.all(np.isfinite(P[i])))
+        results.append({"pose": [float(x) for x in P[i]], "pose_abs": [float(x) for x in P_abs[i]],
+                        "lengths_m": [float(x) for x in L[i]] if finite else [None] * 6,
+                        "reachable": not viol, "violations": viol,
+                        "hold_voltage_v": float(hold[i]) if finite else None,
+                        "holdable": bool(finite and not checks["hold_voltage"][i])})
+    out = {"geometry": pl.geometry_json(), "absolute": bool(absolute), "results": results}
+    if as_json:
+        click.echo(json.dumps(_json_safe(out)))
+    else:
+        for r in results:
+            click.echo("pose " + " ".join(f"{x:+.4f}" for x in r["pose"]) + " -> lengths (m) "
+                       + " ".join("nan" if x is None else f"{x:.6f}" for x in r["lengths_m"])
+                       + ("" if r["reachable"] else "  UNREACHABLE: " + ", ".join(r["violations"]))
+                       + ("" if r["holdable"] else f"  (holding it needs {r['hold_voltage_v']:.1f} V)"))
+
+
+@main.command("fk")
+@click.argument("lengths", nargs=6, type=float)
+@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--json", "as_json", is_flag=True, help="print JSON")
+def fk_cmd(lengths, platform, as_json):
+    """Forward kinematics: six leg lengths (m) -> pose offset from neutral (Newton-Raphson)."""
+    d = _load_design(None)
+    pl = _load_platform(platform, d)
+    pose_abs, res, it = pl.joints.forward(np.array(lengths), pl.neutral_abs)
+    Js = pl.joints.twist_jacobian(pose_abs, pl.cfg.platform_radius_m)
+    sv = np.linalg.svd(Js, compute_uv=False)
+    checks = pl.check(pose_abs[None], with_margin=False)
+    viol = [k for k, v in checks.items() if v[0] and k in KINEMATIC_LIMITS]
+    out = {"lengths_m": list(lengths), "pose": (pose_abs - pl.neutral_abs).tolist(), "pose_abs": pose_abs.tolist(),
+           "residual_m": res, "iterations": it, "jacobian_cond": float(sv[0] / sv[-1]),
+           "jacobian_sigma_min": float(sv[-1]), "near_singular": bool(sv[-1] / sv[0] < 1e-3),
+           "reachable": not viol, "violations": viol, "hold_voltage_v": float(pl.hold_voltages(pose_abs[None])[0]),
+           "holdable": not bool(checks["hold_voltage"][0])}
+    if as_json:
+        click.echo(json.dumps(out))
+    else:
+        click.echo("pose offset (m, rad) " + " ".join(f"{x:+.6f}" for x in out["pose"]))
+        click.echo(f"residual {res:.3g} m after {it} iterations; cond(J) {out['jacobian_cond']:.3g}")
+
+
+# ---------------------------------------------------------------- paper
+@main.command("paper")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/paper", show_default=True)
+@click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
+@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--json", "as_json", is_flag=True, help="print JSON")
+def paper_cmd(out_dir, config, platform, as_json):
+    """Reproduce the seed paper's three experiments (Figs. 4-9) in 'paper' and 'saturated' modes."""
+    from .io import atomic_write_json, staged_dir
+    from .paper import EXPERIMENTS, plot_experiment, run_experiment
+
+    d = _load_design(config)
+    pl = _load_platform(platform, d)
+    final = Path(out_dir)
+    exps = []
+    with staged_dir(final) as stage:
+        for exp in EXPERIMENTS:
+            for mode in ("paper", "saturated"):
+                r = run_experiment(exp, mode, d, pl)
+                figs = plot_experiment(r, stage)
+                r["figures"] = [str(final / Path(f).name) for f in figs]
+                exps.append(_json_safe(r))
+        atomic_write_json(stage / "paper.json", {"experiments": exps})
+    out = {"experiments": exps}
+    if as_json:
+        click.echo(json.dumps(out))
+    else:
+        for r in exps:
+            click.echo(f"{r['name']:14s} {r['mode']:9s} final error {r['max_abs_final_error_m'] * 1e3:8.4f} mm  "
+                       f"settling {r['settling_time_s']} s  peak {r['peak_voltage_v']:7.2f} V  "
+                       f"governed {r['governed_fraction']:.3f}")
+        click.echo(f"figures in {final}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

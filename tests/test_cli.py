@@ -1,0 +1,78 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from motioncue.cli import main
+
+
+def run(*args):
+    res = CliRunner().invoke(main, list(args), catch_exceptions=False)
+    return res
+
+
+def test_every_subcommand_has_help():
+    res = run("--help")
+    assert res.exit_code == 0
+    names = [l.split()[0] for l in res.output.split("Commands:")[1].strip().splitlines() if l.strip()]
+    assert {"design", "ik", "fk", "paper"} <= set(names)
+    for n in names:
+        r = run(n, "--help")
+        assert r.exit_code == 0 and "Usage" in r.output
+
+
+def test_design_json_contract():
+    res = run("design", "--json")
+    assert res.exit_code == 0
+    d = json.loads(res.output)
+    for k in ("rank_eq17", "eigenvector_strategy", "eigenvalues_requested", "eigenvalues_achieved", "cond_V", "K",
+              "K_discrete", "sample_rate_hz"):
+        assert k in d
+    assert d["rank_eq17"] == 18 and d["eigenvector_strategy"] == "decoupled" and d["sample_rate_hz"] == 1000.0
+    assert np.shape(d["K"]) == (6, 18) and np.shape(d["K_discrete"]) == (6, 18)
+    assert all(len(e) == 2 for e in d["eigenvalues_requested"])
+
+
+def test_design_bad_config_names_key_and_file(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("poles_per_output_rad_s: [-4, -6, 8]\n")
+    res = CliRunner().invoke(main, ["design", "--config", str(p)])
+    assert res.exit_code == 2
+    assert "controller.poles_per_output_rad_s" in res.output and "c.yaml" in res.output
+
+
+def test_ik_json_contract_and_fk_round_trip(tmp_path):
+    res = run("ik", "--json", "--pose", "0.01", "-0.02", "0.03", "0.05", "-0.04", "0.1")
+    d = json.loads(res.output)
+    g = d["geometry"]
+    for k in ("base_radius_m", "platform_radius_m", "lambda_f_rad", "lambda_m_rad", "base_joints_m", "platform_joints_m", "neutral_pose"):
+        assert k in g
+    assert np.shape(g["base_joints_m"]) == (6, 3) and len(g["neutral_pose"]) == 6
+    r = d["results"][0]
+    assert r["reachable"] is True and r["violations"] == [] and len(r["lengths_m"]) == 6
+    fk = json.loads(run("fk", "--json", *map(str, r["lengths_m"])).output)
+    assert np.allclose(fk["pose"], [0.01, -0.02, 0.03, 0.05, -0.04, 0.1], atol=1e-9)
+    assert fk["residual_m"] < 1e-9
+    # absolute pose of the neutral = zero offset
+    ab = json.loads(run("ik", "--json", "--absolute", "--pose", *map(str, g["neutral_pose"])).output)
+    assert np.allclose(ab["results"][0]["lengths_m"], g["neutral_lengths_m"])
+
+
+def test_ik_csv_and_unreachable(tmp_path):
+    p = tmp_path / "p.csv"
+    p.write_text("x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad\n0,0,0,0,0,0\n0,0,0.5,0,0,0\n")
+    d = json.loads(run("ik", "--json", "--poses", str(p)).output)
+    assert [r["reachable"] for r in d["results"]] == [True, False]
+    assert "stroke" in d["results"][1]["violations"]
+    bad = tmp_path / "b.csv"
+    bad.write_text("x_m,y_m\n0,0\n")
+    res = CliRunner().invoke(main, ["ik", "--json", "--poses", str(bad)])
+    assert res.exit_code == 2 and "missing column(s) z_m" in res.output
+
+
+def test_console_script_installed():
+    out = subprocess.run([sys.executable, "-m", "motioncue.cli", "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "motion cueing" in out.stdout
