@@ -222,3 +222,137 @@ def paper_cmd(out_dir, config, platform, as_json):
 
 if __name__ == "__main__":  # pragma: no cover
     main()
+
+
+# ---------------------------------------------------------------- flight
+@main.command("scenarios")
+@click.option("--all", "show_all", is_flag=True, help="also list JSBSim's shipped scripts")
+@click.option("--json", "as_json", is_flag=True, help="print JSON")
+def scenarios_cmd(show_all, as_json):
+    """List flight scenarios with a one-line description each."""
+    from .fdm import DEFAULT_SCENARIO, list_scenarios
+
+    sc = list_scenarios(include_jsbsim=show_all)
+    if as_json:
+        click.echo(json.dumps([{"name": s.name, "description": s.description, "source": s.source,
+                                "script": str(s.script), "default": s.name == DEFAULT_SCENARIO} for s in sc]))
+        return
+    w = max(len(s.name) for s in sc)
+    for s in sc:
+        mark = " (default)" if s.name == DEFAULT_SCENARIO else ""
+        click.echo(f"{s.name:<{w}}  {s.description}{mark}")
+
+
+def _washout_cfg(path):
+    from .washout import load_washout_config
+
+    return load_washout_config(path)
+
+
+WASHOUT_IN = ("t_s", "f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s")
+WASHOUT_OUT = ("t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
+
+
+@main.command("washout")
+@click.argument("input_csv", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output_csv", type=click.Path(dir_okay=False), required=True, help="output CSV")
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
+              help="washout YAML (default: config/washout/classical.yaml)")
+def washout_cmd(input_csv, output_csv, washout_yaml):
+    """Run only the washout on recorded aircraft motion (body axes x fwd, y right, z down).
+
+    Input columns t_s,f_x_mps2,f_y_mps2,f_z_mps2,p_rad_s,q_rad_s,r_rad_s (specific force: at
+    rest f_z = -9.81); output t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad (platform frame,
+    offset from neutral, before clamping). Samples must be evenly spaced.
+    """
+    from .io import atomic_write_text
+    from .washout import make_washout
+
+    cfg = _washout_cfg(washout_yaml)
+    p = Path(input_csv)
+    try:
+        with p.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+    except FileNotFoundError:
+        raise MotioncueError(f"input file not found: {p}") from None
+    if not rows:
+        raise MotioncueError(f"{p}: no data rows (expected header {','.join(WASHOUT_IN)})")
+    missing = [c for c in WASHOUT_IN if c not in rows[0]]
+    if missing:
+        raise MotioncueError(f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(WASHOUT_IN)})")
+    data = np.empty((len(rows), 7))
+    for i, row in enumerate(rows):
+        for j, c in enumerate(WASHOUT_IN):
+            try:
+                data[i, j] = float(row[c])
+            except (TypeError, ValueError):
+                raise MotioncueError(f"{p}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
+    if not np.all(np.isfinite(data)):
+        i, j = np.argwhere(~np.isfinite(data))[0]
+        raise MotioncueError(f"{p}: row {i + 2}, column {WASHOUT_IN[j]}: non-finite value")
+    t = data[:, 0]
+    if len(t) < 2:
+        raise MotioncueError(f"{p}: need at least two samples")
+    dts = np.diff(t)
+    dt = float(np.median(dts))
+    if dt <= 0 or np.max(np.abs(dts - dt)) > 1e-6 * max(1.0, dt) + 1e-9:
+        raise MotioncueError(f"{p}: t_s must increase in even steps (median step {dt:g} s, worst deviation {np.max(np.abs(dts - dt)):g} s)")
+    wo = make_washout(cfg, dt)
+    out = io_lines = [",".join(WASHOUT_OUT)]
+    for row in data:
+        pose = wo.step(row[1:4], row[4:7])
+        io_lines.append(",".join([f"{row[0]:.9g}"] + [f"{x:.9g}" for x in pose]))
+    atomic_write_text(output_csv, "\n".join(out) + "\n")
+    click.echo(f"wrote {len(data)} poses to {output_csv}", err=True)
+
+
+@main.command("fly")
+@click.argument("scenario", required=False)
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
+              help="washout YAML (default: config/washout/classical.yaml)")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
+              help="output folder (default: out/SCENARIO)")
+@click.option("--fast", is_flag=True, help="run every stage in this process, as fast as possible")
+@click.option("--json", "as_json", is_flag=True, help="print summary.json to stdout")
+@click.option("--no-plots", is_flag=True, help="skip the PNG plots")
+@click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
+@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--duration", type=float, default=None, help="stop after this many simulated seconds")
+def fly_cmd(scenario, washout_yaml, out_dir, fast, as_json, no_plots, config, platform, duration):
+    """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary."""
+    from .fdm import resolve_scenario
+    from .perception import load_perception
+    from .pipeline import fly, summarize, write_outputs
+    from .washout import make_washout
+
+    # validate everything before anything moves
+    sc = resolve_scenario(scenario)
+    wcfg = _washout_cfg(washout_yaml)
+    d = _load_design(config)
+    pl = _load_platform(platform, d)
+    pcfg = load_perception()
+    from .fdm import FlightDynamics
+
+    probe = FlightDynamics(sc)
+    probe.reset()
+    dt = probe.dt_s
+    probe.close()
+    wo = make_washout(wcfg, dt)
+    res = fly(sc, wo, d, pl, progress=not as_json, max_duration_s=duration)
+    summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
+    summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
+    summary["voltage_limit_v"] = d.config.voltage_limit_v
+    summary["transport"] = "in-process"
+    final = Path(out_dir) if out_dir else Path("out") / sc.name
+    files = write_outputs(final, res, summary, series, pl, plots=not no_plots)
+    if as_json:
+        from .pipeline import _json_clean
+
+        summary["plots"] = files[2:]
+        click.echo(json.dumps(_json_clean(summary)))
+    else:
+        click.echo(f"{sc.name}: {summary['duration_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
+                   f"({summary['realtime_factor']:.1f}x real time); limit violations {summary['limit_violations']}; "
+                   f"clamp events {summary['clamp_events']}; max stroke usage {summary['max_stroke_usage']:.1%}; "
+                   f"max |u| {summary['max_abs_voltage_v']:.2f} V")
+        click.echo(f"outputs in {final}: " + ", ".join(Path(f).name for f in files))

@@ -1,0 +1,136 @@
+"""Flight plots: what the platform did against what the aircraft did."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def flight_plots(out: Path, res, series: dict, pl, summary: dict) -> list[str]:
+    plt = _plt()
+    t = res.t
+    files = []
+    name = res.scenario.name
+
+    # 1. cues: aircraft vs platform (achieved) specific force deviation and angular rate
+    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
+    labels_f = ["x (fwd)", "y (left)", "z (up)"]
+    labels_w = ["roll", "pitch", "yaw"]
+    for i in range(3):
+        ax = axs[i, 0]
+        ax.plot(t, series["aircraft_df"][:, i], lw=0.8, label="aircraft")
+        ax.plot(t, series["sim_df"][:, i], lw=0.8, label="platform (achieved)")
+        ax.set_ylabel(f"f {labels_f[i]} - g e_z (m/s²)")
+        ax.grid(alpha=0.3)
+        ax = axs[i, 1]
+        ax.plot(t, np.rad2deg(series["aircraft_w"][:, i]), lw=0.8, label="aircraft")
+        ax.plot(t, np.rad2deg(series["sim_w"][:, i]), lw=0.8, label="platform (achieved)")
+        ax.set_ylabel(f"{labels_w[i]} rate (deg/s)")
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    axs[2, 0].set_xlabel("time (s)")
+    axs[2, 1].set_xlabel("time (s)")
+    fig.suptitle(f"{name}: cues at the pilot's head, cabin axes (x fwd, y left, z up)")
+    p = out / "cues.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    files.append(str(p))
+
+    # 2. perceived signals
+    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
+    perc = summary["perception"]
+    for i, ax_name in enumerate(["x", "y", "z"]):
+        ax = axs[i, 0]
+        ax.plot(t, series["perc_ac_f"][:, i], lw=0.8, label="aircraft, perceived")
+        ax.plot(t, series["perc_sim_f"][:, i], lw=0.8, label="simulator, perceived")
+        thr = perc[f"specific_force_{ax_name}"]["threshold"]
+        ax.axhspan(-thr, thr, color="0.85", zorder=0)
+        ax.set_ylabel(f"otolith {labels_f[i]} (m/s²)")
+        ax.grid(alpha=0.3)
+    for i, ax_name in enumerate(labels_w):
+        ax = axs[i, 1]
+        ax.plot(t, np.rad2deg(series["perc_ac_w"][:, i]), lw=0.8, label="aircraft, perceived")
+        ax.plot(t, np.rad2deg(series["perc_sim_w"][:, i]), lw=0.8, label="simulator, perceived")
+        thr = np.rad2deg(perc[f"rate_{ax_name}"]["threshold"])
+        ax.axhspan(-thr, thr, color="0.85", zorder=0)
+        ax.set_ylabel(f"canal {ax_name} (deg/s)")
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    axs[2, 0].set_xlabel("time (s)")
+    axs[2, 1].set_xlabel("time (s)")
+    fig.suptitle(f"{name}: perceived motion (grey band: perception threshold)")
+    p = out / "perceived.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    files.append(str(p))
+
+    # 3. leg lengths vs stroke limits
+    fig, ax = plt.subplots(figsize=(12, 5), constrained_layout=True)
+    for i in range(6):
+        line, = ax.plot(t, res.leg_true[:, i] * 1e3, lw=0.9, label=f"leg {i + 1}")
+        ax.plot(t, res.leg_target[:, i] * 1e3, lw=0.6, ls="--", color=line.get_color())
+    lo, hi = pl.stroke_bounds(with_margin=False)
+    ax.axhline(lo * 1e3, color="r", lw=1.2, label="stroke limits")
+    ax.axhline(hi * 1e3, color="r", lw=1.2)
+    lo2, hi2 = pl.stroke_bounds(with_margin=True)
+    ax.axhspan(lo * 1e3, lo2 * 1e3, color="r", alpha=0.1)
+    ax.axhspan(hi2 * 1e3, hi * 1e3, color="r", alpha=0.1)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("leg length (mm)")
+    ax.set_title(f"{name}: leg lengths (solid: plant, dashed: target) against the stroke; "
+                 f"max stroke usage {summary['max_stroke_usage']:.1%}")
+    ax.grid(alpha=0.3)
+    ax.legend(ncol=7, fontsize=8)
+    p = out / "legs.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    files.append(str(p))
+
+    # 4. voltages
+    fig, ax = plt.subplots(figsize=(12, 4), constrained_layout=True)
+    tc = np.arange(len(res.u_ctrl)) * res.T_ctrl + (t[0] if len(t) else 0.0)
+    for i in range(6):
+        ax.plot(tc, res.u_ctrl[:, i], lw=0.6, label=f"u{i + 1}")
+    vmax = summary.get("voltage_limit_v", 12.0)
+    ax.axhline(vmax, color="r")
+    ax.axhline(-vmax, color="r")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("motor voltage (V)")
+    ax.set_title(f"{name}: motor voltages at 1 kHz (limits ±{vmax:g} V)")
+    ax.grid(alpha=0.3)
+    ax.legend(ncol=6, fontsize=8)
+    p = out / "voltages.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    files.append(str(p))
+
+    # 5. pose: washout request vs clamped command
+    fig, axs = plt.subplots(2, 3, figsize=(12, 6), sharex=True, constrained_layout=True)
+    names = ["x (mm)", "y (mm)", "z (mm)", "roll (deg)", "pitch (deg)", "yaw (deg)"]
+    scale = [1e3, 1e3, 1e3, 180 / np.pi, 180 / np.pi, 180 / np.pi]
+    for i in range(6):
+        ax = axs.flat[i]
+        ax.plot(t, res.pose_req[:, i] * scale[i], lw=0.8, label="washout request")
+        ax.plot(t, res.pose_cmd[:, i] * scale[i], lw=0.8, label="after clamp")
+        ax.plot(t, (series["sim_poses_abs"][:, i] - pl.neutral_abs[i]) * scale[i], lw=0.8, label="achieved")
+        ax.set_ylabel(names[i])
+        ax.grid(alpha=0.3)
+    axs.flat[0].legend(fontsize=8)
+    for ax in axs[1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(f"{name}: platform pose offset from neutral (platform frame); clamp events {summary['clamp_events']}")
+    p = out / "pose.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    files.append(str(p))
+    return files
