@@ -17,10 +17,12 @@ platform_joint_max_angle_deg: 50.0  # ditto, fixed in the platform frame
 joint_angle_margin_deg: 1.0
 leg_diameter_m: 0.04           # legs are cylinders of this diameter (clearance check)
 leg_clearance_margin_m: 0.002
-# Leg speed and acceleration limits. null derives them from the linear model and the
-# voltage limit (docs/platform.md): accel = (1 - hold_fraction) * Vmax / ||(P B6)^-1||_inf.
+# Leg speed and acceleration limits. null derives the acceleration cap from the linear
+# model and the voltage limit (docs/platform.md): the heave acceleration that the
+# acceleration budget buys (the cheapest direction); other directions get less.
 leg_max_speed_mps: 0.05
 leg_max_accel_mps2: null
-# Fraction of the voltage limit that may be spent on holding a static pose against the
-# model's negative stiffness (the rest is headroom for acceleration and feedback).
+# Voltage budget split (fractions of the voltage limit): holding a static pose against
+# the model's negative stiffness, accelerating the legs, and (the rest) feedback headroom.
 hold_voltage_fraction: 0.5
+accel_voltage_fraction: 0.3

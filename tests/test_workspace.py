@@ -3,7 +3,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from motioncue.shaping import ReferenceShaper
+from motioncue.loop import make_shaper
 from motioncue.workspace import WorkspaceClamp
 
 FDM_DT = 1.0 / 120.0
@@ -46,19 +46,25 @@ def test_clamp_plus_shaper_legs_stay_inside_every_limit(platform, seq):
     """The chain the legs are really commanded with: clamp at 120 Hz, shaper at 1 kHz."""
     clamp = WorkspaceClamp(platform, FDM_DT)
     clamp.reset()
-    sh = ReferenceShaper(platform.leg_max_speed_mps, platform.leg_max_accel_mps2, CTRL_DT, platform.neutral_lengths_m)
+    Ln = platform.neutral_lengths_m
+    sh = make_shaper(platform, CTRL_DT, Ln)      # deviation coordinates, as the control loop uses
+    sh.reset(np.zeros(6))
     lo, hi = platform.stroke_bounds(with_margin=False)
-    prev, prev_v = sh.r.copy(), np.zeros(6)
+    budget = platform.accel_voltage_v + platform.guaranteed_accel_mps2 * np.abs(platform.accel_voltage_map).sum(1).max()
+    prev, prev_v = sh.r + Ln, np.zeros(6)
     guess = platform.neutral_abs.copy()
     for req, n in seq:
         for _ in range(n):
-            target = clamp.step(np.array(req)).lengths_m
+            target = clamp.step(np.array(req)).lengths_m - Ln
             for _ in range(8):
-                r = sh.step(target).copy()
+                r = sh.step(target) + Ln
                 v = (r - prev) / CTRL_DT
                 assert np.all(r >= lo) and np.all(r <= hi)
                 assert np.max(np.abs(v)) <= platform.leg_max_speed_mps * (1 + 1e-6)
-                assert np.max(np.abs(v - prev_v)) <= platform.leg_max_accel_mps2 * CTRL_DT * (1 + 1e-6)
+                acc = (v - prev_v) / CTRL_DT
+                assert np.max(np.abs(acc)) <= platform.leg_max_accel_mps2 * (1 + 1e-6)
+                # the voltage it takes to accelerate the legs this way stays within the budget
+                assert np.max(np.abs(platform.accel_voltage_map @ acc)) <= budget * (1 + 1e-6)
                 prev, prev_v = r, v
             guess, res = platform.joints.forward_batch(r[None], guess)
             guess = guess[0]

@@ -3,9 +3,9 @@
 # turbulence jolts. Frames and units: docs/conventions.md; choices: docs/washout.md.
 algorithm: classical
 g_mps2: 9.80665
-surge: {gain: 0.25, limit_mps2: 2.0, hp_omega_rad_s: 3.0, hp_zeta: 1.0, hp_break_rad_s: 0.3}
-sway:  {gain: 0.25, limit_mps2: 2.0, hp_omega_rad_s: 3.0, hp_zeta: 1.0, hp_break_rad_s: 0.3}
-heave: {gain: 0.4, limit_mps2: 4.0, hp_omega_rad_s: 3.0, hp_zeta: 1.0, hp_break_rad_s: 0.5}
+surge: {gain: 0.2, limit_mps2: 2.0, hp_omega_rad_s: 3.0, hp_zeta: 1.0, hp_break_rad_s: 0.3}
+sway:  {gain: 0.15, limit_mps2: 2.0, hp_omega_rad_s: 3.0, hp_zeta: 1.0, hp_break_rad_s: 0.3}
+heave: {gain: 0.15, limit_mps2: 3.0, hp_omega_rad_s: 3.0, hp_zeta: 1.0, hp_break_rad_s: 0.5}
 tilt:
   enabled: true
   lp_omega_rad_s: 1.5

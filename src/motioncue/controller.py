@@ -59,6 +59,10 @@ class ControllerConfig(Strict):
     output_of: list[int] | None = None
     desired_eigenvectors: list[list[float]] | None = None
     voltage_limit_v: float = Field(12.0, gt=0)
+    # Model-inverse feedforward of the shaped reference (2-DOF: the paper's eigenstructure
+    # feedback acts on the deviation from the reference trajectory). false = the paper's
+    # pure state feedback + integral structure.
+    feedforward: bool = True
     anti_windup: AntiWindup = AntiWindup()
     reference_shaping: Shaping = Shaping()
     observer: ObserverCfg = ObserverCfg()
@@ -252,10 +256,16 @@ def closed_form_gain(model: LinearModel, poles: tuple[float, float, float]) -> n
 class TrackingController:
     """Discrete state feedback with integral action, saturation and anti-windup.
 
-    ``step(r_m, x_hat)`` returns the six saturated motor voltages for the current
-    period and advances the integrator z by T (r - E x_hat) (eq. 11), corrected by
-    back-calculation when the voltages saturate. ``r_m`` is the (already shaped)
-    leg-length deviation reference in metres.
+    ``step(r_m, x_hat, rd_mps, rdd_mps2)`` returns the six saturated motor voltages for
+    the current period and advances the integrator z by T (r - E x_hat) (eq. 11),
+    corrected by back-calculation when the voltages saturate. ``r_m`` is the (already
+    shaped) leg-length deviation reference in metres.
+
+    With ``feedforward`` (and reference rates given) the law is the two-degree-of-freedom
+    form u = u_ff + K1 (x_hat - x_ref) + K2 z, where x_ref = [P^-1 r', P^-1 r] interleaved
+    and u_ff = B6^-1 (P^-1 r'' - M P^-1 r) is the voltage the model needs to follow the
+    reference exactly. The closed-loop eigenstructure is unchanged (it governs the error);
+    without rates it is exactly eq. (15).
     """
 
     def __init__(self, d: Design):
@@ -275,6 +285,17 @@ class TrackingController:
         self.u_raw = np.zeros(d.model.m)
         self._e = np.zeros(q)
         self.saturated = False
+        m = d.model
+        self.feedforward = bool(d.config.feedforward) and m.n == 2 * m.m and m.E.shape[0] == m.m \
+            and np.all(m.E[:, 0::2] == 0)
+        if self.feedforward:
+            self.Pinv = np.linalg.inv(m.E[:, 1::2])
+            self.B6inv = np.linalg.inv(m.B[0::2])
+            self.Mq = m.A[0::2, 1::2]
+            self.Mv = m.A[0::2, 0::2]
+        self.x_ref = np.zeros(n)
+        self.u_ff = np.zeros(m.m)
+        self._dx = np.zeros(n)
 
     def reset(self, x_hat: np.ndarray | None = None, u0: np.ndarray | None = None) -> None:
         """Zero the integrator, or (bumpless) set it so that K1 x_hat + K2 z = u0."""
@@ -284,9 +305,21 @@ class TrackingController:
             self.z[:] = 0.0
         self.u[:] = 0.0
 
-    def step(self, r_m: np.ndarray, x_hat: np.ndarray) -> np.ndarray:
+    def step(self, r_m: np.ndarray, x_hat: np.ndarray, rd_mps: np.ndarray | None = None,
+             rdd_mps2: np.ndarray | None = None) -> np.ndarray:
         u = self.u_raw
-        np.dot(self.K1, x_hat, out=u)
+        if self.feedforward and rd_mps is not None and rdd_mps2 is not None:
+            xr = self.x_ref
+            q = self.Pinv @ r_m
+            v = self.Pinv @ rd_mps
+            xr[1::2] = q
+            xr[0::2] = v
+            self.u_ff[:] = self.B6inv @ (self.Pinv @ rdd_mps2 - self.Mq @ q - self.Mv @ v)
+            np.subtract(x_hat, xr, out=self._dx)
+            np.dot(self.K1, self._dx, out=u)
+            u += self.u_ff
+        else:
+            np.dot(self.K1, x_hat, out=u)
         u += self.K2 @ self.z
         vmax = self.vmax
         peak = float(np.max(np.abs(u)))

@@ -38,10 +38,14 @@ class GeometryConfig(Strict):
     leg_clearance_margin_m: float = Field(0.002, ge=0)
     leg_max_speed_mps: float | None = Field(None, gt=0)
     leg_max_accel_mps2: float | None = Field(None, gt=0)
-    hold_voltage_fraction: float = Field(0.5, gt=0, le=1)
+    hold_voltage_fraction: float = Field(0.5, gt=0, lt=1)
+    accel_voltage_fraction: float = Field(0.3, gt=0, lt=1)
 
     @model_validator(mode="after")
     def _stroke(self):
+        if self.hold_voltage_fraction + self.accel_voltage_fraction >= 1.0:
+            raise ValueError(f"hold_voltage_fraction + accel_voltage_fraction must be < 1 (the rest is feedback "
+                             f"headroom), got {self.hold_voltage_fraction} + {self.accel_voltage_fraction}")
         if self.leg_max_length_m <= self.leg_min_length_m + 2 * self.stroke_margin_m:
             raise ValueError(f"leg_max_length_m ({self.leg_max_length_m}) must exceed leg_min_length_m "
                              f"({self.leg_min_length_m}) plus twice stroke_margin_m")
@@ -88,6 +92,9 @@ class Platform:
     leg_max_accel_mps2: float
     hold_gain: np.ndarray | None   # (6 x 6): static voltage per metre of leg deviation
     hold_voltage_limit_v: float
+    accel_voltage_map: np.ndarray | None = None   # (6 x 6) V per (m/s^2) of leg acceleration
+    accel_voltage_v: float = float("inf")         # voltage budget for accelerating the legs
+    guaranteed_accel_mps2: float = 0.0            # any leg-acceleration box this size fits the budget
     source: str = ""
 
     # ---- limits with margins (the clamp's targets) and without (violations) ----
@@ -166,11 +173,13 @@ class Platform:
             "leg_max_speed_mps": self.leg_max_speed_mps,
             "leg_max_accel_mps2": self.leg_max_accel_mps2,
             "hold_voltage_limit_v": self.hold_voltage_limit_v,
+            "accel_voltage_v": self.accel_voltage_v,
+            "guaranteed_accel_mps2": self.guaranteed_accel_mps2,
         }
 
 
-def model_leg_capability(model: LinearModel, voltage_limit_v: float) -> tuple[np.ndarray, float]:
-    """(hold gain G, box acceleration) from the linear model, in SI.
+def model_leg_capability(model: LinearModel, voltage_limit_v: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """(hold gain G, box acceleration, acceleration-voltage map (P B6)^-1) from the linear model, in SI.
 
     In leg coordinates l = P q the model reads l'' = P M P^-1 l + P B6 u. Holding a
     deviation l at rest takes u = G l with G = -(P B6)^-1 P M P^-1. Any leg
@@ -186,7 +195,7 @@ def model_leg_capability(model: LinearModel, voltage_limit_v: float) -> tuple[np
     iPB = np.linalg.inv(PB)
     G = -iPB @ (P @ M @ np.linalg.inv(P))
     a_box = voltage_limit_v / np.abs(iPB).sum(axis=1).max()
-    return G, float(a_box)
+    return G, float(a_box), iPB
 
 
 def default_platform_path() -> Path:
@@ -220,20 +229,26 @@ def build_platform(cfg: GeometryConfig, model: LinearModel | None, voltage_limit
         parked, _, _ = J.forward(Lpark, guess)
     except Exception as exc:  # noqa: BLE001 - re-raised with the culprit named
         raise ConfigError(f"platform: cannot find the parked pose with all legs at {Lpark[0]:.4f} m: {exc} ({src})") from None
-    G, a_box = (None, None)
+    G, a_box, iPB = (None, None, None)
     hold_lim = np.inf
+    v_acc = np.inf
+    a_guaranteed = 0.0
     if model is not None:
-        G, a_box = model_leg_capability(model, voltage_limit_v)
+        G, a_box, iPB = model_leg_capability(model, voltage_limit_v)
         hold_lim = cfg.hold_voltage_fraction * voltage_limit_v
+        v_acc = cfg.accel_voltage_fraction * voltage_limit_v
+        a_guaranteed = a_box * v_acc / voltage_limit_v
     accel = cfg.leg_max_accel_mps2
     if accel is None:
-        if a_box is None:
+        if iPB is None:
             raise ConfigError(f"platform.leg_max_accel_mps2: null needs the linear model to derive it ({src})")
-        accel = (1.0 - cfg.hold_voltage_fraction) * a_box
-        if accel <= 0:
-            accel = 0.25 * a_box
+        # the cheapest coordinated direction (all legs together: heave) at the full budget
+        accel = v_acc / float(np.abs(iPB @ np.ones(6)).max())
+    if a_guaranteed <= 0 or a_guaranteed > accel:
+        a_guaranteed = accel if a_guaranteed <= 0 else min(a_guaranteed, accel)
     speed = cfg.leg_max_speed_mps if cfg.leg_max_speed_mps is not None else 0.05
     return Platform(cfg=cfg, joints=J, neutral_abs=neutral, neutral_lengths_m=Ln, parked_abs=parked,
                     parked_lengths_m=Lpark, base_axes=base_axes, platform_axes=platform_axes,
                     leg_max_speed_mps=float(speed), leg_max_accel_mps2=float(accel), hold_gain=G,
-                    hold_voltage_limit_v=float(hold_lim), source=src)
+                    hold_voltage_limit_v=float(hold_lim), accel_voltage_map=iPB, accel_voltage_v=float(v_acc),
+                    guaranteed_accel_mps2=float(a_guaranteed), source=src)
