@@ -220,10 +220,6 @@ def paper_cmd(out_dir, config, platform, as_json):
         click.echo(f"figures in {final}")
 
 
-if __name__ == "__main__":  # pragma: no cover
-    main()
-
-
 # ---------------------------------------------------------------- flight
 @main.command("scenarios")
 @click.option("--all", "show_all", is_flag=True, help="also list JSBSim's shipped scripts")
@@ -312,47 +308,224 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
               help="washout YAML (default: config/washout/classical.yaml)")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="output folder (default: out/SCENARIO)")
-@click.option("--fast", is_flag=True, help="run every stage in this process, as fast as possible")
+@click.option("--fast", is_flag=True, help="as fast as possible: every stage in this process (or lockstep over zenoh)")
+@click.option("--transport", type=click.Choice(["inprocess", "zenoh"]), default=None,
+              help="with --fast: inprocess (default) or zenoh (lockstep, same leg commands)")
 @click.option("--json", "as_json", is_flag=True, help="print summary.json to stdout")
 @click.option("--no-plots", is_flag=True, help="skip the PNG plots")
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
 @click.option("--duration", type=float, default=None, help="stop after this many simulated seconds")
-def fly_cmd(scenario, washout_yaml, out_dir, fast, as_json, no_plots, config, platform, duration):
-    """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary."""
-    from .fdm import resolve_scenario
+@click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
+              help="zenoh router endpoint (started here unless one is reachable)")
+@click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
+def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig):
+    """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
+
+    Default: every stage a zenoh node in its own process, in real time, with soft start and
+    park. --fast: in-process as fast as possible; --fast --transport zenoh: lockstep over zenoh.
+    """
+    from .fdm import FlightDynamics, resolve_scenario
     from .perception import load_perception
-    from .pipeline import fly, summarize, write_outputs
+    from .pipeline import _json_clean, fly, summarize, write_outputs
     from .washout import make_washout
 
+    if transport is not None and not fast:
+        _fail("--transport only applies with --fast (the default run is real time over zenoh)")
     # validate everything before anything moves
     sc = resolve_scenario(scenario)
     wcfg = _washout_cfg(washout_yaml)
     d = _load_design(config)
     pl = _load_platform(platform, d)
     pcfg = load_perception()
-    from .fdm import FlightDynamics
-
     probe = FlightDynamics(sc)
     probe.reset()
     dt = probe.dt_s
     probe.close()
-    wo = make_washout(wcfg, dt)
-    res = fly(sc, wo, d, pl, progress=not as_json, max_duration_s=duration)
+    if fast and transport in (None, "inprocess"):
+        mode = "in-process"
+        res = fly(sc, make_washout(wcfg, dt), d, pl, progress=not as_json, max_duration_s=duration)
+    else:
+        from .service import fly_zenoh
+
+        lockstep = bool(fast)
+        mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
+        final_dir = Path(out_dir) if out_dir else Path("out") / sc.name
+        try:
+            res = fly_zenoh(sc, washout_yaml, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
+                            log_dir=None, duration_s=duration, config=config, platform=platform,
+                            progress=not as_json)
+        except KeyboardInterrupt:
+            _fail("interrupted: every stage was stopped; nothing was written to " + str(final_dir), 130)
+        except RuntimeError as exc:
+            _fail(str(exc))
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
     summary["voltage_limit_v"] = d.config.voltage_limit_v
-    summary["transport"] = "in-process"
+    summary["transport"] = mode
     final = Path(out_dir) if out_dir else Path("out") / sc.name
     files = write_outputs(final, res, summary, series, pl, plots=not no_plots)
     if as_json:
-        from .pipeline import _json_clean
-
         summary["plots"] = files[2:]
         click.echo(json.dumps(_json_clean(summary)))
     else:
-        click.echo(f"{sc.name}: {summary['duration_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
+        click.echo(f"{sc.name} ({mode}): {summary['duration_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
                    f"({summary['realtime_factor']:.1f}x real time); limit violations {summary['limit_violations']}; "
                    f"clamp events {summary['clamp_events']}; max stroke usage {summary['max_stroke_usage']:.1%}; "
                    f"max |u| {summary['max_abs_voltage_v']:.2f} V")
         click.echo(f"outputs in {final}: " + ", ".join(Path(f).name for f in files))
+
+
+# ---------------------------------------------------------------- zenoh service
+@main.command("router")
+@click.option("--listen", "listen", multiple=True, help="endpoint(s) to listen on (default tcp/127.0.0.1:7447)")
+@click.option("--zenoh-config", type=click.Path(dir_okay=False), default=None, help="zenohd-compatible JSON5 config")
+def router_cmd(listen, zenoh_config):
+    """Run a zenoh router (zenoh's own router core, in this Python process)."""
+    from .nodes import run_router
+
+    sys.exit(run_router(list(listen) or None, zenoh_config))
+
+
+@main.command("stage")
+@click.argument("name", type=click.Choice(["fdm", "washout", "kinematics", "controller", "plant"]))
+@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
+@click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
+@click.option("--zenoh-config", type=click.Path(dir_okay=False), default=None, help="zenoh JSON5 config")
+@click.option("--lockstep", is_flag=True, help="process every sample in order (deterministic batch runs)")
+@click.option("--scenario", default=None, help="fdm: scenario name or script path")
+@click.option("--duration", type=float, default=None, help="fdm: stop after this many simulated seconds")
+@click.option("--no-wait-ready", is_flag=True, help="fdm: do not wait for the controller to report READY")
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None, help="washout: YAML")
+@click.option("--dt", "dt_s", type=float, default=1.0 / 120.0, show_default=True, help="FDM step (s)")
+@click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
+@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
+@click.option("--sensor-noise-m", type=float, default=None, help="plant: leg sensor noise (1-sigma, m)")
+def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, dt_s,
+              config, platform, start, sensor_noise_m):
+    """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
+    from .nodes import STAGES, NodeArgs
+
+    extra = {"scenario": scenario, "duration": duration, "wait_ready": not no_wait_ready, "washout": washout_yaml,
+             "dt_s": dt_s, "config": config, "platform": platform, "start": start, "sensor_noise_m": sensor_noise_m}
+    node = STAGES[name](NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
+                                 lockstep=lockstep, extra=extra))
+    sys.exit(node.run())
+
+
+@main.command("up")
+@click.argument("scenario", required=False)
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None, help="washout YAML")
+@click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True, help="router endpoint")
+@click.option("--rig", default="sim", show_default=True)
+@click.option("--no-plant", is_flag=True, help="do not start the simulated plant (hardware publishes legs/measured)")
+@click.option("--restart", is_flag=True, help="restart a stage that dies (the controller fades meanwhile)")
+@click.option("--log-dir", type=click.Path(file_okay=False), default=None, help="one log file per stage")
+def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
+    """Start the router (unless reachable) and every stage, supervised, until Ctrl-C."""
+    import signal as _signal
+    import time as _time
+
+    from .fdm import resolve_scenario
+    from .supervisor import Supervisor
+
+    sc = resolve_scenario(scenario)
+    _washout_cfg(washout_yaml)
+    sup = Supervisor(endpoint, rig, log_dir=log_dir)
+    stopping = {"flag": False}
+    _signal.signal(_signal.SIGTERM, lambda *_: stopping.update(flag=True))
+    try:
+        own = sup.start_router()
+        click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
+        if not no_plant:
+            sup.start_stage("plant")
+        sup.start_stage("controller")
+        sup.start_stage("kinematics")
+        sup.start_stage("washout", ["--washout", washout_yaml] if washout_yaml else [])
+        sup.start_stage("fdm", ["--scenario", str(sc.script)])
+        while not stopping["flag"]:
+            for n, rc in sup.poll():
+                if n == "fdm" and rc == 0:
+                    click.echo("fdm: scenario finished; the platform fades to neutral (Ctrl-C parks and stops)", err=True)
+                    continue
+                click.echo(f"stage {n} exited with code {rc}; the controller keeps the platform safe", err=True)
+                if restart and n != "router":
+                    sup.restart(n)
+                    click.echo(f"restarted {n}", err=True)
+            _time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        click.echo("stopping: parking the platform", err=True)
+        sup.close()
+
+
+@main.command("listen")
+@click.argument("key")
+@click.option("--json", "as_json", is_flag=True, help="one JSON object per line")
+@click.option("--count", type=int, default=None, help="stop after N samples")
+@click.option("--duration", type=float, default=None, help="stop after S seconds")
+@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
+@click.option("--rig", default="sim", show_default=True)
+def listen_cmd(key, as_json, count, duration, connect, rig):
+    """Decode and print samples of KEY (full key, or a suffix such as legs/command)."""
+    import time as _time
+
+    from . import wire
+    from .transport import Fifo, Keys, open_session
+
+    k = Keys(rig).resolve(key)
+    fifo = Fifo()
+    n = 0
+    bad = 0
+    t0 = _time.monotonic()
+    with open_session("client", list(connect) or None) as session:
+        sub = session.declare_subscriber(k, fifo)
+        try:
+            while (count is None or n < count) and (duration is None or _time.monotonic() - t0 < duration):
+                b = fifo.get(0.1)
+                if b is None:
+                    continue
+                try:
+                    h, p = wire.decode(b)
+                except wire.WireError as exc:
+                    bad += 1
+                    click.echo(f"malformed sample on {k}: {exc}", err=True)
+                    continue
+                n += 1
+                d = wire.to_json(k, h, p)
+                if as_json:
+                    click.echo(json.dumps(d))
+                else:
+                    click.echo(" ".join(f"{a}={b}" for a, b in d.items()))
+        except KeyboardInterrupt:
+            pass
+        finally:
+            sub.undeclare()
+
+
+@main.command("estop")
+@click.option("--release", is_flag=True, help="release the e-stop (the platform raises again)")
+@click.option("--connect", "connect", multiple=True, help="router endpoint(s)")
+@click.option("--rig", default="sim", show_default=True)
+def estop_cmd(release, connect, rig):
+    """Engage (or release) the emergency stop: the controller parks the platform in a controlled way."""
+    import time as _time
+
+    from . import wire
+    from .transport import Keys, open_session
+
+    with open_session("client", list(connect) or None) as session:
+        pub = session.declare_publisher(Keys(rig).estop)
+        t0 = _time.monotonic()
+        while not pub.matching_status.matching and _time.monotonic() - t0 < 3.0:
+            _time.sleep(0.01)
+        for i in range(3):
+            pub.put(wire.encode(wire.Estop(not release), i + 1, 0.0))
+            _time.sleep(0.02)
+    click.echo("e-stop released" if release else "e-stop engaged", err=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

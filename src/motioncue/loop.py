@@ -31,7 +31,8 @@ def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed
 
 class ControlLoop:
     def __init__(self, d: Design, platform: Platform, *, use_observer: bool | None = None,
-                 shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True):
+                 shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True,
+                 compiled: bool = True):
         cfg = d.config
         self.d = d
         self.pl = platform
@@ -51,7 +52,31 @@ class ControlLoop:
         self.u = np.zeros(d.model.m)
         self.r = np.zeros(6)
         self._target_dev = np.zeros(6)
+        self._y_last = np.zeros(6)
         self.k = 0
+        self.compiled = bool(compiled)
+        if self.compiled:
+            self._setup_kernels()
+
+    def _setup_kernels(self) -> None:
+        from . import kernels as K
+
+        self.K = K
+        sh = self.shaper
+        z6 = np.zeros((6, 6))
+        self._sh_args = (sh.vmax, sh.amax, sh.dt, sh.Macc is not None, sh.Macc if sh.Macc is not None else z6,
+                         sh.vbudget, sh.ag, sh.bounds is not None, sh.bounds[0] if sh.bounds else 0.0,
+                         sh.bounds[1] if sh.bounds else 0.0, sh.G is not None, sh.G if sh.G is not None else z6,
+                         sh._G1 if sh.G is not None else np.zeros(6), sh.hold_v)
+        c = self.ctrl
+        ff = c.feedforward
+        self._ctrl_args = (ff, c.Pinv if ff else z6, c.B6inv if ff else z6, c.Mq if ff else z6, c.Mv if ff else z6,
+                           c.K1, c.K2, np.ascontiguousarray(c.K2inv), c.E, c.vmax, c.T, K.AW_CODES[c.method], c.aw_gain)
+        self._xr = np.zeros(self.d.n)
+        self._qv = np.zeros(6)
+        self._t6 = np.zeros(6)
+        self._zeros6 = np.zeros(6)
+        self._fast_obs = self.observer is not None and self.observer.mode == "steady_state"
 
     def reset(self, lengths_m: np.ndarray | None = None) -> None:
         """Start at rest with the given true leg lengths (default: parked)."""
@@ -60,6 +85,7 @@ class ControlLoop:
         x0[1::2] = np.linalg.solve(self.d.model.E[:, 1::2], L - self.neutral)
         if self.plant is not None:
             self.plant.reset(x0)
+            self.plant.measure()
         if self.observer is not None:
             self.observer.reset(x0)
         # bumpless start: integrator holds the static voltage of the initial pose
@@ -75,7 +101,46 @@ class ControlLoop:
 
     @property
     def measured_lengths_m(self) -> np.ndarray:
-        return self.neutral + (self.plant.y if self.plant is not None else 0.0)
+        return self.neutral + (self.plant.y if self.plant is not None else self._y_last)
+
+    def _step_compiled(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None) -> np.ndarray:
+        K = self.K
+        np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
+        sh = self.shaper
+        if self.shaping:
+            K.shaper_step(sh.r, sh.rd, sh.rdd, self._target_dev, sh._v, sh._ds, sh._tmp, *self._sh_args)
+            self.r[:] = sh.r
+            rd, rdd, ff = sh.rd, sh.rdd, True
+        else:
+            self.r[:] = self._target_dev
+            rd, rdd, ff = self._zeros6, self._zeros6, False
+        if y_measured_m is not None:
+            y = self._y_last
+            np.subtract(y_measured_m, self.neutral, out=y)
+        else:
+            y = self.plant.y
+            self._y_last = y
+        if self.observer is not None:
+            if self._fast_obs:
+                o = self.observer
+                K.observer_step(o.x, o._xp, o._innov, o.Phi, o.Gam, o.H, o.L, y, self.u)
+                xh = o.x
+            else:
+                xh = self.observer.step(y, self.u)
+        else:
+            xh = self.plant.x
+        c = self.ctrl
+        a = self._ctrl_args
+        c.saturated = K.controller_step(c.u, c.u_raw, c.z, xh, self.r, rd, rdd, a[0] and ff, *a[1:], self._xr,
+                                        self._qv, self._t6)
+        self.u[:] = c.u
+        p = self.plant
+        if p is not None:
+            K.plant_step(p.x, p._xn, p.y, p.Phi, p.Gam, p.H, self.u)
+            if p.noise > 0:
+                p.y += p.rng.normal(0.0, p.noise, p.y.shape)
+        self.k += 1
+        return self.u
 
     def state_estimate(self, y_dev: np.ndarray) -> np.ndarray:
         if self.observer is not None:
@@ -84,6 +149,8 @@ class ControlLoop:
 
     def step(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None = None) -> np.ndarray:
         """One control period: returns the voltages applied over it."""
+        if self.compiled:
+            return self._step_compiled(target_lengths_m, y_measured_m)
         np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
         if self.shaping:
             r = self.shaper.step(self._target_dev)
@@ -94,7 +161,8 @@ class ControlLoop:
         if y_measured_m is not None:
             y = np.asarray(y_measured_m, float) - self.neutral
         else:
-            y = self.plant.measure()
+            y = self.plant.y          # measured after the last period (or at reset)
+        self._y_last = y
         xh = self.state_estimate(y)
         u = self.ctrl.step(self.r, xh, rd, rdd)
         self.u[:] = u

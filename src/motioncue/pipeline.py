@@ -57,6 +57,7 @@ class FlightResult:
     clamp_counts: dict
     wall_time_s: float
     stage_time_s: dict = field(default_factory=dict)
+    t_ctrl: np.ndarray | None = None   # sim time of each control period (None: t[0] + (j + 1) T)
 
 
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
@@ -211,7 +212,7 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
     # the simulator's motion from the plant at the control rate (exact sample times), then
     # resampled at the FDM times: sampling the 1 kHz plant at 120 Hz boundaries would add
     # timing jitter that double differentiation turns into spurious specific force
-    tc = res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
+    tc = res.t_ctrl if res.t_ctrl is not None else res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
     idx = np.clip(np.searchsorted(res.t, tc), 0, len(res.t) - 1)
     poses_c, fk_res_c = pl.joints.forward_batch(res.leg_true_ctrl, pl.neutral_abs + res.pose_cmd[idx])
     fk_res = np.concatenate([fk_res, fk_res_c])

@@ -51,4 +51,69 @@ def make_washout(cfg, dt_s: float):
     return cls(cfg, dt_s)
 
 
-__all__ = ["ClassicalConfig", "ClassicalWashout", "Washout", "load_washout_config", "make_washout", "default_washout_path"]
+class RetunableWashout:
+    """A washout whose configuration can be replaced while running, without a jump.
+
+    ``retune(cfg)`` starts a new filter set alongside the old one; both receive the same
+    inputs and the output cross-fades from old to new over ``blend_time_s`` (a C1 ramp),
+    after which the old one is dropped. Validation is the caller's job (the node refuses
+    an invalid YAML before it gets here and keeps the old configuration).
+    """
+
+    def __init__(self, cfg, dt_s: float, blend_time_s: float = 2.0):
+        self.cfg = cfg
+        self.dt_s = float(dt_s)
+        self.blend_time_s = float(blend_time_s)
+        self.active = make_washout(cfg, dt_s)
+        self.old = None
+        self._k = 0
+        self._n = max(1, int(round(self.blend_time_s / self.dt_s)))
+        self.pose = np.zeros(6)
+        self.retunes = 0
+
+    def reset(self) -> None:
+        self.active.reset()
+        self.old = None
+        self.pose[:] = 0.0
+
+    def retune(self, cfg) -> None:
+        new = make_washout(cfg, self.dt_s)
+        # a blend in progress continues from the current output as "old"
+        self.old = self.active if self.old is None else _Frozen(self.pose.copy(), self.old, self.active, self._k / self._n)
+        self.active = new
+        self.cfg = cfg
+        self._k = 0
+        self.retunes += 1
+
+    def step(self, f_pilot_body_mps2, omega_body_rad_s):
+        new = self.active.step(f_pilot_body_mps2, omega_body_rad_s)
+        if self.old is None:
+            self.pose[:] = new
+            return self.pose
+        old = self.old.step(f_pilot_body_mps2, omega_body_rad_s)
+        self._k += 1
+        x = min(self._k / self._n, 1.0)
+        w = x * x * (3.0 - 2.0 * x)
+        self.pose[:] = (1.0 - w) * old + w * new
+        if self._k >= self._n:
+            self.old = None
+        return self.pose
+
+
+class _Frozen:
+    """An interrupted blend, itself still blending, used as the 'old' side of a new blend."""
+
+    def __init__(self, pose, old, active, x):
+        self.old, self.active, self.x0 = old, active, x
+        self.out = pose
+
+    def step(self, f, w):
+        a = self.old.step(f, w)
+        b = self.active.step(f, w)
+        x = self.x0
+        s = x * x * (3.0 - 2.0 * x)
+        self.out = (1.0 - s) * a + s * b
+        return self.out
+
+
+__all__ = ["RetunableWashout", "ClassicalConfig", "ClassicalWashout", "Washout", "load_washout_config", "make_washout", "default_washout_path"]

@@ -152,6 +152,9 @@ class ClassicalWashout:
         self._gz = np.array([0.0, 0.0, g])
         self.f_platform_mps2 = np.zeros(3)
         self.omega_platform_rad_s = np.zeros(3)
+        self._last_f = np.array([0.0, 0.0, -g])   # body axes: at rest
+        self._last_w = np.zeros(3)
+        self.nonfinite_inputs = 0
 
     def reset(self) -> None:
         self.trans.reset()
@@ -159,11 +162,26 @@ class ClassicalWashout:
         self.rot.reset()
         self.pose[:] = 0.0
         self.tilt[:] = 0.0
+        self._last_f[:] = (0.0, 0.0, -self.g)
+        self._last_w[:] = 0.0
+        self.nonfinite_inputs = 0
 
     def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray:
-        """One FDM period; returns the pose offset [x, y, z, roll, pitch, yaw] (a view, reused)."""
-        f = body_to_platform(f_pilot_body_mps2, self._f)
-        w = body_to_platform(omega_body_rad_s, self._w)
+        """One FDM period; returns the pose offset [x, y, z, roll, pitch, yaw] (a view, reused).
+
+        A non-finite input sample is replaced by the last finite one (and counted in
+        ``nonfinite_inputs``), so NaN never enters the filter states.
+        """
+        if np.isfinite(f_pilot_body_mps2).all():
+            self._last_f[:] = f_pilot_body_mps2
+        else:
+            self.nonfinite_inputs += 1
+        if np.isfinite(omega_body_rad_s).all():
+            self._last_w[:] = omega_body_rad_s
+        else:
+            self.nonfinite_inputs += 1
+        f = body_to_platform(self._last_f, self._f)
+        w = body_to_platform(self._last_w, self._w)
         self.f_platform_mps2[:] = f
         self.omega_platform_rad_s[:] = w
         g = self.g

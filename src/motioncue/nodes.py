@@ -1,0 +1,560 @@
+"""Zenoh nodes: each stage's transport-free core behind a thin shell.
+
+A node decodes, steps its core, encodes, publishes; malformed samples are dropped and
+counted; SIGINT/SIGTERM close the session cleanly. Every node declares a liveliness
+token ``motioncue/{rig}/health/{stage}`` once its subscribers and publishers are in place.
+
+Two timing modes:
+- real time (default): the FDM paces on the wall clock, the controller runs its own
+  1 kHz clock on the LATEST leg target and measurement;
+- lockstep (``--lockstep``): every sample is processed in order and the FDM waits for
+  the controller to finish each FDM period, so the run is deterministic and equals the
+  in-process pipeline (tests/test_zenoh.py).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import wire
+from .errors import MotioncueError
+from .transport import Fifo, Keys, Latest, Ring, open_session
+
+PRIO = None
+
+
+def _zenoh():
+    import zenoh
+
+    return zenoh
+
+
+def log(stage: str, msg: str) -> None:
+    print(f"motioncue[{stage}] {msg}", file=sys.stderr, flush=True)
+
+
+@dataclass
+class NodeArgs:
+    rig: str = "sim"
+    connect: list[str] | None = None
+    config_file: str | None = None
+    lockstep: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+class Node:
+    name = "node"
+
+    def __init__(self, args: NodeArgs):
+        self.args = args
+        self.keys = Keys(args.rig)
+        self.stop = threading.Event()
+        self.malformed: dict[str, int] = {}
+        self.session = None
+        self._token = None
+        self._seq = 0
+
+    # ---------------------------------------------------------------- plumbing
+    def _install_signals(self) -> None:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, lambda *_: self.stop.set())
+
+    def publisher(self, key: str, express: bool = True, realtime: bool = True):
+        z = _zenoh()
+        return self.session.declare_publisher(key, congestion_control=z.CongestionControl.BLOCK,
+                                              priority=z.Priority.REAL_TIME if realtime else z.Priority.DATA,
+                                              express=express)
+
+    def subscribe(self, key: str, handler):
+        return self.session.declare_subscriber(key, handler)
+
+    def wait_matching(self, pubs, timeout_s: float = 20.0) -> bool:
+        t0 = time.monotonic()
+        while not self.stop.is_set() and time.monotonic() - t0 < timeout_s:
+            if all(p.matching_status.matching for p in pubs):
+                return True
+            time.sleep(0.01)
+        return False
+
+    def announce(self) -> None:
+        self._token = self.session.liveliness().declare_token(self.keys.health(self.name))
+
+    def next_seq(self) -> int:
+        self._seq += 1
+        return self._seq
+
+    def decode(self, key: str, buf: bytes | None, expect: wire.MsgType):
+        if buf is None:
+            return None
+        try:
+            return wire.decode(buf, expect)
+        except wire.WireError as exc:
+            n = self.malformed.get(key, 0) + 1
+            self.malformed[key] = n
+            if n <= 3 or n % 1000 == 0:
+                log(self.name, f"dropped malformed sample #{n} on {key}: {exc}")
+            return None
+
+    def run(self) -> int:
+        self._install_signals()
+        try:
+            self.session = open_session("client", self.args.connect, None, self.args.config_file)
+        except Exception as exc:  # noqa: BLE001 - zenoh errors are not MotioncueErrors
+            log(self.name, f"cannot open a zenoh session: {exc}")
+            return 3
+        rc = 0
+        try:
+            rc = self.loop() or 0
+        except MotioncueError as exc:
+            log(self.name, f"error: {exc}")
+            rc = 2
+        finally:
+            try:
+                if self._token is not None:
+                    self._token.undeclare()
+            finally:
+                self.session.close()
+        if self.malformed:
+            log(self.name, f"malformed samples dropped: {self.malformed}")
+        return rc
+
+    def loop(self) -> int:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
+# ==================================================================== FDM
+class FdmNode(Node):
+    """Runs the JSBSim scenario and publishes ``aircraft/state`` at the FDM rate."""
+
+    name = "fdm"
+
+    def loop(self) -> int:
+        from .fdm import FlightDynamics
+
+        x = self.args.extra
+        fdm = FlightDynamics(x.get("scenario"))
+        fdm.reset()
+        duration = x.get("duration") or fdm.end_time_s
+        pub = self.publisher(self.keys.aircraft_state)
+        cmds = Fifo() if self.args.lockstep else Latest()
+        sub = self.subscribe(self.keys.sync_period if self.args.lockstep else self.keys.legs_command, cmds)
+        self.announce()
+        if not self.wait_matching([pub]):
+            log(self.name, "nobody subscribes to aircraft/state; exiting")
+            return 4
+        if not self.args.lockstep and x.get("wait_ready", True):
+            ok = self._wait_ready(cmds, x.get("ready_timeout_s", 60.0))
+            sub.undeclare()          # 1 kHz callbacks are not needed any more
+            sub = None
+            if not ok:
+                return 0 if self.stop.is_set() else 5
+        t_wall0 = time.perf_counter()
+        n = 0
+        try:
+            while not self.stop.is_set():
+                s = fdm.step()
+                if s is None or s.t_s > duration + 1e-9:
+                    break
+                msg = wire.AircraftState(s.f_pilot_body_mps2, s.omega_body_rad_s, s.omega_dot_body_rad_s2,
+                                         s.euler_rad, s.h_agl_m, s.vc_mps, s.on_ground)
+                seq = self.next_seq()
+                if not self.args.lockstep:
+                    delay = t_wall0 + s.t_s - time.perf_counter()
+                    if delay > 0:
+                        time.sleep(delay)
+                pub.put(wire.encode(msg, seq, s.t_s))
+                n += 1
+                if self.args.lockstep and not self._wait_period(cmds, seq):
+                    log(self.name, f"lockstep: no end-of-period command for FDM step {seq}; stopping")
+                    return 6
+        finally:
+            fdm.close()
+            if sub is not None:
+                sub.undeclare()
+        log(self.name, f"scenario done: {n} samples published")
+        return 0
+
+    def _wait_ready(self, cmds, timeout_s: float) -> bool:
+        t0 = time.monotonic()
+        while not self.stop.is_set() and time.monotonic() - t0 < timeout_s:
+            d = self.decode(self.keys.legs_command, cmds.take(), wire.MsgType.LEGS_COMMAND)
+            if d is not None and d[1].mode in (wire.Mode.READY, wire.Mode.ENGAGED):
+                return True
+            time.sleep(0.005)
+        if not self.stop.is_set():
+            log(self.name, f"the controller did not report READY within {timeout_s} s")
+        return False
+
+    def _wait_period(self, cmds: Fifo, seq: int, timeout_s: float = 20.0) -> bool:
+        t0 = time.monotonic()
+        while not self.stop.is_set() and time.monotonic() - t0 < timeout_s:
+            d = self.decode(self.keys.legs_command, cmds.get(0.05), wire.MsgType.LEGS_COMMAND)
+            if d is not None and d[1].target_seq == seq and d[1].flags & wire.FLAG_END_OF_PERIOD:
+                return True
+        return False
+
+
+# ==================================================================== washout
+class WashoutNode(Node):
+    """``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
+
+    name = "washout"
+
+    def loop(self) -> int:
+        from .config import load_yaml
+        from .washout import RetunableWashout, load_washout_config
+
+        x = self.args.extra
+        path = x.get("washout")
+        cfg = load_washout_config(path)
+        dt = float(x.get("dt_s", 1.0 / 120.0))
+        wo = RetunableWashout(cfg, dt, blend_time_s=float(x.get("blend_time_s", 2.0)))
+        states = Fifo()
+        tunes = Fifo()
+        sub = self.subscribe(self.keys.aircraft_state, states)
+        sub_cfg = self.subscribe(self.keys.config_washout, tunes)
+        pub = self.publisher(self.keys.pose_target)
+        status = self.publisher(self.keys.config_washout_status, express=False, realtime=False)
+        self.wait_matching([pub])
+        self.announce()
+        mtime = Path(path).stat().st_mtime if path else None
+        last_check = time.monotonic()
+        last_t = None
+        while not self.stop.is_set():
+            buf = states.get(0.05)
+            d = self.decode(self.keys.aircraft_state, buf, wire.MsgType.AIRCRAFT_STATE)
+            if d is not None:
+                h, s = d
+                if last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
+                    log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
+                last_t = h.t_s
+                pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+                pub.put(wire.encode(wire.PoseTarget(pose), h.seq, h.t_s))
+            # live tuning: a put on config/washout, or the YAML file changing on disk
+            for text in tunes.drain():
+                self._retune(wo, text.decode("utf-8", "replace"), self.keys.config_washout, status, load_yaml,
+                             load_washout_config)
+            if path and time.monotonic() - last_check > 0.5:
+                last_check = time.monotonic()
+                try:
+                    mt = Path(path).stat().st_mtime
+                except OSError:
+                    mt = mtime
+                if mt != mtime:
+                    mtime = mt
+                    self._retune(wo, None, path, status, load_yaml, load_washout_config)
+        sub.undeclare()
+        sub_cfg.undeclare()
+        return 0
+
+    def _retune(self, wo, text, source, status, load_yaml, load_washout_config) -> None:
+        import yaml
+
+        from .config import validate
+        from .errors import ConfigError
+        from .washout import ALGORITHMS
+
+        try:
+            if text is None:
+                cfg = load_washout_config(source)
+            else:
+                try:
+                    data = yaml.safe_load(text)
+                except yaml.YAMLError as exc:
+                    raise ConfigError(f"malformed YAML on {source}: {exc}") from None
+                if not isinstance(data, dict):
+                    raise ConfigError(f"{source}: top level must be a mapping")
+                cfg = load_washout_config(source, data=data)
+        except ConfigError as exc:
+            log(self.name, f"refused washout update, keeping the old one: {exc}")
+            status.put(json.dumps({"ok": False, "error": str(exc), "source": str(source)}))
+            return
+        wo.retune(cfg)
+        log(self.name, f"washout retuned from {source} (blend {wo.blend_time_s} s)")
+        status.put(json.dumps({"ok": True, "source": str(source), "retunes": wo.retunes}))
+
+
+# ==================================================================== kinematics
+class KinematicsNode(Node):
+    """``platform/pose_target`` -> IK + workspace clamp -> ``legs/target``."""
+
+    name = "kinematics"
+
+    def loop(self) -> int:
+        from .cli import _load_design, _load_platform
+        from .workspace import WorkspaceClamp
+
+        x = self.args.extra
+        d = _load_design(x.get("config"))
+        pl = _load_platform(x.get("platform"), d)
+        clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
+        clamp.reset()
+        poses = Fifo()
+        sub = self.subscribe(self.keys.pose_target, poses)
+        pub = self.publisher(self.keys.legs_target)
+        self.wait_matching([pub])
+        self.announce()
+        while not self.stop.is_set():
+            d_ = self.decode(self.keys.pose_target, poses.get(0.05), wire.MsgType.POSE_TARGET)
+            if d_ is None:
+                continue
+            h, p = d_
+            res = clamp.step(p.pose_offset)
+            msg = wire.LegsTarget(res.lengths_m, res.pose_offset, h.seq, wire.limits_to_mask(res.limits))
+            pub.put(wire.encode(msg, h.seq, h.t_s))
+        sub.undeclare()
+        return 0
+
+
+# ==================================================================== plant
+class PlantNode(Node):
+    """The simulated platform: applies each ``legs/command`` for one period, publishes ``legs/measured``."""
+
+    name = "plant"
+
+    def loop(self) -> int:
+        from .cli import _load_design, _load_platform
+        from .plant import SimulatedPlant
+
+        x = self.args.extra
+        d = _load_design(x.get("config"))
+        pl = _load_platform(x.get("platform"), d)
+        noise = d.config.plant.sensor_noise_m if x.get("sensor_noise_m") is None else x["sensor_noise_m"]
+        plant = SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, pl.neutral_lengths_m, noise, d.config.plant.seed)
+        start = pl.neutral_lengths_m if x.get("start", "parked") == "neutral" else pl.parked_lengths_m
+        plant.reset(plant.state_for_lengths(start))
+        y = plant.measure().copy()
+        cmds = Fifo()
+        sub = self.subscribe(self.keys.legs_command, cmds)
+        pub = self.publisher(self.keys.legs_measured)
+        self.wait_matching([pub])
+        self.announce()
+        T = d.T
+        t_s = 0.0
+        last_cmd = 0
+        last_pub = 0.0
+        while not self.stop.is_set():
+            buf = cmds.get(0.02)
+            dd = self.decode(self.keys.legs_command, buf, wire.MsgType.LEGS_COMMAND)
+            if dd is None:
+                if last_cmd == 0 and time.monotonic() - last_pub > 0.02:   # initial state until commanded
+                    pub.put(wire.encode(wire.LegsMeasured(plant.neutral + y, 0), 0, 0.0))
+                    last_pub = time.monotonic()
+                continue
+            h, c = dd
+            u = np.clip(c.voltages_v, -d.config.voltage_limit_v, d.config.voltage_limit_v)
+            y = plant.step(u).copy()
+            last_cmd = h.seq
+            t_s = h.t_s + T
+            pub.put(wire.encode(wire.LegsMeasured(plant.neutral + y, h.seq), h.seq, t_s))
+        sub.undeclare()
+        return 0
+
+
+# ==================================================================== controller
+class ControllerNode(Node):
+    """The 1 kHz loop: shaper + observer + eigenstructure controller, with the safety sequencer."""
+
+    name = "controller"
+
+    def loop(self) -> int:
+        from .cli import _load_design, _load_platform
+        from .loop import ControlLoop
+
+        x = self.args.extra
+        d = _load_design(x.get("config"))
+        pl = _load_platform(x.get("platform"), d)
+        self.d, self.pl = d, pl
+        self.cl = ControlLoop(d, pl, simulate_plant=False)
+        self.pub = None
+        if self.args.lockstep:
+            return self._lockstep(float(x.get("dt_s", 1.0 / 120.0)))
+        return self._realtime(x)
+
+    def _command(self, u, target_seq, mode, flags, t_s) -> bytes:
+        lengths = self.cl.r + self.cl.neutral
+        return wire.encode(wire.LegsCommand(lengths, u, target_seq, mode, flags), self.next_seq(), t_s)
+
+    def _lockstep(self, dt: float) -> int:
+        targets, meas = Fifo(), Fifo()
+        s1 = self.subscribe(self.keys.legs_target, targets)
+        s2 = self.subscribe(self.keys.legs_measured, meas)
+        self.pub = self.publisher(self.keys.legs_command)
+        sync = self.publisher(self.keys.sync_period)
+        self.wait_matching([self.pub])
+        self.announce()
+        cl = self.cl
+        cl.reset(self.pl.neutral_lengths_m)
+        T = cl.T
+        j = 0
+        y = self._wait_measured(meas, 0)
+        if y is None:
+            return 0 if self.stop.is_set() else 7
+        while not self.stop.is_set():
+            dd = self.decode(self.keys.legs_target, targets.get(0.05), wire.MsgType.LEGS_TARGET)
+            if dd is None:
+                continue
+            h, tg = dd
+            n_ctrl = max(int(round((h.t_s + dt) / T)) - j, 0)
+            for i in range(n_ctrl):
+                u = cl.step(tg.lengths_m, y)
+                flags = wire.FLAG_END_OF_PERIOD if i == n_ctrl - 1 else 0
+                self.pub.put(self._command(u, h.seq, wire.Mode.ENGAGED, flags, (j + 1) * T))
+                j += 1
+                y = self._wait_measured(meas, self._seq)
+                if y is None:
+                    return 0 if self.stop.is_set() else 7
+            # tell the FDM this period is done (a command-shaped marker on the sync key)
+            sync.put(wire.encode(wire.LegsCommand(cl.r + cl.neutral, cl.u, h.seq, wire.Mode.ENGAGED,
+                                                  wire.FLAG_END_OF_PERIOD), self._seq, j * T))
+        s1.undeclare()
+        s2.undeclare()
+        return 0
+
+    def _wait_measured(self, meas: Fifo, cmd_seq: int, timeout_s: float = 10.0):
+        t0 = time.monotonic()
+        while not self.stop.is_set() and time.monotonic() - t0 < timeout_s:
+            dd = self.decode(self.keys.legs_measured, meas.get(0.05), wire.MsgType.LEGS_MEASURED)
+            if dd is not None and dd[1].command_seq == cmd_seq:
+                return dd[1].lengths_m
+        if not self.stop.is_set():
+            log(self.name, f"no measurement for command {cmd_seq} within {timeout_s} s")
+        return None
+
+    def _realtime(self, x: dict) -> int:
+        from .sequencer import SafetyConfig, Sequencer
+
+        cl, pl = self.cl, self.pl
+        seq = Sequencer(pl, SafetyConfig(**x.get("safety", {})))
+        from .transport import Ring
+
+        targets, meas, estop = Ring(), Ring(), Ring()
+        alive: set[str] = set()
+        upstream = tuple(x.get("upstream", ("fdm", "washout", "kinematics")))
+
+        def on_health(sample):
+            stage = str(sample.key_expr).rsplit("/", 1)[-1]
+            z = _zenoh()
+            if sample.kind == z.SampleKind.PUT:
+                alive.add(stage)
+            else:
+                alive.discard(stage)
+
+        subs = []
+        for ring, key in ((targets, self.keys.legs_target), (meas, self.keys.legs_measured), (estop, self.keys.estop)):
+            ring.sub = self.subscribe(key, ring.handler())
+            subs.append(ring.sub)
+        subs.append(self.session.liveliness().declare_subscriber(self.keys.health("*"), on_health, history=True))
+        self.pub = self.publisher(self.keys.legs_command)
+        self.announce()
+        cl.reset(pl.parked_lengths_m)     # setpoints published before the first measurement
+        T = cl.T
+        started = False
+        y = None
+        y_time = -np.inf
+        estop_on = False
+        target_pose = None
+        target_seq = 0
+        t_target = -np.inf
+        park_deadline = None
+        t0 = time.perf_counter()
+        k = 0
+        missed = 0
+        mode = wire.Mode.PARKED
+        stats = np.zeros((200000, 2))      # [lateness, body time] per period (s), for the log and bench
+        while True:
+            k += 1
+            deadline = t0 + k * T
+            now = time.perf_counter()
+            if k > 1 and k - 2 < len(stats):
+                stats[k - 2, 1] = now - t_body
+
+            if now > deadline + T:
+                missed += 1
+                if now > deadline + 20 * T:        # far behind (e.g. SIGSTOP): resynchronise the clock
+                    t0 = now - k * T
+            else:
+                slack = deadline - now
+                if slack > 0:
+                    time.sleep(slack)      # no spinning: on 2 cores the plant and router need the CPU
+            t_body = time.perf_counter()
+            if k - 1 < len(stats):
+                stats[k - 1, 0] = t_body - deadline
+            now = t_body - t0
+            # inputs
+            b = meas.take()
+            dm = self.decode(self.keys.legs_measured, b, wire.MsgType.LEGS_MEASURED)
+            if dm is not None:
+                y = dm[1].lengths_m
+                y_time = now
+            dt_ = self.decode(self.keys.legs_target, targets.take(), wire.MsgType.LEGS_TARGET)
+            fresh_pose = None
+            if dt_ is not None:
+                fresh_pose, target_seq, t_target = dt_[1].pose_offset, dt_[0].seq, now
+            de = self.decode(self.keys.estop, estop.take(), wire.MsgType.ESTOP)
+            if de is not None:
+                estop_on = de[1].engage
+                log(self.name, "E-STOP engaged: parking" if estop_on else "e-stop released")
+            if self.stop.is_set() and park_deadline is None:
+                seq.request_park()
+                park_deadline = now + float(x.get("park_timeout_s", 30.0))
+                log(self.name, "stop requested: parking the platform")
+            if y is None or now - y_time > 0.25:
+                # no (fresh) measurement: no closed loop is possible; command zero volts
+                if started:
+                    log(self.name, "leg measurements lost: commanding 0 V until they return")
+                    started = False
+                if y is not None:   # before the first measurement there is no loop to close: publish nothing
+                    self.pub.put(self._command(np.zeros(6), target_seq, wire.Mode.ESTOP, 0, now))
+                if self.stop.is_set():
+                    break
+                continue
+            if not started:
+                cl.reset(y)
+                seq.reset(wire.Mode.PARKED)
+                seq.start()
+                started = True
+            ok = all(s in alive for s in upstream)
+            speed = cl.d.model.E[:, 1::2] @ cl.observer.x[0::2] if cl.observer is not None else np.zeros(6)
+            goal, mode = seq.step(now, fresh_pose, t_target, estop=estop_on, upstream_ok=ok, legs_now=y, legs_speed=speed)
+            u = cl.step(goal, y)
+            self.pub.put(self._command(u, target_seq, mode, 0, now))
+            if park_deadline is not None and (mode == wire.Mode.PARKED or now > park_deadline):
+                break
+        for s in subs:
+            s.undeclare()
+        st = stats[: min(k - 1, len(stats))]
+        if len(st):
+            p = np.percentile(st * 1e6, [50, 99], axis=0)
+            log(self.name, f"period lateness p50 {p[0, 0]:.0f} us p99 {p[1, 0]:.0f} us; "
+                           f"body p50 {p[0, 1]:.0f} us p99 {p[1, 1]:.0f} us")
+        log(self.name, f"stopped in mode {mode.name}; {k} periods, {missed} missed deadlines")
+        return 0
+
+
+STAGES = {"fdm": FdmNode, "washout": WashoutNode, "kinematics": KinematicsNode, "controller": ControllerNode,
+          "plant": PlantNode}
+
+
+def run_router(listen: list[str] | None, config_file: str | None = None) -> int:
+    """A zenoh router in this process (zenoh's own router core); stops on SIGINT/SIGTERM."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    session = open_session("router", None, listen, config_file)
+    log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}")
+    try:
+        while not stop.wait(0.2):
+            pass
+    finally:
+        session.close()
+    return 0
