@@ -132,3 +132,26 @@ def test_transport_config_loads_and_differs():
     a = load_washout_config()
     b = load_washout_config(config_dir() / "washout" / "transport.yaml")
     assert a != b and b.algorithm == "classical"
+
+
+def test_live_retune_cross_fades_without_a_jump():
+    from motioncue.config import config_dir
+    from motioncue.washout import RetunableWashout
+
+    a = load_washout_config()
+    b = load_washout_config(config_dir() / "washout" / "transport.yaml")
+    wo = RetunableWashout(a, DT, blend_time_s=2.0)
+    poses = []
+    for k in range(int(20 / DT)):
+        if k == int(8 / DT):
+            wo.retune(b)
+        if k == int(9 / DT):
+            wo.retune(a)                      # a second retune in the middle of a blend
+        fx = 2.0 if k * DT > 1.0 else 0.0
+        poses.append(wo.step(np.array([fx, 0.5 * np.sin(k * DT), -G]), np.array([0.0, 0.0, 0.05])).copy())
+    P = np.array(poses)
+    steps = np.abs(np.diff(P, axis=0))
+    around = steps[int(7.9 / DT):int(11.5 / DT)].max(axis=0)
+    normal = steps[int(2 / DT):int(7.5 / DT)].max(axis=0)
+    assert np.all(around <= 3 * normal + 1e-9)   # no step out of the ordinary at the switches
+    assert wo.retunes == 2 and wo.old is None    # blends finished, old filters dropped

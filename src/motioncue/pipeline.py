@@ -229,7 +229,7 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "realtime_factor": duration / res.wall_time_s if res.wall_time_s > 0 else None,
         "fdm_rate_hz": 1.0 / res.dt_fdm,
         "control_rate_hz": 1.0 / res.T_ctrl,
-        "max_stroke_usage": stroke_usage(np.vstack([res.leg_true, res.r_ctrl]), pl),
+        "max_stroke_usage": stroke_usage(np.vstack([res.leg_true, res.r_ctrl[_in_flight(res)]]), pl),
         "max_abs_voltage_v": float(np.max(np.abs(res.u_ctrl))) if len(res.u_ctrl) else 0.0,
         "clamp_events": clamp_events,
         "clamp_events_by_limit": res.clamp_counts,
@@ -245,6 +245,13 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
     }
     series["sim_poses_abs"] = sim_poses
     return summary, series
+
+
+def _in_flight(res: FlightResult) -> np.ndarray:
+    """Control periods inside the flight (excludes a real-time run's soft start and park)."""
+    if res.t_ctrl is None or not len(res.t):
+        return np.ones(len(res.r_ctrl), bool)
+    return (res.t_ctrl >= res.t[0]) & (res.t_ctrl <= res.t[-1] + res.dt_fdm)
 
 
 def _at_fdm(res: FlightResult) -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 from . import wire
 from .pipeline import FlightResult
 from .supervisor import Supervisor
-from .transport import DEFAULT_ENDPOINT, Fifo, Keys, open_session
+from .transport import DEFAULT_ENDPOINT, Keys, Queue, open_session
 
 
 @dataclass
@@ -36,10 +36,13 @@ class Recorder:
 
     def __init__(self, session, keys: Keys):
         self.keys = keys
-        self.q = {k: Fifo() for k in ("aircraft", "poses", "targets", "commands", "measured")}
+        self.q = {k: Queue() for k in ("aircraft", "poses", "targets", "commands", "measured")}
         keymap = {"aircraft": keys.aircraft_state, "poses": keys.pose_target, "targets": keys.legs_target,
                   "commands": keys.legs_command, "measured": keys.legs_measured}
-        self.subs = [session.declare_subscriber(keymap[k], self.q[k]) for k in self.q]
+        self.subs = []
+        for k, q in self.q.items():
+            q.sub = session.declare_subscriber(keymap[k], q.handler())
+            self.subs.append(q.sub)
         self.rec = Recording()
         self.raw = {k: [] for k in self.q}
         self.last_mode = None

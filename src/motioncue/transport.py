@@ -200,6 +200,31 @@ class Ring:
         return None if s is None else s.payload.to_bytes()
 
 
+class Queue:
+    """Every sample, in order, held in zenoh's own FIFO channel (no Python callback thread).
+
+    For recorders that drain periodically from their main loop: cheaper than :class:`Fifo`
+    under load. The capacity is large because a full FifoChannel blocks zenoh's network thread.
+    """
+
+    def __init__(self, capacity: int = 1 << 20):
+        self.capacity = capacity
+        self.sub = None
+
+    def handler(self):
+        import zenoh
+
+        return zenoh.handlers.FifoChannel(self.capacity)
+
+    def drain(self) -> list[bytes]:
+        out = []
+        while True:
+            s = self.sub.try_recv()
+            if s is None:
+                return out
+            out.append(s.payload.to_bytes())
+
+
 class Fifo:
     """Every sample, in order, with a timed get (lockstep stages and recorders)."""
 

@@ -1,0 +1,275 @@
+"""The service over zenoh: real processes on loopback (127.0.0.1, a free port, scouting off).
+
+Every wait is bounded; every process started here is stopped here (fixtures close the
+supervisor and check that nothing is left running).
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motioncue import wire
+from motioncue.supervisor import Supervisor
+from motioncue.transport import Fifo, Keys, free_port, open_session
+
+KEYS = Keys("sim")
+
+
+def _procs_with(text: str) -> list[int]:
+    out = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if text in cmd and "pytest" not in cmd:
+            out.append(int(pid))
+    return out
+
+
+def _decode_all(bufs):
+    out = []
+    for b in bufs:
+        try:
+            out.append(wire.decode(b))
+        except wire.WireError:
+            pass
+    return out
+
+
+def _wait(pred, timeout_s, step=0.05):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        v = pred()
+        if v:
+            return v
+        time.sleep(step)
+    return None
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    logs = tmp_path_factory.mktemp("logs")
+    sup = Supervisor(ep, "sim", log_dir=logs)
+    session = None
+    try:
+        sup.start_router()
+        session = open_session("client", [ep])
+        cmds = Fifo()
+        sub = session.declare_subscriber(KEYS.legs_command, cmds)
+        for st in ("plant", "controller", "kinematics", "washout"):
+            sup.start_stage(st)
+        sup.start_stage("fdm", ["--scenario", "c172_takeoff"])
+        yield {"sup": sup, "session": session, "cmds": cmds, "ep": ep, "logs": logs}
+        sub.undeclare()
+    finally:
+        if session is not None:
+            session.close()
+        sup.close()
+        assert _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 10.0) is not None or not _procs_with(f"127.0.0.1:{port}")
+
+
+def _mode_reached(svc, modes, timeout_s):
+    def check():
+        got = _decode_all(svc["cmds"].drain())
+        svc.setdefault("seen", []).extend(got)
+        return any(p.mode in modes for _, p in got)
+    return _wait(check, timeout_s)
+
+
+def _collect(svc, seconds):
+    t0 = time.monotonic()
+    got = []
+    while time.monotonic() - t0 < seconds:
+        got += _decode_all(svc["cmds"].drain())
+        time.sleep(0.02)
+    return got
+
+
+def _assert_smooth(platform, got):
+    L = np.array([p.lengths_m for _, p in got])
+    seqs = np.array([h.seq for h, _ in got])
+    assert np.all(np.diff(seqs) == 1), "commands were lost"
+    v = np.diff(L, axis=0) / 1e-3
+    a = np.diff(v, axis=0) / 1e-3
+    assert np.max(np.abs(v)) <= platform.leg_max_speed_mps * (1 + 1e-6)
+    assert np.max(np.abs(a)) <= platform.leg_max_accel_mps2 * (1 + 1e-6)
+    U = np.array([p.voltages_v for _, p in got])
+    assert np.max(np.abs(U)) <= 12.0
+
+
+def test_service_engages_and_every_key_carries_data(service, platform):
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), "the controller never engaged"
+    s = service["session"]
+    fifos = {k: Fifo() for k in (KEYS.aircraft_state, KEYS.pose_target, KEYS.legs_target, KEYS.legs_measured)}
+    subs = [s.declare_subscriber(k, f) for k, f in fifos.items()]
+    service["cmds"].drain()
+    time.sleep(2.0)
+    got = _decode_all(service["cmds"].drain())
+    for sb in subs:
+        sb.undeclare()
+    rate = len(got) / 2.0
+    assert rate >= 500, f"legs/command at {rate:.0f} Hz"
+    for k, f in fifos.items():
+        n = len(_decode_all(f.drain()))
+        assert n > 100, f"{k}: {n} samples in 2 s"
+    _assert_smooth(platform, got)
+
+
+@pytest.mark.parametrize("stage", ["washout", "kinematics", "fdm"])
+def test_killing_an_upstream_stage_fades_to_neutral_and_restart_reengages(service, platform, stage):
+    sup = service["sup"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    service["cmds"].drain()
+    sup.kill(stage, signal.SIGKILL)
+    got = _collect(service, 5.0)
+    modes = [p.mode for _, p in got]
+    assert wire.Mode.FADING in modes and modes[-1] == wire.Mode.READY, f"modes after killing {stage}: {set(modes)}"
+    final = got[-1][1].lengths_m
+    assert np.max(np.abs(final - platform.neutral_lengths_m)) < 1e-3
+    _assert_smooth(platform, got)
+    sup.poll()
+    sup.restart(stage)
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), f"no re-engagement after restarting {stage}"
+    got = _collect(service, 2.0)
+    _assert_smooth(platform, got)
+
+
+def test_sigstop_of_a_stage_is_detected_by_staleness(service, platform):
+    sup = service["sup"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    service["cmds"].drain()
+    sup.kill("washout", signal.SIGSTOP)
+    try:
+        got = _collect(service, 4.0)
+    finally:
+        sup.kill("washout", signal.SIGCONT)
+    assert wire.Mode.FADING in [p.mode for _, p in got]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 30.0)
+
+
+def test_live_washout_tuning_accepts_valid_and_refuses_invalid(service):
+    from motioncue.config import config_dir
+
+    s = service["session"]
+    status = Fifo()
+    sub = s.declare_subscriber(KEYS.config_washout_status, status)
+    pub = s.declare_publisher(KEYS.config_washout)
+    assert _wait(lambda: pub.matching_status.matching, 10.0)
+    good = (config_dir() / "washout" / "transport.yaml").read_text()
+    pub.put(good)
+    ok = _wait(lambda: status.get(0.1), 10.0)
+    assert json.loads(ok)["ok"] is True
+    pub.put(good.replace("lp_zeta: 1.0", "lp_zeta: -3"))
+    bad = json.loads(_wait(lambda: status.get(0.1), 10.0))
+    assert bad["ok"] is False and "washout.tilt.lp_zeta" in bad["error"]
+    pub.put("surge: [1, 2")
+    bad = json.loads(_wait(lambda: status.get(0.1), 10.0))
+    assert bad["ok"] is False and "malformed YAML" in bad["error"]
+    sub.undeclare()
+    pub.undeclare()
+    assert service["sup"].alive("washout")
+
+
+def test_garbage_on_every_input_key_is_dropped(service, platform):
+    s = service["session"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    rng = np.random.default_rng(1)
+    keys = [KEYS.aircraft_state, KEYS.pose_target, KEYS.legs_target, KEYS.legs_measured, KEYS.estop,
+            KEYS.config_washout]
+    pubs = [s.declare_publisher(k) for k in keys]
+    good = wire.encode(wire.LegsTarget(np.full(6, np.nan), np.zeros(6), 1, 0), 1, 0.0)
+    payloads = [b"", b"MC", rng.bytes(7), rng.bytes(5000), good, good[:-3]]
+    for _ in range(20):
+        for p in pubs:
+            for b in payloads:
+                p.put(b)
+    for p in pubs:
+        p.undeclare()
+    got = _collect(service, 1.5)
+    assert len(got) > 500
+    for name in ("plant", "controller", "kinematics", "washout", "fdm"):
+        assert service["sup"].alive(name), f"{name} died on garbage"
+    U = np.array([p.voltages_v for _, p in got])
+    assert np.all(np.isfinite(U)) and np.max(np.abs(U)) <= 12.0
+
+
+def test_estop_parks_and_release_raises_again(service, platform):
+    s = service["session"]
+    pub = s.declare_publisher(KEYS.estop)
+    assert _wait(lambda: pub.matching_status.matching, 10.0)
+    pub.put(wire.encode(wire.Estop(True), 1, 0.0))
+    assert _mode_reached(service, {wire.Mode.ESTOP}, 5.0)
+    got = _collect(service, 8.0)
+    assert got[-1][1].mode == wire.Mode.ESTOP
+    assert np.max(np.abs(got[-1][1].lengths_m - platform.parked_lengths_m)) < 1e-3
+    _assert_smooth(platform, got)
+    pub.put(wire.encode(wire.Estop(False), 2, 0.0))
+    assert _mode_reached(service, {wire.Mode.RAISING}, 5.0)
+    pub.undeclare()
+
+
+def test_fly_realtime_external_client_and_sigint(tmp_path):
+    """`motioncue fly` as a user runs it; a plain client on the endpoint; Ctrl-C stops everything."""
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue.cli", "fly", "--connect", ep, "--out", str(out),
+                             "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        session = _wait(lambda: _try_open(ep), 30.0)
+        assert session is not None, "no router came up"
+        cmds = Fifo()
+        sub = session.declare_subscriber(KEYS.legs_command, cmds)
+        assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+        cmds.drain()
+        time.sleep(2.0)
+        n = len(_decode_all(cmds.drain()))
+        assert n / 2.0 >= 500, f"legs/command at {n / 2.0:.0f} Hz"
+        sub.undeclare()
+        session.close()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+        assert proc.returncode == 130
+        assert not out.exists()          # an interrupted run leaves nothing half-written
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is not None
+
+
+def _try_open(ep):
+    from motioncue.transport import reachable
+
+    if not reachable(ep):
+        return None
+    return open_session("client", [ep])
+
+
+def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform):
+    from motioncue.fdm import resolve_scenario
+    from motioncue.pipeline import fly
+    from motioncue.service import fly_zenoh
+    from motioncue.washout import load_washout_config, make_washout
+
+    sc = resolve_scenario(None)
+    a = fly(sc, make_washout(load_washout_config(), 1 / 120), dsg, platform)
+    port = free_port()
+    b = fly_zenoh(sc, None, dsg, platform, lockstep=True, endpoint=f"tcp/127.0.0.1:{port}")
+    assert a.r_ctrl.shape == b.r_ctrl.shape and len(a.t) == len(b.t)
+    assert np.max(np.abs(a.r_ctrl - b.r_ctrl)) <= 1e-9
+    assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-9
+    assert np.max(np.abs(a.leg_target - b.leg_target)) <= 1e-9
+    assert not _procs_with(f"127.0.0.1:{port}")
