@@ -247,7 +247,11 @@ def test_fly_realtime_external_client_and_sigint(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
-    assert _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is not None
+        # the stages notice their supervisor is gone and stop; make sure, whatever happened
+        if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
+            for pid in _procs_with(f"127.0.0.1:{port}"):
+                os.kill(pid, signal.SIGKILL)
+            raise AssertionError("stage processes outlived `motioncue fly`")
 
 
 def _try_open(ep):

@@ -380,11 +380,12 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
 @main.command("router")
 @click.option("--listen", "listen", multiple=True, help="endpoint(s) to listen on (default tcp/127.0.0.1:7447)")
 @click.option("--zenoh-config", type=click.Path(dir_okay=False), default=None, help="zenohd-compatible JSON5 config")
-def router_cmd(listen, zenoh_config):
+@click.option("--exit-with-parent", is_flag=True, help="stop when the parent process dies (supervised runs)")
+def router_cmd(listen, zenoh_config, exit_with_parent):
     """Run a zenoh router (zenoh's own router core, in this Python process)."""
     from .nodes import run_router
 
-    sys.exit(run_router(list(listen) or None, zenoh_config))
+    sys.exit(run_router(list(listen) or None, zenoh_config, exit_with_parent))
 
 
 @main.command("stage")
@@ -402,13 +403,15 @@ def router_cmd(listen, zenoh_config):
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
 @click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
 @click.option("--sensor-noise-m", type=float, default=None, help="plant: leg sensor noise (1-sigma, m)")
+@click.option("--exit-with-parent", is_flag=True, help="stop (cleanly) when the parent process dies (supervised runs)")
 def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, dt_s,
-              config, platform, start, sensor_noise_m):
+              config, platform, start, sensor_noise_m, exit_with_parent):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     from .nodes import STAGES, NodeArgs
 
     extra = {"scenario": scenario, "duration": duration, "wait_ready": not no_wait_ready, "washout": washout_yaml,
-             "dt_s": dt_s, "config": config, "platform": platform, "start": start, "sensor_noise_m": sensor_noise_m}
+             "dt_s": dt_s, "config": config, "platform": platform, "start": start, "sensor_noise_m": sensor_noise_m,
+             "exit_with_parent": exit_with_parent}
     node = STAGES[name](NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
                                  lockstep=lockstep, extra=extra))
     sys.exit(node.run())
@@ -525,6 +528,33 @@ def estop_cmd(release, connect, rig):
             pub.put(wire.encode(wire.Estop(not release), i + 1, 0.0))
             _time.sleep(0.02)
     click.echo("e-stop released" if release else "e-stop engaged", err=True)
+
+
+@main.command("bench")
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@click.option("--quick", is_flag=True, help="shorter runs (a smoke test, not figures to quote)")
+def bench_cmd(as_json, quick):
+    """Measure speed in one run: JSBSim, pipeline, stages, zenoh hop, chain latency, 1 kHz loop, IK."""
+    from .bench import run_bench
+
+    r = run_bench(quick=quick)
+    if as_json:
+        click.echo(json.dumps(r))
+        return
+    click.echo(f"JSBSim bare            {r['jsbsim_steps_per_s']:10.0f} steps/s")
+    click.echo(f"pipeline (in-process)  {r['pipeline_steps_per_s']:10.0f} FDM steps/s "
+               f"({r['pipeline_vs_jsbsim']:.3f} of JSBSim, {r['pipeline_realtime_factor']:.1f}x real time)")
+    for k, v in r["stage_step_us"].items():
+        click.echo(f"  {k:20s} p50 {v['p50']:8.1f} us  p99 {v['p99']:8.1f} us")
+    click.echo(f"IK                     {r['ik_poses_per_s']:10.3g} poses/s; IK + clamp one pose p50 "
+               f"{r['ik_clamp_single_us']['p50']:.0f} us")
+    l = r["loop_1khz"]
+    click.echo(f"1 kHz loop alone       missed {l['missed']} of {l['periods']}, jitter p99 {l['jitter_p99_us']:.0f} us")
+    h, c = r["zenoh_hop_latency_us"], r["chain_latency_us"]
+    click.echo(f"zenoh hop              p50 {h['p50']:.0f} us  p99 {h['p99']:.0f} us")
+    click.echo(f"chain state->command   p50 {c['p50']:.0f} us  p99 {c['p99']:.0f} us")
+    click.echo(f"1 kHz loop in service  {r['loop_1khz_in_service']}")
+    click.echo(f"bench took {r['bench_wall_time_s']:.0f} s")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -67,6 +67,18 @@ class Node:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, lambda *_: self.stop.set())
+        if self.args.extra.get("exit_with_parent"):
+            import os
+
+            ppid = os.getppid()
+
+            def watch():
+                while not self.stop.wait(0.5):
+                    if os.getppid() != ppid:       # the supervisor died: stop like on SIGINT
+                        log(self.name, "supervisor gone: stopping")
+                        self.stop.set()
+
+            threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
     def publisher(self, key: str, express: bool = True, realtime: bool = True):
         z = _zenoh()
@@ -545,16 +557,21 @@ STAGES = {"fdm": FdmNode, "washout": WashoutNode, "kinematics": KinematicsNode, 
           "plant": PlantNode}
 
 
-def run_router(listen: list[str] | None, config_file: str | None = None) -> int:
+def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False) -> int:
     """A zenoh router in this process (zenoh's own router core); stops on SIGINT/SIGTERM."""
+    import os
+
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     session = open_session("router", None, listen, config_file)
     log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}")
+    ppid = os.getppid()
     try:
         while not stop.wait(0.2):
-            pass
+            if exit_with_parent and os.getppid() != ppid:
+                log("router", "supervisor gone: stopping")
+                break
     finally:
         session.close()
     return 0

@@ -61,7 +61,7 @@ class FlightResult:
 
 
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
-        max_duration_s: float | None = None) -> FlightResult:
+        max_duration_s: float | None = None, step_times: dict | None = None) -> FlightResult:
     """Fly ``scenario`` through every stage in one process, as fast as possible."""
     fdm = FlightDynamics(scenario)
     t0 = time.perf_counter()
@@ -93,6 +93,9 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
 
         bar = tqdm(total=round(duration, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
     tw = {"fdm": 0.0, "washout": 0.0, "kinematics": 0.0, "controller+plant": 0.0}
+    if step_times is not None:
+        for key in ("fdm", "washout", "kinematics", "control_period"):
+            step_times[key] = np.empty(n_est)
     k = 0
     j = 0
     clock = time.perf_counter
@@ -122,6 +125,11 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
             tw["washout"] += c2 - c1
             tw["kinematics"] += c3 - c2
             tw["controller+plant"] += c4 - c3
+            if step_times is not None:
+                step_times["fdm"][k] = c1 - c0
+                step_times["washout"][k] = c2 - c1
+                step_times["kinematics"][k] = c3 - c2
+                step_times["control_period"][k] = (c4 - c3) / max(n_ctrl, 1)
             t_arr[k] = s.t_s
             cols["pose_cmd"][k] = cr.pose_offset
             cols["pose_req"][k] = pose
@@ -141,6 +149,9 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
             bar.close()
         fdm.close()
     wall = time.perf_counter() - t0
+    if step_times is not None:
+        for key in list(step_times):
+            step_times[key] = step_times[key][:k]
     r_ctrl[:j] += pl.neutral_lengths_m
     return FlightResult(scenario=fdm.scenario, dt_fdm=dt, T_ctrl=T, t=t_arr[:k], pose_cmd=cols["pose_cmd"][:k],
                         pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],

@@ -49,7 +49,7 @@ class Supervisor:
         """Start a router unless one is reachable; returns True if this supervisor started it."""
         if reachable(self.endpoint):
             return False
-        self.procs["router"] = self._popen("router", ["router", "--listen", self.endpoint])
+        self.procs["router"] = self._popen("router", ["router", "--listen", self.endpoint, "--exit-with-parent"])
         t0 = time.monotonic()
         while time.monotonic() - t0 < wait_s:
             if reachable(self.endpoint):
@@ -60,13 +60,13 @@ class Supervisor:
         raise RuntimeError(f"the zenoh router did not come up on {self.endpoint}")
 
     def start_stage(self, name: str, extra: list[str] | None = None) -> None:
-        argv = ["stage", name, "--connect", self.endpoint, "--rig", self.rig, *(extra or [])]
+        argv = ["stage", name, "--connect", self.endpoint, "--rig", self.rig, "--exit-with-parent", *(extra or [])]
         self.args[name] = argv
         self.reported.discard(name)
         self.procs[name] = self._popen(name, argv)
 
     def restart(self, name: str) -> None:
-        self.start_stage(name, self.args[name][6:])
+        self.start_stage(name, self.args[name][7:])
 
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
         p = self.procs.get(name)

@@ -1,0 +1,258 @@
+"""``motioncue bench``: speed measured in one run, so that ratios hold on a noisy machine.
+
+Measures bare JSBSim, the whole in-process pipeline, per-stage step times, one zenoh hop
+between two processes, the chain latency from a published aircraft state to the matching
+leg command at an external subscriber, the 1 kHz loop's deadlines and jitter, and IK
+throughput. Everything on loopback (a router on a free port), bounded in time.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _pct(x) -> dict:
+    x = np.asarray(x, float) * 1e6
+    if not x.size:
+        return {"p50": None, "p99": None}
+    return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99))}
+
+
+def bench_jsbsim(scenario) -> float:
+    from .fdm import FlightDynamics
+
+    f = FlightDynamics(scenario)
+    f.reset()
+    fdm = f.fdm
+    n = 0
+    t0 = time.perf_counter()
+    while fdm.run() and n < 20000:
+        n += 1
+    dt = time.perf_counter() - t0
+    f.close()
+    return n / dt
+
+
+def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float]:
+    from .pipeline import fly
+    from .washout import load_washout_config, make_washout
+
+    times: dict = {}
+    res = fly(scenario, make_washout(load_washout_config(), 1 / 120), d, pl, step_times=times)
+    n = len(res.t)
+    return n / res.wall_time_s, {k: _pct(v) for k, v in times.items()}, res.wall_time_s
+
+
+def bench_ik(pl) -> tuple[float, dict]:
+    from .workspace import WorkspaceClamp
+
+    rng = np.random.default_rng(0)
+    P = pl.neutral_abs + rng.uniform(-1, 1, (1_000_000, 6)) * [0.01, 0.01, 0.02, 0.05, 0.05, 0.05]
+    pl.joints.lengths(P[:1000])
+    t0 = time.perf_counter()
+    pl.joints.lengths(P)
+    ik_rate = len(P) / (time.perf_counter() - t0)
+    clamp = WorkspaceClamp(pl, 1 / 120)
+    clamp.reset()
+    ts = []
+    for p in P[:3000] - pl.neutral_abs:
+        t = time.perf_counter()
+        clamp.step(p * 3.0)
+        ts.append(time.perf_counter() - t)
+    return ik_rate, _pct(ts)
+
+
+def bench_loop_1khz(d, pl, seconds: float = 10.0) -> dict:
+    """The controller's real-time 1 kHz loop (shaper + observer + controller + plant), alone."""
+    from .loop import ControlLoop
+
+    cl = ControlLoop(d, pl)
+    cl.reset(pl.neutral_lengths_m)
+    T = cl.T
+    target = pl.neutral_lengths_m
+    n = int(seconds / T)
+    late = np.empty(n)
+    t0 = time.perf_counter()
+    missed = 0
+    for k in range(1, n + 1):
+        deadline = t0 + k * T
+        now = time.perf_counter()
+        slack = deadline - now
+        if slack > 0:
+            time.sleep(slack)
+        t = time.perf_counter()
+        late[k - 1] = t - deadline
+        if t - deadline > T:
+            missed += 1
+        cl.step(target)
+    jit = np.abs(np.diff(late))
+    return {"missed": int(missed), "periods": n, "jitter_p99_us": float(np.percentile(jit, 99) * 1e6),
+            "lateness_p50_us": float(np.percentile(late, 50) * 1e6), "lateness_p99_us": float(np.percentile(late, 99) * 1e6)}
+
+
+_HOP_CHILD = r"""
+import sys, time
+sys.path.insert(0, {src!r})
+from motioncue.transport import open_session
+import zenoh
+s = open_session("client", [{ep!r}])
+pub = s.declare_publisher("bench/hop", congestion_control=zenoh.CongestionControl.BLOCK, express=True,
+                          priority=zenoh.Priority.REAL_TIME)
+t0 = time.monotonic()
+while not pub.matching_status.matching and time.monotonic() - t0 < 10: time.sleep(0.01)
+time.sleep(0.3)
+for i in range({n}):
+    pub.put(repr(time.time()).encode())
+    time.sleep(0.001)
+time.sleep(0.3)
+s.close()
+"""
+
+
+def bench_hop(ep: str, n: int = 3000) -> dict:
+    from .transport import open_session
+
+    src = str(Path(__file__).resolve().parents[1])
+    s = open_session("client", [ep])
+    sub = s.declare_subscriber("bench/hop", __import__("zenoh").handlers.FifoChannel(100000))
+    child = subprocess.Popen([sys.executable, "-c", _HOP_CHILD.format(src=src, ep=ep, n=n)])
+    lat = []
+    t0 = time.monotonic()
+    try:
+        while len(lat) < n and time.monotonic() - t0 < 30:
+            smp = sub.try_recv()
+            if smp is None:
+                time.sleep(0.0002)
+                continue
+            lat.append(time.time() - float(smp.payload.to_bytes()))
+    finally:
+        child.wait(timeout=30)
+        sub.undeclare()
+        s.close()
+    return _pct(lat[100:])
+
+
+def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None) -> tuple[dict, dict]:
+    """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival."""
+    from . import wire
+    from .fdm import FlightDynamics
+    from .service import wait_tokens
+    from .supervisor import Supervisor
+    from .transport import Keys, open_session
+    import zenoh
+
+    keys = Keys("bench")
+    sup = Supervisor(ep, "bench", log_dir=log_dir, quiet=log_dir is None)
+    lat = []
+    try:
+        for st in ("plant", "controller", "kinematics", "washout"):
+            sup.start_stage(st)
+        s = open_session("client", [ep])
+        wait_tokens(s, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
+        sub = s.declare_subscriber(keys.legs_command, zenoh.handlers.FifoChannel(1 << 20))
+        pub = s.declare_publisher(keys.aircraft_state, congestion_control=zenoh.CongestionControl.BLOCK,
+                                  express=True, priority=zenoh.Priority.REAL_TIME)
+        ready = False
+        t0 = time.monotonic()
+        while not ready and time.monotonic() - t0 < 60:
+            smp = sub.try_recv()
+            if smp is None:
+                time.sleep(0.002)
+                continue
+            ready = wire.decode(smp.payload.to_bytes())[1].mode == wire.Mode.READY
+        fdm = FlightDynamics(None)
+        fdm.reset()
+        sent: dict[int, float] = {}
+        got: dict[int, float] = {}
+        n = int(seconds * 120)
+        t_start = time.perf_counter()
+        k = 0
+        while k < n:
+            now = time.perf_counter()
+            if now >= t_start + k / 120.0:
+                st = fdm.step()
+                k += 1
+                msg = wire.AircraftState(st.f_pilot_body_mps2, st.omega_body_rad_s, st.omega_dot_body_rad_s2,
+                                         st.euler_rad, st.h_agl_m, st.vc_mps, st.on_ground)
+                sent[k] = time.perf_counter()
+                pub.put(wire.encode(msg, k, st.t_s))
+            while True:
+                smp = sub.try_recv()
+                if smp is None:
+                    break
+                try:
+                    c = wire.decode(smp.payload.to_bytes())[1]
+                except wire.WireError:
+                    continue
+                if c.target_seq not in got and c.target_seq in sent:
+                    got[c.target_seq] = time.perf_counter()
+            time.sleep(0.0002)
+        fdm.close()
+        for q, tg in got.items():
+            lat.append(tg - sent[q])
+        sub.undeclare()
+        pub.undeclare()
+        s.close()
+    finally:
+        sup.close()
+    loop = {}
+    if log_dir is not None:
+        txt = (Path(log_dir) / "controller.log").read_text(errors="replace")
+        m = re.search(r"lateness p50 (\d+) us p99 (\d+) us; body p50 (\d+) us p99 (\d+) us", txt)
+        m2 = re.search(r"(\d+) periods, (\d+) missed deadlines", txt)
+        if m:
+            loop = {"lateness_p50_us": float(m.group(1)), "lateness_p99_us": float(m.group(2)),
+                    "body_p50_us": float(m.group(3)), "body_p99_us": float(m.group(4))}
+        if m2:
+            loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)))
+    return _pct(lat[24:]), loop
+
+
+def run_bench(quick: bool = False) -> dict:
+    import platform as _platform
+    import tempfile
+
+    from .controller import design
+    from .fdm import resolve_scenario
+    from .geometry import load_platform
+    from .supervisor import Supervisor
+    from .transport import free_port
+
+    d = design()
+    pl = load_platform(model=d.model)
+    sc = resolve_scenario(None)
+    out: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
+                             "processor": _platform.processor() or _platform.machine()},
+                 "scenario": sc.name}
+    t_all = time.perf_counter()
+    js = bench_jsbsim(sc)
+    pipe, stages, wall = bench_pipeline(sc, d, pl)
+    out["jsbsim_steps_per_s"] = js
+    out["pipeline_steps_per_s"] = pipe
+    out["pipeline_vs_jsbsim"] = pipe / js
+    out["pipeline_realtime_factor"] = pipe / 120.0
+    out["stage_step_us"] = stages
+    ik, clamp_t = bench_ik(pl)
+    out["ik_poses_per_s"] = ik
+    out["ik_clamp_single_us"] = clamp_t
+    out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    sup = Supervisor(ep, "bench", quiet=True)
+    try:
+        sup.start_router()
+        out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000)
+        with tempfile.TemporaryDirectory() as tmp:
+            chain, loop_service = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp))
+        out["chain_latency_us"] = chain
+        out["loop_1khz_in_service"] = loop_service
+    finally:
+        sup.close()
+    out["bench_wall_time_s"] = time.perf_counter() - t_all
+    return out
