@@ -92,6 +92,7 @@ class Platform:
     leg_max_accel_mps2: float
     hold_gain: np.ndarray | None   # (6 x 6): static voltage per metre of leg deviation
     hold_voltage_limit_v: float
+    _kargs: dict | None = None                    # cached kernel arguments
     accel_voltage_map: np.ndarray | None = None   # (6 x 6) V per (m/s^2) of leg acceleration
     accel_voltage_v: float = float("inf")         # voltage budget for accelerating the legs
     guaranteed_accel_mps2: float = 0.0            # any leg-acceleration box this size fits the budget
@@ -149,8 +150,35 @@ class Platform:
         return np.abs((L - self.neutral_lengths_m) @ self.hold_gain.T).max(axis=1)
 
     def feasible(self, poses_abs: np.ndarray, with_margin: bool = True) -> np.ndarray:
-        c = self.check(poses_abs, with_margin)
-        return ~np.any(np.stack(list(c.values())), axis=0)
+        """True where every static limit holds (compiled kernel; equals ``check``, tested)."""
+        P = np.ascontiguousarray(np.atleast_2d(np.asarray(poses_abs, float)))
+        return self.limit_mask(P, with_margin) == 0
+
+    def limit_mask(self, P: np.ndarray, with_margin: bool = True, lengths_out: np.ndarray | None = None) -> np.ndarray:
+        """Bitmask per pose (kernels.LIM_*): stroke 1, joint angle 2, clearance 4, hold voltage 8, non-finite 16."""
+        from . import kernels as K
+
+        c = self.cfg
+        if self._kargs is None:
+            self._kargs = {}
+        args = self._kargs.get(with_margin)
+        if args is None:
+            lo, hi = self.stroke_bounds(with_margin)
+            am = np.deg2rad(c.joint_angle_margin_deg) if with_margin else 0.0
+            need = c.leg_diameter_m + (c.leg_clearance_margin_m if with_margin else 0.0)
+            lim = self.hold_voltage_limit_v if with_margin else self.hold_voltage_limit_v / c.hold_voltage_fraction
+            G = self.hold_gain if self.hold_gain is not None else np.zeros((6, 6))
+            args = (np.ascontiguousarray(self.joints.base_joints_m), np.ascontiguousarray(self.joints.platform_joints_m),
+                    np.ascontiguousarray(self.base_axes), np.ascontiguousarray(self.platform_axes), lo, hi,
+                    float(np.cos(np.deg2rad(c.base_joint_max_angle_deg) - am)),
+                    float(np.cos(np.deg2rad(c.platform_joint_max_angle_deg) - am)), need,
+                    np.ascontiguousarray(self.neutral_lengths_m), self.hold_gain is not None, np.ascontiguousarray(G),
+                    float(lim))
+            self._kargs[with_margin] = args
+        out = np.empty(len(P), np.int64)
+        L = np.empty((len(P), 6)) if lengths_out is None else lengths_out
+        K.check_poses(P, *args, out, L)
+        return out
 
     def geometry_json(self) -> dict:
         c = self.cfg

@@ -283,3 +283,90 @@ def plant_step(x, xn, y, Phi, Gam, H, u):
         for j in range(n):
             s += H[i, j] * x[j]
         y[i] = s
+
+
+# ---------------------------------------------------------------------------- workspace
+LIM_STROKE, LIM_JOINT, LIM_CLEARANCE, LIM_HOLD, LIM_NONFINITE = 1, 2, 4, 8, 16
+
+
+@njit(cache=True)
+def _seg_dist(p0, p1, q0, q1) -> float:
+    d1x, d1y, d1z = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    d2x, d2y, d2z = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
+    rx, ry, rz = p0[0] - q0[0], p0[1] - q0[1], p0[2] - q0[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    den = a * e - b * b
+    s = 0.0
+    if den > 1e-15:
+        s = (b * f - c * e) / den
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    t = (b * s + f) / e
+    if t < 0.0:
+        t = 0.0
+        s = -c / a
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    elif t > 1.0:
+        t = 1.0
+        s = (b - c) / a
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    dx = (p0[0] + d1x * s) - (q0[0] + d2x * t)
+    dy = (p0[1] + d1y * s) - (q0[1] + d2y * t)
+    dz = (p0[2] + d1z * s) - (q0[2] + d2z * t)
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, Ln, use_hold, G, hold_lim, out, L):
+    """Bitmask of violated static limits for absolute poses P (N, 6); leg lengths into L (N, 6)."""
+    N = P.shape[0]
+    top = np.empty((6, 3))
+    for n in range(N):
+        mask = 0
+        ok = True
+        for k in range(6):
+            if not math.isfinite(P[n, k]):
+                ok = False
+        if not ok:
+            out[n] = LIM_NONFINITE
+            for i in range(6):
+                L[n, i] = np.nan
+            continue
+        x, y, z, r, p, w = P[n, 0], P[n, 1], P[n, 2], P[n, 3], P[n, 4], P[n, 5]
+        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+        R00, R01, R02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+        R10, R11, R12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+        R20, R21, R22 = -sp, cp * sr, cp * cr
+        for i in range(6):
+            mx, my, mz = Mj[i, 0], Mj[i, 1], Mj[i, 2]
+            top[i, 0] = x + R00 * mx + R01 * my + R02 * mz
+            top[i, 1] = y + R10 * mx + R11 * my + R12 * mz
+            top[i, 2] = z + R20 * mx + R21 * my + R22 * mz
+            vx, vy, vz = top[i, 0] - F[i, 0], top[i, 1] - F[i, 1], top[i, 2] - F[i, 2]
+            l = math.sqrt(vx * vx + vy * vy + vz * vz)
+            L[n, i] = l
+            if l < lo or l > hi:
+                mask |= LIM_STROKE
+            nx, ny, nz = vx / l, vy / l, vz / l
+            if nx * base_axes[i, 0] + ny * base_axes[i, 1] + nz * base_axes[i, 2] < cos_b:
+                mask |= LIM_JOINT
+            ax = R00 * platform_axes[i, 0] + R01 * platform_axes[i, 1] + R02 * platform_axes[i, 2]
+            ay = R10 * platform_axes[i, 0] + R11 * platform_axes[i, 1] + R12 * platform_axes[i, 2]
+            az = R20 * platform_axes[i, 0] + R21 * platform_axes[i, 1] + R22 * platform_axes[i, 2]
+            if nx * ax + ny * ay + nz * az < cos_p:
+                mask |= LIM_JOINT
+        for i in range(6):
+            for j in range(i + 1, 6):
+                if _seg_dist(F[i], top[i], F[j], top[j]) < need:
+                    mask |= LIM_CLEARANCE
+        if use_hold:
+            for i in range(6):
+                s = 0.0
+                for j in range(6):
+                    s += G[i, j] * (L[n, j] - Ln[j])
+                if abs(s) > hold_lim:
+                    mask |= LIM_HOLD
+        out[n] = mask

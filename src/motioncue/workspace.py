@@ -21,6 +21,7 @@ import numpy as np
 from .geometry import Platform
 
 _GRID = np.linspace(0.0, 1.0, 17)
+_BITS = ((1, "stroke"), (2, "joint_angle"), (4, "leg_clearance"), (8, "hold_voltage"))
 
 
 @dataclass
@@ -59,7 +60,7 @@ class WorkspaceClamp:
         d = end - start
         for _ in range(3):
             ts = lo + (hi - lo) * _GRID
-            good = ok(start[None] + ts[:, None] * d[None])
+            good = ok(np.ascontiguousarray(start[None] + ts[:, None] * d[None]))
             if good[-1]:
                 return ts[-1], start + ts[-1] * d
             bad = np.flatnonzero(~good)
@@ -83,10 +84,10 @@ class WorkspaceClamp:
             acted.append("box")
         req = clipped
         neutral = pl.neutral_abs
-        checks = pl.check((neutral + req)[None])
+        mask = int(pl.limit_mask((neutral + req)[None])[0])
         scale = 1.0
-        if any(v[0] for k, v in checks.items() if k != "nonfinite"):
-            acted += [k for k, v in checks.items() if v[0] and k != "nonfinite"]
+        if mask:
+            acted += [name for bit, name in _BITS if mask & bit]
             scale, req = self._largest_feasible(np.zeros(6), req, lambda P: pl.feasible(neutral + P))
         return req, acted, float(scale)
 
@@ -100,8 +101,9 @@ class WorkspaceClamp:
         prev_L = self.prev_L
 
         def speed_ok(P):
-            L = pl.joints.lengths(neutral + P)
-            return np.all(np.abs(L - prev_L) <= vstep, axis=1) & pl.feasible(neutral + P)
+            L = np.empty((len(P), 6))
+            ok = pl.limit_mask(np.ascontiguousarray(neutral + P), lengths_out=L) == 0
+            return np.all(np.abs(L - prev_L) <= vstep, axis=1) & ok
 
         L = pl.joints.lengths((neutral + req)[None])[0]
         if np.any(np.abs(L - prev_L) > vstep):
