@@ -100,26 +100,31 @@ KINEMATIC_LIMITS = ("nonfinite", "stroke", "joint_angle", "leg_clearance")
 POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
 
-def _read_poses_csv(path: str) -> np.ndarray:
+def _read_csv_columns(path: str, columns: tuple[str, ...], what: str) -> np.ndarray:
+    """Numeric columns of a CSV with a header row; errors name the file, row and column."""
     p = Path(path)
     try:
         with p.open(newline="") as f:
             rows = list(csv.DictReader(f))
     except FileNotFoundError:
-        raise MotioncueError(f"poses file not found: {p}") from None
+        raise MotioncueError(f"{what} file not found: {p}") from None
     if not rows:
-        raise MotioncueError(f"{p}: no pose rows (expected header {','.join(POSE_COLUMNS)})")
-    missing = [c for c in POSE_COLUMNS if c not in rows[0]]
+        raise MotioncueError(f"{p}: no data rows (expected header {','.join(columns)})")
+    missing = [c for c in columns if c not in rows[0]]
     if missing:
-        raise MotioncueError(f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(POSE_COLUMNS)})")
-    out = np.empty((len(rows), 6))
+        raise MotioncueError(f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(columns)})")
+    out = np.empty((len(rows), len(columns)))
     for i, row in enumerate(rows):
-        for j, c in enumerate(POSE_COLUMNS):
+        for j, c in enumerate(columns):
             try:
                 out[i, j] = float(row[c])
             except (TypeError, ValueError):
                 raise MotioncueError(f"{p}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
     return out
+
+
+def _read_poses_csv(path: str) -> np.ndarray:
+    return _read_csv_columns(path, POSE_COLUMNS, "poses")
 
 
 @main.command("ik")
@@ -266,23 +271,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
 
     cfg = _washout_cfg(washout_yaml)
     p = Path(input_csv)
-    try:
-        with p.open(newline="") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise MotioncueError(f"input file not found: {p}") from None
-    if not rows:
-        raise MotioncueError(f"{p}: no data rows (expected header {','.join(WASHOUT_IN)})")
-    missing = [c for c in WASHOUT_IN if c not in rows[0]]
-    if missing:
-        raise MotioncueError(f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(WASHOUT_IN)})")
-    data = np.empty((len(rows), 7))
-    for i, row in enumerate(rows):
-        for j, c in enumerate(WASHOUT_IN):
-            try:
-                data[i, j] = float(row[c])
-            except (TypeError, ValueError):
-                raise MotioncueError(f"{p}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
+    data = _read_csv_columns(input_csv, WASHOUT_IN, "input")
     if not np.all(np.isfinite(data)):
         i, j = np.argwhere(~np.isfinite(data))[0]
         raise MotioncueError(f"{p}: row {i + 2}, column {WASHOUT_IN[j]}: non-finite value")
