@@ -277,3 +277,58 @@ def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, plat
     assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-9
     assert np.max(np.abs(a.leg_target - b.leg_target)) <= 1e-9
     assert not _procs_with(f"127.0.0.1:{port}")
+
+
+def test_listen_command_prints_the_contract_fields(service):
+    assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 60.0)
+    out = subprocess.run([sys.executable, "-m", "motioncue.cli", "listen", "legs/command", "--json", "--count", "50",
+                          "--duration", "20", "--connect", service["ep"]], capture_output=True, text=True, timeout=60)
+    lines = [json.loads(l) for l in out.stdout.splitlines() if l.strip()]
+    assert len(lines) == 50, out.stderr
+    for d in lines:
+        for k in ("seq", "t_s", "wall_time_s", "lengths_m", "voltages_v"):
+            assert k in d
+        assert len(d["lengths_m"]) == 6 and len(d["voltages_v"]) == 6
+    assert all(b["seq"] > a["seq"] for a, b in zip(lines, lines[1:]))
+
+
+def test_example_subscriber_decodes_by_the_documented_layout(service):
+    ex = Path(__file__).resolve().parents[1] / "examples" / "leg_command_subscriber.py"
+    src = ex.read_text()
+    assert "import motioncue" not in src and "from motioncue" not in src
+    out = subprocess.run([sys.executable, str(ex), "--connect", service["ep"], "--count", "20", "--timeout", "20"],
+                         capture_output=True, text=True, timeout=60)
+    lines = [json.loads(l) for l in out.stdout.splitlines() if l.startswith("{")]
+    assert len(lines) == 20, out.stderr
+    assert all(len(d["voltages_v"]) == 6 and max(abs(v) for v in d["voltages_v"]) <= 12.0 for d in lines)
+
+
+def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue.cli", "up", "--connect", ep], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    try:
+        session = _wait(lambda: _try_open(ep), 30.0)
+        assert session is not None
+        cmds = Fifo()
+        sub = session.declare_subscriber(KEYS.legs_command, cmds)
+        assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+        proc.send_signal(signal.SIGINT)
+        modes = set()
+        t0 = time.monotonic()
+        while proc.poll() is None and time.monotonic() - t0 < 60:
+            modes |= {p.mode for _, p in _decode_all(cmds.drain())}
+            time.sleep(0.05)
+        assert proc.returncode is not None
+        assert wire.Mode.PARKING in modes or wire.Mode.PARKED in modes
+        sub.undeclare()
+        session.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
+            for pid in _procs_with(f"127.0.0.1:{port}"):
+                os.kill(pid, signal.SIGKILL)
+            raise AssertionError("stage processes outlived `motioncue up`")
