@@ -370,11 +370,25 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
 @click.option("--listen", "listen", multiple=True, help="endpoint(s) to listen on (default tcp/127.0.0.1:7447)")
 @click.option("--zenoh-config", type=click.Path(dir_okay=False), default=None, help="zenohd-compatible JSON5 config")
 @click.option("--exit-with-parent", is_flag=True, help="stop when the parent process dies (supervised runs)")
-def router_cmd(listen, zenoh_config, exit_with_parent):
+@click.option("--secure", is_flag=True, help="refuse unauthenticated sessions; only the controller may put leg commands")
+@click.option("--credentials", type=click.Path(dir_okay=False), default=None,
+              help="with --secure: user:password dictionary file")
+@click.option("--controller-user", "controller_users", multiple=True, default=("controller",), show_default=True,
+              help="with --secure: the user(s) allowed to put on motioncue/*/legs/command")
+def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, controller_users):
     """Run a zenoh router (zenoh's own router core, in this Python process)."""
     from .nodes import run_router
 
-    sys.exit(run_router(list(listen) or None, zenoh_config, exit_with_parent))
+    if secure and not credentials:
+        _fail("--secure needs --credentials FILE (user:password lines)")
+    if credentials and not secure:
+        _fail("--credentials only applies with --secure")
+    if secure:
+        from .security import access_control, read_users
+
+        access_control(read_users(credentials), tuple(controller_users))   # validate before opening
+    sys.exit(run_router(list(listen) or None, zenoh_config, exit_with_parent,
+                        credentials if secure else None, tuple(controller_users)))
 
 
 @main.command("stage")
@@ -393,16 +407,22 @@ def router_cmd(listen, zenoh_config, exit_with_parent):
 @click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
 @click.option("--sensor-noise-m", type=float, default=None, help="plant: leg sensor noise (1-sigma, m)")
 @click.option("--exit-with-parent", is_flag=True, help="stop (cleanly) when the parent process dies (supervised runs)")
+@click.option("--user", default=None, help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")
+@click.option("--password-file", type=click.Path(dir_okay=False), default=None,
+              help="file holding the zenoh password; or MOTIONCUE_ZENOH_PASSWORD")
 def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, dt_s,
-              config, platform, start, sensor_noise_m, exit_with_parent):
+              config, platform, start, sensor_noise_m, exit_with_parent, user, password_file):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     from .nodes import STAGES, NodeArgs
 
     extra = {"scenario": scenario, "duration": duration, "wait_ready": not no_wait_ready, "washout": washout_yaml,
              "dt_s": dt_s, "config": config, "platform": platform, "start": start, "sensor_noise_m": sensor_noise_m,
              "exit_with_parent": exit_with_parent}
+    from .security import credentials_from
+
+    user, password = credentials_from(user, password_file)
     node = STAGES[name](NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
-                                 lockstep=lockstep, extra=extra))
+                                 lockstep=lockstep, extra=extra, user=user, password=password))
     sys.exit(node.run())
 
 
@@ -460,19 +480,25 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
 @click.option("--duration", type=float, default=None, help="stop after S seconds")
 @click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
 @click.option("--rig", default="sim", show_default=True)
-def listen_cmd(key, as_json, count, duration, connect, rig):
+@click.option("--user", default=None, help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")
+@click.option("--password-file", type=click.Path(dir_okay=False), default=None, help="file holding the zenoh password")
+def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file):
     """Decode and print samples of KEY (full key, or a suffix such as legs/command)."""
     import time as _time
 
     from . import wire
     from .transport import Fifo, Keys, open_session
 
+    from .security import credentials_from
+
+    user, password = credentials_from(user, password_file)
     k = Keys(rig).resolve(key)
     fifo = Fifo()
     n = 0
     bad = 0
     t0 = _time.monotonic()
-    with open_session("client", list(connect) or None) as session:
+    auth = {"user": user, "password": password} if user else {}
+    with open_session("client", list(connect) or None, **auth) as session:
         sub = session.declare_subscriber(k, fifo)
         try:
             while (count is None or n < count) and (duration is None or _time.monotonic() - t0 < duration):

@@ -48,6 +48,8 @@ class NodeArgs:
     config_file: str | None = None
     lockstep: bool = False
     extra: dict = field(default_factory=dict)
+    user: str | None = None
+    password: str | None = None
 
 
 class Node:
@@ -119,7 +121,8 @@ class Node:
     def run(self) -> int:
         self._install_signals()
         try:
-            self.session = open_session("client", self.args.connect, None, self.args.config_file)
+            auth = {"user": self.args.user, "password": self.args.password} if self.args.user else {}
+            self.session = open_session("client", self.args.connect, None, self.args.config_file, **auth)
         except Exception as exc:  # noqa: BLE001 - zenoh errors are not MotioncueErrors
             log(self.name, f"cannot open a zenoh session: {exc}")
             return 3
@@ -557,15 +560,21 @@ STAGES = {"fdm": FdmNode, "washout": WashoutNode, "kinematics": KinematicsNode, 
           "plant": PlantNode}
 
 
-def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False) -> int:
+def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False,
+               credentials: str | None = None, controller_users: tuple[str, ...] = ("controller",)) -> int:
     """A zenoh router in this process (zenoh's own router core); stops on SIGINT/SIGTERM."""
     import os
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_session("router", None, listen, config_file)
-    log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}")
+    auth = {}
+    if credentials is not None:
+        from .security import access_control, read_users
+
+        auth = {"credentials_file": credentials, "acl": access_control(read_users(credentials), controller_users)}
+    session = open_session("router", None, listen, config_file, **auth)
+    log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}" + (" (secured: usrpwd + ACL)" if auth else ""))
     ppid = os.getppid()
     try:
         while not stop.wait(0.2):

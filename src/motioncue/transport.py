@@ -80,7 +80,8 @@ class Keys:
 
 
 def session_config(mode: str | None = "client", connect: list[str] | None = None, listen: list[str] | None = None,
-                   config_file: str | Path | None = None):
+                   config_file: str | Path | None = None, user: str | None = None, password: str | None = None,
+                   credentials_file: str | Path | None = None, acl: dict | None = None):
     """A zenoh Config with multicast scouting and gossip forced off.
 
     Without ``config_file``: ``mode`` with the loopback defaults (a router listens on
@@ -111,14 +112,22 @@ def session_config(mode: str | None = "client", connect: list[str] | None = None
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     if listen is not None:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if user is not None:
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
+    if credentials_file is not None:
+        conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(credentials_file)))
+    if acl is not None:
+        conf.insert_json5("access_control", json.dumps(acl))
     return conf
 
 
 def open_session(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
-                 config_file: str | Path | None = None):
+                 config_file: str | Path | None = None, **auth):
+    """Open a session (``auth``: user, password, credentials_file, acl; see :func:`session_config`)."""
     import zenoh
 
-    return zenoh.open(session_config(mode, connect, listen, config_file))
+    return zenoh.open(session_config(mode, connect, listen, config_file, **auth))
 
 
 def endpoint_hostport(endpoint: str) -> tuple[str, int]:
