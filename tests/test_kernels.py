@@ -22,3 +22,58 @@ def test_compiled_loop_equals_numpy_loop(dsg, platform, kw):
         assert np.allclose(ua, ub, rtol=0, atol=1e-9), k
     assert np.allclose(a.plant.x, b.plant.x, rtol=1e-9, atol=1e-12)
     assert np.allclose(a.r, b.r, rtol=0, atol=1e-12)
+
+
+def test_compiled_washout_equals_numpy_washout():
+    from motioncue.config import config_dir
+    from motioncue.washout import load_washout_config
+    from motioncue.washout.classical import ClassicalWashout
+
+    rng = np.random.default_rng(9)
+    for name in ("classical.yaml", "transport.yaml"):
+        cfg = load_washout_config(config_dir() / "washout" / name)
+        a, b = ClassicalWashout(cfg, 1 / 120, compiled=False), ClassicalWashout(cfg, 1 / 120, compiled=True)
+        for k in range(3000):
+            f = np.array([2.0 * np.sin(k / 50), rng.normal(0, 0.5), -9.8 + rng.normal(0, 1)])
+            w = rng.normal(0, 0.2, 3)
+            if k % 700 == 5:
+                f[1] = np.nan
+            pa, pb = a.step(f, w).copy(), b.step(f, w).copy()
+            assert np.allclose(pa, pb, rtol=0, atol=1e-12), (name, k)
+        assert a.nonfinite_inputs == b.nonfinite_inputs > 0
+
+
+def test_fused_periods_equal_single_steps(dsg, platform):
+    a = ControlLoop(dsg, platform, compiled=False)
+    b = ControlLoop(dsg, platform, compiled=True)
+    for lp in (a, b):
+        lp.reset(platform.neutral_lengths_m)
+    rng = np.random.default_rng(2)
+    ra, ua, la = (np.zeros((5000, 6)) for _ in range(3))
+    rb, ub, lb = (np.zeros((5000, 6)) for _ in range(3))
+    j = 0
+    while j < 4990:
+        n = int(rng.integers(1, 10))
+        target = platform.neutral_lengths_m + rng.uniform(-0.005, 0.005, 6)
+        a.run_periods(target, n, ra, ua, la, j)
+        b.run_periods(target, n, rb, ub, lb, j)
+        j += n
+    assert np.allclose(ra, rb, rtol=0, atol=1e-12)
+    assert np.allclose(ua, ub, rtol=0, atol=1e-9)
+    assert np.allclose(la, lb, rtol=0, atol=1e-12)
+
+
+def test_compiled_clamp_equals_numpy_clamp(platform):
+    from motioncue.workspace import WorkspaceClamp
+
+    a, b = WorkspaceClamp(platform, 1 / 120, compiled=False), WorkspaceClamp(platform, 1 / 120, compiled=True)
+    a.reset()
+    b.reset()
+    rng = np.random.default_rng(4)
+    for k in range(1500):
+        req = rng.normal(0, 1, 6) * [0.02, 0.02, 0.1, 0.2, 0.2, 0.2] * (3.0 if k % 7 == 0 else 1.0)
+        if k % 97 == 0:
+            req[2] = np.nan
+        ra, rb = a.step(req), b.step(req)
+        assert ra.limits == rb.limits
+        assert np.array_equal(ra.pose_offset, rb.pose_offset) and np.array_equal(ra.lengths_m, rb.lengths_m)

@@ -370,3 +370,246 @@ def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, 
                 if abs(s) > hold_lim:
                     mask |= LIM_HOLD
         out[n] = mask
+
+
+# ---------------------------------------------------------------------------- washout
+@njit(cache=True, inline="always")
+def _lin_step(x, xn, Ad, Bd, C, D, u, y):
+    n = x.shape[0]
+    m = u.shape[0]
+    for i in range(y.shape[0]):
+        s = 0.0
+        for j in range(n):
+            s += C[i, j] * x[j]
+        for j in range(m):
+            s += D[i, j] * u[j]
+        y[i] = s
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += Ad[i, j] * x[j]
+        for j in range(m):
+            s += Bd[i, j] * u[j]
+        xn[i] = s
+    for i in range(n):
+        x[i] = xn[i]
+
+
+@njit(cache=True)
+def washout_step(fb, wb, last_f, last_w, pose, tilt, g, t_gain, t_lim, r_gain, r_lim, tilt_on, tilt_rate, tilt_lim,
+                 tx, txn, tA, tB, tC, tD, lx, lxn, lA, lB, lC, lD, rx, rxn, rA, rB, rC, rD, work):
+    """One classical-washout period (mirrors ClassicalWashout.step); returns the count of non-finite inputs."""
+    bad = 0
+    ok = math.isfinite(fb[0]) and math.isfinite(fb[1]) and math.isfinite(fb[2])
+    if ok:
+        last_f[0], last_f[1], last_f[2] = fb[0], fb[1], fb[2]
+    else:
+        bad += 1
+    ok = math.isfinite(wb[0]) and math.isfinite(wb[1]) and math.isfinite(wb[2])
+    if ok:
+        last_w[0], last_w[1], last_w[2] = wb[0], wb[1], wb[2]
+    else:
+        bad += 1
+    f0, f1, f2 = last_f[0], -last_f[1], -last_f[2]
+    w0, w1, w2 = last_w[0], -last_w[1], -last_w[2]
+    df = work[0:3]
+    df[0], df[1], df[2] = f0, f1, f2 - g
+    for i in range(3):
+        v = df[i] * t_gain[i]
+        df[i] = t_lim[i] if v > t_lim[i] else (-t_lim[i] if v < -t_lim[i] else v)
+    roll, pitch, yaw = pose[3], pose[4], pose[5]
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    u0, u1, u2 = df[0], df[1], df[2] + g
+    a = work[3:6]
+    a[0] = (cy * cp) * u0 + (cy * sp * sr - sy * cr) * u1 + (cy * sp * cr + sy * sr) * u2
+    a[1] = (sy * cp) * u0 + (sy * sp * sr + cy * cr) * u1 + (sy * sp * cr - cy * sr) * u2
+    a[2] = (-sp) * u0 + (cp * sr) * u1 + (cp * cr) * u2 - g
+    xyz = work[6:9]
+    _lin_step(tx, txn, tA, tB, tC, tD, a, xyz)
+    if tilt_on:
+        flp = work[9:11]
+        _lin_step(lx, lxn, lA, lB, lC, lD, df[0:2], flp)
+        smax = math.sin(tilt_lim)
+        s0 = flp[0] / g
+        s1 = flp[1] / g
+        s0 = smax if s0 > smax else (-smax if s0 < -smax else s0)
+        s1 = smax if s1 > smax else (-smax if s1 < -smax else s1)
+        tr = math.asin(s1)
+        tp = -math.asin(s0)
+        d0 = tr - tilt[0]
+        d1 = tp - tilt[1]
+        d0 = tilt_rate if d0 > tilt_rate else (-tilt_rate if d0 < -tilt_rate else d0)
+        d1 = tilt_rate if d1 > tilt_rate else (-tilt_rate if d1 < -tilt_rate else d1)
+        tilt[0] += d0
+        tilt[1] += d1
+        for i in range(2):
+            tilt[i] = tilt_lim if tilt[i] > tilt_lim else (-tilt_lim if tilt[i] < -tilt_lim else tilt[i])
+    ws = work[11:14]
+    ws[0], ws[1], ws[2] = w0 * r_gain[0], w1 * r_gain[1], w2 * r_gain[2]
+    for i in range(3):
+        ws[i] = r_lim[i] if ws[i] > r_lim[i] else (-r_lim[i] if ws[i] < -r_lim[i] else ws[i])
+    tp_ = math.tan(pitch)
+    e = work[14:17]
+    e[0] = ws[0] + sr * tp_ * ws[1] + cr * tp_ * ws[2]
+    e[1] = cr * ws[1] - sr * ws[2]
+    e[2] = (sr / cp) * ws[1] + (cr / cp) * ws[2]
+    beta = work[17:20]
+    _lin_step(rx, rxn, rA, rB, rC, rD, e, beta)
+    pose[0], pose[1], pose[2] = xyz[0], xyz[1], xyz[2]
+    pose[3] = beta[0] + tilt[0]
+    pose[4] = beta[1] + tilt[1]
+    pose[5] = beta[2]
+    return bad
+
+
+# ---------------------------------------------------------------------------- fused loop
+@njit(cache=True)
+def run_periods(n, target_dev, neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work,
+                plant_state, plant_mats, u, r_out, E, r_log, u_log, l_log, j0):
+    """``n`` control periods on one leg target: shaper, observer, controller, plant, with logging.
+
+    Same operations as ControlLoop.step (compiled path) called ``n`` times; row j0 + k of the
+    logs receives the shaped reference (lengths), the voltages and the plant's leg lengths.
+    """
+    r, rd, rdd, v, ds, tmp = sh_state
+    x, xp, inn = obs_state
+    Phi, Gam, H, L = obs_mats
+    cu, u_raw, z = ctrl_state
+    xr, qv, t6 = ctrl_work
+    px, pxn, py = plant_state
+    m = u.shape[0]
+    sat = False
+    for k in range(n):
+        shaper_step(r, rd, rdd, target_dev, v, ds, tmp, *sh_args)
+        for i in range(r.shape[0]):
+            r_out[i] = r[i]
+        observer_step(x, xp, inn, Phi, Gam, H, L, py, u)
+        sat = controller_step(cu, u_raw, z, x, r_out, rd, rdd, *ctrl_args, xr, qv, t6)
+        for i in range(m):
+            u[i] = cu[i]
+        plant_step(px, pxn, py, plant_mats[0], plant_mats[1], plant_mats[2], u)
+        row = j0 + k
+        for i in range(r.shape[0]):
+            r_log[row, i] = r[i] + neutral[i]
+            s = 0.0
+            for jj in range(px.shape[0]):
+                s += E[i, jj] * px[jj]
+            l_log[row, i] = neutral[i] + s
+        for i in range(m):
+            u_log[row, i] = u[i]
+    return sat
+
+
+# ---------------------------------------------------------------------------- clamp
+@njit(cache=True)
+def _ok_one(P, chk, L_row, prev_L, vstep, speed):
+    out = np.empty(1, np.int64)
+    check_poses(P, chk[0], chk[1], chk[2], chk[3], chk[4], chk[5], chk[6], chk[7], chk[8], chk[9], chk[10],
+                chk[11], chk[12], out, L_row)
+    if out[0] != 0:
+        return False
+    if speed:
+        for i in range(6):
+            if abs(L_row[0, i] - prev_L[i]) > vstep:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _largest(start, end, neutral, grid, chk, prev_L, vstep, speed, result, P, L_row):
+    """Mirror of WorkspaceClamp._largest_feasible: 3 grid refinements; result <- start + t (end - start)."""
+    lo, hi = 0.0, 1.0
+    ng = grid.shape[0]
+    good = np.empty(ng, np.bool_)
+    for _ in range(3):
+        for g in range(ng):
+            t = lo + (hi - lo) * grid[g]
+            for i in range(6):
+                P[0, i] = neutral[i] + (start[i] + t * (end[i] - start[i]))
+            good[g] = _ok_one(P, chk, L_row, prev_L, vstep, speed)
+        if good[ng - 1]:
+            t = lo + (hi - lo) * grid[ng - 1]
+            for i in range(6):
+                result[i] = start[i] + t * (end[i] - start[i])
+            return t
+        first_bad = ng - 1
+        for g in range(ng):
+            if not good[g]:
+                first_bad = g
+                break
+        k = first_bad - 1 if first_bad > 0 else 0
+        if not good[k]:
+            for i in range(6):
+                result[i] = start[i] + lo * (end[i] - start[i])
+            return lo
+        t_k = lo + (hi - lo) * grid[k]
+        t_k1 = lo + (hi - lo) * grid[k + 1]
+        lo, hi = t_k, t_k1
+    for i in range(6):
+        result[i] = start[i] + lo * (end[i] - start[i])
+    return lo
+
+
+@njit(cache=True)
+def _lengths_one(P, F, Mj, out):
+    """Joints.lengths for one absolute pose (same operation order as the numpy version)."""
+    x, y, z, r, p, w = P[0], P[1], P[2], P[3], P[4], P[5]
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+    for i in range(6):
+        mx, my = Mj[i, 0], Mj[i, 1]
+        vx = x + (cy * cp) * mx + (cy * sp * sr - sy * cr) * my - F[i, 0]
+        vy = y + (sy * cp) * mx + (sy * sp * sr + cy * cr) * my - F[i, 1]
+        vz = z + (-sp) * mx + (cp * sr) * my
+        out[i] = math.sqrt(vx * vx + vy * vy + vz * vz)
+
+
+@njit(cache=True)
+def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, out_L, P, L_row, req, res, zeros6,
+               Pabs):
+    """WorkspaceClamp.step in one call: returns (limit bits in wire.LIMIT_BITS order, static scale)."""
+    bits = 0
+    finite = True
+    for i in range(6):
+        if not math.isfinite(req_in[i]):
+            finite = False
+    for i in range(6):
+        req[i] = req_in[i] if finite else prev[i]
+    if not finite:
+        bits |= 1
+    changed = False
+    for i in range(6):
+        c = box[i] if req[i] > box[i] else (-box[i] if req[i] < -box[i] else req[i])
+        if c != req[i]:
+            changed = True
+        req[i] = c
+    if changed:
+        bits |= 2
+    for i in range(6):
+        P[0, i] = neutral[i] + req[i]
+    out = np.empty(1, np.int64)
+    check_poses(P, chk[0], chk[1], chk[2], chk[3], chk[4], chk[5], chk[6], chk[7], chk[8], chk[9], chk[10],
+                chk[11], chk[12], out, L_row)
+    mask = out[0]
+    scale = 1.0
+    if mask:
+        bits |= (mask & 15) << 2
+        scale = _largest(zeros6, req, neutral, grid, chk, prev_L, vstep, False, res, P, L_row)
+        for i in range(6):
+            req[i] = res[i]
+    for i in range(6):
+        Pabs[i] = neutral[i] + req[i]
+    _lengths_one(Pabs, chk[0], chk[1], out_L)
+    fast = False
+    for i in range(6):
+        if abs(out_L[i] - prev_L[i]) > vstep:
+            fast = True
+    if fast:
+        bits |= 64
+        _largest(prev, req, neutral, grid, chk, prev_L, vstep, True, res, P, L_row)
+        for i in range(6):
+            req[i] = res[i]
+            Pabs[i] = neutral[i] + req[i]
+        _lengths_one(Pabs, chk[0], chk[1], out_L)
+    for i in range(6):
+        out_pose[i] = req[i]
+    return bits, scale

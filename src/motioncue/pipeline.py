@@ -111,15 +111,10 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
             cr = clamp.step(pose)
             c3 = clock()
             # controller periods covering this FDM period
-            n_ctrl = int(round((s.t_s + dt) / T)) - j
-            for _ in range(max(n_ctrl, 0)):
-                if j >= m_est:
-                    break
-                u = loop.step(cr.lengths_m)
-                r_ctrl[j] = loop.r
-                u_ctrl[j] = u
-                l_ctrl[j] = loop.plant.leg_lengths_m
-                j += 1
+            n_ctrl = min(max(int(round((s.t_s + dt) / T)) - j, 0), m_est - j)
+            if n_ctrl:
+                loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j)
+                j += n_ctrl
             c4 = clock()
             tw["fdm"] += c1 - c0
             tw["washout"] += c2 - c1
@@ -152,7 +147,6 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     if step_times is not None:
         for key in list(step_times):
             step_times[key] = step_times[key][:k]
-    r_ctrl[:j] += pl.neutral_lengths_m
     return FlightResult(scenario=fdm.scenario, dt_fdm=dt, T_ctrl=T, t=t_arr[:k], pose_cmd=cols["pose_cmd"][:k],
                         pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
                         leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],

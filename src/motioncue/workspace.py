@@ -42,17 +42,33 @@ class WorkspaceClamp:
     box_m, box_rad : requests are first clipped into this box (offsets from neutral).
     """
 
-    def __init__(self, platform: Platform, dt_s: float, box_m: float = 0.5, box_rad: float = 1.0):
+    def __init__(self, platform: Platform, dt_s: float, box_m: float = 0.5, box_rad: float = 1.0,
+                 compiled: bool = True):
+        self.compiled = bool(compiled)
         self.pl = platform
         self.dt = float(dt_s)
         self.box = np.array([box_m] * 3 + [box_rad] * 3)
         self.prev = np.zeros(6)
         self.prev_L = platform.neutral_lengths_m.copy()
         self.counts = {k: 0 for k in ("nonfinite", "box", "stroke", "joint_angle", "leg_clearance", "hold_voltage", "leg_speed")}
+        self._kbuf = None
+        self._names: dict[int, tuple[str, ...]] = {}
 
     def reset(self, pose_offset: np.ndarray | None = None) -> None:
         self.prev = np.zeros(6) if pose_offset is None else np.array(pose_offset, float)
         self.prev_L = self.pl.joints.lengths((self.pl.neutral_abs + self.prev)[None])[0]
+
+    def _largest_compiled(self, start: np.ndarray, end: np.ndarray, speed: bool) -> tuple[float, np.ndarray]:
+        from . import kernels as K
+
+        pl = self.pl
+        pl.limit_mask(pl.neutral_abs[None])            # builds the cached kernel arguments
+        chk = pl._kargs[True]
+        res = np.empty(6)
+        t = K._largest(np.ascontiguousarray(start, float), np.ascontiguousarray(end, float), pl.neutral_abs, _GRID,
+                       chk, self.prev_L, pl.leg_max_speed_mps * self.dt, speed, res, np.empty((1, 6)),
+                       np.empty((1, 6)))
+        return float(t), res
 
     def _largest_feasible(self, start: np.ndarray, end: np.ndarray, ok) -> tuple[float, np.ndarray]:
         """Largest t in [0, 1] with ok(start + t (end - start)) (start assumed ok); 3 grid refinements."""
@@ -88,10 +104,36 @@ class WorkspaceClamp:
         scale = 1.0
         if mask:
             acted += [name for bit, name in _BITS if mask & bit]
-            scale, req = self._largest_feasible(np.zeros(6), req, lambda P: pl.feasible(neutral + P))
+            if self.compiled:
+                scale, req = self._largest_compiled(np.zeros(6), req, False)
+            else:
+                scale, req = self._largest_feasible(np.zeros(6), req, lambda P: pl.feasible(neutral + P))
         return req, acted, float(scale)
 
+    def _step_compiled(self, request: np.ndarray) -> ClampResult:
+        from . import kernels as K
+        from .wire import LIMIT_BITS
+
+        pl = self.pl
+        if self._kbuf is None:
+            pl.limit_mask(pl.neutral_abs[None])           # builds the cached kernel arguments
+            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
+        pose, L = np.empty(6), np.empty(6)
+        req = np.ascontiguousarray(request, dtype=float).reshape(6)
+        bits, scale = K.clamp_step(req, self.prev, self.prev_L, self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt,
+                                   _GRID, pl._kargs[True], pose, L, *self._kbuf)
+        names = self._names.get(bits)
+        if names is None:
+            names = self._names[bits] = tuple(n for i, n in enumerate(LIMIT_BITS) if bits >> i & 1)
+        for k in names:
+            self.counts[k] += 1
+        self.prev = pose
+        self.prev_L = L
+        return ClampResult(pose_offset=pose.copy(), lengths_m=L.copy(), limits=names, scale=float(scale))
+
     def step(self, request: np.ndarray) -> ClampResult:
+        if self.compiled:
+            return self._step_compiled(request)
         pl = self.pl
         neutral = pl.neutral_abs
         req, acted, scale = self.clamp_static(request)
@@ -108,7 +150,10 @@ class WorkspaceClamp:
         L = pl.joints.lengths((neutral + req)[None])[0]
         if np.any(np.abs(L - prev_L) > vstep):
             acted.append("leg_speed")
-            _, req = self._largest_feasible(prev, req, speed_ok)
+            if self.compiled:
+                _, req = self._largest_compiled(prev, req, True)
+            else:
+                _, req = self._largest_feasible(prev, req, speed_ok)
             L = pl.joints.lengths((neutral + req)[None])[0]
         for k in acted:
             self.counts[k] += 1

@@ -116,7 +116,8 @@ def _poly(*factors):
 class ClassicalWashout:
     """Transport-free classical washout: ``pose = step(f_pilot_body_mps2, omega_body_rad_s)``."""
 
-    def __init__(self, cfg: ClassicalConfig, dt_s: float):
+    def __init__(self, cfg: ClassicalConfig, dt_s: float, compiled: bool = True):
+        self.compiled = bool(compiled)
         self.cfg = cfg
         self.dt_s = float(dt_s)
         g = cfg.g_mps2
@@ -155,6 +156,16 @@ class ClassicalWashout:
         self._last_f = np.array([0.0, 0.0, -g])   # body axes: at rest
         self._last_w = np.zeros(3)
         self.nonfinite_inputs = 0
+        self._work = np.zeros(20)
+        if self.compiled:
+            from .. import kernels
+
+            self._kernel = kernels.washout_step
+            t, l, r = self.trans, self.tilt_lp, self.rot
+            self._kargs = (g, self.t_gain, self.t_lim, self.r_gain, self.r_lim, bool(cfg.tilt.enabled),
+                           float(self.tilt_rate), float(self.tilt_lim),
+                           t.x, t._xn, t.Ad, t.Bd, t.C, t.D, l.x, l._xn, l.Ad, l.Bd, l.C, l.D,
+                           r.x, r._xn, r.Ad, r.Bd, r.C, r.D, self._work)
 
     def reset(self) -> None:
         self.trans.reset()
@@ -172,6 +183,12 @@ class ClassicalWashout:
         A non-finite input sample is replaced by the last finite one (and counted in
         ``nonfinite_inputs``), so NaN never enters the filter states.
         """
+        if self.compiled:
+            fb = np.asarray(f_pilot_body_mps2, float)
+            wb = np.asarray(omega_body_rad_s, float)
+            self.nonfinite_inputs += self._kernel(fb, wb, self._last_f, self._last_w, self.pose, self.tilt,
+                                                  *self._kargs)
+            return self.pose
         if np.isfinite(f_pilot_body_mps2).all():
             self._last_f[:] = f_pilot_body_mps2
         else:
