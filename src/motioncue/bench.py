@@ -47,7 +47,8 @@ def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float]:
     times: dict = {}
     res = fly(scenario, make_washout(load_washout_config(), 1 / 120), d, pl, step_times=times)
     n = len(res.t)
-    return n / res.wall_time_s, {k: _pct(v) for k, v in times.items()}, res.wall_time_s
+    # the stepping loop alone (JSBSim is timed the same way: after reset, run() only)
+    return n / res.loop_time_s, {k: _pct(v) for k, v in times.items()}, res.wall_time_s
 
 
 def bench_ik(pl) -> tuple[float, dict]:
@@ -238,6 +239,7 @@ def run_bench(quick: bool = False) -> dict:
     out["pipeline_steps_per_s"] = pipe
     out["pipeline_vs_jsbsim"] = pipe / js
     out["pipeline_realtime_factor"] = pipe / 120.0
+    out["pipeline_wall_time_s"] = wall
     out["stage_step_us"] = stages
     ik, clamp_t = bench_ik(pl)
     out["ik_poses_per_s"] = ik

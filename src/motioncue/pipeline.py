@@ -58,6 +58,7 @@ class FlightResult:
     wall_time_s: float
     stage_time_s: dict = field(default_factory=dict)
     t_ctrl: np.ndarray | None = None   # sim time of each control period (None: t[0] + (j + 1) T)
+    loop_time_s: float | None = None   # wall time of the stepping loop alone (no setup)
 
 
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
@@ -99,6 +100,7 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     k = 0
     j = 0
     clock = time.perf_counter
+    t_loop0 = clock()
     try:
         while True:
             c0 = clock()
@@ -144,6 +146,7 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
             bar.close()
         fdm.close()
     wall = time.perf_counter() - t0
+    loop_time = time.perf_counter() - t_loop0
     if step_times is not None:
         for key in list(step_times):
             step_times[key] = step_times[key][:k]
@@ -151,7 +154,7 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
                         pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
                         leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
                         on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
-                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw)
+                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time)
 
 
 def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> dict:
