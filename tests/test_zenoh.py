@@ -146,6 +146,30 @@ def test_killing_an_upstream_stage_fades_to_neutral_and_restart_reengages(servic
     _assert_smooth(platform, got)
 
 
+@pytest.mark.parametrize("stage", ["plant", "controller"])
+def test_losing_the_plant_or_the_controller_is_survived_and_recovered(service, platform, stage):
+    """Plant gone: the controller commands 0 V (ESTOP) until measurements return, then starts again.
+    Controller gone: nothing commands the legs; a restarted controller soft-starts from the measured pose."""
+    sup = service["sup"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    service["cmds"].drain()
+    sup.kill(stage, signal.SIGKILL)
+    got = _collect(service, 2.0)
+    if stage == "plant":
+        assert got and got[-1][1].mode == wire.Mode.ESTOP and np.all(got[-1][1].voltages_v == 0.0)
+    else:
+        assert len(got) < 50                               # commands stopped with the controller
+    for name in ("plant", "controller", "kinematics", "washout"):
+        if name != stage:
+            assert sup.alive(name), f"{name} died after {stage} was killed"
+    sup.poll()
+    sup.restart(stage)
+    assert _mode_reached(service, {wire.Mode.RAISING, wire.Mode.READY}, 60.0)
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), f"no re-engagement after restarting {stage}"
+    got = _collect(service, 2.0)
+    _assert_smooth(platform, got)
+
+
 def test_sigstop_of_a_stage_is_detected_by_staleness(service, platform):
     sup = service["sup"]
     assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)

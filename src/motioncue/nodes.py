@@ -361,8 +361,10 @@ class PlantNode(Node):
             buf = cmds.get(0.02)
             dd = self.decode(self.keys.legs_command, buf, wire.MsgType.LEGS_COMMAND)
             if dd is None:
-                if last_cmd == 0 and time.monotonic() - last_pub > 0.02:   # initial state until commanded
-                    pub.put(wire.encode(wire.LegsMeasured(plant.neutral + y, 0), 0, 0.0))
+                # no command: keep publishing the current measurement (a sensor does), so a
+                # (re)started controller can close the loop
+                if time.monotonic() - last_pub > 0.02:
+                    pub.put(wire.encode(wire.LegsMeasured(plant.neutral + y, last_cmd), last_cmd, t_s))
                     last_pub = time.monotonic()
                 continue
             h, c = dd
@@ -371,6 +373,7 @@ class PlantNode(Node):
             last_cmd = h.seq
             t_s = h.t_s + T
             pub.put(wire.encode(wire.LegsMeasured(plant.neutral + y, h.seq), h.seq, t_s))
+            last_pub = time.monotonic()
         sub.undeclare()
         return 0
 
