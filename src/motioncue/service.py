@@ -114,8 +114,10 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         l_ctrl[i] = last
     # the last command of each FDM period, and the plant's answer to it
     last_of = {}
+    flying = (wire.Mode.ENGAGED, wire.Mode.FADING)
     for i, c in enumerate(cmds):
-        last_of[c[1].target_seq] = i
+        if c[1].mode in flying:       # not the soft start or the park after the flight
+            last_of[c[1].target_seq] = i
     idx = np.array([last_of.get(s, -1) for s in seqs])
     have = idx >= 0
     idx_c = np.where(have, idx, 0)
