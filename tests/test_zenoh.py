@@ -356,3 +356,46 @@ def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
             for pid in _procs_with(f"127.0.0.1:{port}"):
                 os.kill(pid, signal.SIGKILL)
             raise AssertionError("stage processes outlived `motioncue up`")
+
+
+def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
+    """Kill the washout process during a real-time `motioncue fly`: the run finishes, the log
+    is complete and gap-free up to the fault, and no limit was violated."""
+    import csv
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue.cli", "fly", "--duration", "14", "--connect", ep,
+                             "--out", str(out), "--no-plots", "--json"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        session = _wait(lambda: _try_open(ep), 30.0)
+        assert session is not None
+        cmds = Fifo()
+        sub = session.declare_subscriber(KEYS.legs_command, cmds)
+        assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+        time.sleep(4.0)
+        victims = [p for p in _procs_with(f"127.0.0.1:{port}") if "stage washout" in
+                   Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()]
+        assert victims
+        t_fault = time.monotonic()
+        os.kill(victims[0], signal.SIGKILL)
+        sub.undeclare()
+        session.close()
+        stdout, stderr = proc.communicate(timeout=120)
+        assert proc.returncode == 0, stderr[-2000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
+            for pid in _procs_with(f"127.0.0.1:{port}"):
+                os.kill(pid, signal.SIGKILL)
+            raise AssertionError("stage processes outlived `motioncue fly`")
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert summary["limit_violations"] == 0
+    with (out / "log.csv").open() as f:
+        t = np.array([float(r["t_s"]) for r in csv.DictReader(f)])
+    assert t[0] < 0.05 and t[-1] > 3.0                       # the flight up to the fault is there
+    assert np.allclose(np.diff(t), 1 / 120, atol=1e-6)       # ... without a missing sample
