@@ -36,6 +36,17 @@ def _procs_with(text: str) -> list[int]:
     return out
 
 
+def _reap(proc, port: int, what: str) -> None:
+    """Stop ``proc`` if still running; fail (after killing them) if stage processes outlived it."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=10)
+    if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
+        for pid in _procs_with(f"127.0.0.1:{port}"):
+            os.kill(pid, signal.SIGKILL)
+        raise AssertionError(f"stage processes outlived `{what}`")
+
+
 def _decode_all(bufs):
     out = []
     for b in bufs:
@@ -268,14 +279,7 @@ def test_fly_realtime_external_client_and_sigint(tmp_path):
         assert proc.returncode == 130
         assert not out.exists()          # an interrupted run leaves nothing half-written
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-        # the stages notice their supervisor is gone and stop; make sure, whatever happened
-        if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
-            for pid in _procs_with(f"127.0.0.1:{port}"):
-                os.kill(pid, signal.SIGKILL)
-            raise AssertionError("stage processes outlived `motioncue fly`")
+        _reap(proc, port, "motioncue fly")   # the stages notice their supervisor is gone and stop
 
 
 def _try_open(ep):
@@ -349,13 +353,7 @@ def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
         sub.undeclare()
         session.close()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-        if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
-            for pid in _procs_with(f"127.0.0.1:{port}"):
-                os.kill(pid, signal.SIGKILL)
-            raise AssertionError("stage processes outlived `motioncue up`")
+        _reap(proc, port, "motioncue up")
 
 
 def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
@@ -386,13 +384,7 @@ def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
         stdout, stderr = proc.communicate(timeout=120)
         assert proc.returncode == 0, stderr[-2000:]
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-        if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
-            for pid in _procs_with(f"127.0.0.1:{port}"):
-                os.kill(pid, signal.SIGKILL)
-            raise AssertionError("stage processes outlived `motioncue fly`")
+        _reap(proc, port, "motioncue fly")
     summary = json.loads(stdout.strip().splitlines()[-1])
     assert summary["limit_violations"] == 0
     with (out / "log.csv").open() as f:
