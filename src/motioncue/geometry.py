@@ -154,15 +154,13 @@ class Platform:
         P = np.ascontiguousarray(np.atleast_2d(np.asarray(poses_abs, float)))
         return self.limit_mask(P, with_margin) == 0
 
-    def limit_mask(self, P: np.ndarray, with_margin: bool = True, lengths_out: np.ndarray | None = None) -> np.ndarray:
-        """Bitmask per pose (kernels.LIM_*): stroke 1, joint angle 2, clearance 4, hold voltage 8, non-finite 16."""
-        from . import kernels as K
-
-        c = self.cfg
+    def kernel_args(self, with_margin: bool = True) -> tuple:
+        """The compiled limit check's arguments (joints, axes, bounds, hold gain), built once."""
         if self._kargs is None:
             self._kargs = {}
         args = self._kargs.get(with_margin)
         if args is None:
+            c = self.cfg
             lo, hi = self.stroke_bounds(with_margin)
             am = np.deg2rad(c.joint_angle_margin_deg) if with_margin else 0.0
             need = c.leg_diameter_m + (c.leg_clearance_margin_m if with_margin else 0.0)
@@ -175,9 +173,15 @@ class Platform:
                     np.ascontiguousarray(self.neutral_lengths_m), self.hold_gain is not None, np.ascontiguousarray(G),
                     float(lim))
             self._kargs[with_margin] = args
+        return args
+
+    def limit_mask(self, P: np.ndarray, with_margin: bool = True, lengths_out: np.ndarray | None = None) -> np.ndarray:
+        """Bitmask per pose (kernels.LIM_*): stroke 1, joint angle 2, clearance 4, hold voltage 8, non-finite 16."""
+        from . import kernels as K
+
         out = np.empty(len(P), np.int64)
         L = np.empty((len(P), 6)) if lengths_out is None else lengths_out
-        K.check_poses(P, *args, out, L)
+        K.check_poses(P, *self.kernel_args(with_margin), out, L)
         return out
 
     def geometry_json(self) -> dict:

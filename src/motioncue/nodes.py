@@ -28,9 +28,6 @@ from . import wire
 from .errors import MotioncueError
 from .transport import Fifo, Keys, Latest, Ring, open_session
 
-PRIO = None
-
-
 def _zenoh():
     import zenoh
 

@@ -62,8 +62,7 @@ class WorkspaceClamp:
         from . import kernels as K
 
         pl = self.pl
-        pl.limit_mask(pl.neutral_abs[None])            # builds the cached kernel arguments
-        chk = pl._kargs[True]
+        chk = pl.kernel_args(True)
         res = np.empty(6)
         t = K._largest(np.ascontiguousarray(start, float), np.ascontiguousarray(end, float), pl.neutral_abs, _GRID,
                        chk, self.prev_L, pl.leg_max_speed_mps * self.dt, speed, res, np.empty((1, 6)),
@@ -116,12 +115,11 @@ class WorkspaceClamp:
 
         pl = self.pl
         if self._kbuf is None:
-            pl.limit_mask(pl.neutral_abs[None])           # builds the cached kernel arguments
             self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
         pose, L = np.empty(6), np.empty(6)
         req = np.ascontiguousarray(request, dtype=float).reshape(6)
         bits, scale = K.clamp_step(req, self.prev, self.prev_L, self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt,
-                                   _GRID, pl._kargs[True], pose, L, *self._kbuf)
+                                   _GRID, pl.kernel_args(True), pose, L, *self._kbuf)
         names = self._names.get(bits)
         if names is None:
             names = self._names[bits] = tuple(n for i, n in enumerate(LIMIT_BITS) if bits >> i & 1)

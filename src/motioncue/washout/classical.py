@@ -151,8 +151,6 @@ class ClassicalWashout:
         self._df = np.zeros(3)
         self._a = np.zeros(3)
         self._gz = np.array([0.0, 0.0, g])
-        self.f_platform_mps2 = np.zeros(3)
-        self.omega_platform_rad_s = np.zeros(3)
         self._last_f = np.array([0.0, 0.0, -g])   # body axes: at rest
         self._last_w = np.zeros(3)
         self.nonfinite_inputs = 0
@@ -199,8 +197,6 @@ class ClassicalWashout:
             self.nonfinite_inputs += 1
         f = body_to_platform(self._last_f, self._f)
         w = body_to_platform(self._last_w, self._w)
-        self.f_platform_mps2[:] = f
-        self.omega_platform_rad_s[:] = w
         g = self.g
         # translational: scaled, limited specific force without gravity, to the base frame
         df = self._df
