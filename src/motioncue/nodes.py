@@ -230,6 +230,8 @@ class WashoutNode(Node):
         cfg = load_washout_config(path)
         dt = float(x.get("dt_s", 1.0 / 120.0))
         wo = RetunableWashout(cfg, dt, blend_time_s=float(x.get("blend_time_s", 2.0)))
+        wo.step(np.array([0.0, 0.0, -9.80665]), np.zeros(3))    # compile the kernel before announcing
+        wo.reset()
         states = Fifo()
         tunes = Fifo()
         sub = self.subscribe(self.keys.aircraft_state, states)
@@ -308,6 +310,8 @@ class KinematicsNode(Node):
         x = self.args.extra
         d = _load_design(x.get("config"))
         pl = _load_platform(x.get("platform"), d)
+        clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
+        clamp.step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0]))    # compile (static and speed paths) before announcing
         clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
         clamp.reset()
         poses = Fifo()
@@ -390,6 +394,10 @@ class ControllerNode(Node):
         pl = _load_platform(x.get("platform"), d)
         self.d, self.pl = d, pl
         self.cl = ControlLoop(d, pl, simulate_plant=False)
+        # compile every kernel the loop and the sequencer use before the first period
+        self.cl.reset(pl.parked_lengths_m)
+        self.cl.step(pl.neutral_lengths_m, pl.parked_lengths_m)
+        pl.feasible(pl.neutral_abs[None])
         self.pub = None
         if self.args.lockstep:
             return self._lockstep(float(x.get("dt_s", 1.0 / 120.0)))

@@ -118,7 +118,13 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
     for i, c in enumerate(cmds):
         if c[1].mode in flying:       # not the soft start or the park after the flight
             last_of[c[1].target_seq] = i
-    idx = np.array([last_of.get(s, -1) for s in seqs])
+    # an FDM sample whose target the 1 kHz loop never used (it reads the latest one) takes
+    # the command in force at that time: the one for the previous sample
+    idx_list, cur = [], -1
+    for s in seqs:
+        cur = last_of.get(s, cur)
+        idx_list.append(cur)
+    idx = np.array(idx_list, dtype=int)
     have = idx >= 0
     idx_c = np.where(have, idx, 0)
     u_fdm = np.where(have[:, None], u_ctrl[idx_c] if len(cmds) else 0.0, 0.0)
