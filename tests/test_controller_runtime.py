@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from motioncue.config import validate
 from motioncue.controller import ControllerConfig, TrackingController, design

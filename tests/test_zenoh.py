@@ -377,7 +377,6 @@ def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
         victims = [p for p in _procs_with(f"127.0.0.1:{port}") if "stage washout" in
                    Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()]
         assert victims
-        t_fault = time.monotonic()
         os.kill(victims[0], signal.SIGKILL)
         sub.undeclare()
         session.close()

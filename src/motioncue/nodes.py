@@ -273,9 +273,7 @@ class WashoutNode(Node):
     def _retune(self, wo, text, source, status, load_yaml, load_washout_config) -> None:
         import yaml
 
-        from .config import validate
         from .errors import ConfigError
-        from .washout import ALGORITHMS
 
         try:
             if text is None:
@@ -458,7 +456,6 @@ class ControllerNode(Node):
 
         cl, pl = self.cl, self.pl
         seq = Sequencer(pl, SafetyConfig(**x.get("safety", {})))
-        from .transport import Ring
 
         targets, meas, estop = Ring(), Ring(), Ring()
         alive: set[str] = set()
@@ -485,7 +482,6 @@ class ControllerNode(Node):
         y = None
         y_time = -np.inf
         estop_on = False
-        target_pose = None
         target_seq = 0
         t_target = -np.inf
         park_deadline = None
@@ -494,6 +490,7 @@ class ControllerNode(Node):
         missed = 0
         mode = wire.Mode.PARKED
         stats = np.zeros((200000, 2))      # [lateness, body time] per period (s), for the log and bench
+        t_body = t0
         while True:
             k += 1
             deadline = t0 + k * T

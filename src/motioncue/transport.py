@@ -15,7 +15,6 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from .config import config_dir
 from .errors import ConfigError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
