@@ -263,11 +263,7 @@ def test_fly_realtime_external_client_and_sigint(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "motioncue.cli", "fly", "--connect", ep, "--out", str(out),
                              "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
-        session = _wait(lambda: _try_open(ep), 30.0)
-        assert session is not None, "no router came up"
-        cmds = Fifo()
-        sub = session.declare_subscriber(KEYS.legs_command, cmds)
-        assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+        session, cmds, sub = _join_and_wait_engaged(ep)
         cmds.drain()
         time.sleep(2.0)
         n = len(_decode_all(cmds.drain()))
@@ -280,6 +276,16 @@ def test_fly_realtime_external_client_and_sigint(tmp_path):
         assert not out.exists()          # an interrupted run leaves nothing half-written
     finally:
         _reap(proc, port, "motioncue fly")   # the stages notice their supervisor is gone and stop
+
+
+def _join_and_wait_engaged(ep):
+    """A plain client of the run's router, subscribed to leg commands, once the controller engaged."""
+    session = _wait(lambda: _try_open(ep), 30.0)
+    assert session is not None, "no router came up"
+    cmds = Fifo()
+    sub = session.declare_subscriber(KEYS.legs_command, cmds)
+    assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+    return session, cmds, sub
 
 
 def _try_open(ep):
@@ -337,11 +343,7 @@ def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "motioncue.cli", "up", "--connect", ep], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
     try:
-        session = _wait(lambda: _try_open(ep), 30.0)
-        assert session is not None
-        cmds = Fifo()
-        sub = session.declare_subscriber(KEYS.legs_command, cmds)
-        assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+        session, cmds, sub = _join_and_wait_engaged(ep)
         proc.send_signal(signal.SIGINT)
         modes = set()
         t0 = time.monotonic()
@@ -368,11 +370,7 @@ def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
                              "--out", str(out), "--no-plots", "--json"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        session = _wait(lambda: _try_open(ep), 30.0)
-        assert session is not None
-        cmds = Fifo()
-        sub = session.declare_subscriber(KEYS.legs_command, cmds)
-        assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+        session, cmds, sub = _join_and_wait_engaged(ep)
         time.sleep(4.0)
         victims = [p for p in _procs_with(f"127.0.0.1:{port}") if "stage washout" in
                    Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()]
