@@ -163,18 +163,25 @@ def shaper_step(r, rd, rdd, target, v, ds, tmp, vmax, amax, T, use_macc, Macc, v
         r[i] += v[i] * T
 
 
-@njit(cache=True)
-def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
+@njit(cache=True, inline="always")
+def _predict(x, u, Phi, Gam, out):
+    """out = Phi x + Gam u (the ZOH model step shared by the observer and the plant)."""
     n = x.shape[0]
-    m = u_prev.shape[0]
-    p = y.shape[0]
+    m = u.shape[0]
     for i in range(n):
         s = 0.0
         for j in range(n):
             s += Phi[i, j] * x[j]
         for j in range(m):
-            s += Gam[i, j] * u_prev[j]
-        xp[i] = s
+            s += Gam[i, j] * u[j]
+        out[i] = s
+
+
+@njit(cache=True)
+def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
+    n = x.shape[0]
+    p = y.shape[0]
+    _predict(x, u_prev, Phi, Gam, xp)
     for i in range(p):
         s = 0.0
         for j in range(n):
@@ -268,14 +275,7 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1
 @njit(cache=True)
 def plant_step(x, xn, y, Phi, Gam, H, u):
     n = x.shape[0]
-    m = u.shape[0]
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += Phi[i, j] * x[j]
-        for j in range(m):
-            s += Gam[i, j] * u[j]
-        xn[i] = s
+    _predict(x, u, Phi, Gam, xn)
     for i in range(n):
         x[i] = xn[i]
     for i in range(y.shape[0]):

@@ -115,29 +115,29 @@ def plot_experiment(res: dict, out_dir: Path) -> list[str]:
     t, L, Lik = s["t_s"], s["L_m"], s["L_ik_m"]
     base = f"{res['name']}_{res['mode']}"
     paths = []
-    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    for i in range(6):
-        line, = ax.plot(t, L[:, i] * 1e3, label=f"leg {i + 1}")
-        ax.axhline(Lik[i] * 1e3, color=line.get_color(), ls="--", lw=0.8)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("actuator length (mm)")
-    ax.set_title(f"{res['title']} [{res['mode']}]: lengths (dashed: inverse kinematics)")
-    ax.grid(alpha=0.3)
-    ax.legend(ncol=3, fontsize=8)
-    p = out_dir / f"{base}_lengths.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(str(p))
-    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    for i in range(6):
-        ax.plot(t, (L[:, i] - Lik[i]) * 1e3, label=f"leg {i + 1}")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("length error (mm)")
-    ax.set_title(f"{res['title']} [{res['mode']}]: actuator length error")
-    ax.grid(alpha=0.3)
-    ax.legend(ncol=3, fontsize=8)
-    p = out_dir / f"{base}_errors.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(str(p))
+
+    def figure(suffix: str, ylabel: str, title: str, draw) -> None:
+        fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+        draw(ax)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{res['title']} [{res['mode']}]: {title}")
+        ax.grid(alpha=0.3)
+        ax.legend(ncol=3, fontsize=8)
+        p = out_dir / f"{base}_{suffix}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(str(p))
+
+    def lengths(ax):
+        for i in range(6):
+            line, = ax.plot(t, L[:, i] * 1e3, label=f"leg {i + 1}")
+            ax.axhline(Lik[i] * 1e3, color=line.get_color(), ls="--", lw=0.8)
+
+    def errors(ax):
+        for i in range(6):
+            ax.plot(t, (L[:, i] - Lik[i]) * 1e3, label=f"leg {i + 1}")
+
+    figure("lengths", "actuator length (mm)", "lengths (dashed: inverse kinematics)", lengths)
+    figure("errors", "length error (mm)", "actuator length error", errors)
     return paths
