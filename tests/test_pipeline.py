@@ -102,3 +102,23 @@ def test_scenarios_command_lists_descriptions():
     res = CliRunner().invoke(main, ["scenarios"])
     assert res.exit_code == 0
     assert "c172_takeoff" in res.output and "(default)" in res.output and "737" in res.output
+
+
+def test_fused_flight_equals_the_per_stage_flight(dsg, platform):
+    """The fused offline path (chunks of JSBSim steps, then one compiled call through every stage)
+    reproduces the per-stage path: same samples, same clamp events, same commands."""
+    import yaml
+
+    data = yaml.safe_load((config_dir() / "washout" / "classical.yaml").read_text())
+    for axis in ("surge", "sway", "heave", "roll", "pitch", "yaw"):     # a hot tuning: the clamp must act
+        data[axis].update(gain=2.0, hp_omega_rad_s=0.5)
+    cfg = load_washout_config(data=data)
+    a = fly("c172_takeoff", make_washout(cfg, 1 / 120), dsg, platform, max_duration_s=25.0, fused=False)
+    b = fly("c172_takeoff", make_washout(cfg, 1 / 120), dsg, platform, max_duration_s=25.0)
+    assert "fused" in " ".join(b.stage_time_s) and "fused" not in " ".join(a.stage_time_s)
+    assert len(a.t) == len(b.t) > 2 * 256 and len(a.r_ctrl) == len(b.r_ctrl)
+    assert sum(a.clamp_counts.values()) > 0            # the clamp acted, so its path is compared too
+    assert a.clamp_limits == b.clamp_limits and a.clamp_counts == b.clamp_counts
+    for f in ("t", "pose_req", "pose_cmd", "leg_target", "leg_meas", "u_fdm", "r_ctrl", "u_ctrl", "leg_true_ctrl"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    np.testing.assert_allclose(a.leg_true, b.leg_true, rtol=0, atol=1e-12)

@@ -40,15 +40,24 @@ def bench_jsbsim(scenario) -> float:
     return n / dt
 
 
-def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float]:
+def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float, float]:
+    """The offline pipeline's FDM steps per second (fused path), and per-stage step times.
+
+    Stage times come from a second flight through each stage's own ``step`` (what the
+    zenoh nodes run), timed around every call; the throughput from the fused flight
+    (``motioncue fly --fast``), timed over its stepping loop alone, as JSBSim is.
+    """
     from .pipeline import fly
     from .washout import load_washout_config, make_washout
 
+    cfg = load_washout_config()
+    fly(scenario, make_washout(cfg, 1 / 120), d, pl, max_duration_s=1.0)      # load compiled kernels
+    res = fly(scenario, make_washout(cfg, 1 / 120), d, pl)
     times: dict = {}
-    res = fly(scenario, make_washout(load_washout_config(), 1 / 120), d, pl, step_times=times)
+    res_steps = fly(scenario, make_washout(cfg, 1 / 120), d, pl, step_times=times)
     n = len(res.t)
-    # the stepping loop alone (JSBSim is timed the same way: after reset, run() only)
-    return n / res.loop_time_s, {k: _pct(v) for k, v in times.items()}, res.wall_time_s
+    stepwise = len(res_steps.t) / res_steps.loop_time_s
+    return n / res.loop_time_s, {k: _pct(v) for k, v in times.items()}, res.wall_time_s, stepwise
 
 
 def bench_ik(pl) -> tuple[float, dict]:
@@ -234,10 +243,11 @@ def run_bench(quick: bool = False) -> dict:
                  "scenario": sc.name}
     t_all = time.perf_counter()
     js = bench_jsbsim(sc)
-    pipe, stages, wall = bench_pipeline(sc, d, pl)
+    pipe, stages, wall, stepwise = bench_pipeline(sc, d, pl)
     out["jsbsim_steps_per_s"] = js
     out["pipeline_steps_per_s"] = pipe
     out["pipeline_vs_jsbsim"] = pipe / js
+    out["pipeline_stepwise_steps_per_s"] = stepwise
     out["pipeline_realtime_factor"] = pipe / 120.0
     out["pipeline_wall_time_s"] = wall
     out["stage_step_us"] = stages

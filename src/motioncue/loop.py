@@ -103,16 +103,37 @@ class ControlLoop:
     def measured_lengths_m(self) -> np.ndarray:
         return self.neutral + (self.plant.y if self.plant is not None else self._y_last)
 
+    @property
+    def fusable(self) -> bool:
+        """Can whole runs of periods go through one compiled call (kernels.run_periods / chain_chunk)?
+
+        Yes with the compiled path, shaping, the steady-state observer and a simulated noise-free plant.
+        """
+        p = self.plant
+        return self.compiled and self.shaping and self._fast_obs and p is not None and p.noise == 0.0
+
+    def fused_args(self) -> tuple:
+        """The loop's state and matrices in the order kernels.run_periods / chain_chunk take them."""
+        sh, o, c, p = self.shaper, self.observer, self.ctrl, self.plant
+        return (self.neutral, (sh.r, sh.rd, sh.rdd, sh._v, sh._ds, sh._tmp), self._sh_args,
+                (o.x, o._xp, o._innov), (o.Phi, o.Gam, o.H, o.L), (c.u, c.u_raw, c.z), self._ctrl_args,
+                (self._xr, self._qv, self._t6), (p.x, p._xn, p.y), (p.Phi, p.Gam, p.H), self.u, self.r, p.E)
+
+    def after_fused(self, n: int, saturated: bool) -> None:
+        """Bookkeeping after ``n`` periods ran in a compiled call."""
+        self.ctrl.saturated = bool(saturated)
+        self._y_last = self.plant.y
+        self.k += n
+
     def run_periods(self, target_lengths_m: np.ndarray, n: int, r_log: np.ndarray, u_log: np.ndarray,
                     l_log: np.ndarray, j0: int) -> None:
         """``n`` periods on one target, logging rows j0.. of r_log/u_log/l_log (lengths, volts, plant lengths).
 
-        One compiled call when the configuration allows it (shaping, steady-state observer,
-        simulated noise-free plant); otherwise ``step`` n times. Both give the same numbers.
+        One compiled call when the configuration allows it (:attr:`fusable`); otherwise
+        ``step`` n times. Both give the same numbers.
         """
-        p = self.plant
-        fused = (self.compiled and self.shaping and self._fast_obs and p is not None and p.noise == 0.0)
-        if not fused:
+        if not self.fusable:
+            p = self.plant
             for k in range(n):
                 self.step(target_lengths_m)
                 r_log[j0 + k] = self.r + self.neutral
@@ -120,16 +141,9 @@ class ControlLoop:
                 l_log[j0 + k] = p.leg_lengths_m
             return
         np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
-        sh, o, c = self.shaper, self.observer, self.ctrl
-        a = self._ctrl_args
-        ctrl_args = (a[0],) + a[1:]
-        c.saturated = self.K.run_periods(
-            n, self._target_dev, self.neutral, (sh.r, sh.rd, sh.rdd, sh._v, sh._ds, sh._tmp), self._sh_args,
-            (o.x, o._xp, o._innov), (o.Phi, o.Gam, o.H, o.L), (c.u, c.u_raw, c.z), ctrl_args,
-            (self._xr, self._qv, self._t6), (p.x, p._xn, p.y), (p.Phi, p.Gam, p.H), self.u, self.r, p.E,
-            r_log, u_log, l_log, j0)
-        self._y_last = p.y
-        self.k += n
+        a = self.fused_args()
+        sat = self.K.run_periods(n, self._target_dev, *a, r_log, u_log, l_log, j0)
+        self.after_fused(n, sat)
 
     def _step_compiled(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None) -> np.ndarray:
         K = self.K

@@ -61,9 +61,27 @@ class FlightResult:
     loop_time_s: float | None = None   # wall time of the stepping loop alone (no setup)
 
 
+CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
+
+
+def _fused_parts(washout, clamp: WorkspaceClamp, loop: ControlLoop):
+    """The compiled kernels' arguments when every stage can run fused, else None."""
+    io = washout.kernel_io() if hasattr(washout, "kernel_io") else None
+    if io is None or not clamp.compiled or not loop.fusable:
+        return None
+    return io, clamp.kernel_state(), loop.fused_args()
+
+
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
-        max_duration_s: float | None = None, step_times: dict | None = None) -> FlightResult:
-    """Fly ``scenario`` through every stage in one process, as fast as possible."""
+        max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True) -> FlightResult:
+    """Fly ``scenario`` through every stage in one process, as fast as possible.
+
+    Two paths with the same numbers (tests/test_pipeline.py): per stage and per FDM
+    period through each stage's ``step`` (``fused=False``, and whenever ``step_times``
+    is asked for or a stage has no compiled kernel), or fused: JSBSim is stepped for a
+    chunk of periods (the aircraft does not depend on the platform), then the chunk goes
+    through washout, clamp, controller, observer and plant in one compiled call.
+    """
     fdm = FlightDynamics(scenario)
     t0 = time.perf_counter()
     fdm.reset()
@@ -84,7 +102,6 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     f_arr = np.empty((n_est, 3))
     w_arr = np.empty((n_est, 3))
     g_arr = np.empty(n_est, bool)
-    limits_log: list[str] = []
     r_ctrl = np.empty((m_est, 6))
     u_ctrl = np.empty((m_est, 6))
     l_ctrl = np.empty((m_est, 6))
@@ -93,6 +110,32 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
         from tqdm import tqdm
 
         bar = tqdm(total=round(duration, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
+    logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl)
+    parts = _fused_parts(washout, clamp, loop) if fused and step_times is None else None
+    t_loop0 = time.perf_counter()
+    try:
+        if parts is None:
+            k, j, tw, limits_log = _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar,
+                                                 step_times)
+        else:
+            k, j, tw, limits_log = _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+        fdm.close()
+    wall = time.perf_counter() - t0
+    loop_time = time.perf_counter() - t_loop0
+    return FlightResult(scenario=fdm.scenario, dt_fdm=dt, T_ctrl=T, t=t_arr[:k], pose_cmd=cols["pose_cmd"][:k],
+                        pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
+                        leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
+                        on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
+                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time)
+
+
+def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times):
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    T = loop.T
+    limits_log: list[str] = []
     tw = {"fdm": 0.0, "washout": 0.0, "kinematics": 0.0, "controller+plant": 0.0}
     if step_times is not None:
         for key in ("fdm", "washout", "kinematics", "control_period"):
@@ -100,61 +143,101 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     k = 0
     j = 0
     clock = time.perf_counter
-    t_loop0 = clock()
-    try:
-        while True:
-            c0 = clock()
-            s = fdm.step()
-            c1 = clock()
-            if s is None or s.t_s > duration + 1e-9 or k >= n_est:
-                break
-            pose = washout.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
-            c2 = clock()
-            cr = clamp.step(pose)
-            c3 = clock()
-            # controller periods covering this FDM period
-            n_ctrl = min(max(int(round((s.t_s + dt) / T)) - j, 0), m_est - j)
-            if n_ctrl:
-                loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j)
-                j += n_ctrl
-            c4 = clock()
-            tw["fdm"] += c1 - c0
-            tw["washout"] += c2 - c1
-            tw["kinematics"] += c3 - c2
-            tw["controller+plant"] += c4 - c3
-            if step_times is not None:
-                step_times["fdm"][k] = c1 - c0
-                step_times["washout"][k] = c2 - c1
-                step_times["kinematics"][k] = c3 - c2
-                step_times["control_period"][k] = (c4 - c3) / max(n_ctrl, 1)
-            t_arr[k] = s.t_s
-            cols["pose_cmd"][k] = cr.pose_offset
-            cols["pose_req"][k] = pose
-            cols["leg_target"][k] = cr.lengths_m
-            cols["leg_meas"][k] = loop.measured_lengths_m
-            cols["leg_true"][k] = loop.plant.leg_lengths_m
-            cols["u"][k] = loop.u
-            f_arr[k] = s.f_pilot_body_mps2
-            w_arr[k] = s.omega_body_rad_s
-            g_arr[k] = s.on_ground
-            limits_log.append("|".join(cr.limits))
-            k += 1
-            if bar is not None and k % 120 == 0:
-                bar.update(round(120 * dt, 1))
-    finally:
-        if bar is not None:
-            bar.close()
-        fdm.close()
-    wall = time.perf_counter() - t0
-    loop_time = time.perf_counter() - t_loop0
+    while True:
+        c0 = clock()
+        s = fdm.step()
+        c1 = clock()
+        if s is None or s.t_s > duration + 1e-9 or k >= n_est:
+            break
+        pose = washout.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+        c2 = clock()
+        cr = clamp.step(pose)
+        c3 = clock()
+        # controller periods covering this FDM period
+        n_ctrl = min(max(int(round((s.t_s + dt) / T)) - j, 0), m_est - j)
+        if n_ctrl:
+            loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j)
+            j += n_ctrl
+        c4 = clock()
+        tw["fdm"] += c1 - c0
+        tw["washout"] += c2 - c1
+        tw["kinematics"] += c3 - c2
+        tw["controller+plant"] += c4 - c3
+        if step_times is not None:
+            step_times["fdm"][k] = c1 - c0
+            step_times["washout"][k] = c2 - c1
+            step_times["kinematics"][k] = c3 - c2
+            step_times["control_period"][k] = (c4 - c3) / max(n_ctrl, 1)
+        t_arr[k] = s.t_s
+        cols["pose_cmd"][k] = cr.pose_offset
+        cols["pose_req"][k] = pose
+        cols["leg_target"][k] = cr.lengths_m
+        cols["leg_meas"][k] = loop.measured_lengths_m
+        cols["leg_true"][k] = loop.plant.leg_lengths_m
+        cols["u"][k] = loop.u
+        f_arr[k] = s.f_pilot_body_mps2
+        w_arr[k] = s.omega_body_rad_s
+        g_arr[k] = s.on_ground
+        limits_log.append("|".join(cr.limits))
+        k += 1
+        if bar is not None and k % 120 == 0:
+            bar.update(round(120 * dt, 1))
     if step_times is not None:
         for key in list(step_times):
             step_times[key] = step_times[key][:k]
-    return FlightResult(scenario=fdm.scenario, dt_fdm=dt, T_ctrl=T, t=t_arr[:k], pose_cmd=cols["pose_cmd"][:k],
-                        pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
-                        leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
-                        on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
-                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time)
+    return k, j, tw, limits_log
+
+
+def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar):
+    from .kernels import chain_chunk
+
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    (wo_io, wo_args), (cp_state, cp_args, cp_work), loop_args = parts
+    T = loop.T
+    bits = np.zeros(n_est, np.int64)
+    t_fdm = t_chain = 0.0
+    k = j = 0
+    bad_total = 0
+    done = False
+    clock = time.perf_counter
+    while not done and k < n_est:
+        c0 = clock()
+        cap = min(CHUNK, n_est - k)
+        m = 0
+        while m < cap:
+            s = fdm.step()
+            if s is None or s.t_s > duration + 1e-9:
+                done = True
+                break
+            i = k + m
+            t_arr[i] = s.t_s
+            f_arr[i] = s.f_pilot_body_mps2
+            w_arr[i] = s.omega_body_rad_s
+            g_arr[i] = s.on_ground
+            m += 1
+        c1 = clock()
+        if m:
+            # cumulative control-period index at the end of each FDM period (same rounding as round())
+            c_end = np.rint((t_arr[k:k + m] + dt) / T).astype(np.int64)
+            j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo_io, wo_args,
+                                      cp_state, cp_args, cp_work, *loop_args, cols["pose_req"], cols["pose_cmd"],
+                                      cols["leg_target"], cols["leg_meas"], cols["leg_true"], cols["u"], bits,
+                                      r_ctrl, u_ctrl, l_ctrl)
+            bad_total += bad
+            loop.after_fused(0, sat)
+            k += m
+        t_fdm += c1 - c0
+        t_chain += clock() - c1
+        if bar is not None:
+            bar.n = round(min(k * dt, bar.total), 1)
+            bar.refresh()
+    loop.k += j
+    if hasattr(washout, "nonfinite_inputs"):
+        washout.nonfinite_inputs += bad_total
+    clamp.count_bits(bits[:k])
+    names = {int(b): "|".join(clamp.limit_names(int(b))) for b in np.unique(bits[:k])}
+    limits_log = [names[b] for b in bits[:k].tolist()]
+    return k, j, {"fdm": t_fdm, "washout+kinematics+controller+plant (fused)": t_chain}, limits_log
 
 
 def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> dict:

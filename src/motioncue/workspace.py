@@ -111,7 +111,6 @@ class WorkspaceClamp:
 
     def _step_compiled(self, request: np.ndarray) -> ClampResult:
         from . import kernels as K
-        from .wire import LIMIT_BITS
 
         pl = self.pl
         if self._kbuf is None:
@@ -120,14 +119,38 @@ class WorkspaceClamp:
         req = np.ascontiguousarray(request, dtype=float).reshape(6)
         bits, scale = K.clamp_step(req, self.prev, self.prev_L, self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt,
                                    _GRID, pl.kernel_args(True), pose, L, *self._kbuf)
-        names = self._names.get(bits)
-        if names is None:
-            names = self._names[bits] = tuple(n for i, n in enumerate(LIMIT_BITS) if bits >> i & 1)
+        names = self.limit_names(bits)
         for k in names:
             self.counts[k] += 1
         self.prev = pose
         self.prev_L = L
         return ClampResult(pose_offset=pose.copy(), lengths_m=L.copy(), limits=names, scale=float(scale))
+
+    def kernel_state(self) -> tuple:
+        """(state, args, work) in the order kernels.chain_chunk takes them; the state is updated in place."""
+        pl = self.pl
+        if self._kbuf is None:
+            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
+        self.prev = np.array(self.prev, float)
+        self.prev_L = np.array(self.prev_L, float)
+        work = (np.empty(6), np.empty(6)) + self._kbuf + (np.empty(6),)
+        return ((self.prev, self.prev_L), (self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt, _GRID,
+                                           pl.kernel_args(True)), work)
+
+    def count_bits(self, bits: np.ndarray) -> None:
+        """Add limit-bit words (wire.LIMIT_BITS order) from a compiled run to :attr:`counts`."""
+        from .wire import LIMIT_BITS
+
+        for i, name in enumerate(LIMIT_BITS):
+            self.counts[name] += int(np.count_nonzero(bits >> i & 1))
+
+    def limit_names(self, bits: int) -> tuple[str, ...]:
+        names = self._names.get(bits)
+        if names is None:
+            from .wire import LIMIT_BITS
+
+            names = self._names[bits] = tuple(n for i, n in enumerate(LIMIT_BITS) if bits >> i & 1)
+        return names
 
     def step(self, request: np.ndarray) -> ClampResult:
         if self.compiled:

@@ -165,6 +165,12 @@ class ClassicalWashout:
                            t.x, t._xn, t.Ad, t.Bd, t.C, t.D, l.x, l._xn, l.Ad, l.Bd, l.C, l.D,
                            r.x, r._xn, r.Ad, r.Bd, r.C, r.D, self._work)
 
+    def kernel_io(self) -> tuple | None:
+        """((last_f, last_w, pose, tilt), args) for kernels.washout_step / chain_chunk; None if not compiled."""
+        if not self.compiled:
+            return None
+        return (self._last_f, self._last_w, self.pose, self.tilt), self._kargs
+
     def reset(self) -> None:
         self.trans.reset()
         self.tilt_lp.reset()
