@@ -27,3 +27,12 @@ observer:
 plant:
   sensor_noise_m: 0.0              # 1-sigma noise added to measured leg lengths
   seed: 0
+# The 1 kHz loop's thread in the controller node (and in 'motioncue bench'): SCHED_FIFO when
+# the process may (root, CAP_SYS_NICE or systemd CPUSchedulingPolicy=fifo), else the normal
+# policy with a log line; wake spin_us before each deadline and spin to it; freeze the GC.
+realtime:
+  scheduler: fifo                  # fifo | other
+  priority: 50                     # 1-99
+  cpu: null                        # pin the loop's thread to this CPU (null: not pinned)
+  spin_us: 200.0
+  freeze_gc: true

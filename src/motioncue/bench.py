@@ -79,32 +79,39 @@ def bench_ik(pl) -> tuple[float, dict]:
     return ik_rate, _pct(ts)
 
 
-def bench_loop_1khz(d, pl, seconds: float = 10.0) -> dict:
-    """The controller's real-time 1 kHz loop (shaper + observer + controller + plant), alone."""
+def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True) -> dict:
+    """The controller's real-time 1 kHz loop (shaper + observer + controller + plant), alone.
+
+    Same waiting and scheduling as the controller node (controller.yaml ``realtime``).
+    A deadline is missed when a period starts more than one period late (its command
+    would be published after the next period's start). ``work=False`` runs the same clock
+    with an empty body: the machine's own floor (on a VM, a halted vCPU is sometimes
+    resumed milliseconds late, whatever the loop does).
+    """
     from .loop import ControlLoop
+    from .rt import PeriodicClock, enter_realtime, leave_realtime
 
     cl = ControlLoop(d, pl)
     cl.reset(pl.neutral_lengths_m)
-    T = cl.T
     target = pl.neutral_lengths_m
-    n = int(seconds / T)
-    late = np.empty(n)
-    t0 = time.perf_counter()
-    missed = 0
-    for k in range(1, n + 1):
-        deadline = t0 + k * T
-        now = time.perf_counter()
-        slack = deadline - now
-        if slack > 0:
-            time.sleep(slack)
-        t = time.perf_counter()
-        late[k - 1] = t - deadline
-        if t - deadline > T:
-            missed += 1
+    for _ in range(100):          # load every kernel before timing
         cl.step(target)
+    pc = PeriodicClock(cl.T, d.config.realtime.spin_us * 1e-6)
+    sched = enter_realtime(d.config.realtime)
+    try:
+        pc.start()
+        while pc.k * cl.T < seconds:
+            pc.wait()
+            if work:
+                cl.step(target)
+    finally:
+        leave_realtime()
+    late = pc.lateness
     jit = np.abs(np.diff(late))
-    return {"missed": int(missed), "periods": n, "jitter_p99_us": float(np.percentile(jit, 99) * 1e6),
-            "lateness_p50_us": float(np.percentile(late, 50) * 1e6), "lateness_p99_us": float(np.percentile(late, 99) * 1e6)}
+    return {"missed": int(pc.missed), "overruns": int(pc.overruns), "periods": int(pc.periods),
+            "jitter_p99_us": float(np.percentile(jit, 99) * 1e6),
+            "lateness_p50_us": float(np.percentile(late, 50) * 1e6), "lateness_p99_us": float(np.percentile(late, 99) * 1e6),
+            "lateness_max_us": float(late.max() * 1e6), "scheduler": sched}
 
 
 _HOP_CHILD = r"""
@@ -216,12 +223,12 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     if log_dir is not None:
         txt = (Path(log_dir) / "controller.log").read_text(errors="replace")
         m = re.search(r"lateness p50 (\d+) us p99 (\d+) us; body p50 (\d+) us p99 (\d+) us", txt)
-        m2 = re.search(r"(\d+) periods, (\d+) missed deadlines", txt)
+        m2 = re.search(r"(\d+) periods, (\d+) missed deadlines in (\d+) overruns", txt)
         if m:
             loop = {"lateness_p50_us": float(m.group(1)), "lateness_p99_us": float(m.group(2)),
                     "body_p50_us": float(m.group(3)), "body_p99_us": float(m.group(4))}
         if m2:
-            loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)))
+            loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)), overruns=int(m2.group(3)))
     return _pct(lat[24:]), loop
 
 
@@ -255,6 +262,7 @@ def run_bench(quick: bool = False) -> dict:
     out["ik_poses_per_s"] = ik
     out["ik_clamp_single_us"] = clamp_t
     out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0)
+    out["loop_1khz_empty_body"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, work=False)
     ep = f"tcp/127.0.0.1:{free_port()}"
     sup = Supervisor(ep, "bench", quiet=True)
     try:

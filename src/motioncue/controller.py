@@ -24,6 +24,7 @@ from . import eigenstructure as es
 from .config import Strict, config_dir, load
 from .errors import ConfigError, DesignError
 from .model import LinearModel, load_model
+from .rt import RealtimeCfg
 
 
 class AntiWindup(Strict):
@@ -67,6 +68,7 @@ class ControllerConfig(Strict):
     reference_shaping: Shaping = Shaping()
     observer: ObserverCfg = ObserverCfg()
     plant: PlantCfg = PlantCfg()
+    realtime: RealtimeCfg = RealtimeCfg()
 
     @field_validator("poles_per_output_rad_s")
     @classmethod

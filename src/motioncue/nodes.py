@@ -26,6 +26,7 @@ import numpy as np
 
 from . import wire
 from .errors import MotioncueError
+from .rt import PeriodicClock, enter_realtime
 from .transport import Fifo, Keys, Latest, Ring, open_session
 
 def _zenoh():
@@ -476,6 +477,9 @@ class ControllerNode(Node):
         subs.append(self.session.liveliness().declare_subscriber(self.keys.health("*"), on_health, history=True))
         self.pub = self.publisher(self.keys.legs_command)
         self.announce()
+        rt_cfg = self.d.config.realtime
+        log(self.name, f"1 kHz loop: {enter_realtime(rt_cfg)}")
+        spin = rt_cfg.spin_us * 1e-6
         cl.reset(pl.parked_lengths_m)     # setpoints published before the first measurement
         T = cl.T
         started = False
@@ -485,31 +489,18 @@ class ControllerNode(Node):
         target_seq = 0
         t_target = -np.inf
         park_deadline = None
-        t0 = time.perf_counter()
-        k = 0
-        missed = 0
         mode = wire.Mode.PARKED
-        stats = np.zeros((200000, 2))      # [lateness, body time] per period (s), for the log and bench
-        t_body = t0
+        pc = PeriodicClock(T, spin)
+        body = np.zeros(200000)           # body time per period (s), for the log and bench
+        nb = 0
+        t_body = None
+        pc.start()
         while True:
-            k += 1
-            deadline = t0 + k * T
-            now = time.perf_counter()
-            if k > 1 and k - 2 < len(stats):
-                stats[k - 2, 1] = now - t_body
-
-            if now > deadline + T:
-                missed += 1
-                if now > deadline + 20 * T:        # far behind (e.g. SIGSTOP): resynchronise the clock
-                    t0 = now - k * T
-            else:
-                slack = deadline - now
-                if slack > 0:
-                    time.sleep(slack)      # no spinning: on 2 cores the plant and router need the CPU
-            t_body = time.perf_counter()
-            if k - 1 < len(stats):
-                stats[k - 1, 0] = t_body - deadline
-            now = t_body - t0
+            if t_body is not None and nb < len(body):
+                body[nb] = time.perf_counter() - t_body
+                nb += 1
+            t_body = pc.wait()
+            now = t_body - pc.t0
             # inputs
             b = meas.take()
             dm = self.decode(self.keys.legs_measured, b, wire.MsgType.LEGS_MEASURED)
@@ -552,12 +543,13 @@ class ControllerNode(Node):
                 break
         for s in subs:
             s.undeclare()
-        st = stats[: min(k - 1, len(stats))]
-        if len(st):
-            p = np.percentile(st * 1e6, [50, 99], axis=0)
-            log(self.name, f"period lateness p50 {p[0, 0]:.0f} us p99 {p[1, 0]:.0f} us; "
-                           f"body p50 {p[0, 1]:.0f} us p99 {p[1, 1]:.0f} us")
-        log(self.name, f"stopped in mode {mode.name}; {k} periods, {missed} missed deadlines")
+        late, bt = pc.lateness, body[:nb]
+        if len(late) and len(bt):
+            pl_, pb = np.percentile(late * 1e6, [50, 99]), np.percentile(bt * 1e6, [50, 99])
+            log(self.name, f"period lateness p50 {pl_[0]:.0f} us p99 {pl_[1]:.0f} us; "
+                           f"body p50 {pb[0]:.0f} us p99 {pb[1]:.0f} us")
+        log(self.name, f"stopped in mode {mode.name}; {pc.periods} periods, {pc.missed} missed deadlines "
+                       f"in {pc.overruns} overruns")
         return 0
 
 

@@ -1,0 +1,126 @@
+"""Real-time execution of a periodic loop: scheduling class, CPU pinning, GC, deadline waits.
+
+The 1 kHz control loop (controller node, ``motioncue bench``) calls :func:`enter_realtime`
+once, after its zenoh session is open (so zenoh's own threads keep the normal policy and
+only the loop's thread is real time), then :func:`wait_until` every period: sleep until
+``spin_us`` before the deadline, then spin to it. Sleeping alone wakes 50-100 us late on a
+normal thread and occasionally milliseconds late; SCHED_FIFO removes most of that, the short
+spin the rest that the kernel's timer adds. Without the privilege (CAP_SYS_NICE, or
+``CPUSchedulingPolicy=fifo`` in the systemd unit, see deploy/) the loop runs with the normal
+policy and says so: never an error.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import time
+from typing import Literal
+
+from pydantic import Field
+
+from .config import Strict
+
+
+class RealtimeCfg(Strict):
+    scheduler: Literal["fifo", "other"] = "fifo"     # fifo: SCHED_FIFO when permitted
+    priority: int = Field(50, ge=1, le=99)            # SCHED_FIFO priority (1-99)
+    cpu: int | None = Field(None, ge=0)               # pin the loop's thread to this CPU
+    spin_us: float = Field(200.0, ge=0, le=1000)      # spin this long before each deadline
+    freeze_gc: bool = True                            # gc.freeze() after setup: no long collections
+
+
+def enter_realtime(cfg: RealtimeCfg | None = None) -> str:
+    """Apply ``cfg`` to the calling thread; returns what was obtained (for the log). Never raises."""
+    cfg = cfg or RealtimeCfg()
+    got = []
+    if cfg.scheduler == "fifo":
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(cfg.priority))
+            got.append(f"SCHED_FIFO priority {cfg.priority}")
+        except (OSError, AttributeError) as exc:
+            got.append(f"SCHED_OTHER (SCHED_FIFO refused: {exc.__class__.__name__}: {exc})")
+    else:
+        got.append("SCHED_OTHER")
+    if cfg.cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cfg.cpu})
+            got.append(f"pinned to CPU {cfg.cpu}")
+        except (OSError, AttributeError, ValueError) as exc:
+            got.append(f"not pinned (CPU {cfg.cpu}: {exc})")
+    if cfg.freeze_gc:
+        gc.collect()
+        gc.freeze()
+        got.append("gc frozen")
+    got.append(f"spin {cfg.spin_us:g} us")
+    return ", ".join(got)
+
+
+def leave_realtime() -> None:
+    """Back to the normal policy (for code that continues after the loop, e.g. tests and bench)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+    gc.unfreeze()
+
+
+def wait_until(deadline: float, spin_s: float, clock=time.perf_counter) -> float:
+    """Return at (never before) ``deadline`` on ``clock``: sleep, then spin the last ``spin_s``."""
+    now = clock()
+    slack = deadline - now - spin_s
+    if slack > 0:
+        time.sleep(slack)
+        now = clock()
+    while now < deadline:
+        now = clock()
+    return now
+
+
+class PeriodicClock:
+    """The period grid of a real-time loop: ``t = wait()`` returns at the start of each period.
+
+    On an overrun (a whole period passed before ``wait`` was called, e.g. the machine
+    stalled) the lost periods are skipped, not run back to back, and counted in ``missed``;
+    ``overruns`` counts the episodes. ``lateness(s)`` holds how late each period started.
+    """
+
+    def __init__(self, period_s: float, spin_s: float = 0.0, clock=time.perf_counter, keep: int = 200_000):
+        import numpy as np
+
+        self.T = float(period_s)
+        self.spin = float(spin_s)
+        self.clock = clock
+        self._late = np.zeros(keep)
+        self.periods = 0
+        self.missed = 0
+        self.overruns = 0
+        self.t0 = clock()
+        self.k = 0
+
+    def start(self) -> float:
+        self.t0 = self.clock()
+        self.k = 0
+        return self.t0
+
+    def wait(self) -> float:
+        self.k += 1
+        deadline = self.t0 + self.k * self.T
+        now = self.clock()
+        if now > deadline + self.T:
+            lost = int((now - deadline) / self.T)
+            self.missed += lost
+            self.overruns += 1
+            self.k += lost
+            deadline = self.t0 + self.k * self.T
+            t = now
+        else:
+            t = wait_until(deadline, self.spin, self.clock)
+        if self.periods < len(self._late):
+            self._late[self.periods] = t - deadline
+        self.periods += 1
+        return t
+
+    @property
+    def lateness(self):
+        return self._late[: min(self.periods, len(self._late))]

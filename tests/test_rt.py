@@ -1,0 +1,76 @@
+"""Real-time loop plumbing: scheduling policy, deadline waits, overrun accounting."""
+
+import os
+import time
+
+import pytest
+
+from motioncue.errors import ConfigError
+from motioncue.rt import PeriodicClock, RealtimeCfg, enter_realtime, leave_realtime, wait_until
+
+
+class FakeClock:
+    """A clock that advances ``step`` per reading (and can jump)."""
+
+    def __init__(self, step):
+        self.t = 100.0
+        self.step = step
+
+    def __call__(self):
+        self.t += self.step
+        return self.t
+
+
+def test_wait_until_never_returns_before_the_deadline():
+    clock = time.perf_counter
+    for k in range(40):
+        deadline = clock() + 2e-4 * (k % 4)
+        t = wait_until(deadline, 1e-4)
+        assert t >= deadline and clock() >= deadline
+
+
+def test_periodic_clock_keeps_the_grid_and_skips_lost_periods():
+    c = FakeClock(1e-6)
+    pc = PeriodicClock(1e-3, spin_s=1e-3, clock=c)      # spin the whole period: no real sleeping
+    t0 = pc.start()
+    for k in range(1, 4):
+        t = pc.wait()
+        assert t0 + k * 1e-3 <= t < t0 + k * 1e-3 + 2e-6
+    assert pc.missed == 0 and pc.overruns == 0
+    c.t += 5.5e-3                      # a stall: periods 4..8 pass while the loop is away
+    t = pc.wait()
+    assert pc.missed == 4 and pc.overruns == 1
+    assert pc.k == 8 and t - (t0 + 8e-3) == pytest.approx(0.5e-3, abs=1e-5)   # runs the current period, late
+    t = pc.wait()
+    assert t >= t0 + 9e-3 and pc.missed == 4       # back on the grid
+    assert pc.periods == 5 and len(pc.lateness) == 5
+
+
+def test_enter_realtime_reports_what_it_got_and_leave_restores():
+    before = os.sched_getscheduler(0)
+    assert before == os.SCHED_OTHER
+    try:
+        got = enter_realtime(RealtimeCfg(scheduler="other", freeze_gc=False))
+        assert got.startswith("SCHED_OTHER") and os.sched_getscheduler(0) == os.SCHED_OTHER
+        got = enter_realtime(RealtimeCfg(priority=7, freeze_gc=True, spin_us=50))
+        if got.startswith("SCHED_FIFO priority 7"):
+            assert os.sched_getscheduler(0) == os.SCHED_FIFO
+            assert os.sched_getparam(0).sched_priority == 7
+        else:                              # not permitted here: the normal policy, said so
+            assert "SCHED_FIFO refused" in got and os.sched_getscheduler(0) == os.SCHED_OTHER
+        assert "gc frozen" in got and "spin 50 us" in got
+    finally:
+        leave_realtime()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_realtime_config_is_validated_with_the_key_named(tmp_path):
+    from motioncue.config import config_dir
+    from motioncue.controller import load_controller_config
+
+    text = (config_dir() / "controller.yaml").read_text().replace("priority: 50", "priority: 120")
+    text = text.replace("model: platform_model.yaml", f"model: {config_dir() / 'platform_model.yaml'}")
+    p = tmp_path / "controller.yaml"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=r"controller\.realtime\.priority: .*120.*controller\.yaml"):
+        load_controller_config(p)
