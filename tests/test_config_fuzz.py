@@ -1,5 +1,6 @@
 """Config loaders under fuzzing: any text or structure gives a ConfigError naming the file, never a crash."""
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -71,3 +72,14 @@ def test_random_text_is_refused_cleanly(tmp_path, text):
             load(p)
         except ConfigError:
             pass
+
+
+def test_washout_algorithm_of_the_wrong_type_is_named(tmp_path):
+    """Found by the fuzz test above: a list as the algorithm crashed with TypeError."""
+    from motioncue.errors import ConfigError
+    from motioncue.washout import load_washout_config
+
+    p = tmp_path / "w.yaml"
+    p.write_text("algorithm: [classical]\n")
+    with pytest.raises(ConfigError, match=r"washout\.algorithm: unknown algorithm \['classical'\].*w\.yaml"):
+        load_washout_config(p)

@@ -12,6 +12,7 @@ import os
 import re
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -138,17 +139,18 @@ def bench_hop(ep: str, n: int = 3000) -> dict:
 
     src = str(Path(__file__).resolve().parents[1])
     s = open_session("client", [ep])
-    sub = s.declare_subscriber("bench/hop", __import__("zenoh").handlers.FifoChannel(100000))
+    lat: list[float] = []
+    done = threading.Event()
+
+    def on_sample(smp):               # timestamp on arrival, on zenoh's thread
+        lat.append(time.time() - float(smp.payload.to_bytes()))
+        if len(lat) >= n:
+            done.set()
+
+    sub = s.declare_subscriber("bench/hop", on_sample)
     child = subprocess.Popen([sys.executable, "-c", _HOP_CHILD.format(src=src, ep=ep, n=n)])
-    lat = []
-    t0 = time.monotonic()
     try:
-        while len(lat) < n and time.monotonic() - t0 < 30:
-            smp = sub.try_recv()
-            if smp is None:
-                time.sleep(0.0002)
-                continue
-            lat.append(time.time() - float(smp.payload.to_bytes()))
+        done.wait(30)
     finally:
         child.wait(timeout=30)
         sub.undeclare()
@@ -156,8 +158,13 @@ def bench_hop(ep: str, n: int = 3000) -> dict:
     return _pct(lat[100:])
 
 
-def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None) -> tuple[dict, dict]:
-    """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival."""
+def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None) -> tuple[dict, dict, dict]:
+    """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival.
+
+    Also times each stage's output at the same subscriber (``chain_hops_us``): the first hop
+    includes two router traversals and the washout, the others one traversal and one stage
+    (the controller's includes the wait for its next 1 kHz period, up to 1 ms).
+    """
     from . import wire
     from .fdm import FlightDynamics
     from .service import wait_tokens
@@ -165,58 +172,82 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     from .transport import Keys, open_session
     import zenoh
 
+    from .rt import STAGE_PRIORITY, process_normal, process_realtime
+
     keys = Keys("bench")
     sup = Supervisor(ep, "bench", log_dir=log_dir, quiet=log_dir is None)
     lat = []
+    hops_pct: dict = {}
     try:
         for st in ("plant", "controller", "kinematics", "washout"):
             sup.start_stage(st)
         s = open_session("client", [ep])
         wait_tokens(s, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
-        sub = s.declare_subscriber(keys.legs_command, zenoh.handlers.FifoChannel(1 << 20))
-        pub = s.declare_publisher(keys.aircraft_state, congestion_control=zenoh.CongestionControl.BLOCK,
-                                  express=True, priority=zenoh.Priority.REAL_TIME)
-        ready = False
-        t0 = time.monotonic()
-        while not ready and time.monotonic() - t0 < 60:
-            smp = sub.try_recv()
-            if smp is None:
-                time.sleep(0.002)
-                continue
-            ready = wire.decode(smp.payload.to_bytes())[1].mode == wire.Mode.READY
-        fdm = FlightDynamics(None)
-        fdm.reset()
         sent: dict[int, float] = {}
         got: dict[int, float] = {}
+        seen: dict[str, dict[int, float]] = {"pose_target": {}, "legs_target": {}}
+        ready = threading.Event()
+
+        def on_command(smp):          # timestamp on arrival, on zenoh's thread (no polling delay)
+            t = time.perf_counter()
+            try:
+                c = wire.decode(smp.payload.to_bytes())[1]
+            except wire.WireError:
+                return
+            if c.mode == wire.Mode.READY:
+                ready.set()
+            if c.target_seq in sent and c.target_seq not in got:
+                got[c.target_seq] = t
+
+        def on_stage(name):
+            def cb(smp):
+                t = time.perf_counter()
+                try:
+                    h = wire.decode(smp.payload.to_bytes())[0]
+                except wire.WireError:
+                    return
+                seen[name].setdefault(h.seq, t)
+            return cb
+
+        subs = [s.declare_subscriber(keys.legs_command, on_command),
+                s.declare_subscriber(keys.pose_target, on_stage("pose_target")),
+                s.declare_subscriber(keys.legs_target, on_stage("legs_target"))]
+        pub = s.declare_publisher(keys.aircraft_state, congestion_control=zenoh.CongestionControl.BLOCK,
+                                  express=True, priority=zenoh.Priority.REAL_TIME)
+        ready.wait(60)
+        fdm = FlightDynamics(None)
+        fdm.reset()
         n = int(seconds * 120)
-        t_start = time.perf_counter()
-        k = 0
-        while k < n:
-            now = time.perf_counter()
-            if now >= t_start + k / 120.0:
+        rt_got = process_realtime(STAGE_PRIORITY["fdm"])     # this process plays the FDM stage
+        try:
+            t_start = time.perf_counter()
+            for k in range(1, n + 1):
                 st = fdm.step()
-                k += 1
                 msg = wire.AircraftState(st.f_pilot_body_mps2, st.omega_body_rad_s, st.omega_dot_body_rad_s2,
                                          st.euler_rad, st.h_agl_m, st.vc_mps, st.on_ground)
+                buf = wire.encode(msg, k, st.t_s)
+                delay = t_start + k / 120.0 - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
                 sent[k] = time.perf_counter()
-                pub.put(wire.encode(msg, k, st.t_s))
-            while True:
-                smp = sub.try_recv()
-                if smp is None:
-                    break
-                try:
-                    c = wire.decode(smp.payload.to_bytes())[1]
-                except wire.WireError:
-                    continue
-                if c.target_seq not in got and c.target_seq in sent:
-                    got[c.target_seq] = time.perf_counter()
-            time.sleep(0.0002)
+                pub.put(buf)
+            time.sleep(0.1)
+        finally:
+            process_normal()
         fdm.close()
-        for q, tg in got.items():
-            lat.append(tg - sent[q])
-        sub.undeclare()
+        for x in subs:
+            x.undeclare()
         pub.undeclare()
         s.close()
+        for q, tg in sorted(got.items()):
+            lat.append(tg - sent[q])
+        warm = {q for q in sent if q > 24}
+        pose, legs = seen["pose_target"], seen["legs_target"]
+        hops = {"aircraft_state->pose_target": [pose[q] - sent[q] for q in warm if q in pose],
+                "pose_target->legs_target": [legs[q] - pose[q] for q in warm if q in legs and q in pose],
+                "legs_target->legs_command": [got[q] - legs[q] for q in warm if q in got and q in legs]}
+        hops_pct = {k: _pct(v) for k, v in hops.items()}
+        hops_pct["bench_process"] = rt_got
     finally:
         sup.close()
     loop = {}
@@ -229,7 +260,7 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
                     "body_p50_us": float(m.group(3)), "body_p99_us": float(m.group(4))}
         if m2:
             loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)), overruns=int(m2.group(3)))
-    return _pct(lat[24:]), loop
+    return _pct(lat[24:]), loop, hops_pct
 
 
 def run_bench(quick: bool = False) -> dict:
@@ -269,8 +300,9 @@ def run_bench(quick: bool = False) -> dict:
         sup.start_router()
         out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000)
         with tempfile.TemporaryDirectory() as tmp:
-            chain, loop_service = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp))
+            chain, loop_service, hops = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp))
         out["chain_latency_us"] = chain
+        out["chain_hops_us"] = hops
         out["loop_1khz_in_service"] = loop_service
     finally:
         sup.close()

@@ -26,7 +26,7 @@ import numpy as np
 
 from . import wire
 from .errors import MotioncueError
-from .rt import PeriodicClock, enter_realtime
+from .rt import STAGE_PRIORITY, PeriodicClock, enter_realtime, process_realtime
 from .transport import Fifo, Keys, Latest, Ring, open_session
 
 def _zenoh():
@@ -98,6 +98,9 @@ class Node:
         return False
 
     def announce(self) -> None:
+        """Declare this stage alive; first (once set up) raise its threads to real-time priority."""
+        if self.args.extra.get("realtime", True):
+            log(self.name, f"threads: {process_realtime(STAGE_PRIORITY[self.name])}")
         self._token = self.session.liveliness().declare_token(self.keys.health(self.name))
 
     def next_seq(self) -> int:
@@ -491,6 +494,8 @@ class ControllerNode(Node):
         park_deadline = None
         mode = wire.Mode.PARKED
         pc = PeriodicClock(T, spin)
+        E_rate = np.ascontiguousarray(cl.d.model.E[:, 1::2])     # leg rates from the state estimate
+        zeros6 = np.zeros(6)
         body = np.zeros(200000)           # body time per period (s), for the log and bench
         nb = 0
         t_body = None
@@ -535,7 +540,7 @@ class ControllerNode(Node):
                 seq.start()
                 started = True
             ok = all(s in alive for s in upstream)
-            speed = cl.d.model.E[:, 1::2] @ cl.observer.x[0::2] if cl.observer is not None else np.zeros(6)
+            speed = E_rate @ cl.observer.x[0::2] if cl.observer is not None else zeros6
             goal, mode = seq.step(now, fresh_pose, t_target, estop=estop_on, upstream_ok=ok, legs_now=y, legs_speed=speed)
             u = cl.step(goal, y)
             self.pub.put(self._command(u, target_seq, mode, 0, now))
@@ -558,7 +563,8 @@ STAGES = {"fdm": FdmNode, "washout": WashoutNode, "kinematics": KinematicsNode, 
 
 
 def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False,
-               credentials: str | None = None, controller_users: tuple[str, ...] = ("controller",)) -> int:
+               credentials: str | None = None, controller_users: tuple[str, ...] = ("controller",),
+               realtime: bool = True) -> int:
     """A zenoh router in this process (zenoh's own router core); stops on SIGINT/SIGTERM."""
     import os
 
@@ -572,6 +578,8 @@ def run_router(listen: list[str] | None, config_file: str | None = None, exit_wi
         auth = {"credentials_file": credentials, "acl": access_control(read_users(credentials), controller_users)}
     session = open_session("router", None, listen, config_file, **auth)
     log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}" + (" (secured: usrpwd + ACL)" if auth else ""))
+    if realtime:
+        log("router", f"threads: {process_realtime(STAGE_PRIORITY['router'])}")
     ppid = os.getppid()
     try:
         while not stop.wait(0.2):

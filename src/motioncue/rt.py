@@ -56,6 +56,56 @@ def enter_realtime(cfg: RealtimeCfg | None = None) -> str:
     return ", ".join(got)
 
 
+# SCHED_FIFO priorities of the stage processes' zenoh and main threads (the controller's loop
+# thread runs above them all, at controller.yaml realtime.priority, default 50)
+STAGE_PRIORITY = {"router": 45, "controller": 45, "washout": 40, "kinematics": 40, "fdm": 35, "plant": 30}
+
+
+def process_realtime(priority: int) -> str:
+    """SCHED_FIFO for this process's main thread and zenoh's runtime threads. Never raises.
+
+    Called once a stage is set up (design, compiled kernels, session open), so that no long
+    computation runs at RT priority. Threads named like the interpreter (BLAS workers, Python
+    helper threads) keep the normal policy: a spinning BLAS worker at RT priority would starve
+    its CPU. zenoh threads created later (new links) inherit the policy from their creator.
+    """
+    main = os.getpid()
+    done, refused = 0, None
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError as exc:
+        return f"SCHED_OTHER (no /proc/self/task: {exc})"
+    for tid in tids:
+        if tid != main:
+            try:
+                with open(f"/proc/self/task/{tid}/comm") as f:
+                    if f.read().startswith("python"):
+                        continue
+            except OSError:
+                continue
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            done += 1
+        except (OSError, AttributeError) as exc:
+            refused = exc
+    if refused is not None and not done:
+        return f"SCHED_OTHER (SCHED_FIFO refused: {refused.__class__.__name__}: {refused})"
+    return f"SCHED_FIFO priority {priority} on {done} threads"
+
+
+def process_normal() -> None:
+    """Every thread of this process back to the normal policy (undoes :func:`process_realtime`)."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except (OSError, AttributeError):
+            pass
+
+
 def leave_realtime() -> None:
     """Back to the normal policy (for code that continues after the loop, e.g. tests and bench)."""
     try:

@@ -42,6 +42,10 @@ class Supervisor:
             out = subprocess.DEVNULL
         env = dict(os.environ)
         env.setdefault("PYTHONUNBUFFERED", "1")
+        # one BLAS thread: the stages' matrices are small, and a spinning BLAS worker competes
+        # with the real-time threads on a small machine
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        env.setdefault("OMP_NUM_THREADS", "1")
         return subprocess.Popen([sys.executable, "-m", "motioncue.cli", *argv], stdout=out, stderr=out,
                                 stdin=subprocess.DEVNULL, env=env, start_new_session=True)
 

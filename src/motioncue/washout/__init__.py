@@ -39,8 +39,10 @@ def load_washout_config(path: str | Path | None = None, data: dict | None = None
     p = Path(path) if path is not None else default_washout_path()
     if data is None:
         data = load_yaml(p)
+    if not isinstance(data, dict):
+        raise ConfigError(f"washout: the top level must be a mapping, got {type(data).__name__} ({p})")
     algo = data.get("algorithm", "classical")
-    if algo not in ALGORITHMS:
+    if not isinstance(algo, str) or algo not in ALGORITHMS:
         raise ConfigError(f"washout.algorithm: unknown algorithm {algo!r}, expected one of {sorted(ALGORITHMS)} ({p})")
     cfg_cls, _ = ALGORITHMS[algo]
     return validate(cfg_cls, data, p, prefix="washout")
