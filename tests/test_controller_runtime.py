@@ -32,10 +32,10 @@ def _step_run(model, method, step_m=0.020, seconds=8.0):
 
 def test_saturated_step_diverges_without_antiwindup_and_converges_with_it(model):
     pu, w, ok = _step_run(model, "none")
-    assert pu <= 12.0 + 1e-12
+    assert pu <= 12.0
     assert (not ok) or np.max(np.abs(w[-1] - np.eye(6)[2] * 0.02)) > 5e-3  # diverged or wound up far off
     pu, w, ok = _step_run(model, "direction_backcalc")
-    assert ok and pu <= 12.0 + 1e-12
+    assert ok and pu <= 12.0
     assert np.max(np.abs(w[-1] - np.eye(6)[2] * 0.02)) < 1e-5
     overshoot = (np.max(w[:, 2]) - 0.02) / 0.02
     assert overshoot < 0.10
@@ -44,7 +44,7 @@ def test_saturated_step_diverges_without_antiwindup_and_converges_with_it(model)
 def test_voltage_never_exceeds_limit_any_method(model):
     for m in ("none", "clamp", "backcalc", "direction_backcalc"):
         pu, _, _ = _step_run(model, m, step_m=0.05, seconds=2.0)
-        assert pu <= 12.0 + 1e-12
+        assert pu <= 12.0
 
 
 def test_observer_leg_rate_beats_finite_differences_5x(model):

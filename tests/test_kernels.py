@@ -77,3 +77,18 @@ def test_compiled_clamp_equals_numpy_clamp(platform):
         ra, rb = a.step(req), b.step(req)
         assert ra.limits == rb.limits
         assert np.array_equal(ra.pose_offset, rb.pose_offset) and np.array_equal(ra.lengths_m, rb.lengths_m)
+
+
+def test_saturated_voltages_never_exceed_the_limit_by_even_one_ulp(dsg, platform):
+    """u * (vmax / peak) lands above vmax in ~6 % of cases by rounding: both paths must clamp exactly."""
+    rng = np.random.default_rng(3)
+    for compiled in (True, False):
+        loop = ControlLoop(dsg, platform, compiled=compiled)
+        loop.reset(platform.neutral_lengths_m)
+        worst = 0.0
+        for k in range(400):
+            target = platform.neutral_lengths_m + rng.uniform(-0.05, 0.05, 6)
+            y = platform.neutral_lengths_m + rng.uniform(-0.05, 0.05, 6)
+            u = loop.step(target, y)
+            worst = max(worst, float(np.max(np.abs(u))))
+        assert worst == 12.0, (compiled, worst)   # saturated, and never above

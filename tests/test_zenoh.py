@@ -334,7 +334,7 @@ def test_example_subscriber_decodes_by_the_documented_layout(service):
                          capture_output=True, text=True, timeout=60)
     lines = [json.loads(l) for l in out.stdout.splitlines() if l.startswith("{")]
     assert len(lines) == 20, out.stderr
-    assert all(len(d["voltages_v"]) == 6 and max(abs(v) for v in d["voltages_v"]) <= 12.0 for d in lines)
+    assert all(len(d["voltages_v"]) == 6 and max(abs(v) for v in d["voltages_v"]) <= 12.0 for d in lines), lines
 
 
 def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):

@@ -375,8 +375,9 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
               help="with --secure: user:password dictionary file")
 @click.option("--controller-user", "controller_users", multiple=True, default=("controller",), show_default=True,
               help="with --secure: the user(s) allowed to put on motioncue/*/legs/command")
-@click.option("--realtime/--no-realtime", default=True, show_default=True,
-              help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md)")
+@click.option("--realtime/--no-realtime", default=False, show_default=True,
+              help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
+                   "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
 def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, controller_users, realtime):
     """Run a zenoh router (zenoh's own router core, in this Python process)."""
     from .nodes import run_router
@@ -412,8 +413,9 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 @click.option("--user", default=None, help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")
 @click.option("--password-file", type=click.Path(dir_okay=False), default=None,
               help="file holding the zenoh password; or MOTIONCUE_ZENOH_PASSWORD")
-@click.option("--realtime/--no-realtime", default=True, show_default=True,
-              help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md)")
+@click.option("--realtime/--no-realtime", default=False, show_default=True,
+              help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
+                   "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
 def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, dt_s,
               config, platform, start, sensor_noise_m, exit_with_parent, user, password_file, realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""

@@ -328,6 +328,7 @@ class TrackingController:
         self.saturated = peak > vmax
         if self.method == "direction_backcalc":
             self.u[:] = u * (vmax / peak) if self.saturated else u
+            np.clip(self.u, -vmax, vmax, out=self.u)    # u * (vmax / peak) can exceed vmax by 1 ulp
         else:
             np.clip(u, -vmax, vmax, out=self.u)
         e = self._e

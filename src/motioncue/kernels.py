@@ -243,7 +243,8 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1
     if method == AW_DIRECTION:
         f = vmax / peak if sat else 1.0
         for i in range(m):
-            u[i] = u_raw[i] * f
+            x = u_raw[i] * f          # can exceed vmax by 1 ulp: clamp too
+            u[i] = vmax if x > vmax else (-vmax if x < -vmax else x)
     else:
         for i in range(m):
             x = u_raw[i]

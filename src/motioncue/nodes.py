@@ -99,7 +99,7 @@ class Node:
 
     def announce(self) -> None:
         """Declare this stage alive; first (once set up) raise its threads to real-time priority."""
-        if self.args.extra.get("realtime", True):
+        if self.args.extra.get("realtime", False):
             log(self.name, f"threads: {process_realtime(STAGE_PRIORITY[self.name])}")
         self._token = self.session.liveliness().declare_token(self.keys.health(self.name))
 
@@ -564,7 +564,7 @@ STAGES = {"fdm": FdmNode, "washout": WashoutNode, "kinematics": KinematicsNode, 
 
 def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False,
                credentials: str | None = None, controller_users: tuple[str, ...] = ("controller",),
-               realtime: bool = True) -> int:
+               realtime: bool = False) -> int:
     """A zenoh router in this process (zenoh's own router core); stops on SIGINT/SIGTERM."""
     import os
 

@@ -253,7 +253,7 @@ def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> di
         "stroke_measured": int(np.sum(np.any((res.leg_true < lo) | (res.leg_true > hi), axis=1))),
         "leg_speed": int(np.sum(np.any(np.abs(v) > pl.leg_max_speed_mps * (1 + tol), axis=1))),
         "leg_accel": int(np.sum(np.any(np.abs(a) > pl.leg_max_accel_mps2 * (1 + tol), axis=1))),
-        "voltage": int(np.sum(np.any(np.abs(res.u_ctrl) > vmax_v * (1 + 1e-12), axis=1))),
+        "voltage": int(np.sum(np.any(np.abs(res.u_ctrl) > vmax_v, axis=1))),
         "nonfinite": int(np.sum(~np.isfinite(r).all(axis=1)) + np.sum(~np.isfinite(res.u_ctrl).all(axis=1))),
     }
     static = pl.check(pl.neutral_abs + res.pose_cmd, with_margin=False)
