@@ -569,11 +569,16 @@ def bench_cmd(as_json, quick):
         click.echo(f"  {k:20s} p50 {v['p50']:8.1f} us  p99 {v['p99']:8.1f} us")
     click.echo(f"IK                     {r['ik_poses_per_s']:10.3g} poses/s; IK + clamp one pose p50 "
                f"{r['ik_clamp_single_us']['p50']:.0f} us")
-    l = r["loop_1khz"]
-    click.echo(f"1 kHz loop alone       missed {l['missed']} of {l['periods']}, jitter p99 {l['jitter_p99_us']:.0f} us")
+    for name, key in (("1 kHz loop alone", "loop_1khz"), ("same, empty body", "loop_1khz_empty_body")):
+        l = r[key]
+        click.echo(f"{name:22s} missed {l['missed']} of {l['periods']} in {l['overruns']} overruns, lateness p99 "
+                   f"{l['lateness_p99_us']:.0f} us, max {l['lateness_max_us']:.0f} us ({l['scheduler']})")
     h, c = r["zenoh_hop_latency_us"], r["chain_latency_us"]
     click.echo(f"zenoh hop              p50 {h['p50']:.0f} us  p99 {h['p99']:.0f} us")
     click.echo(f"chain state->command   p50 {c['p50']:.0f} us  p99 {c['p99']:.0f} us")
+    for k, v in r["chain_hops_us"].items():
+        if isinstance(v, dict):
+            click.echo(f"  {k:32s} p50 {v['p50']:6.0f} us  p99 {v['p99']:6.0f} us")
     click.echo(f"1 kHz loop in service  {r['loop_1khz_in_service']}")
     click.echo(f"bench took {r['bench_wall_time_s']:.0f} s")
 

@@ -1,0 +1,29 @@
+"""`motioncue bench --quick --json` runs end to end and reports every contract key (no speed asserted)."""
+
+import json
+
+from click.testing import CliRunner
+
+from motioncue.cli import main
+
+
+def test_bench_quick_reports_every_key():
+    res = CliRunner().invoke(main, ["bench", "--quick", "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    r = json.loads(res.output.strip().splitlines()[-1])
+    for k in ("jsbsim_steps_per_s", "pipeline_steps_per_s", "pipeline_vs_jsbsim", "ik_poses_per_s"):
+        assert isinstance(r[k], float) and r[k] > 0, k
+    assert r["pipeline_vs_jsbsim"] == r["pipeline_steps_per_s"] / r["jsbsim_steps_per_s"]
+    assert set(r["stage_step_us"]) == {"fdm", "washout", "kinematics", "control_period"}
+    for key in ("zenoh_hop_latency_us", "chain_latency_us", *[f"stage_step_us.{s}" for s in r["stage_step_us"]]):
+        v = r
+        for part in key.split("."):
+            v = v[part]
+        assert 0 < v["p50"] <= v["p99"], key
+    for key in ("loop_1khz", "loop_1khz_empty_body"):
+        lp = r[key]
+        assert lp["periods"] + lp["missed"] >= 2900 and 0 <= lp["missed"] and lp["overruns"] <= max(lp["missed"], 0)
+        assert lp["jitter_p99_us"] >= 0 and lp["scheduler"]
+    assert set(r["chain_hops_us"]) >= {"aircraft_state->pose_target", "pose_target->legs_target",
+                                       "legs_target->legs_command"}
+    assert r["loop_1khz_in_service"]["periods"] > 0
