@@ -172,8 +172,6 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     from .transport import Keys, open_session
     import zenoh
 
-    from .rt import STAGE_PRIORITY, process_normal, process_realtime
-
     keys = Keys("bench")
     sup = Supervisor(ep, "bench", log_dir=log_dir, quiet=log_dir is None)
     lat = []
@@ -218,22 +216,18 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
         fdm = FlightDynamics(None)
         fdm.reset()
         n = int(seconds * 120)
-        rt_got = process_realtime(STAGE_PRIORITY["fdm"])     # this process plays the FDM stage
-        try:
-            t_start = time.perf_counter()
-            for k in range(1, n + 1):
-                st = fdm.step()
-                msg = wire.AircraftState(st.f_pilot_body_mps2, st.omega_body_rad_s, st.omega_dot_body_rad_s2,
-                                         st.euler_rad, st.h_agl_m, st.vc_mps, st.on_ground)
-                buf = wire.encode(msg, k, st.t_s)
-                delay = t_start + k / 120.0 - time.perf_counter()
-                if delay > 0:
-                    time.sleep(delay)
-                sent[k] = time.perf_counter()
-                pub.put(buf)
-            time.sleep(0.1)
-        finally:
-            process_normal()
+        t_start = time.perf_counter()
+        for k in range(1, n + 1):
+            st = fdm.step()
+            msg = wire.AircraftState(st.f_pilot_body_mps2, st.omega_body_rad_s, st.omega_dot_body_rad_s2,
+                                     st.euler_rad, st.h_agl_m, st.vc_mps, st.on_ground)
+            buf = wire.encode(msg, k, st.t_s)
+            delay = t_start + k / 120.0 - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            sent[k] = time.perf_counter()
+            pub.put(buf)
+        time.sleep(0.1)
         fdm.close()
         for x in subs:
             x.undeclare()
@@ -247,7 +241,6 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
                 "pose_target->legs_target": [legs[q] - pose[q] for q in warm if q in legs and q in pose],
                 "legs_target->legs_command": [got[q] - legs[q] for q in warm if q in got and q in legs]}
         hops_pct = {k: _pct(v) for k, v in hops.items()}
-        hops_pct["bench_process"] = rt_got
     finally:
         sup.close()
     loop = {}
