@@ -93,19 +93,6 @@ def process_realtime(priority: int) -> str:
     return f"SCHED_FIFO priority {priority} on {done} threads"
 
 
-def process_normal() -> None:
-    """Every thread of this process back to the normal policy (undoes :func:`process_realtime`)."""
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        return
-    for tid in tids:
-        try:
-            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-        except (OSError, AttributeError):
-            pass
-
-
 def leave_realtime() -> None:
     """Back to the normal policy (for code that continues after the loop, e.g. tests and bench)."""
     try:
