@@ -165,10 +165,10 @@ def shaper_step(r, rd, rdd, target, v, ds, tmp, vmax, amax, T, use_macc, Macc, v
 
 @njit(cache=True, inline="always")
 def _predict(x, u, Phi, Gam, out):
-    """out = Phi x + Gam u (the ZOH model step shared by the observer and the plant)."""
+    """out = Phi x + Gam u (the ZOH model step of the observer and the plant; also y = C x + D u)."""
     n = x.shape[0]
     m = u.shape[0]
-    for i in range(n):
+    for i in range(out.shape[0]):
         s = 0.0
         for j in range(n):
             s += Phi[i, j] * x[j]
@@ -376,23 +376,10 @@ def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, 
 # ---------------------------------------------------------------------------- washout
 @njit(cache=True, inline="always")
 def _lin_step(x, xn, Ad, Bd, C, D, u, y):
-    n = x.shape[0]
-    m = u.shape[0]
-    for i in range(y.shape[0]):
-        s = 0.0
-        for j in range(n):
-            s += C[i, j] * x[j]
-        for j in range(m):
-            s += D[i, j] * u[j]
-        y[i] = s
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += Ad[i, j] * x[j]
-        for j in range(m):
-            s += Bd[i, j] * u[j]
-        xn[i] = s
-    for i in range(n):
+    """y = C x + D u, then x <- Ad x + Bd u (one period of a LinearBank)."""
+    _predict(x, u, C, D, y)
+    _predict(x, u, Ad, Bd, xn)
+    for i in range(x.shape[0]):
         x[i] = xn[i]
 
 

@@ -97,6 +97,13 @@ class Node:
             time.sleep(0.01)
         return False
 
+    def design_and_platform(self):
+        """The controller design and platform this stage's --config / --platform name."""
+        from .cli import _load_design, _load_platform
+
+        d = _load_design(self.args.extra.get("config"))
+        return d, _load_platform(self.args.extra.get("platform"), d)
+
     def announce(self) -> None:
         """Declare this stage alive; first (once set up) raise its threads to real-time priority."""
         if self.args.extra.get("realtime", False):
@@ -306,12 +313,10 @@ class KinematicsNode(Node):
     name = "kinematics"
 
     def loop(self) -> int:
-        from .cli import _load_design, _load_platform
         from .workspace import WorkspaceClamp
 
         x = self.args.extra
-        d = _load_design(x.get("config"))
-        pl = _load_platform(x.get("platform"), d)
+        d, pl = self.design_and_platform()
         clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
         clamp.step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0]))    # compile (static and speed paths) before announcing
         clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
@@ -340,12 +345,10 @@ class PlantNode(Node):
     name = "plant"
 
     def loop(self) -> int:
-        from .cli import _load_design, _load_platform
         from .plant import SimulatedPlant
 
         x = self.args.extra
-        d = _load_design(x.get("config"))
-        pl = _load_platform(x.get("platform"), d)
+        d, pl = self.design_and_platform()
         noise = d.config.plant.sensor_noise_m if x.get("sensor_noise_m") is None else x["sensor_noise_m"]
         plant = SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, pl.neutral_lengths_m, noise, d.config.plant.seed)
         start = pl.neutral_lengths_m if x.get("start", "parked") == "neutral" else pl.parked_lengths_m
@@ -388,12 +391,10 @@ class ControllerNode(Node):
     name = "controller"
 
     def loop(self) -> int:
-        from .cli import _load_design, _load_platform
         from .loop import ControlLoop
 
         x = self.args.extra
-        d = _load_design(x.get("config"))
-        pl = _load_platform(x.get("platform"), d)
+        d, pl = self.design_and_platform()
         self.d, self.pl = d, pl
         self.cl = ControlLoop(d, pl, simulate_plant=False)
         # compile every kernel the loop and the sequencer use before the first period

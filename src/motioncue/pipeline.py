@@ -219,19 +219,19 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
         if m:
             # cumulative control-period index at the end of each FDM period (same rounding as round())
             c_end = np.rint((t_arr[k:k + m] + dt) / T).astype(np.int64)
+            j0 = j
             j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo_io, wo_args,
                                       cp_state, cp_args, cp_work, *loop_args, cols["pose_req"], cols["pose_cmd"],
                                       cols["leg_target"], cols["leg_meas"], cols["leg_true"], cols["u"], bits,
                                       r_ctrl, u_ctrl, l_ctrl)
             bad_total += bad
-            loop.after_fused(0, sat)
+            loop.after_fused(j - j0, sat)
             k += m
         t_fdm += c1 - c0
         t_chain += clock() - c1
         if bar is not None:
             bar.n = round(min(k * dt, bar.total), 1)
             bar.refresh()
-    loop.k += j
     if hasattr(washout, "nonfinite_inputs"):
         washout.nonfinite_inputs += bad_total
     clamp.count_bits(bits[:k])

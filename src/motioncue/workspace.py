@@ -113,12 +113,10 @@ class WorkspaceClamp:
         from . import kernels as K
 
         pl = self.pl
-        if self._kbuf is None:
-            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
         pose, L = np.empty(6), np.empty(6)
         req = np.ascontiguousarray(request, dtype=float).reshape(6)
         bits, scale = K.clamp_step(req, self.prev, self.prev_L, self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt,
-                                   _GRID, pl.kernel_args(True), pose, L, *self._kbuf)
+                                   _GRID, pl.kernel_args(True), pose, L, *self._buffers())
         names = self.limit_names(bits)
         for k in names:
             self.counts[k] += 1
@@ -126,14 +124,18 @@ class WorkspaceClamp:
         self.prev_L = L
         return ClampResult(pose_offset=pose.copy(), lengths_m=L.copy(), limits=names, scale=float(scale))
 
+    def _buffers(self) -> tuple:
+        """Scratch arrays of kernels.clamp_step (P, L_row, req, res, zeros6, Pabs), allocated once."""
+        if self._kbuf is None:
+            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
+        return self._kbuf
+
     def kernel_state(self) -> tuple:
         """(state, args, work) in the order kernels.chain_chunk takes them; the state is updated in place."""
         pl = self.pl
-        if self._kbuf is None:
-            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
         self.prev = np.array(self.prev, float)
         self.prev_L = np.array(self.prev_L, float)
-        work = (np.empty(6), np.empty(6)) + self._kbuf + (np.empty(6),)
+        work = (np.empty(6), np.empty(6)) + self._buffers() + (np.empty(6),)
         return ((self.prev, self.prev_L), (self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt, _GRID,
                                            pl.kernel_args(True)), work)
 
