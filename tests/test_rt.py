@@ -74,3 +74,66 @@ def test_realtime_config_is_validated_with_the_key_named(tmp_path):
     p.write_text(text)
     with pytest.raises(ConfigError, match=r"controller\.realtime\.priority: .*120.*controller\.yaml"):
         load_controller_config(p)
+
+
+def _policy_and_cpu(pid):
+    """(scheduling policy, CPU affinity) of a process, read from the kernel."""
+    return os.sched_getscheduler(pid), os.sched_getaffinity(pid)
+
+
+def test_idle_poll_pins_the_loop_and_runs_a_sched_idle_poller_until_leave():
+    import motioncue.rt as rt
+
+    all_cpus = os.sched_getaffinity(0)
+    try:
+        got = enter_realtime(RealtimeCfg(scheduler="other", idle_poll=True, freeze_gc=False))
+        cpu = max(all_cpus)
+        assert f"pinned to CPU {cpu}" in got and f"CPU {cpu} idle-polled" in got, got
+        assert os.sched_getaffinity(0) == {cpu}
+        poller = rt._poller
+        assert poller is not None and poller.running
+        assert _policy_and_cpu(poller.proc.pid) == (os.SCHED_IDLE, {cpu})     # lowest class, same CPU
+        got = enter_realtime(RealtimeCfg(scheduler="other", idle_poll=True, freeze_gc=False))   # again: one poller
+        assert not poller.running and rt._poller is not None and rt._poller.running
+        poller = rt._poller
+    finally:
+        leave_realtime()
+    assert not poller.running and rt._poller is None
+    assert os.sched_getaffinity(0) == all_cpus
+
+
+def test_idle_poller_dies_with_its_parent():
+    import subprocess
+    import sys
+
+    code = ("from motioncue.idlepoll import IdlePoller\n"
+            "p = IdlePoller(0)\nprint(p.proc.pid, flush=True)\n"
+            "import os\nos._exit(0)\n")            # the parent vanishes without closing it
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    pid = int(out.stdout.split()[0])
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 10:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        try:                               # reaped by init, or a zombie we can see in /proc
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().rsplit(")", 1)[1].split()[0] == "Z":
+                    break
+        except OSError:
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, 9)
+        pytest.fail("the idle poller outlived its parent")
+
+
+def test_idle_poller_refuses_a_cpu_it_cannot_use():
+    from motioncue.idlepoll import IdlePoller, start_idle_poller
+
+    bad = max(os.sched_getaffinity(0)) + 64
+    with pytest.raises(OSError, match=rf"not polling CPU {bad}"):
+        IdlePoller(bad)
+    p, said = start_idle_poller(bad)
+    assert p is None and f"CPU {bad} not idle-polled" in said

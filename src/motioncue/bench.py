@@ -80,14 +80,15 @@ def bench_ik(pl) -> tuple[float, dict]:
     return ik_rate, _pct(ts)
 
 
-def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True) -> dict:
+def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True, rt_cfg=None) -> dict:
     """The controller's real-time 1 kHz loop (shaper + observer + controller + plant), alone.
 
     Same waiting and scheduling as the controller node (controller.yaml ``realtime``).
     A deadline is missed when a period starts more than one period late (its command
     would be published after the next period's start). ``work=False`` runs the same clock
     with an empty body: the machine's own floor (on a VM, a halted vCPU is sometimes
-    resumed milliseconds late, whatever the loop does).
+    resumed milliseconds late, whatever the loop does). ``rt_cfg`` overrides the
+    configuration's ``realtime`` section (the bench also runs the loop with ``idle_poll``).
     """
     from .loop import ControlLoop
     from .rt import PeriodicClock, enter_realtime, leave_realtime
@@ -97,8 +98,9 @@ def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True) -> dict:
     target = pl.neutral_lengths_m
     for _ in range(100):          # load every kernel before timing
         cl.step(target)
-    pc = PeriodicClock(cl.T, d.config.realtime.spin_us * 1e-6)
-    sched = enter_realtime(d.config.realtime)
+    rt_cfg = rt_cfg or d.config.realtime
+    pc = PeriodicClock(cl.T, rt_cfg.spin_us * 1e-6)
+    sched = enter_realtime(rt_cfg)
     try:
         pc.start()
         while pc.k * cl.T < seconds:
@@ -246,11 +248,13 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     loop = {}
     if log_dir is not None:
         txt = (Path(log_dir) / "controller.log").read_text(errors="replace")
-        m = re.search(r"lateness p50 (\d+) us p99 (\d+) us; body p50 (\d+) us p99 (\d+) us", txt)
+        m = re.search(r"lateness p50 (\d+) us p99 (\d+) us; body p50 (\d+) us p99 (\d+) us max (\d+) us, "
+                      r"(\d+) bodies over", txt)
         m2 = re.search(r"(\d+) periods, (\d+) missed deadlines in (\d+) overruns", txt)
         if m:
             loop = {"lateness_p50_us": float(m.group(1)), "lateness_p99_us": float(m.group(2)),
-                    "body_p50_us": float(m.group(3)), "body_p99_us": float(m.group(4))}
+                    "body_p50_us": float(m.group(3)), "body_p99_us": float(m.group(4)),
+                    "body_max_us": float(m.group(5)), "bodies_over_one_period": int(m.group(6))}
         if m2:
             loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)), overruns=int(m2.group(3)))
     return _pct(lat[24:]), loop, hops_pct
@@ -287,6 +291,8 @@ def run_bench(quick: bool = False) -> dict:
     out["ik_clamp_single_us"] = clamp_t
     out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0)
     out["loop_1khz_empty_body"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, work=False)
+    rt_cfg = d.config.realtime.model_copy(update={"idle_poll": True})
+    out["loop_1khz_idle_poll"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, rt_cfg=rt_cfg)
     ep = f"tcp/127.0.0.1:{free_port()}"
     sup = Supervisor(ep, "bench", quiet=True)
     try:

@@ -569,7 +569,8 @@ def bench_cmd(as_json, quick):
         click.echo(f"  {k:20s} p50 {v['p50']:8.1f} us  p99 {v['p99']:8.1f} us")
     click.echo(f"IK                     {r['ik_poses_per_s']:10.3g} poses/s; IK + clamp one pose p50 "
                f"{r['ik_clamp_single_us']['p50']:.0f} us")
-    for name, key in (("1 kHz loop alone", "loop_1khz"), ("same, empty body", "loop_1khz_empty_body")):
+    for name, key in (("1 kHz loop alone", "loop_1khz"), ("same, empty body", "loop_1khz_empty_body"),
+                      ("same, idle-polled CPU", "loop_1khz_idle_poll")):
         l = r[key]
         click.echo(f"{name:22s} missed {l['missed']} of {l['periods']} in {l['overruns']} overruns, lateness p99 "
                    f"{l['lateness_p99_us']:.0f} us, max {l['lateness_max_us']:.0f} us ({l['scheduler']})")

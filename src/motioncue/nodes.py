@@ -58,6 +58,8 @@ class Node:
         self.keys = Keys(args.rig)
         self.stop = threading.Event()
         self.malformed: dict[str, int] = {}
+        self.errors: dict[str, int] = {}       # samples whose handling raised (see on_each)
+        self.lock = threading.Lock()            # the stage's core: zenoh callbacks vs main thread
         self.session = None
         self._token = None
         self._seq = 0
@@ -88,6 +90,30 @@ class Node:
 
     def subscribe(self, key: str, handler):
         return self.session.declare_subscriber(key, handler)
+
+    def on_each(self, key: str, expect: wire.MsgType, fn):
+        """Subscribe to ``key`` and run ``fn(header, msg)`` for every well-formed sample.
+
+        ``fn`` runs on zenoh's receiving thread, under ``self.lock``, as the sample arrives:
+        no hand-off to the main thread, whose wake-up (a second context switch and a GIL
+        transfer) used to cost a stage hop up to a millisecond on a loaded machine. Zenoh
+        delivers one subscriber's samples in order, one at a time. Malformed samples are
+        dropped and counted; an error in ``fn`` is logged and the stage keeps running.
+        """
+        def cb(sample):
+            try:
+                d = self.decode(key, sample.payload.to_bytes(), expect)
+                if d is None or self.stop.is_set():
+                    return
+                with self.lock:
+                    fn(*d)
+            except Exception as exc:  # noqa: BLE001 - a running stage never dies of one sample
+                n = self.errors.get(key, 0) + 1
+                self.errors[key] = n
+                if n <= 3 or n % 1000 == 0:
+                    log(self.name, f"error #{n} handling a sample on {key}: {exc.__class__.__name__}: {exc}")
+
+        return self.session.declare_subscriber(key, cb)
 
     def wait_matching(self, pubs, timeout_s: float = 20.0) -> bool:
         t0 = time.monotonic()
@@ -148,6 +174,8 @@ class Node:
                 self.session.close()
         if self.malformed:
             log(self.name, f"malformed samples dropped: {self.malformed}")
+        if self.errors:
+            log(self.name, f"samples whose handling failed: {self.errors}")
         return rc
 
     def loop(self) -> int:  # pragma: no cover - overridden
@@ -243,27 +271,26 @@ class WashoutNode(Node):
         wo = RetunableWashout(cfg, dt, blend_time_s=float(x.get("blend_time_s", 2.0)))
         wo.step(np.array([0.0, 0.0, -9.80665]), np.zeros(3))    # compile the kernel before announcing
         wo.reset()
-        states = Fifo()
         tunes = Fifo()
-        sub = self.subscribe(self.keys.aircraft_state, states)
-        sub_cfg = self.subscribe(self.keys.config_washout, tunes)
         pub = self.publisher(self.keys.pose_target)
         status = self.publisher(self.keys.config_washout_status, express=False, realtime=False)
+        last_t = None
+
+        def on_state(h, s):
+            nonlocal last_t
+            if last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
+                log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
+            last_t = h.t_s
+            pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+            pub.put(wire.encode(wire.PoseTarget(pose), h.seq, h.t_s))
+
+        sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, on_state)
+        sub_cfg = self.subscribe(self.keys.config_washout, tunes)
         self.wait_matching([pub])
         self.announce()
         mtime = Path(path).stat().st_mtime if path else None
         last_check = time.monotonic()
-        last_t = None
-        while not self.stop.is_set():
-            buf = states.get(0.05)
-            d = self.decode(self.keys.aircraft_state, buf, wire.MsgType.AIRCRAFT_STATE)
-            if d is not None:
-                h, s = d
-                if last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
-                    log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
-                last_t = h.t_s
-                pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
-                pub.put(wire.encode(wire.PoseTarget(pose), h.seq, h.t_s))
+        while not self.stop.wait(0.05):
             # live tuning: a put on config/washout, or the YAML file changing on disk
             for text in tunes.drain():
                 self._retune(wo, text.decode("utf-8", "replace"), self.keys.config_washout, status, load_yaml,
@@ -301,7 +328,8 @@ class WashoutNode(Node):
             log(self.name, f"refused washout update, keeping the old one: {exc}")
             status.put(json.dumps({"ok": False, "error": str(exc), "source": str(source)}))
             return
-        wo.retune(cfg)
+        with self.lock:                 # parsed above, outside the lock: the callback waits only for this
+            wo.retune(cfg)
         log(self.name, f"washout retuned from {source} (blend {wo.blend_time_s} s)")
         status.put(json.dumps({"ok": True, "source": str(source), "retunes": wo.retunes}))
 
@@ -321,19 +349,17 @@ class KinematicsNode(Node):
         clamp.step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0]))    # compile (static and speed paths) before announcing
         clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
         clamp.reset()
-        poses = Fifo()
-        sub = self.subscribe(self.keys.pose_target, poses)
         pub = self.publisher(self.keys.legs_target)
-        self.wait_matching([pub])
-        self.announce()
-        while not self.stop.is_set():
-            d_ = self.decode(self.keys.pose_target, poses.get(0.05), wire.MsgType.POSE_TARGET)
-            if d_ is None:
-                continue
-            h, p = d_
+
+        def on_pose(h, p):
             res = clamp.step(p.pose_offset)
             msg = wire.LegsTarget(res.lengths_m, res.pose_offset, h.seq, wire.limits_to_mask(res.limits))
             pub.put(wire.encode(msg, h.seq, h.t_s))
+
+        sub = self.on_each(self.keys.pose_target, wire.MsgType.POSE_TARGET, on_pose)
+        self.wait_matching([pub])
+        self.announce()
+        self.stop.wait()
         sub.undeclare()
         return 0
 
@@ -353,33 +379,28 @@ class PlantNode(Node):
         plant = SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, pl.neutral_lengths_m, noise, d.config.plant.seed)
         start = pl.neutral_lengths_m if x.get("start", "parked") == "neutral" else pl.parked_lengths_m
         plant.reset(plant.state_for_lengths(start))
-        y = plant.measure().copy()
-        cmds = Fifo()
-        sub = self.subscribe(self.keys.legs_command, cmds)
+        vmax = d.config.voltage_limit_v
+        T = d.T
         pub = self.publisher(self.keys.legs_measured)
+        st = {"y": plant.measure().copy(), "last_cmd": 0, "t_s": 0.0, "last_pub": 0.0}
+
+        def on_command(h, c):
+            st["y"] = plant.step(np.clip(c.voltages_v, -vmax, vmax)).copy()
+            st["last_cmd"], st["t_s"] = h.seq, h.t_s + T
+            pub.put(wire.encode(wire.LegsMeasured(plant.neutral + st["y"], h.seq), h.seq, st["t_s"]))
+            st["last_pub"] = time.monotonic()
+
+        sub = self.on_each(self.keys.legs_command, wire.MsgType.LEGS_COMMAND, on_command)
         self.wait_matching([pub])
         self.announce()
-        T = d.T
-        t_s = 0.0
-        last_cmd = 0
-        last_pub = 0.0
-        while not self.stop.is_set():
-            buf = cmds.get(0.02)
-            dd = self.decode(self.keys.legs_command, buf, wire.MsgType.LEGS_COMMAND)
-            if dd is None:
-                # no command: keep publishing the current measurement (a sensor does), so a
-                # (re)started controller can close the loop
-                if time.monotonic() - last_pub > 0.02:
-                    pub.put(wire.encode(wire.LegsMeasured(plant.neutral + y, last_cmd), last_cmd, t_s))
-                    last_pub = time.monotonic()
-                continue
-            h, c = dd
-            u = np.clip(c.voltages_v, -d.config.voltage_limit_v, d.config.voltage_limit_v)
-            y = plant.step(u).copy()
-            last_cmd = h.seq
-            t_s = h.t_s + T
-            pub.put(wire.encode(wire.LegsMeasured(plant.neutral + y, h.seq), h.seq, t_s))
-            last_pub = time.monotonic()
+        while not self.stop.wait(0.02):
+            # no command for a while: keep publishing the current measurement (a sensor does),
+            # so that a (re)started controller can close the loop
+            with self.lock:
+                if time.monotonic() - st["last_pub"] > 0.02:
+                    n = st["last_cmd"]
+                    pub.put(wire.encode(wire.LegsMeasured(plant.neutral + st["y"], n), n, st["t_s"]))
+                    st["last_pub"] = time.monotonic()
         sub.undeclare()
         return 0
 
@@ -553,7 +574,8 @@ class ControllerNode(Node):
         if len(late) and len(bt):
             pl_, pb = np.percentile(late * 1e6, [50, 99]), np.percentile(bt * 1e6, [50, 99])
             log(self.name, f"period lateness p50 {pl_[0]:.0f} us p99 {pl_[1]:.0f} us; "
-                           f"body p50 {pb[0]:.0f} us p99 {pb[1]:.0f} us")
+                           f"body p50 {pb[0]:.0f} us p99 {pb[1]:.0f} us max {1e6 * bt.max():.0f} us, "
+                           f"{int(np.sum(bt > T))} bodies over one period")
         log(self.name, f"stopped in mode {mode.name}; {pc.periods} periods, {pc.missed} missed deadlines "
                        f"in {pc.overruns} overruns")
         return 0

@@ -5,7 +5,10 @@ once, after its zenoh session is open (so zenoh's own threads keep the normal po
 only the loop's thread is real time), then :func:`wait_until` every period: sleep until
 ``spin_us`` before the deadline, then spin to it. Sleeping alone wakes 50-100 us late on a
 normal thread and occasionally milliseconds late; SCHED_FIFO removes most of that, the short
-spin the rest that the kernel's timer adds. Without the privilege (CAP_SYS_NICE, or
+spin the rest that the kernel's timer adds. On a virtual machine an idle vCPU halts and
+is resumed late by the hypervisor, milliseconds at times: ``idle_poll`` pins the loop to
+one CPU and keeps that CPU busy with a SCHED_IDLE poller (:mod:`motioncue.idlepoll`), which
+removes the missed periods. Without the privilege (CAP_SYS_NICE, or
 ``CPUSchedulingPolicy=fifo`` in the systemd unit, see deploy/) the loop runs with the normal
 policy and says so: never an error.
 """
@@ -20,12 +23,22 @@ from typing import Literal
 from pydantic import Field
 
 from .config import Strict
+from .idlepoll import IdlePoller, default_cpu, start_idle_poller
+
+_poller: IdlePoller | None = None      # the idle poller started by enter_realtime, if any
+try:
+    _ALL_CPUS = os.sched_getaffinity(0)  # the CPUs this process may use, restored on leave_realtime
+except AttributeError:                   # not Linux
+    _ALL_CPUS = set()
 
 
 class RealtimeCfg(Strict):
     scheduler: Literal["fifo", "other"] = "fifo"     # fifo: SCHED_FIFO when permitted
     priority: int = Field(50, ge=1, le=99)            # SCHED_FIFO priority (1-99)
     cpu: int | None = Field(None, ge=0)               # pin the loop's thread to this CPU
+    # keep the loop's CPU from halting between periods (motioncue.idlepoll); pins the loop to
+    # ``cpu``, or when that is null to the highest-numbered CPU the process may use
+    idle_poll: bool = False
     spin_us: float = Field(200.0, ge=0, le=1000)      # spin this long before each deadline
     freeze_gc: bool = True                            # gc.freeze() after setup: no long collections
 
@@ -42,12 +55,27 @@ def enter_realtime(cfg: RealtimeCfg | None = None) -> str:
             got.append(f"SCHED_OTHER (SCHED_FIFO refused: {exc.__class__.__name__}: {exc})")
     else:
         got.append("SCHED_OTHER")
-    if cfg.cpu is not None:
+    cpu = cfg.cpu
+    if cpu is None and cfg.idle_poll:
+        cpu = default_cpu()
+    pinned = False
+    if cpu is not None:
         try:
-            os.sched_setaffinity(0, {cfg.cpu})
-            got.append(f"pinned to CPU {cfg.cpu}")
+            os.sched_setaffinity(0, {cpu})
+            got.append(f"pinned to CPU {cpu}")
+            pinned = True
         except (OSError, AttributeError, ValueError) as exc:
-            got.append(f"not pinned (CPU {cfg.cpu}: {exc})")
+            got.append(f"not pinned (CPU {cpu}: {exc})")
+    if cfg.idle_poll:
+        global _poller
+        if _poller is not None:
+            _poller.close()
+            _poller = None
+        if pinned:
+            _poller, said = start_idle_poller(cpu)
+            got.append(said)
+        else:
+            got.append("no idle polling (loop not pinned)")
     if cfg.freeze_gc:
         gc.collect()
         gc.freeze()
@@ -94,10 +122,18 @@ def process_realtime(priority: int) -> str:
 
 
 def leave_realtime() -> None:
-    """Back to the normal policy (for code that continues after the loop, e.g. tests and bench)."""
+    """Back to the normal policy, all CPUs, no idle poller (for code that continues after the loop)."""
+    global _poller
+    if _poller is not None:
+        _poller.close()
+        _poller = None
     try:
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (OSError, AttributeError):
+        pass
+    try:
+        os.sched_setaffinity(0, _ALL_CPUS)
+    except (OSError, AttributeError, ValueError):
         pass
     gc.unfreeze()
 
