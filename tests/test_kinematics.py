@@ -63,6 +63,16 @@ def test_ik_matches_independent_implementation(platform, rng):
         assert np.max(np.abs(l - ref)) < 1e-9
 
 
+def test_compiled_ik_equals_the_numpy_reference(platform, rng):
+    P = np.concatenate([_random_poses(rng, 500, platform, scale=4.0),
+                        rng.uniform(-3, 3, size=(100, 6))])      # far outside the workspace too
+    L, Lref = platform.joints.lengths(P), platform.joints.lengths_reference(P)
+    assert L.shape == (600, 6) and np.max(np.abs(L - Lref)) < 1e-12
+    assert platform.joints.lengths(P[0]).shape == (1, 6)        # a single pose as (6,)
+    with pytest.raises(KinematicsError, match=r"poses must have shape \(N, 6\).*\(4, 5\)"):
+        platform.joints.lengths(np.zeros((4, 5)))
+
+
 def test_ik_fk_round_trip(platform, rng):
     P = _random_poses(rng, 200, platform)
     L = platform.joints.lengths(P)

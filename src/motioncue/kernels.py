@@ -552,6 +552,13 @@ def _lengths_one(P, F, Mj, out):
 
 
 @njit(cache=True)
+def lengths_batch(P, F, Mj, out):
+    """Joints.lengths for N absolute poses (N, 6) -> out (N, 6): ``_lengths_one`` per pose."""
+    for n in range(P.shape[0]):
+        _lengths_one(P[n], F, Mj, out[n])
+
+
+@njit(cache=True)
 def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, out_L, P, L_row, req, res, zeros6,
                Pabs):
     """WorkspaceClamp.step in one call: returns (limit bits in wire.LIMIT_BITS order, static scale)."""

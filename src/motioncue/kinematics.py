@@ -90,9 +90,30 @@ class Joints:
     def lengths(self, poses_abs: np.ndarray) -> np.ndarray:
         """Leg lengths |V_i| (N, 6) in metres for absolute poses (N, 6); eqs. (5)-(6).
 
-        Vectorised without 3x3 matrix products: the 6 x 3 joint coordinates enter
-        as broadcast (N, 6) arrays, so ~1e6 poses/s on one core.
+        Compiled (``kernels.lengths_batch``, one pass over the poses, no temporaries):
+        ~10x the vectorised numpy of :meth:`lengths_reference`, which stays the readable
+        specification and the test oracle.
         """
+        from .kernels import lengths_batch
+
+        P = np.ascontiguousarray(np.atleast_2d(np.asarray(poses_abs, dtype=float)))
+        if P.ndim != 2 or P.shape[1] != 6:
+            raise KinematicsError(f"poses must have shape (N, 6) [x, y, z, roll, pitch, yaw], got {P.shape}")
+        out = np.empty(P.shape)
+        lengths_batch(P, self._F, self._M, out)
+        return out
+
+    @property
+    def _F(self) -> np.ndarray:
+        return np.ascontiguousarray(self.base_joints_m, dtype=float)
+
+    @property
+    def _M(self) -> np.ndarray:
+        return np.ascontiguousarray(self.platform_joints_m, dtype=float)
+
+    def lengths_reference(self, poses_abs: np.ndarray) -> np.ndarray:
+        """:meth:`lengths` in vectorised numpy: the 6 x 3 joint coordinates enter as broadcast
+        (N, 6) arrays, without 3x3 matrix products (platform joints lie in z_M = 0)."""
         P = np.atleast_2d(np.asarray(poses_abs, dtype=float))
         x, y, z = P[:, 0:1], P[:, 1:2], P[:, 2:3]
         r, p, w = P[:, 3:4], P[:, 4:5], P[:, 5:6]

@@ -18,6 +18,11 @@ from pathlib import Path
 from .errors import ConfigError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+# Batches in each link's REAL_TIME transmission queue (zenoh's default is 2). Leg commands are
+# put at 1 kHz with CongestionControl.BLOCK and express (a batch each): with 2 batches, a put
+# blocks the control loop whenever zenoh's sending thread (normal priority) has been off the
+# CPU for two periods. Measured in the service: most loop bodies over 1 ms were spent in put.
+RT_QUEUE_BATCHES = 16
 
 
 @dataclass(frozen=True)
@@ -103,6 +108,7 @@ def session_config(mode: str | None = "client", connect: list[str] | None = None
             connect = [DEFAULT_ENDPOINT]
         if mode != "router" and listen is None:
             listen = []
+        conf.insert_json5("transport/link/tx/queue/size/real_time", str(RT_QUEUE_BATCHES))
     if mode is not None:
         conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
