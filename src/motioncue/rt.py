@@ -44,17 +44,15 @@ class RealtimeCfg(Strict):
 
 
 def enter_realtime(cfg: RealtimeCfg | None = None) -> str:
-    """Apply ``cfg`` to the calling thread; returns what was obtained (for the log). Never raises."""
+    """Apply ``cfg`` to the calling thread; returns what was obtained (for the log). Never raises.
+
+    Order: pin, start the idle poller (a child process, started before the thread turns
+    SCHED_FIFO so that the child's start-up does not inherit the real-time policy), then
+    the scheduling class, then the GC.
+    """
+    global _poller
     cfg = cfg or RealtimeCfg()
-    got = []
-    if cfg.scheduler == "fifo":
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(cfg.priority))
-            got.append(f"SCHED_FIFO priority {cfg.priority}")
-        except (OSError, AttributeError) as exc:
-            got.append(f"SCHED_OTHER (SCHED_FIFO refused: {exc.__class__.__name__}: {exc})")
-    else:
-        got.append("SCHED_OTHER")
+    placed = []
     cpu = cfg.cpu
     if cpu is None and cfg.idle_poll:
         cpu = default_cpu()
@@ -62,20 +60,28 @@ def enter_realtime(cfg: RealtimeCfg | None = None) -> str:
     if cpu is not None:
         try:
             os.sched_setaffinity(0, {cpu})
-            got.append(f"pinned to CPU {cpu}")
+            placed.append(f"pinned to CPU {cpu}")
             pinned = True
         except (OSError, AttributeError, ValueError) as exc:
-            got.append(f"not pinned (CPU {cpu}: {exc})")
+            placed.append(f"not pinned (CPU {cpu}: {exc})")
     if cfg.idle_poll:
-        global _poller
         if _poller is not None:
             _poller.close()
             _poller = None
         if pinned:
             _poller, said = start_idle_poller(cpu)
-            got.append(said)
+            placed.append(said)
         else:
-            got.append("no idle polling (loop not pinned)")
+            placed.append("no idle polling (loop not pinned)")
+    if cfg.scheduler == "fifo":
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(cfg.priority))
+            got = [f"SCHED_FIFO priority {cfg.priority}"]
+        except (OSError, AttributeError) as exc:
+            got = [f"SCHED_OTHER (SCHED_FIFO refused: {exc.__class__.__name__}: {exc})"]
+    else:
+        got = ["SCHED_OTHER"]
+    got += placed
     if cfg.freeze_gc:
         gc.collect()
         gc.freeze()
