@@ -37,7 +37,7 @@ realtime:
                                    # idle_poll the highest-numbered CPU)
   # Keep the loop's CPU from halting between periods with a lowest-priority (SCHED_IDLE) busy
   # loop on it (motioncue/idlepoll.py). On a VM a halted vCPU is resumed late, milliseconds at
-  # times, and the loop misses periods; with the poller the loop alone misses none. That CPU
+  # times, and the loop misses periods; with the poller the loop alone almost never does. That CPU
   # then shows 100 % busy. Off by default: on the 2-vCPU VM of docs/performance.md, with the
   # whole service on two vCPUs, it lengthened the chain's latency tail (p99 6 -> 12-66 ms).
   # Turn it on where the loop has a CPU to itself.

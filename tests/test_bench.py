@@ -1,6 +1,7 @@
 """`motioncue bench --quick --json` runs end to end and reports every contract key (no speed asserted)."""
 
 import json
+from pathlib import Path
 
 from click.testing import CliRunner
 
@@ -29,3 +30,6 @@ def test_bench_quick_reports_every_key():
     assert set(r["chain_hops_us"]) >= {"aircraft_state->pose_target", "pose_target->legs_target",
                                        "legs_target->legs_command"}
     assert r["loop_1khz_in_service"]["periods"] > 0
+    hp = Path("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
+    if hp.exists():                    # how idle vCPUs wait is part of the machine's description
+        assert r["machine"]["guest_halt_poll_ns"] == int(hp.read_text())

@@ -260,6 +260,19 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     return _pct(lat[24:]), loop, hops_pct
 
 
+def _idle_settings() -> dict:
+    """How this machine's idle CPUs wait (it decides the 1 kHz loop's missed periods on a VM)."""
+    out = {}
+    for key, path in (("cpuidle_governor", "/sys/devices/system/cpu/cpuidle/current_governor"),
+                      ("guest_halt_poll_ns", "/sys/module/haltpoll/parameters/guest_halt_poll_ns")):
+        try:
+            v = Path(path).read_text().strip()
+        except OSError:
+            continue
+        out[key] = int(v) if v.isdigit() else v
+    return out
+
+
 def run_bench(quick: bool = False) -> dict:
     import platform as _platform
     import tempfile
@@ -274,7 +287,7 @@ def run_bench(quick: bool = False) -> dict:
     pl = load_platform(model=d.model)
     sc = resolve_scenario(None)
     out: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
-                             "processor": _platform.processor() or _platform.machine()},
+                             "processor": _platform.processor() or _platform.machine(), **_idle_settings()},
                  "scenario": sc.name}
     t_all = time.perf_counter()
     js = bench_jsbsim(sc)
