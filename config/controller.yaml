@@ -42,5 +42,8 @@ realtime:
   # whole service on two vCPUs, it lengthened the chain's latency tail (p99 6 -> 12-66 ms).
   # Turn it on where the loop has a CPU to itself.
   idle_poll: false
-  spin_us: 200.0
+  # Spin this long before each deadline (after sleeping). 50 us keeps the period lateness p99
+  # under ~0.1 ms; 200 us brought it to ~0.02 ms but spent a fifth of a core spinning, which
+  # on two vCPUs lengthened the chain's latency (p99 6-9.5 -> 3.8 ms with 50 us).
+  spin_us: 50.0
   freeze_gc: true

@@ -9,8 +9,8 @@ are boot parameters (``idle=poll``, ``cpuidle_haltpoll`` with a large
 ``guest_halt_poll_ns``), which an operator may not be allowed to set. This is the same thing
 in user space: a process pinned to the loop's CPU, in ``SCHED_IDLE`` (the lowest class: any
 other task that wakes on that CPU preempts it at once), that spins, so the vCPU never halts.
-With it the loop alone missed no period in 14 of 15 runs of 10 s there, lateness p99 mostly
-under 3 us; what is left are the host's preemptions of even a busy vCPU.
+With it the loop alone missed no period in 18 of 20 runs of 10 s there, lateness p99 mostly
+under 10 us; what is left are the host's preemptions of even a busy vCPU.
 
 Cost: that CPU shows 100 % busy and draws power as such. Poll one CPU only: on this VM two
 fully busy vCPUs are throttled by the host (gaps of ~15 ms on both).

@@ -95,10 +95,10 @@ class Node:
         """Subscribe to ``key`` and run ``fn(header, msg)`` for every well-formed sample.
 
         ``fn`` runs on zenoh's receiving thread, under ``self.lock``, as the sample arrives:
-        no hand-off to the main thread, whose wake-up (a second context switch and a GIL
-        transfer) used to cost a stage hop up to a millisecond on a loaded machine. Zenoh
-        delivers one subscriber's samples in order, one at a time. Malformed samples are
-        dropped and counted; an error in ``fn`` is logged and the stage keeps running.
+        no hand-off to a main thread through a queue (a context switch and a GIL transfer
+        per sample saved). Zenoh delivers one subscriber's samples in order, one at a time.
+        Malformed samples are dropped and counted; an error in ``fn`` is logged and counted
+        and the stage keeps running (the controller fades to neutral when targets go stale).
         """
         def cb(sample):
             try:

@@ -39,7 +39,7 @@ class RealtimeCfg(Strict):
     # keep the loop's CPU from halting between periods (motioncue.idlepoll); pins the loop to
     # ``cpu``, or when that is null to the highest-numbered CPU the process may use
     idle_poll: bool = False
-    spin_us: float = Field(200.0, ge=0, le=1000)      # spin this long before each deadline
+    spin_us: float = Field(50.0, ge=0, le=1000)       # spin this long before each deadline
     freeze_gc: bool = True                            # gc.freeze() after setup: no long collections
 
 
