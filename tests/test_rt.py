@@ -137,3 +137,18 @@ def test_idle_poller_refuses_a_cpu_it_cannot_use():
         IdlePoller(bad)
     p, said = start_idle_poller(bad)
     assert p is None and f"CPU {bad} not idle-polled" in said
+
+
+def test_a_poller_that_never_reports_ready_is_stopped_and_refused(tmp_path, monkeypatch):
+    import sys
+
+    from motioncue.idlepoll import IdlePoller
+
+    hang = tmp_path / "hang.sh"
+    hang.write_text("#!/bin/sh\nexec sleep 30\n")
+    hang.chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(hang))     # a child that starts and never says "ready"
+    t0 = time.monotonic()
+    with pytest.raises(OSError, match=r"idle poller for CPU 0 did not start"):
+        IdlePoller(0, timeout_s=0.5)
+    assert time.monotonic() - t0 < 10                     # gave up, killed the child, did not hang

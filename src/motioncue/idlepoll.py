@@ -22,6 +22,7 @@ spin unless ``SCHED_IDLE`` was granted, so it can never compete with real work.
 from __future__ import annotations
 
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -67,7 +68,8 @@ class IdlePoller:
             [sys.executable, "-m", "motioncue.idlepoll", str(self.cpu), str(os.getpid())],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
-        line = self.proc.stdout.readline()      # "ready", or EOF when it refused
+        ready, _, _ = select.select([self.proc.stdout], [], [], timeout_s)
+        line = self.proc.stdout.readline() if ready else ""     # "ready", or EOF when it refused
         if line.strip() != "ready":
             err = self.proc.stderr.read().strip() if self._reap(timeout_s) else ""
             self.close()
