@@ -96,6 +96,8 @@ def test_idle_poll_pins_the_loop_and_runs_a_sched_idle_poller_until_leave():
         got = enter_realtime(RealtimeCfg(scheduler="other", idle_poll=True, freeze_gc=False))   # again: one poller
         assert not poller.running and rt._poller is not None and rt._poller.running
         poller = rt._poller
+        enter_realtime(RealtimeCfg(scheduler="other", idle_poll=False, freeze_gc=False))   # no poller now
+        assert not poller.running and rt._poller is None
     finally:
         leave_realtime()
     assert not poller.running and rt._poller is None

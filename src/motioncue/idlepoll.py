@@ -12,8 +12,9 @@ other task that wakes on that CPU preempts it at once), that spins, so the vCPU 
 With it the loop alone missed no period in 18 of 20 runs of 10 s there, lateness p99 mostly
 under 10 us; what is left are the host's preemptions of even a busy vCPU.
 
-Cost: that CPU shows 100 % busy and draws power as such. Poll one CPU only: on this VM two
-fully busy vCPUs are throttled by the host (gaps of ~15 ms on both).
+Cost: that CPU shows 100 % busy and draws power as such. Poll one CPU only: on this VM, with
+both vCPUs fully busy the host preempts them far more often (10-34 gaps over 1 ms per 10 s
+on each, up to 15 ms).
 
 The poller exits with its parent (``PR_SET_PDEATHSIG`` and a parent-pid check) and refuses to
 spin unless ``SCHED_IDLE`` was granted, so it can never compete with real work.

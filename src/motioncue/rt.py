@@ -8,7 +8,7 @@ normal thread and occasionally milliseconds late; SCHED_FIFO removes most of tha
 spin the rest that the kernel's timer adds. On a virtual machine an idle vCPU halts and
 is resumed late by the hypervisor, milliseconds at times: ``idle_poll`` pins the loop to
 one CPU and keeps that CPU busy with a SCHED_IDLE poller (:mod:`motioncue.idlepoll`), which
-removes the missed periods. Without the privilege (CAP_SYS_NICE, or
+removes most missed periods (not the host's preemptions of a busy vCPU). Without the privilege (CAP_SYS_NICE, or
 ``CPUSchedulingPolicy=fifo`` in the systemd unit, see deploy/) the loop runs with the normal
 policy and says so: never an error.
 """
@@ -64,10 +64,10 @@ def enter_realtime(cfg: RealtimeCfg | None = None) -> str:
             pinned = True
         except (OSError, AttributeError, ValueError) as exc:
             placed.append(f"not pinned (CPU {cpu}: {exc})")
+    if _poller is not None:          # from an earlier enter_realtime: at most one poller
+        _poller.close()
+        _poller = None
     if cfg.idle_poll:
-        if _poller is not None:
-            _poller.close()
-            _poller = None
         if pinned:
             _poller, said = start_idle_poller(cpu)
             placed.append(said)
