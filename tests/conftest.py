@@ -8,23 +8,23 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 @pytest.fixture(scope="session")
 def model():
-    from motioncue.model import load_model
+    from motioncue.control.model import load_model
 
     return load_model()
 
 
 @pytest.fixture(scope="session")
 def dsg(model):
-    from motioncue.controller import design
+    from motioncue.control.controller import design
 
     return design(model)
 
 
 @pytest.fixture(scope="session")
 def platform(dsg):
-    from motioncue.geometry import load_platform
+    from motioncue.rig import platform_for
 
-    return load_platform(model=dsg.model)
+    return platform_for(dsg)
 
 
 @pytest.fixture

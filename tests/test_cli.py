@@ -73,5 +73,5 @@ def test_ik_csv_and_unreachable(tmp_path):
 
 
 def test_console_script_installed():
-    out = subprocess.run([sys.executable, "-m", "motioncue.cli", "--help"], capture_output=True, text=True, timeout=60)
+    out = subprocess.run([sys.executable, "-m", "motioncue", "--help"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "motion cueing" in out.stdout

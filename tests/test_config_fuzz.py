@@ -6,12 +6,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from motioncue.config import config_dir
-from motioncue.controller import load_controller_config
+from motioncue.control.controller import load_controller_config
 from motioncue.errors import ConfigError
-from motioncue.geometry import load_platform
-from motioncue.model import load_model
-from motioncue.perception import load_perception
-from motioncue.washout import load_washout_config
+from motioncue.stewart.geometry import load_platform
+from motioncue.control.model import load_model
+from motioncue.cueing.perception import load_perception
+from motioncue.cueing.washout import load_washout_config
 
 LOADERS = {
     "washout/classical.yaml": load_washout_config,
@@ -77,7 +77,7 @@ def test_random_text_is_refused_cleanly(tmp_path, text):
 def test_washout_algorithm_of_the_wrong_type_is_named(tmp_path):
     """Found by the fuzz test above: a list as the algorithm crashed with TypeError."""
     from motioncue.errors import ConfigError
-    from motioncue.washout import load_washout_config
+    from motioncue.cueing.washout import load_washout_config
 
     p = tmp_path / "w.yaml"
     p.write_text("algorithm: [classical]\n")

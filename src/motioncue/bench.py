@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from motioncue.service.rt import realtime_config
+
 
 def _pct(x) -> dict:
     x = np.asarray(x, float) * 1e6
@@ -27,7 +29,7 @@ def _pct(x) -> dict:
 
 
 def bench_jsbsim(scenario) -> float:
-    from .fdm import FlightDynamics
+    from motioncue.cueing.fdm import FlightDynamics
 
     f = FlightDynamics(scenario)
     f.reset()
@@ -48,8 +50,8 @@ def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float, float]:
     zenoh nodes run), timed around every call; the throughput from the fused flight
     (``motioncue fly --fast``), timed over its stepping loop alone, as JSBSim is.
     """
-    from .pipeline import fly
-    from .washout import load_washout_config, make_washout
+    from motioncue.flight.inprocess import fly
+    from motioncue.cueing.washout import load_washout_config, make_washout
 
     cfg = load_washout_config()
     fly(scenario, make_washout(cfg, 1 / 120), d, pl, max_duration_s=1.0)      # load compiled kernels
@@ -62,7 +64,7 @@ def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float, float]:
 
 
 def bench_ik(pl) -> tuple[float, dict]:
-    from .workspace import WorkspaceClamp
+    from motioncue.stewart.workspace import WorkspaceClamp
 
     rng = np.random.default_rng(0)
     P = pl.neutral_abs + rng.uniform(-1, 1, (1_000_000, 6)) * [0.01, 0.01, 0.02, 0.05, 0.05, 0.05]
@@ -90,15 +92,15 @@ def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True, rt_cfg=None
     resumed milliseconds late, whatever the loop does). ``rt_cfg`` overrides the
     configuration's ``realtime`` section (the bench also runs the loop with ``idle_poll``).
     """
-    from .loop import ControlLoop
-    from .rt import PeriodicClock, enter_realtime, leave_realtime
+    from motioncue.control.loop import ControlLoop
+    from motioncue.service.rt import PeriodicClock, enter_realtime, leave_realtime
 
     cl = ControlLoop(d, pl)
     cl.reset(pl.neutral_lengths_m)
     target = pl.neutral_lengths_m
     for _ in range(100):          # load every kernel before timing
         cl.step(target)
-    rt_cfg = rt_cfg or d.config.realtime
+    rt_cfg = rt_cfg or realtime_config(d)
     pc = PeriodicClock(cl.T, rt_cfg.spin_us * 1e-6)
     sched = enter_realtime(rt_cfg)
     try:
@@ -120,7 +122,7 @@ def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True, rt_cfg=None
 _HOP_CHILD = r"""
 import sys, time
 sys.path.insert(0, {src!r})
-from motioncue.transport import open_session
+from motioncue.service.transport import open_session
 import zenoh
 s = open_session("client", [{ep!r}])
 pub = s.declare_publisher("bench/hop", congestion_control=zenoh.CongestionControl.BLOCK, express=True,
@@ -137,7 +139,7 @@ s.close()
 
 
 def bench_hop(ep: str, n: int = 3000) -> dict:
-    from .transport import open_session
+    from motioncue.service.transport import open_session
 
     src = str(Path(__file__).resolve().parents[1])
     s = open_session("client", [ep])
@@ -167,11 +169,11 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     includes two router traversals and the washout, the others one traversal and one stage
     (the controller's includes the wait for its next 1 kHz period, up to 1 ms).
     """
-    from . import wire
-    from .fdm import FlightDynamics
-    from .service import wait_tokens
-    from .supervisor import Supervisor
-    from .transport import Keys, open_session
+    from motioncue.service import wire
+    from motioncue.cueing.fdm import FlightDynamics
+    from motioncue.service.orchestrate import wait_tokens
+    from motioncue.service.supervisor import Supervisor
+    from motioncue.service.transport import Keys, open_session
     import zenoh
 
     keys = Keys("bench")
@@ -277,14 +279,13 @@ def run_bench(quick: bool = False) -> dict:
     import platform as _platform
     import tempfile
 
-    from .controller import design
-    from .fdm import resolve_scenario
-    from .geometry import load_platform
-    from .supervisor import Supervisor
-    from .transport import free_port
+    from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.rig import load_rig
+    from motioncue.service.supervisor import Supervisor
+    from motioncue.service.transport import free_port
 
-    d = design()
-    pl = load_platform(model=d.model)
+    rig = load_rig()
+    d, pl = rig.design, rig.platform
     sc = resolve_scenario(None)
     out: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
                              "processor": _platform.processor() or _platform.machine(), **_idle_settings()},
@@ -304,7 +305,7 @@ def run_bench(quick: bool = False) -> dict:
     out["ik_clamp_single_us"] = clamp_t
     out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0)
     out["loop_1khz_empty_body"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, work=False)
-    rt_cfg = d.config.realtime.model_copy(update={"idle_poll": True})
+    rt_cfg = realtime_config(d).model_copy(update={"idle_poll": True})
     out["loop_1khz_idle_poll"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, rt_cfg=rt_cfg)
     ep = f"tcp/127.0.0.1:{free_port()}"
     sup = Supervisor(ep, "bench", quiet=True)

@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .errors import MotioncueError
+from motioncue.errors import MotioncueError
 
 
 def _fail(msg: str, code: int = 2) -> None:
@@ -53,22 +53,19 @@ def main() -> None:
 
 # ---------------------------------------------------------------- design
 def _load_design(config: str | None):
-    from .controller import design, load_controller_config
-    from .model import load_model
+    """The design of a controller YAML; its service section ``realtime`` is validated too (fail before running)."""
+    from motioncue.rig import load_design
+    from motioncue.service.rt import realtime_config
 
-    cfg, path = load_controller_config(config)
-    mpath = Path(cfg.model)
-    if not mpath.is_absolute():
-        mpath = path.parent / mpath
-    model = load_model(mpath)
-    return design(model, cfg, str(path))
+    d = load_design(config)
+    realtime_config(d)
+    return d
 
 
 def _load_platform(platform: str | None, d=None):
-    from .geometry import load_platform
+    from motioncue.rig import platform_for
 
-    return load_platform(platform, model=None if d is None else d.model,
-                         voltage_limit_v=12.0 if d is None else d.config.voltage_limit_v)
+    return platform_for(d, platform)
 
 
 @main.command("design")
@@ -95,8 +92,7 @@ def design_cmd(config, as_json):
 
 
 # ---------------------------------------------------------------- kinematics
-#: limits that decide kinematic reachability; the hold voltage is reported separately
-KINEMATIC_LIMITS = ("nonfinite", "stroke", "joint_angle", "leg_clearance")
+from motioncue.stewart.limits import KINEMATIC_LIMITS  # noqa: E402 - reachability limits (one registry)
 POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
 
@@ -199,8 +195,8 @@ def fk_cmd(lengths, platform, as_json):
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def paper_cmd(out_dir, config, platform, as_json):
     """Reproduce the seed paper's three experiments (Figs. 4-9) in 'paper' and 'saturated' modes."""
-    from .io import atomic_write_json, staged_dir
-    from .paper import EXPERIMENTS, plot_experiment, run_experiment
+    from motioncue.io import atomic_write_json, staged_dir
+    from motioncue.flight.paper import EXPERIMENTS, plot_experiment, run_experiment
 
     d = _load_design(config)
     pl = _load_platform(platform, d)
@@ -231,7 +227,7 @@ def paper_cmd(out_dir, config, platform, as_json):
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def scenarios_cmd(show_all, as_json):
     """List flight scenarios with a one-line description each."""
-    from .fdm import DEFAULT_SCENARIO, list_scenarios
+    from motioncue.cueing.fdm import DEFAULT_SCENARIO, list_scenarios
 
     sc = list_scenarios(include_jsbsim=show_all)
     if as_json:
@@ -245,7 +241,7 @@ def scenarios_cmd(show_all, as_json):
 
 
 def _washout_cfg(path):
-    from .washout import load_washout_config
+    from motioncue.cueing.washout import load_washout_config
 
     return load_washout_config(path)
 
@@ -266,8 +262,8 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
     rest f_z = -9.81); output t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad (platform frame,
     offset from neutral, before clamping). Samples must be evenly spaced.
     """
-    from .io import atomic_write_text
-    from .washout import make_washout
+    from motioncue.io import atomic_write_text
+    from motioncue.cueing.washout import make_washout
 
     cfg = _washout_cfg(washout_yaml)
     p = Path(input_csv)
@@ -314,10 +310,10 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
     Default: every stage a zenoh node in its own process, in real time, with soft start and
     park. --fast: in-process as fast as possible; --fast --transport zenoh: lockstep over zenoh.
     """
-    from .fdm import FlightDynamics, resolve_scenario
-    from .perception import load_perception
-    from .pipeline import _json_clean, fly, summarize, write_outputs
-    from .washout import make_washout
+    from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
+    from motioncue.cueing.perception import load_perception
+    from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
+    from motioncue.cueing.washout import make_washout
 
     if transport is not None and not fast:
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
@@ -335,7 +331,7 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
         mode = "in-process"
         res = fly(sc, make_washout(wcfg, dt), d, pl, progress=not as_json, max_duration_s=duration)
     else:
-        from .service import fly_zenoh
+        from motioncue.service.orchestrate import fly_zenoh
 
         lockstep = bool(fast)
         mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
@@ -380,14 +376,14 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
                    "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
 def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, controller_users, realtime):
     """Run a zenoh router (zenoh's own router core, in this Python process)."""
-    from .nodes import run_router
+    from motioncue.service.router import run_router
 
     if secure and not credentials:
         _fail("--secure needs --credentials FILE (user:password lines)")
     if credentials and not secure:
         _fail("--credentials only applies with --secure")
     if secure:
-        from .security import access_control, read_users
+        from motioncue.service.security import access_control, read_users
 
         access_control(read_users(credentials), tuple(controller_users))   # validate before opening
     sys.exit(run_router(list(listen) or None, zenoh_config, exit_with_parent,
@@ -419,12 +415,13 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, dt_s,
               config, platform, start, sensor_noise_m, exit_with_parent, user, password_file, realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
-    from .nodes import STAGES, NodeArgs
+    from motioncue.service.node import NodeArgs
+    from motioncue.service.stages import STAGES
 
     extra = {"scenario": scenario, "duration": duration, "wait_ready": not no_wait_ready, "washout": washout_yaml,
              "dt_s": dt_s, "config": config, "platform": platform, "start": start, "sensor_noise_m": sensor_noise_m,
              "exit_with_parent": exit_with_parent, "realtime": realtime}
-    from .security import credentials_from
+    from motioncue.service.security import credentials_from
 
     user, password = credentials_from(user, password_file)
     node = STAGES[name](NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
@@ -445,8 +442,8 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
     import signal as _signal
     import time as _time
 
-    from .fdm import resolve_scenario
-    from .supervisor import Supervisor
+    from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.service.supervisor import Supervisor
 
     sc = resolve_scenario(scenario)
     _washout_cfg(washout_yaml)
@@ -492,10 +489,10 @@ def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file)
     """Decode and print samples of KEY (full key, or a suffix such as legs/command)."""
     import time as _time
 
-    from . import wire
-    from .transport import Fifo, Keys, open_session
+    from motioncue.service import wire
+    from motioncue.service.transport import Fifo, Keys, open_session
 
-    from .security import credentials_from
+    from motioncue.service.security import credentials_from
 
     user, password = credentials_from(user, password_file)
     k = Keys(rig).resolve(key)
@@ -537,8 +534,8 @@ def estop_cmd(release, connect, rig):
     """Engage (or release) the emergency stop: the controller parks the platform in a controlled way."""
     import time as _time
 
-    from . import wire
-    from .transport import Keys, open_session
+    from motioncue.service import wire
+    from motioncue.service.transport import Keys, open_session
 
     with open_session("client", list(connect) or None) as session:
         pub = session.declare_publisher(Keys(rig).estop)
@@ -556,7 +553,7 @@ def estop_cmd(release, connect, rig):
 @click.option("--quick", is_flag=True, help="shorter runs (a smoke test, not figures to quote)")
 def bench_cmd(as_json, quick):
     """Measure speed in one run: JSBSim, pipeline, stages, zenoh hop, chain latency, 1 kHz loop, IK."""
-    from .bench import run_bench
+    from motioncue.bench import run_bench
 
     r = run_bench(quick=quick)
     if as_json:

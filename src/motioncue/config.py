@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from .errors import ConfigError
+from motioncue.errors import ConfigError
 
 #: Folder holding the shipped configuration (``config/`` at the project root,
 #: also installed next to the package for non-editable installs).

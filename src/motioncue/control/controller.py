@@ -1,0 +1,348 @@
+"""The eigenstructure tracking controller: design (eqs. 8-26) and the 1 kHz run-time loop.
+
+Design: :func:`design` builds the augmented plant, checks eq. (17), places the
+requested eigenvalues with the configured eigenvector strategy, either in
+continuous time or on the ZOH-discretised augmented plant with z = exp(lambda T),
+and returns a :class:`Design` with both gains and a report.
+
+Run time: :class:`TrackingController` is the transport-free step object:
+``u = step(r_m, x_hat)`` with the integral of eq. (11), voltage saturation and
+anti-windup. References are leg-length deviations from the operating point
+(metres); states are in SI.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, field_validator
+
+from motioncue.control import eigenstructure as es
+from motioncue.lti import zoh
+from motioncue.config import Strict, config_dir, load
+from motioncue.errors import ConfigError, DesignError
+from motioncue.control.model import COORD_STATES, RATE_STATES, LinearModel, load_model
+
+
+class AntiWindup(Strict):
+    method: Literal["none", "clamp", "backcalc", "direction_backcalc"] = "direction_backcalc"
+    tracking_time_s: float = Field(0.05, gt=0)
+
+
+class Shaping(Strict):
+    enabled: bool = True
+    max_speed_mps: float | None = Field(None, gt=0)
+    max_accel_mps2: float | None = Field(None, gt=0)
+
+
+class ObserverCfg(Strict):
+    enabled: bool = True
+    measurement_noise_m: float = Field(1e-4, gt=0)
+    process_noise_accel_mps2: float = Field(0.01, gt=0)
+    mode: Literal["steady_state", "filterpy"] = "steady_state"
+
+
+class PlantCfg(Strict):
+    sensor_noise_m: float = Field(0.0, ge=0)
+    seed: int = 0
+
+
+class ControllerConfig(Strict):
+    model: str = "platform_model.yaml"
+    sample_rate_hz: float = Field(1000.0, gt=0, le=100000)
+    design: Literal["discrete", "continuous"] = "discrete"
+    eigenvector_strategy: Literal["decoupled", "desired", "robust"] = "decoupled"
+    poles_per_output_rad_s: list[float] | None = None
+    eigenvalues_rad_s: list[tuple[float, float]] | None = None  # [re, im] pairs
+    output_of: list[int] | None = None
+    desired_eigenvectors: list[list[float]] | None = None
+    voltage_limit_v: float = Field(12.0, gt=0)
+    # Model-inverse feedforward of the shaped reference (2-DOF: the paper's eigenstructure
+    # feedback acts on the deviation from the reference trajectory). false = the paper's
+    # pure state feedback + integral structure.
+    feedforward: bool = True
+    anti_windup: AntiWindup = AntiWindup()
+    reference_shaping: Shaping = Shaping()
+    observer: ObserverCfg = ObserverCfg()
+    plant: PlantCfg = PlantCfg()
+    # OS scheduling of the service's 1 kHz loop: validated by the service (motioncue.rig.realtime_config),
+    # not by the control design
+    realtime: dict = Field(default_factory=dict)
+
+    @field_validator("poles_per_output_rad_s")
+    @classmethod
+    def _stable(cls, v):
+        if v is not None:
+            if not v:
+                raise ValueError("must list at least one pole")
+            if any(p >= 0 for p in v):
+                raise ValueError(f"poles must be < 0 (stable), got {v}")
+        return v
+
+
+def default_controller_path() -> Path:
+    return config_dir() / "controller.yaml"
+
+
+def load_controller_config(path: str | Path | None = None) -> tuple[ControllerConfig, Path]:
+    p = Path(path) if path is not None else default_controller_path()
+    return load(ControllerConfig, p, prefix="controller"), p
+
+
+def requested_eigenvalues(cfg: ControllerConfig, q: int, n_aug: int, src: str = "") -> tuple[np.ndarray, list[int] | None]:
+    """Continuous eigenvalues and their tracked outputs from the config."""
+    if cfg.poles_per_output_rad_s is not None and cfg.eigenvalues_rad_s is not None:
+        raise ConfigError(f"controller: give either poles_per_output_rad_s or eigenvalues_rad_s, not both ({src})")
+    if cfg.poles_per_output_rad_s is not None:
+        per = cfg.poles_per_output_rad_s
+        if len(per) * q != n_aug:
+            raise ConfigError(f"controller.poles_per_output_rad_s: {len(per)} poles x {q} outputs = {len(per) * q}, "
+                              f"but the augmented plant has {n_aug} states ({src})")
+        lams = np.array([p for _ in range(q) for p in per], dtype=complex)
+        outs = [k for k in range(q) for _ in per]
+        return lams, outs
+    if cfg.eigenvalues_rad_s is None:
+        raise ConfigError(f"controller: poles_per_output_rad_s or eigenvalues_rad_s is required ({src})")
+    lams = np.array([complex(re, im) for re, im in cfg.eigenvalues_rad_s])
+    return lams, cfg.output_of
+
+
+@dataclass
+class Design:
+    """A controller design for one model, in SI (u in V, x in m and m/s, z in m s)."""
+
+    model: LinearModel
+    config: ControllerConfig
+    T: float
+    Phi: np.ndarray
+    Gam: np.ndarray
+    K_continuous: np.ndarray
+    K_discrete: np.ndarray
+    eig_requested: np.ndarray       # continuous (rad/s)
+    eig_achieved: np.ndarray        # continuous equivalent of the running loop (rad/s)
+    assignment: es.Assignment
+    rank17: int
+    source: str = ""                # the controller YAML it came from
+
+    @property
+    def K(self) -> np.ndarray:
+        """The gain that runs at the sample rate."""
+        return self.K_discrete if self.config.design == "discrete" else self.K_continuous
+
+    @property
+    def n(self) -> int:
+        return self.model.n
+
+    @property
+    def q(self) -> int:
+        return self.model.E.shape[0]
+
+    def discrete_closed_loop(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Acl, Bref) of the running discrete loop on the ZOH plant, state [x; z]."""
+        Ad, Bd, Br = es.augment_discrete(self.Phi, self.Gam, self.model.E, self.T)
+        return Ad + Bd @ self.K, Br
+
+    def step_response(self, leg: int, amplitude_m: float = 1e-3, duration_s: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+        """Linear unsaturated response to a reference step on one tracked output: (w (N, q), u (N, m))."""
+        Acl, Br = self.discrete_closed_loop()
+        N = int(round(duration_s / self.T))
+        r = np.zeros(self.q)
+        r[leg] = amplitude_m
+        xa = np.zeros(Acl.shape[0])
+        W = np.empty((N, self.q))
+        U = np.empty((N, self.model.m))
+        E = self.model.E
+        K = self.K
+        bref = Br @ r
+        for k in range(N):
+            U[k] = K @ xa
+            xa = Acl @ xa + bref
+            W[k] = E @ xa[: self.n]
+        return W, U
+
+    def report(self) -> dict:
+        """The design report (JSON-ready); K in the model file's units (V per file unit)."""
+        kappa = self.assignment.eigenvalue_conditions()
+        order = np.lexsort((self.eig_requested.imag, self.eig_requested.real))
+        W1, U1 = self.step_response(0, 1e-3, 4.0)
+        peaks = []
+        coupling = 0.0
+        for k in range(self.q):
+            W, U = self.step_response(k, 1e-3, 4.0) if k else (W1, U1)
+            peaks.append(float(np.max(np.abs(U))))  # volts for a 1 mm step
+            others = np.delete(np.abs(W), k, axis=1)
+            coupling = max(coupling, float(others.max()) / 1e-3)
+        s = self.model.length_scale_to_m
+        Kc_file = self.model.gain_to_file_units(self.K_continuous)
+        Kd_file = self.model.gain_to_file_units(self.K_discrete)
+        return {
+            "model": self.model.source,
+            "model_length_unit": "mm" if s == 1e-3 else "m",
+            "rank_eq17": int(self.rank17),
+            "n_states": int(self.n),
+            "n_augmented": int(self.n + self.q),
+            "eigenvector_strategy": self.assignment.strategy,
+            "design": self.config.design,
+            "sample_rate_hz": float(1.0 / self.T),
+            "eigenvalues_requested": [[float(l.real), float(l.imag)] for l in self.eig_requested[order]],
+            "eigenvalues_achieved": [[float(l.real), float(l.imag)] for l in _sort(self.eig_achieved)],
+            "cond_V": float(self.assignment.cond_V),
+            "eigenvalue_condition_numbers": [float(x) for x in kappa[order]],
+            "K_norm": float(np.linalg.norm(Kd_file, 2)),
+            "K": Kc_file.tolist(),
+            "K_discrete": Kd_file.tolist(),
+            "K_units": "V per model-file state unit (mm, mm/s; z in mm s)",
+            "peak_voltage_per_mm_step_v": peaks,
+            "leg_coupling": coupling,
+            "voltage_limit_v": float(self.config.voltage_limit_v),
+        }
+
+
+def _sort(l: np.ndarray) -> np.ndarray:
+    return l[np.lexsort((l.imag, l.real))]
+
+
+def design(model: LinearModel | None = None, cfg: ControllerConfig | None = None, src: str = "") -> Design:
+    """Design the tracking controller for ``model`` per ``cfg``."""
+    model = model if model is not None else load_model()
+    cfg = cfg if cfg is not None else load_controller_config()[0]
+    A, B, E = model.A, model.B, model.E
+    r17 = es.check_tracking_design(A, B, E)
+    q = E.shape[0]
+    N = model.n + q
+    lams, outs = requested_eigenvalues(cfg, q, N, src)
+    desired = np.asarray(cfg.desired_eigenvectors, float) if cfg.desired_eigenvectors is not None else None
+    E_track = np.hstack([E, np.zeros((q, q))])
+    Abar, Bbar, _ = es.augment(A, B, E)
+    strat = cfg.eigenvector_strategy
+    asg_c = es.assign(Abar, Bbar, lams, strategy=strat, output_of=outs, E_track=E_track, desired=desired)
+    T = 1.0 / cfg.sample_rate_hz
+    Phi, Gam = zoh(A, B, T)
+    Ad, Bd, _ = es.augment_discrete(Phi, Gam, E, T)
+    zs = np.exp(lams * T)
+    if cfg.design == "discrete":
+        asg_d = es.assign(Ad, Bd, zs, strategy=strat, output_of=outs, E_track=E_track, desired=desired, discrete=True)
+        Kd = asg_d.K
+        asg = asg_d
+    else:
+        Kd = asg_c.K
+        asg = asg_c
+    zcl = np.linalg.eigvals(Ad + Bd @ Kd)
+    achieved = np.log(zcl.astype(complex)) / T
+    if np.any(np.abs(zcl) >= 1.0):
+        raise DesignError(f"the discrete closed loop at {cfg.sample_rate_hz} Hz is unstable (max |z| = {np.abs(zcl).max():.6f})")
+    return Design(model=model, config=cfg, T=T, Phi=Phi, Gam=Gam, K_continuous=asg_c.K, K_discrete=Kd,
+                  eig_requested=lams, eig_achieved=achieved, assignment=asg, rank17=r17, source=src)
+
+
+def closed_form_gain(model: LinearModel, poles: tuple[float, float, float]) -> np.ndarray:
+    """Unique gain when every leg has the same three poles (shared/reference/control.md).
+
+    With (s - p1)(s - p2)(s - p3) = s^3 + a2 s^2 + a1 s + a0, M the stiffness block of A,
+    B6 the acceleration rows of B and P the position block of E:
+    Kv = -a2 B6^-1, Kq = -B6^-1 (M + a1 I), Kz = a0 B6^-1 P^-1. States [v1, q1, ...].
+    """
+    a = np.poly(poles)  # [1, a2, a1, a0]
+    a2, a1, a0 = a[1], a[2], a[3]
+    B6, M, P = model.B_accel, model.A_stiffness, model.P
+    iB6 = np.linalg.inv(B6)
+    K = np.zeros((6, 18))
+    K1 = K[:, :12]                      # a view: the state-feedback block
+    K1[:, RATE_STATES] = -a2 * iB6
+    K1[:, COORD_STATES] = -iB6 @ (M + a1 * np.eye(6))
+    K[:, 12:] = a0 * iB6 @ np.linalg.inv(P)
+    return K
+
+
+class TrackingController:
+    """Discrete state feedback with integral action, saturation and anti-windup.
+
+    ``step(r_m, x_hat, rd_mps, rdd_mps2)`` returns the six saturated motor voltages for
+    the current period and advances the integrator z by T (r - E x_hat) (eq. 11),
+    corrected by back-calculation when the voltages saturate. ``r_m`` is the (already
+    shaped) leg-length deviation reference in metres.
+
+    With ``feedforward`` (and reference rates given) the law is the two-degree-of-freedom
+    form u = u_ff + K1 (x_hat - x_ref) + K2 z, where x_ref = [P^-1 r', P^-1 r] interleaved
+    and u_ff = B6^-1 (P^-1 r'' - M P^-1 r) is the voltage the model needs to follow the
+    reference exactly. The closed-loop eigenstructure is unchanged (it governs the error);
+    without rates it is exactly eq. (15).
+    """
+
+    def __init__(self, d: Design):
+        self.d = d
+        K = d.K
+        n, q = d.n, d.q
+        self.K1 = np.ascontiguousarray(K[:, :n])
+        self.K2 = np.ascontiguousarray(K[:, n:])
+        self.E = np.ascontiguousarray(d.model.E)
+        self.T = d.T
+        self.vmax = float(d.config.voltage_limit_v)
+        self.method = d.config.anti_windup.method
+        self.K2inv = np.linalg.pinv(self.K2)
+        self.aw_gain = self.T / d.config.anti_windup.tracking_time_s
+        self.z = np.zeros(q)
+        self.u = np.zeros(d.model.m)
+        self.u_raw = np.zeros(d.model.m)
+        self._e = np.zeros(q)
+        self.saturated = False
+        m = d.model
+        self.feedforward = bool(d.config.feedforward) and m.n == 2 * m.m and m.E.shape[0] == m.m \
+            and np.all(m.E[:, RATE_STATES] == 0)
+        if self.feedforward:
+            self.Pinv = np.linalg.inv(m.P)
+            self.B6inv = np.linalg.inv(m.B_accel)
+            self.Mq = m.A_stiffness
+            self.Mv = m.A_damping
+        self.x_ref = np.zeros(n)
+        self.u_ff = np.zeros(m.m)
+        self._dx = np.zeros(n)
+
+    def reset(self, x_hat: np.ndarray | None = None, u0: np.ndarray | None = None) -> None:
+        """Zero the integrator, or (bumpless) set it so that K1 x_hat + K2 z = u0."""
+        if x_hat is not None and u0 is not None:
+            self.z[:] = self.K2inv @ (u0 - self.K1 @ x_hat)
+        else:
+            self.z[:] = 0.0
+        self.u[:] = 0.0
+
+    def step(self, r_m: np.ndarray, x_hat: np.ndarray, rd_mps: np.ndarray | None = None,
+             rdd_mps2: np.ndarray | None = None) -> np.ndarray:
+        u = self.u_raw
+        if self.feedforward and rd_mps is not None and rdd_mps2 is not None:
+            xr = self.x_ref
+            q = self.Pinv @ r_m
+            v = self.Pinv @ rd_mps
+            xr[COORD_STATES] = q
+            xr[RATE_STATES] = v
+            self.u_ff[:] = self.B6inv @ (self.Pinv @ rdd_mps2 - self.Mq @ q - self.Mv @ v)
+            np.subtract(x_hat, xr, out=self._dx)
+            np.dot(self.K1, self._dx, out=u)
+            u += self.u_ff
+        else:
+            np.dot(self.K1, x_hat, out=u)
+        u += self.K2 @ self.z
+        vmax = self.vmax
+        peak = float(np.max(np.abs(u)))
+        self.saturated = peak > vmax
+        if self.method == "direction_backcalc":
+            self.u[:] = u * (vmax / peak) if self.saturated else u
+            np.clip(self.u, -vmax, vmax, out=self.u)    # u * (vmax / peak) can exceed vmax by 1 ulp
+        else:
+            np.clip(u, -vmax, vmax, out=self.u)
+        e = self._e
+        np.dot(self.E, x_hat, out=e)
+        np.subtract(r_m, e, out=e)
+        if self.method == "clamp":
+            if not self.saturated:
+                self.z += self.T * e
+        elif self.method == "none":
+            self.z += self.T * e
+        else:
+            self.z += self.T * e
+            if self.saturated:
+                self.z += self.aw_gain * (self.K2inv @ (self.u - u))
+        return self.u

@@ -1,0 +1,215 @@
+"""The 1 kHz platform loop in one object: shaper -> observer -> controller -> plant.
+
+:class:`ControlLoop` is what the controller node and the in-process pipeline
+run: ``u = step(target_lengths_m)`` per control period. The plant is optional
+(hardware supplies measurements instead: ``step(target, y_measured)``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motioncue.control.controller import Design, TrackingController
+from motioncue.control.model import COORD_STATES
+from motioncue.stewart.geometry import Platform
+from motioncue.control.observer import KalmanObserver
+from motioncue.control.plant import SimulatedPlant
+from motioncue.control.shaping import ReferenceShaper
+
+
+def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed_mps: float | None = None,
+                max_accel_mps2: float | None = None) -> ReferenceShaper:
+    """The platform's reference shaper, in coordinates relative to ``origin_m`` (neutral lengths or zeros)."""
+    lo, hi = platform.stroke_bounds(with_margin=True)
+    origin = np.asarray(origin_m, float)
+    return ReferenceShaper(max_speed_mps or platform.leg_max_speed_mps, max_accel_mps2 or platform.leg_max_accel_mps2,
+                           dt_s, np.zeros(6), accel_voltage_map=platform.accel_voltage_map,
+                           accel_voltage_v=platform.accel_voltage_v,
+                           guaranteed_accel_mps2=platform.guaranteed_accel_mps2 or None,
+                           bounds_m=(lo - float(origin.min()), hi - float(origin.max())),
+                           hold_gain=platform.hold_gain, hold_voltage_v=platform.hold_voltage_limit_v)
+
+
+class ControlLoop:
+    def __init__(self, d: Design, platform: Platform, *, use_observer: bool | None = None,
+                 shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True,
+                 compiled: bool = True):
+        cfg = d.config
+        self.d = d
+        self.pl = platform
+        self.T = d.T
+        self.neutral = platform.neutral_lengths_m.copy()
+        self.ctrl = TrackingController(d)
+        use_observer = cfg.observer.enabled if use_observer is None else use_observer
+        self.shaping = cfg.reference_shaping.enabled if shaping is None else shaping
+        sp = cfg.reference_shaping
+        self.shaper = make_shaper(platform, d.T, self.neutral, sp.max_speed_mps, sp.max_accel_mps2)
+        self.observer = (KalmanObserver(d.Phi, d.Gam, d.model.H, d.model.A, d.T, cfg.observer.measurement_noise_m,
+                                        cfg.observer.process_noise_accel_mps2, cfg.observer.mode)
+                         if use_observer else None)
+        noise = cfg.plant.sensor_noise_m if sensor_noise_m is None else sensor_noise_m
+        self.plant = (SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, self.neutral, noise, cfg.plant.seed)
+                      if simulate_plant else None)
+        self.u = np.zeros(d.model.m)
+        self.r = np.zeros(6)
+        self._target_dev = np.zeros(6)
+        self._y_last = np.zeros(6)
+        self.k = 0
+        self.compiled = bool(compiled)
+        if self.compiled:
+            self._setup_kernels()
+
+    def _setup_kernels(self) -> None:
+        from motioncue.control import _kernels as K
+
+        self.K = K
+        sh = self.shaper
+        z6 = np.zeros((6, 6))
+        self._sh_args = (sh.vmax, sh.amax, sh.dt, sh.Macc is not None, sh.Macc if sh.Macc is not None else z6,
+                         sh.vbudget, sh.ag, sh.bounds is not None, sh.bounds[0] if sh.bounds else 0.0,
+                         sh.bounds[1] if sh.bounds else 0.0, sh.G is not None, sh.G if sh.G is not None else z6,
+                         sh._G1 if sh.G is not None else np.zeros(6), sh.hold_v)
+        c = self.ctrl
+        ff = c.feedforward
+        self._ctrl_args = (ff, c.Pinv if ff else z6, c.B6inv if ff else z6, c.Mq if ff else z6, c.Mv if ff else z6,
+                           c.K1, c.K2, np.ascontiguousarray(c.K2inv), c.E, c.vmax, c.T, K.AW_CODES[c.method], c.aw_gain)
+        self._xr = np.zeros(self.d.n)
+        self._qv = np.zeros(6)
+        self._t6 = np.zeros(6)
+        self._zeros6 = np.zeros(6)
+        self._fast_obs = self.observer is not None and self.observer.mode == "steady_state"
+
+    def reset(self, lengths_m: np.ndarray | None = None) -> None:
+        """Start at rest with the given true leg lengths (default: parked)."""
+        L = self.pl.parked_lengths_m if lengths_m is None else np.asarray(lengths_m, float)
+        x0 = np.zeros(self.d.n)
+        x0[COORD_STATES] = np.linalg.solve(self.d.model.P, L - self.neutral)
+        if self.plant is not None:
+            self.plant.reset(x0)
+            self.plant.measure()
+        if self.observer is not None:
+            self.observer.reset(x0)
+        # bumpless start: integrator holds the static voltage of the initial pose
+        u_hold = -np.linalg.pinv(self.d.model.B) @ (self.d.model.A @ x0)
+        if self.ctrl.feedforward and self.shaping:
+            self.ctrl.reset()             # the feedforward supplies the hold voltage; z starts at 0
+        else:
+            self.ctrl.reset(x0, u_hold)   # K1 x0 + K2 z = u_hold
+        self.u[:] = 0.0
+        self.shaper.reset(L - self.neutral)
+        self.r[:] = L - self.neutral
+        self.k = 0
+
+    @property
+    def measured_lengths_m(self) -> np.ndarray:
+        return self.neutral + (self.plant.y if self.plant is not None else self._y_last)
+
+    @property
+    def fusable(self) -> bool:
+        """Can whole runs of periods go through one compiled call (kernels.run_periods / chain_chunk)?
+
+        Yes with the compiled path, shaping, the steady-state observer and a simulated noise-free plant.
+        """
+        p = self.plant
+        return self.compiled and self.shaping and self._fast_obs and p is not None and p.noise == 0.0
+
+    def fused_args(self) -> tuple:
+        """The loop's state and matrices in the order kernels.run_periods / chain_chunk take them."""
+        sh, o, c, p = self.shaper, self.observer, self.ctrl, self.plant
+        return (self.neutral, (sh.r, sh.rd, sh.rdd, sh._v, sh._ds, sh._tmp), self._sh_args,
+                (o.x, o._xp, o._innov), (o.Phi, o.Gam, o.H, o.L), (c.u, c.u_raw, c.z), self._ctrl_args,
+                (self._xr, self._qv, self._t6), (p.x, p._xn, p.y), (p.Phi, p.Gam, p.H), self.u, self.r, p.E)
+
+    def after_fused(self, n: int, saturated: bool) -> None:
+        """Bookkeeping after ``n`` periods ran in a compiled call."""
+        self.ctrl.saturated = bool(saturated)
+        self._y_last = self.plant.y
+        self.k += n
+
+    def run_periods(self, target_lengths_m: np.ndarray, n: int, r_log: np.ndarray, u_log: np.ndarray,
+                    l_log: np.ndarray, j0: int) -> None:
+        """``n`` periods on one target, logging rows j0.. of r_log/u_log/l_log (lengths, volts, plant lengths).
+
+        One compiled call when the configuration allows it (:attr:`fusable`); otherwise
+        ``step`` n times. Both give the same numbers.
+        """
+        if not self.fusable:
+            p = self.plant
+            for k in range(n):
+                self.step(target_lengths_m)
+                r_log[j0 + k] = self.r + self.neutral
+                u_log[j0 + k] = self.u
+                l_log[j0 + k] = p.leg_lengths_m
+            return
+        np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
+        a = self.fused_args()
+        sat = self.K.run_periods(n, self._target_dev, *a, r_log, u_log, l_log, j0)
+        self.after_fused(n, sat)
+
+    def _step_compiled(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None) -> np.ndarray:
+        K = self.K
+        np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
+        sh = self.shaper
+        if self.shaping:
+            K.shaper_step(sh.r, sh.rd, sh.rdd, self._target_dev, sh._v, sh._ds, sh._tmp, *self._sh_args)
+            self.r[:] = sh.r
+            rd, rdd, ff = sh.rd, sh.rdd, True
+        else:
+            self.r[:] = self._target_dev
+            rd, rdd, ff = self._zeros6, self._zeros6, False
+        if y_measured_m is not None:
+            y = self._y_last
+            np.subtract(y_measured_m, self.neutral, out=y)
+        else:
+            y = self.plant.y
+            self._y_last = y
+        if self.observer is not None:
+            if self._fast_obs:
+                o = self.observer
+                K.observer_step(o.x, o._xp, o._innov, o.Phi, o.Gam, o.H, o.L, y, self.u)
+                xh = o.x
+            else:
+                xh = self.observer.step(y, self.u)
+        else:
+            xh = self.plant.x
+        c = self.ctrl
+        a = self._ctrl_args
+        c.saturated = K.controller_step(c.u, c.u_raw, c.z, xh, self.r, rd, rdd, a[0] and ff, *a[1:], self._xr,
+                                        self._qv, self._t6)
+        self.u[:] = c.u
+        p = self.plant
+        if p is not None:
+            K.plant_step(p.x, p._xn, p.y, p.Phi, p.Gam, p.H, self.u)
+            if p.noise > 0:
+                p.y += p.rng.normal(0.0, p.noise, p.y.shape)
+        self.k += 1
+        return self.u
+
+    def state_estimate(self, y_dev: np.ndarray) -> np.ndarray:
+        if self.observer is not None:
+            return self.observer.step(y_dev, self.u)
+        return self.plant.x  # full-state feedback (the paper's simulation)
+
+    def step(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None = None) -> np.ndarray:
+        """One control period: returns the voltages applied over it."""
+        if self.compiled:
+            return self._step_compiled(target_lengths_m, y_measured_m)
+        np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
+        if self.shaping:
+            r = self.shaper.step(self._target_dev)
+            rd, rdd = self.shaper.rd, self.shaper.rdd
+        else:
+            r, rd, rdd = self._target_dev, None, None
+        self.r[:] = r
+        if y_measured_m is not None:
+            y = np.asarray(y_measured_m, float) - self.neutral
+        else:
+            y = self.plant.y          # measured after the last period (or at reset)
+        self._y_last = y
+        xh = self.state_estimate(y)
+        u = self.ctrl.step(self.r, xh, rd, rdd)
+        self.u[:] = u
+        if self.plant is not None:
+            self.plant.step(self.u)
+        self.k += 1
+        return self.u

@@ -1,0 +1,185 @@
+"""The controller's per-period step with its safety policy, transport-free.
+
+:class:`SafetyPolicy` owns the 1 kHz :class:`~motioncue.control.loop.ControlLoop` and
+decides, every period, what it does: close the loop on a leg goal (from the
+:class:`~motioncue.control.sequencer.Sequencer`: raise, follow, fade, park, e-stop descent),
+command 0 V because the leg measurements were lost, publish nothing (no measurement has
+ever arrived: there is no loop to close), and when to stop (parked after a stop request,
+or the park timeout passed). The controller stage feeds it what arrived on the wire, in
+real time and in lockstep alike; tests feed it directly. Configured by controller.yaml
+``safety:``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+from pydantic import Field
+
+from motioncue.config import Strict
+from motioncue.control.loop import ControlLoop
+from motioncue.control.model import RATE_STATES
+from motioncue.control.sequencer import Mode, Sequencer, SequencerConfig
+
+#: leg-command flag: 0 V commanded because the leg measurements are lost (mode ESTOP), not an e-stop
+FLAG_MEASUREMENT_LOST = 2
+
+
+class SafetyConfig(SequencerConfig):
+    """controller.yaml ``safety:``: the sequencer's blends plus the loop's own watchdogs.
+
+    Parameters
+    ----------
+    measurement_timeout_s : float
+        No leg measurement for this long (s): no closed loop is possible; 0 V is commanded.
+    park_timeout_s : float
+        After a stop request the loop ends when parked, or after this long (s) at the latest.
+    upstream : list of str
+        Stages whose liveliness tokens must be present for cue targets to count as fresh.
+    """
+
+    measurement_timeout_s: float = Field(0.25, gt=0)
+    park_timeout_s: float = Field(30.0, gt=0)
+    upstream: tuple[str, ...] = ("fdm", "washout", "kinematics")
+
+
+class Action(IntEnum):
+    """What the loop does this period."""
+
+    SILENT = 0     # no measurement yet: publish nothing
+    ZERO = 1       # measurements lost: command 0 V (mode ESTOP, FLAG_MEASUREMENT_LOST)
+    RUN = 2        # the loop closed on ``goal_m``: publish ``u_v``
+
+
+@dataclass
+class Decision:
+    """One period's decision of :meth:`SafetyPolicy.step`.
+
+    Attributes
+    ----------
+    action : Action
+    mode : Mode
+        The mode to publish with the command.
+    u_v : (6,) array or None
+        The motor voltages to publish (V); None when SILENT. A view of the loop's buffer:
+        encode it before the next step.
+    goal_m : (6,) array or None
+        Leg-length goal (m, joint to joint) the loop was given (RUN).
+    flags : int
+        Leg-command flags to add (FLAG_MEASUREMENT_LOST).
+    final : bool
+        The loop ends after this period (parked after a stop request, the park timeout
+        passed, or a stop request with no loop to close).
+    events : list of str
+        What changed this period, for the log.
+    """
+
+    action: Action
+    mode: Mode
+    u_v: np.ndarray | None = None
+    goal_m: np.ndarray | None = None
+    flags: int = 0
+    final: bool = False
+    events: list[str] = field(default_factory=list)
+
+
+class SafetyPolicy:
+    """Per-period safety decisions of the controller (see module docstring).
+
+    Parameters
+    ----------
+    loop : ControlLoop
+        The loop it steps (without a simulated plant when hardware or the plant stage measures).
+    cfg : SafetyConfig, optional
+    lockstep : bool
+        Deterministic batch runs: the platform starts engaged at neutral (no raise, no
+        re-engagement blend) and liveliness is not checked, so the commands equal the
+        in-process chain's.
+    """
+
+    def __init__(self, loop: ControlLoop, cfg: SafetyConfig | None = None, lockstep: bool = False):
+        self.cfg = cfg or SafetyConfig()
+        self.loop = loop
+        self.pl = loop.pl
+        self.lockstep = bool(lockstep)
+        self.seq = Sequencer(self.pl, self.cfg)
+        self._zeros = np.zeros(loop.d.model.m)
+        self._P = np.ascontiguousarray(loop.d.model.P)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything: no measurement yet, parked (or, in lockstep, engaged at neutral)."""
+        self.started = False
+        self.y_time = -np.inf
+        self.has_measurement = False
+        self.estop = False
+        self.stop_time = None
+        self.mode = Mode.PARKED
+        self.seq.reset(Mode.PARKED)
+
+    def step(self, now_s: float, *, measured: bool, target_pose: np.ndarray | None = None,
+             target_lengths_m: np.ndarray | None = None, target_time_s: float = -np.inf,
+             estop: bool | None = None, stop_requested: bool = False, alive: set[str] | frozenset = frozenset(),
+             legs_now_m: np.ndarray | None = None) -> Decision:
+        """Decide this period.
+
+        Parameters
+        ----------
+        now_s : float
+            Loop time (s).
+        measured : bool
+            A new leg measurement arrived this period (``legs_now_m`` holds it, m).
+        target_pose, target_lengths_m : (6,) arrays, optional
+            A new cue target this period: the clamped pose offset (m, rad; platform frame
+            relative to neutral) and its leg lengths (m), as the kinematics stage published them.
+        target_time_s : float
+            When the newest target arrived (s, loop time).
+        estop : bool, optional
+            A new e-stop message this period: True engages, False releases.
+        stop_requested : bool
+            The process is asked to stop: park, then end.
+        alive : set of str
+            Stages whose liveliness tokens are present.
+        legs_now_m : (6,) array
+            The latest measured leg lengths (m, joint to joint).
+        """
+        ev: list[str] = []
+        c = self.cfg
+        if measured:
+            self.y_time = now_s
+            self.has_measurement = True
+        if estop is not None and estop != self.estop:
+            self.estop = bool(estop)
+            ev.append("E-STOP engaged: parking" if estop else "e-stop released")
+        if stop_requested and self.stop_time is None:
+            self.stop_time = now_s
+            self.seq.request_park()
+            ev.append("stop requested: parking the platform")
+        if not self.has_measurement or now_s - self.y_time > c.measurement_timeout_s:
+            if self.started:
+                ev.append("leg measurements lost: commanding 0 V until they return")
+                self.started = False
+            done = self.stop_time is not None
+            if not self.has_measurement:
+                return Decision(Action.SILENT, self.mode, final=done, events=ev)
+            self.mode = Mode.ESTOP
+            return Decision(Action.ZERO, Mode.ESTOP, self._zeros, flags=FLAG_MEASUREMENT_LOST, final=done, events=ev)
+        lp = self.loop
+        if not self.started:
+            lp.reset(legs_now_m)
+            if self.lockstep:
+                self.seq.engage_now()
+            else:
+                self.seq.reset(Mode.PARKED)
+                self.seq.start()
+            self.started = True
+        ok = self.lockstep or all(s in alive for s in c.upstream)
+        speed = self._P @ lp.observer.x[RATE_STATES] if lp.observer is not None else self._zeros
+        goal, mode = self.seq.step(now_s, target_pose, target_time_s, estop=self.estop, upstream_ok=ok,
+                                   legs_now=legs_now_m, legs_speed=speed, target_lengths=target_lengths_m)
+        self.mode = mode
+        u = lp.step(goal, legs_now_m)
+        final = self.stop_time is not None and (mode == Mode.PARKED or now_s - self.stop_time > c.park_timeout_s)
+        return Decision(Action.RUN, mode, u, goal, final=final, events=ev)

@@ -1,0 +1,121 @@
+"""Washout (motion-cueing) algorithms: aircraft motion -> platform pose targets.
+
+Every algorithm is a transport-free object with ``step(f_pilot_body_mps2,
+omega_body_rad_s) -> pose_offset`` (platform frame, offset from neutral:
+x, y, z in m, roll, pitch, yaw in rad) and ``reset()``. The registry maps the
+config's ``algorithm`` key to the implementation, ready for optimal or
+model-predictive washouts.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from motioncue.config import config_dir, load_yaml, validate
+from motioncue.errors import ConfigError
+from motioncue.cueing.washout.classical import ClassicalConfig, ClassicalWashout
+
+
+class Washout(Protocol):
+    dt_s: float
+
+    def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray: ...
+
+    def reset(self) -> None: ...
+
+
+ALGORITHMS = {"classical": (ClassicalConfig, ClassicalWashout)}
+
+
+def default_washout_path() -> Path:
+    return config_dir() / "washout" / "classical.yaml"
+
+
+def load_washout_config(path: str | Path | None = None, data: dict | None = None):
+    """Validate a washout YAML (or an already-parsed mapping); errors name key and file."""
+    p = Path(path) if path is not None else default_washout_path()
+    if data is None:
+        data = load_yaml(p)
+    if not isinstance(data, dict):
+        raise ConfigError(f"washout: the top level must be a mapping, got {type(data).__name__} ({p})")
+    algo = data.get("algorithm", "classical")
+    if not isinstance(algo, str) or algo not in ALGORITHMS:
+        raise ConfigError(f"washout.algorithm: unknown algorithm {algo!r}, expected one of {sorted(ALGORITHMS)} ({p})")
+    cfg_cls, _ = ALGORITHMS[algo]
+    return validate(cfg_cls, data, p, prefix="washout")
+
+
+def make_washout(cfg, dt_s: float):
+    _, cls = ALGORITHMS[cfg.algorithm]
+    return cls(cfg, dt_s)
+
+
+class RetunableWashout:
+    """A washout whose configuration can be replaced while running, without a jump.
+
+    ``retune(cfg)`` starts a new filter set alongside the old one; both receive the same
+    inputs and the output cross-fades from old to new over ``blend_time_s`` (a C1 ramp),
+    after which the old one is dropped. Validation is the caller's job (the node refuses
+    an invalid YAML before it gets here and keeps the old configuration).
+    """
+
+    def __init__(self, cfg, dt_s: float, blend_time_s: float = 2.0):
+        self.cfg = cfg
+        self.dt_s = float(dt_s)
+        self.blend_time_s = float(blend_time_s)
+        self.active = make_washout(cfg, dt_s)
+        self.old = None
+        self._k = 0
+        self._n = max(1, int(round(self.blend_time_s / self.dt_s)))
+        self.pose = np.zeros(6)
+        self.retunes = 0
+
+    def reset(self) -> None:
+        self.active.reset()
+        self.old = None
+        self.pose[:] = 0.0
+
+    def retune(self, cfg) -> None:
+        new = make_washout(cfg, self.dt_s)
+        # a blend in progress continues from the current output as "old"
+        self.old = self.active if self.old is None else _Frozen(self.pose.copy(), self.old, self.active, self._k / self._n)
+        self.active = new
+        self.cfg = cfg
+        self._k = 0
+        self.retunes += 1
+
+    def step(self, f_pilot_body_mps2, omega_body_rad_s):
+        new = self.active.step(f_pilot_body_mps2, omega_body_rad_s)
+        if self.old is None:
+            self.pose[:] = new
+            return self.pose
+        old = self.old.step(f_pilot_body_mps2, omega_body_rad_s)
+        self._k += 1
+        x = min(self._k / self._n, 1.0)
+        w = x * x * (3.0 - 2.0 * x)
+        self.pose[:] = (1.0 - w) * old + w * new
+        if self._k >= self._n:
+            self.old = None
+        return self.pose
+
+
+class _Frozen:
+    """An interrupted blend, itself still blending, used as the 'old' side of a new blend."""
+
+    def __init__(self, pose, old, active, x):
+        self.old, self.active, self.x0 = old, active, x
+        self.out = pose
+
+    def step(self, f, w):
+        a = self.old.step(f, w)
+        b = self.active.step(f, w)
+        x = self.x0
+        s = x * x * (3.0 - 2.0 * x)
+        self.out = (1.0 - s) * a + s * b
+        return self.out
+
+
+__all__ = ["RetunableWashout", "ClassicalConfig", "ClassicalWashout", "Washout", "load_washout_config", "make_washout", "default_washout_path"]

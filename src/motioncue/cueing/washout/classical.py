@@ -1,0 +1,235 @@
+"""Classical washout (Reid & Nahon 1985), exact discrete time at the FDM rate.
+
+Channels (platform frame, x fwd, y left, z up):
+
+1. Translational: df = clip(gain * (f - g e_z), +-limit); a = R_platform2base(beta) (df + g e_z) - g e_z;
+   x = s / ((s^2 + 2 zeta w s + w^2)(s + w_b)) a   (3rd-order high-pass, integrated twice).
+2. Tilt coordination: f_lp = w^2 / (s^2 + 2 zeta w s + w^2) df_xy; pitch = -asin(f_lp_x / g),
+   roll = asin(f_lp_y / g) (so gravity in the tilted cabin supplies the sustained force),
+   then rate-limited (rate_limit_deg_s) and angle-limited (limit_deg).
+3. Rotational: w = clip(gain * omega, +-limit); beta' = T(beta) w;
+   beta_hp = s / (s^2 + 2 zeta w s + w^2) beta' (times s / (s + w_b) if w_b > 0).
+
+All linear filters are discretised exactly (zero-order hold on the FDM samples) and run as
+one block-diagonal state-space system per channel with preallocated arrays.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+from scipy import signal
+
+from motioncue.config import Strict
+from motioncue.lti import zoh
+from motioncue.stewart.frames import body_to_platform, euler_rate_matrix
+from motioncue.stewart.kinematics import R_platform2base
+
+
+class TransAxis(Strict):
+    gain: float = Field(ge=0, le=2)
+    limit_mps2: float = Field(gt=0)
+    hp_omega_rad_s: float = Field(gt=0)
+    hp_zeta: float = Field(gt=0)
+    hp_break_rad_s: float = Field(ge=0)
+
+
+class RotAxis(Strict):
+    gain: float = Field(ge=0, le=2)
+    limit_deg_s: float = Field(gt=0)
+    hp_omega_rad_s: float = Field(gt=0)
+    hp_zeta: float = Field(gt=0)
+    hp_break_rad_s: float = Field(0.0, ge=0)
+
+
+class Tilt(Strict):
+    enabled: bool = True
+    lp_omega_rad_s: float = Field(gt=0)
+    lp_zeta: float = Field(gt=0)
+    rate_limit_deg_s: float = Field(gt=0)
+    limit_deg: float = Field(gt=0, lt=45)
+
+
+class ClassicalConfig(Strict):
+    algorithm: Literal["classical"] = "classical"
+    g_mps2: float = Field(9.80665, gt=9.0, lt=10.5)
+    surge: TransAxis
+    sway: TransAxis
+    heave: TransAxis
+    tilt: Tilt
+    roll: RotAxis
+    pitch: RotAxis
+    yaw: RotAxis
+
+
+class LinearBank:
+    """Block-diagonal bank of SISO filters, ZOH-discretised: y = step(u) with len(u) == len(filters)."""
+
+    def __init__(self, tfs: list[tuple[list[float], list[float]]], dt_s: float):
+        blocks = [signal.tf2ss(n, d) for n, d in tfs]
+        ns = [b[0].shape[0] for b in blocks]
+        N, m = sum(ns), len(blocks)
+        A = np.zeros((N, N))
+        B = np.zeros((N, m))
+        C = np.zeros((m, N))
+        D = np.zeros((m, m))
+        i = 0
+        for k, (a, b, c, d) in enumerate(blocks):
+            n = a.shape[0]
+            A[i:i + n, i:i + n] = a
+            B[i:i + n, k] = b[:, 0]
+            C[k, i:i + n] = c[0]
+            D[k, k] = d[0, 0]
+            i += n
+        self.Ad, self.Bd = zoh(A, B, dt_s)
+        self.C, self.D = C, D
+        self.x = np.zeros(N)
+        self._xn = np.zeros(N)
+        self.y = np.zeros(m)
+
+    def reset(self) -> None:
+        self.x[:] = 0.0
+
+    def output(self, u: np.ndarray) -> np.ndarray:
+        np.dot(self.C, self.x, out=self.y)
+        self.y += self.D @ u
+        return self.y
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """Output for this sample, then advance the state with u held over the period."""
+        y = self.output(u)
+        np.dot(self.Ad, self.x, out=self._xn)
+        self._xn += self.Bd @ u
+        self.x, self._xn = self._xn, self.x
+        return y
+
+
+def _poly(*factors):
+    p = np.array([1.0])
+    for f in factors:
+        p = np.polymul(p, f)
+    return p
+
+
+class ClassicalWashout:
+    """Transport-free classical washout: ``pose = step(f_pilot_body_mps2, omega_body_rad_s)``."""
+
+    def __init__(self, cfg: ClassicalConfig, dt_s: float, compiled: bool = True):
+        self.compiled = bool(compiled)
+        self.cfg = cfg
+        self.dt_s = float(dt_s)
+        g = cfg.g_mps2
+        self.g = g
+        t = [cfg.surge, cfg.sway, cfg.heave]
+        self.t_gain = np.array([a.gain for a in t])
+        self.t_lim = np.array([a.limit_mps2 for a in t])
+        self.trans = LinearBank([
+            ([1.0, 0.0], _poly([1.0, 2 * a.hp_zeta * a.hp_omega_rad_s, a.hp_omega_rad_s ** 2], [1.0, a.hp_break_rad_s]))
+            for a in t], dt_s)
+        tl = cfg.tilt
+        w = tl.lp_omega_rad_s
+        self.tilt_lp = LinearBank([([w * w], [1.0, 2 * tl.lp_zeta * w, w * w])] * 2, dt_s)
+        self.tilt_rate = np.deg2rad(tl.rate_limit_deg_s) * dt_s
+        self.tilt_lim = np.deg2rad(tl.limit_deg)
+        r = [cfg.roll, cfg.pitch, cfg.yaw]
+        self.r_gain = np.array([a.gain for a in r])
+        self.r_lim = np.deg2rad([a.limit_deg_s for a in r])
+        tfs = []
+        for a in r:
+            den = [1.0, 2 * a.hp_zeta * a.hp_omega_rad_s, a.hp_omega_rad_s ** 2]
+            if a.hp_break_rad_s > 0:
+                tfs.append(([1.0, 0.0, 0.0], _poly(den, [1.0, a.hp_break_rad_s])))
+            else:
+                tfs.append(([1.0, 0.0], den))
+        self.rot = LinearBank(tfs, dt_s)
+        self.pose = np.zeros(6)
+        self.tilt = np.zeros(2)       # [roll, pitch]
+        self._f = np.zeros(3)
+        self._w = np.zeros(3)
+        self._df = np.zeros(3)
+        self._a = np.zeros(3)
+        self._gz = np.array([0.0, 0.0, g])
+        self._last_f = np.array([0.0, 0.0, -g])   # body axes: at rest
+        self._last_w = np.zeros(3)
+        self.nonfinite_inputs = 0
+        self._work = np.zeros(20)
+        if self.compiled:
+            from motioncue.cueing import _kernels as kernels
+
+            self._kernel = kernels.washout_step
+            t, l, r = self.trans, self.tilt_lp, self.rot
+            self._kargs = (g, self.t_gain, self.t_lim, self.r_gain, self.r_lim, bool(cfg.tilt.enabled),
+                           float(self.tilt_rate), float(self.tilt_lim),
+                           t.x, t._xn, t.Ad, t.Bd, t.C, t.D, l.x, l._xn, l.Ad, l.Bd, l.C, l.D,
+                           r.x, r._xn, r.Ad, r.Bd, r.C, r.D, self._work)
+
+    def kernel_io(self) -> tuple | None:
+        """((last_f, last_w, pose, tilt), args) for kernels.washout_step / chain_chunk; None if not compiled."""
+        if not self.compiled:
+            return None
+        return (self._last_f, self._last_w, self.pose, self.tilt), self._kargs
+
+    def reset(self) -> None:
+        self.trans.reset()
+        self.tilt_lp.reset()
+        self.rot.reset()
+        self.pose[:] = 0.0
+        self.tilt[:] = 0.0
+        self._last_f[:] = (0.0, 0.0, -self.g)
+        self._last_w[:] = 0.0
+        self.nonfinite_inputs = 0
+
+    def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray:
+        """One FDM period; returns the pose offset [x, y, z, roll, pitch, yaw] (a view, reused).
+
+        A non-finite input sample is replaced by the last finite one (and counted in
+        ``nonfinite_inputs``), so NaN never enters the filter states.
+        """
+        if self.compiled:
+            fb = np.asarray(f_pilot_body_mps2, float)
+            wb = np.asarray(omega_body_rad_s, float)
+            self.nonfinite_inputs += self._kernel(fb, wb, self._last_f, self._last_w, self.pose, self.tilt,
+                                                  *self._kargs)
+            return self.pose
+        if np.isfinite(f_pilot_body_mps2).all():
+            self._last_f[:] = f_pilot_body_mps2
+        else:
+            self.nonfinite_inputs += 1
+        if np.isfinite(omega_body_rad_s).all():
+            self._last_w[:] = omega_body_rad_s
+        else:
+            self.nonfinite_inputs += 1
+        f = body_to_platform(self._last_f, self._f)
+        w = body_to_platform(self._last_w, self._w)
+        g = self.g
+        # translational: scaled, limited specific force without gravity, to the base frame
+        df = self._df
+        np.subtract(f, self._gz, out=df)
+        df *= self.t_gain
+        np.clip(df, -self.t_lim, self.t_lim, out=df)
+        roll, pitch, yaw = self.pose[3], self.pose[4], self.pose[5]
+        R = R_platform2base(roll, pitch, yaw)
+        a = self._a
+        np.dot(R, df + self._gz, out=a)
+        a -= self._gz
+        xyz = self.trans.step(a)
+        # tilt coordination
+        if self.cfg.tilt.enabled:
+            flp = self.tilt_lp.step(df[:2])
+            s = np.clip(flp / g, -np.sin(self.tilt_lim), np.sin(self.tilt_lim))
+            target_roll, target_pitch = np.arcsin(s[1]), -np.arcsin(s[0])
+            d = np.clip(np.array([target_roll, target_pitch]) - self.tilt, -self.tilt_rate, self.tilt_rate)
+            self.tilt += d
+            np.clip(self.tilt, -self.tilt_lim, self.tilt_lim, out=self.tilt)
+        # rotational: scaled, limited rates -> Euler rates -> high-pass -> angle
+        ws = np.clip(w * self.r_gain, -self.r_lim, self.r_lim)
+        eul_rate = euler_rate_matrix(roll, pitch) @ ws
+        beta_hp = self.rot.step(eul_rate)
+        p = self.pose
+        p[0:3] = xyz
+        p[3] = beta_hp[0] + self.tilt[0]
+        p[4] = beta_hp[1] + self.tilt[1]
+        p[5] = beta_hp[2]
+        return p

@@ -1,0 +1,392 @@
+"""The in-process flight: FDM -> washout -> IK + clamp -> 1 kHz controller/observer -> plant.
+
+:func:`fly` runs every stage's transport-free core in one process as fast as possible
+(the ``--fast`` path, also the oracle the zenoh lockstep run must reproduce) and returns
+a :class:`FlightResult` with the logs; :func:`write_outputs` writes log.csv,
+summary.json and the plots into an output folder atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from motioncue.control.controller import Design
+from motioncue.cueing.fdm import FlightDynamics, Scenario
+from motioncue.stewart.geometry import Platform
+from motioncue.control.loop import ControlLoop
+from motioncue.cueing.perception import PerceptionConfig, cue_quality
+from motioncue.stewart.workspace import WorkspaceClamp
+
+LOG_COLUMNS = (
+    ["t_s", "pose_x_m", "pose_y_m", "pose_z_m", "pose_roll_rad", "pose_pitch_rad", "pose_yaw_rad"]
+    + [f"leg{i}_target_m" for i in range(1, 7)]
+    + [f"leg{i}_m" for i in range(1, 7)]
+    + [f"u{i}_v" for i in range(1, 7)]
+    + ["req_x_m", "req_y_m", "req_z_m", "req_roll_rad", "req_pitch_rad", "req_yaw_rad"]
+    + ["f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s", "on_ground", "clamp_limits"]
+)
+
+
+@dataclass
+class FlightResult:
+    scenario: Scenario
+    dt_fdm: float
+    T_ctrl: float
+    t: np.ndarray                  # (N,) FDM sample times
+    pose_cmd: np.ndarray           # (N, 6) clamped pose offsets
+    pose_req: np.ndarray           # (N, 6) washout output
+    leg_target: np.ndarray         # (N, 6)
+    leg_meas: np.ndarray           # (N, 6) measured leg lengths (sensor)
+    leg_true: np.ndarray           # (N, 6) true plant leg lengths
+    u_fdm: np.ndarray              # (N, 6) voltages applied in the last control period
+    f_body: np.ndarray             # (N, 3)
+    w_body: np.ndarray             # (N, 3)
+    on_ground: np.ndarray          # (N,)
+    clamp_limits: list[str]
+    r_ctrl: np.ndarray             # (M, 6) shaped leg references at the control rate (lengths)
+    leg_true_ctrl: np.ndarray      # (M, 6) true plant leg lengths after each control period
+    u_ctrl: np.ndarray             # (M, 6) voltages at the control rate
+    clamp_counts: dict
+    wall_time_s: float
+    stage_time_s: dict = field(default_factory=dict)
+    t_ctrl: np.ndarray | None = None   # sim time of each control period (None: t[0] + (j + 1) T)
+    loop_time_s: float | None = None   # wall time of the stepping loop alone (no setup)
+
+
+CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
+
+
+def _fused_parts(washout, clamp: WorkspaceClamp, loop: ControlLoop):
+    """The compiled kernels' arguments when every stage can run fused, else None."""
+    io = washout.kernel_io() if hasattr(washout, "kernel_io") else None
+    if io is None or not clamp.compiled or not loop.fusable:
+        return None
+    return io, clamp.kernel_state(), loop.fused_args()
+
+
+def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
+        max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True) -> FlightResult:
+    """Fly ``scenario`` through every stage in one process, as fast as possible.
+
+    Two paths with the same numbers (tests/test_pipeline.py): per stage and per FDM
+    period through each stage's ``step`` (``fused=False``, and whenever ``step_times``
+    is asked for or a stage has no compiled kernel), or fused: JSBSim is stepped for a
+    chunk of periods (the aircraft does not depend on the platform), then the chunk goes
+    through washout, clamp, controller, observer and plant in one compiled call.
+    """
+    fdm = FlightDynamics(scenario)
+    t0 = time.perf_counter()
+    fdm.reset()
+    dt = fdm.dt_s
+    if abs(dt - washout.dt_s) > 1e-12:
+        raise ValueError(f"washout built for dt {washout.dt_s} s but the scenario runs at {dt} s")
+    duration = min(fdm.end_time_s, max_duration_s or math.inf)
+    n_est = int(duration / dt) + 2
+    loop = ControlLoop(d, pl)
+    loop.reset(pl.neutral_lengths_m)
+    clamp = WorkspaceClamp(pl, dt)
+    clamp.reset()
+    washout.reset()
+    T = loop.T
+    m_est = int(duration / T) + 10
+    t_arr = np.empty(n_est)
+    cols = {k: np.empty((n_est, 6)) for k in ("pose_cmd", "pose_req", "leg_target", "leg_meas", "leg_true", "u")}
+    f_arr = np.empty((n_est, 3))
+    w_arr = np.empty((n_est, 3))
+    g_arr = np.empty(n_est, bool)
+    r_ctrl = np.empty((m_est, 6))
+    u_ctrl = np.empty((m_est, 6))
+    l_ctrl = np.empty((m_est, 6))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(duration, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
+    logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl)
+    parts = _fused_parts(washout, clamp, loop) if fused and step_times is None else None
+    t_loop0 = time.perf_counter()
+    try:
+        if parts is None:
+            k, j, tw, limits_log = _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar,
+                                                 step_times)
+        else:
+            k, j, tw, limits_log = _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+        fdm.close()
+    wall = time.perf_counter() - t0
+    loop_time = time.perf_counter() - t_loop0
+    return FlightResult(scenario=fdm.scenario, dt_fdm=dt, T_ctrl=T, t=t_arr[:k], pose_cmd=cols["pose_cmd"][:k],
+                        pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
+                        leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
+                        on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
+                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time)
+
+
+def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times):
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    T = loop.T
+    limits_log: list[str] = []
+    tw = {"fdm": 0.0, "washout": 0.0, "kinematics": 0.0, "controller+plant": 0.0}
+    if step_times is not None:
+        for key in ("fdm", "washout", "kinematics", "control_period"):
+            step_times[key] = np.empty(n_est)
+    k = 0
+    j = 0
+    clock = time.perf_counter
+    while True:
+        c0 = clock()
+        s = fdm.step()
+        c1 = clock()
+        if s is None or s.t_s > duration + 1e-9 or k >= n_est:
+            break
+        pose = washout.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+        c2 = clock()
+        cr = clamp.step(pose)
+        c3 = clock()
+        # controller periods covering this FDM period
+        n_ctrl = min(max(int(round((s.t_s + dt) / T)) - j, 0), m_est - j)
+        if n_ctrl:
+            loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j)
+            j += n_ctrl
+        c4 = clock()
+        tw["fdm"] += c1 - c0
+        tw["washout"] += c2 - c1
+        tw["kinematics"] += c3 - c2
+        tw["controller+plant"] += c4 - c3
+        if step_times is not None:
+            step_times["fdm"][k] = c1 - c0
+            step_times["washout"][k] = c2 - c1
+            step_times["kinematics"][k] = c3 - c2
+            step_times["control_period"][k] = (c4 - c3) / max(n_ctrl, 1)
+        t_arr[k] = s.t_s
+        cols["pose_cmd"][k] = cr.pose_offset
+        cols["pose_req"][k] = pose
+        cols["leg_target"][k] = cr.lengths_m
+        cols["leg_meas"][k] = loop.measured_lengths_m
+        cols["leg_true"][k] = loop.plant.leg_lengths_m
+        cols["u"][k] = loop.u
+        f_arr[k] = s.f_pilot_body_mps2
+        w_arr[k] = s.omega_body_rad_s
+        g_arr[k] = s.on_ground
+        limits_log.append("|".join(cr.limits))
+        k += 1
+        if bar is not None and k % 120 == 0:
+            bar.update(round(120 * dt, 1))
+    if step_times is not None:
+        for key in list(step_times):
+            step_times[key] = step_times[key][:k]
+    return k, j, tw, limits_log
+
+
+def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar):
+    from motioncue.flight._fused import chain_chunk
+
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    (wo_io, wo_args), (cp_state, cp_args, cp_work), loop_args = parts
+    T = loop.T
+    bits = np.zeros(n_est, np.int64)
+    t_fdm = t_chain = 0.0
+    k = j = 0
+    bad_total = 0
+    done = False
+    clock = time.perf_counter
+    while not done and k < n_est:
+        c0 = clock()
+        cap = min(CHUNK, n_est - k)
+        m = 0
+        while m < cap:
+            s = fdm.step()
+            if s is None or s.t_s > duration + 1e-9:
+                done = True
+                break
+            i = k + m
+            t_arr[i] = s.t_s
+            f_arr[i] = s.f_pilot_body_mps2
+            w_arr[i] = s.omega_body_rad_s
+            g_arr[i] = s.on_ground
+            m += 1
+        c1 = clock()
+        if m:
+            # cumulative control-period index at the end of each FDM period (same rounding as round())
+            c_end = np.rint((t_arr[k:k + m] + dt) / T).astype(np.int64)
+            j0 = j
+            j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo_io, wo_args,
+                                      cp_state, cp_args, cp_work, *loop_args, cols["pose_req"], cols["pose_cmd"],
+                                      cols["leg_target"], cols["leg_meas"], cols["leg_true"], cols["u"], bits,
+                                      r_ctrl, u_ctrl, l_ctrl)
+            bad_total += bad
+            loop.after_fused(j - j0, sat)
+            k += m
+        t_fdm += c1 - c0
+        t_chain += clock() - c1
+        if bar is not None:
+            bar.n = round(min(k * dt, bar.total), 1)
+            bar.refresh()
+    if hasattr(washout, "nonfinite_inputs"):
+        washout.nonfinite_inputs += bad_total
+    clamp.count_bits(bits[:k])
+    names = {int(b): "|".join(clamp.limit_names(int(b))) for b in np.unique(bits[:k])}
+    limits_log = [names[b] for b in bits[:k].tolist()]
+    return k, j, {"fdm": t_fdm, "washout+kinematics+controller+plant (fused)": t_chain}, limits_log
+
+
+def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> dict:
+    """Every commanded quantity checked against the platform's TRUE limits (no margins)."""
+    lo, hi = pl.stroke_bounds(with_margin=False)
+    T = res.T_ctrl
+    r = res.r_ctrl
+    v = np.diff(r, axis=0) / T
+    a = np.diff(v, axis=0) / T
+    tol = 1e-6
+    out = {
+        "stroke_commanded": int(np.sum(np.any((r < lo) | (r > hi), axis=1))),
+        "stroke_measured": int(np.sum(np.any((res.leg_true < lo) | (res.leg_true > hi), axis=1))),
+        "leg_speed": int(np.sum(np.any(np.abs(v) > pl.leg_max_speed_mps * (1 + tol), axis=1))),
+        "leg_accel": int(np.sum(np.any(np.abs(a) > pl.leg_max_accel_mps2 * (1 + tol), axis=1))),
+        "voltage": int(np.sum(np.any(np.abs(res.u_ctrl) > vmax_v, axis=1))),
+        "nonfinite": int(np.sum(~np.isfinite(r).all(axis=1)) + np.sum(~np.isfinite(res.u_ctrl).all(axis=1))),
+    }
+    static = pl.check(pl.neutral_abs + res.pose_cmd, with_margin=False)
+    for key in ("joint_angle", "leg_clearance", "stroke"):
+        out[f"pose_{key}"] = int(np.sum(static[key]))
+    out["total"] = int(sum(out.values()))
+    return out
+
+
+def stroke_usage(L: np.ndarray, pl: Platform) -> float:
+    lo, hi = pl.stroke_bounds(with_margin=True)
+    Ln = pl.neutral_lengths_m
+    up = (L - Ln) / (hi - Ln)
+    down = (Ln - L) / (Ln - lo)
+    return float(np.max(np.maximum(up, down))) if L.size else 0.0
+
+
+def workspace_reach(pl: Platform) -> np.ndarray:
+    """Largest static offset along each pose axis alone: (6, 2) [positive, negative] magnitudes."""
+    clamp = WorkspaceClamp(pl, 1.0)
+    reach = np.empty((6, 2))
+    for i in range(6):
+        for k, sgn in enumerate((1.0, -1.0)):
+            req = np.zeros(6)
+            req[i] = sgn * (0.5 if i < 3 else 1.0)
+            off, _, _ = clamp.clamp_static(req)
+            reach[i, k] = abs(off[i])
+    return reach
+
+
+def workspace_utilisation(pose_cmd: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Per axis: max over time of the offset as a fraction of the single-axis reach on its side."""
+    if not len(pose_cmd):
+        return np.zeros(6)
+    pos = np.max(np.maximum(pose_cmd, 0.0), axis=0) / reach[:, 0]
+    neg = np.max(np.maximum(-pose_cmd, 0.0), axis=0) / reach[:, 1]
+    return np.maximum(pos, neg)
+
+
+def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: PerceptionConfig, g: float) -> tuple[dict, dict]:
+    from motioncue.stewart.frames import body_to_platform
+
+    viol = count_limit_violations(res, pl, d.config.voltage_limit_v)
+    ac_f = body_to_platform(res.f_body) - np.array([0.0, 0.0, g])
+    ac_w = body_to_platform(res.w_body)
+    sim_poses, fk_res = pl.joints.forward_batch(res.leg_true, pl.neutral_abs + res.pose_cmd)
+    # the simulator's motion from the plant at the control rate (exact sample times), then
+    # resampled at the FDM times: sampling the 1 kHz plant at 120 Hz boundaries would add
+    # timing jitter that double differentiation turns into spurious specific force
+    tc = res.t_ctrl if res.t_ctrl is not None else res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
+    idx = np.clip(np.searchsorted(res.t, tc), 0, len(res.t) - 1)
+    poses_c, fk_res_c = pl.joints.forward_batch(res.leg_true_ctrl, pl.neutral_abs + res.pose_cmd[idx])
+    fk_res = np.concatenate([fk_res, fk_res_c])
+    perc, series = cue_quality(perception_cfg, res.t, ac_f, ac_w, poses_c, g, sim_t=tc)
+    reach = workspace_reach(pl)
+    util = workspace_utilisation(res.pose_cmd, reach)
+    duration = float(res.t[-1] - res.t[0] + res.dt_fdm) if len(res.t) else 0.0
+    clamp_events = int(sum(1 for x in res.clamp_limits if x))
+    summary = {
+        "scenario": res.scenario.name,
+        "scenario_script": str(res.scenario.script),
+        "duration_s": duration,
+        "wall_time_s": res.wall_time_s,
+        "realtime_factor": duration / res.wall_time_s if res.wall_time_s > 0 else None,
+        "fdm_rate_hz": 1.0 / res.dt_fdm,
+        "control_rate_hz": 1.0 / res.T_ctrl,
+        "max_stroke_usage": stroke_usage(np.vstack([res.leg_true, res.r_ctrl[_in_flight(res)]]), pl),
+        "max_abs_voltage_v": float(np.max(np.abs(res.u_ctrl))) if len(res.u_ctrl) else 0.0,
+        "clamp_events": clamp_events,
+        "clamp_events_by_limit": res.clamp_counts,
+        "limit_violations": viol["total"],
+        "limit_violations_by_kind": viol,
+        "tracking_rms_m": float(np.sqrt(np.mean((res.leg_true - res.leg_target) ** 2))),
+        "reference_tracking_rms_m": float(np.sqrt(np.mean((res.leg_true - _at_fdm(res)) ** 2))),
+        "workspace_utilisation": dict(zip(["x", "y", "z", "roll", "pitch", "yaw"], map(float, util))),
+        "workspace_reach": dict(zip(["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"], reach.tolist())),
+        "fk_max_residual_m": float(np.max(fk_res)) if len(fk_res) else 0.0,
+        "stage_time_s": res.stage_time_s,
+        "perception": perc,
+    }
+    series["sim_poses_abs"] = sim_poses
+    return summary, series
+
+
+def _in_flight(res: FlightResult) -> np.ndarray:
+    """Control periods inside the flight (excludes a real-time run's soft start and park)."""
+    if res.t_ctrl is None or not len(res.t):
+        return np.ones(len(res.r_ctrl), bool)
+    return (res.t_ctrl >= res.t[0]) & (res.t_ctrl <= res.t[-1] + res.dt_fdm)
+
+
+def _at_fdm(res: FlightResult) -> np.ndarray:
+    idx = np.clip(np.round((res.t + res.dt_fdm) / res.T_ctrl).astype(int) - 1, 0, len(res.r_ctrl) - 1)
+    return res.r_ctrl[idx] if len(res.r_ctrl) else res.leg_target
+
+
+def log_csv_text(res: FlightResult) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(LOG_COLUMNS)
+    num = np.column_stack([res.t, res.pose_cmd, res.leg_target, res.leg_meas, res.u_fdm, res.pose_req, res.f_body,
+                           res.w_body, res.on_ground.astype(float)])
+    for row, lim in zip(num, res.clamp_limits):
+        w.writerow([f"{x:.9g}" for x in row[:-1]] + [int(row[-1]), lim])
+    return buf.getvalue()
+
+
+def _json_clean(x):
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _json_clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_clean(v) for v in x]
+    if isinstance(x, (np.floating,)):
+        return _json_clean(float(x))
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    return x
+
+
+def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict, pl: Platform, plots: bool = True) -> list[str]:
+    """Write log.csv, summary.json and the plots atomically into ``out_dir``."""
+    from motioncue.io import atomic_write_json, atomic_write_text, staged_dir
+
+    files = []
+    with staged_dir(out_dir) as stage:
+        atomic_write_text(stage / "log.csv", log_csv_text(res))
+        if plots:
+            from motioncue.flight.plots import flight_plots
+
+            files = flight_plots(stage, res, series, pl, summary)
+        summary = dict(summary)
+        summary["plots"] = [str(Path(out_dir) / Path(f).name) for f in files]
+        atomic_write_json(stage / "summary.json", _json_clean(summary))
+    return [str(Path(out_dir) / n) for n in ("log.csv", "summary.json")] + summary["plots"]

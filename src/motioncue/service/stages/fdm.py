@@ -1,0 +1,80 @@
+"""The FDM stage: runs the JSBSim scenario and publishes ``aircraft/state``."""
+
+from __future__ import annotations
+
+import time
+
+from motioncue.service import wire
+from motioncue.service.node import Node, log
+from motioncue.service.transport import Fifo, Latest
+
+
+class FdmNode(Node):
+    """Runs the JSBSim scenario and publishes ``aircraft/state`` at the FDM rate."""
+
+    name = "fdm"
+
+    def loop(self) -> int:
+        from motioncue.cueing.fdm import FlightDynamics
+
+        x = self.args.extra
+        fdm = FlightDynamics(x.get("scenario"))
+        fdm.reset()
+        duration = x.get("duration") or fdm.end_time_s
+        pub = self.publisher(self.keys.aircraft_state)
+        cmds = Fifo() if self.args.lockstep else Latest()
+        sub = self.subscribe(self.keys.sync_period if self.args.lockstep else self.keys.legs_command, cmds)
+        self.announce()
+        if not self.wait_matching([pub]):
+            log(self.name, "nobody subscribes to aircraft/state; exiting")
+            return 4
+        if not self.args.lockstep and x.get("wait_ready", True):
+            ok = self._wait_ready(cmds, x.get("ready_timeout_s", 60.0))
+            sub.undeclare()          # 1 kHz callbacks are not needed any more
+            sub = None
+            if not ok:
+                return 0 if self.stop.is_set() else 5
+        t_wall0 = time.perf_counter()
+        n = 0
+        try:
+            while not self.stop.is_set():
+                s = fdm.step()
+                if s is None or s.t_s > duration + 1e-9:
+                    break
+                msg = wire.AircraftState(s.f_pilot_body_mps2, s.omega_body_rad_s, s.omega_dot_body_rad_s2,
+                                         s.euler_rad, s.h_agl_m, s.vc_mps, s.on_ground)
+                seq = self.next_seq()
+                if not self.args.lockstep:
+                    delay = t_wall0 + s.t_s - time.perf_counter()
+                    if delay > 0:
+                        time.sleep(delay)
+                pub.put(wire.encode(msg, seq, s.t_s))
+                n += 1
+                if self.args.lockstep and not self._wait_period(cmds, seq):
+                    log(self.name, f"lockstep: no end-of-period command for FDM step {seq}; stopping")
+                    return 6
+        finally:
+            fdm.close()
+            if sub is not None:
+                sub.undeclare()
+        log(self.name, f"scenario done: {n} samples published")
+        return 0
+
+    def _wait_ready(self, cmds, timeout_s: float) -> bool:
+        t0 = time.monotonic()
+        while not self.stop.is_set() and time.monotonic() - t0 < timeout_s:
+            d = self.decode(self.keys.legs_command, cmds.take(), wire.MsgType.LEGS_COMMAND)
+            if d is not None and d[1].mode in (wire.Mode.READY, wire.Mode.ENGAGED):
+                return True
+            time.sleep(0.005)
+        if not self.stop.is_set():
+            log(self.name, f"the controller did not report READY within {timeout_s} s")
+        return False
+
+    def _wait_period(self, cmds: Fifo, seq: int, timeout_s: float = 20.0) -> bool:
+        t0 = time.monotonic()
+        while not self.stop.is_set() and time.monotonic() - t0 < timeout_s:
+            d = self.decode(self.keys.legs_command, cmds.get(0.05), wire.MsgType.LEGS_COMMAND)
+            if d is not None and d[1].target_seq == seq and d[1].flags & wire.FLAG_END_OF_PERIOD:
+                return True
+        return False

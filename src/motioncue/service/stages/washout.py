@@ -1,0 +1,92 @@
+"""The washout stage: ``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from motioncue.service import wire
+from motioncue.service.node import Node, log
+from motioncue.service.transport import Fifo
+
+
+class WashoutNode(Node):
+    """``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
+
+    name = "washout"
+
+    def loop(self) -> int:
+        from motioncue.config import load_yaml
+        from motioncue.cueing.washout import RetunableWashout, load_washout_config
+
+        x = self.args.extra
+        path = x.get("washout")
+        cfg = load_washout_config(path)
+        dt = float(x.get("dt_s", 1.0 / 120.0))
+        wo = RetunableWashout(cfg, dt, blend_time_s=float(x.get("blend_time_s", 2.0)))
+        wo.step(np.array([0.0, 0.0, -9.80665]), np.zeros(3))    # compile the kernel before announcing
+        wo.reset()
+        tunes = Fifo()
+        pub = self.publisher(self.keys.pose_target)
+        status = self.publisher(self.keys.config_washout_status, express=False, realtime=False)
+        last_t = None
+
+        def on_state(h, s):
+            nonlocal last_t
+            if last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
+                log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
+            last_t = h.t_s
+            pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+            pub.put(wire.encode(wire.PoseTarget(pose), h.seq, h.t_s))
+
+        sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, on_state)
+        sub_cfg = self.subscribe(self.keys.config_washout, tunes)
+        self.wait_matching([pub])
+        self.announce()
+        mtime = Path(path).stat().st_mtime if path else None
+        last_check = time.monotonic()
+        while not self.stop.wait(0.05):
+            # live tuning: a put on config/washout, or the YAML file changing on disk
+            for text in tunes.drain():
+                self._retune(wo, text.decode("utf-8", "replace"), self.keys.config_washout, status, load_yaml,
+                             load_washout_config)
+            if path and time.monotonic() - last_check > 0.5:
+                last_check = time.monotonic()
+                try:
+                    mt = Path(path).stat().st_mtime
+                except OSError:
+                    mt = mtime
+                if mt != mtime:
+                    mtime = mt
+                    self._retune(wo, None, path, status, load_yaml, load_washout_config)
+        sub.undeclare()
+        sub_cfg.undeclare()
+        return 0
+
+    def _retune(self, wo, text, source, status, load_yaml, load_washout_config) -> None:
+        import yaml
+
+        from motioncue.errors import ConfigError
+
+        try:
+            if text is None:
+                cfg = load_washout_config(source)
+            else:
+                try:
+                    data = yaml.safe_load(text)
+                except yaml.YAMLError as exc:
+                    raise ConfigError(f"malformed YAML on {source}: {exc}") from None
+                if not isinstance(data, dict):
+                    raise ConfigError(f"{source}: top level must be a mapping")
+                cfg = load_washout_config(source, data=data)
+        except ConfigError as exc:
+            log(self.name, f"refused washout update, keeping the old one: {exc}")
+            status.put(json.dumps({"ok": False, "error": str(exc), "source": str(source)}))
+            return
+        with self.lock:                 # parsed above, outside the lock: the callback waits only for this
+            wo.retune(cfg)
+        log(self.name, f"washout retuned from {source} (blend {wo.blend_time_s} s)")
+        status.put(json.dumps({"ok": True, "source": str(source), "retunes": wo.retunes}))

@@ -1,0 +1,214 @@
+"""Binary wire format of every zenoh sample (docs/wire-format.md), version 1.
+
+Little-endian. A 32-byte header, then a fixed-size payload per message type:
+
+    offset size type   field
+    0      2    bytes  magic b"MC"
+    2      1    u8     version (1)
+    3      1    u8     message type (MsgType)
+    4      4    u32    payload length in bytes
+    8      8    u64    sequence number (per publisher, from 1)
+    16     8    f64    sim time t_s (s)
+    24     8    f64    publisher wall-clock time (s since the Unix epoch)
+
+Decoders never raise past a node: :func:`decode` raises :class:`WireError` (a
+``MotioncueError``) with the reason, and nodes count and drop such samples.
+Non-finite numbers are rejected: a command or target must never carry NaN.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from motioncue.control.sequencer import Mode  # noqa: F401 - part of the wire API (LegsCommand.mode)
+from motioncue.errors import MotioncueError
+from motioncue.stewart.limits import CLAMP_LIMITS, limits_to_mask, mask_to_limits  # noqa: F401 - wire API
+
+MAGIC = b"MC"
+VERSION = 1
+HEADER = struct.Struct("<2sBBIQdd")
+HEADER_SIZE = HEADER.size  # 32
+
+
+class WireError(MotioncueError):
+    """A sample that is not a valid motioncue message."""
+
+
+class MsgType(IntEnum):
+    AIRCRAFT_STATE = 1
+    POSE_TARGET = 2
+    LEGS_TARGET = 3
+    LEGS_COMMAND = 4
+    LEGS_MEASURED = 5
+    ESTOP = 6
+
+
+#: flags of a leg command
+FLAG_END_OF_PERIOD = 1   # last control period of the FDM period named by target_seq (lockstep)
+
+PAYLOADS = {
+    MsgType.AIRCRAFT_STATE: struct.Struct("<15d"),
+    MsgType.POSE_TARGET: struct.Struct("<6d"),
+    MsgType.LEGS_TARGET: struct.Struct("<12dQII"),
+    MsgType.LEGS_COMMAND: struct.Struct("<12dQII"),
+    MsgType.LEGS_MEASURED: struct.Struct("<6dQ"),
+    MsgType.ESTOP: struct.Struct("<II"),
+}
+
+LIMIT_BITS = CLAMP_LIMITS    # bit i of LegsTarget.limits_mask (stewart.limits, the one registry)
+
+
+@dataclass
+class Header:
+    type: MsgType
+    seq: int
+    t_s: float
+    wall_time_s: float
+
+
+@dataclass
+class AircraftState:
+    f_pilot_body_mps2: np.ndarray
+    omega_body_rad_s: np.ndarray
+    omega_dot_body_rad_s2: np.ndarray
+    euler_rad: np.ndarray
+    h_agl_m: float
+    vc_mps: float
+    on_ground: bool
+
+
+@dataclass
+class PoseTarget:
+    pose_offset: np.ndarray     # platform frame, offset from neutral (m, rad), before clamping
+
+
+@dataclass
+class LegsTarget:
+    lengths_m: np.ndarray       # clamped leg-length targets
+    pose_offset: np.ndarray     # the clamped pose (offset from neutral) whose IK gives lengths_m
+    source_seq: int             # seq of the pose target it came from
+    limits_mask: int
+    flags: int = 0
+
+    @property
+    def limits(self) -> list[str]:
+        return mask_to_limits(self.limits_mask)
+
+
+@dataclass
+class LegsCommand:
+    lengths_m: np.ndarray       # six leg-length setpoints (the shaped references)
+    voltages_v: np.ndarray      # six motor voltages
+    target_seq: int             # seq of the legs target in use
+    mode: Mode
+    flags: int = 0
+
+
+@dataclass
+class LegsMeasured:
+    lengths_m: np.ndarray
+    command_seq: int            # seq of the last command applied (0: none yet)
+
+
+@dataclass
+class Estop:
+    engage: bool
+    reason: int = 0
+
+
+def _header(t: MsgType, seq: int, t_s: float, wall: float | None, size: int) -> bytes:
+    return HEADER.pack(MAGIC, VERSION, int(t), size, seq, t_s, time.time() if wall is None else wall)
+
+
+def encode(msg, seq: int, t_s: float, wall_time_s: float | None = None) -> bytes:
+    """Serialise one message (any of the payload dataclasses)."""
+    if isinstance(msg, AircraftState):
+        t = MsgType.AIRCRAFT_STATE
+        body = PAYLOADS[t].pack(*msg.f_pilot_body_mps2, *msg.omega_body_rad_s, *msg.omega_dot_body_rad_s2,
+                                *msg.euler_rad, msg.h_agl_m, msg.vc_mps, 1.0 if msg.on_ground else 0.0)
+    elif isinstance(msg, PoseTarget):
+        t = MsgType.POSE_TARGET
+        body = PAYLOADS[t].pack(*msg.pose_offset)
+    elif isinstance(msg, LegsTarget):
+        t = MsgType.LEGS_TARGET
+        body = PAYLOADS[t].pack(*msg.lengths_m, *msg.pose_offset, msg.source_seq, msg.limits_mask, msg.flags)
+    elif isinstance(msg, LegsCommand):
+        t = MsgType.LEGS_COMMAND
+        body = PAYLOADS[t].pack(*msg.lengths_m, *msg.voltages_v, msg.target_seq, int(msg.mode), msg.flags)
+    elif isinstance(msg, LegsMeasured):
+        t = MsgType.LEGS_MEASURED
+        body = PAYLOADS[t].pack(*msg.lengths_m, msg.command_seq)
+    elif isinstance(msg, Estop):
+        t = MsgType.ESTOP
+        body = PAYLOADS[t].pack(1 if msg.engage else 0, msg.reason)
+    else:
+        raise TypeError(f"cannot encode {type(msg).__name__}")
+    return _header(t, seq, t_s, wall_time_s, len(body)) + body
+
+
+def decode(buf: bytes, expect: MsgType | None = None):
+    """Parse one sample: returns (Header, payload). Raises WireError naming the problem."""
+    if not isinstance(buf, (bytes, bytearray, memoryview)):
+        raise WireError(f"payload must be bytes, got {type(buf).__name__}")
+    buf = bytes(buf)
+    if len(buf) < HEADER_SIZE:
+        raise WireError(f"sample too short: {len(buf)} bytes, the header alone is {HEADER_SIZE}")
+    magic, ver, typ, size, seq, t_s, wall = HEADER.unpack_from(buf)
+    if magic != MAGIC:
+        raise WireError(f"bad magic {magic!r}, expected {MAGIC!r}")
+    if ver != VERSION:
+        raise WireError(f"unsupported wire version {ver}, this decoder reads version {VERSION}")
+    try:
+        mtype = MsgType(typ)
+    except ValueError:
+        raise WireError(f"unknown message type {typ}") from None
+    if expect is not None and mtype != expect:
+        raise WireError(f"expected a {expect.name} message, got {mtype.name}")
+    st = PAYLOADS[mtype]
+    if size != st.size or len(buf) != HEADER_SIZE + st.size:
+        raise WireError(f"{mtype.name}: payload is {len(buf) - HEADER_SIZE} bytes (header says {size}), expected {st.size}")
+    if not (np.isfinite(t_s) and np.isfinite(wall)):
+        raise WireError(f"{mtype.name}: non-finite time in header")
+    vals = st.unpack_from(buf, HEADER_SIZE)
+    nf = [v for v in vals if isinstance(v, float)]
+    if not np.all(np.isfinite(nf)):
+        raise WireError(f"{mtype.name}: non-finite value in payload")
+    h = Header(mtype, seq, t_s, wall)
+    a = np.asarray
+    if mtype == MsgType.AIRCRAFT_STATE:
+        p = AircraftState(a(vals[0:3]), a(vals[3:6]), a(vals[6:9]), a(vals[9:12]), vals[12], vals[13], vals[14] > 0.5)
+    elif mtype == MsgType.POSE_TARGET:
+        p = PoseTarget(a(vals[0:6]))
+    elif mtype == MsgType.LEGS_TARGET:
+        p = LegsTarget(a(vals[0:6]), a(vals[6:12]), vals[12], vals[13], vals[14])
+    elif mtype == MsgType.LEGS_COMMAND:
+        try:
+            mode = Mode(vals[13])
+        except ValueError:
+            raise WireError(f"LEGS_COMMAND: unknown mode {vals[13]}") from None
+        p = LegsCommand(a(vals[0:6]), a(vals[6:12]), vals[12], mode, vals[14])
+    elif mtype == MsgType.LEGS_MEASURED:
+        p = LegsMeasured(a(vals[0:6]), vals[6])
+    else:
+        p = Estop(vals[0] != 0, vals[1])
+    return h, p
+
+
+def to_json(key: str, h: Header, p) -> dict:
+    """A JSON-ready view of a decoded sample (``motioncue listen --json``)."""
+    d = {"key": key, "type": h.type.name.lower(), "seq": h.seq, "t_s": h.t_s, "wall_time_s": h.wall_time_s}
+    for k, v in vars(p).items():
+        if isinstance(v, np.ndarray):
+            d[k] = v.tolist()
+        elif isinstance(v, IntEnum):
+            d[k] = v.name.lower()
+        else:
+            d[k] = v
+    if isinstance(p, LegsTarget):
+        d["limits"] = p.limits
+    return d

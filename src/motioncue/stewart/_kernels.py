@@ -1,0 +1,220 @@
+"""Compiled (numba) kernels of the kinematics and the workspace clamp.
+
+Mirrors of :meth:`.geometry.Platform.check` (``check_poses``), :meth:`.kinematics.Joints.lengths`
+(``lengths_batch``) and :meth:`.workspace.WorkspaceClamp.step` (``clamp_step``); the numpy
+versions are the specification and the test oracle (tests/stewart/).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from motioncue.stewart.limits import (CLAMP_BOX, CLAMP_NONFINITE, CLAMP_SPEED, CLAMP_STATIC_MASK, CLAMP_STATIC_SHIFT, LIM_CLEARANCE,
+                     LIM_HOLD, LIM_JOINT, LIM_NONFINITE, LIM_STROKE)
+
+
+@njit(cache=True)
+def _seg_dist(p0, p1, q0, q1) -> float:
+    d1x, d1y, d1z = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    d2x, d2y, d2z = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
+    rx, ry, rz = p0[0] - q0[0], p0[1] - q0[1], p0[2] - q0[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    den = a * e - b * b
+    s = 0.0
+    if den > 1e-15:
+        s = (b * f - c * e) / den
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    t = (b * s + f) / e
+    if t < 0.0:
+        t = 0.0
+        s = -c / a
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    elif t > 1.0:
+        t = 1.0
+        s = (b - c) / a
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    dx = (p0[0] + d1x * s) - (q0[0] + d2x * t)
+    dy = (p0[1] + d1y * s) - (q0[1] + d2y * t)
+    dz = (p0[2] + d1z * s) - (q0[2] + d2z * t)
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, Ln, use_hold, G, hold_lim, out, L):
+    """Bitmask of violated static limits for absolute poses P (N, 6); leg lengths into L (N, 6)."""
+    N = P.shape[0]
+    top = np.empty((6, 3))
+    for n in range(N):
+        mask = 0
+        ok = True
+        for k in range(6):
+            if not math.isfinite(P[n, k]):
+                ok = False
+        if not ok:
+            out[n] = LIM_NONFINITE
+            for i in range(6):
+                L[n, i] = np.nan
+            continue
+        x, y, z, r, p, w = P[n, 0], P[n, 1], P[n, 2], P[n, 3], P[n, 4], P[n, 5]
+        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+        R00, R01, R02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+        R10, R11, R12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+        R20, R21, R22 = -sp, cp * sr, cp * cr
+        for i in range(6):
+            mx, my, mz = Mj[i, 0], Mj[i, 1], Mj[i, 2]
+            top[i, 0] = x + R00 * mx + R01 * my + R02 * mz
+            top[i, 1] = y + R10 * mx + R11 * my + R12 * mz
+            top[i, 2] = z + R20 * mx + R21 * my + R22 * mz
+            vx, vy, vz = top[i, 0] - F[i, 0], top[i, 1] - F[i, 1], top[i, 2] - F[i, 2]
+            l = math.sqrt(vx * vx + vy * vy + vz * vz)
+            L[n, i] = l
+            if l < lo or l > hi:
+                mask |= LIM_STROKE
+            nx, ny, nz = vx / l, vy / l, vz / l
+            if nx * base_axes[i, 0] + ny * base_axes[i, 1] + nz * base_axes[i, 2] < cos_b:
+                mask |= LIM_JOINT
+            ax = R00 * platform_axes[i, 0] + R01 * platform_axes[i, 1] + R02 * platform_axes[i, 2]
+            ay = R10 * platform_axes[i, 0] + R11 * platform_axes[i, 1] + R12 * platform_axes[i, 2]
+            az = R20 * platform_axes[i, 0] + R21 * platform_axes[i, 1] + R22 * platform_axes[i, 2]
+            if nx * ax + ny * ay + nz * az < cos_p:
+                mask |= LIM_JOINT
+        for i in range(6):
+            for j in range(i + 1, 6):
+                if _seg_dist(F[i], top[i], F[j], top[j]) < need:
+                    mask |= LIM_CLEARANCE
+        if use_hold:
+            for i in range(6):
+                s = 0.0
+                for j in range(6):
+                    s += G[i, j] * (L[n, j] - Ln[j])
+                if abs(s) > hold_lim:
+                    mask |= LIM_HOLD
+        out[n] = mask
+
+
+@njit(cache=True)
+def _ok_one(P, chk, L_row, prev_L, vstep, speed):
+    out = np.empty(1, np.int64)
+    check_poses(P, chk[0], chk[1], chk[2], chk[3], chk[4], chk[5], chk[6], chk[7], chk[8], chk[9], chk[10],
+                chk[11], chk[12], out, L_row)
+    if out[0] != 0:
+        return False
+    if speed:
+        for i in range(6):
+            if abs(L_row[0, i] - prev_L[i]) > vstep:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _largest(start, end, neutral, grid, chk, prev_L, vstep, speed, result, P, L_row):
+    """Mirror of WorkspaceClamp._largest_feasible: 3 grid refinements; result <- start + t (end - start)."""
+    lo, hi = 0.0, 1.0
+    ng = grid.shape[0]
+    good = np.empty(ng, np.bool_)
+    for _ in range(3):
+        for g in range(ng):
+            t = lo + (hi - lo) * grid[g]
+            for i in range(6):
+                P[0, i] = neutral[i] + (start[i] + t * (end[i] - start[i]))
+            good[g] = _ok_one(P, chk, L_row, prev_L, vstep, speed)
+        if good[ng - 1]:
+            t = lo + (hi - lo) * grid[ng - 1]
+            for i in range(6):
+                result[i] = start[i] + t * (end[i] - start[i])
+            return t
+        first_bad = ng - 1
+        for g in range(ng):
+            if not good[g]:
+                first_bad = g
+                break
+        k = first_bad - 1 if first_bad > 0 else 0
+        if not good[k]:
+            for i in range(6):
+                result[i] = start[i] + lo * (end[i] - start[i])
+            return lo
+        t_k = lo + (hi - lo) * grid[k]
+        t_k1 = lo + (hi - lo) * grid[k + 1]
+        lo, hi = t_k, t_k1
+    for i in range(6):
+        result[i] = start[i] + lo * (end[i] - start[i])
+    return lo
+
+
+@njit(cache=True)
+def _lengths_one(P, F, Mj, out):
+    """Joints.lengths for one absolute pose (same operation order as the numpy version)."""
+    x, y, z, r, p, w = P[0], P[1], P[2], P[3], P[4], P[5]
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+    for i in range(6):
+        mx, my = Mj[i, 0], Mj[i, 1]
+        vx = x + (cy * cp) * mx + (cy * sp * sr - sy * cr) * my - F[i, 0]
+        vy = y + (sy * cp) * mx + (sy * sp * sr + cy * cr) * my - F[i, 1]
+        vz = z + (-sp) * mx + (cp * sr) * my
+        out[i] = math.sqrt(vx * vx + vy * vy + vz * vz)
+
+
+@njit(cache=True)
+def lengths_batch(P, F, Mj, out):
+    """Joints.lengths for N absolute poses (N, 6) -> out (N, 6): ``_lengths_one`` per pose."""
+    for n in range(P.shape[0]):
+        _lengths_one(P[n], F, Mj, out[n])
+
+
+@njit(cache=True)
+def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, out_L, P, L_row, req, res, zeros6,
+               Pabs):
+    """WorkspaceClamp.step in one call: returns (limit bits in limits.CLAMP_LIMITS order, static scale)."""
+    bits = 0
+    finite = True
+    for i in range(6):
+        if not math.isfinite(req_in[i]):
+            finite = False
+    for i in range(6):
+        req[i] = req_in[i] if finite else prev[i]
+    if not finite:
+        bits |= CLAMP_NONFINITE
+    changed = False
+    for i in range(6):
+        c = box[i] if req[i] > box[i] else (-box[i] if req[i] < -box[i] else req[i])
+        if c != req[i]:
+            changed = True
+        req[i] = c
+    if changed:
+        bits |= CLAMP_BOX
+    for i in range(6):
+        P[0, i] = neutral[i] + req[i]
+    out = np.empty(1, np.int64)
+    check_poses(P, chk[0], chk[1], chk[2], chk[3], chk[4], chk[5], chk[6], chk[7], chk[8], chk[9], chk[10],
+                chk[11], chk[12], out, L_row)
+    mask = out[0]
+    scale = 1.0
+    if mask:
+        bits |= (mask & CLAMP_STATIC_MASK) << CLAMP_STATIC_SHIFT
+        scale = _largest(zeros6, req, neutral, grid, chk, prev_L, vstep, False, res, P, L_row)
+        for i in range(6):
+            req[i] = res[i]
+    for i in range(6):
+        Pabs[i] = neutral[i] + req[i]
+    _lengths_one(Pabs, chk[0], chk[1], out_L)
+    fast = False
+    for i in range(6):
+        if abs(out_L[i] - prev_L[i]) > vstep:
+            fast = True
+    if fast:
+        bits |= CLAMP_SPEED
+        _largest(prev, req, neutral, grid, chk, prev_L, vstep, True, res, P, L_row)
+        for i in range(6):
+            req[i] = res[i]
+            Pabs[i] = neutral[i] + req[i]
+        _lengths_one(Pabs, chk[0], chk[1], out_L)
+    for i in range(6):
+        out_pose[i] = req[i]
+    return bits, scale

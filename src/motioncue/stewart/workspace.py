@@ -1,0 +1,178 @@
+"""Workspace clamping: any requested pose -> a reachable pose, never outside a limit.
+
+Static limits (stroke with margin, joint cones, leg-leg clearance, static hold
+voltage) are met by shrinking the pose's offset from neutral along the segment
+from neutral to the request (the cue keeps its direction); the leg-speed limit
+by shrinking the step from the previous output pose. Both searches evaluate a
+vectorised grid of candidates and refine it, and the candidate returned is
+always one that was checked feasible, so safety does not depend on the
+workspace being star-shaped. Non-finite requests hold the previous pose.
+
+Leg acceleration is enforced at the control rate by the controller's reference
+shaper (:mod:`motioncue.control.shaping`), which is what the legs are commanded with.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from motioncue.stewart import _kernels as K
+from motioncue.stewart.geometry import Platform
+from motioncue.stewart.limits import CHECK_BITS, CLAMP_LIMITS
+
+_GRID = np.linspace(0.0, 1.0, 17)
+
+
+@dataclass
+class ClampResult:
+    pose_offset: np.ndarray      # clamped pose, offset from neutral (6,)
+    lengths_m: np.ndarray        # leg targets (6,)
+    limits: tuple[str, ...]      # which limits acted (empty: request passed unchanged)
+    scale: float                 # fraction of the requested offset kept (static part)
+
+
+class WorkspaceClamp:
+    """Transport-free clamp stage: ``result = step(pose_offset_request)``.
+
+    Parameters
+    ----------
+    platform : geometry and limits.
+    dt_s : period of the requests (the FDM/washout rate), for the leg-speed limit.
+    box_m, box_rad : requests are first clipped into this box (offsets from neutral).
+    """
+
+    def __init__(self, platform: Platform, dt_s: float, box_m: float = 0.5, box_rad: float = 1.0,
+                 compiled: bool = True):
+        self.compiled = bool(compiled)
+        self.pl = platform
+        self.dt = float(dt_s)
+        self.box = np.array([box_m] * 3 + [box_rad] * 3)
+        self.prev = np.zeros(6)
+        self.prev_L = platform.neutral_lengths_m.copy()
+        self.counts = {k: 0 for k in CLAMP_LIMITS}
+        self._kbuf = None
+        self._names: dict[int, tuple[str, ...]] = {}
+
+    def reset(self, pose_offset: np.ndarray | None = None) -> None:
+        self.prev = np.zeros(6) if pose_offset is None else np.array(pose_offset, float)
+        self.prev_L = self.pl.joints.lengths((self.pl.neutral_abs + self.prev)[None])[0]
+
+    def _largest_compiled(self, start: np.ndarray, end: np.ndarray, speed: bool) -> tuple[float, np.ndarray]:
+        pl = self.pl
+        chk = pl.kernel_args(True)
+        res = np.empty(6)
+        t = K._largest(np.ascontiguousarray(start, float), np.ascontiguousarray(end, float), pl.neutral_abs, _GRID,
+                       chk, self.prev_L, pl.leg_max_speed_mps * self.dt, speed, res, np.empty((1, 6)),
+                       np.empty((1, 6)))
+        return float(t), res
+
+    def _largest_feasible(self, start: np.ndarray, end: np.ndarray, ok) -> tuple[float, np.ndarray]:
+        """Largest t in [0, 1] with ok(start + t (end - start)) (start assumed ok); 3 grid refinements."""
+        lo, hi = 0.0, 1.0
+        d = end - start
+        for _ in range(3):
+            ts = lo + (hi - lo) * _GRID
+            good = ok(np.ascontiguousarray(start[None] + ts[:, None] * d[None]))
+            if good[-1]:
+                return ts[-1], start + ts[-1] * d
+            bad = np.flatnonzero(~good)
+            first_bad = bad[0] if bad.size else len(ts) - 1
+            k = max(first_bad - 1, 0)
+            if not good[k]:
+                return lo, start + lo * d
+            lo, hi = ts[k], ts[k + 1]
+        return lo, start + lo * d
+
+    def clamp_static(self, request: np.ndarray) -> tuple[np.ndarray, list[str], float]:
+        """Static part only: (reachable offset, limits that acted, kept fraction of the offset)."""
+        pl = self.pl
+        req = np.asarray(request, float).reshape(6)
+        acted: list[str] = []
+        if not np.all(np.isfinite(req)):
+            acted.append("nonfinite")
+            req = self.prev.copy()
+        clipped = np.clip(req, -self.box, self.box)
+        if np.any(clipped != req):
+            acted.append("box")
+        req = clipped
+        neutral = pl.neutral_abs
+        mask = int(pl.limit_mask((neutral + req)[None])[0])
+        scale = 1.0
+        if mask:
+            acted += [name for bit, name in CHECK_BITS if mask & bit]
+            if self.compiled:
+                scale, req = self._largest_compiled(np.zeros(6), req, False)
+            else:
+                scale, req = self._largest_feasible(np.zeros(6), req, lambda P: pl.feasible(neutral + P))
+        return req, acted, float(scale)
+
+    def _step_compiled(self, request: np.ndarray) -> ClampResult:
+        pl = self.pl
+        pose, L = np.empty(6), np.empty(6)
+        req = np.ascontiguousarray(request, dtype=float).reshape(6)
+        bits, scale = K.clamp_step(req, self.prev, self.prev_L, self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt,
+                                   _GRID, pl.kernel_args(True), pose, L, *self._buffers())
+        names = self.limit_names(bits)
+        for k in names:
+            self.counts[k] += 1
+        self.prev = pose
+        self.prev_L = L
+        return ClampResult(pose_offset=pose.copy(), lengths_m=L.copy(), limits=names, scale=float(scale))
+
+    def _buffers(self) -> tuple:
+        """Scratch arrays of kernels.clamp_step (P, L_row, req, res, zeros6, Pabs), allocated once."""
+        if self._kbuf is None:
+            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
+        return self._kbuf
+
+    def kernel_state(self) -> tuple:
+        """(state, args, work) in the order kernels.chain_chunk takes them; the state is updated in place."""
+        pl = self.pl
+        self.prev = np.array(self.prev, float)
+        self.prev_L = np.array(self.prev_L, float)
+        work = (np.empty(6), np.empty(6)) + self._buffers() + (np.empty(6),)
+        return ((self.prev, self.prev_L), (self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt, _GRID,
+                                           pl.kernel_args(True)), work)
+
+    def count_bits(self, bits: np.ndarray) -> None:
+        """Add limit-bit words (wire.CLAMP_LIMITS order) from a compiled run to :attr:`counts`."""
+        for i, name in enumerate(CLAMP_LIMITS):
+            self.counts[name] += int(np.count_nonzero(bits >> i & 1))
+
+    def limit_names(self, bits: int) -> tuple[str, ...]:
+        names = self._names.get(bits)
+        if names is None:
+                names = self._names[bits] = tuple(n for i, n in enumerate(CLAMP_LIMITS) if bits >> i & 1)
+        return names
+
+    def step(self, request: np.ndarray) -> ClampResult:
+        if self.compiled:
+            return self._step_compiled(request)
+        pl = self.pl
+        neutral = pl.neutral_abs
+        req, acted, scale = self.clamp_static(request)
+        # leg speed: shrink the step from the previous output
+        vstep = pl.leg_max_speed_mps * self.dt
+        prev = self.prev
+        prev_L = self.prev_L
+
+        def speed_ok(P):
+            L = np.empty((len(P), 6))
+            ok = pl.limit_mask(np.ascontiguousarray(neutral + P), lengths_out=L) == 0
+            return np.all(np.abs(L - prev_L) <= vstep, axis=1) & ok
+
+        L = pl.joints.lengths((neutral + req)[None])[0]
+        if np.any(np.abs(L - prev_L) > vstep):
+            acted.append("leg_speed")
+            if self.compiled:
+                _, req = self._largest_compiled(prev, req, True)
+            else:
+                _, req = self._largest_feasible(prev, req, speed_ok)
+            L = pl.joints.lengths((neutral + req)[None])[0]
+        for k in acted:
+            self.counts[k] += 1
+        self.prev = req.copy()
+        self.prev_L = L.copy()
+        return ClampResult(pose_offset=req, lengths_m=L, limits=tuple(acted), scale=scale)

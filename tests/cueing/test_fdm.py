@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+
+from motioncue.errors import ScenarioError
+from motioncue.cueing.fdm import FlightDynamics, list_scenarios, resolve_scenario
+
+
+def test_shipped_scenarios_are_listed_with_descriptions():
+    names = {s.name: s for s in list_scenarios(include_jsbsim=False)}
+    assert {"c172_takeoff", "b737_turn_turbulence", "c172_approach_touchdown"} <= set(names)
+    assert all(s.description for s in names.values())
+    assert resolve_scenario("c1723").source == "jsbsim"   # JSBSim's shipped scripts by name
+
+
+def test_fdm_emits_si_time_aligned_samples_silently(capfd):
+    f = FlightDynamics("c172_takeoff")
+    f.reset()
+    ts, fz = [], []
+    for _ in range(240):
+        s = f.step()
+        ts.append(s.t_s)
+        fz.append(s.f_pilot_body_mps2[2])
+    f.close()
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert np.allclose(np.diff(ts), 1 / 120, atol=1e-9)
+    # at rest on the runway: about -1 g in body z (specific force, gravity included)
+    assert np.median(fz[:120]) == pytest.approx(-9.8, abs=0.1)
+
+
+def test_takeoff_roll_gives_forward_specific_force():
+    f = FlightDynamics("c172_takeoff")
+    f.reset()
+    fx = []
+    while (s := f.step()) is not None and s.t_s < 15:
+        fx.append((s.t_s, s.f_pilot_body_mps2[0], s.on_ground))
+    f.close()
+    roll = [x for t, x, g in fx if 6 < t < 15]
+    assert np.mean(roll) > 1.0 and all(g for _, _, g in fx)
+
+
+def test_scenario_errors_are_clear(tmp_path):
+    with pytest.raises(ScenarioError, match=r"unknown scenario 'nope': motioncue scenarios are .*c172_takeoff"):
+        resolve_scenario("nope")
+    with pytest.raises(ScenarioError, match="scenario script not found"):
+        resolve_scenario(str(tmp_path / "missing.xml"))
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<runscript><use aircraft='c172x'")
+    with pytest.raises(ScenarioError, match=r"malformed scenario script .*bad\.xml"):
+        FlightDynamics(str(bad)).reset()
+    noac = tmp_path / "noac.xml"
+    noac.write_text('<runscript name="x"><use aircraft="no_such_plane" initialize="reset00"/>'
+                    '<run start="0" end="1" dt="0.01"/></runscript>')
+    with pytest.raises(ScenarioError, match=r"unknown aircraft 'no_such_plane'"):
+        FlightDynamics(str(noac)).reset()
+
+
+def test_unknown_property_is_refused_not_zero():
+    f = FlightDynamics("c172_takeoff")
+    f.reset()
+    with pytest.raises(ScenarioError, match=r"JSBSim property 'no/such-prop' does not exist"):
+        f._node("no/such-prop")
+    f.close()
+
+
+def test_overlay_initialisation_file_is_used():
+    f = FlightDynamics("c172_approach_touchdown")
+    f.reset()
+    s = f.step()
+    assert 25 < s.h_agl_m < 35 and not s.on_ground   # 100 ft on short final
+    f.close()

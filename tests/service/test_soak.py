@@ -1,0 +1,99 @@
+"""A bounded soak: two minutes of the real-time service with steady command rate and memory."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from motioncue.service import wire
+from motioncue.service.transport import Fifo, Keys, free_port, open_session, reachable
+
+KEYS = Keys("sim")
+SOAK_S = 110.0
+
+
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _stage_pids(port: int) -> dict:
+    out = {}
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            cmd = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if f"127.0.0.1:{port}" in cmd and "-m motioncue " in cmd and " up " not in cmd:
+            name = cmd.split("-m motioncue ", 1)[1].split()[:2]
+            out[name[1] if name[0] == "stage" else name[0]] = int(pid)
+    return out
+
+
+def test_soak_rate_and_memory_stay_steady():
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--connect", ep],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    session = None
+    try:
+        t0 = time.monotonic()
+        while not reachable(ep) and time.monotonic() - t0 < 30:
+            time.sleep(0.1)
+        session = open_session("client", [ep])
+        cmds = Fifo()
+        sub = session.declare_subscriber(KEYS.legs_command, cmds)
+        # wait for the flight to engage
+        engaged = False
+        t0 = time.monotonic()
+        while not engaged and time.monotonic() - t0 < 60:
+            for b in cmds.drain():
+                engaged |= wire.decode(b)[1].mode == wire.Mode.ENGAGED
+            time.sleep(0.1)
+        assert engaged
+        pids = _stage_pids(port)
+        assert {"router", "plant", "controller", "kinematics", "washout"} <= set(pids)
+        time.sleep(10.0)
+        rss0 = {n: _rss_mb(p) for n, p in pids.items() if n != "fdm"}
+        windows, peaks = [], []
+        t_start = time.monotonic()
+        n, vmax, t_win = 0, 0.0, time.monotonic()
+        while time.monotonic() - t_start < SOAK_S:
+            for b in cmds.drain():
+                n += 1
+                vmax = max(vmax, float(np.max(np.abs(wire.decode(b)[1].voltages_v))))
+            if time.monotonic() - t_win >= 10.0:
+                windows.append(n / (time.monotonic() - t_win))
+                peaks.append(vmax)
+                n, vmax, t_win = 0, 0.0, time.monotonic()
+            time.sleep(0.2)
+        rss1 = {n_: _rss_mb(p) for n_, p in pids.items() if n_ != "fdm"}
+        sub.undeclare()
+        assert proc.poll() is None, "motioncue up died during the soak"
+        assert min(windows) >= 500, f"command rate per 10 s window: {np.round(windows)}"
+        assert max(peaks) <= 12.0
+        growth = {k: rss1[k] - rss0[k] for k in rss0}
+        assert all(g < 25.0 for g in growth.values()), f"memory growth (MB) over the soak: {growth}"
+    finally:
+        if session is not None:
+            session.close()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+        t0 = time.monotonic()
+        while _stage_pids(port) and time.monotonic() - t0 < 15:
+            time.sleep(0.2)
+        for pid in _stage_pids(port).values():
+            os.kill(pid, signal.SIGKILL)

@@ -1,0 +1,390 @@
+"""The service over zenoh: real processes on loopback (127.0.0.1, a free port, scouting off).
+
+Every wait is bounded; every process started here is stopped here (fixtures close the
+supervisor and check that nothing is left running).
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motioncue.service import wire
+from motioncue.service.supervisor import Supervisor
+from motioncue.service.transport import Fifo, Keys, free_port, open_session
+
+KEYS = Keys("sim")
+
+
+def _procs_with(text: str) -> list[int]:
+    out = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if text in cmd and "pytest" not in cmd:
+            out.append(int(pid))
+    return out
+
+
+def _reap(proc, port: int, what: str) -> None:
+    """Stop ``proc`` if still running; fail (after killing them) if stage processes outlived it."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=10)
+    if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
+        for pid in _procs_with(f"127.0.0.1:{port}"):
+            os.kill(pid, signal.SIGKILL)
+        raise AssertionError(f"stage processes outlived `{what}`")
+
+
+def _decode_all(bufs):
+    out = []
+    for b in bufs:
+        try:
+            out.append(wire.decode(b))
+        except wire.WireError:
+            pass
+    return out
+
+
+def _wait(pred, timeout_s, step=0.05):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        v = pred()
+        if v:
+            return v
+        time.sleep(step)
+    return None
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    logs = tmp_path_factory.mktemp("logs")
+    sup = Supervisor(ep, "sim", log_dir=logs)
+    session = None
+    try:
+        sup.start_router()
+        session = open_session("client", [ep])
+        cmds = Fifo()
+        sub = session.declare_subscriber(KEYS.legs_command, cmds)
+        for st in ("plant", "controller", "kinematics", "washout"):
+            sup.start_stage(st)
+        sup.start_stage("fdm", ["--scenario", "c172_takeoff"])
+        yield {"sup": sup, "session": session, "cmds": cmds, "ep": ep, "logs": logs}
+        sub.undeclare()
+    finally:
+        if session is not None:
+            session.close()
+        sup.close()
+        assert _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 10.0) is not None or not _procs_with(f"127.0.0.1:{port}")
+
+
+def _mode_reached(svc, modes, timeout_s):
+    def check():
+        got = _decode_all(svc["cmds"].drain())
+        svc.setdefault("seen", []).extend(got)
+        return any(p.mode in modes for _, p in got)
+    return _wait(check, timeout_s)
+
+
+def _collect(svc, seconds):
+    t0 = time.monotonic()
+    got = []
+    while time.monotonic() - t0 < seconds:
+        got += _decode_all(svc["cmds"].drain())
+        time.sleep(0.02)
+    return got
+
+
+def _assert_smooth(platform, got):
+    L = np.array([p.lengths_m for _, p in got])
+    seqs = np.array([h.seq for h, _ in got])
+    assert np.all(np.diff(seqs) == 1), "commands were lost"
+    v = np.diff(L, axis=0) / 1e-3
+    a = np.diff(v, axis=0) / 1e-3
+    assert np.max(np.abs(v)) <= platform.leg_max_speed_mps * (1 + 1e-6)
+    assert np.max(np.abs(a)) <= platform.leg_max_accel_mps2 * (1 + 1e-6)
+    U = np.array([p.voltages_v for _, p in got])
+    assert np.max(np.abs(U)) <= 12.0
+
+
+def test_service_engages_and_every_key_carries_data(service, platform):
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), "the controller never engaged"
+    s = service["session"]
+    fifos = {k: Fifo() for k in (KEYS.aircraft_state, KEYS.pose_target, KEYS.legs_target, KEYS.legs_measured)}
+    subs = [s.declare_subscriber(k, f) for k, f in fifos.items()]
+    service["cmds"].drain()
+    time.sleep(2.0)
+    got = _decode_all(service["cmds"].drain())
+    for sb in subs:
+        sb.undeclare()
+    rate = len(got) / 2.0
+    assert rate >= 500, f"legs/command at {rate:.0f} Hz"
+    for k, f in fifos.items():
+        n = len(_decode_all(f.drain()))
+        assert n > 100, f"{k}: {n} samples in 2 s"
+    _assert_smooth(platform, got)
+
+
+@pytest.mark.parametrize("stage", ["washout", "kinematics", "fdm"])
+def test_killing_an_upstream_stage_fades_to_neutral_and_restart_reengages(service, platform, stage):
+    sup = service["sup"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    service["cmds"].drain()
+    sup.kill(stage, signal.SIGKILL)
+    got = _collect(service, 5.0)
+    modes = [p.mode for _, p in got]
+    assert wire.Mode.FADING in modes and modes[-1] == wire.Mode.READY, f"modes after killing {stage}: {set(modes)}"
+    final = got[-1][1].lengths_m
+    assert np.max(np.abs(final - platform.neutral_lengths_m)) < 1e-3
+    _assert_smooth(platform, got)
+    sup.poll()
+    sup.restart(stage)
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), f"no re-engagement after restarting {stage}"
+    got = _collect(service, 2.0)
+    _assert_smooth(platform, got)
+
+
+@pytest.mark.parametrize("stage", ["plant", "controller"])
+def test_losing_the_plant_or_the_controller_is_survived_and_recovered(service, platform, stage):
+    """Plant gone: the controller commands 0 V (ESTOP) until measurements return, then starts again.
+    Controller gone: nothing commands the legs; a restarted controller soft-starts from the measured pose."""
+    sup = service["sup"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    service["cmds"].drain()
+    sup.kill(stage, signal.SIGKILL)
+    got = _collect(service, 2.0)
+    if stage == "plant":
+        assert got and got[-1][1].mode == wire.Mode.ESTOP and np.all(got[-1][1].voltages_v == 0.0)
+    else:
+        assert len(got) < 50                               # commands stopped with the controller
+    for name in ("plant", "controller", "kinematics", "washout"):
+        if name != stage:
+            assert sup.alive(name), f"{name} died after {stage} was killed"
+    sup.poll()
+    sup.restart(stage)
+    assert _mode_reached(service, {wire.Mode.RAISING, wire.Mode.READY}, 60.0)
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), f"no re-engagement after restarting {stage}"
+    got = _collect(service, 2.0)
+    _assert_smooth(platform, got)
+
+
+def test_sigstop_of_a_stage_is_detected_by_staleness(service, platform):
+    sup = service["sup"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    service["cmds"].drain()
+    sup.kill("washout", signal.SIGSTOP)
+    try:
+        got = _collect(service, 4.0)
+    finally:
+        sup.kill("washout", signal.SIGCONT)
+    assert wire.Mode.FADING in [p.mode for _, p in got]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 30.0)
+
+
+def test_live_washout_tuning_accepts_valid_and_refuses_invalid(service):
+    from motioncue.config import config_dir
+
+    s = service["session"]
+    status = Fifo()
+    sub = s.declare_subscriber(KEYS.config_washout_status, status)
+    pub = s.declare_publisher(KEYS.config_washout)
+    assert _wait(lambda: pub.matching_status.matching, 10.0)
+    good = (config_dir() / "washout" / "transport.yaml").read_text()
+    pub.put(good)
+    ok = _wait(lambda: status.get(0.1), 10.0)
+    assert json.loads(ok)["ok"] is True
+    pub.put(good.replace("lp_zeta: 1.0", "lp_zeta: -3"))
+    bad = json.loads(_wait(lambda: status.get(0.1), 10.0))
+    assert bad["ok"] is False and "washout.tilt.lp_zeta" in bad["error"]
+    pub.put("surge: [1, 2")
+    bad = json.loads(_wait(lambda: status.get(0.1), 10.0))
+    assert bad["ok"] is False and "malformed YAML" in bad["error"]
+    sub.undeclare()
+    pub.undeclare()
+    assert service["sup"].alive("washout")
+
+
+def test_garbage_on_every_input_key_is_dropped(service, platform):
+    s = service["session"]
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
+    rng = np.random.default_rng(1)
+    keys = [KEYS.aircraft_state, KEYS.pose_target, KEYS.legs_target, KEYS.legs_measured, KEYS.estop,
+            KEYS.config_washout]
+    pubs = [s.declare_publisher(k) for k in keys]
+    good = wire.encode(wire.LegsTarget(np.full(6, np.nan), np.zeros(6), 1, 0), 1, 0.0)
+    payloads = [b"", b"MC", rng.bytes(7), rng.bytes(5000), good, good[:-3]]
+    for _ in range(20):
+        for p in pubs:
+            for b in payloads:
+                p.put(b)
+    for p in pubs:
+        p.undeclare()
+    got = _collect(service, 1.5)
+    assert len(got) > 500
+    for name in ("plant", "controller", "kinematics", "washout", "fdm"):
+        assert service["sup"].alive(name), f"{name} died on garbage"
+    U = np.array([p.voltages_v for _, p in got])
+    assert np.all(np.isfinite(U)) and np.max(np.abs(U)) <= 12.0
+
+
+def test_estop_parks_and_release_raises_again(service, platform):
+    s = service["session"]
+    pub = s.declare_publisher(KEYS.estop)
+    assert _wait(lambda: pub.matching_status.matching, 10.0)
+    pub.put(wire.encode(wire.Estop(True), 1, 0.0))
+    assert _mode_reached(service, {wire.Mode.ESTOP}, 5.0)
+    got = _collect(service, 8.0)
+    assert got[-1][1].mode == wire.Mode.ESTOP
+    assert np.max(np.abs(got[-1][1].lengths_m - platform.parked_lengths_m)) < 1e-3
+    _assert_smooth(platform, got)
+    pub.put(wire.encode(wire.Estop(False), 2, 0.0))
+    assert _mode_reached(service, {wire.Mode.RAISING}, 5.0)
+    pub.undeclare()
+
+
+def test_fly_realtime_external_client_and_sigint(tmp_path):
+    """`motioncue fly` as a user runs it; a plain client on the endpoint; Ctrl-C stops everything."""
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "fly", "--connect", ep, "--out", str(out),
+                             "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        session, cmds, sub = _join_and_wait_engaged(ep)
+        cmds.drain()
+        time.sleep(2.0)
+        n = len(_decode_all(cmds.drain()))
+        assert n / 2.0 >= 500, f"legs/command at {n / 2.0:.0f} Hz"
+        sub.undeclare()
+        session.close()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+        assert proc.returncode == 130
+        assert not out.exists()          # an interrupted run leaves nothing half-written
+    finally:
+        _reap(proc, port, "motioncue fly")   # the stages notice their supervisor is gone and stop
+
+
+def _join_and_wait_engaged(ep):
+    """A plain client of the run's router, subscribed to leg commands, once the controller engaged."""
+    session = _wait(lambda: _try_open(ep), 30.0)
+    assert session is not None, "no router came up"
+    cmds = Fifo()
+    sub = session.declare_subscriber(KEYS.legs_command, cmds)
+    assert _wait(lambda: any(p.mode == wire.Mode.ENGAGED for _, p in _decode_all(cmds.drain())), 60.0)
+    return session, cmds, sub
+
+
+def _try_open(ep):
+    from motioncue.service.transport import reachable
+
+    if not reachable(ep):
+        return None
+    return open_session("client", [ep])
+
+
+def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform):
+    from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.flight.inprocess import fly
+    from motioncue.service.orchestrate import fly_zenoh
+    from motioncue.cueing.washout import load_washout_config, make_washout
+
+    sc = resolve_scenario(None)
+    a = fly(sc, make_washout(load_washout_config(), 1 / 120), dsg, platform)
+    port = free_port()
+    b = fly_zenoh(sc, None, dsg, platform, lockstep=True, endpoint=f"tcp/127.0.0.1:{port}")
+    assert a.r_ctrl.shape == b.r_ctrl.shape and len(a.t) == len(b.t)
+    assert np.max(np.abs(a.r_ctrl - b.r_ctrl)) <= 1e-9
+    assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-9
+    assert np.max(np.abs(a.leg_target - b.leg_target)) <= 1e-9
+    assert not _procs_with(f"127.0.0.1:{port}")
+
+
+def test_listen_command_prints_the_contract_fields(service):
+    assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 60.0)
+    out = subprocess.run([sys.executable, "-m", "motioncue", "listen", "legs/command", "--json", "--count", "50",
+                          "--duration", "20", "--connect", service["ep"]], capture_output=True, text=True, timeout=60)
+    lines = [json.loads(l) for l in out.stdout.splitlines() if l.strip()]
+    assert len(lines) == 50, out.stderr
+    for d in lines:
+        for k in ("seq", "t_s", "wall_time_s", "lengths_m", "voltages_v"):
+            assert k in d
+        assert len(d["lengths_m"]) == 6 and len(d["voltages_v"]) == 6
+    assert all(b["seq"] > a["seq"] for a, b in zip(lines, lines[1:]))
+
+
+def test_example_subscriber_decodes_by_the_documented_layout(service):
+    ex = Path(__file__).resolve().parents[2] / "examples" / "leg_command_subscriber.py"
+    src = ex.read_text()
+    assert "import motioncue" not in src and "from motioncue" not in src
+    out = subprocess.run([sys.executable, str(ex), "--connect", service["ep"], "--count", "20", "--timeout", "20"],
+                         capture_output=True, text=True, timeout=60)
+    lines = [json.loads(l) for l in out.stdout.splitlines() if l.startswith("{")]
+    assert len(lines) == 20, out.stderr
+    assert all(len(d["voltages_v"]) == 6 and max(abs(v) for v in d["voltages_v"]) <= 12.0 for d in lines), lines
+
+
+def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--connect", ep], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    try:
+        session, cmds, sub = _join_and_wait_engaged(ep)
+        proc.send_signal(signal.SIGINT)
+        modes = set()
+        t0 = time.monotonic()
+        while proc.poll() is None and time.monotonic() - t0 < 60:
+            modes |= {p.mode for _, p in _decode_all(cmds.drain())}
+            time.sleep(0.05)
+        assert proc.returncode is not None
+        assert wire.Mode.PARKING in modes or wire.Mode.PARKED in modes
+        sub.undeclare()
+        session.close()
+    finally:
+        _reap(proc, port, "motioncue up")
+
+
+def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
+    """Kill the washout process during a real-time `motioncue fly`: the run finishes, the log
+    is complete and gap-free up to the fault, and no limit was violated."""
+    import csv
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "fly", "--duration", "14", "--connect", ep,
+                             "--out", str(out), "--no-plots", "--json"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        session, cmds, sub = _join_and_wait_engaged(ep)
+        time.sleep(4.0)
+        victims = [p for p in _procs_with(f"127.0.0.1:{port}") if "stage washout" in
+                   Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()]
+        assert victims
+        os.kill(victims[0], signal.SIGKILL)
+        sub.undeclare()
+        session.close()
+        stdout, stderr = proc.communicate(timeout=120)
+        assert proc.returncode == 0, stderr[-2000:]
+    finally:
+        _reap(proc, port, "motioncue fly")
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert summary["limit_violations"] == 0
+    with (out / "log.csv").open() as f:
+        t = np.array([float(r["t_s"]) for r in csv.DictReader(f)])
+    assert t[0] < 0.05 and t[-1] > 3.0                       # the flight up to the fault is there
+    assert np.allclose(np.diff(t), 1 / 120, atol=1e-6)       # ... without a missing sample
