@@ -1,10 +1,12 @@
 """Numeric helpers shared by every part's compiled kernels (numba, inlined).
 
-Each exists once: the ZOH model step ``predict`` (also y = C x + D u) and ``clip``.
+Each exists once: the ZOH model step ``predict`` (also y = C x + D u), ``clip`` / ``clip_sym``
+and the ZYX rotation ``rot_zyx``.
 """
 
 from __future__ import annotations
 
+import math
 
 from numba import njit
 
@@ -27,3 +29,21 @@ def predict(x, u, Phi, Gam, out):
 def clip(x: float, lo: float, hi: float) -> float:
     """``x`` limited to [lo, hi] (lo <= hi); NaN passes through, as with numpy.clip."""
     return hi if x > hi else (lo if x < lo else x)
+
+
+@njit(cache=True, inline="always")
+def clip_sym(x: float, lim: float) -> float:
+    """``x`` limited to [-lim, lim] (lim >= 0); NaN passes through."""
+    return lim if x > lim else (-lim if x < -lim else x)
+
+
+@njit(cache=True, inline="always")
+def rot_zyx(roll: float, pitch: float, yaw: float):
+    """The rotation R_platform2base = Rz(yaw) Ry(pitch) Rx(roll), row by row, as a 9-tuple.
+
+    Same expressions as :func:`motioncue.stewart.kinematics.R_platform2base` (docs/conventions.md).
+    """
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+            -sp, cp * sr, cp * cr)

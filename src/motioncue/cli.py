@@ -11,6 +11,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.errors import MotioncueError
 
 
@@ -400,7 +401,7 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 @click.option("--duration", type=float, default=None, help="fdm: stop after this many simulated seconds")
 @click.option("--no-wait-ready", is_flag=True, help="fdm: do not wait for the controller to report READY")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None, help="washout: YAML")
-@click.option("--dt", "dt_s", type=float, default=1.0 / 120.0, show_default=True, help="FDM step (s)")
+@click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
 @click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
@@ -418,14 +419,15 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
     from motioncue.service.node import NodeArgs
     from motioncue.service.stages import STAGES
 
-    extra = {"scenario": scenario, "duration": duration, "wait_ready": not no_wait_ready, "washout": washout_yaml,
-             "dt_s": dt_s, "config": config, "platform": platform, "start": start, "sensor_noise_m": sensor_noise_m,
-             "exit_with_parent": exit_with_parent, "realtime": realtime}
+    cls = STAGES[name]
+    opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
+                                  washout=washout_yaml, dt_s=dt_s, config=config, platform=platform, start=start,
+                                  sensor_noise_m=sensor_noise_m, exit_with_parent=exit_with_parent, realtime=realtime)
     from motioncue.service.security import credentials_from
 
     user, password = credentials_from(user, password_file)
-    node = STAGES[name](NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
-                                 lockstep=lockstep, extra=extra, user=user, password=password))
+    node = cls(NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
+                        lockstep=lockstep, options=opts, user=user, password=password))
     sys.exit(node.run())
 
 

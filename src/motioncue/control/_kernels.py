@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from motioncue._jit import clip_sym
 from motioncue._jit import predict as _predict
 
 AW_NONE, AW_CLAMP, AW_BACKCALC, AW_DIRECTION = 0, 1, 2, 3
@@ -232,11 +233,10 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1
         f = vmax / peak if sat else 1.0
         for i in range(m):
             x = u_raw[i] * f          # can exceed vmax by 1 ulp: clamp too
-            u[i] = vmax if x > vmax else (-vmax if x < -vmax else x)
+            u[i] = clip_sym(x, vmax)
     else:
         for i in range(m):
-            x = u_raw[i]
-            u[i] = vmax if x > vmax else (-vmax if x < -vmax else x)
+            u[i] = clip_sym(u_raw[i], vmax)
     for i in range(q_n):
         s = 0.0
         for j in range(n):
@@ -275,13 +275,15 @@ def plant_step(x, xn, y, Phi, Gam, H, u):
 
 
 @njit(cache=True)
-def run_periods(n, target_dev, neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work,
-                plant_state, plant_mats, u, r_out, E, r_log, u_log, l_log, j0):
+def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
     """``n`` control periods on one leg target: shaper, observer, controller, plant, with logging.
 
     Same operations as ControlLoop.step (compiled path) called ``n`` times; row j0 + k of the
     logs receives the shaped reference (lengths), the voltages and the plant's leg lengths.
+    ``loop`` is ControlLoop.fused_args().
     """
+    (neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work, plant_state, plant_mats, u,
+     r_out, E) = loop
     r, rd, rdd, v, ds, tmp = sh_state
     x, xp, inn = obs_state
     Phi, Gam, H, L = obs_mats

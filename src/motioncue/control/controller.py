@@ -24,6 +24,7 @@ from motioncue.control import eigenstructure as es
 from motioncue.lti import zoh
 from motioncue.config import Strict, config_dir, load
 from motioncue.errors import ConfigError, DesignError
+from motioncue.control.sequencer import SafetyConfig
 from motioncue.control.model import COORD_STATES, RATE_STATES, LinearModel, load_model
 
 
@@ -71,6 +72,8 @@ class ControllerConfig(Strict):
     # OS scheduling of the service's 1 kHz loop: validated by the service (motioncue.rig.realtime_config),
     # not by the control design
     realtime: dict = Field(default_factory=dict)
+    # the controller stage's safety policy (control.safety): watchdogs, fades, park
+    safety: SafetyConfig = SafetyConfig()
 
     @field_validator("poles_per_output_rad_s")
     @classmethod

@@ -106,7 +106,7 @@ class ControlLoop:
 
     @property
     def fusable(self) -> bool:
-        """Can whole runs of periods go through one compiled call (kernels.run_periods / chain_chunk)?
+        """Can whole runs of periods go through one compiled call (control._kernels.run_periods / flight._fused.chain_chunk)?
 
         Yes with the compiled path, shaping, the steady-state observer and a simulated noise-free plant.
         """
@@ -114,7 +114,7 @@ class ControlLoop:
         return self.compiled and self.shaping and self._fast_obs and p is not None and p.noise == 0.0
 
     def fused_args(self) -> tuple:
-        """The loop's state and matrices in the order kernels.run_periods / chain_chunk take them."""
+        """The loop's state and matrices in the order control._kernels.run_periods / flight._fused.chain_chunk take them."""
         sh, o, c, p = self.shaper, self.observer, self.ctrl, self.plant
         return (self.neutral, (sh.r, sh.rd, sh.rdd, sh._v, sh._ds, sh._tmp), self._sh_args,
                 (o.x, o._xp, o._innov), (o.Phi, o.Gam, o.H, o.L), (c.u, c.u_raw, c.z), self._ctrl_args,
@@ -143,7 +143,7 @@ class ControlLoop:
             return
         np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
         a = self.fused_args()
-        sat = self.K.run_periods(n, self._target_dev, *a, r_log, u_log, l_log, j0)
+        sat = self.K.run_periods(n, self._target_dev, a, r_log, u_log, l_log, j0)
         self.after_fused(n, sat)
 
     def _step_compiled(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None) -> np.ndarray:

@@ -16,34 +16,9 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 
 import numpy as np
-from pydantic import Field
-
-from motioncue.config import Strict
 from motioncue.control.loop import ControlLoop
 from motioncue.control.model import RATE_STATES
-from motioncue.control.sequencer import Mode, Sequencer, SequencerConfig
-
-#: leg-command flag: 0 V commanded because the leg measurements are lost (mode ESTOP), not an e-stop
-FLAG_MEASUREMENT_LOST = 2
-
-
-class SafetyConfig(SequencerConfig):
-    """controller.yaml ``safety:``: the sequencer's blends plus the loop's own watchdogs.
-
-    Parameters
-    ----------
-    measurement_timeout_s : float
-        No leg measurement for this long (s): no closed loop is possible; 0 V is commanded.
-    park_timeout_s : float
-        After a stop request the loop ends when parked, or after this long (s) at the latest.
-    upstream : list of str
-        Stages whose liveliness tokens must be present for cue targets to count as fresh.
-    """
-
-    measurement_timeout_s: float = Field(0.25, gt=0)
-    park_timeout_s: float = Field(30.0, gt=0)
-    upstream: tuple[str, ...] = ("fdm", "washout", "kinematics")
-
+from motioncue.control.sequencer import FLAG_MEASUREMENT_LOST, Mode, SafetyConfig, Sequencer
 
 class Action(IntEnum):
     """What the loop does this period."""

@@ -34,7 +34,11 @@ class Mode(IntEnum):
     ENGAGED = 3       # following cue targets
     FADING = 4        # inputs stale or gone: fading to neutral
     PARKING = 5       # end of session: neutral -> parked
-    ESTOP = 6         # emergency stop: controlled descent to parked
+    ESTOP = 6         # emergency stop: controlled descent to parked (or, with FLAG_MEASUREMENT_LOST, 0 V)
+
+
+#: leg-command flag: 0 V commanded because the leg measurements are lost (mode ESTOP), not an e-stop descent
+FLAG_MEASUREMENT_LOST = 2
 
 
 
@@ -56,6 +60,25 @@ class SequencerConfig(Strict):
     reengage_time_s: float = Field(1.0, gt=0)        # fresh inputs again: blend in over this time
     settle_tolerance_m: float = Field(5e-4, gt=0)    # "arrived" at neutral/parked
     settle_speed_mps: float = Field(2e-3, gt=0)
+
+
+class SafetyConfig(SequencerConfig):
+    """controller.yaml ``safety:``: the sequencer's blends plus the loop's own watchdogs
+    (used by :class:`motioncue.control.safety.SafetyPolicy`).
+
+    Parameters
+    ----------
+    measurement_timeout_s : float
+        No leg measurement for this long (s): no closed loop is possible; 0 V is commanded.
+    park_timeout_s : float
+        After a stop request the loop ends when parked, or after this long (s) at the latest.
+    upstream : list of str
+        Stages whose liveliness tokens must be present for cue targets to count as fresh.
+    """
+
+    measurement_timeout_s: float = Field(0.25, gt=0)
+    park_timeout_s: float = Field(30.0, gt=0)
+    upstream: tuple[str, ...] = ("fdm", "washout", "kinematics")
 
 
 def _smooth(x: float) -> float:
@@ -211,6 +234,3 @@ class Sequencer:
             self.lengths = self._ik(self.out_pose)
         return self.lengths, self.mode
 
-
-#: the name of the sequencer's settings before controller.yaml gained ``safety:`` (control.safety)
-SafetyConfig = SequencerConfig

@@ -6,6 +6,7 @@ import math
 
 from numba import njit
 
+from motioncue._jit import clip_sym, rot_zyx
 from motioncue._jit import predict as _predict
 
 
@@ -39,14 +40,15 @@ def washout_step(fb, wb, last_f, last_w, pose, tilt, g, t_gain, t_lim, r_gain, r
     df[0], df[1], df[2] = f0, f1, f2 - g
     for i in range(3):
         v = df[i] * t_gain[i]
-        df[i] = t_lim[i] if v > t_lim[i] else (-t_lim[i] if v < -t_lim[i] else v)
+        df[i] = clip_sym(v, t_lim[i])
     roll, pitch, yaw = pose[3], pose[4], pose[5]
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rot_zyx(roll, pitch, yaw)
+    cr, sr, cp = math.cos(roll), math.sin(roll), math.cos(pitch)
     u0, u1, u2 = df[0], df[1], df[2] + g
     a = work[3:6]
-    a[0] = (cy * cp) * u0 + (cy * sp * sr - sy * cr) * u1 + (cy * sp * cr + sy * sr) * u2
-    a[1] = (sy * cp) * u0 + (sy * sp * sr + cy * cr) * u1 + (sy * sp * cr - cy * sr) * u2
-    a[2] = (-sp) * u0 + (cp * sr) * u1 + (cp * cr) * u2 - g
+    a[0] = R00 * u0 + R01 * u1 + R02 * u2
+    a[1] = R10 * u0 + R11 * u1 + R12 * u2
+    a[2] = R20 * u0 + R21 * u1 + R22 * u2 - g
     xyz = work[6:9]
     _lin_step(tx, txn, tA, tB, tC, tD, a, xyz)
     if tilt_on:
@@ -55,22 +57,22 @@ def washout_step(fb, wb, last_f, last_w, pose, tilt, g, t_gain, t_lim, r_gain, r
         smax = math.sin(tilt_lim)
         s0 = flp[0] / g
         s1 = flp[1] / g
-        s0 = smax if s0 > smax else (-smax if s0 < -smax else s0)
-        s1 = smax if s1 > smax else (-smax if s1 < -smax else s1)
+        s0 = clip_sym(s0, smax)
+        s1 = clip_sym(s1, smax)
         tr = math.asin(s1)
         tp = -math.asin(s0)
         d0 = tr - tilt[0]
         d1 = tp - tilt[1]
-        d0 = tilt_rate if d0 > tilt_rate else (-tilt_rate if d0 < -tilt_rate else d0)
-        d1 = tilt_rate if d1 > tilt_rate else (-tilt_rate if d1 < -tilt_rate else d1)
+        d0 = clip_sym(d0, tilt_rate)
+        d1 = clip_sym(d1, tilt_rate)
         tilt[0] += d0
         tilt[1] += d1
         for i in range(2):
-            tilt[i] = tilt_lim if tilt[i] > tilt_lim else (-tilt_lim if tilt[i] < -tilt_lim else tilt[i])
+            tilt[i] = clip_sym(tilt[i], tilt_lim)
     ws = work[11:14]
     ws[0], ws[1], ws[2] = w0 * r_gain[0], w1 * r_gain[1], w2 * r_gain[2]
     for i in range(3):
-        ws[i] = r_lim[i] if ws[i] > r_lim[i] else (-r_lim[i] if ws[i] < -r_lim[i] else ws[i])
+        ws[i] = clip_sym(ws[i], r_lim[i])
     tp_ = math.tan(pitch)
     e = work[14:17]
     e[0] = ws[0] + sr * tp_ * ws[1] + cr * tp_ * ws[2]

@@ -51,6 +51,10 @@ PROPS = {
     "vc": "velocities/vc-kts",
 }
 
+#: the FDM's step (s): JSBSim runs the scenarios at 120 Hz; every stage that needs the rate uses this
+FDM_DT_S = 1.0 / 120.0
+FDM_RATE_HZ = 120.0
+
 
 def _import_jsbsim():
     import jsbsim
@@ -175,7 +179,7 @@ class FlightDynamics:
         self.fdm = None
         self._tmp_aircraft: str | None = None
         self.state = AircraftState()
-        self.dt_s = 1.0 / 120.0
+        self.dt_s = FDM_DT_S
         self.end_time_s = float("inf")
 
     def close(self) -> None:

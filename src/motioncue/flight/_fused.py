@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 
+from collections import namedtuple
+
 from numba import njit
 
 from motioncue.control._kernels import run_periods
@@ -10,19 +12,28 @@ from motioncue.cueing._kernels import washout_step
 from motioncue.stewart._kernels import clamp_step
 
 
+#: the logs chain_chunk fills: FDM-rate rows (pose_req .. bits_out) and control-rate rows (r_log, u_log, l_log)
+FusedLogs = namedtuple("FusedLogs", "pose_req pose_cmd leg_target leg_meas leg_true u_fdm bits_out r_log u_log l_log")
+
+
 @njit(cache=True)
-def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end,
-                wo_io, wo_args, cp_state, cp_args, cp_work,
-                neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work, plant_state,
-                plant_mats, u, r_out, E,
-                pose_req, pose_cmd, leg_target, leg_meas, leg_true, u_fdm, bits_out, r_log, u_log, l_log):
+def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs):
     """``n`` FDM periods of the whole in-process chain in one call (the offline pipeline's hot loop).
 
     Per FDM period i (log row k0 + i): washout_step on (f_in[i], w_in[i]) -> clamp_step ->
     control periods up to the cumulative index c_end[i] (run_periods, capped at m_max) ->
     the period's logs. The same kernels in the same order as the per-stage Python path,
-    so both give the same numbers (tests/test_pipeline.py). Returns (j, bad inputs, saturated).
+    so both give the same numbers (tests/flight/test_inprocess.py). Returns (j, bad inputs, saturated).
+
+    Arguments: ``washout`` = (io, args) of ClassicalWashout.kernel_io, ``clamp`` = (state, args,
+    work) of WorkspaceClamp.kernel_state, ``loop`` = ControlLoop.fused_args, ``logs`` =
+    :class:`FusedLogs` (FDM-rate rows k0.., control-rate rows j0..).
     """
+    wo_io, wo_args = washout
+    cp_state, cp_args, cp_work = clamp
+    (neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work, plant_state, plant_mats, u,
+     r_out, E) = loop
+    pose_req, pose_cmd, leg_target, leg_meas, leg_true, u_fdm, bits_out, r_log, u_log, l_log = logs
     last_f, last_w, pose, tilt = wo_io
     prev, prev_L = cp_state
     box, neutral_abs, vstep, grid, chk = cp_args
@@ -50,8 +61,7 @@ def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end,
         if nc > m_max - j:
             nc = m_max - j
         if nc > 0:
-            sat = run_periods(nc, target_dev, neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args,
-                              ctrl_work, plant_state, plant_mats, u, r_out, E, r_log, u_log, l_log, j)
+            sat = run_periods(nc, target_dev, loop, r_log, u_log, l_log, j)
             j += nc
         for q in range(nl):
             leg_meas[k, q] = neutral[q] + py[q]

@@ -189,12 +189,14 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
 
 
 def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar):
-    from motioncue.flight._fused import chain_chunk
+    from motioncue.flight._fused import FusedLogs, chain_chunk
 
     t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
-    (wo_io, wo_args), (cp_state, cp_args, cp_work), loop_args = parts
+    wo, cp, loop_args = parts
     T = loop.T
     bits = np.zeros(n_est, np.int64)
+    out = FusedLogs(cols["pose_req"], cols["pose_cmd"], cols["leg_target"], cols["leg_meas"], cols["leg_true"],
+                    cols["u"], bits, r_ctrl, u_ctrl, l_ctrl)
     t_fdm = t_chain = 0.0
     k = j = 0
     bad_total = 0
@@ -220,10 +222,7 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
             # cumulative control-period index at the end of each FDM period (same rounding as round())
             c_end = np.rint((t_arr[k:k + m] + dt) / T).astype(np.int64)
             j0 = j
-            j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo_io, wo_args,
-                                      cp_state, cp_args, cp_work, *loop_args, cols["pose_req"], cols["pose_cmd"],
-                                      cols["leg_target"], cols["leg_meas"], cols["leg_true"], cols["u"], bits,
-                                      r_ctrl, u_ctrl, l_ctrl)
+            j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo, cp, loop_args, out)
             bad_total += bad
             loop.after_fused(j - j0, sat)
             k += m

@@ -18,11 +18,12 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 
 
 from motioncue.service import wire
+from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.errors import MotioncueError
 from motioncue.service.rt import STAGE_PRIORITY, process_realtime
 from motioncue.service.transport import Keys, open_session
@@ -37,22 +38,78 @@ def log(stage: str, msg: str) -> None:
     print(f"motioncue[{stage}] {msg}", file=sys.stderr, flush=True)
 
 
+@dataclass(frozen=True)
+class StageOptions:
+    """What every stage takes from ``motioncue stage`` (each stage's ``Options`` adds its own).
+
+    Parameters
+    ----------
+    config : str, optional
+        Controller YAML (design, limits, ``safety:``); default config/controller.yaml.
+    platform : str, optional
+        Platform geometry-and-limits YAML; default config/platform.yaml.
+    dt_s : float
+        The FDM step (s).
+    realtime : bool
+        Raise the process's zenoh and main threads to SCHED_FIFO once set up.
+    exit_with_parent : bool
+        Stop (cleanly) when the parent process (the supervisor) dies.
+    """
+
+    config: str | None = None
+    platform: str | None = None
+    dt_s: float = FDM_DT_S
+    realtime: bool = False
+    exit_with_parent: bool = False
+
+    @classmethod
+    def from_flags(cls, **flags):
+        """The options of this stage from ``motioncue stage``'s flags (flags of other stages are ignored)."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in flags.items() if k in names})
+
+
 @dataclass
 class NodeArgs:
+    """How a stage joins zenoh, and its typed options.
+
+    Parameters
+    ----------
+    rig : str
+        Rig name in the keys ``motioncue/{rig}/...``.
+    connect : list of str, optional
+        Router endpoints (default tcp/127.0.0.1:7447).
+    config_file : str, optional
+        A zenoh JSON5 config.
+    lockstep : bool
+        Process every sample in order (deterministic batch runs).
+    options : StageOptions
+        The stage's options (its ``Options`` class).
+    user, password : str, optional
+        Credentials for a secured router.
+    """
+
     rig: str = "sim"
     connect: list[str] | None = None
     config_file: str | None = None
     lockstep: bool = False
-    extra: dict = field(default_factory=dict)
+    options: StageOptions = field(default_factory=StageOptions)
     user: str | None = None
     password: str | None = None
 
 
 class Node:
+    """The thin shell around a stage's transport-free core: session, decode, step, encode, publish.
+
+    Subclasses implement :meth:`loop` and name their options class ``Options``.
+    """
+
     name = "node"
+    Options = StageOptions
 
     def __init__(self, args: NodeArgs):
         self.args = args
+        self.opts = args.options
         self.keys = Keys(args.rig)
         self.stop = threading.Event()
         self.malformed: dict[str, int] = {}
@@ -67,7 +124,7 @@ class Node:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, lambda *_: self.stop.set())
-        if self.args.extra.get("exit_with_parent"):
+        if self.opts.exit_with_parent:
             import os
 
             ppid = os.getppid()
@@ -125,12 +182,12 @@ class Node:
         """The controller design and platform this stage's --config / --platform name."""
         from motioncue.rig import load_rig
 
-        rig = load_rig(self.args.extra.get("config"), self.args.extra.get("platform"))
+        rig = load_rig(self.opts.config, self.opts.platform)
         return rig.design, rig.platform
 
     def announce(self) -> None:
         """Declare this stage alive; first (once set up) raise its threads to real-time priority."""
-        if self.args.extra.get("realtime", False):
+        if self.opts.realtime:
             log(self.name, f"threads: {process_realtime(STAGE_PRIORITY[self.name])}")
         self._token = self.session.liveliness().declare_token(self.keys.health(self.name))
 

@@ -25,7 +25,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from motioncue.control.sequencer import Mode  # noqa: F401 - part of the wire API (LegsCommand.mode)
+from motioncue.control.sequencer import FLAG_MEASUREMENT_LOST, Mode  # noqa: F401 - wire API (LegsCommand)
 from motioncue.errors import MotioncueError
 from motioncue.stewart.limits import CLAMP_LIMITS, limits_to_mask, mask_to_limits  # noqa: F401 - wire API
 
@@ -50,6 +50,7 @@ class MsgType(IntEnum):
 
 #: flags of a leg command
 FLAG_END_OF_PERIOD = 1   # last control period of the FDM period named by target_seq (lockstep)
+# FLAG_MEASUREMENT_LOST = 2 (control.sequencer): mode ESTOP with 0 V because leg measurements are lost
 
 PAYLOADS = {
     MsgType.AIRCRAFT_STATE: struct.Struct("<15d"),

@@ -8,12 +8,25 @@ versions are the specification and the test oracle (tests/stewart/).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
 
+from motioncue._jit import clip, clip_sym, rot_zyx
 from motioncue.stewart.limits import (CLAMP_BOX, CLAMP_NONFINITE, CLAMP_SPEED, CLAMP_STATIC_MASK, CLAMP_STATIC_SHIFT, LIM_CLEARANCE,
                      LIM_HOLD, LIM_JOINT, LIM_NONFINITE, LIM_STROKE)
+
+
+#: the arguments of ``check_poses`` that describe the platform (Platform.kernel_args builds them)
+PoseChecks = namedtuple("PoseChecks", "F Mj base_axes platform_axes lo hi cos_b cos_p need Ln use_hold G hold_lim")
+
+
+@njit(cache=True, inline="always")
+def _check(P, c, out, L):
+    """check_poses with the platform's PoseChecks ``c``."""
+    check_poses(P, c.F, c.Mj, c.base_axes, c.platform_axes, c.lo, c.hi, c.cos_b, c.cos_p, c.need, c.Ln, c.use_hold,
+                c.G, c.hold_lim, out, L)
 
 
 @njit(cache=True)
@@ -30,16 +43,16 @@ def _seg_dist(p0, p1, q0, q1) -> float:
     s = 0.0
     if den > 1e-15:
         s = (b * f - c * e) / den
-        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        s = clip(s, 0.0, 1.0)
     t = (b * s + f) / e
     if t < 0.0:
         t = 0.0
         s = -c / a
-        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        s = clip(s, 0.0, 1.0)
     elif t > 1.0:
         t = 1.0
         s = (b - c) / a
-        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        s = clip(s, 0.0, 1.0)
     dx = (p0[0] + d1x * s) - (q0[0] + d2x * t)
     dy = (p0[1] + d1y * s) - (q0[1] + d2y * t)
     dz = (p0[2] + d1z * s) - (q0[2] + d2z * t)
@@ -63,10 +76,7 @@ def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, 
                 L[n, i] = np.nan
             continue
         x, y, z, r, p, w = P[n, 0], P[n, 1], P[n, 2], P[n, 3], P[n, 4], P[n, 5]
-        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
-        R00, R01, R02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-        R10, R11, R12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
-        R20, R21, R22 = -sp, cp * sr, cp * cr
+        R00, R01, R02, R10, R11, R12, R20, R21, R22 = rot_zyx(r, p, w)
         for i in range(6):
             mx, my, mz = Mj[i, 0], Mj[i, 1], Mj[i, 2]
             top[i, 0] = x + R00 * mx + R01 * my + R02 * mz
@@ -102,8 +112,7 @@ def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, 
 @njit(cache=True)
 def _ok_one(P, chk, L_row, prev_L, vstep, speed):
     out = np.empty(1, np.int64)
-    check_poses(P, chk[0], chk[1], chk[2], chk[3], chk[4], chk[5], chk[6], chk[7], chk[8], chk[9], chk[10],
-                chk[11], chk[12], out, L_row)
+    _check(P, chk, out, L_row)
     if out[0] != 0:
         return False
     if speed:
@@ -152,12 +161,12 @@ def _largest(start, end, neutral, grid, chk, prev_L, vstep, speed, result, P, L_
 def _lengths_one(P, F, Mj, out):
     """Joints.lengths for one absolute pose (same operation order as the numpy version)."""
     x, y, z, r, p, w = P[0], P[1], P[2], P[3], P[4], P[5]
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+    R00, R01, _, R10, R11, _, R20, R21, _ = rot_zyx(r, p, w)
     for i in range(6):
-        mx, my = Mj[i, 0], Mj[i, 1]
-        vx = x + (cy * cp) * mx + (cy * sp * sr - sy * cr) * my - F[i, 0]
-        vy = y + (sy * cp) * mx + (sy * sp * sr + cy * cr) * my - F[i, 1]
-        vz = z + (-sp) * mx + (cp * sr) * my
+        mx, my = Mj[i, 0], Mj[i, 1]     # platform joints lie in the platform's plane (z = 0)
+        vx = x + R00 * mx + R01 * my - F[i, 0]
+        vy = y + R10 * mx + R11 * my - F[i, 1]
+        vz = z + R20 * mx + R21 * my
         out[i] = math.sqrt(vx * vx + vy * vy + vz * vz)
 
 
@@ -183,7 +192,7 @@ def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, o
         bits |= CLAMP_NONFINITE
     changed = False
     for i in range(6):
-        c = box[i] if req[i] > box[i] else (-box[i] if req[i] < -box[i] else req[i])
+        c = clip_sym(req[i], box[i])
         if c != req[i]:
             changed = True
         req[i] = c
@@ -192,8 +201,7 @@ def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, o
     for i in range(6):
         P[0, i] = neutral[i] + req[i]
     out = np.empty(1, np.int64)
-    check_poses(P, chk[0], chk[1], chk[2], chk[3], chk[4], chk[5], chk[6], chk[7], chk[8], chk[9], chk[10],
-                chk[11], chk[12], out, L_row)
+    _check(P, chk, out, L_row)
     mask = out[0]
     scale = 1.0
     if mask:
@@ -203,7 +211,7 @@ def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, o
             req[i] = res[i]
     for i in range(6):
         Pabs[i] = neutral[i] + req[i]
-    _lengths_one(Pabs, chk[0], chk[1], out_L)
+    _lengths_one(Pabs, chk.F, chk.Mj, out_L)
     fast = False
     for i in range(6):
         if abs(out_L[i] - prev_L[i]) > vstep:
@@ -214,7 +222,7 @@ def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, o
         for i in range(6):
             req[i] = res[i]
             Pabs[i] = neutral[i] + req[i]
-        _lengths_one(Pabs, chk[0], chk[1], out_L)
+        _lengths_one(Pabs, chk.F, chk.Mj, out_L)
     for i in range(6):
         out_pose[i] = req[i]
     return bits, scale

@@ -153,8 +153,10 @@ class Platform:
         P = np.ascontiguousarray(np.atleast_2d(np.asarray(poses_abs, float)))
         return self.limit_mask(P, with_margin) == 0
 
-    def kernel_args(self, with_margin: bool = True) -> tuple:
-        """The compiled limit check's arguments (joints, axes, bounds, hold gain), built once."""
+    def kernel_args(self, with_margin: bool = True):
+        """The compiled limit check's arguments (a ``stewart._kernels.PoseChecks``), built once per margin setting."""
+        from motioncue.stewart import _kernels as K
+
         if self._kargs is None:
             self._kargs = {}
         args = self._kargs.get(with_margin)
@@ -165,7 +167,7 @@ class Platform:
             need = c.leg_diameter_m + (c.leg_clearance_margin_m if with_margin else 0.0)
             lim = self.hold_voltage_limit_v if with_margin else self.hold_voltage_limit_v / c.hold_voltage_fraction
             G = self.hold_gain if self.hold_gain is not None else np.zeros((6, 6))
-            args = (np.ascontiguousarray(self.joints.base_joints_m), np.ascontiguousarray(self.joints.platform_joints_m),
+            args = K.PoseChecks(np.ascontiguousarray(self.joints.base_joints_m), np.ascontiguousarray(self.joints.platform_joints_m),
                     np.ascontiguousarray(self.base_axes), np.ascontiguousarray(self.platform_axes), lo, hi,
                     float(np.cos(np.deg2rad(c.base_joint_max_angle_deg) - am)),
                     float(np.cos(np.deg2rad(c.platform_joint_max_angle_deg) - am)), need,
@@ -175,7 +177,7 @@ class Platform:
         return args
 
     def limit_mask(self, P: np.ndarray, with_margin: bool = True, lengths_out: np.ndarray | None = None) -> np.ndarray:
-        """Bitmask per pose (kernels.LIM_*): stroke 1, joint angle 2, clearance 4, hold voltage 8, non-finite 16."""
+        """Bitmask per pose (stewart.limits.LIM_*): stroke 1, joint angle 2, clearance 4, hold voltage 8, non-finite 16."""
         from motioncue.stewart import _kernels as K
 
         out = np.empty(len(P), np.int64)

@@ -90,7 +90,7 @@ class Joints:
     def lengths(self, poses_abs: np.ndarray) -> np.ndarray:
         """Leg lengths |V_i| (N, 6) in metres for absolute poses (N, 6); eqs. (5)-(6).
 
-        Compiled (``kernels.lengths_batch``, one pass over the poses, no temporaries):
+        Compiled (``stewart._kernels.lengths_batch``, one pass over the poses, no temporaries):
         ~10x the vectorised numpy of :meth:`lengths_reference`, which stays the readable
         specification and the test oracle.
         """

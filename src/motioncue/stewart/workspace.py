@@ -122,13 +122,13 @@ class WorkspaceClamp:
         return ClampResult(pose_offset=pose.copy(), lengths_m=L.copy(), limits=names, scale=float(scale))
 
     def _buffers(self) -> tuple:
-        """Scratch arrays of kernels.clamp_step (P, L_row, req, res, zeros6, Pabs), allocated once."""
+        """Scratch arrays of stewart._kernels.clamp_step (P, L_row, req, res, zeros6, Pabs), allocated once."""
         if self._kbuf is None:
             self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
         return self._kbuf
 
     def kernel_state(self) -> tuple:
-        """(state, args, work) in the order kernels.chain_chunk takes them; the state is updated in place."""
+        """(state, args, work) in the order flight._fused.chain_chunk takes them; the state is updated in place."""
         pl = self.pl
         self.prev = np.array(self.prev, float)
         self.prev_L = np.array(self.prev_L, float)

@@ -166,7 +166,7 @@ class ClassicalWashout:
                            r.x, r._xn, r.Ad, r.Bd, r.C, r.D, self._work)
 
     def kernel_io(self) -> tuple | None:
-        """((last_f, last_w, pose, tilt), args) for kernels.washout_step / chain_chunk; None if not compiled."""
+        """((last_f, last_w, pose, tilt), args) for cueing._kernels.washout_step / flight._fused.chain_chunk; None if not compiled."""
         if not self.compiled:
             return None
         return (self._last_f, self._last_w, self.pose, self.tilt), self._kargs

@@ -5,22 +5,47 @@ from __future__ import annotations
 import time
 
 from motioncue.service import wire
-from motioncue.service.node import Node, log
+from dataclasses import dataclass
+
+from motioncue.service.node import Node, StageOptions, log
 from motioncue.service.transport import Fifo, Latest
+
+
+@dataclass(frozen=True)
+class FdmOptions(StageOptions):
+    """The fdm stage's options.
+
+    Parameters
+    ----------
+    scenario : str, optional
+        Scenario name or JSBSim script path (default: the default scenario).
+    duration : float, optional
+        Stop after this many simulated seconds (s); default: the script's end time.
+    wait_ready : bool
+        Real time: start only once the controller reports READY (or ENGAGED).
+    ready_timeout_s : float
+        How long to wait for READY (s).
+    """
+
+    scenario: str | None = None
+    duration: float | None = None
+    wait_ready: bool = True
+    ready_timeout_s: float = 60.0
 
 
 class FdmNode(Node):
     """Runs the JSBSim scenario and publishes ``aircraft/state`` at the FDM rate."""
 
     name = "fdm"
+    Options = FdmOptions
 
     def loop(self) -> int:
         from motioncue.cueing.fdm import FlightDynamics
 
-        x = self.args.extra
-        fdm = FlightDynamics(x.get("scenario"))
+        x = self.opts
+        fdm = FlightDynamics(x.scenario)
         fdm.reset()
-        duration = x.get("duration") or fdm.end_time_s
+        duration = x.duration or fdm.end_time_s
         pub = self.publisher(self.keys.aircraft_state)
         cmds = Fifo() if self.args.lockstep else Latest()
         sub = self.subscribe(self.keys.sync_period if self.args.lockstep else self.keys.legs_command, cmds)
@@ -28,8 +53,8 @@ class FdmNode(Node):
         if not self.wait_matching([pub]):
             log(self.name, "nobody subscribes to aircraft/state; exiting")
             return 4
-        if not self.args.lockstep and x.get("wait_ready", True):
-            ok = self._wait_ready(cmds, x.get("ready_timeout_s", 60.0))
+        if not self.args.lockstep and x.wait_ready:
+            ok = self._wait_ready(cmds, x.ready_timeout_s)
             sub.undeclare()          # 1 kHz callbacks are not needed any more
             sub = None
             if not ok:

@@ -5,22 +5,29 @@ from __future__ import annotations
 import numpy as np
 
 from motioncue.service import wire
-from motioncue.service.node import Node
+from dataclasses import dataclass
+
+from motioncue.service.node import Node, StageOptions
+
+
+@dataclass(frozen=True)
+class KinematicsOptions(StageOptions):
+    """The kinematics stage's options: the common ones (platform, controller YAML for its limits, FDM step)."""
 
 
 class KinematicsNode(Node):
     """``platform/pose_target`` -> IK + workspace clamp -> ``legs/target``."""
 
     name = "kinematics"
+    Options = KinematicsOptions
 
     def loop(self) -> int:
         from motioncue.stewart.workspace import WorkspaceClamp
 
-        x = self.args.extra
         d, pl = self.design_and_platform()
-        clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
+        clamp = WorkspaceClamp(pl, float(self.opts.dt_s))
         clamp.step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0]))    # compile (static and speed paths) before announcing
-        clamp = WorkspaceClamp(pl, float(x.get("dt_s", 1.0 / 120.0)))
+        clamp = WorkspaceClamp(pl, float(self.opts.dt_s))
         clamp.reset()
         pub = self.publisher(self.keys.legs_target)
 

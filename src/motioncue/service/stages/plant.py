@@ -3,26 +3,44 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from motioncue.service import wire
-from motioncue.service.node import Node
+from motioncue.service.node import Node, StageOptions
+
+
+@dataclass(frozen=True)
+class PlantOptions(StageOptions):
+    """The plant stage's options.
+
+    Parameters
+    ----------
+    start : {"parked", "neutral"}
+        Initial pose of the simulated platform.
+    sensor_noise_m : float, optional
+        Leg sensor noise (1-sigma, m); default: controller.yaml ``plant.sensor_noise_m``.
+    """
+
+    start: str = "parked"
+    sensor_noise_m: float | None = None
 
 
 class PlantNode(Node):
     """The simulated platform: applies each ``legs/command`` for one period, publishes ``legs/measured``."""
 
     name = "plant"
+    Options = PlantOptions
 
     def loop(self) -> int:
         from motioncue.control.plant import SimulatedPlant
 
-        x = self.args.extra
+        x = self.opts
         d, pl = self.design_and_platform()
-        noise = d.config.plant.sensor_noise_m if x.get("sensor_noise_m") is None else x["sensor_noise_m"]
+        noise = d.config.plant.sensor_noise_m if x.sensor_noise_m is None else x.sensor_noise_m
         plant = SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, pl.neutral_lengths_m, noise, d.config.plant.seed)
-        start = pl.neutral_lengths_m if x.get("start", "parked") == "neutral" else pl.parked_lengths_m
+        start = pl.neutral_lengths_m if x.start == "neutral" else pl.parked_lengths_m
         plant.reset(plant.state_for_lengths(start))
         vmax = d.config.voltage_limit_v
         T = d.T

@@ -3,30 +3,48 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 import time
 from pathlib import Path
 
 import numpy as np
 
 from motioncue.service import wire
-from motioncue.service.node import Node, log
+from motioncue.service.node import Node, StageOptions, log
 from motioncue.service.transport import Fifo
+
+
+@dataclass(frozen=True)
+class WashoutOptions(StageOptions):
+    """The washout stage's options.
+
+    Parameters
+    ----------
+    washout : str, optional
+        Washout YAML (default config/washout/classical.yaml); watched for changes.
+    blend_time_s : float
+        A retune blends from the old washout's output to the new one's over this time (s).
+    """
+
+    washout: str | None = None
+    blend_time_s: float = 2.0
 
 
 class WashoutNode(Node):
     """``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
 
     name = "washout"
+    Options = WashoutOptions
 
     def loop(self) -> int:
         from motioncue.config import load_yaml
         from motioncue.cueing.washout import RetunableWashout, load_washout_config
 
-        x = self.args.extra
-        path = x.get("washout")
+        x = self.opts
+        path = x.washout
         cfg = load_washout_config(path)
-        dt = float(x.get("dt_s", 1.0 / 120.0))
-        wo = RetunableWashout(cfg, dt, blend_time_s=float(x.get("blend_time_s", 2.0)))
+        dt = float(x.dt_s)
+        wo = RetunableWashout(cfg, dt, blend_time_s=float(x.blend_time_s))
         wo.step(np.array([0.0, 0.0, -9.80665]), np.zeros(3))    # compile the kernel before announcing
         wo.reset()
         tunes = Fifo()
