@@ -29,6 +29,7 @@ def _pct(x) -> dict:
 
 
 def bench_jsbsim(scenario) -> float:
+    """JSBSim alone on ``scenario``: FDM steps per second (the pipeline's ceiling)."""
     from motioncue.cueing.fdm import FlightDynamics
 
     f = FlightDynamics(scenario)
@@ -64,6 +65,7 @@ def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float, float]:
 
 
 def bench_ik(pl) -> tuple[float, dict]:
+    """Batch IK and the workspace clamp on random poses: (poses per second, per-stage figures)."""
     from motioncue.stewart.workspace import WorkspaceClamp
 
     rng = np.random.default_rng(0)
@@ -139,6 +141,7 @@ s.close()
 
 
 def bench_hop(ep: str, n: int = 3000) -> dict:
+    """One zenoh hop through the router at ``ep``: ``n`` samples' latency percentiles (ms)."""
     from motioncue.service.transport import open_session
 
     src = str(Path(__file__).resolve().parents[1])
@@ -276,6 +279,7 @@ def _idle_settings() -> dict:
 
 
 def run_bench(quick: bool = False) -> dict:
+    """Every benchmark of ``motioncue bench`` (``quick``: shorter runs); one JSON-able dict."""
     import platform as _platform
     import tempfile
 

@@ -12,6 +12,7 @@ from typing import Iterator
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (temporary file in the same folder, fsync, rename)."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".part")
@@ -27,6 +28,7 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 
 def atomic_write_json(path: str | Path, obj) -> None:
+    """Write ``obj`` as indented JSON atomically (non-finite numbers refused)."""
     atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 

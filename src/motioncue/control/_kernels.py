@@ -34,6 +34,7 @@ def _curve(d: float, a: float, T: float) -> float:
 @njit(cache=True)
 def shaper_step(r, rd, rdd, target, v, ds, tmp, vmax, amax, T, use_macc, Macc, vbudget, ag,
                 use_bounds, lo, hi, use_hold, G, G1, hold_v):
+    """One period of :meth:`ReferenceShaper.step` (speed, acceleration, voltage, stroke and hold limits), in place."""
     n = r.shape[0]
     emax = 0.0
     for i in range(n):
@@ -168,6 +169,7 @@ def shaper_step(r, rd, rdd, target, v, ds, tmp, vmax, amax, T, use_macc, Macc, v
 
 @njit(cache=True)
 def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
+    """One period of the steady-state Kalman observer: predict with ``u_prev``, correct with ``y``; x in place."""
     n = x.shape[0]
     p = y.shape[0]
     _predict(x, u_prev, Phi, Gam, xp)
@@ -186,6 +188,7 @@ def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
 @njit(cache=True)
 def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1, K2, K2inv, E,
                     vmax, T, method, aw_gain, xr, qv, tmp6):
+    """One period of :meth:`TrackingController.step` (feedback, feedforward, saturation, anti-windup); returns saturated."""
     n = xh.shape[0]
     m = u.shape[0]
     q_n = z.shape[0]
@@ -263,6 +266,7 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1
 
 @njit(cache=True)
 def plant_step(x, xn, y, Phi, Gam, H, u):
+    """One period of :meth:`SimulatedPlant.step` without noise: x <- Phi x + Gam u, y = H x."""
     n = x.shape[0]
     _predict(x, u, Phi, Gam, xn)
     for i in range(n):

@@ -29,17 +29,20 @@ from motioncue.control.model import COORD_STATES, RATE_STATES, LinearModel, load
 
 
 class AntiWindup(Strict):
+    """controller.yaml ``anti_windup``: the desaturation scheme and the back-calculation time (s)."""
     method: Literal["none", "clamp", "backcalc", "direction_backcalc"] = "direction_backcalc"
     tracking_time_s: float = Field(0.05, gt=0)
 
 
 class Shaping(Strict):
+    """controller.yaml ``reference_shaping``: on/off and optional leg speed (m/s) and acceleration (m/s^2) caps."""
     enabled: bool = True
     max_speed_mps: float | None = Field(None, gt=0)
     max_accel_mps2: float | None = Field(None, gt=0)
 
 
 class ObserverCfg(Strict):
+    """controller.yaml ``observer``: the Kalman observer's noise levels (m, m/s^2) and implementation."""
     enabled: bool = True
     measurement_noise_m: float = Field(1e-4, gt=0)
     process_noise_accel_mps2: float = Field(0.01, gt=0)
@@ -47,11 +50,13 @@ class ObserverCfg(Strict):
 
 
 class PlantCfg(Strict):
+    """controller.yaml ``plant``: the simulated plant's sensor noise (1-sigma, m) and its seed."""
     sensor_noise_m: float = Field(0.0, ge=0)
     seed: int = 0
 
 
 class ControllerConfig(Strict):
+    """controller.yaml: the eigenstructure design (poles, strategy, rate) and its run-time companions."""
     model: str = "platform_model.yaml"
     sample_rate_hz: float = Field(1000.0, gt=0, le=100000)
     design: Literal["discrete", "continuous"] = "discrete"
@@ -87,10 +92,12 @@ class ControllerConfig(Strict):
 
 
 def default_controller_path() -> Path:
+    """The shipped config/controller.yaml."""
     return config_dir() / "controller.yaml"
 
 
 def load_controller_config(path: str | Path | None = None) -> tuple[ControllerConfig, Path]:
+    """Load and validate a controller YAML (default: the shipped one): (config, its path)."""
     p = Path(path) if path is not None else default_controller_path()
     return load(ControllerConfig, p, prefix="controller"), p
 
@@ -137,10 +144,12 @@ class Design:
 
     @property
     def n(self) -> int:
+        """Number of plant states."""
         return self.model.n
 
     @property
     def q(self) -> int:
+        """Number of tracked outputs (legs)."""
         return self.model.E.shape[0]
 
     def discrete_closed_loop(self) -> tuple[np.ndarray, np.ndarray]:
@@ -314,6 +323,7 @@ class TrackingController:
 
     def step(self, r_m: np.ndarray, x_hat: np.ndarray, rd_mps: np.ndarray | None = None,
              rdd_mps2: np.ndarray | None = None) -> np.ndarray:
+        """Saturated motor voltages (V) for this period from the shaped reference ``r_m`` (m), its rates and the state estimate."""
         u = self.u_raw
         if self.feedforward and rd_mps is not None and rdd_mps2 is not None:
             xr = self.x_ref

@@ -124,6 +124,7 @@ class Assignment:
 
     @property
     def cond_V(self) -> float:
+        """Condition number of the assigned eigenvector matrix (robustness of the placement)."""
         return float(np.linalg.cond(self.V_complex))
 
     def eigenvalue_conditions(self) -> np.ndarray:

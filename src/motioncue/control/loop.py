@@ -31,6 +31,23 @@ def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed
 
 
 class ControlLoop:
+    """The 1 kHz loop: shaper -> observer -> controller (-> simulated plant); ``u = step(target_lengths_m)``.
+
+    Parameters
+    ----------
+    d : Design
+        The controller design (gains, discrete model, config).
+    platform : Platform
+        Neutral lengths, limits and the shaper's voltage-aware limits.
+    use_observer, shaping : bool, optional
+        Override controller.yaml ``observer.enabled`` / ``reference_shaping.enabled``.
+    sensor_noise_m : float, optional
+        Override the simulated plant's sensor noise (1-sigma, m).
+    simulate_plant : bool
+        Step a simulated plant (False: measurements come from hardware or the plant stage).
+    compiled : bool
+        Use the compiled kernels (the numpy path is their specification).
+    """
     def __init__(self, d: Design, platform: Platform, *, use_observer: bool | None = None,
                  shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True,
                  compiled: bool = True):
@@ -102,6 +119,7 @@ class ControlLoop:
 
     @property
     def measured_lengths_m(self) -> np.ndarray:
+        """The latest measured leg lengths (m, joint to joint)."""
         return self.neutral + (self.plant.y if self.plant is not None else self._y_last)
 
     @property
@@ -186,6 +204,7 @@ class ControlLoop:
         return self.u
 
     def state_estimate(self, y_dev: np.ndarray) -> np.ndarray:
+        """The state estimate for measured deviations ``y_dev`` (m): the observer's, or the plant's true state without one."""
         if self.observer is not None:
             return self.observer.step(y_dev, self.u)
         return self.plant.x  # full-state feedback (the paper's simulation)

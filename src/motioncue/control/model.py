@@ -29,12 +29,14 @@ COORD_STATES = slice(1, None, 2)
 
 
 class Units(Strict):
+    """The units a model file declares (lengths in mm or m; inputs in V; time in s)."""
     length: Literal["mm", "m"]
     input: Literal["V"] = "V"
     time: Literal["s"] = "s"
 
 
 class ModelFile(Strict):
+    """A model file (config/platform_model.yaml format): A, B, C, D as printed, units, state order, outputs."""
     units: Units
     state_order: list[str] | None = None
     A: list[list[float]]
@@ -74,10 +76,12 @@ class LinearModel:
 
     @property
     def n(self) -> int:
+        """Number of states."""
         return self.A.shape[0]
 
     @property
     def m(self) -> int:
+        """Number of inputs (motor voltages)."""
         return self.B.shape[1]
 
     @property
@@ -132,6 +136,7 @@ def _matrix(name: str, rows: list[list[float]], shape: tuple[int | None, int | N
 
 
 def model_from_file_data(data: ModelFile, src: str) -> LinearModel:
+    """The SI :class:`LinearModel` of validated file data (``src`` names the file in errors)."""
     A = _matrix("A", data.A, (None, None), src)
     n = A.shape[0]
     if A.shape != (n, n):
@@ -156,6 +161,7 @@ def model_from_file_data(data: ModelFile, src: str) -> LinearModel:
 
 
 def default_model_path() -> Path:
+    """The shipped config/platform_model.yaml."""
     return config_dir() / "platform_model.yaml"
 
 

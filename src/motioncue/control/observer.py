@@ -68,12 +68,14 @@ class KalmanObserver:
         self._initialised = False
 
     def reset(self, x0: np.ndarray) -> None:
+        """Set the state estimate to ``x0`` (SI state)."""
         self.x[:] = x0
         self.kf.x = x0.reshape(-1, 1).copy()
         self.kf.P = self.P_ss.copy()
         self._initialised = True
 
     def step(self, y_m: np.ndarray, u_prev_v: np.ndarray) -> np.ndarray:
+        """Predict with ``u_prev_v`` (V), correct with the measured deviations ``y_m`` (m); returns the estimate."""
         if self.mode == "filterpy":
             self.kf.predict(u=u_prev_v.reshape(-1, 1))
             self.kf.update(y_m.reshape(-1, 1))

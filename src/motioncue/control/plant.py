@@ -13,6 +13,21 @@ from motioncue.control.model import COORD_STATES, RATE_STATES
 
 
 class SimulatedPlant:
+    """The linear model stepped exactly (ZOH) at the control rate, standing in for hardware.
+
+    Parameters
+    ----------
+    Phi, Gam : arrays
+        The discrete model (x+ = Phi x + Gam u, u in V).
+    H, E : arrays
+        Measured and tracked output matrices (leg-length deviations, m).
+    neutral_lengths_m : (6,) array
+        Leg lengths at the operating point (m, joint to joint).
+    sensor_noise_m : float
+        1-sigma Gaussian noise on the measured lengths (m).
+    seed : int
+        Seed of the noise generator (reset restarts it).
+    """
     def __init__(self, Phi: np.ndarray, Gam: np.ndarray, H: np.ndarray, E: np.ndarray, neutral_lengths_m: np.ndarray,
                  sensor_noise_m: float = 0.0, seed: int = 0):
         self.Phi, self.Gam, self.H, self.E = Phi, Gam, H, E
@@ -25,6 +40,7 @@ class SimulatedPlant:
         self.y = np.zeros(H.shape[0])
 
     def reset(self, x0: np.ndarray | None = None) -> None:
+        """Set the state (SI; default: at neutral, at rest) and restart the noise generator."""
         self.x[:] = 0.0 if x0 is None else x0
         self.rng = np.random.default_rng(self.seed)
 
@@ -36,12 +52,14 @@ class SimulatedPlant:
         return x
 
     def measure(self) -> np.ndarray:
+        """Measured leg-length deviations (m), with sensor noise."""
         np.dot(self.H, self.x, out=self.y)
         if self.noise > 0:
             self.y += self.rng.normal(0.0, self.noise, self.y.shape)
         return self.y
 
     def step(self, u_v: np.ndarray) -> np.ndarray:
+        """Apply ``u_v`` (V) for one period; returns the new measured deviations (m)."""
         np.dot(self.Phi, self.x, out=self._xn)
         self._xn += self.Gam @ u_v
         self.x, self._xn = self._xn, self.x
@@ -49,8 +67,10 @@ class SimulatedPlant:
 
     @property
     def leg_lengths_m(self) -> np.ndarray:
+        """True leg lengths (m, joint to joint)."""
         return self.neutral + self.E @ self.x
 
     @property
     def leg_rates_mps(self) -> np.ndarray:
+        """True leg speeds (m/s)."""
         return self.E[:, COORD_STATES] @ self.x[RATE_STATES]

@@ -28,6 +28,29 @@ import numpy as np
 
 
 class ReferenceShaper:
+    """Shapes leg targets into references the platform can follow (docs/controller.md).
+
+    Parameters
+    ----------
+    max_speed_mps, max_accel_mps2 : float
+        Per-leg speed (m/s) and acceleration (m/s^2) caps.
+    dt_s : float
+        Control period (s).
+    initial_m : (6,) array
+        Initial reference (m, in the shaper's coordinates).
+    accel_voltage_map : (6, 6) array, optional
+        Motor voltages per leg acceleration (V per m/s^2): accelerations are limited by voltage.
+    accel_voltage_v : float
+        The voltage budget for accelerating the legs (V).
+    guaranteed_accel_mps2 : float, optional
+        An acceleration box that always fits the budget (the braking the stroke guard relies on).
+    bounds_m : (float, float), optional
+        Stroke bounds of the reference (m, shaper coordinates): it brakes to stay inside.
+    hold_gain : (6, 6) array, optional
+        Static voltage per leg deviation (V/m): references never need more than ``hold_voltage_v``.
+    hold_voltage_v : float
+        The hold-voltage guard (V).
+    """
     def __init__(self, max_speed_mps: float, max_accel_mps2: float, dt_s: float, initial_m: np.ndarray,
                  accel_voltage_map: np.ndarray | None = None, accel_voltage_v: float = np.inf,
                  guaranteed_accel_mps2: float | None = None, bounds_m: tuple[float, float] | None = None,
@@ -57,6 +80,7 @@ class ReferenceShaper:
         self._e, self._v, self._tmp, self._ae, self._w, self._ds = (np.empty(n) for _ in range(6))
 
     def reset(self, initial_m: np.ndarray, speed_mps: np.ndarray | None = None) -> None:
+        """Restart at ``initial_m`` (m) with leg speeds ``speed_mps`` (m/s, default at rest)."""
         self.r[:] = initial_m
         self.rd[:] = 0.0 if speed_mps is None else speed_mps
         self.rdd[:] = 0.0

@@ -68,6 +68,7 @@ def _import_jsbsim():
 
 @dataclass(frozen=True)
 class Scenario:
+    """A runnable scenario: name, JSBSim script, description, and where it comes from (motioncue or jsbsim)."""
     name: str
     script: Path
     description: str
@@ -87,14 +88,17 @@ def _describe(path: Path) -> str:
 
 
 def project_scripts_dir() -> Path:
+    """The shipped aircraft/scripts folder."""
     return project_dir() / "aircraft" / "scripts"
 
 
 def jsbsim_root() -> Path:
+    """JSBSim's own data folder (aircraft, engines, scripts)."""
     return Path(_import_jsbsim().get_default_root_dir())
 
 
 def list_scenarios(include_jsbsim: bool = True) -> list[Scenario]:
+    """The shipped scenarios, and JSBSim's scripts too when ``include_jsbsim``."""
     out = [Scenario(p.stem, p, _describe(p), "motioncue") for p in sorted(project_scripts_dir().glob("*.xml"))]
     if include_jsbsim:
         names = {s.name for s in out}
@@ -162,6 +166,7 @@ class AircraftState:
         self.vc_mps = 0.0
 
     def copy(self) -> "AircraftState":
+        """An independent copy (arrays copied)."""
         s = AircraftState()
         s.t_s, s.on_ground, s.h_agl_m, s.vc_mps = self.t_s, self.on_ground, self.h_agl_m, self.vc_mps
         for k in ("f_pilot_body_mps2", "omega_body_rad_s", "omega_dot_body_rad_s2", "euler_rad"):
@@ -183,6 +188,7 @@ class FlightDynamics:
         self.end_time_s = float("inf")
 
     def close(self) -> None:
+        """Release JSBSim and delete the temporary aircraft overlay folder."""
         self.fdm = None
         if self._tmp_aircraft:
             shutil.rmtree(self._tmp_aircraft, ignore_errors=True)
@@ -201,6 +207,7 @@ class FlightDynamics:
         return pm.get_node(prop)
 
     def reset(self) -> None:
+        """(Re)load the scenario's script in a fresh, silenced JSBSim and run its initial settle."""
         jsbsim = _import_jsbsim()
         self.close()
         root = str(jsbsim_root())

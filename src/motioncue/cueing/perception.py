@@ -29,6 +29,7 @@ W_AXES = ("roll", "pitch", "yaw")
 
 
 class Otolith(Strict):
+    """perception.yaml ``otolith``: the otolith model's gain and time constants (s)."""
     K: float = Field(gt=0)
     tau_a_s: float = Field(gt=0)
     tau_L_s: float = Field(gt=0)
@@ -36,30 +37,35 @@ class Otolith(Strict):
 
 
 class CanalL(Strict):
+    """Long canal time constants per rotation axis (s)."""
     roll: float = Field(gt=0)
     pitch: float = Field(gt=0)
     yaw: float = Field(gt=0)
 
 
 class Canal(Strict):
+    """perception.yaml ``canal``: the semicircular canals' adaptation and long time constants (s)."""
     tau_a_s: float = Field(gt=0)
     tau_S_s: float = Field(gt=0)
     tau_L_s: CanalL
 
 
 class FThr(Strict):
+    """Specific-force perception thresholds per axis (m/s^2)."""
     x: float = Field(gt=0)
     y: float = Field(gt=0)
     z: float = Field(gt=0)
 
 
 class WThr(Strict):
+    """Angular-rate perception thresholds per axis (rad/s)."""
     roll: float = Field(gt=0)
     pitch: float = Field(gt=0)
     yaw: float = Field(gt=0)
 
 
 class PerceptionConfig(Strict):
+    """config/perception.yaml: vestibular models and perception thresholds."""
     otolith: Otolith
     canal: Canal
     threshold_specific_force_mps2: FThr
@@ -68,14 +74,17 @@ class PerceptionConfig(Strict):
 
 
 def load_perception(path: str | Path | None = None) -> PerceptionConfig:
+    """Load and validate a perception YAML (default: the shipped config/perception.yaml)."""
     return load(PerceptionConfig, Path(path) if path else config_dir() / "perception.yaml", prefix="perception")
 
 
 def otolith_tf(c: Otolith):
+    """The otolith model's transfer function (num, den) in s, specific force -> perceived."""
     return [c.K * c.tau_a_s, c.K], np.polymul([c.tau_L_s, 1.0], [c.tau_S_s, 1.0])
 
 
 def canal_tf(c: Canal, axis: str):
+    """The canal model's transfer function (num, den) for ``axis`` (roll, pitch, yaw), rate -> perceived."""
     tl = getattr(c.tau_L_s, axis)
     return [c.tau_a_s * tl, 0.0, 0.0], np.polymul(np.polymul([c.tau_a_s, 1.0], [tl, 1.0]), [c.tau_S_s, 1.0])
 
@@ -117,6 +126,7 @@ def simulator_motion(poses_abs: np.ndarray, dt: float, head_m: np.ndarray, g: fl
 
 
 def axis_metrics(ac: np.ndarray, sim: np.ndarray, thr: float) -> dict:
+    """Cue-quality figures of one channel: perceived aircraft ``ac`` vs simulator ``sim`` with threshold ``thr``."""
     err = sim - ac
     sa, ss = np.std(ac), np.std(sim)
     corr = float(np.corrcoef(ac, sim)[0, 1]) if sa > 1e-12 and ss > 1e-12 else float("nan")

@@ -37,6 +37,7 @@ LOG_COLUMNS = (
 
 @dataclass
 class FlightResult:
+    """Everything one flight logged: FDM-rate poses, legs, voltages and aircraft motion, and the 1 kHz logs."""
     scenario: Scenario
     dt_fdm: float
     T_ctrl: float
@@ -263,6 +264,7 @@ def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> di
 
 
 def stroke_usage(L: np.ndarray, pl: Platform) -> float:
+    """Largest fraction of the usable stroke the leg lengths ``L`` (m) reach, from mid-stroke."""
     lo, hi = pl.stroke_bounds(with_margin=True)
     Ln = pl.neutral_lengths_m
     up = (L - Ln) / (hi - Ln)
@@ -293,6 +295,7 @@ def workspace_utilisation(pose_cmd: np.ndarray, reach: np.ndarray) -> np.ndarray
 
 
 def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: PerceptionConfig, g: float) -> tuple[dict, dict]:
+    """summary.json's figures and the plotted series of a flight (perceived cues, violations, utilisation)."""
     from motioncue.stewart.frames import body_to_platform
 
     viol = count_limit_violations(res, pl, d.config.voltage_limit_v)
@@ -350,6 +353,7 @@ def _at_fdm(res: FlightResult) -> np.ndarray:
 
 
 def log_csv_text(res: FlightResult) -> str:
+    """log.csv of a flight (one row per FDM period; the columns of LOG_COLUMNS)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(LOG_COLUMNS)

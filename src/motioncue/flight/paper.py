@@ -28,6 +28,7 @@ D2R = np.pi / 180.0
 
 @dataclass(frozen=True)
 class Experiment:
+    """One of the seed paper's experiments: a target pose (absolute, m and rad) and its title."""
     name: str
     title: str
     pose_abs: tuple[float, float, float, float, float, float]   # x, y, z (m), roll, pitch, yaw (rad)

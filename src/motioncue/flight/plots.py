@@ -17,6 +17,7 @@ def _plt():
 
 
 def flight_plots(out: Path, res, series: dict, pl, summary: dict) -> list[str]:
+    """Write the flight's PNG plots into ``out``; returns their file names."""
     plt = _plt()
     t = res.t
     files = []

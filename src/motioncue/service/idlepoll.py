@@ -85,9 +85,11 @@ class IdlePoller:
 
     @property
     def running(self) -> bool:
+        """Is the poller process still running?"""
         return self.proc.poll() is None
 
     def close(self) -> None:
+        """Stop the poller process (terminate, then kill) and reap it."""
         if self.proc.poll() is None:
             self.proc.terminate()
             if not self._reap(2.0):

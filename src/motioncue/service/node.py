@@ -35,6 +35,7 @@ def _zenoh():
 
 
 def log(stage: str, msg: str) -> None:
+    """One log line of a stage on stderr: ``motioncue[stage] msg``."""
     print(f"motioncue[{stage}] {msg}", file=sys.stderr, flush=True)
 
 
@@ -138,12 +139,14 @@ class Node:
             threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
     def publisher(self, key: str, express: bool = True, realtime: bool = True):
+        """A publisher on ``key``: BLOCK congestion control, REAL_TIME priority unless ``realtime`` is False."""
         z = _zenoh()
         return self.session.declare_publisher(key, congestion_control=z.CongestionControl.BLOCK,
                                               priority=z.Priority.REAL_TIME if realtime else z.Priority.DATA,
                                               express=express)
 
     def subscribe(self, key: str, handler):
+        """A subscriber on ``key`` calling ``handler(sample)`` (or a channel handler)."""
         return self.session.declare_subscriber(key, handler)
 
     def on_each(self, key: str, expect: wire.MsgType, fn):
@@ -171,6 +174,7 @@ class Node:
         return self.session.declare_subscriber(key, cb)
 
     def wait_matching(self, pubs, timeout_s: float = 20.0) -> bool:
+        """Wait until every publisher in ``pubs`` has a matching subscriber (True), the stop flag or ``timeout_s``."""
         t0 = time.monotonic()
         while not self.stop.is_set() and time.monotonic() - t0 < timeout_s:
             if all(p.matching_status.matching for p in pubs):
@@ -192,10 +196,12 @@ class Node:
         self._token = self.session.liveliness().declare_token(self.keys.health(self.name))
 
     def next_seq(self) -> int:
+        """The next sequence number of this stage's publications (from 1)."""
         self._seq += 1
         return self._seq
 
     def decode(self, key: str, buf: bytes | None, expect: wire.MsgType):
+        """Decode a sample on ``key`` expected to be ``expect``: (header, message), or None (counted) when malformed."""
         if buf is None:
             return None
         try:
@@ -208,6 +214,7 @@ class Node:
             return None
 
     def run(self) -> int:
+        """Open the session, run :meth:`loop`, close everything; the process exit code."""
         self._install_signals()
         try:
             auth = {"user": self.args.user, "password": self.args.password} if self.args.user else {}
@@ -234,4 +241,5 @@ class Node:
         return rc
 
     def loop(self) -> int:  # pragma: no cover - overridden
+        """The stage's work until stopped; returns the exit code (overridden by every stage)."""
         raise NotImplementedError

@@ -23,6 +23,7 @@ from motioncue.service.transport import DEFAULT_ENDPOINT, Keys, Queue, open_sess
 
 @dataclass
 class Recording:
+    """What a zenoh flight recorded, per key, by sequence number."""
     aircraft: dict = field(default_factory=dict)    # seq -> (header, AircraftState)
     poses: dict = field(default_factory=dict)
     targets: dict = field(default_factory=dict)
@@ -58,6 +59,7 @@ class Recorder:
         return n
 
     def latest_t(self, name: str = "aircraft") -> float | None:
+        """Sim time of the newest sample recorded on ``name`` (None before the first)."""
         lst = self.raw[name]
         if not lst:
             return None
@@ -67,6 +69,7 @@ class Recorder:
             return None
 
     def pump(self) -> Recording:
+        """Decode everything received so far into the recording."""
         r = self.rec
         self.collect()
         for name in self.q:
@@ -88,12 +91,14 @@ class Recorder:
         return r
 
     def close(self) -> None:
+        """Undeclare the subscribers."""
         for s in self.subs:
             s.undeclare()
 
 
 def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl, wall: float,
                           lockstep: bool) -> FlightResult:
+    """The :class:`FlightResult` of a recording (FDM samples with their targets, commands and measurements)."""
     seqs = sorted(s for s in rec.aircraft if s in rec.targets and s in rec.poses)
     if not seqs:
         raise RuntimeError("no complete FDM sample was recorded (aircraft state + pose target + legs target)")
@@ -154,6 +159,7 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
 
 
 def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor | None = None) -> None:
+    """Wait until every stage in ``stages`` has declared its liveliness token; raises naming the missing ones."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout_s:
         have = set()
@@ -174,6 +180,7 @@ def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor |
 def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = DEFAULT_ENDPOINT, rig: str = "sim",
               log_dir=None, duration_s: float | None = None, config: str | None = None, platform: str | None = None,
               progress: bool = False, on_running=None) -> FlightResult:
+    """Fly a scenario with every stage a zenoh process (real time, or lockstep): the same result as in-process."""
     from motioncue.cueing.fdm import FlightDynamics
 
     probe = FlightDynamics(scenario)

@@ -33,6 +33,7 @@ except AttributeError:                   # not Linux
 
 
 class RealtimeCfg(Strict):
+    """controller.yaml ``realtime``: the 1 kHz loop's scheduling, CPU, idle poller, spin and GC settings."""
     scheduler: Literal["fifo", "other"] = "fifo"     # fifo: SCHED_FIFO when permitted
     priority: int = Field(50, ge=1, le=99)            # SCHED_FIFO priority (1-99)
     cpu: int | None = Field(None, ge=0)               # pin the loop's thread to this CPU
@@ -189,11 +190,13 @@ class PeriodicClock:
         self.k = 0
 
     def start(self) -> float:
+        """Start the clock now; returns the start time (s, perf_counter)."""
         self.t0 = self.clock()
         self.k = 0
         return self.t0
 
     def wait(self) -> float:
+        """Sleep and spin to the next period's deadline (skipping lost ones); returns the wake time (s)."""
         self.k += 1
         deadline = self.t0 + self.k * self.T
         now = self.clock()
@@ -213,4 +216,5 @@ class PeriodicClock:
 
     @property
     def lateness(self):
+        """Lateness of each period's wake-up so far (s)."""
         return self._late[: min(self.periods, len(self._late))]

@@ -20,6 +20,7 @@ COMMAND_KEY = "motioncue/*/legs/command"
 
 
 def read_users(credentials_file: str | Path) -> list[str]:
+    """The user names of a ``user:password`` credentials file; errors name the file and line."""
     p = Path(credentials_file)
     try:
         lines = p.read_text().splitlines()

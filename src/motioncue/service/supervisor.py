@@ -20,6 +20,19 @@ ORDER = ("plant", "controller", "kinematics", "washout", "fdm")
 
 
 class Supervisor:
+    """Starts and watches the router and the stage processes of a rig (fresh interpreters).
+
+    Parameters
+    ----------
+    endpoint : str
+        The router endpoint (loopback).
+    rig : str
+        Rig name in the keys.
+    log_dir : str or Path, optional
+        One log file per process there (default: the parent's stderr unless ``quiet``).
+    quiet : bool
+        Discard the processes' output.
+    """
     def __init__(self, endpoint: str = DEFAULT_ENDPOINT, rig: str = "sim", log_dir: str | Path | None = None,
                  quiet: bool = False):
         self.endpoint = endpoint
@@ -64,15 +77,18 @@ class Supervisor:
         raise RuntimeError(f"the zenoh router did not come up on {self.endpoint}")
 
     def start_stage(self, name: str, extra: list[str] | None = None) -> None:
+        """Start ``motioncue stage NAME`` connected to the router, with extra flags."""
         argv = ["stage", name, "--connect", self.endpoint, "--rig", self.rig, "--exit-with-parent", *(extra or [])]
         self.args[name] = argv
         self.reported.discard(name)
         self.procs[name] = self._popen(name, argv)
 
     def restart(self, name: str) -> None:
+        """Start a stage again with the flags it was started with."""
         self.start_stage(name, self.args[name][7:])
 
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to a stage's process (default SIGKILL)."""
         p = self.procs.get(name)
         if p is not None and p.poll() is None:
             os.kill(p.pid, sig)
@@ -88,6 +104,7 @@ class Supervisor:
         return dead
 
     def alive(self, name: str) -> bool:
+        """Is the named process running?"""
         p = self.procs.get(name)
         return p is not None and p.poll() is None
 
@@ -110,6 +127,7 @@ class Supervisor:
                 p.wait(timeout=5)
 
     def close(self) -> None:
+        """Stop every process (see stop) and close the log files."""
         self.stop()
         for p in self.procs.values():
             if p.poll() is None:

@@ -36,38 +36,47 @@ class Keys:
             raise ConfigError(f"rig name {self.rig!r} must be a non-empty key chunk without / * $ # ?")
 
     def key(self, suffix: str) -> str:
+        """The full key ``motioncue/{rig}/{suffix}``."""
         return f"motioncue/{self.rig}/{suffix}"
 
     @property
     def aircraft_state(self) -> str:
+        """``motioncue/{rig}/aircraft/state`` (fdm -> washout)."""
         return self.key("aircraft/state")
 
     @property
     def pose_target(self) -> str:
+        """``motioncue/{rig}/platform/pose_target`` (washout -> kinematics)."""
         return self.key("platform/pose_target")
 
     @property
     def legs_target(self) -> str:
+        """``motioncue/{rig}/legs/target`` (kinematics -> controller)."""
         return self.key("legs/target")
 
     @property
     def legs_command(self) -> str:
+        """``motioncue/{rig}/legs/command`` (controller -> plant or hardware)."""
         return self.key("legs/command")
 
     @property
     def legs_measured(self) -> str:
+        """``motioncue/{rig}/legs/measured`` (plant or hardware -> controller)."""
         return self.key("legs/measured")
 
     @property
     def estop(self) -> str:
+        """``motioncue/{rig}/estop``."""
         return self.key("estop")
 
     @property
     def config_washout(self) -> str:
+        """``motioncue/{rig}/config/washout`` (live retuning: a YAML document)."""
         return self.key("config/washout")
 
     @property
     def config_washout_status(self) -> str:
+        """``motioncue/{rig}/config/washout/status`` (the washout stage's answer, JSON)."""
         return self.key("config/washout/status")
 
     @property
@@ -76,6 +85,7 @@ class Keys:
         return self.key("sync/period_done")
 
     def health(self, stage: str = "*") -> str:
+        """``motioncue/{rig}/health/{stage}`` (liveliness tokens; ``*`` for all)."""
         return self.key(f"health/{stage}")
 
     def resolve(self, key: str) -> str:
@@ -162,6 +172,7 @@ def reachable(endpoint: str, timeout_s: float = 0.3) -> bool:
 
 
 def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago (tests and supervised runs)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -189,6 +200,7 @@ class Latest:
 
     @property
     def count(self) -> int:
+        """Samples received so far."""
         return self._count
 
 
@@ -205,11 +217,13 @@ class Ring:
 
     @staticmethod
     def handler():
+        """A zenoh RingChannel(1) handler: the subscriber keeps only the newest sample."""
         import zenoh
 
         return zenoh.handlers.RingChannel(1)
 
     def take(self) -> bytes | None:
+        """The newest sample's payload since the last take, or None."""
         s = self.sub.try_recv()
         return None if s is None else s.payload.to_bytes()
 
@@ -226,11 +240,13 @@ class Queue:
         self.sub = None
 
     def handler(self):
+        """A zenoh FIFO channel handler."""
         import zenoh
 
         return zenoh.handlers.FifoChannel(self.capacity)
 
     def drain(self) -> list[bytes]:
+        """Every payload received since the last drain, in order."""
         out = []
         while True:
             s = self.sub.try_recv()
@@ -252,12 +268,14 @@ class Fifo:
             pass
 
     def get(self, timeout_s: float) -> bytes | None:
+        """The next payload, waiting up to ``timeout_s`` (s); None on timeout."""
         try:
             return self.q.get(timeout=timeout_s)
         except queue.Empty:
             return None
 
     def drain(self) -> list[bytes]:
+        """Every payload received so far, in order, without waiting."""
         out = []
         while True:
             try:

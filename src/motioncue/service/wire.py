@@ -40,6 +40,7 @@ class WireError(MotioncueError):
 
 
 class MsgType(IntEnum):
+    """The wire's message types (header byte 3)."""
     AIRCRAFT_STATE = 1
     POSE_TARGET = 2
     LEGS_TARGET = 3
@@ -66,6 +67,7 @@ LIMIT_BITS = CLAMP_LIMITS    # bit i of LegsTarget.limits_mask (stewart.limits, 
 
 @dataclass
 class Header:
+    """A decoded header: type, sequence number, sim time (s), publisher wall time (s since the epoch)."""
     type: MsgType
     seq: int
     t_s: float
@@ -74,6 +76,7 @@ class Header:
 
 @dataclass
 class AircraftState:
+    """aircraft/state: specific force at the pilot (m/s^2, body), rates (rad/s) and accelerations, Euler angles, altitude, speed, on ground."""
     f_pilot_body_mps2: np.ndarray
     omega_body_rad_s: np.ndarray
     omega_dot_body_rad_s2: np.ndarray
@@ -85,11 +88,13 @@ class AircraftState:
 
 @dataclass
 class PoseTarget:
+    """platform/pose_target: the washout's pose offset (m, rad; platform frame, from neutral), before clamping."""
     pose_offset: np.ndarray     # platform frame, offset from neutral (m, rad), before clamping
 
 
 @dataclass
 class LegsTarget:
+    """legs/target: the clamped pose, its leg lengths (m, joint to joint), the source FDM sequence and the limits that acted."""
     lengths_m: np.ndarray       # clamped leg-length targets
     pose_offset: np.ndarray     # the clamped pose (offset from neutral) whose IK gives lengths_m
     source_seq: int             # seq of the pose target it came from
@@ -98,11 +103,13 @@ class LegsTarget:
 
     @property
     def limits(self) -> list[str]:
+        """Names of the limits that acted (stewart.limits.CLAMP_LIMITS)."""
         return mask_to_limits(self.limits_mask)
 
 
 @dataclass
 class LegsCommand:
+    """legs/command: leg-length setpoints (m), motor voltages (V), target sequence, mode and flags."""
     lengths_m: np.ndarray       # six leg-length setpoints (the shaped references)
     voltages_v: np.ndarray      # six motor voltages
     target_seq: int             # seq of the legs target in use
@@ -112,12 +119,14 @@ class LegsCommand:
 
 @dataclass
 class LegsMeasured:
+    """legs/measured: measured leg lengths (m, joint to joint) and the command they answer."""
     lengths_m: np.ndarray
     command_seq: int            # seq of the last command applied (0: none yet)
 
 
 @dataclass
 class Estop:
+    """estop: engage (True) or release (False)."""
     engage: bool
     reason: int = 0
 

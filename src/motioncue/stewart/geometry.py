@@ -21,6 +21,7 @@ from motioncue.stewart.kinematics import Joints, R_platform2base, joints
 
 
 class GeometryConfig(Strict):
+    """config/platform.yaml: joint geometry, neutral pose, stroke, joint cones, clearance, speed and voltage budgets."""
     base_radius_m: float = Field(gt=0)
     platform_radius_m: float = Field(gt=0)
     lambda_f_deg: float = Field(ge=0, lt=30)
@@ -79,6 +80,7 @@ _PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
 
 @dataclass
 class Platform:
+    """The platform's geometry and limits, built by :func:`build_platform`; ``check`` is the numpy oracle of every static limit."""
     cfg: GeometryConfig
     joints: Joints
     neutral_abs: np.ndarray
@@ -99,10 +101,12 @@ class Platform:
 
     # ---- limits with margins (the clamp's targets) and without (violations) ----
     def stroke_bounds(self, with_margin: bool = True) -> tuple[float, float]:
+        """(shortest, longest) allowed leg length (m), with or without the stroke margin."""
         m = self.cfg.stroke_margin_m if with_margin else 0.0
         return self.cfg.leg_min_length_m + m, self.cfg.leg_max_length_m - m
 
     def usable_stroke_m(self) -> float:
+        """Usable stroke (m): longest minus shortest allowed length, margins included."""
         lo, hi = self.stroke_bounds(True)
         return hi - lo
 
@@ -186,6 +190,7 @@ class Platform:
         return out
 
     def geometry_json(self) -> dict:
+        """The geometry and limits as a JSON-able dict (reports)."""
         c = self.cfg
         return {
             "base_radius_m": c.base_radius_m,
@@ -235,6 +240,7 @@ class LegCapability:
 
 
 def default_platform_path() -> Path:
+    """The shipped config/platform.yaml."""
     return config_dir() / "platform.yaml"
 
 

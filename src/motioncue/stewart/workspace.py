@@ -27,6 +27,7 @@ _GRID = np.linspace(0.0, 1.0, 17)
 
 @dataclass
 class ClampResult:
+    """One clamp step's result: the clamped pose offset, its leg lengths, the limits that acted, the static scale."""
     pose_offset: np.ndarray      # clamped pose, offset from neutral (6,)
     lengths_m: np.ndarray        # leg targets (6,)
     limits: tuple[str, ...]      # which limits acted (empty: request passed unchanged)
@@ -56,6 +57,7 @@ class WorkspaceClamp:
         self._names: dict[int, tuple[str, ...]] = {}
 
     def reset(self, pose_offset: np.ndarray | None = None) -> None:
+        """Restart from ``pose_offset`` (default neutral) as the previous output."""
         self.prev = np.zeros(6) if pose_offset is None else np.array(pose_offset, float)
         self.prev_L = self.pl.joints.lengths((self.pl.neutral_abs + self.prev)[None])[0]
 
@@ -142,12 +144,14 @@ class WorkspaceClamp:
             self.counts[name] += int(np.count_nonzero(bits >> i & 1))
 
     def limit_names(self, bits: int) -> tuple[str, ...]:
+        """Names of the limits in a clamp word (stewart.limits.CLAMP_LIMITS), cached."""
         names = self._names.get(bits)
         if names is None:
                 names = self._names[bits] = tuple(n for i, n in enumerate(CLAMP_LIMITS) if bits >> i & 1)
         return names
 
     def step(self, request: np.ndarray) -> ClampResult:
+        """Clamp a requested pose offset (m, rad; platform frame) into every limit; see the module docstring."""
         if self.compiled:
             return self._step_compiled(request)
         pl = self.pl

@@ -20,17 +20,25 @@ from motioncue.cueing.washout.classical import ClassicalConfig, ClassicalWashout
 
 
 class Washout(Protocol):
+    """What every washout algorithm provides: ``step(f, omega) -> pose offset`` at ``dt_s``, and ``reset``."""
+
     dt_s: float
 
-    def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray: ...
+    def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray:
+        """Pose target (m, rad; platform frame, offset from neutral) for the pilot's specific force (m/s^2, body)
+        and angular rates (rad/s, body)."""
+        ...
 
-    def reset(self) -> None: ...
+    def reset(self) -> None:
+        """Back to rest (filters zeroed, platform at neutral)."""
+        ...
 
 
 ALGORITHMS = {"classical": (ClassicalConfig, ClassicalWashout)}
 
 
 def default_washout_path() -> Path:
+    """The shipped default washout (config/washout/classical.yaml)."""
     return config_dir() / "washout" / "classical.yaml"
 
 
@@ -49,6 +57,7 @@ def load_washout_config(path: str | Path | None = None, data: dict | None = None
 
 
 def make_washout(cfg, dt_s: float):
+    """The washout object of a validated config, stepping at ``dt_s`` (s)."""
     _, cls = ALGORITHMS[cfg.algorithm]
     return cls(cfg, dt_s)
 
@@ -74,11 +83,13 @@ class RetunableWashout:
         self.retunes = 0
 
     def reset(self) -> None:
+        """Reset the active washout and drop any blend in progress."""
         self.active.reset()
         self.old = None
         self.pose[:] = 0.0
 
     def retune(self, cfg) -> None:
+        """Switch to the washout of ``cfg``, blending from the old one's output over ``blend_time_s``."""
         new = make_washout(cfg, self.dt_s)
         # a blend in progress continues from the current output as "old"
         self.old = self.active if self.old is None else _Frozen(self.pose.copy(), self.old, self.active, self._k / self._n)
@@ -88,6 +99,7 @@ class RetunableWashout:
         self.retunes += 1
 
     def step(self, f_pilot_body_mps2, omega_body_rad_s):
+        """The (blended) pose target for this FDM period (see :meth:`Washout.step`)."""
         new = self.active.step(f_pilot_body_mps2, omega_body_rad_s)
         if self.old is None:
             self.pose[:] = new

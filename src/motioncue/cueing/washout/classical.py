@@ -29,6 +29,9 @@ from motioncue.stewart.kinematics import R_platform2base
 
 
 class TransAxis(Strict):
+    """One translational channel (surge, sway, heave): gain, specific-force limit (m/s^2), 2nd-order high-pass
+    (natural frequency rad/s, damping) and the extra 1st-order break (rad/s)."""
+
     gain: float = Field(ge=0, le=2)
     limit_mps2: float = Field(gt=0)
     hp_omega_rad_s: float = Field(gt=0)
@@ -37,6 +40,8 @@ class TransAxis(Strict):
 
 
 class RotAxis(Strict):
+    """One rotational channel (roll, pitch, yaw): gain, rate limit (deg/s), 2nd-order high-pass and 1st-order break."""
+
     gain: float = Field(ge=0, le=2)
     limit_deg_s: float = Field(gt=0)
     hp_omega_rad_s: float = Field(gt=0)
@@ -45,6 +50,8 @@ class RotAxis(Strict):
 
 
 class Tilt(Strict):
+    """Tilt coordination: low-pass of surge/sway specific force into pitch/roll, with rate (deg/s) and angle (deg) limits."""
+
     enabled: bool = True
     lp_omega_rad_s: float = Field(gt=0)
     lp_zeta: float = Field(gt=0)
@@ -53,6 +60,8 @@ class Tilt(Strict):
 
 
 class ClassicalConfig(Strict):
+    """A classical-washout YAML (config/washout/classical.yaml): gravity, one section per axis, tilt coordination."""
+
     algorithm: Literal["classical"] = "classical"
     g_mps2: float = Field(9.80665, gt=9.0, lt=10.5)
     surge: TransAxis
@@ -90,9 +99,11 @@ class LinearBank:
         self.y = np.zeros(m)
 
     def reset(self) -> None:
+        """Zero the filter states."""
         self.x[:] = 0.0
 
     def output(self, u: np.ndarray) -> np.ndarray:
+        """y = C x + D u for this period, then advance x (one ZOH step)."""
         np.dot(self.C, self.x, out=self.y)
         self.y += self.D @ u
         return self.y
@@ -172,6 +183,7 @@ class ClassicalWashout:
         return (self._last_f, self._last_w, self.pose, self.tilt), self._kargs
 
     def reset(self) -> None:
+        """Zero every filter and the tilt; the platform returns to neutral."""
         self.trans.reset()
         self.tilt_lp.reset()
         self.rot.reset()

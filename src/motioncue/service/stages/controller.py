@@ -31,6 +31,7 @@ class ControllerNode(Node):
     Options = ControllerOptions
 
     def loop(self) -> int:
+        """Design, compile, then run the loop in real time or lockstep until stopped (parks first)."""
         from motioncue.control.loop import ControlLoop
 
         d, pl = self.design_and_platform()

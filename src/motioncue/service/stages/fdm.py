@@ -40,6 +40,7 @@ class FdmNode(Node):
     Options = FdmOptions
 
     def loop(self) -> int:
+        """Run the scenario, publishing aircraft/state paced on the wall clock (or in lockstep)."""
         from motioncue.cueing.fdm import FlightDynamics
 
         x = self.opts

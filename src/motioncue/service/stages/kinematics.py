@@ -22,6 +22,7 @@ class KinematicsNode(Node):
     Options = KinematicsOptions
 
     def loop(self) -> int:
+        """Clamp every pose target and publish its legs target until stopped."""
         from motioncue.stewart.workspace import WorkspaceClamp
 
         d, pl = self.design_and_platform()

@@ -34,6 +34,7 @@ class PlantNode(Node):
     Options = PlantOptions
 
     def loop(self) -> int:
+        """Apply every leg command for one period and publish the measurement until stopped."""
         from motioncue.control.plant import SimulatedPlant
 
         x = self.opts

@@ -37,6 +37,7 @@ class WashoutNode(Node):
     Options = WashoutOptions
 
     def loop(self) -> int:
+        """Turn every aircraft state into a pose target; retune on config/washout or a changed YAML file."""
         from motioncue.config import load_yaml
         from motioncue.cueing.washout import RetunableWashout, load_washout_config
 
