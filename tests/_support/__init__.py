@@ -1,0 +1,1 @@
+"""Test helpers: independent oracles and process/port plumbing (not part of the package)."""
