@@ -2,8 +2,8 @@
 
 Nothing here calls motioncue's kinematics, geometry or kernels: joints from eqs. (1)-(4),
 the rotation as the explicit product Rz(yaw) Ry(pitch) Rx(roll), joint cones as angles
-(arccos), leg-leg clearance by a golden-section search of the (convex) point-to-segment
-distance, and the hold voltage from the linear model's static equations solved as one
+(arccos), leg-leg clearance as the smallest of five exact candidates (common perpendicular, four
+endpoint-to-segment distances), and the hold voltage from the linear model's static equations solved as one
 linear system. The safety tests judge the clamp and the chain by these numbers.
 """
 
@@ -60,26 +60,27 @@ def _point_seg_dist(p, a, b):
     return np.linalg.norm(p - (a + t[..., None] * d), axis=-1)
 
 
-def segment_distance(p0, p1, q0, q1, iters: int = 64):
-    """Minimum distance between segments [p0, p1] and [q0, q1] by golden-section search over the first
-    segment's parameter (the distance from a moving point to a convex set is convex in it)."""
-    lo = np.zeros(p0.shape[:-1])
-    hi = np.ones(p0.shape[:-1])
-    g = (math.sqrt(5) - 1) / 2
-    f = lambda s: _point_seg_dist(p0 + s[..., None] * (p1 - p0), q0, q1)  # noqa: E731
-    x1 = hi - g * (hi - lo)
-    x2 = lo + g * (hi - lo)
-    f1, f2 = f(x1), f(x2)
-    for _ in range(iters):
-        left = f1 < f2
-        hi = np.where(left, x2, hi)
-        lo = np.where(left, lo, x1)
-        x2n = np.where(left, x1, lo + g * (hi - lo))
-        x1n = np.where(left, hi - g * (hi - lo), x2)
-        x1, x2 = x1n, x2n
-        f1, f2 = f(x1), f(x2)
-    ends = np.stack([f(np.zeros_like(lo)), f(np.ones_like(lo)), f1, f2], axis=0)
-    return ends.min(axis=0)
+def segment_distance(p0, p1, q0, q1):
+    """Minimum distance between segments [p0, p1] and [q0, q1] (all (..., 3)).
+
+    The squared distance is a convex quadratic on the parameter square [0, 1]^2: its minimum is
+    the lines' common perpendicular if that lies inside both segments, else on the square's
+    boundary, i.e. one of the four endpoint-to-segment distances. Taking the smallest of those
+    five candidates is exact, and shares nothing with the clipping logic under test.
+    """
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, b, e = np.sum(d1 * d1, -1), np.sum(d1 * d2, -1), np.sum(d2 * d2, -1)
+    c, f = np.sum(d1 * r, -1), np.sum(d2 * r, -1)
+    den = a * e - b * b
+    ok = den > 1e-12 * a * e
+    dd = np.where(ok, den, 1.0)
+    s = (b * f - c * e) / dd
+    t = (a * f - b * c) / dd
+    inside = ok & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
+    perp = np.linalg.norm((p0 + s[..., None] * d1) - (q0 + t[..., None] * d2), axis=-1)
+    cands = [np.where(inside, perp, np.inf), _point_seg_dist(p0, q0, q1), _point_seg_dist(p1, q0, q1),
+             _point_seg_dist(q0, p0, p1), _point_seg_dist(q1, p0, p1)]
+    return np.min(np.stack(cands), axis=0)
 
 
 @dataclass

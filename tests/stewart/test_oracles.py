@@ -5,7 +5,7 @@ from the YAML values, the paper's equations and the linear model only), the nump
 :meth:`Platform.check` (the specification) and the compiled ``check_poses`` kernel the clamp
 searches with. Inputs: random poses near and far from neutral, poses within 1e-7 of each
 limit's boundary on either side (found by bisection on the oracle), non-finite values, and
-random segment pairs including parallel and collinear ones.
+random segment pairs including parallel, collinear and touching ones.
 """
 
 import math
@@ -146,6 +146,13 @@ def test_segment_distance_numpy_and_kernel_equal_the_oracle():
     rng = np.random.default_rng(3)
     p0, p1, q0, q1 = _random_segments(rng, 3000)
     ref = segment_distance(p0, p1, q0, q1)
+    # the oracle against brute force: a 400 x 400 grid of parameter pairs bounds it from above, closely
+    i = np.linspace(0, 1, 401)
+    for n in range(0, 3000, 97):
+        P = p0[n] + i[:, None] * (p1[n] - p0[n])
+        Q = q0[n] + i[:, None] * (q1[n] - q0[n])
+        brute = np.sqrt(np.min(np.sum((P[:, None] - Q[None]) ** 2, -1)))
+        assert ref[n] <= brute + 1e-12 and brute - ref[n] < 0.02 * max(1.0, np.linalg.norm(p1[n] - p0[n]) + np.linalg.norm(q1[n] - q0[n]))
     got = _segment_distances(p0, p1, q0, q1)
     ker = np.array([K._seg_dist(a, b, c, d) for a, b, c, d in zip(p0, p1, q0, q1)])
     assert np.max(np.abs(got - ref)) < 1e-9
