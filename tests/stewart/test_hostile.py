@@ -1,4 +1,9 @@
-"""Hostile aircraft motion through the whole in-process chain never drives a leg outside a limit."""
+"""Hostile aircraft motion through the whole in-process chain never drives a leg outside a limit.
+
+Judged by the independent oracle (tests/_support/oracle.py), not by the clamp's kernel: every clamped
+pose inside every static limit (hold voltage included), and the legs' commanded references and
+true lengths inside the stroke, speed and acceleration limits, the voltages inside 12 V.
+"""
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -18,7 +23,7 @@ segment = st.tuples(st.lists(value, min_size=6, max_size=6), st.integers(1, 60))
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(segment, min_size=1, max_size=6))
-def test_arbitrary_aircraft_motion_keeps_every_leg_inside_its_limits(dsg, platform, segments):
+def test_arbitrary_aircraft_motion_keeps_every_leg_inside_its_limits(dsg, platform, oracle, segments):
     wo = make_washout(load_washout_config(), FDM_DT)
     clamp = WorkspaceClamp(platform, FDM_DT)
     clamp.reset()
@@ -34,7 +39,8 @@ def test_arbitrary_aircraft_motion_keeps_every_leg_inside_its_limits(dsg, platfo
         for _ in range(n):
             pose = wo.step(f, w)
             res = clamp.step(pose)
-            assert platform.feasible((platform.neutral_abs + res.pose_offset)[None], with_margin=False)[0]
+            s = oracle.slacks(platform.neutral_abs + res.pose_offset, with_margin=True)
+            assert all(v[0] >= -1e-12 for v in s.values()), s
             for _ in range(8):
                 u = loop.step(res.lengths_m)
                 r = loop.r + loop.neutral
