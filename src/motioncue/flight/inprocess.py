@@ -241,7 +241,23 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
 
 
 def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> dict:
-    """Every commanded quantity checked against the platform's TRUE limits (no margins)."""
+    """Every commanded quantity checked against the platform's TRUE limits (no margins).
+
+    Counts, per kind, the control periods (r_ctrl, u_ctrl) or FDM samples (clamped poses, leg
+    targets) outside a limit: stroke (commanded and measured), leg speed and acceleration of the
+    shaped references, voltage, non-finite values, and every static limit the clamp enforces on
+    its output pose (stroke, joint angle, leg clearance, hold voltage) plus its leg-speed limit on
+    the leg targets, judged by the numpy reference :meth:`Platform.check`.
+
+    Parameters
+    ----------
+    res : FlightResult
+        The run (in-process or recorded over zenoh).
+    pl : Platform
+        Geometry and limits.
+    vmax_v : float
+        Motor voltage limit (V).
+    """
     lo, hi = pl.stroke_bounds(with_margin=False)
     T = res.T_ctrl
     r = res.r_ctrl
@@ -256,9 +272,20 @@ def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> di
         "voltage": int(np.sum(np.any(np.abs(res.u_ctrl) > vmax_v, axis=1))),
         "nonfinite": int(np.sum(~np.isfinite(r).all(axis=1)) + np.sum(~np.isfinite(res.u_ctrl).all(axis=1))),
     }
-    static = pl.check(pl.neutral_abs + res.pose_cmd, with_margin=False)
-    for key in ("joint_angle", "leg_clearance", "stroke"):
+    # every limit the clamp enforces, from the numpy reference (Platform.check), not the clamp's kernel
+    P = pl.neutral_abs + res.pose_cmd
+    static = pl.check(P, with_margin=False)
+    for key in ("joint_angle", "leg_clearance", "stroke", "hold_voltage"):
         out[f"pose_{key}"] = int(np.sum(static[key]))
+    out["pose_nonfinite"] = int(np.sum(static["nonfinite"]))
+    # the clamp's leg-speed limit on the leg targets (IK of the clamped poses) between FDM samples
+    if len(P) > 1:
+        L = pl.joints.lengths_reference(np.where(np.isfinite(P), P, pl.neutral_abs))
+        dt = np.diff(np.asarray(res.t, float))
+        v = np.abs(np.diff(L, axis=0)) / np.where(dt > 0, dt, np.inf)[:, None]
+        out["target_leg_speed"] = int(np.sum(np.any(v > pl.leg_max_speed_mps * (1 + tol), axis=1)))
+    else:
+        out["target_leg_speed"] = 0
     out["total"] = int(sum(out.values()))
     return out
 
