@@ -14,8 +14,12 @@ Eigenvector selection strategies
     Each mode is attached to one tracked output k and its eigenvector is the
     member of the allowable subspace whose tracked-output part is e_k (specified
     entries, after Andry, Shapiro & Chung, IEEE TAES 19(5), 1983). With as many
-    tracked outputs as inputs the solution is unique and the closed loop is
-    exactly decoupled: a step on r_k moves output k only.
+    tracked outputs as inputs the solution is unique. The step responses are
+    exactly decoupled (a step on r_k moves output k only) when the plant has no
+    finite transmission zeros and each output gets its relative degree + 1
+    modes, as on the platform (relative degree 2, three poles per leg); a
+    plant's zeros that are not among the requested eigenvalues keep some
+    coupling, whatever the eigenvectors (tests/control/test_eigenstructure_strategies.py).
 ``desired``
     User-given desired eigenvectors, projected onto the allowable subspace in
     the least-squares sense (Andry et al.).
@@ -24,7 +28,7 @@ Eigenvector selection strategies
     eigenvectors, each one turned, inside its allowable subspace, towards the
     direction orthogonal to the others (Kautsky, Nichols & Van Dooren 1985,
     method 0). It lowers cond(V), i.e. the eigenvalues' sensitivity, at the
-    cost of decoupling.
+    cost of decoupling, and never returns a worse cond(V) than its start.
 
 Complex-conjugate pairs are handled in real arithmetic: the pair contributes
 the columns [Re v, Im v] to V and [Re g, Im g] to Q, so K is real.
@@ -276,6 +280,7 @@ def assign(Abar: np.ndarray, Bbar: np.ndarray, eigenvalues: Sequence[complex], *
     sweeps = 0
     if strategy == "robust":
         best = np.linalg.cond(Vc)
+        best_V, best_G = Vc.copy(), Gc.copy()      # a sweep that worsens cond(V) is undone
         for sweeps in range(1, max_sweeps + 1):
             for i in range(N):
                 if i in partner and partner[i] < i:
@@ -293,9 +298,12 @@ def assign(Abar: np.ndarray, Bbar: np.ndarray, eigenvalues: Sequence[complex], *
                 if i in partner:
                     Vc[:, partner[i]], Gc[:, partner[i]] = Vc[:, i].conj(), Gc[:, i].conj()
             c_now = np.linalg.cond(Vc)
+            if c_now < best:
+                best_V, best_G = Vc.copy(), Gc.copy()
             if c_now > best * (1 - 1e-6):
                 break
             best = c_now
+        Vc, Gc = best_V, best_G
         resid = float("nan")
 
     # Real arithmetic: pairs -> [Re, Im] columns.

@@ -1,0 +1,262 @@
+"""Eigenvalue placement, eigenvectors and the three eigenvector strategies on systems where the
+choice of eigenvectors matters: distinct eigenvalues, partly repeated ones and complex pairs
+(on the shipped design every pole repeats rank(B) times, so K does not depend on the strategy).
+
+Two families of systems:
+
+* ``second_order``: the platform's structure with random numbers, x = [q, v], q' = v,
+  v' = M q + D v + B6 u, tracked outputs P q. No finite transmission zeros and relative degree 2
+  per output, so three modes per output (2 + the integrator) can be exactly decoupled.
+* ``generic``: random A, B, E. Their transmission zeros (here one in the right half-plane) are
+  not among the requested eigenvalues, so no gain decouples the step responses; ``decoupled``
+  still gives every eigenvector the tracked-output part e_k.
+
+Judged independently: closed-loop eigenpairs by numpy, allowable subspaces by scipy's
+null_space, the coupling from step responses of the continuous loop (matrix exponential).
+"""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from motioncue.control import eigenstructure as es
+from motioncue.errors import DesignError
+
+
+def _second_order(seed, q):
+    r = np.random.default_rng(seed)
+    Z, I = np.zeros((q, q)), np.eye(q)
+    A = np.block([[Z, I], [r.normal(size=(q, q)), r.normal(size=(q, q))]])
+    B = np.vstack([Z, r.normal(size=(q, q))])
+    E = np.hstack([r.normal(size=(q, q)), Z])
+    es.check_tracking_design(A, B, E)
+    return A, B, E
+
+
+def _system(seed, n, m, q):
+    rng = np.random.default_rng(seed)
+    while True:
+        A, B, E = rng.normal(size=(n, n)), rng.normal(size=(n, m)), rng.normal(size=(q, n))
+        try:
+            es.check_tracking_design(A, B, E)
+            return A, B, E
+        except DesignError:
+            continue
+
+
+def _sorted(v):
+    v = np.asarray(v, complex)
+    return v[np.lexsort((np.round(v.imag, 9), np.round(v.real, 9)))]
+
+
+def step_coupling(Abar, Bbar, K, E_track, t_end=30.0, n=600):
+    """(off-target share, steady-state gain matrix) of unit reference steps on the continuous loop."""
+    N = Abar.shape[0]
+    q = E_track.shape[0]
+    Acl = Abar + Bbar @ K
+    Bref = np.vstack([np.zeros((N - q, q)), np.eye(q)])
+    dt = t_end / n
+    Md = sla.expm(np.block([[Acl, Bref], [np.zeros((q, N + q))]]) * dt)
+    Phi, Gam = Md[:N, :N], Md[:N, N:]
+    share = 0.0
+    dc = np.empty((q, q))
+    for k in range(q):
+        x = np.zeros(N)
+        Y = np.empty((n, q))
+        for i in range(n):
+            x = Phi @ x + Gam[:, k]
+            Y[i] = E_track @ x
+        own = np.max(np.abs(Y[:, k]))
+        share = max(share, np.max(np.abs(np.delete(Y, k, axis=1))) / own)
+        dc[:, k] = Y[-1]
+    return share, dc
+
+
+CASES = {
+    # name: (family, seed, n, m, q, eigenvalues, output_of); second_order: n = 2 q, m = q
+    "so_distinct": ("second_order", 1, 6, 3, 3, [-1, -2, -3, -4, -5, -6, -7, -8, -9.0], [k % 3 for k in range(9)]),
+    "so_partly_repeated": ("second_order", 2, 4, 2, 2, [-2.0, -2.0, -3, -4, -5, -6], [0, 1, 0, 1, 0, 1]),
+    "so_complex": ("second_order", 3, 4, 2, 2, [complex(-2, 1), complex(-2, -1), -3.0, -3.0, -4.0, -5.0],
+                   [0, 0, 0, 1, 1, 1]),
+    "so_grouped": ("second_order", 4, 6, 3, 3, [-1, -2, -3, -4, -5, -6, -7, -8, -9.0], [0, 0, 0, 1, 1, 1, 2, 2, 2]),
+    "generic_distinct": ("generic", 11, 6, 3, 3, [-1, -2, -3, -4, -5, -6, -7, -8, -9.0], [k % 3 for k in range(9)]),
+    "generic_repeated": ("generic", 11, 6, 3, 3, [-2.0, -2.0, -2.0, -3, -4, -5, -6, -7, -8], [0, 1, 2] * 3),
+    "generic_complex": ("generic", 21, 5, 2, 2, [complex(-1.5, 2), complex(-1.5, -2), complex(-3, 0.5),
+                                                 complex(-3, -0.5), -2.5, -4.0, -6.0], [0, 0, 1, 1, 0, 1, 1]),
+}
+
+
+def _build(name):
+    fam, seed, n, m, q, eig, outs = CASES[name]
+    A, B, E = _second_order(seed, q) if fam == "second_order" else _system(seed, n, m, q)
+    Abar, Bbar, _ = es.augment(A, B, E)
+    Et = np.hstack([E, np.zeros((q, q))])
+    return name, Abar, Bbar, Et, np.array(eig, complex), outs
+
+
+@pytest.fixture(params=sorted(CASES))
+def case(request):
+    return _build(request.param)
+
+
+@pytest.mark.parametrize("strategy", ["decoupled", "robust", "desired"])
+def test_requested_eigenvalues_and_eigenvectors_are_placed(case, strategy):
+    name, Abar, Bbar, Et, eig, outs = case
+    N = Abar.shape[0]
+    desired = np.random.default_rng(1).normal(size=(N, N)) if strategy == "desired" else None
+    if strategy == "desired":
+        for i in range(N):                       # conjugate pairs want conjugate desired vectors
+            j = [j for j in range(N) if j != i and abs(eig[j] - eig[i].conjugate()) < 1e-12 and eig[i].imag]
+            if j and j[0] > i:
+                desired = desired.astype(complex)
+                desired[:, i] = desired[:, i] + 1j * desired[:, j[0]]
+                desired[:, j[0]] = desired[:, i].conj()
+    asg = es.assign(Abar, Bbar, eig, strategy=strategy, output_of=None if strategy == "desired" else outs,
+                    E_track=Et, desired=desired)
+    assert np.isrealobj(asg.K)
+    Acl = Abar + Bbar @ asg.K
+    got = np.linalg.eigvals(Acl)
+    assert np.max(np.abs(_sorted(got) - _sorted(eig)) / np.abs(_sorted(eig))) < 1e-7
+    for i, lam in enumerate(eig):            # each returned vector is an eigenvector of its eigenvalue ...
+        v = asg.V_complex[:, i]
+        assert np.linalg.norm(Acl @ v - lam * v) < 1e-8 * max(1.0, abs(lam))
+        # ... and lies in its allowable subspace ker [Abar - lam I, Bbar] with g = K v (eqs. 22-24)
+        S = np.hstack([Abar - lam * np.eye(N), Bbar])
+        assert np.linalg.norm(S @ np.concatenate([v, asg.K @ v])) < 1e-8 * max(1.0, abs(lam))
+    assert np.linalg.matrix_rank(asg.V_complex) == N
+    assert np.allclose(asg.K @ asg.V, asg.Q, atol=1e-9)   # eq. (26): K = Q V^-1
+
+
+def _output_share(asg, Et, outs):
+    """Largest off-target tracked-output entry of the eigenvectors, relative to the on-target one."""
+    worst = 0.0
+    for i, k in enumerate(outs):
+        y = Et @ asg.V_complex[:, i]
+        worst = max(worst, np.max(np.abs(np.delete(y, k))) / abs(y[k]))
+    return worst
+
+
+def test_decoupled_eigenvectors_have_the_specified_output_parts(case):
+    name, Abar, Bbar, Et, eig, outs = case
+    asg = es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs, E_track=Et)
+    assert _output_share(asg, Et, outs) < 1e-9
+    assert asg.decoupling_residual < 1e-9
+    share, dc = step_coupling(Abar, Bbar, asg.K, Et)
+    assert np.allclose(dc, np.eye(len(dc)), atol=1e-6)     # integral action: zero steady-state error
+    if name.startswith("so_"):                             # no zeros: the step responses decouple exactly
+        assert share < 1e-9, f"{name}: a step on one reference moved another output by {share:.3g} of its own"
+    else:                                                  # zeros not placed: no gain could decouple them
+        assert share > 1e-3
+
+
+def test_robust_trades_decoupling_for_conditioning(case):
+    name, Abar, Bbar, Et, eig, outs = case
+    dec = es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs, E_track=Et)
+    rob = es.assign(Abar, Bbar, eig, strategy="robust", output_of=outs, E_track=Et)
+    assert rob.sweeps >= 1 and rob.cond_V <= dec.cond_V * (1 + 1e-9)
+    share, dc = step_coupling(Abar, Bbar, rob.K, Et)
+    assert np.allclose(dc, np.eye(len(dc)), atol=1e-6)     # still tracks (integral action is structural)
+    if rob.cond_V < dec.cond_V * 0.99:                      # it changed the eigenvectors, so it shows
+        assert _output_share(rob, Et, outs) > 1e-4
+        assert np.max(np.abs(rob.K - dec.K)) > 1e-6 * np.max(np.abs(dec.K))
+        if name.startswith("so_"):
+            assert share > 1e-4, f"{name}: robust improved cond(V) {dec.cond_V:.3g} -> {rob.cond_V:.3g} without coupling"
+
+
+def test_a_robust_sweep_that_worsens_cond_is_undone():
+    """so_distinct: the first sweep raises cond(V) (606 -> 1240 before the fix, which kept it): robust
+    must return its starting point, the decoupled eigenvectors, not the worse ones."""
+    _, Abar, Bbar, Et, eig, outs = _build("so_distinct")
+    dec = es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs, E_track=Et)
+    rob = es.assign(Abar, Bbar, eig, strategy="robust", output_of=outs, E_track=Et)
+    assert rob.sweeps == 1 and rob.cond_V == pytest.approx(dec.cond_V, rel=1e-12)
+    assert np.allclose(rob.K, dec.K, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", ["so_grouped", "generic_distinct", "generic_complex"])
+def test_where_the_eigenvectors_are_free_the_strategies_really_differ(name):
+    """Distinct eigenvalues: decoupled and robust give different eigenvectors, gains and couplings."""
+    _, Abar, Bbar, Et, eig, outs = _build(name)
+    dec = es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs, E_track=Et)
+    rob = es.assign(Abar, Bbar, eig, strategy="robust", output_of=outs, E_track=Et)
+    assert _output_share(dec, Et, outs) < 1e-9 < 1e-3 < _output_share(rob, Et, outs)
+    assert rob.cond_V < 0.9 * dec.cond_V
+    kd, kr = dec.eigenvalue_conditions(), rob.eigenvalue_conditions()
+    assert np.all(kd >= 1 - 1e-9) and np.all(kr >= 1 - 1e-9)          # kappa_i >= 1 by Cauchy-Schwarz
+    assert kr.max() < kd.max()                                          # robust: less sensitive eigenvalues
+    if name.startswith("so_"):
+        s_dec, _ = step_coupling(Abar, Bbar, dec.K, Et)
+        s_rob, _ = step_coupling(Abar, Bbar, rob.K, Et)
+        assert s_dec < 1e-9 < 1e-3 < s_rob
+
+
+def test_a_mode_split_the_structure_cannot_decouple_is_refused():
+    """Relative degree 2 per output: 2 modes on one output and 4 on the other leave V singular."""
+    _, Abar, Bbar, Et, eig, _ = _build("so_partly_repeated")
+    with pytest.raises(DesignError, match=r"linearly dependent"):
+        es.assign(Abar, Bbar, [-1.0, -2, -3, -4, -5, -6], strategy="decoupled", output_of=[0, 0, 1, 1, 1, 1],
+                  E_track=Et)
+
+
+def test_desired_vectors_are_projected_onto_the_allowable_subspace():
+    """``desired``: each eigenvector is the least-squares projection of the desired vector onto its
+    allowable subspace (checked with scipy's null space: the residual is orthogonal to the subspace)."""
+    _, Abar, Bbar, Et, eig, outs = _build("generic_distinct")
+    N = Abar.shape[0]
+    D = np.random.default_rng(4).normal(size=(N, N))
+    asg = es.assign(Abar, Bbar, eig, strategy="desired", desired=D)
+    for i, lam in enumerate(eig):
+        ker = sla.null_space(np.hstack([Abar - lam.real * np.eye(N), Bbar]))
+        Nv = ker[:N]
+        c = np.linalg.lstsq(Nv, D[:, i], rcond=None)[0]
+        v = Nv @ c
+        assert np.linalg.norm(Nv.T @ (D[:, i] - v)) < 1e-9                 # least-squares residual
+        got = asg.V_complex[:, i].real
+        assert abs(abs(got @ v) / (np.linalg.norm(got) * np.linalg.norm(v)) - 1) < 1e-9   # same direction
+    # a desired vector already in the subspace is reproduced exactly (up to scale)
+    dec = es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs, E_track=Et)
+    again = es.assign(Abar, Bbar, eig, strategy="desired", desired=dec.V_complex)
+    assert np.allclose(again.K, dec.K, rtol=1e-7, atol=1e-8)
+
+
+def test_repeated_eigenvalue_beyond_the_outputs_or_twice_on_one_output_is_refused():
+    _, Abar, Bbar, Et, eig, outs = _build("generic_repeated")
+    with pytest.raises(DesignError, match=r"requested 4 times but rank\(B\) = 3"):
+        es.assign(Abar, Bbar, [-2.0] * 4 + [-3, -4, -5, -6, -7.0], strategy="decoupled", output_of=outs, E_track=Et)
+    with pytest.raises(DesignError, match=r"attached twice to tracked output 0"):
+        es.assign(Abar, Bbar, [-2.0, -3, -4, -2.0, -5, -6, -7, -8, -9], strategy="decoupled",
+                  output_of=[0, 1, 2, 0, 1, 2, 0, 1, 2], E_track=Et)
+    with pytest.raises(DesignError, match="unknown eigenvector strategy 'best'"):
+        es.assign(Abar, Bbar, eig, strategy="best", output_of=outs, E_track=Et)  # type: ignore[arg-type]
+    with pytest.raises(DesignError, match=r"strategy 'desired' needs an \(9, 9\) matrix"):
+        es.assign(Abar, Bbar, eig, strategy="desired")
+    with pytest.raises(DesignError, match="needs output_of"):
+        es.assign(Abar, Bbar, eig, strategy="decoupled", E_track=Et)
+    with pytest.raises(DesignError, match="needs E_track"):
+        es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs)
+    with pytest.raises(DesignError, match=r"output_of entry 3 is not a tracked output index in \[0, 2\]"):
+        es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=[3] + outs[1:], E_track=Et)
+    with pytest.raises(DesignError, match="one tracked output per eigenvalue"):
+        es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs[:-1], E_track=Et)
+    with pytest.raises(DesignError, match="must be finite"):
+        es.assign(Abar, Bbar, [np.nan] + list(eig[1:]), strategy="robust")
+    with pytest.raises(DesignError, match="on or outside the unit circle"):
+        es.assign(Abar, Bbar, [1.0] + [0.5] * 3 + [0.4] * 3 + [0.3, 0.2], strategy="robust", discrete=True)
+
+
+def test_discrete_assignment_places_z_plane_eigenvalues():
+    _, n, m, q = CASES["generic_distinct"][:4][0], 6, 3, 3
+    eig, outs = CASES["generic_distinct"][5], CASES["generic_distinct"][6]
+    A, B, E = _system(11, n, m, q)
+    from motioncue.lti import zoh
+
+    T = 0.01
+    Phi, Gam = zoh(A, B, T)
+    Ad, Bd, _ = es.augment_discrete(Phi, Gam, E, T)
+    zs = np.exp(np.asarray(eig) * T)
+    Et = np.hstack([E, np.zeros((q, q))])
+    asg = es.assign(Ad, Bd, zs, strategy="decoupled", output_of=outs, E_track=Et, discrete=True)
+    got = np.linalg.eigvals(Ad + Bd @ asg.K)
+    assert np.max(np.abs(_sorted(got) - _sorted(zs))) < 1e-9
+    # augment_discrete is x+ = Phi x + Gam u, z+ = z + T (r - E x)
+    assert np.allclose(Ad[n:, :n], -T * E) and np.allclose(Ad[n:, n:], np.eye(q)) and np.allclose(Bd[:n], Gam)
