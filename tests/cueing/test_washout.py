@@ -1,4 +1,8 @@
-"""Physics sign checks of the classical washout (platform frame: x fwd, y left, z up)."""
+"""Physics sign checks of the classical washout (platform frame: x fwd, y left, z up).
+
+Every check runs on the numpy reference (``compiled=False``, the specification) and on the
+compiled kernel: the physics is asserted of each directly, not only through their equality.
+"""
 
 import numpy as np
 import pytest
@@ -6,15 +10,16 @@ import pytest
 from motioncue.errors import ConfigError
 from motioncue.stewart.frames import body_to_platform
 from motioncue.stewart.kinematics import R_platform2base
-from motioncue.cueing.washout import load_washout_config, make_washout
+from motioncue.cueing.washout import load_washout_config, make_washout  # noqa: F401
+from motioncue.cueing.washout.classical import ClassicalWashout
 
 G = 9.80665
 DT = 1.0 / 120.0
 
 
-@pytest.fixture
-def wo():
-    return make_washout(load_washout_config(), DT)
+@pytest.fixture(params=[False, True], ids=["numpy", "compiled"])
+def wo(request):
+    return ClassicalWashout(load_washout_config(), DT, compiled=request.param)
 
 
 def run(wo, f_body, w_body, seconds):
@@ -155,3 +160,57 @@ def test_live_retune_cross_fades_without_a_jump():
     normal = steps[int(2 / DT):int(7.5 / DT)].max(axis=0)
     assert np.all(around <= 3 * normal + 1e-9)   # no step out of the ordinary at the switches
     assert wo.retunes == 2 and wo.old is None    # blends finished, old filters dropped
+
+
+def test_sustained_lateral_force_rolls_the_cabin_so_gravity_points_the_same_way(wo):
+    """Body f_y > 0 (specific force to the right); the platform's y points left, so tilt coordination
+    must make gravity in the cabin supply -gain * f_y along platform y."""
+    fy = 1.5
+    P = run(wo, [0, fy, -G], [0, 0, 0], 40)
+    R = R_platform2base(P[-1, 3], P[-1, 4], P[-1, 5])
+    felt = R.T @ np.array([0, 0, G])
+    cfg = load_washout_config()
+    assert felt[1] == pytest.approx(-cfg.sway.gain * fy, rel=1e-3)      # platform y is left: -f_y of the body
+    assert np.min(P[:, 1]) < -1e-4                                      # the sway onset moves the cabin right (-y)
+    assert abs(P[-1, 1]) < 1e-4
+
+
+def test_heave_onset_follows_the_load_factor_and_washes_out(wo):
+    """A pull-up (|f_z| > g in body axes, i.e. more than 1 g) lifts the platform first, then returns it."""
+    P = run(wo, lambda t: [0, 0, -G * (1.3 if t > 1.0 else 1.0)], [0, 0, 0], 30)
+    assert np.max(P[:, 2]) > 1e-3 and P[:, 2].min() > -0.5 * np.max(P[:, 2])
+    assert abs(P[-1, 2]) < 1e-4
+    assert np.max(np.abs(P[:, 3:])) < 1e-12                             # no rotation for a pure vertical cue
+
+
+def test_pitch_rate_onset_sign(wo):
+    """Body q > 0 is nose up; about the platform's y (left) axis nose up is a negative pitch."""
+    P = run(wo, [0, 0, -G], lambda t: [0, 0.3 if t < 1.0 else 0.0, 0], 30)
+    assert np.min(P[:, 4]) < -1e-3 and np.max(P[:, 4]) < 0.5 * -np.min(P[:, 4])
+    assert abs(P[-1, 4]) < 1e-3
+
+
+def test_limits_of_the_input_scaling_hold(wo):
+    """Inputs far beyond the limits saturate: the onset is the same for 5 and 50 m/s^2 of surge force."""
+    cfg = load_washout_config()
+    a = run(wo, [cfg.surge.limit_mps2 / cfg.surge.gain * 1.01, 0, -G], [0, 0, 0], 3)
+    b = run(wo, [50.0, 0, -G], [0, 0, 0], 3)
+    assert np.allclose(a, b, atol=1e-12)
+    c = run(wo, [0, 0, -G], [0, 0, np.deg2rad(cfg.yaw.limit_deg_s) / cfg.yaw.gain * 1.01], 3)
+    d = run(wo, [0, 0, -G], [0, 0, 20.0], 3)
+    assert np.allclose(c, d, atol=1e-12)
+
+
+def test_nonfinite_inputs_hold_the_last_sample(wo):
+    ref = run(wo, [1.0, 0, -G], [0, 0, 0.1], 2)
+    wo.reset()
+    out = []
+    for k in range(int(2 / DT)):
+        f = np.array([1.0, 0, -G]) if k % 5 else np.array([np.nan, 0, -G])
+        w = np.array([0, 0, 0.1]) if k % 7 else np.array([0, np.inf, 0.1])
+        if k == 0:
+            f, w = np.array([1.0, 0, -G]), np.array([0, 0, 0.1])
+        out.append(wo.step(f, w).copy())
+    assert np.allclose(np.array(out), ref, atol=1e-12)
+    assert wo.nonfinite_inputs == len([k for k in range(1, int(2 / DT)) if k % 5 == 0]) + \
+        len([k for k in range(1, int(2 / DT)) if k % 7 == 0])

@@ -1,0 +1,126 @@
+#!/usr/bin/env python3
+"""Mutation testing of motioncue's safety-relevant parts with mutmut (one command, not in CI: slow).
+
+    python3 scripts/mutation.py [PART ...] [--max-children N] [--out docs/mutation/]
+
+PART is one of the names in PARTS (default: all). Each part runs in its own scratch copy of the
+project (``/tmp/motioncue-mutation/PART``) with a ``[tool.mutmut]`` section naming only that part's
+source files and only the test files that exercise them, under ``nice -n 19`` with one worker by
+default (the machine is shared). Results: ``docs/mutation/PART.json`` (every mutant and its status)
+and a summary table printed at the end; docs/testing.md explains the numbers and lists the
+surviving mutants judged equivalent.
+
+mutmut does not mutate decorated functions, so the numba kernels (``@njit``) of
+``stewart/_kernels.py`` and ``cueing/_kernels.py`` are not mutated by it; their behaviour is pinned
+by the kernel-equals-numpy tests against the mutated numpy references, and by
+``scripts/mutate_kernels.py`` (the same mutation operators applied inside the kernels).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRATCH = Path(os.environ.get("MOTIONCUE_MUTATION_DIR", "/tmp/motioncue-mutation"))
+
+#: part -> (source files to mutate, test files that judge them)
+PARTS = {
+    "wire": (["src/motioncue/service/wire.py"],
+             ["tests/service/test_wire.py", "tests/service/test_wire_structured.py"]),
+    "eigenstructure": (["src/motioncue/control/eigenstructure.py"],
+                       ["tests/control/test_eigenstructure.py", "tests/control/test_eigenstructure_strategies.py"]),
+    "clamp": (["src/motioncue/stewart/workspace.py", "src/motioncue/stewart/limits.py"],
+              ["tests/stewart/test_workspace.py", "tests/stewart/test_kernels.py", "tests/stewart/test_clamp_ramps.py"]),
+    "geometry": (["src/motioncue/stewart/geometry.py"],
+                 ["tests/stewart/test_oracles.py", "tests/stewart/test_workspace.py"]),
+    "kinematics": (["src/motioncue/stewart/kinematics.py", "src/motioncue/stewart/frames.py"],
+                   ["tests/stewart/test_kinematics.py", "tests/cueing/test_washout.py"]),
+    "washout": (["src/motioncue/cueing/washout/classical.py", "src/motioncue/cueing/washout/__init__.py"],
+                ["tests/cueing/test_washout.py", "tests/cueing/test_kernels.py"]),
+    "controller": (["src/motioncue/control/controller.py"],
+                   ["tests/control/test_eigenstructure.py", "tests/control/test_controller_runtime.py",
+                    "tests/control/test_kernels.py"]),
+}
+
+STATUS = re.compile(r"^\s*(\S+):\s*(\w[\w ]*)$")
+
+
+def _pyproject(sources: list[str], tests: list[str]) -> str:
+    text = (ROOT / "pyproject.toml").read_text()
+    text = re.sub(r"(?ms)^\[tool\.mutmut\].*?(?=^\[|\Z)", "", text)
+    cfg = ["[tool.mutmut]", f"source_paths = {json.dumps(['src'])}",
+           f"only_mutate = {json.dumps(sources)}",
+           f"also_copy = {json.dumps(['config', 'aircraft', 'examples', 'docs'])}",
+           f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
+           'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x"]',
+           "timeout_multiplier = 5.0", "use_git_change_detection = false", ""]
+    return text.rstrip() + "\n\n" + "\n".join(cfg)
+
+
+def run_part(name: str, max_children: int, out_dir: Path) -> dict:
+    sources, tests = PARTS[name]
+    work = SCRATCH / name
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
+    for d in ("src", "tests", "config", "aircraft", "examples", "docs"):
+        if (ROOT / d).exists():
+            shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
+    (work / "pyproject.toml").write_text(_pyproject(sources, tests))
+    env = dict(os.environ, PYTHONPATH="", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+    env.pop("PYTHONPATH")
+    cmd = ["nice", "-n", "19", sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)]
+    print(f"== {name}: mutating {', '.join(sources)} against {', '.join(tests)}", flush=True)
+    with open(work / "mutmut-run.log", "w") as log:
+        subprocess.run(cmd, cwd=work, env=env, stdout=log, stderr=subprocess.STDOUT, check=False)
+    res = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"], cwd=work, env=env,
+                         capture_output=True, text=True, check=False)
+    mutants = {}
+    for line in res.stdout.splitlines():
+        m = STATUS.match(line)
+        if m:
+            mutants[m.group(1)] = m.group(2).strip()
+    counts: dict[str, int] = {}
+    for st in mutants.values():
+        counts[st] = counts.get(st, 0) + 1
+    diffs = {}
+    for mname, st in mutants.items():
+        if st not in ("killed", "caught by type check"):
+            d = subprocess.run([sys.executable, "-m", "mutmut", "show", mname], cwd=work, env=env,
+                               capture_output=True, text=True, check=False)
+            diffs[mname] = d.stdout
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report = {"part": name, "sources": sources, "tests": tests, "counts": counts, "mutants": mutants,
+              "surviving_diffs": diffs}
+    (out_dir / f"{name}.json").write_text(json.dumps(report, indent=1, sort_keys=True) + "\n")
+    return report
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("parts", nargs="*", choices=[*PARTS, []][:-1] or None)
+    ap.add_argument("--max-children", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "mutation")
+    a = ap.parse_args(argv)
+    rows = []
+    for name in a.parts or list(PARTS):
+        r = run_part(name, a.max_children, a.out)
+        c = r["counts"]
+        total = sum(c.values())
+        killed = c.get("killed", 0) + c.get("caught by type check", 0)
+        rows.append((name, total, killed, total - killed))
+    print(f"{'part':<16}{'mutants':>8}{'killed':>8}{'other':>8}")
+    for name, total, killed, other in rows:
+        print(f"{name:<16}{total:>8}{killed:>8}{other:>8}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
