@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from motioncue.cli import main
@@ -23,7 +24,7 @@ def test_every_subcommand_has_help():
         assert r.exit_code == 0 and "Usage" in r.output
 
 
-def test_design_json_contract():
+def test_design_json_contract(dsg):
     res = run("design", "--json")
     assert res.exit_code == 0
     d = json.loads(res.output)
@@ -32,7 +33,16 @@ def test_design_json_contract():
         assert k in d
     assert d["rank_eq17"] == 18 and d["eigenvector_strategy"] == "decoupled" and d["sample_rate_hz"] == 1000.0
     assert np.shape(d["K"]) == (6, 18) and np.shape(d["K_discrete"]) == (6, 18)
-    assert all(len(e) == 2 for e in d["eigenvalues_requested"])
+    # the values, not only the shapes: the shipped poles -4, -6, -8 per leg, achieved by the running loop
+    req = sorted(tuple(e) for e in d["eigenvalues_requested"])
+    assert req == sorted([(p, 0.0) for p in (-4.0, -6.0, -8.0) for _ in range(6)])
+    ach = np.array(sorted(tuple(e) for e in d["eigenvalues_achieved"]))
+    assert np.max(np.abs(ach - np.array(req))) < 1e-6
+    # K in the model file's units (V per mm): the SI gain times 1e-3, and it places the poles
+    assert np.allclose(d["K"], dsg.K_continuous * 1e-3, rtol=1e-12, atol=0)
+    assert np.allclose(d["K_discrete"], dsg.K_discrete * 1e-3, rtol=1e-12, atol=0)
+    assert d["cond_V"] == pytest.approx(dsg.assignment.cond_V, rel=1e-9)
+    assert d["leg_coupling"] < 1e-9 and d["voltage_limit_v"] == 12.0
 
 
 def test_design_bad_config_names_key_and_file(tmp_path):
@@ -43,15 +53,19 @@ def test_design_bad_config_names_key_and_file(tmp_path):
     assert "controller.poles_per_output_rad_s" in res.output and "c.yaml" in res.output
 
 
-def test_ik_json_contract_and_fk_round_trip(tmp_path):
+def test_ik_json_contract_and_fk_round_trip(tmp_path, oracle):
     res = run("ik", "--json", "--pose", "0.01", "-0.02", "0.03", "0.05", "-0.04", "0.1")
     d = json.loads(res.output)
     g = d["geometry"]
     for k in ("base_radius_m", "platform_radius_m", "lambda_f_rad", "lambda_m_rad", "base_joints_m", "platform_joints_m", "neutral_pose"):
         assert k in g
     assert np.shape(g["base_joints_m"]) == (6, 3) and len(g["neutral_pose"]) == 6
+    assert np.allclose(g["base_joints_m"], oracle.F, atol=1e-15) and np.allclose(g["platform_joints_m"], oracle.M, atol=1e-15)
+    assert g["neutral_pose"] == [0.0, 0.0, 0.3, 0.0, 0.0, 0.0]
     r = d["results"][0]
     assert r["reachable"] is True and r["violations"] == [] and len(r["lengths_m"]) == 6
+    pose = oracle.neutral + [0.01, -0.02, 0.03, 0.05, -0.04, 0.1]
+    assert np.allclose(r["lengths_m"], oracle.lengths(pose)[0], atol=1e-12)     # the independent IK
     fk = json.loads(run("fk", "--json", *map(str, r["lengths_m"])).output)
     assert np.allclose(fk["pose"], [0.01, -0.02, 0.03, 0.05, -0.04, 0.1], atol=1e-9)
     assert fk["residual_m"] < 1e-9
@@ -60,12 +74,14 @@ def test_ik_json_contract_and_fk_round_trip(tmp_path):
     assert np.allclose(ab["results"][0]["lengths_m"], g["neutral_lengths_m"])
 
 
-def test_ik_csv_and_unreachable(tmp_path):
+def test_ik_csv_and_unreachable(tmp_path, oracle):
     p = tmp_path / "p.csv"
-    p.write_text("x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad\n0,0,0,0,0,0\n0,0,0.5,0,0,0\n")
+    p.write_text("x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad\n0,0,0,0,0,0\n0,0,0.5,0,0,0\n0,0,0,0,0,0.3\n")
     d = json.loads(run("ik", "--json", "--poses", str(p)).output)
-    assert [r["reachable"] for r in d["results"]] == [True, False]
+    assert [r["reachable"] for r in d["results"]] == [True, False, True]
     assert "stroke" in d["results"][1]["violations"]
+    for r, off in zip(d["results"], ([0] * 6, [0, 0, 0.5, 0, 0, 0], [0, 0, 0, 0, 0, 0.3])):
+        assert np.allclose(r["lengths_m"], oracle.lengths(oracle.neutral + off)[0], atol=1e-12)
     bad = tmp_path / "b.csv"
     bad.write_text("x_m,y_m\n0,0\n")
     res = CliRunner().invoke(main, ["ik", "--json", "--poses", str(bad)])

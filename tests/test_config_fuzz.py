@@ -59,7 +59,11 @@ def test_mutated_configs_load_or_fail_with_config_error(tmp_path, name, data):
     try:
         LOADERS[name](p)
     except ConfigError as exc:
-        assert "fuzzed.yaml" in str(exc) or "model" in str(exc)
+        msg = str(exc)
+        assert "fuzzed.yaml" in msg, msg                       # the file is named, always
+        prefix = {"washout/classical.yaml": "washout", "controller.yaml": "controller", "platform.yaml": "platform",
+                  "platform_model.yaml": "model", "perception.yaml": "perception"}[name]
+        assert msg.startswith(prefix) or "malformed YAML" in msg or "top level" in msg, msg   # ... and the key
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -148,10 +148,29 @@ def test_a_poller_that_never_reports_ready_is_stopped_and_refused(tmp_path, monk
     from motioncue.service.idlepoll import IdlePoller
 
     hang = tmp_path / "hang.sh"
-    hang.write_text("#!/bin/sh\nexec sleep 30\n")
+    pidfile = tmp_path / "child.pid"
+    hang.write_text(f"#!/bin/sh\necho $$ > {pidfile}\nexec sleep 30\n")   # exec keeps the pid
     hang.chmod(0o755)
     monkeypatch.setattr(sys, "executable", str(hang))     # a child that starts and never says "ready"
     t0 = time.monotonic()
     with pytest.raises(OSError, match=r"idle poller for CPU 0 did not start"):
         IdlePoller(0, timeout_s=0.5)
-    assert time.monotonic() - t0 < 10                     # gave up, killed the child, did not hang
+    assert time.monotonic() - t0 < 30                     # gave up and did not hang
+    # ... and the child it started is gone (dead or reaped), not left sleeping
+    t1 = time.monotonic()
+    while not pidfile.exists() and time.monotonic() - t1 < 10:
+        time.sleep(0.05)
+    pid = int(pidfile.read_text())
+    alive = True
+    while time.monotonic() - t1 < 10:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                alive = f.read().rsplit(")", 1)[1].split()[0] != "Z"
+        except OSError:
+            alive = False
+        if not alive:
+            break
+        time.sleep(0.05)
+    if alive:
+        os.kill(pid, 9)
+        pytest.fail(f"the idle poller's child {pid} was left running")

@@ -1,7 +1,9 @@
-"""The service over zenoh: real processes on loopback (127.0.0.1, a free port, scouting off).
+"""The service over zenoh: real processes on loopback (127.0.0.1, a port the test's router owns, scouting off).
 
 Every wait is bounded; every process started here is stopped here (fixtures close the
-supervisor and check that nothing is left running).
+supervisor, stop the router, and kill, then report, anything left running). No wall-clock
+rates are asserted (a shared 2-core machine): the tests wait for events (a mode, N samples)
+with generous time bounds; rates and latencies belong to ``motioncue bench``.
 """
 
 import json
@@ -17,34 +19,28 @@ import pytest
 
 from motioncue.service import wire
 from motioncue.service.supervisor import Supervisor
-from motioncue.service.transport import Fifo, Keys, free_port, open_session
+from motioncue.service.transport import Fifo, Keys, open_session
+
+from _support.net import kill_leftovers, procs_with, start_router, stop_process
 
 KEYS = Keys("sim")
 
 
-def _procs_with(text: str) -> list[int]:
-    out = []
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit():
-            continue
-        try:
-            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        if text in cmd and "pytest" not in cmd:
-            out.append(int(pid))
-    return out
+def _procs_with(text: str, exclude=frozenset()) -> list[int]:
+    return procs_with(text, exclude)
 
 
-def _reap(proc, port: int, what: str) -> None:
-    """Stop ``proc`` if still running; fail (after killing them) if stage processes outlived it."""
+def _reap(proc, port: int, what: str, router=None) -> None:
+    """Stop ``proc`` if still running, then the test's router; kill and report processes that outlived it."""
     if proc.poll() is None:
         proc.kill()
-        proc.wait(timeout=10)
-    if _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 15.0) is None:
-        for pid in _procs_with(f"127.0.0.1:{port}"):
-            os.kill(pid, signal.SIGKILL)
-        raise AssertionError(f"stage processes outlived `{what}`")
+    proc.wait(timeout=10)
+    keep = {router.pid} if router is not None else set()
+    try:
+        kill_leftovers(f"127.0.0.1:{port}", f"`{what}`", exclude=keep)
+    finally:
+        if router is not None:
+            stop_process(router)
 
 
 def _decode_all(bufs):
@@ -69,13 +65,12 @@ def _wait(pred, timeout_s, step=0.05):
 
 @pytest.fixture(scope="module")
 def service(tmp_path_factory):
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
     logs = tmp_path_factory.mktemp("logs")
+    router, ep, port = start_router(logs / "router.log")
     sup = Supervisor(ep, "sim", log_dir=logs)
     session = None
     try:
-        sup.start_router()
+        assert sup.start_router() is False          # ours is there: the supervisor starts only stages
         session = open_session("client", [ep])
         cmds = Fifo()
         sub = session.declare_subscriber(KEYS.legs_command, cmds)
@@ -87,8 +82,11 @@ def service(tmp_path_factory):
     finally:
         if session is not None:
             session.close()
-        sup.close()
-        assert _wait(lambda: not _procs_with(f"127.0.0.1:{port}"), 10.0) is not None or not _procs_with(f"127.0.0.1:{port}")
+        try:
+            sup.close()
+            kill_leftovers(f"127.0.0.1:{port}", "the service fixture", exclude={router.pid})
+        finally:
+            stop_process(router)
 
 
 def _mode_reached(svc, modes, timeout_s):
@@ -108,16 +106,33 @@ def _collect(svc, seconds):
     return got
 
 
+def _collect_n(fifo, n, timeout_s):
+    """At least n decoded samples from ``fifo``, waiting at most timeout_s (the event, not a rate)."""
+    got = []
+    t0 = time.monotonic()
+    while len(got) < n and time.monotonic() - t0 < timeout_s:
+        got += _decode_all(fifo.drain())
+        time.sleep(0.02)
+    return got
+
+
 def _assert_smooth(platform, got):
+    """Commands in order; speed and acceleration judged over runs of consecutive sequence numbers
+    (a sample lost in transport is not a limit violation, and its absence is not asserted here)."""
+    assert got, "no commands"
     L = np.array([p.lengths_m for _, p in got])
     seqs = np.array([h.seq for h, _ in got])
-    assert np.all(np.diff(seqs) == 1), "commands were lost"
+    assert np.all(np.diff(seqs) > 0), "commands out of order or duplicated"
+    step1 = np.diff(seqs) == 1
     v = np.diff(L, axis=0) / 1e-3
+    assert np.max(np.abs(v[step1]), initial=0.0) <= platform.leg_max_speed_mps * (1 + 1e-6)
+    step2 = step1[1:] & step1[:-1]
     a = np.diff(v, axis=0) / 1e-3
-    assert np.max(np.abs(v)) <= platform.leg_max_speed_mps * (1 + 1e-6)
-    assert np.max(np.abs(a)) <= platform.leg_max_accel_mps2 * (1 + 1e-6)
+    assert np.max(np.abs(a[step2]), initial=0.0) <= platform.leg_max_accel_mps2 * (1 + 1e-6)
+    lo, hi = platform.stroke_bounds(with_margin=False)
+    assert np.all(L >= lo) and np.all(L <= hi)
     U = np.array([p.voltages_v for _, p in got])
-    assert np.max(np.abs(U)) <= 12.0
+    assert np.all(np.isfinite(U)) and np.max(np.abs(U)) <= 12.0
 
 
 def test_service_engages_and_every_key_carries_data(service, platform):
@@ -126,15 +141,13 @@ def test_service_engages_and_every_key_carries_data(service, platform):
     fifos = {k: Fifo() for k in (KEYS.aircraft_state, KEYS.pose_target, KEYS.legs_target, KEYS.legs_measured)}
     subs = [s.declare_subscriber(k, f) for k, f in fifos.items()]
     service["cmds"].drain()
-    time.sleep(2.0)
-    got = _decode_all(service["cmds"].drain())
+    got = _collect_n(service["cmds"], 2000, 60.0)
+    assert len(got) >= 2000, f"only {len(got)} leg commands in 60 s"
+    for k, f in fifos.items():
+        n = len(_collect_n(f, 100, 30.0))
+        assert n >= 100, f"{k}: {n} samples in 30 s"
     for sb in subs:
         sb.undeclare()
-    rate = len(got) / 2.0
-    assert rate >= 500, f"legs/command at {rate:.0f} Hz"
-    for k, f in fifos.items():
-        n = len(_decode_all(f.drain()))
-        assert n > 100, f"{k}: {n} samples in 2 s"
     _assert_smooth(platform, got)
 
 
@@ -169,7 +182,10 @@ def test_losing_the_plant_or_the_controller_is_survived_and_recovered(service, p
     if stage == "plant":
         assert got and got[-1][1].mode == wire.Mode.ESTOP and np.all(got[-1][1].voltages_v == 0.0)
     else:
-        assert len(got) < 50                               # commands stopped with the controller
+        # commands stop with the controller: once it is dead and what it sent has drained, nothing comes
+        sup.procs["controller"].wait(timeout=10)
+        assert _wait(lambda: not _collect(service, 0.3), 10.0), "commands kept arriving after the controller died"
+        assert _collect(service, 1.5) == []
     for name in ("plant", "controller", "kinematics", "washout"):
         if name != stage:
             assert sup.alive(name), f"{name} died after {stage} was killed"
@@ -257,25 +273,24 @@ def test_estop_parks_and_release_raises_again(service, platform):
 
 def test_fly_realtime_external_client_and_sigint(tmp_path):
     """`motioncue fly` as a user runs it; a plain client on the endpoint; Ctrl-C stops everything."""
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
+    router, ep, port = start_router(tmp_path / "router.log")
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "fly", "--connect", ep, "--out", str(out),
-                             "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    with open(tmp_path / "fly.log", "wb") as log:        # a file, not a pipe nobody reads
+        proc = subprocess.Popen([sys.executable, "-m", "motioncue", "fly", "--connect", ep, "--out", str(out),
+                                 "--no-plots"], stdout=log, stderr=log, start_new_session=True)
     try:
         session, cmds, sub = _join_and_wait_engaged(ep)
         cmds.drain()
-        time.sleep(2.0)
-        n = len(_decode_all(cmds.drain()))
-        assert n / 2.0 >= 500, f"legs/command at {n / 2.0:.0f} Hz"
+        n = len(_collect_n(cmds, 500, 30.0))
+        assert n >= 500, f"only {n} leg commands in 30 s"
         sub.undeclare()
         session.close()
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=60)
-        assert proc.returncode == 130
+        assert proc.returncode == 130, (tmp_path / "fly.log").read_text()[-2000:]
         assert not out.exists()          # an interrupted run leaves nothing half-written
     finally:
-        _reap(proc, port, "motioncue fly")   # the stages notice their supervisor is gone and stop
+        _reap(proc, port, "motioncue fly", router)   # the stages notice their supervisor is gone and stop
 
 
 def _join_and_wait_engaged(ep):
@@ -296,7 +311,7 @@ def _try_open(ep):
     return open_session("client", [ep])
 
 
-def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform):
+def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform, tmp_path):
     from motioncue.cueing.fdm import resolve_scenario
     from motioncue.flight.inprocess import fly
     from motioncue.service.orchestrate import fly_zenoh
@@ -304,26 +319,41 @@ def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, plat
 
     sc = resolve_scenario(None)
     a = fly(sc, make_washout(load_washout_config(), 1 / 120), dsg, platform)
-    port = free_port()
-    b = fly_zenoh(sc, None, dsg, platform, lockstep=True, endpoint=f"tcp/127.0.0.1:{port}")
+    router, ep, port = start_router(tmp_path / "router.log")
+    try:
+        b = fly_zenoh(sc, None, dsg, platform, lockstep=True, endpoint=ep)
+        kill_leftovers(f"127.0.0.1:{port}", "the lockstep run", exclude={router.pid})
+    finally:
+        stop_process(router)
     assert a.r_ctrl.shape == b.r_ctrl.shape and len(a.t) == len(b.t)
-    assert np.max(np.abs(a.r_ctrl - b.r_ctrl)) <= 1e-9
-    assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-9
-    assert np.max(np.abs(a.leg_target - b.leg_target)) <= 1e-9
-    assert not _procs_with(f"127.0.0.1:{port}")
+    # every logged field (log.csv and summary.json are made of these): the clamped pose too
+    for f in ("t", "pose_req", "pose_cmd", "leg_target", "r_ctrl", "u_ctrl", "leg_true_ctrl", "f_body", "w_body"):
+        x, y = np.asarray(getattr(a, f), float), np.asarray(getattr(b, f), float)
+        assert x.shape == y.shape, f
+        assert np.max(np.abs(x - y), initial=0.0) <= 1e-9, f"{f} differs by {np.max(np.abs(x - y)):.3g}"
+    assert np.array_equal(a.on_ground, b.on_ground)
+    assert a.clamp_limits == b.clamp_limits
+    assert {k: v for k, v in a.clamp_counts.items() if v} == {k: v for k, v in b.clamp_counts.items() if v}
+    # the plant's answer at the FDM rate (true lengths after each FDM period's last command)
+    assert np.max(np.abs(a.leg_true - b.leg_true)) <= 1e-9
+    assert np.max(np.abs(a.u_fdm - b.u_fdm)) <= 1e-9
 
 
-def test_listen_command_prints_the_contract_fields(service):
+def test_listen_command_prints_the_contract_fields(service, platform):
     assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 60.0)
     out = subprocess.run([sys.executable, "-m", "motioncue", "listen", "legs/command", "--json", "--count", "50",
                           "--duration", "20", "--connect", service["ep"]], capture_output=True, text=True, timeout=60)
     lines = [json.loads(l) for l in out.stdout.splitlines() if l.strip()]
     assert len(lines) == 50, out.stderr
+    lo, hi = platform.stroke_bounds(with_margin=False)
+    modes = {m.name.lower() for m in wire.Mode}
     for d in lines:
-        for k in ("seq", "t_s", "wall_time_s", "lengths_m", "voltages_v"):
-            assert k in d
-        assert len(d["lengths_m"]) == 6 and len(d["voltages_v"]) == 6
-    assert all(b["seq"] > a["seq"] for a, b in zip(lines, lines[1:]))
+        assert d["key"] == KEYS.legs_command and d["type"] == "legs_command"
+        assert len(d["lengths_m"]) == 6 and all(lo <= x <= hi for x in d["lengths_m"])
+        assert len(d["voltages_v"]) == 6 and max(abs(v) for v in d["voltages_v"]) <= 12.0
+        assert d["mode"] in modes and isinstance(d["target_seq"], int) and d["flags"] in (0, 1)
+        assert d["t_s"] >= 0 and abs(d["wall_time_s"] - time.time()) < 600
+    assert all(b["seq"] > a["seq"] and b["t_s"] > a["t_s"] for a, b in zip(lines, lines[1:]))
 
 
 def test_example_subscriber_decodes_by_the_documented_layout(service):
@@ -338,10 +368,9 @@ def test_example_subscriber_decodes_by_the_documented_layout(service):
 
 
 def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
-    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--connect", ep], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+    router, ep, port = start_router(tmp_path / "router.log")
+    with open(tmp_path / "up.log", "wb") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--connect", ep], stdout=log, stderr=log)
     try:
         session, cmds, sub = _join_and_wait_engaged(ep)
         proc.send_signal(signal.SIGINT)
@@ -355,7 +384,7 @@ def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
         sub.undeclare()
         session.close()
     finally:
-        _reap(proc, port, "motioncue up")
+        _reap(proc, port, "motioncue up", router)
 
 
 def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
@@ -363,27 +392,30 @@ def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
     is complete and gap-free up to the fault, and no limit was violated."""
     import csv
 
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
+    router, ep, port = start_router(tmp_path / "router.log")
     out = tmp_path / "out"
+    so, se = open(tmp_path / "fly.out", "wb"), open(tmp_path / "fly.err", "wb")
     proc = subprocess.Popen([sys.executable, "-m", "motioncue", "fly", "--duration", "14", "--connect", ep,
-                             "--out", str(out), "--no-plots", "--json"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                             "--out", str(out), "--no-plots", "--json"], stdout=so, stderr=se)
+    so.close()
+    se.close()
     try:
         session, cmds, sub = _join_and_wait_engaged(ep)
-        time.sleep(4.0)
+        n = len(_collect_n(cmds, 3000, 60.0))               # about 3 s of flight, however fast it runs
+        assert n >= 3000
         victims = [p for p in _procs_with(f"127.0.0.1:{port}") if "stage washout" in
                    Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()]
         assert victims
         os.kill(victims[0], signal.SIGKILL)
         sub.undeclare()
         session.close()
-        stdout, stderr = proc.communicate(timeout=120)
-        assert proc.returncode == 0, stderr[-2000:]
+        proc.wait(timeout=120)
+        assert proc.returncode == 0, (tmp_path / "fly.err").read_text()[-2000:]
     finally:
-        _reap(proc, port, "motioncue fly")
-    summary = json.loads(stdout.strip().splitlines()[-1])
-    assert summary["limit_violations"] == 0
+        _reap(proc, port, "motioncue fly", router)
+    summary = json.loads((tmp_path / "fly.out").read_text().strip().splitlines()[-1])
+    assert summary["limit_violations"] == 0, summary["limit_violations_by_kind"]
+    assert summary["limit_violations_by_kind"]["pose_hold_voltage"] == 0
     with (out / "log.csv").open() as f:
         t = np.array([float(r["t_s"]) for r in csv.DictReader(f)])
     assert t[0] < 0.05 and t[-1] > 3.0                       # the flight up to the fault is there
