@@ -261,3 +261,48 @@ def test_fuzz_reaches_every_stage_of_the_decoder():
     assert past_header > 0.3 * n, seen            # (the old fuzz: 0-5 of 400 got past the header)
     assert {None, "non-finite value", "non-finite time", "unknown mode", "payload is", "bad magic",
             "unsupported wire version", "unknown message type", "too short"} <= set(seen), seen
+
+
+def test_flags_and_booleans_are_encoded_as_documented():
+    """on_ground is 1.0 / 0.0, engage 1 / 0, flags round-trip (bytes checked, not only the round trip)."""
+    a = lambda v: np.full(3, v)  # noqa: E731
+    for on_ground, byte in ((True, 1.0), (False, 0.0)):
+        b = wire.encode(wire.AircraftState(a(1.0), a(2.0), a(3.0), a(4.0), 5.0, 6.0, on_ground), 1, 0.0, 1.0)
+        assert struct.unpack_from("<d", b, 144)[0] == byte
+        assert wire.decode(b)[1].on_ground is on_ground
+    for engage, word in ((True, 1), (False, 0)):
+        b = wire.encode(wire.Estop(engage, 77), 1, 0.0, 1.0)
+        assert struct.unpack_from("<II", b, 32) == (word, 77)
+        assert wire.decode(b)[1].engage is engage
+    t = wire.LegsTarget(np.arange(6.0), np.arange(6.0) / 10, 9, 0b1000101, 3)
+    h, p = wire.decode(wire.encode(t, 4, 0.5, 1.0))
+    assert (p.source_seq, p.limits_mask, p.flags) == (9, 0b1000101, 3)
+    assert p.limits == ["nonfinite", "stroke", "leg_speed"]
+
+
+def test_type_errors_name_what_was_given():
+    with pytest.raises(TypeError, match="cannot encode object"):
+        wire.encode(object(), 1, 0.0)
+    with pytest.raises(wire.WireError, match="payload must be bytes, got str"):
+        wire.decode("MC")  # type: ignore[arg-type]
+    assert wire.decode(memoryview(wire.encode(wire.Estop(True), 1, 0.0)))[1].engage is True
+    assert wire.decode(bytearray(wire.encode(wire.Estop(False), 1, 0.0)))[1].engage is False
+
+
+def test_to_json_is_the_listen_contract():
+    """``motioncue listen --json``: header fields, every payload field by name, enums lower-case, limits named."""
+    L, U = np.arange(6) * 0.01 + 0.3, np.arange(6) - 2.0
+    h, p = wire.decode(wire.encode(wire.LegsCommand(L, U, 12, wire.Mode.ENGAGED, 1), 7, 1.5, 2.5))
+    d = wire.to_json("motioncue/sim/legs/command", h, p)
+    assert d == {"key": "motioncue/sim/legs/command", "type": "legs_command", "seq": 7, "t_s": 1.5, "wall_time_s": 2.5,
+                 "lengths_m": L.tolist(), "voltages_v": U.tolist(), "target_seq": 12, "mode": "engaged", "flags": 1}
+    h, p = wire.decode(wire.encode(wire.LegsTarget(L, U / 100, 3, wire.limits_to_mask(["box", "hold_voltage"]), 0),
+                                   8, 2.0, 3.0))
+    d = wire.to_json("k", h, p)
+    assert d["type"] == "legs_target" and d["limits"] == ["box", "hold_voltage"] and d["limits_mask"] == 0b100010
+    assert d["pose_offset"] == (U / 100).tolist() and d["source_seq"] == 3
+    h, p = wire.decode(wire.encode(wire.Estop(True, 5), 9, 0.0, 0.0))
+    assert wire.to_json("e", h, p) == {"key": "e", "type": "estop", "seq": 9, "t_s": 0.0, "wall_time_s": 0.0,
+                                       "engage": True, "reason": 5}
+    import json
+    json.dumps(d)                                            # JSON-ready
