@@ -13,7 +13,7 @@ surviving mutants judged equivalent.
 mutmut does not mutate decorated functions, so the numba kernels (``@njit``) of
 ``stewart/_kernels.py`` and ``cueing/_kernels.py`` are not mutated by it; their behaviour is pinned
 by the kernel-equals-numpy tests against the mutated numpy references, and by
-``scripts/mutate_kernels.py`` (the same mutation operators applied inside the kernels).
+hand-seeded kernel mutants (docs/testing.md); a kernel mutator is not written yet.
 """
 
 from __future__ import annotations
@@ -105,10 +105,13 @@ def run_part(name: str, max_children: int, out_dir: Path) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("parts", nargs="*", choices=[*PARTS, []][:-1] or None)
+    ap.add_argument("parts", nargs="*", help=f"parts to run (default all): {', '.join(PARTS)}")
     ap.add_argument("--max-children", type=int, default=1)
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "mutation")
     a = ap.parse_args(argv)
+    unknown = [p for p in a.parts if p not in PARTS]
+    if unknown:
+        ap.error(f"unknown part(s) {unknown}; choose from {', '.join(PARTS)}")
     rows = []
     for name in a.parts or list(PARTS):
         r = run_part(name, a.max_children, a.out)
