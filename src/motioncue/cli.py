@@ -361,6 +361,60 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
         click.echo(f"outputs in {final}: " + ", ".join(Path(f).name for f in files))
 
 
+# ---------------------------------------------------------------- yardsticks
+@main.command("evaluate")
+@click.option("--platform", "platforms", multiple=True,
+              help="platform: a name (paper) or a platform geometry YAML; repeat for several (default: paper)")
+@click.option("--washout", "washouts", multiple=True, type=click.Path(dir_okay=False),
+              help="washout YAML; repeat for several (default: config/washout/classical.yaml)")
+@click.option("--scenario", "scenarios", multiple=True,
+              help="scenario name or script; repeat for several (default: every shipped scenario)")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/evaluate", show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="print evaluation.json to stdout")
+@click.option("--duration", type=float, default=None, help="crop every scenario to this many simulated seconds")
+@click.option("--workers", type=int, default=None, help="worker processes (default: one per core)")
+@click.option("--no-plots", is_flag=True, help="skip the heat map and the perceived-signal plots")
+def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots):
+    """Score the perceived cues of every platform x washout x scenario (and a no-motion baseline)."""
+    from .flight.evaluate import run_evaluation
+
+    rep = run_evaluation(list(platforms) or None, list(washouts) or None, list(scenarios) or None, out_dir,
+                         workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots)
+    if as_json:
+        click.echo(json.dumps(_json_safe(rep)))
+        return
+    for r in rep["results"]:
+        click.echo(f"{r['scenario']:24s} {r['platform']:10s} {r['washout']:12s} mean nrmse "
+                   f"{r['mean_nrmse']:.3f}  limit violations {r['limit_violations']}")
+    click.echo(f"{len(rep['results'])} rows in {rep['wall_time_s']:.1f} s on {rep['workers']} worker(s); "
+               f"outputs in {out_dir}")
+
+
+@main.command("omct")
+@click.option("--platform", default=None, help="platform: a name (paper) or a platform geometry YAML (default: paper)")
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
+              help="washout YAML (default: config/washout/classical.yaml)")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/omct", show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="print omct.json to stdout")
+@click.option("--test", "tests", multiple=True, help="run only these tests (default: all ten)")
+@click.option("--workers", type=int, default=None, help="worker processes (default: one per core)")
+@click.option("--no-plots", is_flag=True, help="skip the Bode figures")
+def omct_cmd(platform, washout_yaml, out_dir, as_json, tests, workers, no_plots):
+    """Objective Motion Cueing Test (ICAO 9625 Att. F): gain and phase of the whole chain, ten tests."""
+    from .flight.omct import run_omct
+
+    rep = run_omct(platform, washout_yaml, out_dir, tests=list(tests) or None, workers=workers,
+                   progress=not as_json, plots=not no_plots)
+    if as_json:
+        click.echo(json.dumps(_json_safe(rep)))
+        return
+    for t in rep["tests"]:
+        hits = sum(t["limits_hit"])
+        click.echo(f"{t['name']:15s} gain {t['gain'][0]:9.3g} .. {t['gain'][-1]:9.3g}  phase {t['phase_deg'][0]:7.1f} .. "
+                   f"{t['phase_deg'][-1]:7.1f} deg  limits hit at {hits} of {len(t['gain'])} frequencies")
+    click.echo(f"{len(rep['tests'])} tests in {rep['wall_time_s']:.1f} s; outputs in {out_dir}")
+
+
 # ---------------------------------------------------------------- zenoh service
 @main.command("router")
 @click.option("--listen", "listen", multiple=True, help="endpoint(s) to listen on (default tcp/127.0.0.1:7447)")

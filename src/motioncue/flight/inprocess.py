@@ -81,8 +81,12 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     is asked for or a stage has no compiled kernel), or fused: JSBSim is stepped for a
     chunk of periods (the aircraft does not depend on the platform), then the chunk goes
     through washout, clamp, controller, observer and plant in one compiled call.
+
+    ``scenario`` may also be a ready motion source with FlightDynamics' interface
+    (``reset``, ``step``, ``close``, ``dt_s``, ``end_time_s``, ``scenario``), e.g. the
+    synthetic sinusoids of :mod:`motioncue.flight.omct`.
     """
-    fdm = FlightDynamics(scenario)
+    fdm = scenario if hasattr(scenario, "step") and hasattr(scenario, "reset") else FlightDynamics(scenario)
     t0 = time.perf_counter()
     fdm.reset()
     dt = fdm.dt_s

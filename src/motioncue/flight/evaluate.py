@@ -1,0 +1,392 @@
+"""``motioncue evaluate``: cue quality of every platform x washout x scenario, side by side.
+
+Each combination flies in-process (the fused chain of ``motioncue fly --fast``) in a pool of
+worker processes (one per core by default). The simulator's motion is the ACHIEVED one:
+forward kinematics of the simulated plant's leg lengths at the control rate, differentiated
+to the pilot's head (:func:`motioncue.perception.cue_quality`, as every flight's summary).
+
+Per combination and channel (``specific_force_x/y/z`` in cabin axes x fwd, y left, z up,
+as the deviation ``f - g e_z`` from the resting 1 g; ``rate_roll/pitch/yaw``), both the
+aircraft's and the simulator's signals go through the vestibular models
+(config/perception.yaml) and are compared:
+
+- ``nrmse`` = RMS(perceived simulator - perceived aircraft) / RMS(perceived aircraft), the
+  signals being deviations from rest (1 g upright, no rotation): a platform that never
+  moves scores exactly 1.0, a perfect one 0.0;
+- ``correlation`` (Pearson; ``null`` when either signal is constant);
+- ``false_cue_fraction``: share of samples where the simulator is perceived above the
+  threshold while the aircraft is not, or with the opposite sign;
+- ``missed_cue_fraction``: share where the aircraft is perceived above the threshold and
+  the simulator is not.
+
+Per combination: ``mean_nrmse`` (mean of the six channels), ``limit_violations`` (every
+commanded quantity against the platform's true limits), workspace use per axis and the
+largest stroke use. A baseline row ``none`` (platform and washout ``none``: the platform
+held at neutral) is scored the same way for every scenario.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .selection import PlatformChoice, WashoutChoice, select_platform, select_platforms, select_scenarios, \
+    select_washouts
+
+CHANNELS = ("specific_force_x", "specific_force_y", "specific_force_z", "rate_roll", "rate_pitch", "rate_yaw")
+BASELINE = "none"
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class Job:
+    """One combination to fly (picklable: everything is re-loaded in the worker)."""
+
+    platform: PlatformChoice
+    washout: WashoutChoice
+    scenario_name: str
+    scenario_script: str
+    max_duration_s: float | None
+    plot_dir: str | None
+
+
+def _finite(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def channel_metrics(perception: dict) -> dict:
+    """The four per-channel figures of the evaluation from a ``cue_quality`` result.
+
+    Parameters
+    ----------
+    perception : dict
+        ``{channel: axis_metrics(...)}`` as in summary.json ``perception``.
+
+    Returns
+    -------
+    dict
+        ``{channel: {nrmse, correlation, false_cue_fraction, missed_cue_fraction}}``; a
+        channel whose perceived aircraft signal is identically zero has ``nrmse`` None.
+    """
+    out = {}
+    for ch in CHANNELS:
+        m = perception[ch]
+        ac = m["aircraft_rms"]
+        out[ch] = {"nrmse": _finite(m["rms_error"] / ac) if ac > 0 else None,
+                   "correlation": _finite(m["correlation"]),
+                   "false_cue_fraction": float(m["false_cue_fraction"]),
+                   "missed_cue_fraction": float(m["missed_cue_fraction"])}
+    return out
+
+
+def mean_nrmse(channels: dict) -> float | None:
+    """Mean of the channels' ``nrmse`` (channels without one are left out)."""
+    v = [c["nrmse"] for c in channels.values() if c["nrmse"] is not None]
+    return float(np.mean(v)) if v else None
+
+
+def _fly_one(job: Job) -> tuple[dict, dict]:
+    """Worker: fly one combination; returns (result row, perceived series for the baseline/plots)."""
+    from ..fdm import FlightDynamics, Scenario
+    from ..perception import load_perception
+    from ..pipeline import fly, summarize
+    from ..washout import load_washout_config, make_washout
+
+    choice, d, pl = select_platform(job.platform.spec)
+    wcfg = load_washout_config(job.washout.path)
+    sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
+    probe = FlightDynamics(sc)
+    probe.reset()
+    dt = probe.dt_s
+    probe.close()
+    pcfg = load_perception()
+    res = fly(sc, make_washout(wcfg, dt), d, pl, max_duration_s=job.max_duration_s)
+    summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
+    channels = channel_metrics(summary["perception"])
+    row = {"platform": choice.name, "washout": job.washout.name, "scenario": job.scenario_name,
+           "mean_nrmse": mean_nrmse(channels), "limit_violations": int(summary["limit_violations"]),
+           "channels": channels,
+           "workspace_utilisation": summary["workspace_utilisation"],
+           "max_stroke_usage": summary["max_stroke_usage"],
+           "clamp_events": summary["clamp_events"],
+           "duration_s": summary["duration_s"], "wall_time_s": summary["wall_time_s"]}
+    keep = {k: series[k] for k in ("aircraft_df", "aircraft_w", "perc_ac_f", "perc_ac_w", "perc_sim_f", "perc_sim_w")}
+    keep["t"] = res.t
+    keep["g"] = wcfg.g_mps2
+    keep["thresholds"] = {k: summary["perception"][k]["threshold"] for k in CHANNELS}
+    if job.plot_dir is not None:
+        row["plot"] = perceived_plot(Path(job.plot_dir), row, keep)
+    return row, keep
+
+
+def baseline_row(scenario: str, series: dict) -> dict:
+    """The ``none`` row: the same scoring with the platform held at neutral (no motion at all).
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name.
+    series : dict
+        A flight's series of that scenario (the aircraft's side is all that is used).
+    """
+    from ..perception import cue_quality, load_perception
+
+    t = series["t"]
+    neutral = np.zeros((len(t), 6))     # a constant, level pose: no acceleration, no rotation
+    perc, _ = cue_quality(load_perception(), t, series["aircraft_df"], series["aircraft_w"], neutral, series["g"])
+    channels = channel_metrics(perc)
+    return {"platform": BASELINE, "washout": BASELINE, "scenario": scenario, "mean_nrmse": mean_nrmse(channels),
+            "limit_violations": 0, "channels": channels,
+            "workspace_utilisation": dict.fromkeys(AXES, 0.0), "max_stroke_usage": 0.0, "clamp_events": 0,
+            "duration_s": float(t[-1] - t[0]) if len(t) else 0.0, "wall_time_s": 0.0}
+
+
+def plan(platforms=None, washouts=None, scenarios=None):
+    """Validate every selection before anything runs.
+
+    Parameters
+    ----------
+    platforms : list of str or None
+        Platform specifications (:func:`~motioncue.flight.selection.select_platform`);
+        None: the default platform.
+    washouts : list of path or None
+        Washout YAML files; None: the default washout.
+    scenarios : list of str or None
+        Scenario names or script paths; None: every shipped scenario.
+
+    Returns
+    -------
+    (list of PlatformChoice, list of WashoutChoice, list of Scenario)
+
+    Raises
+    ------
+    MotioncueError
+        Naming the unknown scenario, platform or washout file, or the empty selection.
+    """
+    return select_platforms(platforms), select_washouts(washouts), select_scenarios(scenarios)
+
+
+def _safe(s: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", s)
+
+
+def _order(rows: list[dict], scenarios: list[str], platforms: list[str], washouts: list[str]) -> list[dict]:
+    def key(r):
+        base = r["platform"] == BASELINE
+        return (scenarios.index(r["scenario"]), 0 if base else 1, 0 if base else platforms.index(r["platform"]),
+                0 if base else washouts.index(r["washout"]))
+
+    return sorted(rows, key=key)
+
+
+def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str | Path = "out/evaluate", *,
+                   workers: int | None = None, max_duration_s: float | None = None, progress: bool = False,
+                   plots: bool = True) -> dict:
+    """Fly every combination, score it, write evaluation.json, evaluation.md and the figures.
+
+    Parameters
+    ----------
+    platforms, washouts, scenarios
+        As :func:`plan` (validated before anything runs).
+    out_dir : path
+        Output folder; written atomically (an interrupted run leaves it as it was).
+    workers : int, optional
+        Worker processes (default: one per core, at most one per combination).
+    max_duration_s : float, optional
+        Crop every scenario to this many simulated seconds (tests, quick looks).
+    progress : bool
+        Show a progress bar on stderr when it is a terminal.
+    plots : bool
+        Write the heat map and the per-combination perceived-signal plots.
+
+    Returns
+    -------
+    dict
+        The contents of evaluation.json: ``results`` (baseline rows included), the
+        selections, ``wall_time_s`` and the files written.
+    """
+    from ..io import atomic_write_json, atomic_write_text, staged_dir
+
+    t0 = time.perf_counter()
+    pls, wos, scs = plan(platforms, washouts, scenarios)
+    final = Path(out_dir)
+    jobs_n = len(pls) * len(wos) * len(scs)
+    n_workers = max(1, min(workers or os.cpu_count() or 1, jobs_n))
+    rows: list[dict] = []
+    series_by_scenario: dict[str, dict] = {}
+    with staged_dir(final) as stage:
+        jobs = [Job(p, w, s.name, str(s.script), max_duration_s, str(stage) if plots else None)
+                for s in scs for p in pls for w in wos]
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(jobs), unit="flight", disable=not sys.stderr.isatty(), leave=False)
+        try:
+            if n_workers == 1:
+                done = ((j, _fly_one(j)) for j in jobs)
+                for j, (row, ser) in done:
+                    rows.append(row)
+                    series_by_scenario.setdefault(j.scenario_name, ser)
+                    if bar is not None:
+                        bar.update(1)
+            else:
+                with ProcessPoolExecutor(max_workers=n_workers) as pool:
+                    futs = {pool.submit(_fly_one, j): j for j in jobs}
+                    for f in as_completed(futs):
+                        row, ser = f.result()
+                        rows.append(row)
+                        series_by_scenario.setdefault(futs[f].scenario_name, ser)
+                        if bar is not None:
+                            bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+        for s in scs:
+            rows.append(baseline_row(s.name, series_by_scenario[s.name]))
+        rows = _order(rows, [s.name for s in scs], [p.name for p in pls], [w.name for w in wos])
+        files = []
+        if plots:
+            files.append(str(final / Path(heatmap(stage, rows)).name))
+            files += [str(final / Path(r["plot"]).name) for r in rows if r.get("plot")]
+            for r in rows:
+                if r.get("plot"):
+                    r["plot"] = str(final / Path(r["plot"]).name)
+        report = {"platforms": [{"name": p.name, "source": p.source} for p in pls],
+                  "washouts": [{"name": w.name, "path": w.path} for w in wos],
+                  "scenarios": [s.name for s in scs], "channels": list(CHANNELS), "baseline": BASELINE,
+                  "workers": n_workers, "max_duration_s": max_duration_s,
+                  "wall_time_s": time.perf_counter() - t0, "results": rows}
+        atomic_write_text(stage / "evaluation.md", markdown_table(rows))
+        files = [str(final / "evaluation.json"), str(final / "evaluation.md")] + files
+        report["files"] = files
+        atomic_write_json(stage / "evaluation.json", report)
+    return report
+
+
+def _fmt(x, spec=".2f"):
+    return "-" if x is None else format(x, spec)
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """Two markdown tables: nrmse (with correlation) per channel, and false/missed cues.
+
+    Parameters
+    ----------
+    rows : list of dict
+        ``results`` rows of evaluation.json.
+    """
+    short = {"specific_force_x": "f_x", "specific_force_y": "f_y", "specific_force_z": "f_z",
+             "rate_roll": "roll", "rate_pitch": "pitch", "rate_yaw": "yaw"}
+    head = "| scenario | platform | washout | mean nrmse | " + " | ".join(short[c] for c in CHANNELS) + \
+           " | limit violations | max stroke use |"
+    lines = ["# Cue quality: nrmse (correlation) of the perceived signals per channel", "",
+             "nrmse = RMS(perceived simulator - perceived aircraft) / RMS(perceived aircraft); "
+             "1.0 = a platform that never moves (row `none`), 0.0 = perfect. In brackets: correlation.", "",
+             head, "|" + " --- |" * (len(CHANNELS) + 6)]
+    for r in rows:
+        cells = [f"{_fmt(r['channels'][c]['nrmse'])} ({_fmt(r['channels'][c]['correlation'])})" for c in CHANNELS]
+        lines.append(f"| {r['scenario']} | {r['platform']} | {r['washout']} | {_fmt(r['mean_nrmse'], '.3f')} | "
+                     + " | ".join(cells) + f" | {r['limit_violations']} | {r['max_stroke_usage']:.0%} |")
+    lines += ["", "## False / missed cue fractions per channel", "",
+              "| scenario | platform | washout | " + " | ".join(short[c] for c in CHANNELS) + " |",
+              "|" + " --- |" * (len(CHANNELS) + 3)]
+    for r in rows:
+        cells = [f"{r['channels'][c]['false_cue_fraction']:.2f} / {r['channels'][c]['missed_cue_fraction']:.2f}"
+                 for c in CHANNELS]
+        lines.append(f"| {r['scenario']} | {r['platform']} | {r['washout']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def heatmap(out: Path, rows: list[dict]) -> str:
+    """evaluation_heatmap.png: nrmse per channel (rows) and combination (columns), annotated.
+
+    Green is better than a platform that never moves (nrmse < 1), red worse; each cell
+    shows nrmse and, below it, the correlation.
+    """
+    plt = _plt()
+    from matplotlib.colors import TwoSlopeNorm
+
+    labels = [f"{r['scenario']}\n{r['platform']} / {r['washout']}" for r in rows]
+    ylab = ["f_x (surge)", "f_y (sway)", "f_z (heave)", "roll rate", "pitch rate", "yaw rate", "mean"]
+    M = np.full((len(ylab), len(rows)), np.nan)
+    C = np.full((len(ylab), len(rows)), np.nan)
+    for j, r in enumerate(rows):
+        for i, ch in enumerate(CHANNELS):
+            v = r["channels"][ch]["nrmse"]
+            c = r["channels"][ch]["correlation"]
+            M[i, j] = np.nan if v is None else v
+            C[i, j] = np.nan if c is None else c
+        M[-1, j] = np.nan if r["mean_nrmse"] is None else r["mean_nrmse"]
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.25 * len(rows) + 2.5), 5.6), constrained_layout=True)
+    norm = TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=1.5)
+    im = ax.imshow(np.clip(M, 0, 1.5), cmap="RdYlGn_r", norm=norm, aspect="auto")
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            txt = "-" if np.isnan(M[i, j]) else f"{M[i, j]:.2f}"
+            if i < len(CHANNELS):
+                txt += "\nr " + ("-" if np.isnan(C[i, j]) else f"{C[i, j]:+.2f}")
+            ax.text(j, i, txt, ha="center", va="center", fontsize=7.5,
+                    fontweight="bold" if i == M.shape[0] - 1 else "normal")
+    ax.axhline(len(CHANNELS) - 0.5, color="k", lw=1.2)
+    ax.set_xticks(range(len(rows)), labels, fontsize=7.5, rotation=45, ha="right", rotation_mode="anchor")
+    ax.set_yticks(range(len(ylab)), ylab)
+    cb = fig.colorbar(im, ax=ax, shrink=0.85)
+    cb.set_label("nrmse of the perceived signal (1.0 = no motion)")
+    ax.set_title("Perceived-cue error per channel and combination (lower is better)")
+    p = Path(out) / "evaluation_heatmap.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return str(p)
+
+
+def perceived_plot(out: Path, row: dict, series: dict) -> str:
+    """perceived_<scenario>_<platform>_<washout>.png: perceived aircraft vs simulator, six channels."""
+    plt = _plt()
+    t = series["t"]
+    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
+    names_f = ["surge f_x (m/s²)", "sway f_y, left (m/s²)", "heave f_z, up (m/s²)"]
+    names_w = ["roll rate (deg/s)", "pitch rate (deg/s)", "yaw rate (deg/s)"]
+    for i in range(3):
+        for col, (ac, sim, name, ch, scale) in enumerate((
+                (series["perc_ac_f"][:, i], series["perc_sim_f"][:, i], names_f[i], CHANNELS[i], 1.0),
+                (series["perc_ac_w"][:, i], series["perc_sim_w"][:, i], names_w[i], CHANNELS[3 + i], 180 / np.pi))):
+            ax = axs[i, col]
+            thr = series["thresholds"][ch] * scale
+            ax.axhspan(-thr, thr, color="0.88", zorder=0, label="threshold")
+            ax.plot(t, ac * scale, lw=0.9, label="aircraft, perceived")
+            ax.plot(t, sim * scale, lw=0.9, label="simulator, perceived")
+            m = row["channels"][ch]
+            ax.set_title(f"{name}: nrmse {_fmt(m['nrmse'])}, r {_fmt(m['correlation'])}, "
+                         f"false {m['false_cue_fraction']:.2f}, missed {m['missed_cue_fraction']:.2f}", fontsize=9)
+            ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8, loc="upper right")
+    axs[2, 0].set_xlabel("time (s)")
+    axs[2, 1].set_xlabel("time (s)")
+    fig.suptitle(f"{row['scenario']} on {row['platform']} with {row['washout']}: perceived cues "
+                 f"(mean nrmse {_fmt(row['mean_nrmse'], '.3f')}, limit violations {row['limit_violations']})")
+    p = Path(out) / f"perceived_{_safe(row['scenario'])}_{_safe(row['platform'])}_{_safe(row['washout'])}.png"
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    return str(p)
+
+
+__all__ = ["CHANNELS", "BASELINE", "channel_metrics", "mean_nrmse", "baseline_row", "plan", "run_evaluation",
+           "markdown_table", "heatmap", "perceived_plot"]

@@ -1,0 +1,188 @@
+"""Selecting what a yardstick runs on: platforms, washouts and scenarios, validated up front.
+
+Every ``--platform``, ``--washout`` and ``--scenario`` value of ``motioncue evaluate`` and
+``motioncue omct`` goes through one function here before anything runs, so a bad value is
+refused with an error naming it. :func:`select_platform` is the single place that turns a
+platform specification into the controller design and the :class:`~motioncue.geometry.Platform`
+the chain runs on; platform profiles (issue 13, ``config/platforms/<name>/``) plug in here.
+
+Accepted platform specifications today: ``None``, ``"default"`` or ``"paper"`` (the paper's
+rig: ``config/controller.yaml`` + ``config/platform_model.yaml`` + ``config/platform.yaml``)
+and a path to a platform geometry YAML (the same design, that geometry): what the other
+commands' ``--platform FILE`` accepts.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import ConfigError
+
+#: the platform names this build knows (profiles from issue 13 extend this)
+PLATFORM_NAMES = ("paper",)
+DEFAULT_PLATFORM = "paper"
+
+
+@dataclass(frozen=True)
+class PlatformChoice:
+    """A validated platform specification.
+
+    Attributes
+    ----------
+    spec : str
+        What the user gave (a name or a path), passed to worker processes.
+    name : str
+        The label used in reports (``paper``, or the geometry file's stem).
+    source : str
+        The file(s) it was built from, for reports.
+    """
+
+    spec: str
+    name: str
+    source: str
+
+
+@dataclass(frozen=True)
+class WashoutChoice:
+    """A validated washout configuration file.
+
+    Attributes
+    ----------
+    path : str
+        The YAML file (absolute).
+    name : str
+        The label used in reports (the file's stem, e.g. ``classical``).
+    """
+
+    path: str
+    name: str
+
+
+def _platform_choice(spec: str | None) -> PlatformChoice:
+    from ..config import config_dir
+
+    if spec is None or spec in ("default", DEFAULT_PLATFORM):
+        return PlatformChoice(DEFAULT_PLATFORM, DEFAULT_PLATFORM, str(config_dir() / "platform.yaml"))
+    if not isinstance(spec, str) or not spec.strip():
+        raise ConfigError("--platform: empty platform name")
+    p = Path(spec)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.is_file():
+            raise ConfigError(f"--platform: platform geometry file not found: {p}")
+        return PlatformChoice(str(p.resolve()), p.stem, str(p.resolve()))
+    raise ConfigError(f"--platform: unknown platform {spec!r}: known platforms are {', '.join(PLATFORM_NAMES)} "
+                      "(or a platform geometry YAML path)")
+
+
+@functools.lru_cache(maxsize=8)
+def select_platform(spec: str | None):
+    """Build the controller design and platform for a specification (cached per process).
+
+    Parameters
+    ----------
+    spec : str or None
+        ``None``/``"default"``/``"paper"``, or a path to a platform geometry YAML.
+
+    Returns
+    -------
+    (PlatformChoice, Design, Platform)
+        The validated choice, the controller design (SI) and the platform geometry and
+        limits built against the design's linear model and voltage limit.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, missing file, or a file that does not validate (key and file named).
+    """
+    from ..controller import design, load_controller_config
+    from ..geometry import load_platform
+    from ..model import load_model
+
+    choice = _platform_choice(spec)
+    cfg, path = load_controller_config(None)
+    mpath = Path(cfg.model)
+    if not mpath.is_absolute():
+        mpath = path.parent / mpath
+    d = design(load_model(mpath), cfg, str(path))
+    geometry = None if choice.spec == DEFAULT_PLATFORM else choice.spec
+    pl = load_platform(geometry, model=d.model, voltage_limit_v=d.config.voltage_limit_v)
+    return choice, d, pl
+
+
+def select_platforms(specs) -> list[PlatformChoice]:
+    """Validate platform specifications (default: the default platform); build each once.
+
+    Raises :class:`ConfigError` naming the culprit for an unknown platform, a missing or
+    invalid file, an empty selection or two specifications with the same label.
+    """
+    if specs is None:
+        specs = [None]
+    if isinstance(specs, str):
+        specs = [specs]
+    if len(specs) == 0:
+        raise ConfigError("--platform: empty selection (give at least one platform, or none for the default)")
+    out = []
+    for s in specs:
+        out.append(select_platform(s)[0])
+    _unique([c.name for c in out], [c.spec for c in out], "--platform")
+    return out
+
+
+def select_washouts(paths) -> list[WashoutChoice]:
+    """Validate washout YAML files (``None``: the default washout); errors name key and file."""
+    from ..washout import default_washout_path, load_washout_config
+
+    if paths is None:
+        paths = [None]
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    if len(paths) == 0:
+        raise ConfigError("--washout: empty selection (give at least one washout YAML, or none for the default)")
+    out = []
+    for p in paths:
+        if p is not None and not str(p).strip():
+            raise ConfigError("--washout: empty file name")
+        path = Path(p) if p is not None else default_washout_path()
+        if not path.is_file():
+            raise ConfigError(f"--washout: washout file not found: {path}")
+        load_washout_config(path)
+        out.append(WashoutChoice(str(path.resolve()), path.stem))
+    _unique([c.name for c in out], [c.path for c in out], "--washout")
+    return out
+
+
+def select_scenarios(names):
+    """Resolve scenario names or script paths (``None``: every shipped scenario).
+
+    Raises :class:`~motioncue.errors.ScenarioError` naming an unknown scenario, and
+    :class:`ConfigError` for an empty selection.
+    """
+    from ..fdm import list_scenarios, resolve_scenario
+
+    if names is None:
+        return list_scenarios(include_jsbsim=False)
+    if isinstance(names, str):
+        names = [names]
+    if len(names) == 0:
+        raise ConfigError("--scenario: empty selection (give at least one scenario, or none for every shipped one)")
+    out = []
+    for n in names:
+        if not str(n).strip():
+            raise ConfigError("--scenario: empty scenario name")
+        out.append(resolve_scenario(n))
+    _unique([s.name for s in out], [str(s.script) for s in out], "--scenario")
+    return out
+
+
+def _unique(labels: list[str], sources: list[str], flag: str) -> None:
+    seen: dict[str, str] = {}
+    for lab, src in zip(labels, sources):
+        if lab in seen:
+            raise ConfigError(f"{flag}: {lab!r} selected twice ({seen[lab]} and {src}); labels must be unique")
+        seen[lab] = src
+
+
+__all__ = ["PlatformChoice", "WashoutChoice", "select_platform", "select_platforms", "select_washouts",
+           "select_scenarios", "PLATFORM_NAMES", "DEFAULT_PLATFORM"]
