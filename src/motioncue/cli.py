@@ -376,7 +376,7 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
 @click.option("--no-plots", is_flag=True, help="skip the heat map and the perceived-signal plots")
 def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots):
     """Score the perceived cues of every platform x washout x scenario (and a no-motion baseline)."""
-    from .flight.evaluate import run_evaluation
+    from motioncue.flight.evaluate import run_evaluation
 
     rep = run_evaluation(list(platforms) or None, list(washouts) or None, list(scenarios) or None, out_dir,
                          workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots)
@@ -403,7 +403,7 @@ def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, wor
 @click.option("--no-plots", is_flag=True, help="skip the Bode figures")
 def omct_cmd(platform, washout_yaml, out_dir, as_json, tests, workers, amplitude_scale, no_plots):
     """Objective Motion Cueing Test (ICAO 9625 Att. F): gain and phase of the whole chain, ten tests."""
-    from .flight.omct import run_omct
+    from motioncue.flight.omct import run_omct
 
     rep = run_omct(platform, washout_yaml, out_dir, tests=list(tests) or None, workers=workers,
                    progress=not as_json, plots=not no_plots, amplitude_scale=amplitude_scale)

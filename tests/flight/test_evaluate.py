@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from motioncue.errors import ConfigError, ScenarioError
 from motioncue.flight.evaluate import CHANNELS, baseline_row, channel_metrics, mean_nrmse, run_evaluation
-from motioncue.perception import axis_metrics
+from motioncue.cueing.perception import axis_metrics
 
 SCENARIO = "c172_takeoff"
 CROP_S = 4.0
@@ -78,9 +78,9 @@ def test_every_combination_and_a_baseline(evaluation):
 def test_same_numbers_as_an_in_process_flight(evaluation):
     """Independent path: fly + summarize directly, as `motioncue fly --fast` does."""
     from motioncue.flight.selection import select_platform
-    from motioncue.perception import load_perception
-    from motioncue.pipeline import fly, summarize
-    from motioncue.washout import load_washout_config, make_washout
+    from motioncue.cueing.perception import load_perception
+    from motioncue.flight.inprocess import fly, summarize
+    from motioncue.cueing.washout import load_washout_config, make_washout
 
     rep, _ = evaluation
     _, d, pl = select_platform(None)
@@ -97,7 +97,7 @@ def test_same_numbers_as_an_in_process_flight(evaluation):
 
 def test_baseline_scores_the_aircraft_against_no_motion(evaluation):
     rep, _ = evaluation
-    from motioncue.perception import load_perception, perceive
+    from motioncue.cueing.perception import load_perception, perceive
 
     # independent: perceive the aircraft alone and count samples above threshold
     cfg = load_perception()

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .selection import PlatformChoice, WashoutChoice, select_platform, select_platforms, select_scenarios, \
+from motioncue.flight.selection import PlatformChoice, WashoutChoice, select_platform, select_platforms, select_scenarios, \
     select_washouts
 
 CHANNELS = ("specific_force_x", "specific_force_y", "specific_force_z", "rate_roll", "rate_pitch", "rate_yaw")
@@ -95,10 +95,10 @@ def mean_nrmse(channels: dict) -> float | None:
 
 def _fly_one(job: Job) -> tuple[dict, dict]:
     """Worker: fly one combination; returns (result row, perceived series for the baseline/plots)."""
-    from ..fdm import FlightDynamics, Scenario
-    from ..perception import load_perception
-    from ..pipeline import fly, summarize
-    from ..washout import load_washout_config, make_washout
+    from motioncue.cueing.fdm import FlightDynamics, Scenario
+    from motioncue.cueing.perception import load_perception
+    from motioncue.flight.inprocess import fly, summarize
+    from motioncue.cueing.washout import load_washout_config, make_washout
 
     choice, d, pl = select_platform(job.platform.spec)
     wcfg = load_washout_config(job.washout.path)
@@ -137,7 +137,7 @@ def baseline_row(scenario: str, series: dict) -> dict:
     series : dict
         A flight's series of that scenario (the aircraft's side is all that is used).
     """
-    from ..perception import cue_quality, load_perception
+    from motioncue.cueing.perception import cue_quality, load_perception
 
     t = series["t"]
     neutral = np.zeros((len(t), 6))     # a constant, level pose: no acceleration, no rotation
@@ -213,7 +213,7 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
         The contents of evaluation.json: ``results`` (baseline rows included), the
         selections, ``wall_time_s`` and the files written.
     """
-    from ..io import atomic_write_json, atomic_write_text, staged_dir
+    from motioncue.io import atomic_write_json, atomic_write_text, staged_dir
 
     t0 = time.perf_counter()
     pls, wos, scs = plan(platforms, washouts, scenarios)

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .selection import select_platform, select_washouts
+from motioncue.flight.selection import select_platform, select_washouts
 
 FREQUENCIES_RAD_S = tuple(10.0 ** (k / 5.0 - 1.0) for k in range(12))
 DT_FDM_S = 1.0 / 120.0          # the shipped scenarios' FDM step
@@ -144,7 +144,7 @@ class SampledMotion:
     """
 
     def __init__(self, name: str, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray, dt_s: float):
-        from ..fdm import AircraftState, Scenario
+        from motioncue.cueing.fdm import AircraftState, Scenario
 
         self.scenario = Scenario(name, Path("-"), "synthetic OMCT input", "omct")
         self.f = np.asarray(f_pilot_body_mps2, float)
@@ -231,9 +231,9 @@ class _Job:
 
 def _run_one(job: _Job) -> dict:
     """Worker: one test at one frequency through the whole chain; phasors and limit flags."""
-    from ..perception import load_perception, simulator_motion
-    from ..pipeline import count_limit_violations, fly
-    from ..washout import load_washout_config, make_washout
+    from motioncue.cueing.perception import load_perception, simulator_motion
+    from motioncue.flight.inprocess import count_limit_violations, fly
+    from motioncue.cueing.washout import load_washout_config, make_washout
 
     test = TESTS[TEST_NAMES.index(job.test)]
     _, d, pl = select_platform(job.platform_spec)
@@ -293,7 +293,7 @@ def shaper_limits(d, pl, t: np.ndarray, leg_target_m: np.ndarray, w_rad_s: float
     fundamental's peak speed ``w |L|``, acceleration ``w^2 |L|`` (per leg) or acceleration
     voltage ``|M_acc a(t)|_inf`` (over a period) is beyond the shaper's limits.
     """
-    from ..loop import make_shaper
+    from motioncue.control.loop import make_shaper
 
     sp = d.config.reference_shaping
     sh = make_shaper(pl, d.T, pl.neutral_lengths_m, sp.max_speed_mps, sp.max_accel_mps2)
@@ -355,8 +355,8 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
         omct.json: ``tests`` (each {name, input, output, frequencies_rad_s, gain,
         phase_deg, limits_hit, ...}), the platform, washout and settings.
     """
-    from ..io import atomic_write_json, staged_dir
-    from ..errors import ConfigError
+    from motioncue.io import atomic_write_json, staged_dir
+    from motioncue.errors import ConfigError
 
     t0 = time.perf_counter()
     names = list(TEST_NAMES) if tests is None else list(tests)
@@ -438,7 +438,7 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
 
 
 def load_perception_head() -> np.ndarray:
-    from ..perception import load_perception
+    from motioncue.cueing.perception import load_perception
 
     return np.asarray(load_perception().head_position_m, float)
 

@@ -18,7 +18,7 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import ConfigError
+from motioncue.errors import ConfigError
 
 #: the platform names this build knows (profiles from issue 13 extend this)
 PLATFORM_NAMES = ("paper",)
@@ -61,7 +61,7 @@ class WashoutChoice:
 
 
 def _platform_choice(spec: str | None) -> PlatformChoice:
-    from ..config import config_dir
+    from motioncue.config import config_dir
 
     if spec is None or spec in ("default", DEFAULT_PLATFORM):
         return PlatformChoice(DEFAULT_PLATFORM, DEFAULT_PLATFORM, str(config_dir() / "platform.yaml"))
@@ -96,18 +96,11 @@ def select_platform(spec: str | None):
     ConfigError
         Unknown name, missing file, or a file that does not validate (key and file named).
     """
-    from ..controller import design, load_controller_config
-    from ..geometry import load_platform
-    from ..model import load_model
+    from motioncue.rig import load_design, platform_for
 
     choice = _platform_choice(spec)
-    cfg, path = load_controller_config(None)
-    mpath = Path(cfg.model)
-    if not mpath.is_absolute():
-        mpath = path.parent / mpath
-    d = design(load_model(mpath), cfg, str(path))
-    geometry = None if choice.spec == DEFAULT_PLATFORM else choice.spec
-    pl = load_platform(geometry, model=d.model, voltage_limit_v=d.config.voltage_limit_v)
+    d = load_design(None)
+    pl = platform_for(d, None if choice.spec == DEFAULT_PLATFORM else choice.spec)
     return choice, d, pl
 
 
@@ -132,7 +125,7 @@ def select_platforms(specs) -> list[PlatformChoice]:
 
 def select_washouts(paths) -> list[WashoutChoice]:
     """Validate washout YAML files (``None``: the default washout); errors name key and file."""
-    from ..washout import default_washout_path, load_washout_config
+    from motioncue.cueing.washout import default_washout_path, load_washout_config
 
     if paths is None:
         paths = [None]
@@ -159,7 +152,7 @@ def select_scenarios(names):
     Raises :class:`~motioncue.errors.ScenarioError` naming an unknown scenario, and
     :class:`ConfigError` for an empty selection.
     """
-    from ..fdm import list_scenarios, resolve_scenario
+    from motioncue.cueing.fdm import list_scenarios, resolve_scenario
 
     if names is None:
         return list_scenarios(include_jsbsim=False)
