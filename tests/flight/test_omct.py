@@ -49,6 +49,20 @@ def test_fundamental_recovers_amplitude_and_phase_despite_dc_and_harmonics():
     assert resid == pytest.approx(0.5 / np.sqrt(2), rel=1e-3)
 
 
+def test_fit_uncertainty_matches_the_scatter_of_noisy_fits():
+    rng = np.random.default_rng(7)
+    w, n = 2.0, 4000
+    t = np.arange(n) * (4 * 2 * np.pi / w) / n                      # four periods
+    est, gains = [], []
+    for _ in range(300):
+        y = 0.1 * np.sin(w * t) + rng.normal(0.0, 0.5, n)
+        Y, resid = fundamental(t, y, w)
+        gains.append(abs(Y))
+        est.append(omct.relative_uncertainty(resid, Y, n))
+    assert np.std(np.array(gains) / 0.1) == pytest.approx(np.median(est), rel=0.2)
+    assert omct.relative_uncertainty(1.0, 0j, n) is None
+
+
 def test_rotation_input_rate_integrates_to_the_angle_sinusoid():
     test = TESTS[0]
     w, amp = 2.0, 0.05

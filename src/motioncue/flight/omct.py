@@ -205,6 +205,16 @@ def fundamental(t: np.ndarray, y: np.ndarray, w_rad_s: float) -> tuple[complex, 
     return complex(coef[1], -coef[2]), float(np.sqrt(np.mean(resid ** 2)))
 
 
+def relative_uncertainty(resid_rms: float, Y: complex, n: int) -> float | None:
+    """1-sigma relative error of a fitted phasor ``Y`` from ``n`` samples with residual RMS ``resid_rms``.
+
+    For a residual that is white noise of RMS sigma, the least-squares cosine and sine
+    coefficients each have a standard deviation sigma sqrt(2 / n), so gain and phase (rad)
+    are uncertain by about ``sigma sqrt(2 / n) / |Y|``. ``None`` when ``Y`` is 0.
+    """
+    return resid_rms / abs(Y) * math.sqrt(2.0 / n) if abs(Y) > 0 else None
+
+
 def _output_signal(test: OmctTest, df_cabin: np.ndarray, w_cabin: np.ndarray) -> np.ndarray:
     """The test's output signal in body axes: rate (rotation) or specific-force deviation."""
     i = test.output_axis
@@ -262,7 +272,7 @@ def _run_one(job: _Job) -> dict:
     ci = np.flatnonzero((tc >= settle - 1e-9) & (tc < t_end - 1e-9))
     c0, c1 = max(ci[0] - 1, 0), min(ci[-1] + 2, len(tc))
     idx = np.clip(np.searchsorted(res.t, tc[c0:c1]), 0, len(res.t) - 1)
-    poses, fk_res = pl.joints.forward_batch(res.leg_true_ctrl[c0:c1], pl.neutral_abs + res.pose_cmd[idx])
+    poses, fk_res = pl.joints.forward_batch(res.leg_true_ctrl[c0:c1], pl.neutral_abs + res.pose_cmd[idx], tol_m=1e-13)
     df_a, w_a = simulator_motion(poses, res.T_ctrl, head, g)
     y_ach = _output_signal(test, df_a, w_a)[ci[0] - c0: ci[-1] - c0 + 1]
     Y_ach, resid = fundamental(tc[ci], y_ach, w)
@@ -278,7 +288,9 @@ def _run_one(job: _Job) -> dict:
     limits += shaper_limits(d, pl, res.t[ki], res.leg_target[ki], w)
     viol = count_limit_violations(res, pl, vmax)
     return {"test": job.test, "k": job.k, "w": w, "H": H_ach, "H_cmd": H_cmd, "limits": limits,
-            "distortion": resid / abs(Y_ach) if abs(Y_ach) > 0 else None, "limit_violations": viol["total"],
+            "distortion": resid / abs(Y_ach) if abs(Y_ach) > 0 else None,
+            "uncertainty": relative_uncertainty(resid, Y_ach, len(ci)),
+            "limit_violations": viol["total"],
             "amplitude": amp, "settle_s": settle, "measure_s": measure, "fk_max_residual_m": float(np.max(fk_res)),
             "wall_time_s": res.wall_time_s}
 
@@ -414,7 +426,7 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
             "limits_hit": [bool(r["limits"]) for r in rs], "limits": [r["limits"] for r in rs],
             "commanded_gain": np.abs(Hc).tolist(), "commanded_phase_deg": _unwrap_deg(np.angle(Hc)).tolist(),
             "platform_gain": np.abs(ratio).tolist(), "extra_phase_lag_deg": lag.tolist(),
-            "distortion": [r["distortion"] for r in rs],
+            "distortion": [r["distortion"] for r in rs], "uncertainty": [r["uncertainty"] for r in rs],
             "limit_violations": [r["limit_violations"] for r in rs],
             "fk_max_residual_m": max(r["fk_max_residual_m"] for r in rs),
         })
@@ -475,6 +487,10 @@ def _bode_axes(ax_g, ax_p, r: dict, commanded: bool = True) -> None:
     if hit.any():
         ax_g.loglog(w[hit], np.array(r["gain"])[hit], "x", color="red", ms=9, mew=2, label="a limit acted")
         ax_p.semilogx(w[hit], np.array(r["phase_deg"])[hit], "x", color="red", ms=9, mew=2)
+    unc = np.array([np.inf if u is None else u for u in r.get("uncertainty", [0.0] * len(w))]) > 0.05
+    if unc.any():
+        ax_g.loglog(w[unc], np.array(r["gain"])[unc], "o", mfc="none", mec="0.4", ms=11, label="fit uncertainty > 5 %")
+        ax_p.semilogx(w[unc], np.array(r["phase_deg"])[unc], "o", mfc="none", mec="0.4", ms=11)
     for a in (ax_g, ax_p):
         a.grid(alpha=0.3, which="both")
 
@@ -534,4 +550,4 @@ def overview_figure(out: Path, results: list[dict], report: dict) -> str:
 
 
 __all__ = ["FREQUENCIES_RAD_S", "TESTS", "TEST_NAMES", "OmctTest", "SampledMotion", "input_amplitude",
-           "input_signals", "fundamental", "schedule", "run_omct", "controller_bandwidth_rad_s"]
+           "input_signals", "fundamental", "relative_uncertainty", "shaper_limits", "schedule", "run_omct", "controller_bandwidth_rad_s"]
