@@ -397,15 +397,18 @@ def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, wor
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/omct", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="print omct.json to stdout")
 @click.option("--test", "tests", multiple=True, help="run only these tests (default: all ten)")
+@click.option("--frequency", "frequencies", multiple=True, type=float,
+              help="run only at these frequencies, rad/s (default: the twelve of the standard)")
 @click.option("--workers", type=int, default=None, help="worker processes (default: one per core)")
 @click.option("--amplitude-scale", type=float, default=1.0, show_default=True,
               help="multiply every input amplitude (1.0: 1.25 x the perception threshold)")
 @click.option("--no-plots", is_flag=True, help="skip the Bode figures")
-def omct_cmd(platform, washout_yaml, out_dir, as_json, tests, workers, amplitude_scale, no_plots):
+def omct_cmd(platform, washout_yaml, out_dir, as_json, tests, frequencies, workers, amplitude_scale, no_plots):
     """Objective Motion Cueing Test (ICAO 9625 Att. F): gain and phase of the whole chain, ten tests."""
     from motioncue.flight.omct import run_omct
 
-    rep = run_omct(platform, washout_yaml, out_dir, tests=list(tests) or None, workers=workers,
+    rep = run_omct(platform, washout_yaml, out_dir, tests=list(tests) or None, frequencies=list(frequencies) or None,
+                   workers=workers,
                    progress=not as_json, plots=not no_plots, amplitude_scale=amplitude_scale)
     if as_json:
         click.echo(json.dumps(_json_safe(rep)))

@@ -158,3 +158,14 @@ def test_cli_names_the_culprit(tmp_path):
                                   "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "unknown scenario 'nope'" in r.output
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_json(tmp_path):
+    from motioncue.cli import main
+
+    r = CliRunner().invoke(main, ["evaluate", "--scenario", "c172_takeoff", "--duration", "2", "--json", "--no-plots",
+                                  "--workers", "1", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    assert [x["platform"] for x in rep["results"]] == ["none", "paper"]
+    assert rep["results"] == json.loads((tmp_path / "o" / "evaluation.json").read_text())["results"]

@@ -217,3 +217,17 @@ def test_cli_names_the_culprit(tmp_path):
 
     r = CliRunner().invoke(main, ["omct", "--test", "bogus", "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "unknown OMCT test 'bogus'" in r.output
+
+
+def test_cli_json(tmp_path):
+    import json
+
+    from motioncue.cli import main
+
+    r = CliRunner().invoke(main, ["omct", "--test", "heave", "--frequency", "3.981", "--json", "--no-plots",
+                                  "--workers", "1", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    t = rep["tests"][0]
+    assert t["name"] == "heave" and t["frequencies_rad_s"] == [3.981] and t["limits_hit"] == [False]
+    assert rep == json.loads((tmp_path / "o" / "omct.json").read_text())
