@@ -8,9 +8,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from motioncue.errors import ConfigError, ScenarioError
-from motioncue.flight.evaluate import CHANNELS, baseline_row, channel_metrics, mean_nrmse, run_evaluation
 from motioncue.cueing.perception import axis_metrics
+from motioncue.errors import ConfigError, ScenarioError
+from motioncue.flight.evaluate import (
+    CHANNELS,
+    baseline_row,
+    channel_metrics,
+    mean_nrmse,
+    run_evaluation,
+)
 
 SCENARIO = "c172_takeoff"
 CROP_S = 4.0
@@ -77,13 +83,14 @@ def test_every_combination_and_a_baseline(evaluation):
 
 def test_same_numbers_as_an_in_process_flight(evaluation):
     """Independent path: fly + summarize directly, as `motioncue fly --fast` does."""
-    from motioncue.flight.selection import select_platform
     from motioncue.cueing.perception import load_perception
-    from motioncue.flight.inprocess import fly, summarize
     from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.flight.inprocess import fly, summarize
+    from motioncue.flight.selection import select_platform
 
     rep, _ = evaluation
-    _, d, pl = select_platform(None)
+    rig = select_platform(None)
+    d, pl = rig.design, rig.platform
     w = load_washout_config(None)
     res = fly(SCENARIO, make_washout(w, 1 / 120), d, pl, max_duration_s=CROP_S)
     summary, _ = summarize(res, pl, d, load_perception(), w.g_mps2)
@@ -95,8 +102,7 @@ def test_same_numbers_as_an_in_process_flight(evaluation):
     assert row["limit_violations"] == summary["limit_violations"]
 
 
-def test_baseline_scores_the_aircraft_against_no_motion(evaluation):
-    rep, _ = evaluation
+def test_baseline_scores_the_aircraft_against_no_motion():
     from motioncue.cueing.perception import load_perception, perceive
 
     # independent: perceive the aircraft alone and count samples above threshold

@@ -38,8 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from motioncue.flight.selection import PlatformChoice, WashoutChoice, select_platform, select_platforms, select_scenarios, \
-    select_washouts
+from motioncue.flight.selection import (
+    PlatformChoice,
+    WashoutChoice,
+    select_platform,
+    select_platforms,
+    select_scenarios,
+    select_washouts,
+)
 
 CHANNELS = ("specific_force_x", "specific_force_y", "specific_force_z", "rate_roll", "rate_pitch", "rate_yaw")
 BASELINE = "none"
@@ -97,18 +103,19 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
     """Worker: fly one combination; returns (result row, perceived series for the baseline/plots)."""
     from motioncue.cueing.fdm import FlightDynamics, Scenario
     from motioncue.cueing.perception import load_perception
-    from motioncue.flight.inprocess import fly, summarize
     from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.flight.inprocess import fly, summarize
 
-    choice, d, pl = select_platform(job.platform.spec)
+    rig = select_platform(job.platform.spec)
+    choice, d, pl = rig.choice, rig.design, rig.platform
     wcfg = load_washout_config(job.washout.path)
     sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
     probe = FlightDynamics(sc)
     probe.reset()
     dt = probe.dt_s
     probe.close()
-    pcfg = load_perception()
-    res = fly(sc, make_washout(wcfg, dt), d, pl, max_duration_s=job.max_duration_s)
+    pcfg = load_perception(rig.perception_path)
+    res = fly(sc, make_washout(wcfg, dt), d, pl, max_duration_s=job.max_duration_s, **rig.fly_kwargs())
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     channels = channel_metrics(summary["perception"])
     row = {"platform": choice.name, "washout": job.washout.name, "scenario": job.scenario_name,
@@ -289,8 +296,8 @@ def markdown_table(rows: list[dict]) -> str:
     head = "| scenario | platform | washout | mean nrmse | " + " | ".join(short[c] for c in CHANNELS) + \
            " | limit violations | max stroke use |"
     lines = ["# Cue quality: nrmse (correlation) of the perceived signals per channel", "",
-             "nrmse = RMS(perceived simulator - perceived aircraft) / RMS(perceived aircraft); "
-             "1.0 = a platform that never moves (row `none`), 0.0 = perfect. In brackets: correlation.", "",
+             ("nrmse = RMS(perceived simulator - perceived aircraft) / RMS(perceived aircraft); "
+              "1.0 = a platform that never moves (row `none`), 0.0 = perfect. In brackets: correlation."), "",
              head, "|" + " --- |" * (len(CHANNELS) + 6)]
     for r in rows:
         cells = [f"{_fmt(r['channels'][c]['nrmse'])} ({_fmt(r['channels'][c]['correlation'])})" for c in CHANNELS]
@@ -388,5 +395,15 @@ def perceived_plot(out: Path, row: dict, series: dict) -> str:
     return str(p)
 
 
-__all__ = ["CHANNELS", "BASELINE", "channel_metrics", "mean_nrmse", "baseline_row", "plan", "run_evaluation",
-           "markdown_table", "heatmap", "perceived_plot"]
+__all__ = [
+    "BASELINE",
+    "CHANNELS",
+    "baseline_row",
+    "channel_metrics",
+    "heatmap",
+    "markdown_table",
+    "mean_nrmse",
+    "perceived_plot",
+    "plan",
+    "run_evaluation",
+]

@@ -242,21 +242,22 @@ class _Job:
 def _run_one(job: _Job) -> dict:
     """Worker: one test at one frequency through the whole chain; phasors and limit flags."""
     from motioncue.cueing.perception import load_perception, simulator_motion
-    from motioncue.flight.inprocess import count_limit_violations, fly
     from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.flight.inprocess import count_limit_violations, fly
 
     test = TESTS[TEST_NAMES.index(job.test)]
-    _, d, pl = select_platform(job.platform_spec)
+    rig = select_platform(job.platform_spec)
+    d, pl = rig.design, rig.platform
     wcfg = load_washout_config(job.washout_path)
-    pcfg = load_perception()
+    pcfg = load_perception(rig.perception_path)
     g = wcfg.g_mps2
     w = job.w
     dt = DT_FDM_S
     settle, measure, fade = schedule(w, job.settle_min_s, job.measure_min_s)
-    n = int(math.ceil((settle + measure) / dt)) + 2
+    n = math.ceil((settle + measure) / dt) + 2
     amp = input_amplitude(test, pcfg) * job.amplitude_scale
     t, f, om, u = input_signals(test, w, amp, n, dt, fade, g)
-    res = fly(SampledMotion(f"omct_{test.name}", f, om, dt), make_washout(wcfg, dt), d, pl)
+    res = fly(SampledMotion(f"omct_{test.name}", f, om, dt), make_washout(wcfg, dt), d, pl, **rig.fly_kwargs())
     t_end = settle + measure
     head = np.asarray(pcfg.head_position_m, float)
     # commanded: the clamped pose at the FDM rate (what IK and the controller are asked for)
@@ -367,8 +368,8 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
         omct.json: ``tests`` (each {name, input, output, frequencies_rad_s, gain,
         phase_deg, limits_hit, ...}), the platform, washout and settings.
     """
-    from motioncue.io import atomic_write_json, staged_dir
     from motioncue.errors import ConfigError
+    from motioncue.io import atomic_write_json, staged_dir
 
     t0 = time.perf_counter()
     names = list(TEST_NAMES) if tests is None else list(tests)
@@ -380,7 +381,8 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
     freqs = list(FREQUENCIES_RAD_S if frequencies is None else frequencies)
     if not freqs or any(not (f > 0 and math.isfinite(f)) for f in freqs):
         raise ConfigError(f"frequencies must be a non-empty list of positive rad/s, got {freqs}")
-    choice, d, pl = select_platform(platform)
+    rig = select_platform(platform)
+    choice, d = rig.choice, rig.design
     wo = select_washouts(None if washout is None else [washout])[0]
     if not (amplitude_scale > 0 and math.isfinite(amplitude_scale)):
         raise ConfigError(f"amplitude scale must be a positive number, got {amplitude_scale}")
@@ -436,7 +438,7 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
               "controller_bandwidth_rad_s": controller_bandwidth_rad_s(d),
               "amplitude_rule": f"{AMPLITUDE_OVER_THRESHOLD} x the perception threshold of the input axis "
                                 "(config/perception.yaml): angular rate for rotations, specific force for translations",
-              "amplitude_scale": amplitude_scale, "head_position_m": list(load_perception_head()),
+              "amplitude_scale": amplitude_scale, "head_position_m": list(load_perception_head(rig.perception_path)),
               "settle_min_s": settle_min_s, "measure_min_s": measure_min_s, "workers": n_workers, "tests": results}
     with staged_dir(final) as stage:
         files = [str(final / "omct.json")]
@@ -449,10 +451,11 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
     return _clean(report)
 
 
-def load_perception_head() -> np.ndarray:
+def load_perception_head(path: str | None = None) -> np.ndarray:
+    """The pilot's head in the platform frame (m), from a perception YAML (default config/perception.yaml)."""
     from motioncue.cueing.perception import load_perception
 
-    return np.asarray(load_perception().head_position_m, float)
+    return np.asarray(load_perception(path).head_position_m, float)
 
 
 def _clean(x):
@@ -549,5 +552,18 @@ def overview_figure(out: Path, results: list[dict], report: dict) -> str:
     return str(p)
 
 
-__all__ = ["FREQUENCIES_RAD_S", "TESTS", "TEST_NAMES", "OmctTest", "SampledMotion", "input_amplitude",
-           "input_signals", "fundamental", "relative_uncertainty", "shaper_limits", "schedule", "run_omct", "controller_bandwidth_rad_s"]
+__all__ = [
+    "FREQUENCIES_RAD_S",
+    "TESTS",
+    "TEST_NAMES",
+    "OmctTest",
+    "SampledMotion",
+    "controller_bandwidth_rad_s",
+    "fundamental",
+    "input_amplitude",
+    "input_signals",
+    "relative_uncertainty",
+    "run_omct",
+    "schedule",
+    "shaper_limits",
+]

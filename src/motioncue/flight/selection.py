@@ -76,8 +76,37 @@ def _platform_choice(spec: str | None) -> PlatformChoice:
                       "(or a platform geometry YAML path)")
 
 
+@dataclass(frozen=True)
+class SelectedRig:
+    """What the chain runs on for one platform choice.
+
+    Attributes
+    ----------
+    choice : PlatformChoice
+    design : Design
+        The controller design (SI).
+    platform : Platform
+        Geometry and limits, with the leg capability of the design's model.
+    physical : object or None
+        The physical description driving a nonlinear simulated plant; None: the design's
+        linear model is the plant (every platform today).
+    perception_path : str or None
+        The platform's perception YAML; None: config/perception.yaml.
+    """
+
+    choice: PlatformChoice
+    design: object
+    platform: object
+    physical: object | None = None
+    perception_path: str | None = None
+
+    def fly_kwargs(self) -> dict:
+        """Extra keyword arguments of :func:`motioncue.flight.inprocess.fly` for this rig."""
+        return {} if self.physical is None else {"physical": self.physical}
+
+
 @functools.lru_cache(maxsize=8)
-def select_platform(spec: str | None):
+def select_platform(spec: str | None) -> SelectedRig:
     """Build the controller design and platform for a specification (cached per process).
 
     Parameters
@@ -87,7 +116,7 @@ def select_platform(spec: str | None):
 
     Returns
     -------
-    (PlatformChoice, Design, Platform)
+    SelectedRig
         The validated choice, the controller design (SI) and the platform geometry and
         limits built against the design's linear model and voltage limit.
 
@@ -101,7 +130,7 @@ def select_platform(spec: str | None):
     choice = _platform_choice(spec)
     d = load_design(None)
     pl = platform_for(d, None if choice.spec == DEFAULT_PLATFORM else choice.spec)
-    return choice, d, pl
+    return SelectedRig(choice, d, pl)
 
 
 def select_platforms(specs) -> list[PlatformChoice]:
@@ -118,7 +147,7 @@ def select_platforms(specs) -> list[PlatformChoice]:
         raise ConfigError("--platform: empty selection (give at least one platform, or none for the default)")
     out = []
     for s in specs:
-        out.append(select_platform(s)[0])
+        out.append(select_platform(s).choice)
     _unique([c.name for c in out], [c.spec for c in out], "--platform")
     return out
 
@@ -177,5 +206,14 @@ def _unique(labels: list[str], sources: list[str], flag: str) -> None:
         seen[lab] = src
 
 
-__all__ = ["PlatformChoice", "WashoutChoice", "select_platform", "select_platforms", "select_washouts",
-           "select_scenarios", "PLATFORM_NAMES", "DEFAULT_PLATFORM"]
+__all__ = [
+    "DEFAULT_PLATFORM",
+    "PLATFORM_NAMES",
+    "PlatformChoice",
+    "SelectedRig",
+    "WashoutChoice",
+    "select_platform",
+    "select_platforms",
+    "select_scenarios",
+    "select_washouts",
+]
