@@ -49,18 +49,22 @@ def test_fundamental_recovers_amplitude_and_phase_despite_dc_and_harmonics():
     assert resid == pytest.approx(0.5 / np.sqrt(2), rel=1e-3)
 
 
-def test_fit_uncertainty_matches_the_scatter_of_noisy_fits():
+def test_fit_uncertainty_flags_noise_and_an_unsettled_transient():
     rng = np.random.default_rng(7)
     w, n = 2.0, 4000
     t = np.arange(n) * (4 * 2 * np.pi / w) / n                      # four periods
+    clean = 0.1 * np.sin(w * t + 0.4) + 0.02
+    assert omct.relative_uncertainty(t, clean, w) < 1e-9
     est, gains = [], []
     for _ in range(300):
-        y = 0.1 * np.sin(w * t) + rng.normal(0.0, 0.5, n)
-        Y, resid = fundamental(t, y, w)
-        gains.append(abs(Y))
-        est.append(omct.relative_uncertainty(resid, Y, n))
-    assert np.std(np.array(gains) / 0.1) == pytest.approx(np.median(est), rel=0.2)
-    assert omct.relative_uncertainty(1.0, 0j, n) is None
+        y = clean + rng.normal(0.0, 0.5, n)
+        gains.append(abs(fundamental(t, y, w)[0]))
+        est.append(omct.relative_uncertainty(t, y, w))
+    # the radial scatter of the fitted gain against the Rayleigh mean of the half-window difference
+    assert 1.2533 * np.std(np.array(gains) / 0.1) == pytest.approx(np.mean(est), rel=0.2)
+    decaying = 0.1 * np.sin(w * t) * (1 + 2 * np.exp(-t / 2.0))
+    assert omct.relative_uncertainty(t, decaying, w) > 0.05
+    assert omct.relative_uncertainty(t, np.zeros(n), w) is None
 
 
 def test_rotation_input_rate_integrates_to_the_angle_sinusoid():

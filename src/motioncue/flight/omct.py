@@ -205,14 +205,21 @@ def fundamental(t: np.ndarray, y: np.ndarray, w_rad_s: float) -> tuple[complex, 
     return complex(coef[1], -coef[2]), float(np.sqrt(np.mean(resid ** 2)))
 
 
-def relative_uncertainty(resid_rms: float, Y: complex, n: int) -> float | None:
-    """1-sigma relative error of a fitted phasor ``Y`` from ``n`` samples with residual RMS ``resid_rms``.
+def relative_uncertainty(t: np.ndarray, y: np.ndarray, w_rad_s: float) -> float | None:
+    """Half the difference of the phasors fitted on the two halves of the window, over |Y|.
 
-    For a residual that is white noise of RMS sigma, the least-squares cosine and sine
-    coefficients each have a standard deviation sigma sqrt(2 / n), so gain and phase (rad)
-    are uncertain by about ``sigma sqrt(2 / n) / |Y|``. ``None`` when ``Y`` is 0.
+    A steady-state fundamental is the same in both halves; noise, a transient that has not
+    died out or a drifting limit make them differ. For white noise of RMS sigma this is, on
+    average, 1.25 sigma sqrt(2 / n) / |Y| (a Rayleigh mean), the 1-sigma error of the fit.
+    ``None`` when the fundamental is 0.
     """
-    return resid_rms / abs(Y) * math.sqrt(2.0 / n) if abs(Y) > 0 else None
+    Y, _ = fundamental(t, y, w_rad_s)
+    if abs(Y) == 0:
+        return None
+    half = t < 0.5 * (t[0] + t[-1])
+    Y1, _ = fundamental(t[half], y[half], w_rad_s)
+    Y2, _ = fundamental(t[~half], y[~half], w_rad_s)
+    return abs(Y1 - Y2) / (2 * abs(Y))
 
 
 def _output_signal(test: OmctTest, df_cabin: np.ndarray, w_cabin: np.ndarray) -> np.ndarray:
@@ -290,7 +297,7 @@ def _run_one(job: _Job) -> dict:
     viol = count_limit_violations(res, pl, vmax)
     return {"test": job.test, "k": job.k, "w": w, "H": H_ach, "H_cmd": H_cmd, "limits": limits,
             "distortion": resid / abs(Y_ach) if abs(Y_ach) > 0 else None,
-            "uncertainty": relative_uncertainty(resid, Y_ach, len(ci)),
+            "uncertainty": relative_uncertainty(tc[ci], y_ach, w),
             "limit_violations": viol["total"],
             "amplitude": amp, "settle_s": settle, "measure_s": measure, "fk_max_residual_m": float(np.max(fk_res)),
             "wall_time_s": res.wall_time_s}
