@@ -73,18 +73,22 @@ class OmctTest:
     output_axis: int
 
     def label(self, kind: str, axis: int, who: str) -> str:
+        """``who.<axis>_rad`` (rotation) or ``who.f_<axis>_mps2`` (specific force), body axes."""
         return f"{who}.{AXIS_ROT[axis]}_rad" if kind == "rotation" else f"{who}.f_{AXIS_F[axis]}_mps2"
 
     @property
     def input(self) -> str:
+        """The JSON ``input`` label, e.g. ``aircraft.pitch_rad``."""
         return self.label(self.input_kind, self.input_axis, "aircraft")
 
     @property
     def output(self) -> str:
+        """The JSON ``output`` label, e.g. ``simulator.f_x_mps2``."""
         return self.label(self.output_kind, self.output_axis, "simulator")
 
     @property
     def gain_unit(self) -> str:
+        """Unit of the gain: ``1``, ``(m/s^2)/rad`` or ``rad/(m/s^2)``."""
         if self.input_kind == self.output_kind:
             return "1"
         return "(m/s^2)/rad" if self.input_kind == "rotation" else "rad/(m/s^2)"
@@ -155,9 +159,11 @@ class SampledMotion:
         self._k = 0
 
     def reset(self) -> None:
+        """Back to the first sample."""
         self._k = 0
 
     def step(self):
+        """The next sample (an :class:`~motioncue.cueing.fdm.AircraftState`, reused), or None at the end."""
         k = self._k
         if k >= len(self.f):
             return None
@@ -170,7 +176,7 @@ class SampledMotion:
         return s
 
     def close(self) -> None:
-        pass
+        """Nothing to release."""
 
 
 def input_signals(test: OmctTest, w_rad_s: float, amplitude: float, n: int, dt_s: float, fade_s: float, g: float):
