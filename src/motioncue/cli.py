@@ -279,7 +279,10 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
     dt = float(np.median(dts))
     if dt <= 0 or np.max(np.abs(dts - dt)) > 1e-6 * max(1.0, dt) + 1e-9:
         raise MotioncueError(f"{p}: t_s must increase in even steps (median step {dt:g} s, worst deviation {np.max(np.abs(dts - dt)):g} s)")
-    wo = make_washout(cfg, dt)
+    from motioncue.cueing.washout import NEEDS_PLATFORM
+
+    pl = _load_platform(None, _load_design(None)) if cfg.algorithm in NEEDS_PLATFORM else None
+    wo = make_washout(cfg, dt, pl)
     out = io_lines = [",".join(WASHOUT_OUT)]
     for row in data:
         pose = wo.step(row[1:4], row[4:7])
@@ -330,7 +333,7 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
     probe.close()
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
-        res = fly(sc, make_washout(wcfg, dt), d, pl, progress=not as_json, max_duration_s=duration)
+        res = fly(sc, make_washout(wcfg, dt, pl), d, pl, progress=not as_json, max_duration_s=duration)
     else:
         from motioncue.service.orchestrate import fly_zenoh
 

@@ -17,6 +17,7 @@ import numpy as np
 from motioncue.config import config_dir, load_yaml, validate
 from motioncue.errors import ConfigError
 from motioncue.cueing.washout.classical import ClassicalConfig, ClassicalWashout
+from motioncue.cueing.washout.mpc import MPCConfig, MPCWashout
 
 
 class Washout(Protocol):
@@ -34,7 +35,9 @@ class Washout(Protocol):
         ...
 
 
-ALGORITHMS = {"classical": (ClassicalConfig, ClassicalWashout)}
+ALGORITHMS = {"classical": (ClassicalConfig, ClassicalWashout), "mpc": (MPCConfig, MPCWashout)}
+#: algorithms whose constraints are the platform's own (make_washout needs the platform)
+NEEDS_PLATFORM = {"mpc"}
 
 
 def default_washout_path() -> Path:
@@ -56,9 +59,20 @@ def load_washout_config(path: str | Path | None = None, data: dict | None = None
     return validate(cfg_cls, data, p, prefix="washout")
 
 
-def make_washout(cfg, dt_s: float):
-    """The washout object of a validated config, stepping at ``dt_s`` (s)."""
+def make_washout(cfg, dt_s: float, platform=None):
+    """The washout object of a validated config, stepping at ``dt_s`` (s).
+
+    Parameters
+    ----------
+    cfg : a validated washout config (``algorithm`` selects the class)
+    dt_s : float
+        The FDM period (s).
+    platform : motioncue.stewart.geometry.Platform, optional
+        Needed by algorithms in NEEDS_PLATFORM (their constraints are the platform's limits).
+    """
     _, cls = ALGORITHMS[cfg.algorithm]
+    if cfg.algorithm in NEEDS_PLATFORM:
+        return cls(cfg, dt_s, platform)
     return cls(cfg, dt_s)
 
 
@@ -71,11 +85,12 @@ class RetunableWashout:
     an invalid YAML before it gets here and keeps the old configuration).
     """
 
-    def __init__(self, cfg, dt_s: float, blend_time_s: float = 2.0):
+    def __init__(self, cfg, dt_s: float, blend_time_s: float = 2.0, platform=None):
         self.cfg = cfg
         self.dt_s = float(dt_s)
         self.blend_time_s = float(blend_time_s)
-        self.active = make_washout(cfg, dt_s)
+        self.platform = platform
+        self.active = make_washout(cfg, dt_s, platform)
         self.old = None
         self._k = 0
         self._n = max(1, int(round(self.blend_time_s / self.dt_s)))
@@ -90,7 +105,7 @@ class RetunableWashout:
 
     def retune(self, cfg) -> None:
         """Switch to the washout of ``cfg``, blending from the old one's output over ``blend_time_s``."""
-        new = make_washout(cfg, self.dt_s)
+        new = make_washout(cfg, self.dt_s, self.platform)
         # a blend in progress continues from the current output as "old"
         self.old = self.active if self.old is None else _Frozen(self.pose.copy(), self.old, self.active, self._k / self._n)
         self.active = new
@@ -130,4 +145,5 @@ class _Frozen:
         return self.out
 
 
-__all__ = ["RetunableWashout", "ClassicalConfig", "ClassicalWashout", "Washout", "load_washout_config", "make_washout", "default_washout_path"]
+__all__ = ["RetunableWashout", "ClassicalConfig", "ClassicalWashout", "MPCConfig", "MPCWashout", "Washout",
+           "load_washout_config", "make_washout", "default_washout_path"]

@@ -1,0 +1,204 @@
+"""The model-predictive washout (cueing/washout/mpc.py): signs, limits, causality, fallback, config errors."""
+
+import numpy as np
+import pytest
+import yaml
+
+from motioncue.config import config_dir
+from motioncue.cueing.washout import load_washout_config, make_washout
+from motioncue.cueing.washout.mpc import NP, leg_jacobian
+from motioncue.errors import ConfigError
+
+DT = 1.0 / 120.0
+G = 9.80665
+MPC_YAML = config_dir() / "washout" / "mpc.yaml"
+
+
+def cfg(**overrides):
+    d = yaml.safe_load(MPC_YAML.read_text())
+    for key, value in overrides.items():
+        node = d
+        *path, last = key.split(".")
+        for k in path:
+            node = node[k]
+        node[last] = value
+    return load_washout_config(MPC_YAML, data=d)
+
+
+@pytest.fixture(scope="module")
+def mpc_cfg():
+    return cfg()
+
+
+def run(wo, f_body, w_body):
+    out = np.empty((len(f_body), 6))
+    for k in range(len(f_body)):
+        out[k] = wo.step(f_body[k], w_body[k])
+    return out
+
+
+def at_rest(n):
+    f = np.tile([0.0, 0.0, -G], (n, 1))
+    return f, np.zeros((n, 3))
+
+
+def test_at_rest_the_platform_stays_at_neutral(platform, mpc_cfg):
+    wo = make_washout(mpc_cfg, DT, platform)
+    out = run(wo, *at_rest(240))
+    assert np.max(np.abs(out)) < 1e-6
+    assert wo.failures == 0
+
+
+def cabin_specific_force(platform, poses):
+    """Independent oracle: the cabin's specific-force deviation at the pilot's head from the pose samples."""
+    from motioncue.cueing.perception import load_perception, simulator_motion
+
+    pc = load_perception()
+    df, w = simulator_motion(platform.neutral_abs + poses, DT, np.asarray(pc.head_position_m), G)
+    return df, w
+
+
+def test_forward_acceleration_is_felt_forward_through_tilt_coordination(platform, mpc_cfg):
+    """A sustained forward specific force (aircraft accelerating) is cued with its sign: the cabin's
+    specific force at the head is forward, supplied by a nose-up tilt (negative pitch in the platform
+    frame: f_x = -g sin(pitch)) at a rate below the rotation threshold."""
+    wo = make_washout(mpc_cfg, DT, platform)
+    n = 600
+    f, w = at_rest(n)
+    f[:, 0] = 1.5                       # body x forward, m/s^2
+    out = run(wo, f, w)
+    from motioncue.cueing.perception import load_perception, perceive
+
+    pc = load_perception()
+    df, wc = cabin_specific_force(platform, out)
+    df[[0, -1]] = df[[1, -2]]                           # the end samples of the central differences
+    wc[[0, -1]] = wc[[1, -2]]
+    pf_sim, pw_sim = perceive(pc, df, wc, DT)
+    pf_ac, _ = perceive(pc, np.tile([1.5, 0.0, 0.0], (n, 1)), np.zeros((n, 3)), DT)
+    thr = pc.threshold_specific_force_mps2.x
+    assert np.mean(pf_sim[-120:, 0]) > 0.4 * np.mean(pf_ac[-120:, 0])   # felt forward, a good part of it
+    assert np.min(pf_sim[:, 0]) > -thr                  # never a perceived false cue backwards
+    assert out[-1, 4] < -np.deg2rad(2.0)                # tilted nose-up
+    # the tilt's rotation stays (nearly) below the pitch-rate threshold, as perceived
+    assert np.max(np.abs(pw_sim[:, 1])) < 1.5 * np.deg2rad(pc.threshold_rate_deg_s.pitch)
+
+
+def test_roll_rate_is_cued_with_its_sign_and_lateral_force_by_roll_tilt(platform, mpc_cfg):
+    wo = make_washout(mpc_cfg, DT, platform)
+    n = 240
+    f, w = at_rest(n)
+    w[:, 0] = np.deg2rad(10.0)           # body roll rate (right wing down): platform roll rate +10 deg/s
+    out = run(wo, f, w)
+    assert np.max(np.diff(out[:60, 3])) > 0.0       # roll angle grows positively at onset
+    wo.reset()
+    f, w = at_rest(600)
+    f[:, 1] = 1.0                        # body y right: platform y left is -1 m/s^2
+    out = run(wo, f, w)
+    assert out[-1, 3] < 0.0              # f_y = g sin(roll) < 0 needs negative roll
+
+
+def test_the_output_up_to_t_does_not_depend_on_the_input_after_t(platform, mpc_cfg):
+    rng = np.random.default_rng(3)
+    n = 300
+    f = np.column_stack([rng.normal(0, 1, n), rng.normal(0, 1, n), -G + rng.normal(0, 1, n)])
+    w = rng.normal(0, 0.1, (n, 3))
+    a = run(make_washout(mpc_cfg, DT, platform), f, w)
+    b = run(make_washout(mpc_cfg, DT, platform), f[:200], w[:200])
+    f2, w2 = f.copy(), w.copy()
+    f2[200:] = -f2[200:]
+    c = run(make_washout(mpc_cfg, DT, platform), f2, w2)
+    np.testing.assert_array_equal(a[:200], b)
+    np.testing.assert_array_equal(a[:200], c[:200])
+
+
+def test_hostile_input_stays_inside_the_excursion_and_the_platforms_limits(platform, mpc_cfg):
+    wo = make_washout(mpc_cfg, DT, platform)
+    n = 900
+    t = np.arange(n) * DT
+    f = np.column_stack([20 * np.sign(np.sin(0.7 * t)), 15 * np.sin(2.1 * t), -G + 30 * np.sin(1.3 * t)])
+    w = np.column_stack([2.0 * np.sign(np.sin(0.5 * t)), 1.5 * np.sin(1.7 * t), 1.0 * np.sin(0.9 * t)])
+    f[100] = np.nan
+    out = run(wo, f, w)
+    assert np.all(np.isfinite(out)) and wo.nonfinite_inputs == 1
+    assert np.all(np.abs(out) <= wo.p_max * (1 + 1e-3) + 1e-6)
+    # legs: the numpy oracle of the platform's static limits (the clamp downstream guarantees them
+    # anyway; the MPC's own plan keeps the stroke with at most the solver's tolerance)
+    checks = platform.check(platform.neutral_abs + out, with_margin=False)
+    assert not checks["stroke"].any()
+
+
+def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monkeypatch):
+    wo = make_washout(mpc_cfg, DT, platform)
+    n = 600
+    f, w = at_rest(n)
+    f[:, 0] = 2.0
+    run(wo, f[:120], w[:120])
+    displaced = np.abs(wo.pose).max()
+    assert displaced > 1e-4 and wo.failures == 0
+
+    class Failed:
+        class info:
+            status_val = -2     # OSQP_MAX_ITER_REACHED
+        x = None
+
+    monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Failed())
+    out = run(wo, f[120:], w[120:])
+    assert wo.failures == 480 // wo.solve_every and wo.fallback
+    assert np.all(np.isfinite(out))
+    assert np.abs(out[-1]).max() < 0.1 * displaced        # faded to neutral (bandwidth 1.5 rad/s, 4 s)
+    assert np.all(np.abs(np.diff(out[:, :NP], n=2, axis=0)) <= wo.a_max * DT ** 2 * 1.0001 + 1e-12)
+
+
+def test_an_overrun_solve_falls_back_and_is_counted(platform):
+    wo = make_washout(cfg(**{"solver.time_budget_s": 1e-9}), DT, platform)
+    f, w = at_rest(60)
+    f[:, 0] = 1.0
+    out = run(wo, f, w)
+    assert wo.overruns == wo.solves > 0 and wo.failures == 0
+    assert np.max(np.abs(out)) == 0.0      # never left neutral: every plan came too late
+
+
+def test_leg_jacobian_matches_an_independent_finite_difference(platform):
+    p = np.array([0.005, -0.003, 0.02, 0.05, -0.04, 0.03])
+    J = leg_jacobian(platform, p)
+    h = 1e-5
+    for j in range(6):
+        d = np.zeros(6)
+        d[j] = h
+        Lp = platform.joints.lengths((platform.neutral_abs + p + d)[None])[0]
+        Lm = platform.joints.lengths((platform.neutral_abs + p - d)[None])[0]
+        np.testing.assert_allclose(J[:, j], (Lp - Lm) / (2 * h), rtol=1e-5, atol=1e-9)
+    # heave lengthens every leg (legs point upwards from the base)
+    assert np.all(J[:, 2] > 0)
+
+
+def test_the_vestibular_realisation_equals_the_perception_transfer_functions():
+    from scipy import signal
+
+    from motioncue.cueing.perception import canal_tf, load_perception, otolith_tf
+    from motioncue.cueing.washout.mpc import _vestibular
+
+    pc = load_perception()
+    A, B, C = _vestibular(pc)
+    w = np.logspace(-2, 2, 40)
+    tfs = [otolith_tf(pc.otolith)] * 3 + [canal_tf(pc.canal, a) for a in ("roll", "pitch", "yaw")]
+    for k, tf in enumerate(tfs):
+        _, h = signal.freqs(*tf, worN=w)
+        got = np.array([C[k] @ np.linalg.solve(1j * wi * np.eye(A.shape[0]) - A, B[:, k]) for wi in w])
+        np.testing.assert_allclose(got, h, rtol=1e-9)
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("horizon_s", -1.0, r"washout\.horizon_s: .*-1.*mpc\.yaml"),
+    ("weights.perceived.rate_roll", -2.0, r"washout\.weights\.perceived\.rate_roll: .*mpc\.yaml"),
+    ("predictor.kind", "oracle", r"washout\.predictor\.kind: .*oracle.*mpc\.yaml"),
+    ("step_s", 5.0, r"step_s must be < horizon_s"),
+])
+def test_a_bad_mpc_yaml_names_the_key_and_file(key, value, match):
+    with pytest.raises(ConfigError, match=match):
+        cfg(**{key: value})
+
+
+def test_mpc_without_a_platform_is_refused(mpc_cfg):
+    with pytest.raises(ConfigError, match="mpc needs the platform"):
+        make_washout(mpc_cfg, DT)
