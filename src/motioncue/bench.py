@@ -278,6 +278,36 @@ def _idle_settings() -> dict:
     return out
 
 
+def bench_mpc(scenario, pl, seconds: float) -> dict:
+    """The MPC washout's QP solves on the scenario's recorded aircraft motion: p50, p99, max (us), the period (us).
+
+    ``p99_vs_half_period`` below 1 means the p99 solve fits in half the MPC's solve period.
+    """
+    from motioncue.config import config_dir
+    from motioncue.cueing.fdm import FDM_DT_S, FlightDynamics
+    from motioncue.cueing.washout import load_washout_config, make_washout
+
+    fdm = FlightDynamics(scenario)
+    fdm.reset()
+    f, w = [], []
+    for _ in range(int(seconds / FDM_DT_S)):
+        s = fdm.step()
+        if s is None:
+            break
+        f.append(s.f_pilot_body_mps2.copy())
+        w.append(s.omega_body_rad_s.copy())
+    fdm.close()
+    wo = make_washout(load_washout_config(config_dir() / "washout" / "mpc.yaml"), FDM_DT_S, pl)
+    for fk, wk in zip(f, w):
+        wo.step(fk, wk)
+    t = np.array(wo.solve_times_s) * 1e6
+    period_us = wo.T_solve * 1e6
+    p50, p99 = np.percentile(t, [50, 99]) if len(t) else (float("nan"), float("nan"))
+    return {"p50": float(p50), "p99": float(p99), "max": float(t.max()) if len(t) else float("nan"),
+            "solves": int(len(t)), "failures": wo.failures, "overruns": wo.overruns, "period_us": period_us,
+            "p99_vs_half_period": float(p99 / (0.5 * period_us))}
+
+
 def run_bench(quick: bool = False) -> dict:
     """Every benchmark of ``motioncue bench`` (``quick``: shorter runs); one JSON-able dict."""
     import platform as _platform
@@ -305,6 +335,7 @@ def run_bench(quick: bool = False) -> dict:
     out["pipeline_wall_time_s"] = wall
     out["stage_step_us"] = stages
     ik, clamp_t = bench_ik(pl)
+    out["mpc_solve_us"] = bench_mpc(sc, pl, 10.0 if quick else 30.0)
     out["ik_poses_per_s"] = ik
     out["ik_clamp_single_us"] = clamp_t
     out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0)
