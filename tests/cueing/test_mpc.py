@@ -149,13 +149,18 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
     assert np.all(np.abs(np.diff(out[:, :NP], n=2, axis=0)) <= wo.a_max * DT ** 2 * 1.0001 + 1e-12)
 
 
-def test_an_overrun_solve_falls_back_and_is_counted(platform):
-    wo = make_washout(cfg(**{"solver.time_budget_s": 1e-9}), DT, platform)
+def test_an_overrun_solve_falls_back_in_real_time_only_and_is_counted(platform):
+    c = cfg(**{"solver.time_budget_s": 1e-9})
+    wo = make_washout(c, DT, platform, realtime=True)
     f, w = at_rest(60)
     f[:, 0] = 1.0
     out = run(wo, f, w)
     assert wo.overruns == wo.solves > 0 and wo.failures == 0
     assert np.max(np.abs(out)) == 0.0      # never left neutral: every plan came too late
+    # offline the late solutions are kept (deterministic results), and still counted
+    wo = make_washout(c, DT, platform)
+    out = run(wo, f, w)
+    assert wo.overruns == wo.solves > 0 and np.max(np.abs(out)) > 0.0
 
 
 def test_leg_jacobian_matches_an_independent_finite_difference(platform):

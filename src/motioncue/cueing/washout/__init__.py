@@ -59,7 +59,7 @@ def load_washout_config(path: str | Path | None = None, data: dict | None = None
     return validate(cfg_cls, data, p, prefix="washout")
 
 
-def make_washout(cfg, dt_s: float, platform=None):
+def make_washout(cfg, dt_s: float, platform=None, realtime: bool = False):
     """The washout object of a validated config, stepping at ``dt_s`` (s).
 
     Parameters
@@ -69,10 +69,13 @@ def make_washout(cfg, dt_s: float, platform=None):
         The FDM period (s).
     platform : motioncue.stewart.geometry.Platform, optional
         Needed by algorithms in NEEDS_PLATFORM (their constraints are the platform's limits).
+    realtime : bool
+        Running against the wall clock (the zenoh stage): an optimising washout may then discard a
+        late solution (MPCWashout); offline runs are deterministic.
     """
     _, cls = ALGORITHMS[cfg.algorithm]
     if cfg.algorithm in NEEDS_PLATFORM:
-        return cls(cfg, dt_s, platform)
+        return cls(cfg, dt_s, platform, realtime=realtime)
     return cls(cfg, dt_s)
 
 
@@ -85,12 +88,13 @@ class RetunableWashout:
     an invalid YAML before it gets here and keeps the old configuration).
     """
 
-    def __init__(self, cfg, dt_s: float, blend_time_s: float = 2.0, platform=None):
+    def __init__(self, cfg, dt_s: float, blend_time_s: float = 2.0, platform=None, realtime: bool = False):
         self.cfg = cfg
         self.dt_s = float(dt_s)
         self.blend_time_s = float(blend_time_s)
         self.platform = platform
-        self.active = make_washout(cfg, dt_s, platform)
+        self.realtime = bool(realtime)
+        self.active = make_washout(cfg, dt_s, platform, realtime=self.realtime)
         self.old = None
         self._k = 0
         self._n = max(1, int(round(self.blend_time_s / self.dt_s)))
@@ -105,7 +109,7 @@ class RetunableWashout:
 
     def retune(self, cfg) -> None:
         """Switch to the washout of ``cfg``, blending from the old one's output over ``blend_time_s``."""
-        new = make_washout(cfg, self.dt_s, self.platform)
+        new = make_washout(cfg, self.dt_s, self.platform, realtime=self.realtime)
         # a blend in progress continues from the current output as "old"
         self.old = self.active if self.old is None else _Frozen(self.pose.copy(), self.old, self.active, self._k / self._n)
         self.active = new

@@ -267,15 +267,20 @@ class MPCWashout:
         Geometry and limits (excursion, leg lengths and speeds).
     perception : PerceptionConfig, optional
         Vestibular models; default: ``cfg.perception`` or config/perception.yaml.
+    realtime : bool
+        A solve over its time budget is discarded (fallback) only in real time (the zenoh stage);
+        offline runs keep every solution, so their results do not depend on the machine's load
+        (overruns are counted either way).
     """
 
     def __init__(self, cfg: MPCConfig, dt_s: float, platform: Platform | None = None,
-                 perception: PerceptionConfig | None = None):
+                 perception: PerceptionConfig | None = None, realtime: bool = False):
         import osqp
 
         if platform is None:
             raise ConfigError("washout.algorithm: mpc needs the platform (its limits are constraints)")
         self.cfg, self.dt_s, self.pl = cfg, float(dt_s), platform
+        self.realtime = bool(realtime)
         pc = perception or load_perception(cfg.perception)
         self.perception = pc
         self.g = cfg.g_mps2
@@ -299,6 +304,9 @@ class MPCWashout:
         self.v_max = np.minimum(pick(lim.velocity, vel_pl),
                                 np.minimum(0.5 * self.a_max * cfg.horizon_s, np.sqrt(self.a_max * self.p_max)))
         self.tilt_rate = np.deg2rad(lim.tilt_rate_deg_s)
+        from motioncue.stewart.workspace import WorkspaceClamp
+
+        self._clamp = WorkspaceClamp(platform, self.dt_s)
         lo, hi = platform.stroke_bounds(with_margin=True)
         self.L_lo, self.L_hi = lo, hi
         self.leg_speed = platform.leg_max_speed_mps
@@ -581,7 +589,8 @@ class MPCWashout:
             return False
         if dt > self.budget_s:
             self.overruns += 1
-            return False
+            if self.realtime:
+                return False
         self.u_now[:] = np.clip(res.x[self.iu:self.iu + NU], -self.a_max, self.a_max)
         return True
 
@@ -613,5 +622,12 @@ class MPCWashout:
             v[out & (np.sign(v) == np.sign(p))] = 0.0
             np.clip(p, -self.p_max, self.p_max, out=p)
         np.clip(v, -self.v_max, self.v_max, out=v)
+        # and the legs: the QP's leg rows are linearised and softened; a plan pose the platform cannot
+        # hold statically is pulled back along its ray to the feasible boundary (the clamp's own search)
+        if not self.pl.feasible((self.pl.neutral_abs + p)[None])[0]:
+            self.projections += 1
+            q, _, _ = self._clamp.clamp_static(p.copy())
+            p[:] = q
+            v[:] = 0.0
         self.pose[:] = p
         return self.pose

@@ -46,7 +46,8 @@ class WashoutNode(Node):
         cfg = load_washout_config(path)
         dt = float(x.dt_s)
         _, pl = self.design_and_platform()      # the MPC washout's constraints are the platform's limits
-        wo = RetunableWashout(cfg, dt, blend_time_s=float(x.blend_time_s), platform=pl)
+        wo = RetunableWashout(cfg, dt, blend_time_s=float(x.blend_time_s), platform=pl,
+                              realtime=not self.args.lockstep)
         wo.step(np.array([0.0, 0.0, -9.80665]), np.zeros(3))    # compile the kernel before announcing
         wo.reset()
         tunes = Fifo()
