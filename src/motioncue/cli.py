@@ -394,6 +394,38 @@ def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, wor
                f"outputs in {out_dir}")
 
 
+@main.command("tune")
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), required=True,
+              help="the classical washout YAML to start from")
+@click.option("--platform", default=None, help="platform: a name or a platform geometry YAML (default: paper)")
+@click.option("--scenario", "scenarios", multiple=True,
+              help="scenario; repeat (default: every shipped scenario); at least two")
+@click.option("--holdout", multiple=True, help="scenario scored but not tuned on (default: the last one)")
+@click.option("-o", "--output", "out_yaml", type=click.Path(dir_okay=False), required=True, help="tuned YAML")
+@click.option("--max-evaluations", type=int, default=60, show_default=True,
+              help="objective evaluations (each flies every training scenario)")
+@click.option("--duration", type=float, default=None, help="crop every flight to this many simulated seconds")
+@click.option("--workers", type=int, default=None, help="worker processes (default: 2)")
+@click.option("--json", "as_json", is_flag=True, help="print the report as JSON")
+def tune_cmd(washout_yaml, platform, scenarios, holdout, out_yaml, max_evaluations, duration, workers, as_json):
+    """Tune the classical washout to minimise evaluate's mean NRMSE with zero limit violations."""
+    from motioncue.flight.tune import tune
+
+    rep = tune(washout_yaml, platform, list(scenarios) or None, list(holdout) or None, out_yaml,
+               max_evaluations=max_evaluations, max_duration_s=duration, workers=workers, progress=not as_json)
+    if as_json:
+        click.echo(json.dumps(_json_safe(rep)))
+        return
+    ob = rep["objective"]
+    click.echo(f"mean NRMSE on {', '.join(rep['train'])}: {ob['train_before']:.4f} -> {ob['train_after']:.4f}")
+    click.echo(f"held out {', '.join(rep['holdout'])}: {ob['holdout_before']:.4f} -> {ob['holdout_after']:.4f}")
+    for name, s in rep["scenarios"].items():
+        chans = "  ".join(f"{c.split('_')[-1]} {s['before']['channels'][c] or float('nan'):.2f}->"
+                          f"{s['after']['channels'][c] or float('nan'):.2f}" for c in s["before"]["channels"])
+        click.echo(f"  {name}: {chans}")
+    click.echo(f"{rep['evaluations']} evaluations in {rep['wall_time_s']:.0f} s; wrote {out_yaml}")
+
+
 @main.command("omct")
 @click.option("--platform", default=None, help="platform: a name (paper) or a platform geometry YAML (default: paper)")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,

@@ -115,7 +115,7 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
     dt = probe.dt_s
     probe.close()
     pcfg = load_perception(rig.perception_path)
-    res = fly(sc, make_washout(wcfg, dt), d, pl, max_duration_s=job.max_duration_s, **rig.fly_kwargs())
+    res = fly(sc, make_washout(wcfg, dt, pl), d, pl, max_duration_s=job.max_duration_s, **rig.fly_kwargs())
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     channels = channel_metrics(summary["perception"])
     row = {"platform": choice.name, "washout": job.washout.name, "scenario": job.scenario_name,

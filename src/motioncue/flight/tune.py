@@ -1,0 +1,235 @@
+"""``motioncue tune``: tune the classical washout's gains, break frequencies and tilt settings.
+
+The objective is :mod:`motioncue.flight.evaluate`'s figure of merit: the mean over the training
+scenarios of the six perceived channels' mean NRMSE, subject to zero limit violations (a flight
+with violations scores ``1 + violations``: worse than no motion at all). The optimiser is scipy's
+bounded Powell method (derivative-free: the objective comes from simulated flights). At least one
+scenario is held out and scored before and after, so that a tuning that only fits the training
+flights shows. The result is written as the input YAML with the tuned numbers substituted (its
+comments kept, a header saying what was tuned, on what, and the scores), and validated before it
+is written.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from motioncue.errors import ConfigError
+from motioncue.flight.evaluate import CHANNELS, channel_metrics, mean_nrmse
+from motioncue.flight.selection import select_platform, select_scenarios, select_washouts
+
+#: (section, key, low, high, log-scaled): the classical washout's tunable numbers and their bounds
+PARAMETERS = (
+    ("surge", "gain", 0.05, 1.0, False), ("surge", "hp_omega_rad_s", 0.3, 6.0, True),
+    ("sway", "gain", 0.05, 1.0, False), ("sway", "hp_omega_rad_s", 0.3, 6.0, True),
+    ("heave", "gain", 0.05, 1.0, False), ("heave", "hp_omega_rad_s", 0.3, 6.0, True),
+    ("roll", "gain", 0.05, 1.0, False), ("roll", "hp_omega_rad_s", 0.1, 4.0, True),
+    ("pitch", "gain", 0.05, 1.0, False), ("pitch", "hp_omega_rad_s", 0.1, 4.0, True),
+    ("yaw", "gain", 0.05, 1.0, False), ("yaw", "hp_omega_rad_s", 0.1, 4.0, True),
+    ("tilt", "lp_omega_rad_s", 0.5, 6.0, True), ("tilt", "rate_limit_deg_s", 1.0, 4.0, False),
+    ("tilt", "limit_deg", 2.0, 20.0, False),
+)
+
+
+@dataclass(frozen=True)
+class _Job:
+    platform: str | None
+    scenario: str
+    data: dict
+    max_duration_s: float | None
+
+
+def _score(job: _Job) -> dict:
+    """Worker: fly one scenario with one washout configuration; its evaluation figures."""
+    from motioncue.cueing.fdm import FDM_DT_S, resolve_scenario
+    from motioncue.cueing.perception import load_perception
+    from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.flight.inprocess import fly, summarize
+
+    rig = select_platform(job.platform)
+    cfg = load_washout_config("<tuning candidate>", data=job.data)
+    res = fly(resolve_scenario(job.scenario), make_washout(cfg, FDM_DT_S, rig.platform), rig.design, rig.platform,
+              max_duration_s=job.max_duration_s, **rig.fly_kwargs())
+    summary, _ = summarize(res, rig.platform, rig.design, load_perception(rig.perception_path), cfg.g_mps2)
+    ch = channel_metrics(summary["perception"])
+    return {"scenario": job.scenario, "mean_nrmse": mean_nrmse(ch), "limit_violations": int(summary["limit_violations"]),
+            "channels": ch}
+
+
+def objective_of(rows: list[dict]) -> float:
+    """Mean over flights of mean NRMSE; a flight with limit violations counts 1 + violations."""
+    vals = []
+    for r in rows:
+        m = r["mean_nrmse"] if r["mean_nrmse"] is not None else 1.0
+        vals.append(1.0 + r["limit_violations"] if r["limit_violations"] else m)
+    return float(np.mean(vals))
+
+
+def get_value(data: dict, section: str, key: str) -> float:
+    """A parameter's value in a parsed washout YAML."""
+    return float(data[section][key])
+
+
+def with_values(data: dict, values: dict) -> dict:
+    """A copy of the parsed YAML with ``{(section, key): value}`` substituted."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for (sec, key), v in values.items():
+        out[sec][key] = float(v)
+    return out
+
+
+def substitute(text: str, values: dict) -> str:
+    """The YAML text with tuned values in place (flow ``sec: {key: v}`` or block style), comments kept."""
+    lines = text.split("\n")
+    for (sec, key), v in values.items():
+        num = f"{float(v):.6g}"
+        head = next((i for i, ln in enumerate(lines) if re.match(rf"^{re.escape(sec)}\s*:", ln)), None)
+        if head is None:
+            raise ConfigError(f"tune: section {sec!r} not found in the washout YAML")
+        pat = re.compile(rf"(\b{re.escape(key)}\s*:\s*)([-+0-9.eE]+)")
+        if "{" in lines[head]:
+            lines[head], n = pat.subn(lambda m: m.group(1) + num, lines[head], count=1)
+        else:
+            n = 0
+            for i in range(head + 1, len(lines)):
+                if lines[i].strip() and not lines[i].startswith((" ", "\t")):
+                    break
+                lines[i], n = pat.subn(lambda m: m.group(1) + num, lines[i], count=1)
+                if n:
+                    break
+        if not n:
+            raise ConfigError(f"tune: {sec}.{key} not found in the washout YAML")
+    return "\n".join(lines)
+
+
+def _to_unit(x, lo, hi, log):
+    return (math.log(x / lo) / math.log(hi / lo)) if log else (x - lo) / (hi - lo)
+
+
+def _from_unit(u, lo, hi, log):
+    u = min(max(u, 0.0), 1.0)
+    return lo * (hi / lo) ** u if log else lo + u * (hi - lo)
+
+
+def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, holdout: list[str] | None = None,
+         out_yaml: str | Path = "tuned.yaml", *, max_evaluations: int = 60, max_duration_s: float | None = None,
+         workers: int | None = None, progress: bool = False) -> dict:
+    """Tune a classical washout YAML (module docstring); write ``out_yaml``; return the report.
+
+    Parameters
+    ----------
+    washout_yaml : path
+        The classical washout to start from (``algorithm: classical``).
+    platform : str, optional
+        Platform name or geometry YAML (as ``motioncue evaluate``).
+    scenarios : list of str, optional
+        Scenarios (default: every shipped one); at least two.
+    holdout : list of str, optional
+        Scenarios scored but not tuned on (default: the last of ``scenarios``).
+    max_evaluations : int
+        Objective evaluations the optimiser may use (each flies every training scenario).
+    max_duration_s : float, optional
+        Crop every flight (quick runs and tests).
+    """
+    from scipy.optimize import minimize
+
+    from motioncue.config import load_yaml
+    from motioncue.cueing.washout import load_washout_config
+    from motioncue.io import atomic_write_text
+
+    wo = select_washouts([washout_yaml])[0]
+    cfg = load_washout_config(wo.path)
+    if cfg.algorithm != "classical":
+        raise ConfigError(f"tune: only the classical washout is tuned, {wo.path} is {cfg.algorithm!r}")
+    select_platform(platform)
+    scs = [s.name for s in select_scenarios(scenarios)]
+    if len(scs) < 2:
+        raise ConfigError("tune: give at least two scenarios (one is held out to show over-fitting)")
+    held = list(holdout) if holdout else [scs[-1]]
+    unknown = [h for h in held if h not in scs]
+    if unknown:
+        raise ConfigError(f"--holdout: {unknown} not among the scenarios {scs}")
+    train = [s for s in scs if s not in held]
+    if not train:
+        raise ConfigError("--holdout: every scenario is held out; nothing is left to tune on")
+    text = Path(wo.path).read_text()
+    data = load_yaml(wo.path)
+    x0_vals = {(s, k): get_value(data, s, k) for s, k, *_ in PARAMETERS}
+    for (s, k, lo, hi, _) in PARAMETERS:
+        x0_vals[(s, k)] = min(max(x0_vals[(s, k)], lo), hi)
+    n_workers = max(1, min(workers or 2, len(train)))
+    pool = ProcessPoolExecutor(max_workers=n_workers) if n_workers > 1 else None
+    history: list[float] = []
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        bar = tqdm(total=max_evaluations, unit="eval", disable=not sys.stderr.isatty(), leave=False)
+
+    def run(values: dict, names: list[str]) -> list[dict]:
+        jobs = [_Job(platform, n, with_values(data, values), max_duration_s) for n in names]
+        return list(pool.map(_score, jobs)) if pool is not None else [_score(j) for j in jobs]
+
+    def values_of(u) -> dict:
+        return {(s, k): _from_unit(ui, lo, hi, lg) for ui, (s, k, lo, hi, lg) in zip(u, PARAMETERS)}
+
+    def f(u) -> float:
+        val = objective_of(run(values_of(u), train))
+        history.append(val)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(best=f"{min(history):.4f}")
+        return val
+
+    try:
+        before_train = run(x0_vals, train)
+        before_held = run(x0_vals, held)
+        u0 = np.array([_to_unit(x0_vals[(s, k)], lo, hi, lg) for s, k, lo, hi, lg in PARAMETERS])
+        res = minimize(f, u0, method="Powell", bounds=[(0.0, 1.0)] * len(PARAMETERS),
+                       options={"maxfev": max_evaluations, "xtol": 1e-3, "ftol": 1e-4})
+        best = values_of(res.x)
+        if objective_of(before_train) <= min(history, default=np.inf):
+            best = x0_vals                       # never return something worse than the start
+        after_train = run(best, train)
+        after_held = run(best, held)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+        if bar is not None:
+            bar.close()
+    report = {
+        "washout": wo.path, "platform": select_platform(platform).choice.name, "train": train, "holdout": held,
+        "evaluations": len(history), "wall_time_s": time.perf_counter() - t0, "max_duration_s": max_duration_s,
+        "parameters": {f"{s}.{k}": {"before": x0_vals[(s, k)], "after": best[(s, k)], "bounds": [lo, hi]}
+                       for s, k, lo, hi, _ in PARAMETERS},
+        "objective": {"train_before": objective_of(before_train), "train_after": objective_of(after_train),
+                      "holdout_before": objective_of(before_held), "holdout_after": objective_of(after_held)},
+        "scenarios": {r0["scenario"]: {"before": _brief(r0), "after": _brief(r1)}
+                      for r0, r1 in zip(before_train + before_held, after_train + after_held)},
+        "output": str(out_yaml),
+    }
+    ob = report["objective"]
+    header = (f"# Tuned by `motioncue tune` from {Path(wo.path).name} on platform {report['platform']}:\n"
+              f"# trained on {', '.join(train)}; held out {', '.join(held)}.\n"
+              f"# mean NRMSE (train) {ob['train_before']:.4f} -> {ob['train_after']:.4f}; "
+              f"(held out) {ob['holdout_before']:.4f} -> {ob['holdout_after']:.4f}; {len(history)} evaluations.\n")
+    tuned = header + substitute(text, best)
+    load_washout_config(out_yaml, data=yaml.safe_load(tuned))      # valid before it is written
+    atomic_write_text(out_yaml, tuned)
+    return report
+
+
+def _brief(row: dict) -> dict:
+    return {"mean_nrmse": row["mean_nrmse"], "limit_violations": row["limit_violations"],
+            "channels": {c: row["channels"][c]["nrmse"] for c in CHANNELS}}
