@@ -168,7 +168,7 @@ def _first_order_chain(sections):
     times a gain ('k', K) (no state). One state per section; well conditioned (no polynomial
     coefficients), so the QP converges quickly. Returns (A, B, C, D)."""
     n = sum(1 for sec in sections if sec[0] != "k")
-    A, B, C = np.zeros((n, n)), np.zeros(n), np.zeros(n)
+    A, B = np.zeros((n, n)), np.zeros(n)
     # input to the current section as a linear map of (states, u): (row vector over states, scalar)
     cx, cu = np.zeros(n), 1.0
     i = 0
@@ -291,7 +291,7 @@ class MPCWashout:
         # horizon: the first step is the solve period (its input is applied exactly), then step_s
         n_rest = max(1, int(round((cfg.horizon_s - self.T_solve) / cfg.step_s)))
         self.dts = np.array([self.T_solve] + [cfg.step_s] * n_rest)
-        N = self.N = len(self.dts)
+        self.N = len(self.dts)
         # ---------------------------------------------------------------- limits
         exc_pl, vel_pl, acc_pl = platform_axis_limits(platform)
         lim = cfg.limits
