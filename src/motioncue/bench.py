@@ -124,9 +124,11 @@ def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True, rt_cfg=None
 _HOP_CHILD = r"""
 import sys, time
 sys.path.insert(0, {src!r})
+from motioncue.service.security import credentials_from
 from motioncue.service.transport import open_session
 import zenoh
-s = open_session("client", [{ep!r}])
+u, pw = credentials_from(None, None)      # the bench's login, if any, from the environment
+s = open_session("client", [{ep!r}], **({{"user": u, "password": pw}} if u else {{}}))
 pub = s.declare_publisher("bench/hop", congestion_control=zenoh.CongestionControl.BLOCK, express=True,
                           priority=zenoh.Priority.REAL_TIME)
 t0 = time.monotonic()
@@ -140,12 +142,13 @@ s.close()
 """
 
 
-def bench_hop(ep: str, n: int = 3000) -> dict:
-    """One zenoh hop through the router at ``ep``: ``n`` samples' latency percentiles (ms)."""
+def bench_hop(ep: str, n: int = 3000, user: str | None = None, password: str | None = None) -> dict:
+    """One zenoh hop through the router at ``ep``: ``n`` samples' latency percentiles (ms); ``user``: log in."""
     from motioncue.service.transport import open_session
 
     src = str(Path(__file__).resolve().parents[1])
-    s = open_session("client", [ep])
+    auth = {"user": user, "password": password} if user is not None else {}
+    s = open_session("client", [ep], **auth)
     lat: list[float] = []
     done = threading.Event()
 
@@ -155,7 +158,12 @@ def bench_hop(ep: str, n: int = 3000) -> dict:
             done.set()
 
     sub = s.declare_subscriber("bench/hop", on_sample)
-    child = subprocess.Popen([sys.executable, "-c", _HOP_CHILD.format(src=src, ep=ep, n=n)])
+    env = dict(os.environ)
+    for k in ("MOTIONCUE_ZENOH_USER", "MOTIONCUE_ZENOH_PASSWORD"):
+        env.pop(k, None)
+    if user is not None:
+        env.update(MOTIONCUE_ZENOH_USER=user, MOTIONCUE_ZENOH_PASSWORD=password)
+    child = subprocess.Popen([sys.executable, "-c", _HOP_CHILD.format(src=src, ep=ep, n=n)], env=env)
     try:
         done.wait(30)
     finally:
@@ -165,7 +173,8 @@ def bench_hop(ep: str, n: int = 3000) -> dict:
     return _pct(lat[100:])
 
 
-def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None) -> tuple[dict, dict, dict]:
+def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None, user: str | None = None,
+                password: str | None = None) -> tuple[dict, dict, dict]:
     """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival.
 
     Also times each stage's output at the same subscriber (``chain_hops_us``): the first hop
@@ -180,13 +189,14 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     import zenoh
 
     keys = Keys("bench")
-    sup = Supervisor(ep, "bench", log_dir=log_dir, quiet=log_dir is None)
+    sup = Supervisor(ep, "bench", log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
+    auth = {"user": user, "password": password} if user is not None else {}
     lat = []
     hops_pct: dict = {}
     try:
         for st in ("plant", "controller", "kinematics", "washout"):
             sup.start_stage(st)
-        s = open_session("client", [ep])
+        s = open_session("client", [ep], **auth)
         wait_tokens(s, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
         sent: dict[int, float] = {}
         got: dict[int, float] = {}
@@ -278,8 +288,9 @@ def _idle_settings() -> dict:
     return out
 
 
-def run_bench(quick: bool = False) -> dict:
-    """Every benchmark of ``motioncue bench`` (``quick``: shorter runs); one JSON-able dict."""
+def run_bench(quick: bool = False, user: str | None = None, password: str | None = None) -> dict:
+    """Every figure of ``motioncue bench``; ``user``/``password``: its router is secured with that login
+    and every session and stage logs in with it (the secured transport's cost is then in the figures)."""
     import platform as _platform
     import tempfile
 
@@ -312,12 +323,12 @@ def run_bench(quick: bool = False) -> dict:
     rt_cfg = realtime_config(d).model_copy(update={"idle_poll": True})
     out["loop_1khz_idle_poll"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, rt_cfg=rt_cfg)
     ep = f"tcp/127.0.0.1:{free_port()}"
-    sup = Supervisor(ep, "bench", quiet=True)
+    sup = Supervisor(ep, "bench", quiet=True, user=user, password=password)
     try:
         sup.start_router()
-        out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000)
+        out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000, user, password)
         with tempfile.TemporaryDirectory() as tmp:
-            chain, loop_service, hops = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp))
+            chain, loop_service, hops = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp), user, password)
         out["chain_latency_us"] = chain
         out["chain_hops_us"] = hops
         out["loop_1khz_in_service"] = loop_service

@@ -20,12 +20,43 @@ def _fail(msg: str, code: int = 2) -> None:
     sys.exit(code)
 
 
+#: exit codes besides 0: 2 bad input or config; 3 no zenoh session (router unreachable, login
+#: refused); 4 no acknowledgement (estop); 1 a flight that ended early (a stage died); 130 / 143
+#: SIGINT / SIGTERM (128 + the signal number)
+EXIT_SESSION = 3
+EXIT_NO_ACK = 4
+
+
 class _Group(click.Group):
     def invoke(self, ctx):
+        from motioncue.service.transport import SessionError
+
         try:
             return super().invoke(ctx)
+        except SessionError as exc:
+            _fail(str(exc), EXIT_SESSION)
         except MotioncueError as exc:
             _fail(str(exc))
+        except KeyboardInterrupt:        # a SIGINT before a command installed its own handling
+            _fail("interrupted", 130)
+
+
+def _login_options(f):
+    """``--user`` / ``--password-file`` (or MOTIONCUE_ZENOH_USER / MOTIONCUE_ZENOH_PASSWORD): the same on
+    every command that opens a zenoh session."""
+    f = click.option("--password-file", type=click.Path(dir_okay=False), default=None,
+                     help="file holding the zenoh password (secured router); or MOTIONCUE_ZENOH_PASSWORD")(f)
+    f = click.option("--user", default=None,
+                     help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")(f)
+    return f
+
+
+def _login(user: str | None, password_file: str | None) -> dict:
+    """The session ``auth`` of the login options (empty: no login)."""
+    from motioncue.service.security import credentials_from
+
+    u, pw = credentials_from(user, password_file)
+    return {"user": u, "password": pw} if u is not None else {}
 
 
 def _dump(obj) -> str:
@@ -305,16 +336,37 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
 @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
               help="zenoh router endpoint (started here unless one is reachable)")
 @click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
-def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig):
+@_login_options
+def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig,
+            user, password_file):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
-    park. --fast: in-process as fast as possible; --fast --transport zenoh: lockstep over zenoh.
+    park; start-up, the raise, engagement and the flight's progress are printed on stderr.
+    --fast: in-process as fast as possible; --fast --transport zenoh: lockstep over zenoh.
+
+    SIGINT (Ctrl-C) or SIGTERM at any moment parks the platform, stops every stage and
+    writes what was flown (summary.json "interrupted": true, "duration_s" the flown time);
+    exit code 130 (SIGINT) or 143 (SIGTERM). A stage that dies ends the flight the same way,
+    naming the stage; exit code 1. With --user, a router started here is secured with that
+    login and every stage logs in with it.
     """
+    from motioncue.service.supervisor import StopRequest
+
+    stop = StopRequest().install()
+    try:
+        _fly(stop, scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
+             endpoint, rig, user, password_file)
+    finally:
+        stop.restore()
+
+
+def _fly(stop, scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
+         endpoint, rig, user, password_file):
     from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
     from motioncue.cueing.perception import load_perception
-    from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
     from motioncue.cueing.washout import make_washout
+    from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
 
     if transport is not None and not fast:
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
@@ -324,32 +376,39 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
     d = _load_design(config)
     pl = _load_platform(platform, d)
     pcfg = load_perception()
+    auth = _login(user, password_file)
     probe = FlightDynamics(sc)
     probe.reset()
     dt = probe.dt_s
     probe.close()
+    final = Path(out_dir) if out_dir else Path("out") / sc.name
+    if stop.is_set():
+        _fail(f"interrupted by {stop.name} before the flight started: nothing was flown; nothing written to {final}",
+              stop.exit_code)
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
-        res = fly(sc, make_washout(wcfg, dt), d, pl, progress=not as_json, max_duration_s=duration)
+        res = fly(sc, make_washout(wcfg, dt), d, pl, progress=not as_json, max_duration_s=duration, stop=stop.is_set)
+        if res.interrupted:
+            res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
     else:
-        from motioncue.service.orchestrate import fly_zenoh
+        from motioncue.service.orchestrate import RecordingError, fly_zenoh
 
         lockstep = bool(fast)
         mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
-        final_dir = Path(out_dir) if out_dir else Path("out") / sc.name
         try:
             res = fly_zenoh(sc, washout_yaml, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=None, duration_s=duration, config=config, platform=platform,
-                            progress=not as_json)
-        except KeyboardInterrupt:
-            _fail("interrupted: every stage was stopped; nothing was written to " + str(final_dir), 130)
+                            progress=True, stop=stop, **auth)
+        except RecordingError as exc:
+            _fail(f"{exc}; nothing written to {final}", stop.exit_code if stop.signum else 1)
         except RuntimeError as exc:
-            _fail(str(exc))
+            _fail(str(exc), stop.exit_code if stop.signum else 2)
+    if res.interrupted and not len(res.t):
+        _fail(f"{res.stop_reason}: nothing was flown; nothing written to {final}", stop.exit_code if stop.signum else 1)
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
-    final = Path(out_dir) if out_dir else Path("out") / sc.name
     files = write_outputs(final, res, summary, series, pl, plots=not no_plots)
     if as_json:
         summary["plots"] = files[2:]
@@ -360,6 +419,14 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
                    f"clamp events {summary['clamp_events']}; max stroke usage {summary['max_stroke_usage']:.1%}; "
                    f"max |u| {summary['max_abs_voltage_v']:.2f} V")
         click.echo(f"outputs in {final}: " + ", ".join(Path(f).name for f in files))
+    for note in summary["notes"]:
+        click.echo(f"motioncue: note: {note}", err=True)
+    if res.interrupted:
+        click.echo(f"motioncue: {res.stop_reason}: wrote the {summary['duration_s']:.1f} s flown (of "
+                   f"{summary['scenario_duration_s']:.1f} s) to {final}", err=True)
+        sys.exit(stop.exit_code if stop.signum else 1)
+    if stop.signum:          # the signal came after the flight: it was written whole
+        sys.exit(stop.exit_code)
 
 
 # ---------------------------------------------------------------- zenoh service
@@ -407,9 +474,7 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 @click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
 @click.option("--sensor-noise-m", type=float, default=None, help="plant: leg sensor noise (1-sigma, m)")
 @click.option("--exit-with-parent", is_flag=True, help="stop (cleanly) when the parent process dies (supervised runs)")
-@click.option("--user", default=None, help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")
-@click.option("--password-file", type=click.Path(dir_okay=False), default=None,
-              help="file holding the zenoh password; or MOTIONCUE_ZENOH_PASSWORD")
+@_login_options
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
                    "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
@@ -439,29 +504,67 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 @click.option("--no-plant", is_flag=True, help="do not start the simulated plant (hardware publishes legs/measured)")
 @click.option("--restart", is_flag=True, help="restart a stage that dies (the controller fades meanwhile)")
 @click.option("--log-dir", type=click.Path(file_okay=False), default=None, help="one log file per stage")
-def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
-    """Start the router (unless reachable) and every stage, supervised, until Ctrl-C."""
-    import signal as _signal
+@_login_options
+def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir, user, password_file):
+    """Start the router (unless reachable) and every stage, supervised, until Ctrl-C.
+
+    SIGINT or SIGTERM at any moment parks the platform and stops every stage; exit code
+    130 (SIGINT) or 143 (SIGTERM). The controller's modes (raising, ready, engaged, ...) are
+    printed on stderr as they change. With --user, a router started here is secured with that
+    login and every stage logs in with it.
+    """
+    from motioncue.service.supervisor import StopRequest
+
+    stop = StopRequest().install()
+    try:
+        _up(stop, scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir, user, password_file)
+    finally:
+        stop.restore()
+    sys.exit(stop.exit_code)
+
+
+def _up(stop, scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir, user, password_file):
     import time as _time
 
     from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.service import wire
     from motioncue.service.supervisor import Supervisor
+    from motioncue.service.transport import Keys, Ring, open_session
 
     sc = resolve_scenario(scenario)
     _washout_cfg(washout_yaml)
-    sup = Supervisor(endpoint, rig, log_dir=log_dir)
-    stopping = {"flag": False}
-    _signal.signal(_signal.SIGTERM, lambda *_: stopping.update(flag=True))
+    auth = _login(user, password_file)
+    sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
+    session = None
+    ring = Ring()
+    seen = {"commands": 0, "mode": None}
+
+    def watch():
+        b = ring.take() if ring.sub is not None else None
+        if b is None:
+            return
+        try:
+            m = wire.decode(b, wire.MsgType.LEGS_COMMAND)[1].mode
+        except wire.WireError:
+            return
+        seen["commands"] += 1
+        if m != seen["mode"]:
+            seen["mode"] = m
+            click.echo(f"controller: {m.name}", err=True)
+
     try:
         own = sup.start_router()
         click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
-        if not no_plant:
-            sup.start_stage("plant")
-        sup.start_stage("controller")
-        sup.start_stage("kinematics")
-        sup.start_stage("washout", ["--washout", washout_yaml] if washout_yaml else [])
-        sup.start_stage("fdm", ["--scenario", str(sc.script)])
-        while not stopping["flag"]:
+        session = open_session("client", [endpoint], **auth)       # fails here, clearly, on a refused login
+        ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
+        starts = ([("plant", [])] if not no_plant else []) + [
+            ("controller", []), ("kinematics", []),
+            ("washout", ["--washout", washout_yaml] if washout_yaml else []), ("fdm", ["--scenario", str(sc.script)])]
+        for name, extra in starts:
+            if stop.is_set():
+                break
+            sup.start_stage(name, extra)
+        while not stop.is_set():
             for n, rc in sup.poll():
                 if n == "fdm" and rc == 0:
                     click.echo("fdm: scenario finished; the platform fades to neutral (Ctrl-C parks and stops)", err=True)
@@ -470,12 +573,23 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
                 if restart and n != "router":
                     sup.restart(n)
                     click.echo(f"restarted {n}", err=True)
-            _time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
+            watch()
+            stop.wait(0.2)
     finally:
-        click.echo("stopping: parking the platform", err=True)
+        if stop.signum:
+            click.echo(f"{stop.name}: parking the platform, then stopping every stage", err=True)
+        else:
+            click.echo("stopping: parking the platform, then every stage", err=True)
+        t0 = _time.monotonic()
+        killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0, on_wait=watch)
+        if ring.sub is not None:
+            ring.sub.undeclare()
+        if session is not None:
+            session.close()
         sup.close()
+        click.echo(f"every stage stopped after {_time.monotonic() - t0:.1f} s"
+                   + (f"; controller's last mode {seen['mode'].name}" if seen["mode"] is not None else "")
+                   + (f" (killed: {', '.join(killed)})" if killed else ""), err=True)
 
 
 @main.command("listen")
@@ -485,8 +599,7 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
 @click.option("--duration", type=float, default=None, help="stop after S seconds")
 @click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
 @click.option("--rig", default="sim", show_default=True)
-@click.option("--user", default=None, help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")
-@click.option("--password-file", type=click.Path(dir_okay=False), default=None, help="file holding the zenoh password")
+@_login_options
 def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file):
     """Decode and print samples of KEY (full key, or a suffix such as legs/command)."""
     import time as _time
@@ -494,15 +607,12 @@ def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file)
     from motioncue.service import wire
     from motioncue.service.transport import Fifo, Keys, open_session
 
-    from motioncue.service.security import credentials_from
-
-    user, password = credentials_from(user, password_file)
+    auth = _login(user, password_file)
     k = Keys(rig).resolve(key)
     fifo = Fifo()
     n = 0
     bad = 0
     t0 = _time.monotonic()
-    auth = {"user": user, "password": password} if user else {}
     with open_session("client", list(connect) or None, **auth) as session:
         sub = session.declare_subscriber(k, fifo)
         try:
@@ -528,36 +638,96 @@ def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file)
             sub.undeclare()
 
 
+ESTOP_TIMEOUT_S = 5.0
+
+
 @main.command("estop")
 @click.option("--release", is_flag=True, help="release the e-stop (the platform raises again)")
-@click.option("--connect", "connect", multiple=True, help="router endpoint(s)")
+@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
 @click.option("--rig", default="sim", show_default=True)
-def estop_cmd(release, connect, rig):
-    """Engage (or release) the emergency stop: the controller parks the platform in a controlled way."""
+@click.option("--timeout", "timeout_s", type=click.FloatRange(min=0.1), default=ESTOP_TIMEOUT_S, show_default=True,
+              help="seconds to wait for the controller's acknowledgement; none in time: exit code 4")
+@_login_options
+def estop_cmd(release, connect, rig, timeout_s, user, password_file):
+    """Engage (or release) the emergency stop: the controller parks the platform in a controlled way.
+
+    Waits for the controller's acknowledgement on legs/command: mode ESTOP without
+    FLAG_MEASUREMENT_LOST (mode ESTOP with that flag is 0 V for lost measurements, not an
+    e-stop descent; docs/wire-format.md); on --release, a mode other than ESTOP. Exit code 0
+    when acknowledged, 4 when no acknowledgement came within --timeout, 3 when no session
+    could be opened (no router, or the login refused).
+    """
     import time as _time
 
+    from motioncue.control.safety import FLAG_MEASUREMENT_LOST
     from motioncue.service import wire
-    from motioncue.service.transport import Keys, open_session
+    from motioncue.service.transport import Keys, Ring, open_session
 
-    with open_session("client", list(connect) or None) as session:
-        pub = session.declare_publisher(Keys(rig).estop)
+    auth = _login(user, password_file)
+    keys = Keys(rig)
+    engage = not release
+    last = None
+    lost = False
+    with open_session("client", list(connect) or None, **auth) as session:
+        ring = Ring()
+        ring.sub = session.declare_subscriber(keys.legs_command, ring.handler())
+        pub = session.declare_publisher(keys.estop)
         t0 = _time.monotonic()
-        while not pub.matching_status.matching and _time.monotonic() - t0 < 3.0:
-            _time.sleep(0.01)
-        for i in range(3):
-            pub.put(wire.encode(wire.Estop(not release), i + 1, 0.0))
-            _time.sleep(0.02)
-    click.echo("e-stop released" if release else "e-stop engaged", err=True)
+        t_put = -1.0
+        n = 0
+        ack = None
+        while _time.monotonic() - t0 < timeout_s:
+            now = _time.monotonic()
+            if now - t_put >= 0.1:      # repeated: a controller (re)starting meanwhile gets it too
+                n += 1
+                pub.put(wire.encode(wire.Estop(engage), n, 0.0))
+                t_put = now
+            b = ring.take()
+            if b is None:
+                _time.sleep(0.005)
+                continue
+            try:
+                c = wire.decode(b, wire.MsgType.LEGS_COMMAND)[1]
+            except wire.WireError:
+                continue
+            last = c
+            lost = bool(c.flags & FLAG_MEASUREMENT_LOST)
+            if (engage and c.mode == wire.Mode.ESTOP and not lost) or (not engage and c.mode != wire.Mode.ESTOP):
+                ack = _time.monotonic() - t0
+                break
+        ring.sub.undeclare()
+        pub.undeclare()
+    what = "e-stop released" if release else "e-stop engaged"
+    if ack is not None:
+        click.echo(f"{what}: the controller acknowledged (mode {last.mode.name}) after {ack:.2f} s"
+                   + ("" if release else "; the platform descends to parked"), err=True)
+        return
+    key = keys.legs_command
+    if last is None:
+        why = (f"no leg command on {key} at all: is a controller running for rig {rig!r} (with leg measurements: "
+               f"before the first one it publishes nothing)?")
+    elif lost:
+        why = (f"the controller commands 0 V because its leg measurements are lost (mode ESTOP with "
+               f"FLAG_MEASUREMENT_LOST): that is not an e-stop descent; it cannot act on the e-stop until "
+               f"measurements return")
+    else:
+        why = f"the controller keeps publishing mode {last.mode.name} on {key}"
+    _fail(f"{'release' if release else 'e-stop'} NOT acknowledged within {timeout_s:g} s: {why}", EXIT_NO_ACK)
 
 
 @main.command("bench")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("--quick", is_flag=True, help="shorter runs (a smoke test, not figures to quote)")
-def bench_cmd(as_json, quick):
-    """Measure speed in one run: JSBSim, pipeline, stages, zenoh hop, chain latency, 1 kHz loop, IK."""
+@_login_options
+def bench_cmd(as_json, quick, user, password_file):
+    """Measure speed in one run: JSBSim, pipeline, stages, zenoh hop, chain latency, 1 kHz loop, IK.
+
+    The zenoh figures use a router of its own on a free loopback port; with --user it is
+    secured with that login and every session and stage logs in (the secured transport's cost).
+    """
     from motioncue.bench import run_bench
 
-    r = run_bench(quick=quick)
+    r = run_bench(quick=quick, **_login(user, password_file))
     if as_json:
         click.echo(json.dumps(r))
         return

@@ -60,6 +60,10 @@ class FlightResult:
     stage_time_s: dict = field(default_factory=dict)
     t_ctrl: np.ndarray | None = None   # sim time of each control period (None: t[0] + (j + 1) T)
     loop_time_s: float | None = None   # wall time of the stepping loop alone (no setup)
+    interrupted: bool = False          # the flight ended before the scenario did (stop request, dead stage)
+    stop_reason: str | None = None     # why, in words (None: it ran to the scenario's end)
+    scenario_duration_s: float | None = None   # simulated seconds the flight was to last
+    stage_time_basis: str = "wall"     # stage_time_s: "wall" time in each stage's step, or "cpu" of each process
 
 
 CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
@@ -74,7 +78,8 @@ def _fused_parts(washout, clamp: WorkspaceClamp, loop: ControlLoop):
 
 
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
-        max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True) -> FlightResult:
+        max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True,
+        stop=None) -> FlightResult:
     """Fly ``scenario`` through every stage in one process, as fast as possible.
 
     Two paths with the same numbers (tests/test_pipeline.py): per stage and per FDM
@@ -82,6 +87,10 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     is asked for or a stage has no compiled kernel), or fused: JSBSim is stepped for a
     chunk of periods (the aircraft does not depend on the platform), then the chunk goes
     through washout, clamp, controller, observer and plant in one compiled call.
+
+    ``stop`` (a callable returning True to stop, e.g. a SIGINT flag) is polled every FDM
+    period (per stage) or every chunk (fused, ``CHUNK`` periods): the flight then ends
+    there and the result, ``interrupted`` True, holds what was flown.
     """
     fdm = FlightDynamics(scenario)
     t0 = time.perf_counter()
@@ -90,6 +99,7 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     if abs(dt - washout.dt_s) > 1e-12:
         raise ValueError(f"washout built for dt {washout.dt_s} s but the scenario runs at {dt} s")
     duration = min(fdm.end_time_s, max_duration_s or math.inf)
+    stop = stop or (lambda: False)
     n_est = int(duration / dt) + 2
     loop = ControlLoop(d, pl)
     loop.reset(pl.neutral_lengths_m)
@@ -116,10 +126,11 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     t_loop0 = time.perf_counter()
     try:
         if parts is None:
-            k, j, tw, limits_log = _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar,
-                                                 step_times)
+            k, j, tw, limits_log, stopped = _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est,
+                                                          logs, bar, step_times, stop)
         else:
-            k, j, tw, limits_log = _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar)
+            k, j, tw, limits_log, stopped = _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est,
+                                                       logs, bar, stop)
     finally:
         if bar is not None:
             bar.close()
@@ -130,10 +141,12 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
                         pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
                         leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
                         on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
-                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time)
+                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time,
+                        interrupted=stopped, scenario_duration_s=float(duration),
+                        stop_reason=(f"stopped at t = {t_arr[k - 1] if k else 0.0:.1f} s" if stopped else None))
 
 
-def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times):
+def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times, stop):
     t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
     T = loop.T
     limits_log: list[str] = []
@@ -143,8 +156,12 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
             step_times[key] = np.empty(n_est)
     k = 0
     j = 0
+    stopped = False
     clock = time.perf_counter
     while True:
+        if stop():
+            stopped = True
+            break
         c0 = clock()
         s = fdm.step()
         c1 = clock()
@@ -186,10 +203,10 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
     if step_times is not None:
         for key in list(step_times):
             step_times[key] = step_times[key][:k]
-    return k, j, tw, limits_log
+    return k, j, tw, limits_log, stopped
 
 
-def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar):
+def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar, stop):
     from motioncue.flight._fused import FusedLogs, chain_chunk
 
     t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
@@ -202,8 +219,12 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
     k = j = 0
     bad_total = 0
     done = False
+    stopped = False
     clock = time.perf_counter
     while not done and k < n_est:
+        if stop():
+            stopped = True
+            break
         c0 = clock()
         cap = min(CHUNK, n_est - k)
         m = 0
@@ -237,7 +258,7 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
     clamp.count_bits(bits[:k])
     names = {int(b): "|".join(clamp.limit_names(int(b))) for b in np.unique(bits[:k])}
     limits_log = [names[b] for b in bits[:k].tolist()]
-    return k, j, {"fdm": t_fdm, "washout+kinematics+controller+plant (fused)": t_chain}, limits_log
+    return k, j, {"fdm": t_fdm, "washout+kinematics+controller+plant (fused)": t_chain}, limits_log, stopped
 
 
 def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> dict:
@@ -294,30 +315,113 @@ def workspace_utilisation(pose_cmd: np.ndarray, reach: np.ndarray) -> np.ndarray
     return np.maximum(pos, neg)
 
 
+#: fewest FDM samples and control periods a summary needs for the perceived cues (finite differences)
+MIN_SAMPLES = 4
+#: the keys of summary["stage_time_s"], whatever the transport (None where a run cannot tell the parts apart)
+STAGE_TIME_KEYS = ("fdm", "washout", "kinematics", "controller+plant", "chain")
+
+
+def _stage_time_summary(st: dict) -> dict:
+    """``stage_time_s`` under :data:`STAGE_TIME_KEYS`; ``chain`` is everything after the FDM."""
+    out = {k: (float(st[k]) if k in st and st[k] is not None else None) for k in STAGE_TIME_KEYS[:-1]}
+    rest = [float(v) for k, v in st.items() if k != "fdm" and v is not None]
+    out["chain"] = sum(rest) if rest else None
+    return out
+
+
+def _forward_batch_safe(pl: Platform, lengths: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward kinematics of many samples; a sample whose Newton iteration fails (singular
+    Jacobian: lengths no pose has, e.g. a recording without measurements) gives NaN, not an error."""
+    lengths = np.atleast_2d(np.asarray(lengths, float))
+    guess = np.broadcast_to(np.asarray(guess, float), lengths.shape)
+    if not len(lengths):
+        return np.empty((0, 6)), np.empty(0)
+    try:
+        with np.errstate(all="ignore"):
+            return pl.joints.forward_batch(lengths, guess)
+    except np.linalg.LinAlgError:
+        pass
+    poses = np.full(lengths.shape, np.nan)
+    res = np.full(len(lengths), np.nan)
+    for i in range(len(lengths)):
+        try:
+            with np.errstate(all="ignore"):
+                p, r = pl.joints.forward_batch(lengths[i:i + 1], guess[i:i + 1])
+            poses[i], res[i] = p[0], r[0]
+        except np.linalg.LinAlgError:
+            continue
+    return poses, res
+
+
+def _empty_perception(cfg: PerceptionConfig) -> dict:
+    """The perception section's keys with every metric None (too short to compute)."""
+    from motioncue.cueing.perception import F_AXES, W_AXES, axis_metrics
+
+    keys = axis_metrics(np.zeros(2), np.zeros(2), 1.0)
+    out = {}
+    for ax in F_AXES:
+        out[f"specific_force_{ax}"] = {**{k: None for k in keys}, "unit": "m/s^2",
+                                       "threshold": float(getattr(cfg.threshold_specific_force_mps2, ax))}
+    for ax in W_AXES:
+        out[f"rate_{ax}"] = {**{k: None for k in keys}, "unit": "rad/s",
+                             "threshold": float(np.deg2rad(getattr(cfg.threshold_rate_deg_s, ax)))}
+    return out
+
+
 def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: PerceptionConfig, g: float) -> tuple[dict, dict]:
-    """summary.json's figures and the plotted series of a flight (perceived cues, violations, utilisation)."""
+    """summary.json's content and the series the plots need, from a flight's result.
+
+    The keys are the same for every transport and every length of flight. A flight too
+    short for the perceived cues (fewer than :data:`MIN_SAMPLES` FDM samples or control
+    periods) gets them as None and no series (``summary["notes"]`` says so, and no cue
+    plots are drawn); samples whose forward kinematics fails count as NaN (``notes``).
+    """
     from motioncue.stewart.frames import body_to_platform
 
+    notes: list[str] = []
     viol = count_limit_violations(res, pl, d.config.voltage_limit_v)
     ac_f = body_to_platform(res.f_body) - np.array([0.0, 0.0, g])
     ac_w = body_to_platform(res.w_body)
-    sim_poses, fk_res = pl.joints.forward_batch(res.leg_true, pl.neutral_abs + res.pose_cmd)
+    sim_poses, fk_res = _forward_batch_safe(pl, res.leg_true, pl.neutral_abs + res.pose_cmd)
     # the simulator's motion from the plant at the control rate (exact sample times), then
     # resampled at the FDM times: sampling the 1 kHz plant at 120 Hz boundaries would add
     # timing jitter that double differentiation turns into spurious specific force
-    tc = res.t_ctrl if res.t_ctrl is not None else res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
-    idx = np.clip(np.searchsorted(res.t, tc), 0, len(res.t) - 1)
-    poses_c, fk_res_c = pl.joints.forward_batch(res.leg_true_ctrl, pl.neutral_abs + res.pose_cmd[idx])
-    fk_res = np.concatenate([fk_res, fk_res_c])
-    perc, series = cue_quality(perception_cfg, res.t, ac_f, ac_w, poses_c, g, sim_t=tc)
+    if res.t_ctrl is not None:
+        tc = res.t_ctrl
+    elif len(res.t):
+        tc = res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
+    else:
+        tc = np.empty(0)
+    series: dict = {}
+    if len(res.t) >= MIN_SAMPLES and len(res.leg_true_ctrl) >= MIN_SAMPLES:
+        idx = np.clip(np.searchsorted(res.t, tc), 0, len(res.t) - 1)
+        poses_c, fk_res_c = _forward_batch_safe(pl, res.leg_true_ctrl, pl.neutral_abs + res.pose_cmd[idx])
+        fk_res = np.concatenate([fk_res, fk_res_c])
+        if np.all(np.isfinite(poses_c)):
+            perc, series = cue_quality(perception_cfg, res.t, ac_f, ac_w, poses_c, g, sim_t=tc)
+        else:
+            perc = _empty_perception(perception_cfg)
+            notes.append(f"forward kinematics failed for {int(np.sum(~np.isfinite(poses_c).all(axis=1)))} of "
+                         f"{len(poses_c)} control periods (leg lengths no pose has): no perceived cues")
+    else:
+        perc = _empty_perception(perception_cfg)
+        notes.append(f"too short for the perceived cues ({len(res.t)} FDM samples, {len(res.leg_true_ctrl)} control "
+                     f"periods; {MIN_SAMPLES} of each needed): no cue metrics, no cue plots")
+    bad_fk = int(np.sum(~np.isfinite(fk_res)))
+    if bad_fk:
+        notes.append(f"forward kinematics failed for {bad_fk} samples (counted as NaN)")
     reach = workspace_reach(pl)
     util = workspace_utilisation(res.pose_cmd, reach)
     duration = float(res.t[-1] - res.t[0] + res.dt_fdm) if len(res.t) else 0.0
     clamp_events = int(sum(1 for x in res.clamp_limits if x))
+    fk_fin = fk_res[np.isfinite(fk_res)]
     summary = {
         "scenario": res.scenario.name,
         "scenario_script": str(res.scenario.script),
         "duration_s": duration,
+        "scenario_duration_s": res.scenario_duration_s,
+        "interrupted": bool(res.interrupted),
+        "stop_reason": res.stop_reason,
         "wall_time_s": res.wall_time_s,
         "realtime_factor": duration / res.wall_time_s if res.wall_time_s > 0 else None,
         "fdm_rate_hz": 1.0 / res.dt_fdm,
@@ -328,16 +432,23 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "clamp_events_by_limit": res.clamp_counts,
         "limit_violations": viol["total"],
         "limit_violations_by_kind": viol,
-        "tracking_rms_m": float(np.sqrt(np.mean((res.leg_true - res.leg_target) ** 2))),
-        "reference_tracking_rms_m": float(np.sqrt(np.mean((res.leg_true - _at_fdm(res)) ** 2))),
+        "tracking_rms_m": _rms(res.leg_true - res.leg_target),
+        "reference_tracking_rms_m": _rms(res.leg_true - _at_fdm(res)),
         "workspace_utilisation": dict(zip(["x", "y", "z", "roll", "pitch", "yaw"], map(float, util))),
         "workspace_reach": dict(zip(["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"], reach.tolist())),
-        "fk_max_residual_m": float(np.max(fk_res)) if len(fk_res) else 0.0,
-        "stage_time_s": res.stage_time_s,
+        "fk_max_residual_m": float(np.max(fk_fin)) if len(fk_fin) else (None if bad_fk else 0.0),
+        "stage_time_s": _stage_time_summary(res.stage_time_s),
+        "stage_time_basis": res.stage_time_basis,
         "perception": perc,
+        "notes": notes,
     }
-    series["sim_poses_abs"] = sim_poses
+    if series:
+        series["sim_poses_abs"] = sim_poses
     return summary, series
+
+
+def _rms(x: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(x ** 2))) if x.size else None
 
 
 def _in_flight(res: FlightResult) -> np.ndarray:
@@ -385,7 +496,7 @@ def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict,
     files = []
     with staged_dir(out_dir) as stage:
         atomic_write_text(stage / "log.csv", log_csv_text(res))
-        if plots:
+        if plots and series:             # a flight too short for the cue series has no plots (summary notes)
             from motioncue.flight.plots import flight_plots
 
             files = flight_plots(stage, res, series, pl, summary)

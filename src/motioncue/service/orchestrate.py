@@ -5,6 +5,13 @@
 same :class:`~motioncue.flight.inprocess.FlightResult` as the in-process path, so the outputs
 (log.csv, summary.json, plots) are the same. ``lockstep=True`` is the deterministic
 batch run over zenoh; otherwise it runs in real time with soft start and park.
+
+A flight ends when the scenario does, on SIGINT/SIGTERM (a :class:`StopRequest`), or when
+a stage it needs dies; in every case the platform parks, every stage is stopped, and the
+result holds what was flown (``FlightResult.interrupted`` / ``stop_reason`` say why it
+ended early). :class:`FlightReport` prints the phases (start-up, raising, engaged, the
+flight's progress, parking) on stderr: a live line on a terminal, a line every few seconds
+otherwise.
 """
 
 from __future__ import annotations
@@ -15,10 +22,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from motioncue.service import wire
+from motioncue.errors import MotioncueError
 from motioncue.flight.inprocess import FlightResult
-from motioncue.service.supervisor import Supervisor
+from motioncue.service import wire
+from motioncue.service.supervisor import StopRequest, Supervisor
 from motioncue.service.transport import DEFAULT_ENDPOINT, Keys, Queue, open_session
+from motioncue.stewart.limits import CLAMP_LIMITS
+
+#: every stage a flight needs (the router too, when the flight started it)
+NEEDED = ("plant", "controller", "kinematics", "washout", "fdm")
+
+
+class RecordingError(MotioncueError):
+    """A recording that holds no flight (nothing to summarise)."""
 
 
 @dataclass
@@ -48,6 +64,7 @@ class Recorder:
         self.raw = {k: [] for k in self.q}
         self.last_mode = None
         self.n_commands = 0
+        self.n_raw_commands = 0           # commands seen by collect (decoded or not yet)
 
     def collect(self) -> int:
         """Move raw samples out of the queues (cheap: decoding waits for :meth:`pump`)."""
@@ -56,7 +73,19 @@ class Recorder:
             got = fifo.drain()
             self.raw[name].extend(got)
             n += len(got)
+            if name == "commands":
+                self.n_raw_commands += len(got)
         return n
+
+    def latest_mode(self) -> wire.Mode | None:
+        """Mode of the newest leg command collected so far (None: none yet)."""
+        lst = self.raw["commands"]
+        if not lst:
+            return self.last_mode
+        try:
+            return wire.decode(lst[-1])[1].mode
+        except wire.WireError:
+            return self.last_mode
 
     def latest_t(self, name: str = "aircraft") -> float | None:
         """Sim time of the newest sample recorded on ``name`` (None before the first)."""
@@ -98,10 +127,17 @@ class Recorder:
 
 def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl, wall: float,
                           lockstep: bool) -> FlightResult:
-    """The :class:`FlightResult` of a recording (FDM samples with their targets, commands and measurements)."""
+    """The :class:`FlightResult` of a recording: the FDM samples that went through every stage.
+
+    Raises
+    ------
+    RecordingError
+        When no FDM sample has its aircraft state, pose target and legs target all recorded.
+    """
     seqs = sorted(s for s in rec.aircraft if s in rec.targets and s in rec.poses)
     if not seqs:
-        raise RuntimeError("no complete FDM sample was recorded (aircraft state + pose target + legs target)")
+        raise RecordingError("no complete FDM sample was recorded (aircraft state + pose target + legs target): "
+                             "nothing was flown")
     t = np.array([rec.aircraft[s][0].t_s for s in seqs])
     ac = [rec.aircraft[s][1] for s in seqs]
     tg = [rec.targets[s][1] for s in seqs]
@@ -142,7 +178,7 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         offs = [tmap[c[1].target_seq] - c[0].t_s for c in cmds if c[1].target_seq in tmap and c[1].mode == wire.Mode.ENGAGED]
         off = float(np.median(offs)) if offs else 0.0
         t_ctrl = np.array([c[0].t_s for c in cmds]) + off
-    counts: dict = {}
+    counts: dict = {k: 0 for k in CLAMP_LIMITS}      # every limit, as in-process: the same summary keys
     limits = []
     for g in tg:
         names = g.limits
@@ -158,38 +194,210 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         u_ctrl=u_ctrl, clamp_counts=counts, wall_time_s=wall, t_ctrl=t_ctrl)
 
 
-def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor | None = None) -> None:
-    """Wait until every stage in ``stages`` has declared its liveliness token; raises naming the missing ones."""
+def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor | None = None,
+                stop: StopRequest | None = None) -> bool:
+    """Wait for the liveliness tokens of ``stages``; False if ``stop`` was set meanwhile.
+
+    Raises
+    ------
+    RuntimeError
+        When a supervised process exits meanwhile, or the tokens do not all appear in time.
+    """
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout_s:
+        if stop is not None and stop.is_set():
+            return False
         have = set()
-        for reply in session.liveliness().get(keys.health("*"), timeout=1.0):
+        for reply in session.liveliness().get(keys.health("*"), timeout=0.5):
             try:
                 have.add(str(reply.ok.key_expr).rsplit("/", 1)[-1])
             except Exception:  # noqa: BLE001 - an error reply
                 pass
         if all(s in have for s in stages):
-            return
+            return True
         if sup is not None:
             for name, rc in sup.poll():
                 raise RuntimeError(f"stage {name} exited with code {rc} while starting")
-        time.sleep(0.1)
+        if stop is not None and stop.wait(0.1):
+            return False
+        if stop is None:
+            time.sleep(0.1)
     raise RuntimeError(f"stages {[s for s in stages]} did not all come up within {timeout_s} s")
+
+
+class FlightReport:
+    """The phases and progress of a flight on stderr (module docstring).
+
+    Parameters
+    ----------
+    stream : file, optional
+        Where to print (default: stderr).
+    tty : bool, optional
+        Live progress line (a terminal) or a line every ``every_s`` (default: ``stream.isatty()``).
+    every_s : float
+        Seconds between progress lines when not on a terminal.
+    enabled : bool
+        False prints nothing.
+    """
+
+    def __init__(self, stream=None, tty: bool | None = None, every_s: float = 5.0, enabled: bool = True):
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(self.stream.isatty()) if tty is None else tty
+        self.every_s = every_s
+        self.enabled = enabled
+        self._live = False
+        self._last = -np.inf
+
+    def line(self, msg: str) -> None:
+        """One phase line (clears a live progress line first)."""
+        if not self.enabled:
+            return
+        if self._live:
+            self.stream.write("\r\033[K")
+            self._live = False
+        self.stream.write(f"motioncue: {msg}\n")
+        self.stream.flush()
+
+    def progress(self, t_s: float, total_s: float, realtime: bool, rate: float | None = None) -> None:
+        """The flight's progress: ``t_s`` of ``total_s`` simulated seconds.
+
+        Real time: the time to go is the simulated time left (the flight runs at the wall
+        clock's rate). Otherwise it is that divided by ``rate`` (simulated s per wall s,
+        measured over the flight alone), if known.
+        """
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self._last < (0.2 if self.tty else self.every_s):
+            return
+        self._last = now
+        left = max(total_s - t_s, 0.0)
+        if realtime:
+            togo = f"{left:.0f} s to go (real time)"
+        elif rate:
+            togo = f"about {left / rate:.0f} s to go ({rate:.2f}x real time)"
+        else:
+            togo = ""
+        frac = min(max(t_s / total_s, 0.0), 1.0) if total_s > 0 else 0.0
+        if self.tty:
+            bar = "#" * int(round(20 * frac))
+            self.stream.write(f"\r\033[Kflight {t_s:6.1f} / {total_s:.1f} s [{bar:<20}] {togo}")
+            self._live = True
+        else:
+            self.stream.write(f"motioncue: flight {t_s:.1f} / {total_s:.1f} s simulated; {togo}\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self._live:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+            self._live = False
+
+
+def park_time_s(d, pl, from_lengths_m: np.ndarray | None = None) -> float:
+    """How long the controller's park takes (s), from rest at ``from_lengths_m`` (default neutral).
+
+    The controller's own policy (:class:`~motioncue.control.safety.SafetyPolicy`, default
+    ``safety:``) and loop on the simulated plant without sensor noise: the time from the
+    stop request to the period that ends the loop (PARKED: every leg within the settle
+    tolerance of parked and slower than the settle speed). docs/service.md quotes it.
+    """
+    from motioncue.control.loop import ControlLoop
+    from motioncue.control.safety import SafetyPolicy
+
+    lp = ControlLoop(d, pl, sensor_noise_m=0.0)
+    pol = SafetyPolicy(lp, lockstep=True)          # engaged at once: no raise first
+    lp.reset(pl.neutral_lengths_m if from_lengths_m is None else from_lengths_m)
+    T = lp.T
+    for k in range(int(120.0 / T)):
+        dec = pol.step(k * T, measured=True, legs_now_m=lp.measured_lengths_m, stop_requested=True)
+        if dec.final:
+            return (k + 1) * T
+    raise RuntimeError("the park did not finish within 120 s of simulated time")
+
+
+def park_duration_s(commands) -> float | None:
+    """Controller-clock seconds from the first PARKING command to the first PARKED one after it
+    (``commands``: recorded (header, LegsCommand) pairs); None without a completed park."""
+    t_start = None
+    for h, c in sorted(commands, key=lambda x: x[0].seq):
+        if c.mode == wire.Mode.PARKING and t_start is None:
+            t_start = h.t_s
+        elif c.mode == wire.Mode.PARKED and t_start is not None:
+            return h.t_s - t_start
+    return None
+
+
+def _cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a process so far (Linux /proc), or None."""
+    import os
+
+    try:
+        stat = open(f"/proc/{pid}/stat").read()
+    except OSError:
+        return None
+    f = stat[stat.rindex(")") + 2:].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = DEFAULT_ENDPOINT, rig: str = "sim",
               log_dir=None, duration_s: float | None = None, config: str | None = None, platform: str | None = None,
-              progress: bool = False, on_running=None) -> FlightResult:
-    """Fly a scenario with every stage a zenoh process (real time, or lockstep): the same result as in-process."""
+              progress: bool = False, on_running=None, stop: StopRequest | None = None,
+              user: str | None = None, password: str | None = None,
+              report: FlightReport | None = None) -> FlightResult:
+    """Fly ``scenario`` with every stage a zenoh process; the result of what was recorded.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+    washout_yaml : path or None
+    d, pl : Design, Platform
+    lockstep : bool
+        Deterministic batch run (every sample in order) instead of real time.
+    endpoint, rig : str
+        The router (started here unless reachable) and the rig name in the keys.
+    log_dir : path, optional
+        One log file per process.
+    duration_s : float, optional
+        Stop the scenario after this many simulated seconds.
+    config, platform : path, optional
+        Passed to the stages.
+    progress : bool
+        Print the phases and progress (``report`` says how; default a :class:`FlightReport`).
+    on_running : callable, optional
+        ``on_running(supervisor)`` once the fdm stage is started (tests).
+    stop : StopRequest, optional
+        Set (by SIGINT/SIGTERM) to end the flight early: the platform parks and every stage
+        stops; the result holds what was flown, ``interrupted`` True.
+    user, password : str, optional
+        Zenoh login for this process's session and every stage (see :class:`Supervisor`).
+
+    Returns
+    -------
+    FlightResult
+        ``interrupted`` / ``stop_reason`` set when the flight ended before the scenario did
+        (a stop request, or a stage that died: ``stop_reason`` names it).
+
+    Raises
+    ------
+    RecordingError
+        When nothing was flown (stopped during start-up or the raise, or no sample made it
+        through the chain); every process is stopped first.
+    RuntimeError
+        When the router or a stage fails to start.
+    """
     from motioncue.cueing.fdm import FlightDynamics
 
+    stop = stop if stop is not None else StopRequest()
+    rep = report if report is not None else FlightReport(enabled=progress)
     probe = FlightDynamics(scenario)
     probe.reset()
     dt = probe.dt_s
     end = probe.end_time_s if duration_s is None else min(duration_s, probe.end_time_s)
     probe.close()
     keys = Keys(rig)
-    sup = Supervisor(endpoint, rig, log_dir=log_dir, quiet=log_dir is None)
+    auth = {"user": user, "password": password} if user is not None else {}
+    sup = Supervisor(endpoint, rig, log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
     common = []
     if config:
         common += ["--config", str(config)]
@@ -199,57 +407,124 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
     t0 = time.perf_counter()
     session = None
     rec = None
+    reason = None                # why the flight ended before the scenario did
+    cpu0: dict = {}
+    cpu_flight: dict = {}
+    phase = "start-up"
     try:
-        sup.start_router()
-        session = open_session("client", [endpoint])
+        rep.line(f"start-up: router at {endpoint}, then the stages")
+        own = sup.start_router()
+        session = open_session("client", [endpoint], **auth)
         rec = Recorder(session, keys)
-        sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
-        sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
-        sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
-        sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else []))
-        wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
-        fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]
-        if duration_s is not None:
-            fdm_args += ["--duration", repr(float(duration_s))]
-        sup.start_stage("fdm", fdm_args)
-        if on_running is not None:
-            on_running(sup)
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=round(end, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
-        last_t = 0.0
-        while True:
+        needed = [*NEEDED, "router"] if own else list(NEEDED)
+        if not stop.is_set():
+            sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
+            sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
+            sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
+            sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else []))
+        if not stop.is_set() and wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0,
+                                             sup, stop):
+            fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]
+            if duration_s is not None:
+                fdm_args += ["--duration", repr(float(duration_s))]
+            sup.start_stage("fdm", fdm_args)
+            rep.line(f"stages up in {time.perf_counter() - t0:.1f} s"
+                     + ("" if lockstep else "; raising the platform"))
+            phase = "raising" if not lockstep else "flight"
+            if on_running is not None:
+                on_running(sup)
+        t_phase = time.perf_counter()
+        t_flight0 = None
+        engaged = False
+        while not stop.is_set() and phase != "start-up":
             rec.collect()
-            for name, rc in sup.poll():
+            dead = [(n, rc) for n, rc in sup.poll()]
+            for name, rc in dead:
                 if name == "fdm" and rc == 0:
+                    tt = rec.latest_t()
+                    if tt is None or tt < end - 1.5 * dt:
+                        reason = (f"the fdm stage stopped at t = {tt if tt is not None else 0.0:.1f} s, before the "
+                                  f"scenario's end ({end:.1f} s)")
                     continue
-                print(f"motioncue: stage {name} exited with code {rc}; the others keep the platform safe",
-                      file=sys.stderr, flush=True)
-            if not sup.alive("fdm"):
+                if name in needed:
+                    what = "the router" if name == "router" else f"stage {name}"
+                    reason = f"{what} exited with code {rc}"
+            if reason is not None or not sup.alive("fdm"):
                 break
-            tt = rec.latest_t() if bar is not None else None
+            mode = rec.latest_mode()
+            if phase == "raising" and mode in (wire.Mode.READY, wire.Mode.ENGAGED):
+                rep.line(f"platform raised in {time.perf_counter() - t_phase:.1f} s (READY); flying "
+                         f"{getattr(scenario, 'name', scenario)}, {end:.1f} s in real time")
+                phase = "flight"
+            tt = rec.latest_t()
+            if tt is not None and t_flight0 is None:
+                t_flight0 = time.perf_counter()
+                cpu0 = {n: _cpu_s(p.pid) for n, p in sup.procs.items()}
+                phase = "flight"
+            if not engaged and mode == wire.Mode.ENGAGED and not lockstep:
+                rep.line("engaged: the platform follows the flight")
+                engaged = True
             if tt is not None:
-                bar.update(max(0.0, round(tt - last_t, 1)))
-                last_t = tt
-            time.sleep(0.05)
-        if bar is not None:
-            bar.close()
-        # end of the flight: sources first; the controller fades, then parks on SIGINT
-        sup.stop(["fdm", "washout", "kinematics"])
-        if not lockstep:
-            time.sleep(0.3)
-        sup.stop(["controller"])
-        time.sleep(0.2)
+                el = time.perf_counter() - t_flight0
+                rep.progress(tt, end, realtime=not lockstep, rate=(tt / el if el > 1.0 else None))
+            stop.wait(0.05)
+        rep.close()
+        # end of the flight: the CPU each stage used while flying, then stop everything
+        if t_flight0 is not None:
+            for n, p in sup.procs.items():
+                c1 = _cpu_s(p.pid)
+                if c1 is not None and cpu0.get(n) is not None:
+                    cpu_flight[n] = c1 - cpu0[n]
+        t_stop = rec.latest_t() or 0.0
+        if stop.is_set():
+            reason = f"interrupted by {stop.name} at t = {t_stop:.1f} s ({phase})"
+            rep.line(f"{stop.name}: stopping during {phase}"
+                     + ("" if lockstep or rec.n_raw_commands == 0 else ": parking the platform, then every stage"))
+        elif reason is not None:
+            rep.line(f"{reason}: ending the flight; parking the platform, then every stage")
+        else:
+            rep.line(f"flight done ({t_stop:.1f} s)" + ("" if lockstep else "; parking the platform"))
+        t_park = time.perf_counter()
+        killed = sup.shutdown(controller_commanded=lambda: rec.collect() >= 0 and rec.n_raw_commands > 0,
+                              on_wait=rec.collect)
         rec.pump()
-        if sup.procs.get("fdm") is not None and sup.procs["fdm"].returncode not in (0, None):
-            raise RuntimeError(f"the fdm stage failed with code {sup.procs['fdm'].returncode}")
+        if not lockstep and rec.n_raw_commands:
+            m = rec.last_mode
+            park = park_duration_s(rec.rec.commands)
+            rep.line(f"controller stopped in mode {m.name if m is not None else '?'}"
+                     + (f" (the park took {park:.1f} s)" if park is not None else "")
+                     + f"; every stage stopped {time.perf_counter() - t_park:.1f} s after the stop"
+                     + (f" (killed: {', '.join(killed)})" if killed else ""))
+        elif killed:
+            rep.line(f"every stage stopped (killed: {', '.join(killed)})")
+        fdm_rc = sup.procs["fdm"].returncode if "fdm" in sup.procs else None
+        if reason is None and fdm_rc not in (0, None):
+            reason = f"the fdm stage failed with code {fdm_rc}"
         wall = time.perf_counter() - t0
-        return result_from_recording(rec.rec, scenario, dt, d.T, pl, wall, lockstep)
+        try:
+            res = result_from_recording(rec.rec, scenario, dt, d.T, pl, wall, lockstep)
+        except RecordingError as exc:
+            if reason is not None:
+                raise RecordingError(f"{reason}: {exc}") from None
+            raise
+        res.interrupted = reason is not None
+        res.stop_reason = reason
+        res.scenario_duration_s = float(end)
+        res.stage_time_s = _stage_times(cpu_flight)
+        res.stage_time_basis = "cpu"
+        return res
     finally:
         if rec is not None:
             rec.close()
         if session is not None:
             session.close()
         sup.close()
+        rep.close()
+
+
+def _stage_times(cpu: dict) -> dict:
+    """CPU seconds of each stage process while flying, under the summary's stage keys."""
+    out = {"fdm": cpu.get("fdm"), "washout": cpu.get("washout"), "kinematics": cpu.get("kinematics")}
+    cp = [cpu.get("controller"), cpu.get("plant")]
+    out["controller+plant"] = sum(cp) if all(v is not None for v in cp) else None
+    return {k: v for k, v in out.items() if v is not None}

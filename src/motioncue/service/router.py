@@ -7,7 +7,19 @@ import threading
 
 from motioncue.service.node import log
 from motioncue.service.rt import STAGE_PRIORITY, process_realtime
-from motioncue.service.transport import open_session
+from motioncue.service.transport import SessionError, listening_endpoints, open_session
+
+
+def _wait_listening(asked: list[str] | None, timeout_s: float = 2.0) -> list[str]:
+    """This process's listening TCP endpoints, once there are any (zenoh binds asynchronously)."""
+    import time
+
+    t0 = time.monotonic()
+    while True:
+        eps = listening_endpoints()
+        if eps or time.monotonic() - t0 > timeout_s:
+            return eps or list(asked or ["tcp/127.0.0.1:7447"])
+        time.sleep(0.02)
 
 
 def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False,
@@ -24,8 +36,14 @@ def run_router(listen: list[str] | None, config_file: str | None = None, exit_wi
         from motioncue.service.security import access_control, read_users
 
         auth = {"credentials_file": credentials, "acl": access_control(read_users(credentials), controller_users)}
-    session = open_session("router", None, listen, config_file, **auth)
-    log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}" + (" (secured: usrpwd + ACL)" if auth else ""))
+    try:
+        session = open_session("router", None, listen, config_file, **auth)
+    except SessionError as exc:
+        log("router", f"error: {exc}")
+        return 3
+    # the sockets it really listens on (a config's endpoints, port 0 resolved), not what was asked for
+    eps = _wait_listening(listen)
+    log("router", f"listening on {eps}" + (" (secured: usrpwd + ACL)" if auth else ""))
     if realtime:
         log("router", f"threads: {process_realtime(STAGE_PRIORITY['router'])}")
     ppid = os.getppid()

@@ -3,38 +3,116 @@
 Stages are started with ``python -m motioncue stage NAME`` (never fork() after a
 zenoh session exists). A stage that dies is reported and the others keep running: the
 controller's watchdog fades the platform to neutral when its inputs stop.
+
+Stopping (:meth:`Supervisor.shutdown`): SIGINT to the sources and the controller at once
+(the controller parks the platform, then exits), the plant once the controller is gone,
+the router last. A stage that has not exited within ``STOP_GRACE_S`` of its SIGINT is
+killed; the controller is given the park (its ``park_timeout_s``) as well, unless it never
+commanded the legs.
+
+:class:`StopRequest` turns SIGINT and SIGTERM into a flag that the supervising loops poll,
+so that a signal never lands as a KeyboardInterrupt in the middle of a zenoh call or a
+``Popen``, and the exit code says which signal it was (130, 143).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
 from motioncue.service.transport import DEFAULT_ENDPOINT, reachable
 
 ORDER = ("plant", "controller", "kinematics", "washout", "fdm")
+#: stages that feed the controller (stopped together with it)
+SOURCES = ("fdm", "washout", "kinematics")
+#: seconds a stage other than a parking controller gets to exit after SIGINT before SIGKILL
+STOP_GRACE_S = 3.0
+#: seconds the controller gets to park after SIGINT (its safety.park_timeout_s is 30 s) before SIGKILL
+PARK_WAIT_S = 35.0
+
+
+class StopRequest:
+    """SIGINT / SIGTERM as a flag (see module docstring); also settable by code (``request``).
+
+    ``install()`` replaces the handlers of both signals (main thread only) and ``restore()``
+    puts the previous ones back. The first signal is kept: ``signum`` and ``exit_code``
+    (128 + signal number: 130 for SIGINT, 143 for SIGTERM). Later signals are counted in
+    ``count`` and change nothing: a platform that parks keeps parking.
+    """
+
+    def __init__(self):
+        self.event = threading.Event()
+        self.signum: int | None = None
+        self.count = 0
+        self._old: dict = {}
+
+    def install(self) -> "StopRequest":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def restore(self) -> None:
+        for sig, h in self._old.items():
+            signal.signal(sig, h)
+        self._old = {}
+
+    def _on_signal(self, signum, frame) -> None:      # no printing here: stderr may be mid-write
+        self.count += 1
+        if self.signum is None:
+            self.signum = signum
+        self.event.set()
+
+    def request(self) -> None:
+        self.event.set()
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+    def wait(self, timeout_s: float) -> bool:
+        return self.event.wait(timeout_s)
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signum).name if self.signum else "a stop request"
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum if self.signum else 1
 
 
 class Supervisor:
-    """Starts and watches the router and the stage processes of a rig (fresh interpreters).
+    """The router (unless one is reachable) and the stages of one rig, as child processes.
 
     Parameters
     ----------
     endpoint : str
-        The router endpoint (loopback).
+        The router's endpoint (loopback).
     rig : str
-        Rig name in the keys.
-    log_dir : str or Path, optional
-        One log file per process there (default: the parent's stderr unless ``quiet``).
-    quiet : bool
-        Discard the processes' output.
+        Rig name in the zenoh keys.
+    log_dir : path, optional
+        One log file per process; else their output goes to this process's stderr (or
+        nowhere with ``quiet``).
+    user, password : str, optional
+        A zenoh login. Every stage started here logs in with it (passed in the environment,
+        never on a command line), and a router started here is secured with exactly that
+        login (a temporary credentials file, that user the controller user): an unsecured
+        router refuses every login.
     """
+
     def __init__(self, endpoint: str = DEFAULT_ENDPOINT, rig: str = "sim", log_dir: str | Path | None = None,
-                 quiet: bool = False):
+                 quiet: bool = False, user: str | None = None, password: str | None = None):
+        if (user is None) != (password is None):
+            raise ValueError("give both a user and a password (or neither)")
+        self.user, self.password = user, password
+        self._cred_dir: str | None = None
         self.endpoint = endpoint
         self.rig = rig
         self.procs: dict[str, subprocess.Popen] = {}
@@ -42,6 +120,7 @@ class Supervisor:
         self.log_dir = Path(log_dir) if log_dir else None
         self.quiet = quiet
         self.reported: set[str] = set()
+        self._signalled: dict[str, float] = {}
         self._logs = []
 
     def _popen(self, name: str, argv: list[str]) -> subprocess.Popen:
@@ -59,6 +138,9 @@ class Supervisor:
         # with the real-time threads on a small machine
         env.setdefault("OPENBLAS_NUM_THREADS", "1")
         env.setdefault("OMP_NUM_THREADS", "1")
+        if self.user is not None:
+            env["MOTIONCUE_ZENOH_USER"] = self.user
+            env["MOTIONCUE_ZENOH_PASSWORD"] = self.password
         return subprocess.Popen([sys.executable, "-m", "motioncue", *argv], stdout=out, stderr=out,
                                 stdin=subprocess.DEVNULL, env=env, start_new_session=True)
 
@@ -66,7 +148,15 @@ class Supervisor:
         """Start a router unless one is reachable; returns True if this supervisor started it."""
         if reachable(self.endpoint):
             return False
-        self.procs["router"] = self._popen("router", ["router", "--listen", self.endpoint, "--exit-with-parent"])
+        argv = ["router", "--listen", self.endpoint, "--exit-with-parent"]
+        if self.user is not None:
+            self._cred_dir = tempfile.mkdtemp(prefix="motioncue-router-")
+            cred = Path(self._cred_dir) / "credentials.txt"
+            fd = os.open(cred, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            with os.fdopen(fd, "w") as f:
+                f.write(f"{self.user}:{self.password}\n")
+            argv += ["--secure", "--credentials", str(cred), "--controller-user", self.user]
+        self.procs["router"] = self._popen("router", argv)
         t0 = time.monotonic()
         while time.monotonic() - t0 < wait_s:
             if reachable(self.endpoint):
@@ -126,12 +216,96 @@ class Supervisor:
                 p.kill()
                 p.wait(timeout=5)
 
+    def signal_stop(self, names) -> list[str]:
+        """SIGINT to each running process of ``names`` (SIGCONT first: a stopped one must see it); returns those signalled."""
+        sent = []
+        for n in names:
+            p = self.procs.get(n)
+            if p is None or p.poll() is not None:
+                continue
+            try:
+                os.kill(p.pid, signal.SIGCONT)
+                os.kill(p.pid, signal.SIGINT)
+                sent.append(n)
+                self._signalled[n] = time.monotonic()
+            except ProcessLookupError:
+                continue
+        return sent
+
+    def wait_exit(self, names, timeout_s: float, on_wait=None, kill: bool = True) -> list[str]:
+        """Wait until every process of ``names`` has exited or ``timeout_s`` passed; SIGKILL the rest.
+
+        ``on_wait()`` is called every 50 ms meanwhile (a recorder draining its queues).
+        Returns the names still running at the deadline (killed, unless ``kill`` is False).
+        """
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if all(self.procs.get(n) is None or self.procs[n].poll() is not None for n in names):
+                return []
+            if time.monotonic() >= deadline:
+                break
+            if on_wait is not None:
+                on_wait()
+            time.sleep(0.05)
+        if not kill:
+            return [n for n in names if self.alive(n)]
+        killed = []
+        for n in names:
+            p = self.procs.get(n)
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(timeout=5)
+                killed.append(n)
+        return killed
+
+    def shutdown(self, controller_commanded=True, on_wait=None, on_parking=None) -> list[str]:
+        """Stop everything (module docstring): sources and controller at once, plant, router.
+
+        Parameters
+        ----------
+        controller_commanded : bool or callable
+            Whether the controller has published leg commands (asked, if a callable, when it
+            is still running ``STOP_GRACE_S`` after its SIGINT). One that never did has
+            nothing to park and is killed then like the others; one that did gets the park.
+        on_wait : callable, optional
+            Called every 50 ms while waiting (drain a recorder).
+        on_parking : callable, optional
+            Called once, after the sources are gone, if the controller is still parking.
+
+        Returns
+        -------
+        list of str
+            Processes that had to be killed (did not exit in time).
+        """
+        first = [n for n in (*SOURCES, "controller") if n in self.procs]
+        self.signal_stop(first)
+        killed = self.wait_exit([n for n in first if n != "controller"], STOP_GRACE_S, on_wait)
+        if "controller" in first and self.alive("controller"):
+            if on_parking is not None:
+                on_parking()
+            left = STOP_GRACE_S - (time.monotonic() - self._signalled.get("controller", time.monotonic()))
+            if self.wait_exit(["controller"], max(left, 0.0), on_wait, kill=False):
+                commanded = controller_commanded() if callable(controller_commanded) else controller_commanded
+                killed += self.wait_exit(["controller"], PARK_WAIT_S - STOP_GRACE_S if commanded else 0.0, on_wait)
+        for group in (["plant"], ["router"]):
+            group = [n for n in group if n in self.procs]
+            self.signal_stop(group)
+            killed += self.wait_exit(group, STOP_GRACE_S, on_wait)
+        rest = [n for n in self.procs if n not in (*ORDER, "router")]
+        self.signal_stop(rest)
+        killed += self.wait_exit(rest, STOP_GRACE_S, on_wait)
+        return killed
+
     def close(self) -> None:
-        """Stop every process (see stop) and close the log files."""
-        self.stop()
+        """Stop every process (:meth:`shutdown`), close the log files, remove a temporary credentials file."""
+        self.shutdown()
         for p in self.procs.values():
             if p.poll() is None:
                 p.kill()
                 p.wait(timeout=5)
         for f in self._logs:
             f.close()
+        self._logs = []
+        if self._cred_dir is not None:
+            shutil.rmtree(self._cred_dir, ignore_errors=True)
+            self._cred_dir = None

@@ -15,7 +15,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from motioncue.errors import ConfigError
+from motioncue.errors import ConfigError, MotioncueError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 # Batches in each link's REAL_TIME transmission queue (zenoh's default is 2). Leg commands are
@@ -137,12 +137,87 @@ def session_config(mode: str | None = "client", connect: list[str] | None = None
     return conf
 
 
+class SessionError(MotioncueError):
+    """A zenoh session could not be opened; the message says why (no router, login refused, ...)."""
+
+
+def _endpoints(conf, what: str, mode: str | None) -> list[str]:
+    """The ``connect`` or ``listen`` endpoints of a zenoh Config (per-mode defaults resolved)."""
+    try:
+        v = json.loads(conf.get_json(f"{what}/endpoints"))
+    except Exception:  # noqa: BLE001 - not set, or zenoh's own error type
+        return []
+    if isinstance(v, dict):
+        v = v.get(mode or "client", [])
+    return [str(e) for e in v] if isinstance(v, list) else []
+
+
+LOGIN_HINT = "--user and --password-file, or MOTIONCUE_ZENOH_USER and MOTIONCUE_ZENOH_PASSWORD"
+
+
+def explain_open_failure(mode: str | None, endpoints: list[str], user: str | None, exc: Exception | str) -> str:
+    """Why opening a session failed, in words an operator can act on.
+
+    Zenoh reports an unreachable router, a refused login and a router that wants no login
+    alike ("Unable to connect to any of ..."); a TCP probe of each endpoint tells the first
+    apart from the others.
+
+    Parameters
+    ----------
+    mode : str or None
+        The session's mode ("client", "peer", "router").
+    endpoints : list of str
+        The endpoints it connected to (client) or listened on (router).
+    user : str or None
+        The login it offered (None: none).
+    exc : Exception or str
+        Zenoh's error.
+    """
+    zmsg = str(exc).split("  at ")[0].strip()
+    if mode == "router":
+        return f"cannot open a zenoh {mode} session on {endpoints or 'the default endpoints'}: {zmsg}"
+    probed, up = [], []
+    for ep in endpoints:
+        try:
+            ok = reachable(ep)
+        except ConfigError:
+            continue                    # not a tcp endpoint: cannot probe it
+        probed.append(ep)
+        if ok:
+            up.append(ep)
+    shown = ", ".join(endpoints) or DEFAULT_ENDPOINT
+    if probed and not up and len(probed) == len(endpoints):
+        return (f"no zenoh router reachable at {shown} (nothing listens there): start one "
+                f"(`motioncue router`, or `motioncue up`) or give the right --connect endpoint")
+    if up:
+        if user is not None:
+            return (f"the zenoh router at {', '.join(up)} refused the login of user {user!r}: wrong user or "
+                    f"password (or the router is not secured: an unsecured router refuses every login)")
+        return (f"the zenoh router at {', '.join(up)} refused a session without login: it is secured; "
+                f"give {LOGIN_HINT}")
+    return f"cannot open a zenoh session to {shown}: {zmsg}"
+
+
 def open_session(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
                  config_file: str | Path | None = None, **auth):
-    """Open a session (``auth``: user, password, credentials_file, acl; see :func:`session_config`)."""
+    """Open a session (``auth``: user, password, credentials_file, acl; see :func:`session_config`).
+
+    Raises
+    ------
+    SessionError
+        When zenoh cannot open it, saying whether no router is reachable, the router refused
+        the login (or wants one), or a listening endpoint is taken.
+    """
     import zenoh
 
-    return zenoh.open(session_config(mode, connect, listen, config_file, **auth))
+    conf = session_config(mode, connect, listen, config_file, **auth)
+    try:
+        return zenoh.open(conf)
+    except Exception as exc:  # noqa: BLE001 - zenoh raises its own ZError
+        eff_mode = json.loads(conf.get_json("mode")) if mode is None else mode
+        which = "listen" if eff_mode == "router" else "connect"
+        raise SessionError(explain_open_failure(eff_mode, _endpoints(conf, which, eff_mode), auth.get("user"),
+                                                exc)) from None
 
 
 def endpoint_hostport(endpoint: str) -> tuple[str, int]:
@@ -169,6 +244,47 @@ def reachable(endpoint: str, timeout_s: float = 0.3) -> bool:
             return True
         except OSError:
             return False
+
+
+def listening_endpoints(pid: int | str = "self") -> list[str]:
+    """The TCP endpoints a process really listens on (Linux: its sockets in /proc), e.g. a router's.
+
+    Returns ``tcp/HOST:PORT`` strings (IPv6 in brackets), sorted; empty where /proc cannot be read.
+    """
+    import ipaddress
+    import os
+
+    base = Path(f"/proc/{pid}")
+    inodes = set()
+    try:
+        for fd in os.listdir(base / "fd"):
+            try:
+                link = os.readlink(base / "fd" / fd)
+            except OSError:
+                continue
+            if link.startswith("socket:["):
+                inodes.add(link[8:-1])
+    except OSError:
+        return []
+    out = set()
+    for table, v6 in (("tcp", False), ("tcp6", True)):
+        try:
+            lines = (base / "net" / table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            f = line.split()
+            if len(f) < 10 or f[3] != "0A" or f[9] not in inodes:       # 0A: LISTEN
+                continue
+            addr, port = f[1].split(":")
+            raw = bytes.fromhex(addr)
+            if v6:      # four little-endian 32-bit words
+                raw = b"".join(raw[i:i + 4][::-1] for i in range(0, 16, 4))
+                host = f"[{ipaddress.IPv6Address(raw)}]"
+            else:
+                host = str(ipaddress.IPv4Address(raw[::-1]))
+            out.add(f"tcp/{host}:{int(port, 16)}")
+    return sorted(out)
 
 
 def free_port() -> int:
