@@ -659,7 +659,6 @@ def estop_cmd(release, connect, rig, timeout_s, user, password_file):
     """
     import time as _time
 
-    from motioncue.control.safety import FLAG_MEASUREMENT_LOST
     from motioncue.service import wire
     from motioncue.service.transport import Keys, Ring, open_session
 
@@ -691,7 +690,7 @@ def estop_cmd(release, connect, rig, timeout_s, user, password_file):
             except wire.WireError:
                 continue
             last = c
-            lost = bool(c.flags & FLAG_MEASUREMENT_LOST)
+            lost = bool(c.flags & wire.FLAG_MEASUREMENT_LOST)
             if (engage and c.mode == wire.Mode.ESTOP and not lost) or (not engage and c.mode != wire.Mode.ESTOP):
                 ack = _time.monotonic() - t0
                 break

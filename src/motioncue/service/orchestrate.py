@@ -294,8 +294,8 @@ class FlightReport:
             self._live = False
 
 
-def park_time_s(d, pl, from_lengths_m: np.ndarray | None = None) -> float:
-    """How long the controller's park takes (s), from rest at ``from_lengths_m`` (default neutral).
+def park_time_s(d, pl) -> float:
+    """How long the controller's park from rest at neutral takes (s).
 
     The controller's own policy (:class:`~motioncue.control.safety.SafetyPolicy`, default
     ``safety:``) and loop on the simulated plant without sensor noise: the time from the
@@ -306,13 +306,14 @@ def park_time_s(d, pl, from_lengths_m: np.ndarray | None = None) -> float:
     from motioncue.control.safety import SafetyPolicy
 
     lp = ControlLoop(d, pl, sensor_noise_m=0.0)
-    pol = SafetyPolicy(lp, lockstep=True)          # engaged at once: no raise first
-    lp.reset(pl.neutral_lengths_m if from_lengths_m is None else from_lengths_m)
+    pol = SafetyPolicy(lp, lockstep=True)          # engaged at neutral at once: no raise first
+    lp.reset(pl.neutral_lengths_m)
     T = lp.T
-    for k in range(int(120.0 / T)):
+    pol.step(0.0, measured=True, legs_now_m=lp.measured_lengths_m)        # starts (engaged at neutral)
+    for k in range(1, int(120.0 / T)):
         dec = pol.step(k * T, measured=True, legs_now_m=lp.measured_lengths_m, stop_requested=True)
         if dec.final:
-            return (k + 1) * T
+            return k * T
     raise RuntimeError("the park did not finish within 120 s of simulated time")
 
 
@@ -433,7 +434,6 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             phase = "raising" if not lockstep else "flight"
             if on_running is not None:
                 on_running(sup)
-        t_phase = time.perf_counter()
         t_flight0 = None
         engaged = False
         while not stop.is_set() and phase != "start-up":
@@ -453,8 +453,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
                 break
             mode = rec.latest_mode()
             if phase == "raising" and mode in (wire.Mode.READY, wire.Mode.ENGAGED):
-                rep.line(f"platform raised in {time.perf_counter() - t_phase:.1f} s (READY); flying "
-                         f"{getattr(scenario, 'name', scenario)}, {end:.1f} s in real time")
+                rep.line(f"platform raised (READY); flying {getattr(scenario, 'name', scenario)}, {end:.1f} s "
+                         f"in real time")
                 phase = "flight"
             tt = rec.latest_t()
             if tt is not None and t_flight0 is None:

@@ -5,10 +5,11 @@ zenoh session exists). A stage that dies is reported and the others keep running
 controller's watchdog fades the platform to neutral when its inputs stop.
 
 Stopping (:meth:`Supervisor.shutdown`): SIGINT to the sources and the controller at once
-(the controller parks the platform, then exits), the plant once the controller is gone,
-the router last. A stage that has not exited within ``STOP_GRACE_S`` of its SIGINT is
-killed; the controller is given the park (its ``park_timeout_s``) as well, unless it never
-commanded the legs.
+(the controller parks the platform, then exits), then to the plant and the router once the
+controller is gone. A process that has not exited within ``STOP_GRACE_S`` of its SIGINT is
+killed; the controller is given the park as well (up to ``PARK_WAIT_S``), unless it never
+commanded the legs. So everything has stopped within max(STOP_GRACE_S, park) + STOP_GRACE_S,
+at most 5 s more than the park.
 
 :class:`StopRequest` turns SIGINT and SIGTERM into a flag that the supervising loops poll,
 so that a signal never lands as a KeyboardInterrupt in the middle of a zenoh call or a
@@ -32,8 +33,8 @@ from motioncue.service.transport import DEFAULT_ENDPOINT, reachable
 ORDER = ("plant", "controller", "kinematics", "washout", "fdm")
 #: stages that feed the controller (stopped together with it)
 SOURCES = ("fdm", "washout", "kinematics")
-#: seconds a stage other than a parking controller gets to exit after SIGINT before SIGKILL
-STOP_GRACE_S = 3.0
+#: seconds a process other than a parking controller gets to exit after SIGINT before SIGKILL
+STOP_GRACE_S = 2.5
 #: seconds the controller gets to park after SIGINT (its safety.park_timeout_s is 30 s) before SIGKILL
 PARK_WAIT_S = 35.0
 
@@ -198,24 +199,6 @@ class Supervisor:
         p = self.procs.get(name)
         return p is not None and p.poll() is None
 
-    def stop(self, names=None, timeout_s: float = 40.0) -> None:
-        """SIGINT in pipeline order (sources first, router last), then SIGKILL after the timeout."""
-        names = list(names) if names is not None else [n for n in (*reversed(ORDER), "router") if n in self.procs]
-        for n in names:
-            p = self.procs.get(n)
-            if p is None or p.poll() is not None:
-                continue
-            try:
-                os.kill(p.pid, signal.SIGCONT)
-                os.kill(p.pid, signal.SIGINT)
-            except ProcessLookupError:
-                continue
-            try:
-                p.wait(timeout=timeout_s if n == "controller" else 10.0)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=5)
-
     def signal_stop(self, names) -> list[str]:
         """SIGINT to each running process of ``names`` (SIGCONT first: a stopped one must see it); returns those signalled."""
         sent = []
@@ -259,7 +242,7 @@ class Supervisor:
         return killed
 
     def shutdown(self, controller_commanded=True, on_wait=None, on_parking=None) -> list[str]:
-        """Stop everything (module docstring): sources and controller at once, plant, router.
+        """Stop everything (module docstring): sources and controller at once, then the plant and router.
 
         Parameters
         ----------
@@ -287,11 +270,7 @@ class Supervisor:
             if self.wait_exit(["controller"], max(left, 0.0), on_wait, kill=False):
                 commanded = controller_commanded() if callable(controller_commanded) else controller_commanded
                 killed += self.wait_exit(["controller"], PARK_WAIT_S - STOP_GRACE_S if commanded else 0.0, on_wait)
-        for group in (["plant"], ["router"]):
-            group = [n for n in group if n in self.procs]
-            self.signal_stop(group)
-            killed += self.wait_exit(group, STOP_GRACE_S, on_wait)
-        rest = [n for n in self.procs if n not in (*ORDER, "router")]
+        rest = [n for n in self.procs if n not in first]        # the plant, the router, anything else
         self.signal_stop(rest)
         killed += self.wait_exit(rest, STOP_GRACE_S, on_wait)
         return killed
