@@ -38,7 +38,8 @@ class _Group(click.Group):
         except MotioncueError as exc:
             _fail(str(exc))
         except KeyboardInterrupt:        # a SIGINT before a command installed its own handling
-            _fail("interrupted", 130)
+            click.echo("motioncue: interrupted", err=True)
+            sys.exit(130)
 
 
 def _login_options(f):

@@ -1,8 +1,11 @@
 """Access control on loopback: a secured router refuses intruders, and only the controller moves the platform."""
 
+import os
+import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -48,9 +51,11 @@ def _client(ep, user=None):
 
 def test_unauthenticated_and_wrong_password_sessions_are_refused(secure_router):
     ep, _, _ = secure_router
-    with pytest.raises(Exception, match="Unable to connect"):
+    from motioncue.service.transport import SessionError
+
+    with pytest.raises(SessionError, match="refused a session without login: it is secured"):
         open_session("client", [ep])
-    with pytest.raises(Exception):
+    with pytest.raises(SessionError, match="refused the login of user 'washout': wrong user or password"):
         open_session("client", [ep], user="washout", password="wrong")
     s = _client(ep, "observer")
     s.close()
@@ -125,3 +130,128 @@ def test_acl_and_credentials_validation(tmp_path):
     acl = access_control(["controller", "washout", "plant"])
     assert acl["subjects"][0]["usernames"] == ["washout", "plant"]
     assert acl["rules"][0]["key_exprs"] == ["motioncue/*/legs/command"]
+
+
+# ---------------------------------------------------------------- logins on every command, clear messages
+def _motioncue(*args, env=None, timeout=120):
+    return subprocess.run([sys.executable, "-m", "motioncue", *args], capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, **(env or {})})
+
+
+def _stage(ep, tmp, name, user):
+    pw = tmp / f"{user}.pw"
+    pw.write_text(USERS[user])
+    return subprocess.Popen([sys.executable, "-m", "motioncue", "stage", name, "--connect", ep, "--user", user,
+                             "--password-file", str(pw), "--exit-with-parent"], stderr=subprocess.DEVNULL)
+
+
+def _latest_command(fifo, timeout_s):
+    t0 = time.monotonic()
+    last = None
+    while time.monotonic() - t0 < timeout_s:
+        for b in fifo.drain():
+            last = wire.decode(b)[1]
+        if last is not None:
+            return last
+        time.sleep(0.02)
+    return last
+
+
+def test_estop_on_a_secured_router_with_and_without_credentials(secure_router, platform):
+    """12.4: with a login the e-stop parks a running controller (and is acknowledged); without, or with a
+    wrong password, it fails with a message saying which, exit code 3, no traceback."""
+    ep, tmp, procs = secure_router
+    procs += [_stage(ep, tmp, "plant", "plant"), _stage(ep, tmp, "controller", "controller")]
+    obs = _client(ep, "observer")
+    try:
+        cmds = Fifo()
+        sub = obs.declare_subscriber(KEYS.legs_command, cmds)
+        t0 = time.monotonic()
+        mode = None
+        while mode != wire.Mode.READY and time.monotonic() - t0 < 120:
+            c = _latest_command(cmds, 1.0)
+            mode = c.mode if c is not None else None
+        assert mode == wire.Mode.READY, "the controller never raised the platform"
+        (tmp / "observer.pw").write_text(USERS["observer"])
+        (tmp / "wrong.pw").write_text("not-the-password")
+        none = _motioncue("estop", "--connect", ep, "--timeout", "3")
+        assert none.returncode == 3 and "refused a session without login: it is secured" in none.stderr
+        assert "--user and --password-file" in none.stderr and "Traceback" not in none.stderr
+        wrong = _motioncue("estop", "--connect", ep, "--user", "observer", "--password-file", str(tmp / "wrong.pw"))
+        assert wrong.returncode == 3 and "refused the login of user 'observer'" in wrong.stderr, wrong.stderr
+        assert "Traceback" not in wrong.stderr
+        assert _latest_command(cmds, 1.0).mode == wire.Mode.READY          # neither reached the controller
+        ok = _motioncue("estop", "--connect", ep, "--user", "observer", "--password-file", str(tmp / "observer.pw"))
+        assert ok.returncode == 0 and "e-stop engaged: the controller acknowledged (mode ESTOP)" in ok.stderr, ok.stderr
+        t0 = time.monotonic()
+        c = None
+        while time.monotonic() - t0 < 30:
+            c = _latest_command(cmds, 1.0)
+            if c is not None and np.max(np.abs(c.lengths_m - platform.parked_lengths_m)) < 1e-3:
+                break
+        assert c.mode == wire.Mode.ESTOP and not c.flags & wire.FLAG_MEASUREMENT_LOST
+        assert np.max(np.abs(c.lengths_m - platform.parked_lengths_m)) < 1e-3          # parked
+        env = {"MOTIONCUE_ZENOH_USER": "observer", "MOTIONCUE_ZENOH_PASSWORD": USERS["observer"]}
+        rel = _motioncue("estop", "--release", "--connect", ep, env=env)             # the login from the environment
+        assert rel.returncode == 0 and "e-stop released: the controller acknowledged (mode RAISING)" in rel.stderr
+        sub.undeclare()
+    finally:
+        obs.close()
+
+
+def test_every_session_command_says_why_it_cannot_connect(secure_router, tmp_path):
+    """18.7: unreachable router vs refused login vs missing login, for listen, estop, stage and fly: no traceback."""
+    ep, tmp, _ = secure_router
+    dead = f"tcp/127.0.0.1:{free_port()}"
+    (tmp / "wrong.pw").write_text("nope")
+    cases = [
+        (["listen", "legs/command", "--count", "1", "--connect", dead], "no zenoh router reachable at " + dead),
+        (["estop", "--connect", dead], "no zenoh router reachable at " + dead),
+        (["listen", "legs/command", "--count", "1", "--connect", ep], "refused a session without login"),
+        (["listen", "legs/command", "--count", "1", "--connect", ep, "--user", "plant", "--password-file",
+          str(tmp / "wrong.pw")], "refused the login of user 'plant'"),
+        (["fly", "--connect", ep, "--out", str(tmp_path / "o"), "--no-plots"], "refused a session without login"),
+    ]
+    for args, msg in cases:
+        p = _motioncue(*args)
+        assert p.returncode == 3 and msg in p.stderr and "Traceback" not in p.stderr, (args, p.stderr)
+    st = _motioncue("stage", "kinematics", "--connect", ep, "--user", "plant", "--password-file", str(tmp / "wrong.pw"))
+    assert st.returncode == 3 and "refused the login of user 'plant'" in st.stderr and "Traceback" not in st.stderr
+
+
+def test_a_supervisor_with_a_login_secures_the_router_it_starts(tmp_path):
+    from motioncue.service.supervisor import Supervisor
+    from motioncue.service.transport import SessionError
+
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    sup = Supervisor(ep, user="pilot", password="s3cret")
+    try:
+        assert sup.start_router()
+        cred = Path(sup._cred_dir) / "credentials.txt"
+        assert oct(cred.stat().st_mode & 0o777) == "0o600"
+        open_session("client", [ep], user="pilot", password="s3cret").close()
+        with pytest.raises(SessionError, match="refused a session without login: it is secured"):
+            open_session("client", [ep])
+        with pytest.raises(SessionError, match="refused the login of user 'pilot'"):
+            open_session("client", [ep], user="pilot", password="wrong")
+    finally:
+        sup.close()
+    assert not cred.exists()                      # the temporary credentials are removed
+
+
+def test_router_prints_the_endpoints_it_really_listens_on(tmp_path):
+    cfg = tmp_path / "router.json5"
+    cfg.write_text('{ mode: "router", listen: { endpoints: ["tcp/127.0.0.1:0"] },'
+                   ' scouting: { multicast: { enabled: false }, gossip: { enabled: false } } }')
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "router", "--zenoh-config", str(cfg)],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        m = re.search(r"listening on \['tcp/127\.0\.0\.1:(\d+)'\]", line)
+        assert m and int(m.group(1)) > 0, line               # port 0 in the config: the real port printed
+        ep = f"tcp/127.0.0.1:{m.group(1)}"
+        assert reachable(ep)
+        open_session("client", [ep]).close()
+    finally:
+        proc.send_signal(2)
+        proc.wait(timeout=20)

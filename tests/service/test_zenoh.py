@@ -271,9 +271,10 @@ def test_fly_realtime_external_client_and_sigint(tmp_path):
         sub.undeclare()
         session.close()
         proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=60)
+        proc.wait(timeout=90)
         assert proc.returncode == 130
-        assert not out.exists()          # an interrupted run leaves nothing half-written
+        summary = json.loads((out / "summary.json").read_text())     # what was flown is written, whole files
+        assert summary["interrupted"] is True and summary["duration_s"] > 1.0
     finally:
         _reap(proc, port, "motioncue fly")   # the stages notice their supervisor is gone and stop
 
@@ -337,54 +338,4 @@ def test_example_subscriber_decodes_by_the_documented_layout(service):
     assert all(len(d["voltages_v"]) == 6 and max(abs(v) for v in d["voltages_v"]) <= 12.0 for d in lines), lines
 
 
-def test_up_starts_everything_and_ctrl_c_parks_and_stops(tmp_path):
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
-    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--connect", ep], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
-    try:
-        session, cmds, sub = _join_and_wait_engaged(ep)
-        proc.send_signal(signal.SIGINT)
-        modes = set()
-        t0 = time.monotonic()
-        while proc.poll() is None and time.monotonic() - t0 < 60:
-            modes |= {p.mode for _, p in _decode_all(cmds.drain())}
-            time.sleep(0.05)
-        assert proc.returncode is not None
-        assert wire.Mode.PARKING in modes or wire.Mode.PARKED in modes
-        sub.undeclare()
-        session.close()
-    finally:
-        _reap(proc, port, "motioncue up")
-
-
-def test_fly_keeps_the_log_up_to_a_stage_fault(tmp_path):
-    """Kill the washout process during a real-time `motioncue fly`: the run finishes, the log
-    is complete and gap-free up to the fault, and no limit was violated."""
-    import csv
-
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "fly", "--duration", "14", "--connect", ep,
-                             "--out", str(out), "--no-plots", "--json"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        session, cmds, sub = _join_and_wait_engaged(ep)
-        time.sleep(4.0)
-        victims = [p for p in _procs_with(f"127.0.0.1:{port}") if "stage washout" in
-                   Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()]
-        assert victims
-        os.kill(victims[0], signal.SIGKILL)
-        sub.undeclare()
-        session.close()
-        stdout, stderr = proc.communicate(timeout=120)
-        assert proc.returncode == 0, stderr[-2000:]
-    finally:
-        _reap(proc, port, "motioncue fly")
-    summary = json.loads(stdout.strip().splitlines()[-1])
-    assert summary["limit_violations"] == 0
-    with (out / "log.csv").open() as f:
-        t = np.array([float(r["t_s"]) for r in csv.DictReader(f)])
-    assert t[0] < 0.05 and t[-1] > 3.0                       # the flight up to the fault is there
-    assert np.allclose(np.diff(t), 1 / 120, atol=1e-6)       # ... without a missing sample
+# Ctrl-C / SIGTERM in every phase of fly and up, and a stage dying mid-flight: tests/service/test_interrupt.py

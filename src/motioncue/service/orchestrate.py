@@ -414,11 +414,12 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
     phase = "start-up"
     try:
         rep.line(f"start-up: router at {endpoint}, then the stages")
-        own = sup.start_router()
-        session = open_session("client", [endpoint], **auth)
-        rec = Recorder(session, keys)
-        needed = [*NEEDED, "router"] if own else list(NEEDED)
+        own = sup.start_router(stop=stop)
         if not stop.is_set():
+            session = open_session("client", [endpoint], **auth)
+            rec = Recorder(session, keys)
+        needed = [*NEEDED, "router"] if own else list(NEEDED)
+        if rec is not None:
             sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
             sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
             sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
@@ -469,6 +470,10 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
                 rep.progress(tt, end, realtime=not lockstep, rate=(tt / el if el > 1.0 else None))
             stop.wait(0.05)
         rep.close()
+        if rec is None:                   # stopped while the router was starting
+            rep.line(f"{stop.name}: stopping during start-up")
+            sup.shutdown(controller_commanded=False)
+            raise RecordingError(f"interrupted by {stop.name} during start-up: nothing was flown")
         # end of the flight: the CPU each stage used while flying, then stop everything
         if t_flight0 is not None:
             for n, p in sup.procs.items():

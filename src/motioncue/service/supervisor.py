@@ -145,8 +145,12 @@ class Supervisor:
         return subprocess.Popen([sys.executable, "-m", "motioncue", *argv], stdout=out, stderr=out,
                                 stdin=subprocess.DEVNULL, env=env, start_new_session=True)
 
-    def start_router(self, wait_s: float = 10.0) -> bool:
-        """Start a router unless one is reachable; returns True if this supervisor started it."""
+    def start_router(self, wait_s: float = 60.0, stop: "StopRequest | None" = None) -> bool:
+        """Start a router unless one is reachable; returns True if this supervisor started it.
+
+        Waits up to ``wait_s`` for it to listen (a loaded machine takes seconds to start an
+        interpreter); returns at once, the router still starting, when ``stop`` is set.
+        """
         if reachable(self.endpoint):
             return False
         argv = ["router", "--listen", self.endpoint, "--exit-with-parent"]
@@ -160,7 +164,7 @@ class Supervisor:
         self.procs["router"] = self._popen("router", argv)
         t0 = time.monotonic()
         while time.monotonic() - t0 < wait_s:
-            if reachable(self.endpoint):
+            if reachable(self.endpoint) or (stop is not None and stop.is_set()):
                 return True
             if self.procs["router"].poll() is not None:
                 break
