@@ -288,6 +288,7 @@ class FlightReport:
         self.stream.flush()
 
     def close(self) -> None:
+        """End a live progress line (a terminal) so that what follows starts on a clean line."""
         if self._live:
             self.stream.write("\r\033[K")
             self.stream.flush()

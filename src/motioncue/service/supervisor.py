@@ -55,12 +55,14 @@ class StopRequest:
         self._old: dict = {}
 
     def install(self) -> "StopRequest":
+        """Handle SIGINT and SIGTERM with this flag (main thread only; elsewhere a no-op); returns self."""
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._old[sig] = signal.signal(sig, self._on_signal)
         return self
 
     def restore(self) -> None:
+        """Put back the handlers that :meth:`install` replaced."""
         for sig, h in self._old.items():
             signal.signal(sig, h)
         self._old = {}
@@ -72,20 +74,25 @@ class StopRequest:
         self.event.set()
 
     def request(self) -> None:
+        """Ask for a stop from code (no signal: ``exit_code`` stays 1)."""
         self.event.set()
 
     def is_set(self) -> bool:
+        """Has a stop been requested?"""
         return self.event.is_set()
 
     def wait(self, timeout_s: float) -> bool:
+        """Sleep up to ``timeout_s`` (s), waking early on a stop request; True if one came."""
         return self.event.wait(timeout_s)
 
     @property
     def name(self) -> str:
+        """The first signal's name ("SIGINT"), or "a stop request"."""
         return signal.Signals(self.signum).name if self.signum else "a stop request"
 
     @property
     def exit_code(self) -> int:
+        """128 + the first signal's number (130 SIGINT, 143 SIGTERM); 1 without a signal."""
         return 128 + self.signum if self.signum else 1
 
 
