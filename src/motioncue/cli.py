@@ -375,9 +375,16 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
                    "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
-def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, controller_users, realtime):
+@click.option("--user", default=None,
+              help="user this router logs in as where it connects (e.g. the sim host's router to the motion "
+                   "host's); or MOTIONCUE_ZENOH_USER")
+@click.option("--password-file", type=click.Path(dir_okay=False), default=None,
+              help="file holding that user's password; or MOTIONCUE_ZENOH_PASSWORD")
+def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, controller_users, realtime, user,
+               password_file):
     """Run a zenoh router (zenoh's own router core, in this Python process)."""
     from motioncue.service.router import run_router
+    from motioncue.service.security import credentials_from
 
     if secure and not credentials:
         _fail("--secure needs --credentials FILE (user:password lines)")
@@ -387,8 +394,41 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
         from motioncue.service.security import access_control, read_users
 
         access_control(read_users(credentials), tuple(controller_users))   # validate before opening
+    user, password = credentials_from(user, password_file)
     sys.exit(run_router(list(listen) or None, zenoh_config, exit_with_parent,
-                        credentials if secure else None, tuple(controller_users), realtime))
+                        credentials if secure else None, tuple(controller_users), realtime, user, password))
+
+
+@main.command("certs")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="output folder, e.g. /etc/motioncue/tls (created if missing)")
+@click.option("--hosts", default="sim-host,motion-host", show_default=True,
+              help="comma-separated host names; each gets HOST.pem and HOST.key")
+@click.option("--days", type=int, default=365, show_default=True, help="validity of every certificate (days)")
+@click.option("--address", "addresses", multiple=True, metavar="HOST=IP",
+              help="an IP address for HOST's certificate (repeatable; replaces the default: sim-host 192.0.2.10, "
+                   "motion-host 192.0.2.20)")
+@click.option("--force", is_flag=True, help="replace existing files of the same names")
+def certs_cmd(out_dir, hosts, days, addresses, force):
+    """Generate a private CA and a certificate and key per host for zenoh's mutual TLS.
+
+    Writes ca.pem, HOST.pem and HOST.key (keys mode 0600) for the routers' TLS link
+    (deploy/zenoh/*-secure.json5). The CA's own key is not kept. For a lab or a first install;
+    deploy/README.md says how to use your own PKI instead.
+    """
+    from motioncue.service.certs import generate
+
+    names = [h.strip() for h in hosts.split(",") if h.strip()]
+    extra: dict[str, list[str]] = {}
+    for a in addresses:
+        host, sep, ip = a.partition("=")
+        if not sep or not host or not ip:
+            _fail(f"--address {a!r}: expected HOST=IP")
+        extra.setdefault(host, []).append(ip)
+    issued = generate(out_dir, names, days, extra, overwrite=force)
+    click.echo(f"CA certificate {issued.ca_pem}", err=True)
+    for h, (cert, key) in issued.hosts.items():
+        click.echo(f"{h}: certificate {cert}, key {key}", err=True)
 
 
 @main.command("stage")

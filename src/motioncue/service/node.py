@@ -194,6 +194,7 @@ class Node:
         if self.opts.realtime:
             log(self.name, f"threads: {process_realtime(STAGE_PRIORITY[self.name])}")
         self._token = self.session.liveliness().declare_token(self.keys.health(self.name))
+        log(self.name, f"up: declared {self.keys.health(self.name)}")
 
     def next_seq(self) -> int:
         """The next sequence number of this stage's publications (from 1)."""

@@ -12,8 +12,34 @@ from motioncue.service.transport import open_session
 
 def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False,
                credentials: str | None = None, controller_users: tuple[str, ...] = ("controller",),
-               realtime: bool = False) -> int:
-    """A zenoh router in this process (zenoh's own router core); stops on SIGINT/SIGTERM."""
+               realtime: bool = False, user: str | None = None, password: str | None = None) -> int:
+    """A zenoh router in this process (zenoh's own router core); stops on SIGINT/SIGTERM.
+
+    Parameters
+    ----------
+    listen : list of str or None
+        Endpoints to listen on (None: the config file's, or ``tcp/127.0.0.1:7447``).
+    config_file : str, optional
+        A zenohd-compatible JSON5 config.
+    exit_with_parent : bool
+        Stop when the parent process dies (supervised runs).
+    credentials : str, optional
+        Secure the router: this usrpwd dictionary and the leg-command allow-list
+        (:func:`motioncue.service.security.access_control`).
+    controller_users : tuple of str
+        With ``credentials``: the users allowed to command legs.
+    realtime : bool
+        Raise the process's threads to real-time priority when permitted.
+    user, password : str, optional
+        The login this router presents where it connects (the sim host's router to the
+        motion host's); they override the config file's ``transport/auth/usrpwd`` user and
+        password.
+
+    Returns
+    -------
+    int
+        The process exit code (0).
+    """
     import os
 
     stop = threading.Event()
@@ -24,8 +50,10 @@ def run_router(listen: list[str] | None, config_file: str | None = None, exit_wi
         from motioncue.service.security import access_control, read_users
 
         auth = {"credentials_file": credentials, "acl": access_control(read_users(credentials), controller_users)}
+    if user is not None:
+        auth.update(user=user, password=password)
     session = open_session("router", None, listen, config_file, **auth)
-    log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}" + (" (secured: usrpwd + ACL)" if auth else ""))
+    log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}" + (" (secured: usrpwd + ACL)" if credentials is not None else ""))
     if realtime:
         log("router", f"threads: {process_realtime(STAGE_PRIORITY['router'])}")
     ppid = os.getppid()
