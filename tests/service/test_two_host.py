@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from motioncue.service.twohost import MOTION, SIM, NetnsPair, TwoHostDeployment, netns_unavailable
+from motioncue.service.wire import FLAG_MEASUREMENT_LOST
 
 REASON = netns_unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
@@ -283,9 +284,9 @@ def test_a_partition_of_the_link_fades_and_reengages_without_a_jump(rig, platfor
     _assert_smooth(platform, rows, "partition")
     wall = np.array([r["wall_time_s"] for r in rows])
     assert np.max(np.diff(wall)) < 0.25, f"the commands paused {np.max(np.diff(wall)):.3f} s"
-    ready = [r for r in rows if r["mode"] == "ready"]
-    if ready:                                               # faded all the way: at neutral
-        assert np.max(np.abs(_lengths(ready) - platform.neutral_lengths_m)) < 1e-3
+    ready = [r for r in rows[first_fade:] if r["mode"] == "ready"]
+    if ready:                          # faded all the way: the shaped references settle at neutral
+        assert np.max(np.abs(_lengths(ready[-1:]) - platform.neutral_lengths_m)) < 1e-3
     _all_alive(dep)
 
 
@@ -318,7 +319,7 @@ def test_a_restart_of_the_motion_hosts_router_is_survived(rig, platform):
     assert modes_after[-1] == "engaged" and ("raising" in modes_after or "ready" in modes_after), set(modes_after)
     _assert_within_limits(platform, after, "after the restart")
     live = next(i for i, r in enumerate(after) if r["mode"] != "estop")
-    assert all(not any(r["voltages_v"]) for r in after[:live])
+    assert all(not any(r["voltages_v"]) and r["flags"] & FLAG_MEASUREMENT_LOST for r in after[:live])
     # no jump: the controller starts again from the measured pose, where the plant stopped
     jump = np.max(np.abs(np.array(after[live]["lengths_m"]) - np.array(before[-1]["lengths_m"])))
     assert jump < 0.01, f"commanded leg lengths jumped {jump * 1000:.1f} mm across the restart"
