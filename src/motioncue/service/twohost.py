@@ -198,7 +198,7 @@ class TwoHostDeployment:
                 self._write_secret(self.etc(h) / f"{user}.pw", pw)
             self._write_secret(self.etc(h) / "credentials.txt", "".join(lines))
         # the sim host's router logs in at the motion host with the motion host's "sim-host" password
-        self._write_secret(self.etc(SIM) / "router.pw", self.passwords[(MOTION, SIM)])
+        self._write_secret(self.etc(SIM) / "sim-host.pw", self.passwords[(MOTION, SIM)])
 
     @staticmethod
     def _write_secret(path: Path, text: str) -> None:
@@ -236,7 +236,7 @@ class TwoHostDeployment:
         seen = log.read_bytes().count(b"listening on") if log.exists() else 0
         argv = ["router", "--zenoh-config", str(self.config(host)), "--exit-with-parent"]
         if self.secure and host == SIM:
-            argv += ["--user", SIM, "--password-file", str(self.etc(SIM) / "router.pw")]
+            argv += ["--user", SIM, "--password-file", str(self.etc(SIM) / "sim-host.pw")]
         p = self.start(name, host, argv)
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout_s:
