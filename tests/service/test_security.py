@@ -209,6 +209,10 @@ def test_a_user_added_to_the_credentials_cannot_command_legs_on_the_shipped_secu
         while not reachable(ep) and time.monotonic() - t0 < 20 and proc.poll() is None:
             time.sleep(0.05)
         assert reachable(ep), (tmp_path / "router.log").read_text()
+        t0 = time.monotonic()
+        while b"listening on" not in (tmp_path / "router.log").read_bytes() and time.monotonic() - t0 < 10:
+            time.sleep(0.05)
+        assert f"listening on ['{ep}']" in (tmp_path / "router.log").read_text()     # the config's endpoint
 
         def login(u):
             s = open_session("client", [ep], user=u, password=users[u])

@@ -100,6 +100,17 @@ def rig(request, tmp_path_factory):
 
 
 # ---------------------------------------------------------------- helpers
+def _diag(rig) -> str:
+    """What went on: modes of the last 5000 commands seen, who is alive, the stages' log tails."""
+    from collections import Counter
+
+    modes = Counter(r["mode"] for r in rig.cmds.rows[-5000:])
+    alive = {n: rig.dep.alive(n) for n in rig.dep.procs if not n.startswith("probe")}
+    logs = "\n".join(rig.dep.log_tail(n, 800) for n in ("controller", "fdm", "washout", "kinematics", "plant",
+                                                         "router-motion-host", "router-sim-host"))
+    return f"{len(rig.cmds.rows)} commands seen; last modes {dict(modes)}; alive {alive}\n{logs}"
+
+
 def _all_alive(dep) -> None:
     for name, (_, p) in dep.procs.items():
         if name.startswith("probe"):
@@ -183,7 +194,7 @@ def _wire_command(seq: int) -> str:
 # ---------------------------------------------------------------- tests
 def test_leg_commands_reach_the_motion_host_at_the_control_rate(rig, platform):
     _keep_flying(rig.dep)
-    assert rig.cmds.wait_mode("engaged", 60.0)
+    assert rig.cmds.wait_mode("engaged", 60.0), _diag(rig)
     rows = rig.cmds.collect(2.0)
     assert len(rows) >= 1000, f"{len(rows)} leg commands in 2 s at the motion host"
     wall = np.array([r["wall_time_s"] for r in rows])
@@ -263,7 +274,7 @@ def test_only_the_controller_commands_legs_across_the_hosts(rig):
 def test_a_partition_of_the_link_fades_and_reengages_without_a_jump(rig, platform):
     dep, cmds = rig.dep, rig.cmds
     _keep_flying(dep)
-    assert cmds.wait_mode("engaged", 60.0)
+    assert cmds.wait_mode("engaged", 60.0), _diag(rig)
     i0 = cmds.poll()
     rig.ns.set_link(False)
     try:
@@ -271,7 +282,7 @@ def test_a_partition_of_the_link_fades_and_reengages_without_a_jump(rig, platfor
     finally:
         rig.ns.set_link(True)
     i_up = cmds.poll()
-    assert cmds.wait_mode("engaged", 40.0, since=i_up), "no re-engagement after the link came back"
+    assert cmds.wait_mode("engaged", 40.0, since=i_up), "no re-engagement after the link came back: " + _diag(rig)
     time.sleep(1.0)
     cmds.poll()
     rows = [r for r in cmds.rows[i0:] if r["seq"] < INTRUDER_SEQ]
@@ -293,14 +304,14 @@ def test_a_partition_of_the_link_fades_and_reengages_without_a_jump(rig, platfor
 def test_a_restart_of_the_motion_hosts_router_is_survived(rig, platform):
     dep, cmds = rig.dep, rig.cmds
     _keep_flying(dep)
-    assert cmds.wait_mode("engaged", 60.0)
+    assert cmds.wait_mode("engaged", 60.0), _diag(rig)
     i0 = cmds.poll()
     dep.stop(["router-motion-host"], 10.0)
     time.sleep(1.0)
     dep.start_router(MOTION)
     i_up = cmds.poll()
-    assert cmds.wait(lambda: len(cmds.rows) > i_up + 10, 30.0), "no leg command reached the observer again"
-    assert cmds.wait_mode("engaged", 60.0, since=i_up + 10), "no re-engagement after the router restart"
+    assert cmds.wait(lambda: len(cmds.rows) > i_up + 10, 30.0), "no command reached the observer again: " + _diag(rig)
+    assert cmds.wait_mode("engaged", 60.0, since=i_up + 10), "no re-engagement after the router restart: " + _diag(rig)
     time.sleep(1.0)
     cmds.poll()
     rows = [r for r in cmds.rows[i0:] if r["seq"] < INTRUDER_SEQ]

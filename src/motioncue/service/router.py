@@ -7,7 +7,7 @@ import threading
 
 from motioncue.service.node import log
 from motioncue.service.rt import STAGE_PRIORITY, process_realtime
-from motioncue.service.transport import open_session
+from motioncue.service.transport import session_config
 
 
 def run_router(listen: list[str] | None, config_file: str | None = None, exit_with_parent: bool = False,
@@ -42,6 +42,8 @@ def run_router(listen: list[str] | None, config_file: str | None = None, exit_wi
     """
     import os
 
+    import zenoh
+
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -52,8 +54,9 @@ def run_router(listen: list[str] | None, config_file: str | None = None, exit_wi
         auth = {"credentials_file": credentials, "acl": access_control(read_users(credentials), controller_users)}
     if user is not None:
         auth.update(user=user, password=password)
-    session = open_session("router", None, listen, config_file, **auth)
-    log("router", f"listening on {listen or ['tcp/127.0.0.1:7447']}" + (" (secured: usrpwd + ACL)" if credentials is not None else ""))
+    conf = session_config("router", None, listen, config_file, **auth)
+    session = zenoh.open(conf)
+    log("router", f"listening on {_listening(conf)}" + (" (secured: usrpwd + ACL)" if credentials is not None else ""))
     if realtime:
         log("router", f"threads: {process_realtime(STAGE_PRIORITY['router'])}")
     ppid = os.getppid()
@@ -65,3 +68,11 @@ def run_router(listen: list[str] | None, config_file: str | None = None, exit_wi
     finally:
         session.close()
     return 0
+
+
+def _listening(conf) -> list[str]:
+    """The endpoints a router config listens on (zenoh's per-mode form resolved for a router)."""
+    import json
+
+    eps = json.loads(conf.get_json("listen/endpoints"))
+    return list(eps.get("router", [])) if isinstance(eps, dict) else list(eps)
