@@ -195,11 +195,12 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=8.0, help="seconds of 120 Hz states per setup")
     ap.add_argument("--json", action="store_true", help="print one JSON object per setup")
     a = ap.parse_args()
-    from motioncue.service.twohost import netns_unavailable
+    from motioncue.service.twohost import NetnsPair, netns_unavailable
 
     why = netns_unavailable()
     if why:
         raise SystemExit(f"two_host_latency: {why}")
+    NetnsPair.remove_stale()
     with tempfile.TemporaryDirectory(prefix="mc-latency-") as tmp:
         for setup in a.setup or ["one-host", "open", "tls"]:
             r = measure(setup, a.seconds, Path(tmp))

@@ -14,6 +14,7 @@ Needs root and `ip netns`; skipped otherwise.
 """
 
 import json
+import os
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -78,7 +79,8 @@ class Commands:
 def rig(request, tmp_path_factory):
     secure = request.param == "secure"
     tmp = tmp_path_factory.mktemp(f"twohost-{request.param}")
-    ns = NetnsPair(f"{request.param[0]}{__import__('os').getpid()}")
+    NetnsPair.remove_stale()                  # left by an earlier run that was killed
+    ns = NetnsPair(f"{request.param[0]}{os.getpid()}")
     dep = TwoHostDeployment(ns, tmp, secure)
     try:
         ns.create()

@@ -19,6 +19,7 @@ Every process's stdout and stderr go to files in the work folder, never to pipes
 from __future__ import annotations
 
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -123,6 +124,27 @@ class NetnsPair:
         for ns in reversed(self._created):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
         self._created.clear()
+
+    @staticmethod
+    def remove_stale() -> list[str]:
+        """Delete namespaces this class created in runs that died without cleaning up.
+
+        Only ``mc-sim-TAG`` / ``mc-mot-TAG`` namespaces whose TAG ends in the id of a process
+        that no longer exists and that hold no process; returns their names.
+        """
+        r = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, timeout=10)
+        gone = []
+        for line in r.stdout.splitlines():
+            name = line.split()[0] if line.split() else ""
+            m = re.fullmatch(r"mc-(?:sim|mot)-[A-Za-z-]*?(\d+)", name)
+            if not m or Path(f"/proc/{m.group(1)}").exists():
+                continue
+            pids = subprocess.run(["ip", "netns", "pids", name], capture_output=True, text=True, timeout=10).stdout
+            if pids.strip():
+                continue
+            subprocess.run(["ip", "netns", "del", name], capture_output=True, timeout=10)
+            gone.append(name)
+        return gone
 
     def __enter__(self):
         return self.create()
