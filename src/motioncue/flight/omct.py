@@ -270,7 +270,7 @@ def _run_one(job: _Job) -> dict:
     n = math.ceil((settle + measure) / dt) + 2
     amp = input_amplitude(test, pcfg) * job.amplitude_scale
     t, f, om, u = input_signals(test, w, amp, n, dt, fade, g)
-    res = fly(SampledMotion(f"omct_{test.name}", f, om, dt), make_washout(wcfg, dt), d, pl, **rig.fly_kwargs())
+    res = fly(SampledMotion(f"omct_{test.name}", f, om, dt), make_washout(wcfg, dt, pl), d, pl, **rig.fly_kwargs())
     t_end = settle + measure
     head = np.asarray(pcfg.head_position_m, float)
     # commanded: the clamped pose at the FDM rate (what IK and the controller are asked for)
