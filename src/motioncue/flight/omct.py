@@ -40,10 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
+from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.flight.selection import select_platform, select_washouts
 
 FREQUENCIES_RAD_S = tuple(10.0 ** (k / 5.0 - 1.0) for k in range(12))
-DT_FDM_S = 1.0 / 120.0          # the shipped scenarios' FDM step
+DT_FDM_S = FDM_DT_S             # the shipped scenarios' FDM step (1/120 s)
 AMPLITUDE_OVER_THRESHOLD = 1.25  # input amplitude / perception threshold
 SETTLE_MIN_S = 30.0             # at least this long (and one period) before measuring
 MEASURE_MIN_S = 2.0             # measure at least two periods and at least this long
