@@ -40,10 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
+from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.flight.selection import select_platform, select_washouts
 
 FREQUENCIES_RAD_S = tuple(10.0 ** (k / 5.0 - 1.0) for k in range(12))
-DT_FDM_S = 1.0 / 120.0          # the shipped scenarios' FDM step
+DT_FDM_S = FDM_DT_S             # the shipped scenarios' FDM step (1/120 s)
 AMPLITUDE_OVER_THRESHOLD = 1.25  # input amplitude / perception threshold
 SETTLE_MIN_S = 30.0             # at least this long (and one period) before measuring
 MEASURE_MIN_S = 2.0             # measure at least two periods and at least this long
@@ -270,7 +271,7 @@ def _run_one(job: _Job) -> dict:
     n = math.ceil((settle + measure) / dt) + 2
     amp = input_amplitude(test, pcfg) * job.amplitude_scale
     t, f, om, u = input_signals(test, w, amp, n, dt, fade, g)
-    res = fly(SampledMotion(f"omct_{test.name}", f, om, dt), make_washout(wcfg, dt), d, pl, **rig.fly_kwargs())
+    res = fly(SampledMotion(f"omct_{test.name}", f, om, dt), make_washout(wcfg, dt, pl), d, pl, **rig.fly_kwargs())
     t_end = settle + measure
     head = np.asarray(pcfg.head_position_m, float)
     # commanded: the clamped pose at the FDM rate (what IK and the controller are asked for)
