@@ -241,10 +241,157 @@ def scenarios_cmd(show_all, as_json):
         click.echo(f"{s.name:<{w}}  {s.description}{mark}")
 
 
-def _washout_cfg(path):
+def _washout_cfg(path, sets=()):
     from motioncue.cueing.washout import load_washout_config
 
-    return load_washout_config(path)
+    return load_washout_config(path, overrides=sets)
+
+
+def _set_option(what: str = "washout"):
+    """``--set KEY=VALUE`` (repeatable): override one key of the washout configuration."""
+    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+                        help=f"override one {what} key over the YAML (repeatable), e.g. --set surge.gain=0.6; "
+                             "see 'motioncue config explain washout'")
+
+
+# ---------------------------------------------------------------- config
+def _config_kinds() -> dict:
+    """KIND -> (schema, its default instance or None, sections held as mappings, shipped default file)."""
+    from motioncue.config import config_dir
+    from motioncue.control.controller import ControllerConfig
+    from motioncue.control.model import ModelFile
+    from motioncue.cueing.perception import PerceptionConfig
+    from motioncue.cueing.washout.classical import ClassicalConfig
+    from motioncue.service.rt import RealtimeCfg
+    from motioncue.stewart.geometry import GeometryConfig
+
+    c = config_dir()
+    ctrl_sections = {"realtime": RealtimeCfg}
+    if "safety" in ControllerConfig.model_fields:      # the controller's run-time safety section
+        from motioncue.control.safety import SafetyConfig
+
+        if not (isinstance(ControllerConfig.model_fields["safety"].annotation, type)
+                and issubclass(ControllerConfig.model_fields["safety"].annotation, SafetyConfig)):
+            ctrl_sections["safety"] = SafetyConfig
+    return {
+        "washout": (ClassicalConfig, ClassicalConfig(), {}, c / "washout" / "classical.yaml"),
+        "controller": (ControllerConfig, None, ctrl_sections, c / "controller.yaml"),
+        "platform": (GeometryConfig, None, {}, c / "platform.yaml"),
+        "perception": (PerceptionConfig, None, {}, c / "perception.yaml"),
+        "platform_model": (ModelFile, None, {}, c / "platform_model.yaml"),
+    }
+
+
+def _kind_of(path: Path, kinds: dict) -> str:
+    """The kind of a config file, from its top-level keys (the schema holding most of them)."""
+    from motioncue.config import load_yaml
+
+    keys = set(load_yaml(path))
+    if not keys:
+        raise MotioncueError(f"{path}: an empty file; say which kind it is with --kind ({', '.join(kinds)})")
+    score = {k: len(keys & set(v[0].model_fields)) for k, v in kinds.items()}
+    best = max(score.values())
+    winners = [k for k, n in score.items() if n == best]
+    if best == 0 or len(winners) > 1:
+        raise MotioncueError(f"{path}: cannot tell which kind of config this is from its keys {sorted(keys)}; "
+                             f"give --kind ({', '.join(kinds)})")
+    return winners[0]
+
+
+def _load_kind(kind: str, path: Path, sets=()):
+    """Load and validate a config file of ``kind`` as the commands do; returns the model instance."""
+    if sets and kind != "washout":
+        raise MotioncueError("--set applies to washout configurations only")
+    if kind == "washout":
+        return _washout_cfg(path, sets)
+    if kind == "controller":
+        return _load_design(str(path)).config      # also designs the controller and checks realtime:
+    if kind == "platform":
+        from motioncue.rig import load_design, platform_for
+
+        return platform_for(load_design(None), path).cfg
+    if kind == "perception":
+        from motioncue.cueing.perception import load_perception
+
+        return load_perception(path)
+    from motioncue.config import load
+    from motioncue.control.model import ModelFile, load_model
+
+    load_model(path)
+    return load(ModelFile, path, prefix="model")
+
+
+@main.group("config", cls=_Group)
+def config_grp() -> None:
+    """Explain and check configuration files (every key's unit, range, default and meaning)."""
+
+
+@config_grp.command("explain")
+@click.argument("target")
+@click.option("--kind", type=click.Choice(["washout", "controller", "platform", "perception", "platform_model"]),
+              default=None, help="the kind of FILE (guessed from its keys otherwise)")
+@_set_option()
+@click.option("--json", "as_json", is_flag=True, help="print a JSON list, one object per key")
+@click.option("--markdown", is_flag=True, help="print a Markdown table")
+def config_explain_cmd(target, kind, sets, as_json, markdown):
+    """Every key of a config KIND (washout, controller, platform, perception, platform_model) or FILE.
+
+    For each key: its unit, admissible range, default and what it does; for a FILE also the
+    value in use (a washout file holds only the keys it changes: the rest are defaults).
+    """
+    from motioncue.config import describe, markdown_table
+
+    kinds = _config_kinds()
+    value = None
+    if target in kinds and not Path(target).is_file():
+        kind = target
+        if sets:
+            value = _load_kind(kind, kinds[kind][3], sets)
+    else:
+        p = Path(target)
+        if not p.is_file():
+            raise MotioncueError(f"{target}: neither a config kind ({', '.join(kinds)}) nor a file")
+        kind = kind or _kind_of(p, kinds)
+        value = _load_kind(kind, p, sets)
+    model, default, sections, _ = kinds[kind]
+    docs = describe(model, default, value, sections=sections)
+    if as_json:
+        click.echo(json.dumps([_json_safe(d.as_dict()) for d in docs], default=str))
+        return
+    if markdown:
+        click.echo(markdown_table(docs, with_value=value is not None), nl=False)
+        return
+    from motioncue.config import _fmt
+
+    rows = []
+    for d in docs:
+        shown = _fmt(d.default) if value is None else _fmt(d.value) + ("" if d.value == d.default else
+                                                                        f" (default {_fmt(d.default)})")
+        rows.append((d.key, shown, d.unit, d.range, d.description))
+    w = [max(len(r[i]) for r in rows) for i in range(4)]
+    click.echo(f"# {kind}" + (f": {target} (values in use)" if value is not None else " (schema defaults)"))
+    click.echo(f"{'key':<{w[0]}}  {'value' if value is not None else 'default':<{w[1]}}  {'unit':<{w[2]}}  "
+               f"{'range':<{w[3]}}  description")
+    for r in rows:
+        click.echo(f"{r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}")
+
+
+@config_grp.command("check")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--kind", type=click.Choice(["washout", "controller", "platform", "perception", "platform_model"]),
+              default=None, help="the kind of FILE (guessed from its keys otherwise)")
+@_set_option()
+def config_check_cmd(file, kind, sets):
+    """Validate FILE as the commands would load it; exit 0 and say so, or exit 2 naming key, value and file."""
+    from motioncue.config import load_yaml
+
+    kinds = _config_kinds()
+    p = Path(file)
+    kind = kind or _kind_of(p, kinds)
+    _load_kind(kind, p, sets)
+    n = len(load_yaml(p))
+    extra = "; the keys it leaves out take their defaults" if kind == "washout" else ""
+    click.echo(f"{p}: ok ({kind}, {n} top-level key{'s' if n != 1 else ''}{extra})")
 
 
 WASHOUT_IN = ("t_s", "f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s")
@@ -255,8 +402,9 @@ WASHOUT_OUT = ("t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 @click.argument("input_csv", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "output_csv", type=click.Path(dir_okay=False), required=True, help="output CSV")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout YAML (default: config/washout/classical.yaml)")
-def washout_cmd(input_csv, output_csv, washout_yaml):
+              help="washout YAML, only the keys it changes (default: config/washout/classical.yaml)")
+@_set_option()
+def washout_cmd(input_csv, output_csv, washout_yaml, sets):
     """Run only the washout on recorded aircraft motion (body axes x fwd, y right, z down).
 
     Input columns t_s,f_x_mps2,f_y_mps2,f_z_mps2,p_rad_s,q_rad_s,r_rad_s (specific force: at
@@ -266,7 +414,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
     from motioncue.io import atomic_write_text
     from motioncue.cueing.washout import make_washout
 
-    cfg = _washout_cfg(washout_yaml)
+    cfg = _washout_cfg(washout_yaml, sets)
     p = Path(input_csv)
     data = _read_csv_columns(input_csv, WASHOUT_IN, "input")
     if not np.all(np.isfinite(data)):
@@ -294,7 +442,8 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
 @main.command("fly")
 @click.argument("scenario", required=False)
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout YAML (default: config/washout/classical.yaml)")
+              help="washout YAML, only the keys it changes (default: config/washout/classical.yaml)")
+@_set_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="output folder (default: out/SCENARIO)")
 @click.option("--fast", is_flag=True, help="as fast as possible: every stage in this process (or lockstep over zenoh)")
@@ -308,7 +457,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
 @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
               help="zenoh router endpoint (started here unless one is reachable)")
 @click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
-def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig):
+def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -323,7 +472,7 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
     # validate everything before anything moves
     sc = resolve_scenario(scenario)
-    wcfg = _washout_cfg(washout_yaml)
+    wcfg = _washout_cfg(washout_yaml, sets)
     d = _load_design(config)
     pl = _load_platform(platform, d)
     pcfg = load_perception()
@@ -343,13 +492,14 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
         try:
             res = fly_zenoh(sc, washout_yaml, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=None, duration_s=duration, config=config, platform=platform,
-                            progress=not as_json)
+                            progress=not as_json, washout_set=sets)
         except KeyboardInterrupt:
             _fail("interrupted: every stage was stopped; nothing was written to " + str(final_dir), 130)
         except RuntimeError as exc:
             _fail(str(exc))
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
+    summary["washout_overrides"] = list(sets)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
     final = Path(out_dir) if out_dir else Path("out") / sc.name
@@ -494,7 +644,9 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 @click.option("--scenario", default=None, help="fdm: scenario name or script path")
 @click.option("--duration", type=float, default=None, help="fdm: stop after this many simulated seconds")
 @click.option("--no-wait-ready", is_flag=True, help="fdm: do not wait for the controller to report READY")
-@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None, help="washout: YAML")
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
+              help="washout: YAML, only the keys it changes")
+@_set_option("washout stage")
 @click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
@@ -507,16 +659,21 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
                    "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
-def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, dt_s,
+def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, sets, dt_s,
               config, platform, start, sensor_noise_m, exit_with_parent, user, password_file, realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     from motioncue.service.node import NodeArgs
     from motioncue.service.stages import STAGES
 
+    if sets and name != "washout":
+        _fail("--set only applies to the washout stage")
+    if name == "washout":
+        _washout_cfg(washout_yaml, sets)       # refuse a bad configuration before connecting
     cls = STAGES[name]
     opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
-                                  washout=washout_yaml, dt_s=dt_s, config=config, platform=platform, start=start,
-                                  sensor_noise_m=sensor_noise_m, exit_with_parent=exit_with_parent, realtime=realtime)
+                                  washout=washout_yaml, washout_set=tuple(sets), dt_s=dt_s, config=config,
+                                  platform=platform, start=start, sensor_noise_m=sensor_noise_m,
+                                  exit_with_parent=exit_with_parent, realtime=realtime)
     from motioncue.service.security import credentials_from
 
     user, password = credentials_from(user, password_file)
@@ -527,13 +684,15 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 
 @main.command("up")
 @click.argument("scenario", required=False)
-@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None, help="washout YAML")
+@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
+              help="washout YAML, only the keys it changes")
+@_set_option()
 @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True, help="router endpoint")
 @click.option("--rig", default="sim", show_default=True)
 @click.option("--no-plant", is_flag=True, help="do not start the simulated plant (hardware publishes legs/measured)")
 @click.option("--restart", is_flag=True, help="restart a stage that dies (the controller fades meanwhile)")
 @click.option("--log-dir", type=click.Path(file_okay=False), default=None, help="one log file per stage")
-def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
+def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C."""
     import signal as _signal
     import time as _time
@@ -542,7 +701,7 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
     from motioncue.service.supervisor import Supervisor
 
     sc = resolve_scenario(scenario)
-    _washout_cfg(washout_yaml)
+    _washout_cfg(washout_yaml, sets)
     sup = Supervisor(endpoint, rig, log_dir=log_dir)
     stopping = {"flag": False}
     _signal.signal(_signal.SIGTERM, lambda *_: stopping.update(flag=True))
@@ -553,7 +712,8 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
             sup.start_stage("plant")
         sup.start_stage("controller")
         sup.start_stage("kinematics")
-        sup.start_stage("washout", ["--washout", washout_yaml] if washout_yaml else [])
+        sup.start_stage("washout", (["--washout", washout_yaml] if washout_yaml else [])
+                        + [a for kv in sets for a in ("--set", kv)])
         sup.start_stage("fdm", ["--scenario", str(sc.script)])
         while not stopping["flag"]:
             for n, rc in sup.poll():

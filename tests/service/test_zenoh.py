@@ -222,6 +222,13 @@ def test_live_washout_tuning_accepts_valid_and_refuses_invalid(service):
     pub.put(good)
     ok = _wait(lambda: status.get(0.1), 10.0)
     assert json.loads(ok)["ok"] is True
+    # a partial document changes only its keys, merged over the configuration in use
+    pub.put("surge: {gain: 0.25}\n")
+    ok = json.loads(_wait(lambda: status.get(0.1), 10.0))
+    assert ok["ok"] is True and ok["retunes"] == 2
+    pub.put('tilt: {enabled: "yes"}\n')                   # strict types: a string is not a boolean
+    bad = json.loads(_wait(lambda: status.get(0.1), 10.0))
+    assert bad["ok"] is False and "washout.tilt.enabled: Input should be a valid boolean, got 'yes'" in bad["error"]
     pub.put(good.replace("lp_zeta: 1.0", "lp_zeta: -3"))
     bad = json.loads(_wait(lambda: status.get(0.1), 10.0))
     assert bad["ok"] is False and "washout.tilt.lp_zeta" in bad["error"]

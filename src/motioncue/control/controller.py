@@ -29,20 +29,51 @@ from motioncue.control.model import COORD_STATES, RATE_STATES, LinearModel, load
 
 
 class AntiWindup(Strict):
-    """controller.yaml ``anti_windup``: the desaturation scheme and the back-calculation time (s)."""
+    """controller.yaml ``anti_windup:``.
+
+    Parameters
+    ----------
+    method : str
+        none, clamp, backcalc, or direction_backcalc (direction-preserving desaturation
+        u * min(1, Vmax / max|u_i|) plus back-calculation of the integrators).
+    tracking_time_s : float
+        Time constant of the back-calculation.
+    """
     method: Literal["none", "clamp", "backcalc", "direction_backcalc"] = "direction_backcalc"
     tracking_time_s: float = Field(0.05, gt=0)
 
 
 class Shaping(Strict):
-    """controller.yaml ``reference_shaping``: on/off and optional leg speed (m/s) and acceleration (m/s^2) caps."""
+    """controller.yaml ``reference_shaping:``: the leg references' speed and acceleration limits.
+
+    Parameters
+    ----------
+    enabled : bool
+        Shape the leg references (true) or hand the targets to the loop unshaped (false).
+    max_speed_mps : float or None
+        Leg speed limit of the shaped references; null takes the platform's.
+    max_accel_mps2 : float or None
+        Leg acceleration limit of the shaped references; null takes the platform's.
+    """
     enabled: bool = True
     max_speed_mps: float | None = Field(None, gt=0)
     max_accel_mps2: float | None = Field(None, gt=0)
 
 
 class ObserverCfg(Strict):
-    """controller.yaml ``observer``: the Kalman observer's noise levels (m, m/s^2) and implementation."""
+    """controller.yaml ``observer:``: the state estimator of the loop.
+
+    Parameters
+    ----------
+    enabled : bool
+        Estimate the state with the observer (true) or differentiate measurements (false).
+    measurement_noise_m : float
+        1-sigma noise of the leg-length sensors.
+    process_noise_accel_mps2 : float
+        1-sigma of the unmodelled leg acceleration.
+    mode : str
+        steady_state (fixed Kalman gain) or filterpy (the time-varying filter).
+    """
     enabled: bool = True
     measurement_noise_m: float = Field(1e-4, gt=0)
     process_noise_accel_mps2: float = Field(0.01, gt=0)
@@ -50,13 +81,49 @@ class ObserverCfg(Strict):
 
 
 class PlantCfg(Strict):
-    """controller.yaml ``plant``: the simulated plant's sensor noise (1-sigma, m) and its seed."""
+    """controller.yaml ``plant:``: the simulated platform.
+
+    Parameters
+    ----------
+    sensor_noise_m : float
+        1-sigma noise added to the simulated leg measurements.
+    seed : int
+        Seed of that noise.
+    """
     sensor_noise_m: float = Field(0.0, ge=0)
     seed: int = 0
 
 
 class ControllerConfig(Strict):
-    """controller.yaml: the eigenstructure design (poles, strategy, rate) and its run-time companions."""
+    """``config/controller.yaml``: the eigenstructure tracking controller and its run-time companions.
+
+    Parameters
+    ----------
+    model : str
+        The linear-model YAML, relative to this file's folder or absolute.
+    sample_rate_hz : float
+        Control rate of the loop.
+    design : str
+        discrete (design on the ZOH-discretised plant) or continuous (reuse the
+        continuous-time gain at the sample rate).
+    eigenvector_strategy : str
+        decoupled, desired or robust eigenvector choice.
+    poles_per_output_rad_s : list of float or None
+        The same closed-loop poles (rad/s, < 0) for every tracked output.
+    eigenvalues_rad_s : list of [re, im] or None
+        Every closed-loop eigenvalue (rad/s) instead of poles_per_output_rad_s.
+    output_of : list of int or None
+        The tracked output each eigenvalue belongs to.
+    desired_eigenvectors : list of lists or None
+        Desired eigenvectors for the desired strategy.
+    voltage_limit_v : float
+        Largest motor voltage ever commanded.
+    feedforward : bool
+        Model-inverse feedforward of the shaped reference (false: the paper's pure state
+        feedback with integral action).
+    realtime : mapping
+        OS scheduling of the 1 kHz loop thread (the realtime.* keys).
+    """
     model: str = "platform_model.yaml"
     sample_rate_hz: float = Field(1000.0, gt=0, le=100000)
     design: Literal["discrete", "continuous"] = "discrete"

@@ -29,14 +29,42 @@ COORD_STATES = slice(1, None, 2)
 
 
 class Units(Strict):
-    """The units a model file declares (lengths in mm or m; inputs in V; time in s)."""
+    """The ``units:`` of a linear-model file.
+
+    Parameters
+    ----------
+    length : str
+        mm or m: the unit of the leg coordinates q (and of v per second).
+    input : str
+        V: the inputs are motor voltages.
+    time : str
+        s.
+    """
     length: Literal["mm", "m"]
     input: Literal["V"] = "V"
     time: Literal["s"] = "s"
 
 
 class ModelFile(Strict):
-    """A model file (config/platform_model.yaml format): A, B, C, D as printed, units, state order, outputs."""
+    """``config/platform_model.yaml``: the platform's linear model x' = A x + B u, y = C x + D u.
+
+    Parameters
+    ----------
+    state_order : list of str or None
+        Names of the states, e.g. [v1, q1, v2, q2, ...] (documentation).
+    A : list of lists
+        State matrix, in the file's units.
+    B : list of lists
+        Input matrix (per volt).
+    C : list of lists
+        Output matrix.
+    D : list of lists or None
+        Feedthrough (null: zero).
+    tracked_outputs : list of int
+        Rows of C that are tracked (the leg lengths).
+    measured_outputs : list of int
+        Rows of C that are measured (the observer's outputs).
+    """
     units: Units
     state_order: list[str] | None = None
     A: list[list[float]]

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from motioncue.config import project_dir
+from motioncue.config import aircraft_dir
 from motioncue.errors import ScenarioError
 
 FT2M = 0.3048
@@ -89,7 +89,7 @@ def _describe(path: Path) -> str:
 
 def project_scripts_dir() -> Path:
     """The shipped aircraft/scripts folder."""
-    return project_dir() / "aircraft" / "scripts"
+    return aircraft_dir() / "scripts"
 
 
 def jsbsim_root() -> Path:
@@ -131,7 +131,7 @@ def resolve_scenario(name_or_path: str | None) -> Scenario:
 def _overlay_aircraft_dir() -> str:
     """A temporary aircraft folder: JSBSim's aircraft with the project's overlay files on top."""
     root = jsbsim_root() / "aircraft"
-    overlay = project_dir() / "aircraft"
+    overlay = aircraft_dir()
     tmp = Path(tempfile.mkdtemp(prefix="motioncue-aircraft-"))
     for d in root.iterdir():
         od = overlay / d.name

@@ -29,7 +29,19 @@ W_AXES = ("roll", "pitch", "yaw")
 
 
 class Otolith(Strict):
-    """perception.yaml ``otolith``: the otolith model's gain and time constants (s)."""
+    """Otolith model K (tau_a s + 1) / ((tau_L s + 1)(tau_S s + 1)) on the specific force, per axis.
+
+    Parameters
+    ----------
+    K : float
+        Static gain.
+    tau_a_s : float
+        Lead time constant.
+    tau_L_s : float
+        Long lag time constant.
+    tau_S_s : float
+        Short lag time constant.
+    """
     K: float = Field(gt=0)
     tau_a_s: float = Field(gt=0)
     tau_L_s: float = Field(gt=0)
@@ -37,35 +49,67 @@ class Otolith(Strict):
 
 
 class CanalL(Strict):
-    """Long canal time constants per rotation axis (s)."""
+    """Long time constant of the semicircular canals per axis.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : float
+        Long time constant tau_L of the canal model about this axis.
+    """
     roll: float = Field(gt=0)
     pitch: float = Field(gt=0)
     yaw: float = Field(gt=0)
 
 
 class Canal(Strict):
-    """perception.yaml ``canal``: the semicircular canals' adaptation and long time constants (s)."""
+    """Semicircular canals tau_a tau_L s^2 / ((tau_a s + 1)(tau_L s + 1)(tau_S s + 1)) on the angular rate.
+
+    Parameters
+    ----------
+    tau_a_s : float
+        Adaptation time constant.
+    tau_S_s : float
+        Short time constant.
+    """
     tau_a_s: float = Field(gt=0)
     tau_S_s: float = Field(gt=0)
     tau_L_s: CanalL
 
 
 class FThr(Strict):
-    """Specific-force perception thresholds per axis (m/s^2)."""
+    """Perception thresholds of specific force per platform axis.
+
+    Parameters
+    ----------
+    x, y, z : float
+        Smallest perceived specific force change along this axis.
+    """
     x: float = Field(gt=0)
     y: float = Field(gt=0)
     z: float = Field(gt=0)
 
 
 class WThr(Strict):
-    """Angular-rate perception thresholds per axis (rad/s)."""
+    """Perception thresholds of angular rate per axis.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : float
+        Smallest perceived angular rate about this axis.
+    """
     roll: float = Field(gt=0)
     pitch: float = Field(gt=0)
     yaw: float = Field(gt=0)
 
 
 class PerceptionConfig(Strict):
-    """config/perception.yaml: vestibular models and perception thresholds."""
+    """``config/perception.yaml``: vestibular models and thresholds that score the cues.
+
+    Parameters
+    ----------
+    head_position_m : 3 floats
+        The pilot's head in the platform frame M: lever arm for the simulator's specific force.
+    """
     otolith: Otolith
     canal: Canal
     threshold_specific_force_mps2: FThr

@@ -179,8 +179,11 @@ def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor |
 
 def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = DEFAULT_ENDPOINT, rig: str = "sim",
               log_dir=None, duration_s: float | None = None, config: str | None = None, platform: str | None = None,
-              progress: bool = False, on_running=None) -> FlightResult:
-    """Fly a scenario with every stage a zenoh process (real time, or lockstep): the same result as in-process."""
+              progress: bool = False, on_running=None, washout_set=()) -> FlightResult:
+    """Fly a scenario with every stage a zenoh process (real time, or lockstep): the same result as in-process.
+
+    ``washout_set``: ``KEY=VALUE`` overrides handed to the washout stage (``--set``).
+    """
     from motioncue.cueing.fdm import FlightDynamics
 
     probe = FlightDynamics(scenario)
@@ -206,7 +209,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
         sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
         sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
-        sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else []))
+        sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else [])
+                        + [a for kv in washout_set for a in ("--set", kv)])
         wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
         fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]
         if duration_s is not None:

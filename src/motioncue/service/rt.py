@@ -33,7 +33,24 @@ except AttributeError:                   # not Linux
 
 
 class RealtimeCfg(Strict):
-    """controller.yaml ``realtime``: the 1 kHz loop's scheduling, CPU, idle poller, spin and GC settings."""
+    """controller.yaml ``realtime:``: OS scheduling of the controller's 1 kHz loop thread.
+
+    Parameters
+    ----------
+    scheduler : str
+        fifo (SCHED_FIFO when permitted) or other (the normal policy).
+    priority : int
+        SCHED_FIFO priority, 1-99.
+    cpu : int or None
+        Pin the loop's thread to this CPU (null: not pinned, or with idle_poll the
+        highest-numbered CPU).
+    idle_poll : bool
+        Keep the loop's CPU from halting between periods with a SCHED_IDLE busy loop.
+    spin_us : float
+        Spin this long before each deadline, after sleeping.
+    freeze_gc : bool
+        gc.freeze() after set-up, so that no long collection runs in the loop.
+    """
     scheduler: Literal["fifo", "other"] = "fifo"     # fifo: SCHED_FIFO when permitted
     priority: int = Field(50, ge=1, le=99)            # SCHED_FIFO priority (1-99)
     cpu: int | None = Field(None, ge=0)               # pin the loop's thread to this CPU

@@ -21,7 +21,49 @@ from motioncue.stewart.kinematics import Joints, R_platform2base, joints
 
 
 class GeometryConfig(Strict):
-    """config/platform.yaml: joint geometry, neutral pose, stroke, joint cones, clearance, speed and voltage budgets."""
+    """``config/platform.yaml``: geometry and limits of the 6-6 platform (frames: docs/conventions.md).
+
+    Parameters
+    ----------
+    base_radius_m : float
+        Radius of the base joint circle (rf, eq. 1).
+    platform_radius_m : float
+        Radius of the platform joint circle (rm, eq. 2).
+    lambda_f_deg : float
+        Half the angle between the two base joints of a pair (eqs. 3-4).
+    lambda_m_deg : float
+        Half the angle between the two platform joints of a pair.
+    neutral_pose : 6 floats
+        Absolute pose of frame M in frame F at neutral: x, y, z (m), roll, pitch, yaw (rad).
+    leg_min_length_m : float
+        Joint-to-joint length of a fully retracted leg.
+    leg_max_length_m : float
+        Joint-to-joint length of a fully extended leg.
+    stroke_margin_m : float
+        The clamp keeps every leg this far inside its stroke.
+    park_margin_m : float
+        Parked legs sit this far above the minimum length.
+    base_joint_max_angle_deg : float
+        Cone half-angle of a base joint about the neutral leg direction.
+    platform_joint_max_angle_deg : float
+        Cone half-angle of a platform joint, fixed in the platform frame.
+    joint_angle_margin_deg : float
+        The clamp keeps joint angles this far inside their cones.
+    leg_diameter_m : float
+        Legs are cylinders of this diameter (clearance check).
+    leg_clearance_margin_m : float
+        Smallest allowed gap between two legs' cylinders.
+    leg_max_speed_mps : float or None
+        Largest leg speed; null: no speed limit from the geometry file.
+    leg_max_accel_mps2 : float or None
+        Largest leg acceleration; null derives it from the linear model and the voltage
+        limit (docs/platform.md).
+    hold_voltage_fraction : float
+        Fraction of the voltage limit a static pose may need to be held (negative stiffness).
+    accel_voltage_fraction : float
+        Fraction of the voltage limit spent accelerating the legs; the rest of the budget
+        (1 - hold - accel) is feedback headroom.
+    """
     base_radius_m: float = Field(gt=0)
     platform_radius_m: float = Field(gt=0)
     lambda_f_deg: float = Field(ge=0, lt=30)

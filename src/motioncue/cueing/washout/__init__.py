@@ -10,11 +10,11 @@ model-predictive washouts.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Protocol
+from typing import Iterable, Protocol
 
 import numpy as np
 
-from motioncue.config import config_dir, load_yaml, validate
+from motioncue.config import Layer, config_dir, load_yaml, merge_layers, parse_set, validate
 from motioncue.errors import ConfigError
 from motioncue.cueing.washout.classical import ClassicalConfig, ClassicalWashout
 from motioncue.cueing.washout.mpc import MPCConfig, MPCWashout
@@ -45,18 +45,54 @@ def default_washout_path() -> Path:
     return config_dir() / "washout" / "classical.yaml"
 
 
-def load_washout_config(path: str | Path | None = None, data: dict | None = None):
-    """Validate a washout YAML (or an already-parsed mapping); errors name key and file."""
+def _algorithm(layers: list[Layer], base) -> str:
+    algo = base.algorithm if base is not None else "classical"
+    where = "defaults"
+    for layer in layers:
+        if isinstance(layer.data, dict) and "algorithm" in layer.data:
+            algo, where = layer.data["algorithm"], layer.source
+    if not isinstance(algo, str) or algo not in ALGORITHMS:
+        raise ConfigError(f"washout.algorithm: unknown algorithm {algo!r}, expected one of {sorted(ALGORITHMS)} "
+                          f"({where})")
+    return algo
+
+
+def load_washout_config(path: str | Path | None = None, data: dict | None = None,
+                        overrides: Iterable[str | Layer] = (), base=None):
+    """A washout configuration from layers: defaults <- a (partial) YAML document <- overrides.
+
+    A document needs only the keys it changes (``surge: {gain: 0.6}``); the rest comes from
+    ``base`` (live retuning: the configuration in use) or, without it, from the algorithm's
+    schema defaults (equal to ``config/washout/classical.yaml``). Types are strict
+    (``gain: "0.6"`` is refused); errors name the key, the value and the file or ``--set``
+    option it came from.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The YAML file (default ``config/washout/classical.yaml``). With ``data``: only the
+        name used in error messages (e.g. the zenoh key of a live update).
+    data : dict, optional
+        An already parsed document (instead of reading ``path``).
+    overrides : iterable of str or Layer
+        ``KEY=VALUE`` strings as given to ``--set`` (``surge.gain=0.6``), applied in order.
+    base : washout config, optional
+        The configuration the document is merged over (same algorithm), instead of the defaults.
+    """
     p = Path(path) if path is not None else default_washout_path()
     if data is None:
         data = load_yaml(p)
     if not isinstance(data, dict):
         raise ConfigError(f"washout: the top level must be a mapping, got {type(data).__name__} ({p})")
-    algo = data.get("algorithm", "classical")
-    if not isinstance(algo, str) or algo not in ALGORITHMS:
-        raise ConfigError(f"washout.algorithm: unknown algorithm {algo!r}, expected one of {sorted(ALGORITHMS)} ({p})")
+    layers = [Layer(data, str(p))] + [o if isinstance(o, Layer) else parse_set(o) for o in overrides]
+    algo = _algorithm(layers, base)
     cfg_cls, _ = ALGORITHMS[algo]
-    return validate(cfg_cls, data, p, prefix="washout")
+    if base is not None and base.algorithm == algo:
+        start = Layer(base.model_dump(), "the configuration in use")
+    else:
+        start = Layer(cfg_cls().model_dump(), f"the {algo} defaults")
+    merged, origins = merge_layers([start, *layers])
+    return validate(cfg_cls, merged, p, prefix="washout", origins=origins)
 
 
 def make_washout(cfg, dt_s: float, platform=None, realtime: bool = False):

@@ -29,48 +29,71 @@ from motioncue.stewart.kinematics import R_platform2base
 
 
 class TransAxis(Strict):
-    """One translational channel (surge, sway, heave): gain, specific-force limit (m/s^2), 2nd-order high-pass
-    (natural frequency rad/s, damping) and the extra 1st-order break (rad/s)."""
+    """One translational channel (surge, sway or heave), platform frame."""
 
-    gain: float = Field(ge=0, le=2)
-    limit_mps2: float = Field(gt=0)
-    hp_omega_rad_s: float = Field(gt=0)
-    hp_zeta: float = Field(gt=0)
-    hp_break_rad_s: float = Field(ge=0)
+    gain: float = Field(ge=0, le=2, description="scale on this axis's specific force minus gravity, before the "
+                                                "limit (0 turns the channel off)")
+    limit_mps2: float = Field(gt=0, description="clip of the scaled specific force")
+    hp_omega_rad_s: float = Field(gt=0, description="natural frequency w of the 2nd-order high-pass "
+                                                    "s^2 / (s^2 + 2 zeta w s + w^2)")
+    hp_zeta: float = Field(gt=0, description="damping ratio zeta of that high-pass")
+    hp_break_rad_s: float = Field(ge=0, description="break frequency w_b of the extra high-pass s / (s + w_b): "
+                                                    "> 0 brings the platform back to neutral under a sustained "
+                                                    "force, 0 leaves an offset")
 
 
 class RotAxis(Strict):
-    """One rotational channel (roll, pitch, yaw): gain, rate limit (deg/s), 2nd-order high-pass and 1st-order break."""
+    """One rotational channel (roll, pitch or yaw)."""
 
-    gain: float = Field(ge=0, le=2)
-    limit_deg_s: float = Field(gt=0)
-    hp_omega_rad_s: float = Field(gt=0)
-    hp_zeta: float = Field(gt=0)
-    hp_break_rad_s: float = Field(0.0, ge=0)
+    gain: float = Field(ge=0, le=2, description="scale on the aircraft's angular rate about this axis "
+                                                "(0 turns the channel off)")
+    limit_deg_s: float = Field(gt=0, description="clip of the scaled angular rate")
+    hp_omega_rad_s: float = Field(gt=0, description="natural frequency w of the 2nd-order high-pass "
+                                                    "s^2 / (s^2 + 2 zeta w s + w^2) on the Euler rate")
+    hp_zeta: float = Field(gt=0, description="damping ratio zeta of that high-pass")
+    hp_break_rad_s: float = Field(0.0, ge=0, description="break frequency w_b of an extra high-pass "
+                                                         "s / (s + w_b); 0: none")
 
 
 class Tilt(Strict):
-    """Tilt coordination: low-pass of surge/sway specific force into pitch/roll, with rate (deg/s) and angle (deg) limits."""
+    """Tilt coordination: gravity in the tilted cabin supplies sustained surge and sway forces."""
 
-    enabled: bool = True
-    lp_omega_rad_s: float = Field(gt=0)
-    lp_zeta: float = Field(gt=0)
-    rate_limit_deg_s: float = Field(gt=0)
-    limit_deg: float = Field(gt=0, lt=45)
+    enabled: bool = Field(True, description="tilt coordination on (true) or off (false)")
+    lp_omega_rad_s: float = Field(gt=0, description="natural frequency of the 2nd-order low-pass on the scaled "
+                                                    "surge/sway specific force")
+    lp_zeta: float = Field(gt=0, description="damping ratio of that low-pass")
+    rate_limit_deg_s: float = Field(gt=0, description="largest tilt rate (keep it below the pilot's rotation "
+                                                      "threshold, about 3 deg/s)")
+    limit_deg: float = Field(gt=0, lt=45, description="largest tilt angle")
+
+
+def _trans(limit_mps2: float) -> TransAxis:
+    return TransAxis(gain=0.3, limit_mps2=limit_mps2, hp_omega_rad_s=4.0, hp_zeta=1.0, hp_break_rad_s=0.5)
+
+
+def _rot(gain: float, hp_omega_rad_s: float) -> RotAxis:
+    return RotAxis(gain=gain, limit_deg_s=30.0, hp_omega_rad_s=hp_omega_rad_s, hp_zeta=1.0, hp_break_rad_s=0.0)
 
 
 class ClassicalConfig(Strict):
-    """A classical-washout YAML (config/washout/classical.yaml): gravity, one section per axis, tilt coordination."""
+    """The classical washout's configuration (``config/washout/*.yaml``).
 
-    algorithm: Literal["classical"] = "classical"
-    g_mps2: float = Field(9.80665, gt=9.0, lt=10.5)
-    surge: TransAxis
-    sway: TransAxis
-    heave: TransAxis
-    tilt: Tilt
-    roll: RotAxis
-    pitch: RotAxis
-    yaw: RotAxis
+    Every key has a default (the light-aircraft tuning of ``config/washout/classical.yaml``,
+    which the tests keep equal to these): a YAML file needs only the keys it changes.
+    """
+
+    algorithm: Literal["classical"] = Field("classical", description="the washout algorithm (washout.ALGORITHMS)")
+    g_mps2: float = Field(9.80665, gt=9.0, lt=10.5, description="gravity removed from and added back to the "
+                                                                "specific force")
+    surge: TransAxis = Field(default_factory=lambda: _trans(3.0), description="surge channel (x, forward)")
+    sway: TransAxis = Field(default_factory=lambda: _trans(3.0), description="sway channel (y, left)")
+    heave: TransAxis = Field(default_factory=lambda: _trans(5.0), description="heave channel (z, up)")
+    tilt: Tilt = Field(default_factory=lambda: Tilt(enabled=True, lp_omega_rad_s=2.0, lp_zeta=1.0,
+                                                    rate_limit_deg_s=3.0, limit_deg=12.0),
+                       description="tilt coordination")
+    roll: RotAxis = Field(default_factory=lambda: _rot(0.5, 1.0), description="roll channel")
+    pitch: RotAxis = Field(default_factory=lambda: _rot(0.5, 1.0), description="pitch channel")
+    yaw: RotAxis = Field(default_factory=lambda: _rot(0.3, 1.5), description="yaw channel")
 
 
 class LinearBank:

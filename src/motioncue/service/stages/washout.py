@@ -1,4 +1,11 @@
-"""The washout stage: ``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
+"""The washout stage: ``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable.
+
+Its configuration is layered: the schema's defaults <- the ``--washout`` file (only the keys it
+changes) <- the ``--set KEY=VALUE`` options. Live updates: a YAML document put on
+``config/washout`` is merged over the configuration in use (a partial document changes only
+its keys); the ``--washout`` file changing on disk rebuilds the layers (defaults <- file <-
+``--set``). A valid result cross-fades in; an invalid one is refused on ``config/washout/status``.
+"""
 
 from __future__ import annotations
 
@@ -21,12 +28,16 @@ class WashoutOptions(StageOptions):
     Parameters
     ----------
     washout : str, optional
-        Washout YAML (default config/washout/classical.yaml); watched for changes.
+        Washout YAML (default config/washout/classical.yaml), only the keys it changes; watched
+        for changes.
+    washout_set : tuple of str
+        ``KEY=VALUE`` overrides over the YAML (``--set surge.gain=0.6``), applied in order.
     blend_time_s : float
         A retune blends from the old washout's output to the new one's over this time (s).
     """
 
     washout: str | None = None
+    washout_set: tuple[str, ...] = ()
     blend_time_s: float = 2.0
 
 
@@ -38,12 +49,12 @@ class WashoutNode(Node):
 
     def loop(self) -> int:
         """Turn every aircraft state into a pose target; retune on config/washout or a changed YAML file."""
-        from motioncue.config import load_yaml
         from motioncue.cueing.washout import RetunableWashout, load_washout_config
 
         x = self.opts
         path = x.washout
-        cfg = load_washout_config(path)
+        sets = tuple(x.washout_set)
+        cfg = load_washout_config(path, overrides=sets)
         dt = float(x.dt_s)
         _, pl = self.design_and_platform()      # the MPC washout's constraints are the platform's limits
         wo = RetunableWashout(cfg, dt, blend_time_s=float(x.blend_time_s), platform=pl,
@@ -72,8 +83,7 @@ class WashoutNode(Node):
         while not self.stop.wait(0.05):
             # live tuning: a put on config/washout, or the YAML file changing on disk
             for text in tunes.drain():
-                self._retune(wo, text.decode("utf-8", "replace"), self.keys.config_washout, status, load_yaml,
-                             load_washout_config)
+                self._retune(wo, text.decode("utf-8", "replace"), self.keys.config_washout, status, sets)
             if path and time.monotonic() - last_check > 0.5:
                 last_check = time.monotonic()
                 try:
@@ -82,19 +92,25 @@ class WashoutNode(Node):
                     mt = mtime
                 if mt != mtime:
                     mtime = mt
-                    self._retune(wo, None, path, status, load_yaml, load_washout_config)
+                    self._retune(wo, None, path, status, sets)
         sub.undeclare()
         sub_cfg.undeclare()
         return 0
 
-    def _retune(self, wo, text, source, status, load_yaml, load_washout_config) -> None:
+    def _retune(self, wo, text, source, status, sets=()) -> None:
+        """Validate an update and cross-fade to it, or refuse it and keep the configuration in use.
+
+        ``text`` None: the ``--washout`` file changed (defaults <- file <- ``sets``); else a YAML
+        document from ``source`` (a zenoh key), merged over the configuration in use.
+        """
         import yaml
 
+        from motioncue.cueing.washout import load_washout_config
         from motioncue.errors import ConfigError
 
         try:
             if text is None:
-                cfg = load_washout_config(source)
+                cfg = load_washout_config(source, overrides=sets)
             else:
                 try:
                     data = yaml.safe_load(text)
@@ -102,7 +118,7 @@ class WashoutNode(Node):
                     raise ConfigError(f"malformed YAML on {source}: {exc}") from None
                 if not isinstance(data, dict):
                     raise ConfigError(f"{source}: top level must be a mapping")
-                cfg = load_washout_config(source, data=data)
+                cfg = load_washout_config(source, data=data, base=wo.cfg)
         except ConfigError as exc:
             log(self.name, f"refused washout update, keeping the old one: {exc}")
             status.put(json.dumps({"ok": False, "error": str(exc), "source": str(source)}))
