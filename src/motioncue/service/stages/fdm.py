@@ -51,8 +51,12 @@ class FdmNode(Node):
         cmds = Fifo() if self.args.lockstep else Latest()
         sub = self.subscribe(self.keys.sync_period if self.args.lockstep else self.keys.legs_command, cmds)
         self.announce()
-        if not self.wait_matching([pub]):
-            log(self.name, "nobody subscribes to aircraft/state; exiting")
+        # the washout may still be starting (it compiles its kernel first): wait as long as for READY
+        wait_s = float(x.get("ready_timeout_s", 60.0))
+        if not self.wait_matching([pub], timeout_s=wait_s):
+            if self.stop.is_set():
+                return 0
+            log(self.name, f"nobody subscribed to aircraft/state within {wait_s:g} s; exiting")
             return 4
         if not self.args.lockstep and x.wait_ready:
             ok = self._wait_ready(cmds, x.ready_timeout_s)
