@@ -230,6 +230,52 @@ def test_the_driver_logs_in_to_a_secured_router_and_a_wrong_password_is_refused(
         _stop(rt)
 
 
+def test_a_login_is_refused_by_a_router_without_logins(router, tmp_path):
+    """docs/driver.md: log in only where the router asks for logins."""
+    pw = tmp_path / "pw"
+    pw.write_text("secret\n")
+    out = subprocess.run([sys.executable, str(DRIVER), "--connect", router, "--user", "driver", "--password-file",
+                          str(pw)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 3 and "refused the login" in out.stderr
+
+
+def test_the_driver_doc_numbers_are_the_codes():
+    """Every number docs/driver.md and docs/wire-format.md state about the contract, from the code."""
+    from motioncue.control.safety import FLAG_MEASUREMENT_LOST as FLAG
+    from motioncue.control.safety import SafetyConfig
+    from motioncue.rig import load_rig
+
+    doc = " ".join((ROOT / "docs" / "driver.md").read_text().split())     # line breaks as spaces
+    wf = (ROOT / "docs" / "wire-format.md").read_text()
+    rig = load_rig()
+    d, pl = rig.design, rig.platform
+    cmd, meas = wire.PAYLOADS[wire.MsgType.LEGS_COMMAND].size, wire.PAYLOADS[wire.MsgType.LEGS_MEASURED].size
+    assert f"32-byte header + {cmd}-byte payload = {wire.HEADER_SIZE + cmd} bytes" in doc
+    assert f"32 + {meas} = {wire.HEADER_SIZE + meas} bytes" in doc
+    for t, size in wire.PAYLOADS.items():      # every heading of wire-format.md: payload and message
+        m = re.search(rf"### {int(t)} {t.name}, `[^`]+` \(payload (\d+) bytes, message (\d+)\)", wf)
+        assert m and (int(m.group(1)), int(m.group(2))) == (size.size, wire.HEADER_SIZE + size.size), t.name
+    assert f"{d.config.sample_rate_hz:g} Hz" in doc and f"{d.T:g} s" in doc
+    assert f"{SafetyConfig().measurement_timeout_s:g} s" in doc
+    assert f"`FLAG_MEASUREMENT_LOST` = {FLAG}" in doc and FLAG == FLAG_MEASUREMENT_LOST
+    assert f"({d.config.voltage_limit_v:g} V" in doc
+    c = pl.cfg
+    assert f"`leg_min_length_m` {c.leg_min_length_m:g}" in doc and f"`leg_max_length_m` {c.leg_max_length_m:.2f}" in doc
+    assert f"`park_margin_m` {c.park_margin_m:g}" in doc
+    assert f"parked lengths ({pl.parked_lengths_m[0]:g} m" in doc and np.ptp(pl.parked_lengths_m) == 0
+    assert f"{pl.neutral_lengths_m[0]:.3f} at neutral" in doc and np.ptp(pl.neutral_lengths_m) < 1e-12
+    # the command timeout: the example's default, and what a leg covers at the speed limit in it
+    src = DRIVER.read_text()
+    timeout = float(re.search(r'"--command-timeout", type=float, default=([\d.]+)', src).group(1))
+    assert f"{timeout * 1e3:g} ms" in doc and f"`--command-timeout {timeout:g}`" in doc
+    assert f"{timeout / d.T:g} control periods" in doc
+    assert f"({c.leg_max_speed_mps:g} m/s" in doc and f"{c.leg_max_speed_mps * timeout * 1e3:g} mm in" in doc
+    assert f"--start-length\", type=float, default={pl.parked_lengths_m[0]:g}" in src
+    assert f"--min-length\", type=float, default={c.leg_min_length_m:g}" in src
+    assert f"--max-length\", type=float, default={c.leg_max_length_m:.2f}" in src
+    assert f"CONTROL_PERIOD_S = {d.T:g}" in src
+
+
 @pytest.mark.parametrize("args, match", [
     (["--connect", "tcp/192.0.2.20:7447"], "not a loopback endpoint"),
     (["--user", "driver"], "give both a user and a password"),
@@ -257,10 +303,21 @@ def test_up_no_plant_engages_with_the_driver_and_reacts_when_it_stops(tmp_path):
     drv = s = None
     try:
         assert _wait(lambda: reachable(ep), 30.0), (tmp_path / "up.log").read_text()
-        drv = _driver(ep, tmp_path / "driver.log")
         s = open_session("client", [ep])
         cmds = Rx(s, KEYS.legs_command)
         meas = Rx(s, KEYS.legs_measured)
+
+        def controller_up():
+            for reply in s.liveliness().get(KEYS.health("controller"), timeout=1.0):
+                try:
+                    return str(reply.ok.key_expr).endswith("/controller")
+                except Exception:  # noqa: BLE001 - an error reply
+                    pass
+            return False
+        assert _wait(controller_up, 120.0, 0.2), (tmp_path / "logs" / "controller.log").read_text()
+        time.sleep(1.0)
+        assert cmds.pump() == []          # no measurement yet: the controller commands nothing
+        drv = _driver(ep, tmp_path / "driver.log")
 
         def engaged():
             return any(c.mode == wire.Mode.ENGAGED for _, c in cmds.pump())
