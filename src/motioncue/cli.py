@@ -361,12 +361,14 @@ def config_explain_cmd(target, kind, sets, as_json, markdown):
     if markdown:
         click.echo(markdown_table(docs, with_value=value is not None), nl=False)
         return
-    from motioncue.config import _fmt
+    from motioncue.config import fmt_value
 
     rows = []
     for d in docs:
-        shown = _fmt(d.default) if value is None else _fmt(d.value) + ("" if d.value == d.default else
-                                                                        f" (default {_fmt(d.default)})")
+        if value is None:
+            shown = fmt_value(d.default)
+        else:
+            shown = fmt_value(d.value) + ("" if d.value == d.default else f" (default {fmt_value(d.default)})")
         rows.append((d.key, shown, d.unit, d.range, d.description))
     w = [max(len(r[i]) for r in rows) for i in range(4)]
     click.echo(f"# {kind}" + (f": {target} (values in use)" if value is not None else " (schema defaults)"))

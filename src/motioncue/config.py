@@ -290,7 +290,8 @@ def unit_of(key: str, field=None) -> str:
     return "-"
 
 
-def _fmt(v: Any) -> str:
+def fmt_value(v: Any) -> str:
+    """A value as the docs write it: true/false, null, 0.3, [a, b]."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if v is None:
@@ -298,7 +299,7 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:g}"
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+        return "[" + ", ".join(fmt_value(x) for x in v) + "]"
     return str(v)
 
 
@@ -340,15 +341,15 @@ def range_of(field) -> str:
             if getattr(m, attr, None) is not None:
                 hi = (op, getattr(m, attr))
     if get_origin(ann) is Literal:
-        text = "one of " + ", ".join(_fmt(a) for a in get_args(ann))
+        text = "one of " + ", ".join(fmt_value(a) for a in get_args(ann))
     elif ann is bool:
         text = "true or false"
     elif lo and hi:
-        text = f"{_fmt(lo[1])} {'<' if lo[0] == '>' else '<='} x {hi[0]} {_fmt(hi[1])}"
+        text = f"{fmt_value(lo[1])} {'<' if lo[0] == '>' else '<='} x {hi[0]} {fmt_value(hi[1])}"
     elif lo:
-        text = f"{lo[0]} {_fmt(lo[1])}"
+        text = f"{lo[0]} {fmt_value(lo[1])}"
     elif hi:
-        text = f"{hi[0]} {_fmt(hi[1])}"
+        text = f"{hi[0]} {fmt_value(hi[1])}"
     elif ann in (float, int):
         text = "any number" if ann is float else "any integer"
     else:
@@ -471,9 +472,9 @@ def markdown_table(docs: list[KeyDoc], with_value: bool = False) -> str:
     sep = "| --- | --- | --- | --- |" + (" --- |" if with_value else "") + " --- |"
     rows = [head, sep]
     for d in docs:
-        cells = [f"`{d.key}`", d.unit, d.range.replace("|", "\\|"), _fmt(d.default)]
+        cells = [f"`{d.key}`", d.unit, d.range.replace("|", "\\|"), fmt_value(d.default)]
         if with_value:
-            cells.append(_fmt(d.value))
+            cells.append(fmt_value(d.value))
         cells.append(d.description.replace("|", "\\|"))
         rows.append("| " + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n"
