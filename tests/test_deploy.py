@@ -135,7 +135,7 @@ def test_the_router_runs_its_hosts_config(host, config):
     cfg = Path(argv[argv.index("--zenoh-config") + 1])
     assert cfg.name.startswith(config)
     shipped = ROOT / "deploy" / "zenoh" / cfg.name
-    assert shipped.is_file(), f"{cfg.name} is not in deploy/zenoh/"
+    assert shipped.is_file(), f"{cfg.name} is not in deploy/zenoh/ (the secured per-host configs of issue 18.3)"
     text = shipped.read_text()
     assert '"tcp/127.0.0.1:7447"' in text and "multicast: { enabled: false }" in text
 

@@ -266,13 +266,7 @@ def _config_kinds() -> dict:
     from motioncue.stewart.geometry import GeometryConfig
 
     c = config_dir()
-    ctrl_sections = {"realtime": RealtimeCfg}
-    if "safety" in ControllerConfig.model_fields:      # the controller's run-time safety section
-        from motioncue.control.safety import SafetyConfig
-
-        if not (isinstance(ControllerConfig.model_fields["safety"].annotation, type)
-                and issubclass(ControllerConfig.model_fields["safety"].annotation, SafetyConfig)):
-            ctrl_sections["safety"] = SafetyConfig
+    ctrl_sections = {"realtime": RealtimeCfg}          # held as a mapping, validated by the service
     return {
         "washout": (ClassicalConfig, ClassicalConfig(), {}, c / "washout" / "classical.yaml"),
         "controller": (ControllerConfig, None, ctrl_sections, c / "controller.yaml"),

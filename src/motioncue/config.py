@@ -305,7 +305,7 @@ def fmt_value(v: Any) -> str:
 
 def _type_words(ann) -> str:
     """A type in words: ``tuple[float, float, float]`` -> "3 numbers", ``list[int]`` -> "list of integers"."""
-    names = {float: "number", int: "integer", str: "text", bool: "boolean"}
+    names = {float: "number", int: "integer", str: "string", bool: "boolean"}
     origin, args = get_origin(ann), get_args(ann)
     if ann in names:
         return names[ann]
@@ -403,6 +403,7 @@ class KeyDoc:
     description: str
 
     def as_dict(self) -> dict:
+        """The row as a JSON-ready mapping (``motioncue config explain --json``)."""
         return {"key": self.key, "unit": self.unit, "range": self.range, "default": self.default,
                 "value": self.value, "description": self.description}
 

@@ -27,7 +27,7 @@ from motioncue.service.transport import Fifo, Keys, free_port, open_session, rea
 ROOT = Path(__file__).resolve().parents[2]
 DRIVER = ROOT / "examples" / "ideal_actuator_driver.py"
 KEYS = Keys("sim")
-FLAG_MEASUREMENT_LOST = 2
+FLAG_MEASUREMENT_LOST = 2          # written out, as a driver outside motioncue would (wire.FLAG_MEASUREMENT_LOST)
 
 
 def _wait(pred, timeout_s, step=0.02):
@@ -241,8 +241,7 @@ def test_a_login_is_refused_by_a_router_without_logins(router, tmp_path):
 
 def test_the_driver_doc_numbers_are_the_codes():
     """Every number docs/driver.md and docs/wire-format.md state about the contract, from the code."""
-    from motioncue.control.safety import FLAG_MEASUREMENT_LOST as FLAG
-    from motioncue.control.safety import SafetyConfig
+    from motioncue.control.sequencer import SafetyConfig
     from motioncue.rig import load_rig
 
     doc = " ".join((ROOT / "docs" / "driver.md").read_text().split())     # line breaks as spaces
@@ -257,7 +256,8 @@ def test_the_driver_doc_numbers_are_the_codes():
         assert m and (int(m.group(1)), int(m.group(2))) == (size.size, wire.HEADER_SIZE + size.size), t.name
     assert f"{d.config.sample_rate_hz:g} Hz" in doc and f"{d.T:g} s" in doc
     assert f"{SafetyConfig().measurement_timeout_s:g} s" in doc
-    assert f"`FLAG_MEASUREMENT_LOST` = {FLAG}" in doc and FLAG == FLAG_MEASUREMENT_LOST
+    assert f"`FLAG_MEASUREMENT_LOST` = {wire.FLAG_MEASUREMENT_LOST}" in doc
+    assert wire.FLAG_MEASUREMENT_LOST == FLAG_MEASUREMENT_LOST         # the example's and this test's copy
     assert f"({d.config.voltage_limit_v:g} V" in doc
     c = pl.cfg
     assert f"`leg_min_length_m` {c.leg_min_length_m:g}" in doc and f"`leg_max_length_m` {c.leg_max_length_m:.2f}" in doc

@@ -52,7 +52,7 @@ class FdmNode(Node):
         sub = self.subscribe(self.keys.sync_period if self.args.lockstep else self.keys.legs_command, cmds)
         self.announce()
         # the washout may still be starting (it compiles its kernel first): wait as long as for READY
-        wait_s = float(x.get("ready_timeout_s", 60.0))
+        wait_s = float(x.ready_timeout_s)
         if not self.wait_matching([pub], timeout_s=wait_s):
             if self.stop.is_set():
                 return 0
