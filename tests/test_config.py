@@ -150,8 +150,30 @@ def test_set_overrides_the_file_in_order_and_errors_name_the_option(tmp_path):
     p.write_text('yaw: {gain: "0.1"}\n')
     with pytest.raises(ConfigError, match=r"washout\.yaw\.gain: .*got '0\.1' \(.*mine\.yaml\)"):
         load_washout_config(p, overrides=["surge.gain=0.5"])
-    with pytest.raises(ConfigError, match=r"washout\.algorithm: unknown algorithm 'mpc'.*\(--set algorithm=mpc\)"):
-        load_washout_config(None, overrides=["algorithm=mpc"])
+    with pytest.raises(ConfigError, match=r"washout\.algorithm: unknown algorithm 'magic'.*\(--set algorithm=magic\)"):
+        load_washout_config(None, overrides=["algorithm=magic"])
+
+
+def test_a_partial_mpc_file_is_merged_over_the_shipped_mpc_file(tmp_path):
+    """The MPC schema has required keys: its defaults are config/washout/mpc.yaml."""
+    from motioncue.cueing.washout import default_config
+    from motioncue.cueing.washout.mpc import MPCConfig
+
+    shipped = validate(MPCConfig, load_yaml(config_dir() / "washout" / "mpc.yaml"), "mpc.yaml")
+    assert default_config("mpc") == shipped
+    p = tmp_path / "m.yaml"
+    p.write_text("algorithm: mpc\nhorizon_s: 3.0\nweights: {perceived: {rate_yaw: 2.0}}\n")
+    cfg = load_washout_config(p)
+    assert isinstance(cfg, MPCConfig) and cfg.horizon_s == 3.0 and cfg.weights.perceived.rate_yaw == 2.0
+    got, want = leaves(cfg.model_dump()), leaves(shipped.model_dump())
+    assert {k for k in want if got[k] != want[k]} == {"horizon_s", "weights.perceived.rate_yaw"}
+    # switching algorithm live: the new algorithm's defaults, not the classical keys in use
+    live = load_washout_config("key", data={"algorithm": "mpc", "step_s": 0.2}, base=load_washout_config())
+    assert isinstance(live, MPCConfig) and live.step_s == 0.2 and live.horizon_s == shipped.horizon_s
+    with pytest.raises(ConfigError, match=r"washout\.surge: unknown key \(key\)"):
+        load_washout_config("key", data={"algorithm": "mpc", "surge": {"gain": 0.5}})
+    with pytest.raises(ConfigError, match=r"washout\.horizon_s: Input should be a valid number, got '3' \(--set horizon_s=\"3\"\)"):
+        load_washout_config(p, overrides=['horizon_s="3"'])
 
 
 def test_merge_layers_records_where_each_key_came_from():
@@ -232,11 +254,21 @@ def test_fly_fast_records_and_applies_set(tmp_path):
     assert s["washout_overrides"] == ["surge.gain=0", "tilt.enabled=false"]
 
 
-@pytest.mark.parametrize("cmd", [["fly", "--fast"], ["up"], ["stage", "washout"]])
+@pytest.mark.parametrize("cmd", [["fly", "--fast"], ["up"], ["stage", "washout"], ["evaluate"]])
 def test_a_bad_set_stops_a_command_before_anything_starts(cmd):
     res = CliRunner().invoke(main, [*cmd, "--set", "surge.gian=0.5"])
     assert res.exit_code == 2
     assert "washout.surge.gian: unknown key (--set surge.gian=0.5)" in res.output
+
+
+def test_evaluate_applies_set_over_every_washout_file(tmp_path):
+    from motioncue.flight.evaluate import plan
+
+    _, wos, _ = plan(None, [str(DEFAULT), str(config_dir() / "washout" / "transport.yaml")], None,
+                     washout_set=["surge.gain=0.6"])
+    assert [w.overrides for w in wos] == [("surge.gain=0.6",)] * 2
+    a, b = (w.load() for w in wos)
+    assert a.surge.gain == b.surge.gain == 0.6 and b.sway.gain == 0.15      # the rest from each file
 
 
 def test_set_is_refused_on_other_stages():
@@ -294,12 +326,12 @@ def test_config_explain_ranges_follow_the_field_constraints():
             assert ok((a + b) / 2)
 
 
-@pytest.mark.parametrize("kind", ["washout", "controller", "platform", "perception", "platform_model"])
+@pytest.mark.parametrize("kind", ["washout", "mpc", "controller", "platform", "perception", "platform_model"])
 def test_config_explain_every_kind_describes_every_key(kind):
     docs = json.loads(cli("config", "explain", kind, "--json").output)
     assert docs and [d["key"] for d in docs if not d["description"]] == []
     # and the shipped file of that kind explains and checks cleanly
-    f = {"washout": "washout/classical.yaml", "controller": "controller.yaml", "platform": "platform.yaml",
+    f = {"washout": "washout/classical.yaml", "mpc": "washout/mpc.yaml", "controller": "controller.yaml", "platform": "platform.yaml",
          "perception": "perception.yaml", "platform_model": "platform_model.yaml"}[kind]
     res = cli("config", "check", str(config_dir() / f))
     assert res.exit_code == 0 and f"ok ({kind}," in res.output

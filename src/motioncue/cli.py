@@ -255,13 +255,18 @@ def _set_option(what: str = "washout"):
 
 
 # ---------------------------------------------------------------- config
+CONFIG_KINDS = ("washout", "mpc", "controller", "platform", "perception", "platform_model")
+
+
 def _config_kinds() -> dict:
     """KIND -> (schema, its default instance or None, sections held as mappings, shipped default file)."""
     from motioncue.config import config_dir
     from motioncue.control.controller import ControllerConfig
     from motioncue.control.model import ModelFile
     from motioncue.cueing.perception import PerceptionConfig
+    from motioncue.cueing.washout import default_config
     from motioncue.cueing.washout.classical import ClassicalConfig
+    from motioncue.cueing.washout.mpc import MPCConfig
     from motioncue.service.rt import RealtimeCfg
     from motioncue.stewart.geometry import GeometryConfig
 
@@ -269,6 +274,7 @@ def _config_kinds() -> dict:
     ctrl_sections = {"realtime": RealtimeCfg}          # held as a mapping, validated by the service
     return {
         "washout": (ClassicalConfig, ClassicalConfig(), {}, c / "washout" / "classical.yaml"),
+        "mpc": (MPCConfig, default_config("mpc"), {}, c / "washout" / "mpc.yaml"),
         "controller": (ControllerConfig, None, ctrl_sections, c / "controller.yaml"),
         "platform": (GeometryConfig, None, {}, c / "platform.yaml"),
         "perception": (PerceptionConfig, None, {}, c / "perception.yaml"),
@@ -280,9 +286,12 @@ def _kind_of(path: Path, kinds: dict) -> str:
     """The kind of a config file, from its top-level keys (the schema holding most of them)."""
     from motioncue.config import load_yaml
 
-    keys = set(load_yaml(path))
+    data = load_yaml(path)
+    keys = set(data)
     if not keys:
         raise MotioncueError(f"{path}: an empty file; say which kind it is with --kind ({', '.join(kinds)})")
+    if data.get("algorithm") == "mpc":
+        return "mpc"
     score = {k: len(keys & set(v[0].model_fields)) for k, v in kinds.items()}
     best = max(score.values())
     winners = [k for k, n in score.items() if n == best]
@@ -294,9 +303,9 @@ def _kind_of(path: Path, kinds: dict) -> str:
 
 def _load_kind(kind: str, path: Path, sets=()):
     """Load and validate a config file of ``kind`` as the commands do; returns the model instance."""
-    if sets and kind != "washout":
+    if sets and kind not in ("washout", "mpc"):
         raise MotioncueError("--set applies to washout configurations only")
-    if kind == "washout":
+    if kind in ("washout", "mpc"):
         return _washout_cfg(path, sets)
     if kind == "controller":
         return _load_design(str(path)).config      # also designs the controller and checks realtime:
@@ -322,13 +331,13 @@ def config_grp() -> None:
 
 @config_grp.command("explain")
 @click.argument("target")
-@click.option("--kind", type=click.Choice(["washout", "controller", "platform", "perception", "platform_model"]),
-              default=None, help="the kind of FILE (guessed from its keys otherwise)")
+@click.option("--kind", type=click.Choice(CONFIG_KINDS), default=None,
+              help="the kind of FILE (guessed from its keys otherwise)")
 @_set_option()
 @click.option("--json", "as_json", is_flag=True, help="print a JSON list, one object per key")
 @click.option("--markdown", is_flag=True, help="print a Markdown table")
 def config_explain_cmd(target, kind, sets, as_json, markdown):
-    """Every key of a config KIND (washout, controller, platform, perception, platform_model) or FILE.
+    """Every key of a config KIND (washout, mpc, controller, platform, perception, platform_model) or FILE.
 
     For each key: its unit, admissible range, default and what it does; for a FILE also the
     value in use (a washout file holds only the keys it changes: the rest are defaults).
@@ -348,6 +357,10 @@ def config_explain_cmd(target, kind, sets, as_json, markdown):
         kind = kind or _kind_of(p, kinds)
         value = _load_kind(kind, p, sets)
     model, default, sections, _ = kinds[kind]
+    if value is not None and kind in ("washout", "mpc") and not isinstance(value, model):
+        # --set algorithm=... (or --kind) chose the other washout: explain the one in use
+        kind = value.algorithm if value.algorithm != "classical" else "washout"
+        model, default, sections, _ = kinds[kind]
     docs = describe(model, default, value, sections=sections)
     if as_json:
         click.echo(json.dumps([_json_safe(d.as_dict()) for d in docs], default=str))
@@ -374,8 +387,8 @@ def config_explain_cmd(target, kind, sets, as_json, markdown):
 
 @config_grp.command("check")
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("--kind", type=click.Choice(["washout", "controller", "platform", "perception", "platform_model"]),
-              default=None, help="the kind of FILE (guessed from its keys otherwise)")
+@click.option("--kind", type=click.Choice(CONFIG_KINDS), default=None,
+              help="the kind of FILE (guessed from its keys otherwise)")
 @_set_option()
 def config_check_cmd(file, kind, sets):
     """Validate FILE as the commands would load it; exit 0 and say so, or exit 2 naming key, value and file."""
@@ -386,7 +399,7 @@ def config_check_cmd(file, kind, sets):
     kind = kind or _kind_of(p, kinds)
     _load_kind(kind, p, sets)
     n = len(load_yaml(p))
-    extra = "; the keys it leaves out take their defaults" if kind == "washout" else ""
+    extra = "; the keys it leaves out take their defaults" if kind in ("washout", "mpc") else ""
     click.echo(f"{p}: ok ({kind}, {n} top-level key{'s' if n != 1 else ''}{extra})")
 
 
@@ -524,12 +537,14 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
 @click.option("--duration", type=float, default=None, help="crop every scenario to this many simulated seconds")
 @click.option("--workers", type=int, default=None, help="worker processes (default: one per core)")
 @click.option("--no-plots", is_flag=True, help="skip the heat map and the perceived-signal plots")
-def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots):
+@_set_option("washout (of every --washout file)")
+def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, sets):
     """Score the perceived cues of every platform x washout x scenario (and a no-motion baseline)."""
     from motioncue.flight.evaluate import run_evaluation
 
     rep = run_evaluation(list(platforms) or None, list(washouts) or None, list(scenarios) or None, out_dir,
-                         workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots)
+                         workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots,
+                         washout_set=sets)
     if as_json:
         click.echo(json.dumps(_json_safe(rep)))
         return

@@ -103,12 +103,12 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
     """Worker: fly one combination; returns (result row, perceived series for the baseline/plots)."""
     from motioncue.cueing.fdm import FlightDynamics, Scenario
     from motioncue.cueing.perception import load_perception
-    from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.cueing.washout import make_washout
     from motioncue.flight.inprocess import fly, summarize
 
     rig = select_platform(job.platform.spec)
     choice, d, pl = rig.choice, rig.design, rig.platform
-    wcfg = load_washout_config(job.washout.path)
+    wcfg = job.washout.load()
     sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
     probe = FlightDynamics(sc)
     probe.reset()
@@ -156,7 +156,7 @@ def baseline_row(scenario: str, series: dict) -> dict:
             "duration_s": float(t[-1] - t[0]) if len(t) else 0.0, "wall_time_s": 0.0}
 
 
-def plan(platforms=None, washouts=None, scenarios=None):
+def plan(platforms=None, washouts=None, scenarios=None, washout_set=()):
     """Validate every selection before anything runs.
 
     Parameters
@@ -168,6 +168,8 @@ def plan(platforms=None, washouts=None, scenarios=None):
         Washout YAML files; None: the default washout.
     scenarios : list of str or None
         Scenario names or script paths; None: every shipped scenario.
+    washout_set : iterable of str
+        ``KEY=VALUE`` overrides (``--set``) applied over every washout file.
 
     Returns
     -------
@@ -178,7 +180,7 @@ def plan(platforms=None, washouts=None, scenarios=None):
     MotioncueError
         Naming the unknown scenario, platform or washout file, or the empty selection.
     """
-    return select_platforms(platforms), select_washouts(washouts), select_scenarios(scenarios)
+    return select_platforms(platforms), select_washouts(washouts, washout_set), select_scenarios(scenarios)
 
 
 def _safe(s: str) -> str:
@@ -196,7 +198,7 @@ def _order(rows: list[dict], scenarios: list[str], platforms: list[str], washout
 
 def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str | Path = "out/evaluate", *,
                    workers: int | None = None, max_duration_s: float | None = None, progress: bool = False,
-                   plots: bool = True) -> dict:
+                   plots: bool = True, washout_set=()) -> dict:
     """Fly every combination, score it, write evaluation.json, evaluation.md and the figures.
 
     Parameters
@@ -213,6 +215,8 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
         Show a progress bar on stderr when it is a terminal.
     plots : bool
         Write the heat map and the per-combination perceived-signal plots.
+    washout_set : iterable of str
+        ``KEY=VALUE`` overrides (``--set``) applied over every washout file.
 
     Returns
     -------
@@ -223,7 +227,7 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
     from motioncue.io import atomic_write_json, atomic_write_text, staged_dir
 
     t0 = time.perf_counter()
-    pls, wos, scs = plan(platforms, washouts, scenarios)
+    pls, wos, scs = plan(platforms, washouts, scenarios, washout_set)
     final = Path(out_dir)
     jobs_n = len(pls) * len(wos) * len(scs)
     n_workers = max(1, min(workers or os.cpu_count() or 1, jobs_n))
@@ -268,7 +272,7 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
                 if r.get("plot"):
                     r["plot"] = str(final / Path(r["plot"]).name)
         report = {"platforms": [{"name": p.name, "source": p.source} for p in pls],
-                  "washouts": [{"name": w.name, "path": w.path} for w in wos],
+                  "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides)} for w in wos],
                   "scenarios": [s.name for s in scs], "channels": list(CHANNELS), "baseline": BASELINE,
                   "workers": n_workers, "max_duration_s": max_duration_s,
                   "wall_time_s": time.perf_counter() - t0, "results": rows}

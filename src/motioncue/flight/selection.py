@@ -54,10 +54,19 @@ class WashoutChoice:
         The YAML file (absolute).
     name : str
         The label used in reports (the file's stem, e.g. ``classical``).
+    overrides : tuple of str
+        ``KEY=VALUE`` overrides applied over the file (``--set surge.gain=0.6``).
     """
 
     path: str
     name: str
+    overrides: tuple[str, ...] = ()
+
+    def load(self):
+        """The validated configuration: the file, then the overrides."""
+        from motioncue.cueing.washout import load_washout_config
+
+        return load_washout_config(self.path, overrides=self.overrides)
 
 
 def _platform_choice(spec: str | None) -> PlatformChoice:
@@ -152,8 +161,11 @@ def select_platforms(specs) -> list[PlatformChoice]:
     return out
 
 
-def select_washouts(paths) -> list[WashoutChoice]:
-    """Validate washout YAML files (``None``: the default washout); errors name key and file."""
+def select_washouts(paths, overrides=()) -> list[WashoutChoice]:
+    """Validate washout YAML files (``None``: the default washout); errors name key and file.
+
+    ``overrides``: ``KEY=VALUE`` strings (``--set``) applied over every file, in order.
+    """
     from motioncue.cueing.washout import default_washout_path, load_washout_config
 
     if paths is None:
@@ -169,8 +181,8 @@ def select_washouts(paths) -> list[WashoutChoice]:
         path = Path(p) if p is not None else default_washout_path()
         if not path.is_file():
             raise ConfigError(f"--washout: washout file not found: {path}")
-        load_washout_config(path)
-        out.append(WashoutChoice(str(path.resolve()), path.stem))
+        load_washout_config(path, overrides=overrides)
+        out.append(WashoutChoice(str(path.resolve()), path.stem, tuple(overrides)))
     _unique([c.name for c in out], [c.path for c in out], "--washout")
     return out
 

@@ -9,10 +9,12 @@ model-predictive washouts.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 from typing import Iterable, Protocol
 
 import numpy as np
+from pydantic import ValidationError
 
 from motioncue.config import Layer, config_dir, load_yaml, merge_layers, parse_set, validate
 from motioncue.errors import ConfigError
@@ -45,6 +47,32 @@ def default_washout_path() -> Path:
     return config_dir() / "washout" / "classical.yaml"
 
 
+@lru_cache(maxsize=None)
+def default_config(algorithm: str = "classical"):
+    """The configuration a partial washout document of ``algorithm`` is merged over.
+
+    The schema's own defaults when every key has one (classical: equal to
+    ``config/washout/classical.yaml``, tested), else the shipped ``config/washout/{algorithm}.yaml``.
+    """
+    if algorithm not in ALGORITHMS:
+        raise ConfigError(f"washout.algorithm: unknown algorithm {algorithm!r}, expected one of {sorted(ALGORITHMS)}")
+    cfg_cls, _ = ALGORITHMS[algorithm]
+    try:
+        return cfg_cls()
+    except ValidationError:
+        path = config_dir() / "washout" / f"{algorithm}.yaml"
+        return validate(cfg_cls, load_yaml(path), path, prefix="washout")
+
+
+def _defaults_source(algorithm: str) -> str:
+    cfg_cls, _ = ALGORITHMS[algorithm]
+    try:
+        cfg_cls()
+        return f"the {algorithm} defaults"
+    except ValidationError:
+        return f"the {algorithm} defaults (config/washout/{algorithm}.yaml)"
+
+
 def _algorithm(layers: list[Layer], base) -> str:
     algo = base.algorithm if base is not None else "classical"
     where = "defaults"
@@ -63,7 +91,8 @@ def load_washout_config(path: str | Path | None = None, data: dict | None = None
 
     A document needs only the keys it changes (``surge: {gain: 0.6}``); the rest comes from
     ``base`` (live retuning: the configuration in use) or, without it, from the algorithm's
-    schema defaults (equal to ``config/washout/classical.yaml``). Types are strict
+    defaults (:func:`default_config`: for classical the schema's, equal to
+    ``config/washout/classical.yaml``; for mpc ``config/washout/mpc.yaml``). Types are strict
     (``gain: "0.6"`` is refused); errors name the key, the value and the file or ``--set``
     option it came from.
 
@@ -90,7 +119,7 @@ def load_washout_config(path: str | Path | None = None, data: dict | None = None
     if base is not None and base.algorithm == algo:
         start = Layer(base.model_dump(), "the configuration in use")
     else:
-        start = Layer(cfg_cls().model_dump(), f"the {algo} defaults")
+        start = Layer(default_config(algo).model_dump(), _defaults_source(algo))
     merged, origins = merge_layers([start, *layers])
     return validate(cfg_cls, merged, p, prefix="washout", origins=origins)
 
@@ -185,5 +214,5 @@ class _Frozen:
         return self.out
 
 
-__all__ = ["RetunableWashout", "ClassicalConfig", "ClassicalWashout", "MPCConfig", "MPCWashout", "Washout",
+__all__ = ["RetunableWashout", "default_config", "ClassicalConfig", "ClassicalWashout", "MPCConfig", "MPCWashout", "Washout",
            "load_washout_config", "make_washout", "default_washout_path"]

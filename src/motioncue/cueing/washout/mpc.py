@@ -58,7 +58,14 @@ NU = 6
 
 
 class PerAxis(Strict):
-    """One number per pose axis (m or rad based: x, y, z, roll, pitch, yaw)."""
+    """One number per pose axis (m or rad based: x, y, z, roll, pitch, yaw).
+
+    Parameters
+    ----------
+    x, y, z, roll, pitch, yaw : float
+        The value for this pose axis (platform frame: x forward, y left, z up), in the section's
+        unit per m (x, y, z) or per rad (roll, pitch, yaw).
+    """
 
     x: float = Field(ge=0)
     y: float = Field(ge=0)
@@ -73,7 +80,14 @@ class PerAxis(Strict):
 
 
 class PerAxisLimit(Strict):
-    """A limit per pose axis; null takes the platform's own figure."""
+    """A limit per pose axis; null takes the platform's own figure.
+
+    Parameters
+    ----------
+    x, y, z, roll, pitch, yaw : float or None
+        The limit for this pose axis in m (x, y, z) or rad (roll, pitch, yaw), per s or s^2 for
+        velocity and acceleration; null: the platform's own along this axis.
+    """
 
     x: float | None = Field(None, gt=0)
     y: float | None = Field(None, gt=0)
@@ -84,7 +98,15 @@ class PerAxisLimit(Strict):
 
 
 class PerChannel(Strict):
-    """One weight per perceived channel (dimensionless: errors are divided by the channel's threshold)."""
+    """One weight per perceived channel (dimensionless: errors are divided by the channel's threshold).
+
+    Parameters
+    ----------
+    specific_force_x, specific_force_y, specific_force_z : float
+        Weight of the perceived specific-force error along this axis (per threshold^2).
+    rate_roll, rate_pitch, rate_yaw : float
+        Weight of the perceived angular-rate error about this axis (per threshold^2).
+    """
 
     specific_force_x: float = Field(ge=0)
     specific_force_y: float = Field(ge=0)
@@ -100,7 +122,13 @@ class PerChannel(Strict):
 
 class Weights(Strict):
     """Cost weights: perceived error (per threshold^2), washout of pose and rate, acceleration, the change
-    of acceleration between steps (smoothness: no chatter), slack."""
+    of acceleration between steps (smoothness: no chatter), slack.
+
+    Parameters
+    ----------
+    slack : float
+        Cost per unit violation of the softened leg and tilt-rate rows.
+    """
 
     perceived: PerChannel
     position: PerAxis
@@ -111,7 +139,16 @@ class Weights(Strict):
 
 
 class Limits(Strict):
-    """The MPC's own limits per axis (null: from the platform) and the tilt-rate limit (deg/s)."""
+    """The MPC's own limits per axis (null: from the platform) and the tilt-rate limit (deg/s).
+
+    Parameters
+    ----------
+    excursion_fraction : float
+        Fraction of the platform's static reach along each axis the plan may use (excursion null).
+    tilt_rate_deg_s : float
+        Largest platform roll/pitch rate beyond the aircraft's own (tilt): keep it below the
+        rotation threshold.
+    """
 
     excursion: PerAxisLimit = PerAxisLimit()
     velocity: PerAxisLimit = PerAxisLimit()
@@ -121,7 +158,15 @@ class Limits(Strict):
 
 
 class Predictor(Strict):
-    """How the aircraft's motion is extrapolated over the horizon: held, or decaying to zero."""
+    """How the aircraft's motion is extrapolated over the horizon: held, or decaying to zero.
+
+    Parameters
+    ----------
+    kind : str
+        hold (the current aircraft motion over the whole horizon) or decay (to zero).
+    decay_time_s : float
+        Time constant of the decay.
+    """
 
     kind: Literal["hold", "decay"] = "hold"
     decay_time_s: float = Field(1.0, gt=0)
@@ -129,7 +174,19 @@ class Predictor(Strict):
 
 class Solver(Strict):
     """OSQP settings, the time budget of one solve (s; null: half the solve period), and how often (s) the
-    leg constraints are linearised again about the current pose (new Jacobian values refactor the KKT)."""
+    leg constraints are linearised again about the current pose (new Jacobian values refactor the KKT).
+
+    Parameters
+    ----------
+    max_iter : int
+        OSQP's iteration limit per solve.
+    eps_abs, eps_rel : float
+        OSQP's absolute and relative tolerances.
+    time_budget_s : float or None
+        Largest time one solve may take in real time; null: half the solve period.
+    relinearize_s : float
+        Linearise the leg rows about the current pose again after this long.
+    """
 
     max_iter: int = Field(200, ge=1)
     eps_abs: float = Field(1e-3, gt=0)
@@ -139,7 +196,29 @@ class Solver(Strict):
 
 
 class MPCConfig(Strict):
-    """A model-predictive washout YAML (config/washout/mpc.yaml)."""
+    """A model-predictive washout YAML (config/washout/mpc.yaml).
+
+    Parameters
+    ----------
+    algorithm : str
+        mpc.
+    g_mps2 : float
+        Gravity in the specific-force model.
+    perception : str or None
+        The vestibular models' YAML; null: config/perception.yaml.
+    specific_force_scale : float
+        Scale on the aircraft's specific force (gravity removed) before it becomes the target.
+    rate_scale : float
+        Scale on the aircraft's angular rates.
+    horizon_s : float
+        Prediction horizon.
+    step_s : float
+        Length of the horizon's steps after the first (which is the solve period).
+    solve_rate_hz : float
+        QP solves per second.
+    fallback_bandwidth_rad_s : float
+        A failed or late solve brakes the plan to neutral at this bandwidth.
+    """
 
     algorithm: Literal["mpc"] = "mpc"
     g_mps2: float = Field(9.80665, gt=9.0, lt=10.5)
