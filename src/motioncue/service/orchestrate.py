@@ -346,7 +346,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
               log_dir=None, duration_s: float | None = None, config: str | None = None, platform: str | None = None,
               progress: bool = False, on_running=None, stop: StopRequest | None = None,
               user: str | None = None, password: str | None = None,
-              report: FlightReport | None = None) -> FlightResult:
+              report: FlightReport | None = None, washout_set=()) -> FlightResult:
     """Fly ``scenario`` with every stage a zenoh process; the result of what was recorded.
 
     Parameters
@@ -373,6 +373,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         stops; the result holds what was flown, ``interrupted`` True.
     user, password : str, optional
         Zenoh login for this process's session and every stage (see :class:`Supervisor`).
+    washout_set : sequence of str
+        ``KEY=VALUE`` overrides handed to the washout stage (``--set``).
 
     Returns
     -------
@@ -424,7 +426,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
             sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
             sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
-            sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else []))
+            sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else [])
+                            + [a for kv in washout_set for a in ("--set", kv)])
         if not stop.is_set() and wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0,
                                              sup, stop):
             fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]

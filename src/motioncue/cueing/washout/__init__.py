@@ -9,12 +9,14 @@ model-predictive washouts.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
-from typing import Protocol
+from typing import Iterable, Protocol
 
 import numpy as np
+from pydantic import ValidationError
 
-from motioncue.config import config_dir, load_yaml, validate
+from motioncue.config import Layer, config_dir, load_yaml, merge_layers, parse_set, validate
 from motioncue.errors import ConfigError
 from motioncue.cueing.washout.classical import ClassicalConfig, ClassicalWashout
 from motioncue.cueing.washout.mpc import MPCConfig, MPCWashout
@@ -45,18 +47,81 @@ def default_washout_path() -> Path:
     return config_dir() / "washout" / "classical.yaml"
 
 
-def load_washout_config(path: str | Path | None = None, data: dict | None = None):
-    """Validate a washout YAML (or an already-parsed mapping); errors name key and file."""
+@lru_cache(maxsize=None)
+def default_config(algorithm: str = "classical"):
+    """The configuration a partial washout document of ``algorithm`` is merged over.
+
+    The schema's own defaults when every key has one (classical: equal to
+    ``config/washout/classical.yaml``, tested), else the shipped ``config/washout/{algorithm}.yaml``.
+    """
+    if algorithm not in ALGORITHMS:
+        raise ConfigError(f"washout.algorithm: unknown algorithm {algorithm!r}, expected one of {sorted(ALGORITHMS)}")
+    cfg_cls, _ = ALGORITHMS[algorithm]
+    try:
+        return cfg_cls()
+    except ValidationError:
+        path = config_dir() / "washout" / f"{algorithm}.yaml"
+        return validate(cfg_cls, load_yaml(path), path, prefix="washout")
+
+
+def _defaults_source(algorithm: str) -> str:
+    cfg_cls, _ = ALGORITHMS[algorithm]
+    try:
+        cfg_cls()
+        return f"the {algorithm} defaults"
+    except ValidationError:
+        return f"the {algorithm} defaults (config/washout/{algorithm}.yaml)"
+
+
+def _algorithm(layers: list[Layer], base) -> str:
+    algo = base.algorithm if base is not None else "classical"
+    where = "defaults"
+    for layer in layers:
+        if isinstance(layer.data, dict) and "algorithm" in layer.data:
+            algo, where = layer.data["algorithm"], layer.source
+    if not isinstance(algo, str) or algo not in ALGORITHMS:
+        raise ConfigError(f"washout.algorithm: unknown algorithm {algo!r}, expected one of {sorted(ALGORITHMS)} "
+                          f"({where})")
+    return algo
+
+
+def load_washout_config(path: str | Path | None = None, data: dict | None = None,
+                        overrides: Iterable[str | Layer] = (), base=None):
+    """A washout configuration from layers: defaults <- a (partial) YAML document <- overrides.
+
+    A document needs only the keys it changes (``surge: {gain: 0.6}``); the rest comes from
+    ``base`` (live retuning: the configuration in use) or, without it, from the algorithm's
+    defaults (:func:`default_config`: for classical the schema's, equal to
+    ``config/washout/classical.yaml``; for mpc ``config/washout/mpc.yaml``). Types are strict
+    (``gain: "0.6"`` is refused); errors name the key, the value and the file or ``--set``
+    option it came from.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The YAML file (default ``config/washout/classical.yaml``). With ``data``: only the
+        name used in error messages (e.g. the zenoh key of a live update).
+    data : dict, optional
+        An already parsed document (instead of reading ``path``).
+    overrides : iterable of str or Layer
+        ``KEY=VALUE`` strings as given to ``--set`` (``surge.gain=0.6``), applied in order.
+    base : washout config, optional
+        The configuration the document is merged over (same algorithm), instead of the defaults.
+    """
     p = Path(path) if path is not None else default_washout_path()
     if data is None:
         data = load_yaml(p)
     if not isinstance(data, dict):
         raise ConfigError(f"washout: the top level must be a mapping, got {type(data).__name__} ({p})")
-    algo = data.get("algorithm", "classical")
-    if not isinstance(algo, str) or algo not in ALGORITHMS:
-        raise ConfigError(f"washout.algorithm: unknown algorithm {algo!r}, expected one of {sorted(ALGORITHMS)} ({p})")
+    layers = [Layer(data, str(p))] + [o if isinstance(o, Layer) else parse_set(o) for o in overrides]
+    algo = _algorithm(layers, base)
     cfg_cls, _ = ALGORITHMS[algo]
-    return validate(cfg_cls, data, p, prefix="washout")
+    if base is not None and base.algorithm == algo:
+        start = Layer(base.model_dump(), "the configuration in use")
+    else:
+        start = Layer(default_config(algo).model_dump(), _defaults_source(algo))
+    merged, origins = merge_layers([start, *layers])
+    return validate(cfg_cls, merged, p, prefix="washout", origins=origins)
 
 
 def make_washout(cfg, dt_s: float, platform=None, realtime: bool = False):
@@ -149,5 +214,5 @@ class _Frozen:
         return self.out
 
 
-__all__ = ["RetunableWashout", "ClassicalConfig", "ClassicalWashout", "MPCConfig", "MPCWashout", "Washout",
+__all__ = ["RetunableWashout", "default_config", "ClassicalConfig", "ClassicalWashout", "MPCConfig", "MPCWashout", "Washout",
            "load_washout_config", "make_washout", "default_washout_path"]
