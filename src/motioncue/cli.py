@@ -90,6 +90,9 @@ def design_cmd(config, as_json):
     click.echo("eigenvalue          requested                achieved            kappa")
     for rq, ac, kp in zip(rep["eigenvalues_requested"], rep["eigenvalues_achieved"], rep["eigenvalue_condition_numbers"]):
         click.echo(f"  {rq[0]:+10.4f}{rq[1]:+9.4f}j   {ac[0]:+14.10f}{ac[1]:+9.2e}j   {kp:9.3g}")
+    rb = rep["robustness"]
+    click.echo(f"stable for B x [{rb['b_scale'][0]:.3f}, {rb['b_scale'][1]:.3f}], stiffness x "
+               f"[{rb['stiffness_scale'][0]:.3f}, {rb['stiffness_scale'][1]:.3f}] (uniform scalings, discrete loop)")
 
 
 # ---------------------------------------------------------------- kinematics
@@ -194,11 +197,18 @@ def fk_cmd(lengths, platform, as_json):
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
-def paper_cmd(out_dir, config, platform, as_json):
+@click.option("--plant-error", "plant_error", multiple=True, metavar="KEY=VALUE",
+              help="run on a plant that differs from the design model (repeatable): b_scale, stiffness_scale "
+                   "(factors on B and on A's acceleration rows), bias_v (V added to every motor), bias_v_leg1..6")
+@click.option("--start-parked", is_flag=True,
+              help="start experiments 2 and 3 parked too (default: at neutral, dz = 300 mm, as the paper)")
+def paper_cmd(out_dir, config, platform, as_json, plant_error, start_parked):
     """Reproduce the seed paper's three experiments (Figs. 4-9) in 'paper' and 'saturated' modes."""
+    from motioncue.control.plant import PlantError
     from motioncue.io import atomic_write_json, staged_dir
     from motioncue.flight.paper import EXPERIMENTS, plot_experiment, run_experiment
 
+    err = PlantError.parse(plant_error)
     d = _load_design(config)
     pl = _load_platform(platform, d)
     final = Path(out_dir)
@@ -206,8 +216,8 @@ def paper_cmd(out_dir, config, platform, as_json):
     with staged_dir(final) as stage:
         for exp in EXPERIMENTS:
             for mode in ("paper", "saturated"):
-                r = run_experiment(exp, mode, d, pl)
-                figs = plot_experiment(r, stage)
+                r = run_experiment(exp, mode, d, pl, plant_error=err, start_parked=start_parked)
+                figs = plot_experiment(r, stage, d.config.voltage_limit_v)
                 r["figures"] = [str(final / Path(f).name) for f in figs]
                 exps.append(_json_safe(r))
         atomic_write_json(stage / "paper.json", {"experiments": exps})

@@ -16,155 +16,205 @@ from numba import njit
 
 from motioncue._jit import clip_sym
 from motioncue._jit import predict as _predict
+from motioncue.control.shaping import _TOL, _TOL_M, _TOL_V
 
 AW_NONE, AW_CLAMP, AW_BACKCALC, AW_DIRECTION = 0, 1, 2, 3
 AW_CODES = {"none": AW_NONE, "clamp": AW_CLAMP, "backcalc": AW_BACKCALC, "direction_backcalc": AW_DIRECTION}
 
 
 @njit(cache=True, inline="always")
-def _curve(d: float, a: float, T: float) -> float:
-    if d < 0.0:
-        d = 0.0
-    h = 0.5 * a * T
-    out = math.sqrt(2.0 * a * d + h * h) - h
-    lim = d / T
-    return out if out < lim else lim
+def _stop_speed(d: float, a: float, T: float) -> float:
+    if d <= 0.0:
+        return 0.0
+    aT2 = a * T * T
+    n = math.floor((math.sqrt(1.0 + 8.0 * d / aT2) - 1.0) * 0.5)
+    return (d / T + a * T * n * (n + 1) * 0.5) / (n + 1)
+
+
+@njit(cache=True, inline="always")
+def _stop_distance(s: float, a: float, T: float) -> float:
+    if s <= 0.0:
+        return 0.0
+    n = math.floor(s / (a * T))
+    return T * ((n + 1) * s - a * T * n * (n + 1) * 0.5)
+
+
+@njit(cache=True, inline="always")
+def _absmax(x) -> float:
+    m = 0.0
+    for i in range(x.shape[0]):
+        if abs(x[i]) > m:
+            m = abs(x[i])
+    return m
+
+
+@njit(cache=True, inline="always")
+def _mat_absmax(M, x) -> float:
+    """|M x|_inf."""
+    m = 0.0
+    for i in range(M.shape[0]):
+        s = 0.0
+        for j in range(x.shape[0]):
+            s += M[i, j] * x[j]
+        if abs(s) > m:
+            m = abs(s)
+    return m
+
+
+@njit(cache=True, inline="always")
+def _accel_along(u, amax, use_macc, Macc, vbudget) -> float:
+    un = _absmax(u)
+    a = amax
+    if use_macc and un > 0.0:
+        cost = _mat_absmax(Macc, u) / un
+        if cost > 0.0 and vbudget / cost < a:
+            a = vbudget / cost
+    return a
+
+
+@njit(cache=True, inline="always")
+def _in_safe(p, use_bounds, lo, hi, use_hold, G, hold_v) -> bool:
+    if use_bounds:
+        for i in range(p.shape[0]):
+            if p[i] < lo - _TOL_M or p[i] > hi + _TOL_M:
+                return False
+    if use_hold and _mat_absmax(G, p) > hold_v + _TOL_V:
+        return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_hold, G, hold_v) -> bool:
+    """Is the stop point of braking along ``v`` from ``w`` inside the safe set? (p: scratch)"""
+    s = _absmax(v)
+    if s <= 0.0:
+        for i in range(w.shape[0]):
+            p[i] = w[i]
+    else:
+        a = _accel_along(v, amax, use_macc, Macc, vbudget)
+        f = _stop_distance(s, a, T) / s
+        for i in range(w.shape[0]):
+            p[i] = w[i] + v[i] * f
+    return _in_safe(p, use_bounds, lo, hi, use_hold, G, hold_v)
 
 
 @njit(cache=True)
-def shaper_step(r, rd, rdd, target, v, ds, tmp, vmax, amax, T, use_macc, Macc, vbudget, ag,
-                use_bounds, lo, hi, use_hold, G, G1, hold_v):
-    """One period of :meth:`ReferenceShaper.step` (speed, acceleration, voltage, stroke and hold limits), in place."""
+def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work, target,
+                vmax, amax, T, use_macc, Macc, vbudget, use_bounds, lo, hi, use_hold, G, hold_v,
+                interpolate, n_interval_max):
+    """One period of :class:`motioncue.control.shaping.ReferenceShaper` (same operations, in place).
+
+    State: outputs r, r', r''; tracker w, w'; jerk-filter rings W, Wd, Wdd (N x 6); the
+    interpolation's g, g_from, last_in; ``istate`` = [ring index, ramp position, periods since
+    the last sample, interval estimate, samples seen]; ``work`` (4 x 6) scratch.
+    """
     n = r.shape[0]
-    emax = 0.0
+    e = work[0]
+    dv = work[1]
+    v = work[2]
+    p = work[3]
+    # 1. target interpolation
+    new = False
     for i in range(n):
-        tmp[i] = target[i] - r[i]          # e
-        a = abs(tmp[i])
-        if a > emax:
-            emax = a
-    if emax > 1e-12:
-        a_dir = amax
-        if use_macc:
-            cost = 0.0
-            for i in range(n):
-                s = 0.0
-                for j in range(n):
-                    s += Macc[i, j] * tmp[j]
-                if abs(s) > cost:
-                    cost = abs(s)
-            cost /= emax
-            if cost > 0.0:
-                cand = vbudget / cost
-                if cand < a_dir:
-                    a_dir = cand
-        sfrac = np.inf
+        if target[i] != last_in[i]:
+            new = True
+    if new:
+        if istate[4] >= 1 and istate[2] <= n_interval_max:
+            istate[3] = istate[2] if istate[3] == 0 else 0.5 * (istate[3] + istate[2])
+        istate[4] = min(istate[4] + 1, 2)
+        istate[2] = 0.0
+        istate[1] = 0.0
         for i in range(n):
-            ae = abs(tmp[i])
-            if ae > 1e-12:
-                c = _curve(ae, a_dir, T)
-                if c > vmax:
-                    c = vmax
-                f = c / ae
-                if f < sfrac:
-                    sfrac = f
+            g_from[i] = g[i]
+            last_in[i] = target[i]
+    istate[2] += 1.0
+    if not interpolate or istate[3] <= 1.0:
         for i in range(n):
-            v[i] = tmp[i] * sfrac
-        if use_hold:
-            worst = 1.0
+            g[i] = last_in[i]
+    else:
+        istate[1] = min(istate[1] + 1.0, istate[3])
+        f = istate[1] / istate[3]
+        for i in range(n):
+            g[i] = g_from[i] + (last_in[i] - g_from[i]) * f
+    # the target brought into the safe set (e holds it for now)
+    for i in range(n):
+        x = g[i]
+        if use_bounds:
+            x = hi if x > hi else (lo if x < lo else x)
+        e[i] = x
+    if use_hold:
+        hv = _mat_absmax(G, e)
+        if hv > hold_v:
+            f = hold_v / hv
             for i in range(n):
-                g = 0.0
-                gd = 0.0
-                for j in range(n):
-                    g += G[i, j] * r[j]
-                    gd += G[i, j] * v[j]
-                decel = a_dir * G1[i]
-                for sign in (1.0, -1.0):
-                    dist = hold_v - sign * g
-                    if dist < 0.0:
-                        dist = 0.0
-                    rate = sign * gd
-                    h = 0.5 * decel * T
-                    allow = math.sqrt(2.0 * decel * dist + h * h) - h
-                    if dist / T < allow:
-                        allow = dist / T
-                    if rate > allow:
-                        f = allow / rate
-                        if f < worst:
-                            worst = f
-            if worst < 1.0:
-                if worst < 0.0:
-                    worst = 0.0
-                for i in range(n):
-                    v[i] *= worst
+                e[i] *= f
+    # 2. vector tracker
+    for i in range(n):
+        e[i] -= w[i]
+    emax = _absmax(e)
+    if emax > 0.0:
+        a_dir = _accel_along(e, amax, use_macc, Macc, vbudget)
+        sp = _stop_speed(emax, a_dir, T)
+        if sp > vmax:
+            sp = vmax
+        f = sp / emax
+        for i in range(n):
+            dv[i] = e[i] * f - wd[i]
     else:
         for i in range(n):
-            v[i] = 0.0
-    for i in range(n):
-        ds[i] = 0.0
-    if use_bounds:
-        for i in range(n):
-            w = _curve(hi - r[i], ag, T)
-            x = w - rd[i]
-            if x < ds[i]:
-                ds[i] = x
-            w = _curve(r[i] - lo, ag, T)
-            x = -w - rd[i]
-            if x > ds[i]:
-                ds[i] = x
-    dmax = 0.0
-    for i in range(n):
-        tmp[i] = v[i] - (rd[i] + ds[i])
-        if abs(tmp[i]) > dmax:
-            dmax = abs(tmp[i])
+            dv[i] = -wd[i]
     c = 1.0
+    dmax = _absmax(dv)
     if dmax > 0.0:
-        for i in range(n):
-            at = abs(tmp[i])
-            if at > 0.0:
-                room = amax * T - abs(ds[i])
-                if room < 0.0:
-                    room = 0.0
-                lim = room / at
-                if lim < c:
-                    c = lim
-        if use_macc and math.isfinite(vbudget):
-            cm_min = np.inf
-            for i in range(n):
-                alpha = 0.0
-                beta = 0.0
-                for j in range(n):
-                    alpha += Macc[i, j] * ds[j]
-                    beta += Macc[i, j] * tmp[j]
-                alpha /= T
-                beta /= T
-                if beta > 0.0:
-                    cm = (vbudget - alpha) / beta
-                elif beta < 0.0:
-                    cm = (vbudget + alpha) / -beta
-                else:
-                    cm = np.inf
-                if cm < 0.0:
-                    cm = 0.0
-                if cm < cm_min:
-                    cm_min = cm
-            if cm_min < c:
-                c = cm_min
-    if c < 0.0:
-        c = 0.0
+        c = min(c, amax * T * (1 + _TOL) / dmax)
+        if use_macc:
+            mv = _mat_absmax(Macc, dv)
+            if mv > 0.0:
+                c = min(c, vbudget * T * (1 + _TOL) / mv)
     for i in range(n):
-        v[i] = rd[i] + ds[i] + tmp[i] * c
-    if use_bounds:
-        bad = False
+        v[i] = wd[i] + dv[i] * c
+    if _in_safe(w, use_bounds, lo, hi, use_hold, G, hold_v) and \
+            not _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_hold, G, hold_v):
+        # blend towards the braking step (dv := brake step, e := the blend being tried)
+        s = _absmax(wd)
+        fb = 0.0
+        if s > 0.0:
+            a = _accel_along(wd, amax, use_macc, Macc, vbudget)
+            fb = max(s - a * T, 0.0) / s
         for i in range(n):
-            if v[i] > _curve(hi - r[i], ag, T) or v[i] < -_curve(r[i] - lo, ag, T):
-                bad = True
-        if bad:
+            dv[i] = wd[i] * fb
+        blo, bhi = 0.0, 1.0
+        for _ in range(12):
+            mid = 0.5 * (blo + bhi)
             for i in range(n):
-                v[i] = rd[i] + ds[i]
+                e[i] = dv[i] + (v[i] - dv[i]) * mid
+            if _stop_ok(w, e, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_hold, G, hold_v):
+                blo = mid
+            else:
+                bhi = mid
+        for i in range(n):
+            v[i] = dv[i] + (v[i] - dv[i]) * blo
+    # 3. jerk filter
+    k = int(istate[0])
+    N = W.shape[0]
     for i in range(n):
-        rdd[i] = (v[i] - rd[i]) / T
-        rd[i] = v[i]
-        r[i] += v[i] * T
+        Wdd[k, i] = (v[i] - wd[i]) / T
+        wd[i] = v[i]
+        w[i] += v[i] * T
+        W[k, i] = w[i]
+        Wd[k, i] = v[i]
+    istate[0] = (k + 1) % N
+    for i in range(n):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for j in range(N):
+            s0 += W[j, i]
+            s1 += Wd[j, i]
+            s2 += Wdd[j, i]
+        r[i] = s0 / N
+        rd[i] = s1 / N
+        rdd[i] = s2 / N
 
 
 @njit(cache=True)
@@ -186,9 +236,13 @@ def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
 
 
 @njit(cache=True)
-def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1, K2, K2inv, E,
+def controller_step(u, u_raw, z, xh, r, rd, rdd, y, use_ff, Pinv, B6inv, Mq, Mv, K1, K2, K2inv, E, track_in_y,
                     vmax, T, method, aw_gain, xr, qv, tmp6):
-    """One period of :meth:`TrackingController.step` (feedback, feedforward, saturation, anti-windup); returns saturated."""
+    """One period of :class:`motioncue.control.controller.TrackingController` (same operations, in place).
+
+    ``y``: the measured outputs (deviations); ``track_in_y[i]`` is the row of ``y`` that measures
+    tracked output i (-1: not measured, the integral uses the estimate ``E x_hat``).
+    """
     n = xh.shape[0]
     m = u.shape[0]
     q_n = z.shape[0]
@@ -241,10 +295,13 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1
         for i in range(m):
             u[i] = clip_sym(u_raw[i], vmax)
     for i in range(q_n):
-        s = 0.0
-        for j in range(n):
-            s += E[i, j] * xh[j]
-        tmp6[i] = r[i] - s
+        if track_in_y[i] >= 0:
+            tmp6[i] = r[i] - y[track_in_y[i]]
+        else:
+            s = 0.0
+            for j in range(n):
+                s += E[i, j] * xh[j]
+            tmp6[i] = r[i] - s
     if method == AW_CLAMP:
         if not sat:
             for i in range(q_n):
@@ -265,12 +322,12 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, use_ff, Pinv, B6inv, Mq, Mv, K1
 
 
 @njit(cache=True)
-def plant_step(x, xn, y, Phi, Gam, H, u):
-    """One period of :meth:`SimulatedPlant.step` without noise: x <- Phi x + Gam u, y = H x."""
+def plant_step(x, xn, y, Phi, Gam, H, c, u):
+    """x+ = Phi x + Gam u + c (c: a constant disturbance, Gam' bias), y = H x+."""
     n = x.shape[0]
     _predict(x, u, Phi, Gam, xn)
     for i in range(n):
-        x[i] = xn[i]
+        x[i] = xn[i] + c[i]
     for i in range(y.shape[0]):
         s = 0.0
         for j in range(n):
@@ -288,7 +345,6 @@ def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
     """
     (neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work, plant_state, plant_mats, u,
      r_out, E) = loop
-    r, rd, rdd, v, ds, tmp = sh_state
     x, xp, inn = obs_state
     Phi, Gam, H, L = obs_mats
     cu, u_raw, z = ctrl_state
@@ -297,14 +353,15 @@ def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
     m = u.shape[0]
     sat = False
     for k in range(n):
-        shaper_step(r, rd, rdd, target_dev, v, ds, tmp, *sh_args)
+        shaper_step(*sh_state, target_dev, *sh_args)
+        r = sh_state[0]
         for i in range(r.shape[0]):
             r_out[i] = r[i]
         observer_step(x, xp, inn, Phi, Gam, H, L, py, u)
-        sat = controller_step(cu, u_raw, z, x, r_out, rd, rdd, *ctrl_args, xr, qv, t6)
+        sat = controller_step(cu, u_raw, z, x, r_out, sh_state[1], sh_state[2], py, *ctrl_args, xr, qv, t6)
         for i in range(m):
             u[i] = cu[i]
-        plant_step(px, pxn, py, plant_mats[0], plant_mats[1], plant_mats[2], u)
+        plant_step(px, pxn, py, plant_mats[0], plant_mats[1], plant_mats[2], plant_mats[3], u)
         row = j0 + k
         for i in range(r.shape[0]):
             r_log[row, i] = r[i] + neutral[i]

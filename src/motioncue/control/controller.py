@@ -6,9 +6,10 @@ continuous time or on the ZOH-discretised augmented plant with z = exp(lambda T)
 and returns a :class:`Design` with both gains and a report.
 
 Run time: :class:`TrackingController` is the transport-free step object:
-``u = step(r_m, x_hat)`` with the integral of eq. (11), voltage saturation and
-anti-windup. References are leg-length deviations from the operating point
-(metres); states are in SI.
+``u = step(r_m, x_hat, ..., y_m)`` with the integral of eq. (11) on the MEASURED tracked
+outputs (``z+ = z + T (r - y)``; the estimate only for outputs that are not measured),
+voltage saturation and anti-windup. References are leg-length deviations from the
+operating point (metres); states are in SI.
 """
 
 from __future__ import annotations
@@ -35,10 +36,27 @@ class AntiWindup(Strict):
 
 
 class Shaping(Strict):
-    """controller.yaml ``reference_shaping``: on/off and optional leg speed (m/s) and acceleration (m/s^2) caps."""
+    """controller.yaml ``reference_shaping:`` (control.shaping.ReferenceShaper).
+
+    Parameters
+    ----------
+    enabled : bool
+    max_speed_mps, max_accel_mps2 : float, optional
+        Leg speed (m/s) and acceleration (m/s^2) caps; null takes the platform's.
+    jerk_time_s : float
+        Moving-average length of the jerk filter (s): acceleration ramps take this long.
+    interpolate_targets : bool
+        Join targets that arrive every few periods (the FDM rate) by ramps instead of steps.
+    max_target_interval_s : float
+        Longest gap between target samples still taken as the sampling interval (s).
+    """
+
     enabled: bool = True
     max_speed_mps: float | None = Field(None, gt=0)
     max_accel_mps2: float | None = Field(None, gt=0)
+    jerk_time_s: float = Field(0.05, ge=0, le=1.0)
+    interpolate_targets: bool = True
+    max_target_interval_s: float = Field(0.03, gt=0, le=1.0)
 
 
 class ObserverCfg(Strict):
@@ -176,7 +194,14 @@ class Design:
         return W, U
 
     def report(self) -> dict:
-        """The design report (JSON-ready); K in the model file's units (V per file unit)."""
+        """The design report (JSON-ready); K in the model file's units (V per file unit).
+
+        ``robustness`` (control.analysis.robustness): the largest uniform scalings of B and of
+        A's acceleration rows, each [low, high], for which the running discrete loop (plant,
+        observer if enabled, integral on the measured lengths) stays stable.
+        """
+        from motioncue.control.analysis import robustness
+
         kappa = self.assignment.eigenvalue_conditions()
         order = np.lexsort((self.eig_requested.imag, self.eig_requested.real))
         W1, U1 = self.step_response(0, 1e-3, 4.0)
@@ -210,6 +235,7 @@ class Design:
             "peak_voltage_per_mm_step_v": peaks,
             "leg_coupling": coupling,
             "voltage_limit_v": float(self.config.voltage_limit_v),
+            "robustness": robustness(self),
         }
 
 
@@ -272,10 +298,16 @@ def closed_form_gain(model: LinearModel, poles: tuple[float, float, float]) -> n
 class TrackingController:
     """Discrete state feedback with integral action, saturation and anti-windup.
 
-    ``step(r_m, x_hat, rd_mps, rdd_mps2)`` returns the six saturated motor voltages for
-    the current period and advances the integrator z by T (r - E x_hat) (eq. 11),
-    corrected by back-calculation when the voltages saturate. ``r_m`` is the (already
-    shaped) leg-length deviation reference in metres.
+    ``step(r_m, x_hat, rd_mps, rdd_mps2, y_m)`` returns the six saturated motor voltages for
+    the current period and advances the integrator z by T (r - y) (eq. 11) with y the
+    MEASURED tracked outputs (leg lengths), corrected by back-calculation when the
+    voltages saturate. ``r_m`` is the (already shaped) leg-length deviation reference in
+    metres. Integrating the measured error, not ``E x_hat``, is what makes eq. (10) hold on
+    a plant that differs from the model: in any steady state z is constant, so y = r,
+    whatever the observer's estimate (whose bias a mismatched plant makes nonzero). The
+    closed-loop eigenvalues are those of the design plus the observer's either way (the
+    estimation error is autonomous; ``tests/control/test_integral.py``). Outputs that are
+    not measured fall back to the estimate.
 
     With ``feedforward`` (and reference rates given) the law is the two-degree-of-freedom
     form u = u_ff + K1 (x_hat - x_ref) + K2 z, where x_ref = [P^-1 r', P^-1 r] interleaved
@@ -312,6 +344,8 @@ class TrackingController:
         self.x_ref = np.zeros(n)
         self.u_ff = np.zeros(m.m)
         self._dx = np.zeros(n)
+        #: row of the measurement vector that measures each tracked output (-1: not measured)
+        self.track_in_y = np.array([m.measured.index(t) if t in m.measured else -1 for t in m.tracked], np.int64)
 
     def reset(self, x_hat: np.ndarray | None = None, u0: np.ndarray | None = None) -> None:
         """Zero the integrator, or (bumpless) set it so that K1 x_hat + K2 z = u0."""
@@ -322,8 +356,21 @@ class TrackingController:
         self.u[:] = 0.0
 
     def step(self, r_m: np.ndarray, x_hat: np.ndarray, rd_mps: np.ndarray | None = None,
-             rdd_mps2: np.ndarray | None = None) -> np.ndarray:
-        """Saturated motor voltages (V) for this period from the shaped reference ``r_m`` (m), its rates and the state estimate."""
+             rdd_mps2: np.ndarray | None = None, y_m: np.ndarray | None = None) -> np.ndarray:
+        """One period.
+
+        Parameters
+        ----------
+        r_m : (q,) array
+            Shaped reference of the tracked outputs (m, deviations from neutral).
+        x_hat : (n,) array
+            State estimate (SI).
+        rd_mps, rdd_mps2 : (q,) arrays, optional
+            Reference rate (m/s) and acceleration (m/s^2): with both, the feedforward form.
+        y_m : (p,) array, optional
+            The measured outputs (m, deviations; rows of ``model.measured``). Without it the
+            integral runs on ``E x_hat`` (the paper's simulation with the true state).
+        """
         u = self.u_raw
         if self.feedforward and rd_mps is not None and rdd_mps2 is not None:
             xr = self.x_ref
@@ -348,6 +395,10 @@ class TrackingController:
             np.clip(u, -vmax, vmax, out=self.u)
         e = self._e
         np.dot(self.E, x_hat, out=e)
+        if y_m is not None:
+            ti = self.track_in_y
+            meas = ti >= 0
+            e[meas] = y_m[ti[meas]]
         np.subtract(r_m, e, out=e)
         if self.method == "clamp":
             if not self.saturated:

@@ -13,44 +13,63 @@ from motioncue.control.controller import Design, TrackingController
 from motioncue.control.model import COORD_STATES
 from motioncue.stewart.geometry import Platform
 from motioncue.control.observer import KalmanObserver
-from motioncue.control.plant import SimulatedPlant
+from motioncue.control.plant import PlantError, SimulatedPlant
 from motioncue.control.shaping import ReferenceShaper
 
 
 def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed_mps: float | None = None,
-                max_accel_mps2: float | None = None) -> ReferenceShaper:
-    """The platform's reference shaper, in coordinates relative to ``origin_m`` (neutral lengths or zeros)."""
+                max_accel_mps2: float | None = None, *, jerk_time_s: float = 0.05, interpolate: bool = True,
+                max_interval_s: float = 0.03) -> ReferenceShaper:
+    """The platform's reference shaper, in coordinates relative to ``origin_m`` (neutral lengths or zeros).
+
+    Parameters
+    ----------
+    platform : Platform
+        Speed/acceleration caps, stroke (with margin), hold gain and limit, acceleration-voltage map and budget.
+    dt_s : float
+        Control period (s).
+    origin_m : (6,) array
+        Leg lengths the references are deviations from (m).
+    max_speed_mps, max_accel_mps2 : float, optional
+        Override the platform's caps (m/s, m/s^2).
+    jerk_time_s, interpolate, max_interval_s
+        As :class:`~motioncue.control.shaping.ReferenceShaper`.
+    """
     lo, hi = platform.stroke_bounds(with_margin=True)
     origin = np.asarray(origin_m, float)
     return ReferenceShaper(max_speed_mps or platform.leg_max_speed_mps, max_accel_mps2 or platform.leg_max_accel_mps2,
                            dt_s, np.zeros(6), accel_voltage_map=platform.accel_voltage_map,
                            accel_voltage_v=platform.accel_voltage_v,
-                           guaranteed_accel_mps2=platform.guaranteed_accel_mps2 or None,
                            bounds_m=(lo - float(origin.min()), hi - float(origin.max())),
-                           hold_gain=platform.hold_gain, hold_voltage_v=platform.hold_voltage_limit_v)
+                           hold_gain=platform.hold_gain, hold_voltage_v=platform.hold_voltage_limit_v,
+                           jerk_time_s=jerk_time_s, interpolate=interpolate, max_interval_s=max_interval_s)
 
 
 class ControlLoop:
-    """The 1 kHz loop: shaper -> observer -> controller (-> simulated plant); ``u = step(target_lengths_m)``.
+    """Shaper, observer, controller and (optionally) the simulated plant, stepped once per period.
 
     Parameters
     ----------
     d : Design
-        The controller design (gains, discrete model, config).
+        The controller design (and its config: observer, shaping, plant noise).
     platform : Platform
-        Neutral lengths, limits and the shaper's voltage-aware limits.
+        Neutral/parked lengths and the shaper's limits.
     use_observer, shaping : bool, optional
-        Override controller.yaml ``observer.enabled`` / ``reference_shaping.enabled``.
+        Override the config (None: as configured). Without the observer the controller
+        uses the simulated plant's true state (the paper's simulation).
     sensor_noise_m : float, optional
-        Override the simulated plant's sensor noise (1-sigma, m).
+        Override the simulated plant's sensor noise (m, 1-sigma).
     simulate_plant : bool
-        Step a simulated plant (False: measurements come from hardware or the plant stage).
+        False: hardware (or the plant stage) supplies the measurements to :meth:`step`.
     compiled : bool
-        Use the compiled kernels (the numpy path is their specification).
+        Run the numba kernels (else the numpy reference implementation; the same numbers).
+    plant_error : PlantError, optional
+        Make the simulated plant differ from the design model (issue 12).
     """
+
     def __init__(self, d: Design, platform: Platform, *, use_observer: bool | None = None,
                  shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True,
-                 compiled: bool = True):
+                 compiled: bool = True, plant_error: PlantError | None = None):
         cfg = d.config
         self.d = d
         self.pl = platform
@@ -60,12 +79,15 @@ class ControlLoop:
         use_observer = cfg.observer.enabled if use_observer is None else use_observer
         self.shaping = cfg.reference_shaping.enabled if shaping is None else shaping
         sp = cfg.reference_shaping
-        self.shaper = make_shaper(platform, d.T, self.neutral, sp.max_speed_mps, sp.max_accel_mps2)
+        self.shaper = make_shaper(platform, d.T, self.neutral, sp.max_speed_mps, sp.max_accel_mps2,
+                                  jerk_time_s=sp.jerk_time_s, interpolate=sp.interpolate_targets,
+                                  max_interval_s=sp.max_target_interval_s)
         self.observer = (KalmanObserver(d.Phi, d.Gam, d.model.H, d.model.A, d.T, cfg.observer.measurement_noise_m,
                                         cfg.observer.process_noise_accel_mps2, cfg.observer.mode)
                          if use_observer else None)
         noise = cfg.plant.sensor_noise_m if sensor_noise_m is None else sensor_noise_m
-        self.plant = (SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, self.neutral, noise, cfg.plant.seed)
+        self.plant_error = plant_error
+        self.plant = (SimulatedPlant.for_model(d.model, d.T, self.neutral, plant_error, noise, cfg.plant.seed)
                       if simulate_plant else None)
         self.u = np.zeros(d.model.m)
         self.r = np.zeros(6)
@@ -82,14 +104,17 @@ class ControlLoop:
         self.K = K
         sh = self.shaper
         z6 = np.zeros((6, 6))
+        lo, hi = sh.bounds if sh.bounds is not None else (0.0, 0.0)
+        self._sh_state = (sh.r, sh.rd, sh.rdd, sh.w, sh.wd, sh.W, sh.Wd, sh.Wdd, sh.g, sh.g_from, sh.last_in,
+                          sh.istate, np.zeros((4, 6)))
         self._sh_args = (sh.vmax, sh.amax, sh.dt, sh.Macc is not None, sh.Macc if sh.Macc is not None else z6,
-                         sh.vbudget, sh.ag, sh.bounds is not None, sh.bounds[0] if sh.bounds else 0.0,
-                         sh.bounds[1] if sh.bounds else 0.0, sh.G is not None, sh.G if sh.G is not None else z6,
-                         sh._G1 if sh.G is not None else np.zeros(6), sh.hold_v)
+                         sh.vbudget, sh.bounds is not None, lo, hi, sh.G is not None, sh.G if sh.G is not None else z6,
+                         sh.hold_v, sh.interpolate, sh.n_interval_max)
         c = self.ctrl
         ff = c.feedforward
         self._ctrl_args = (ff, c.Pinv if ff else z6, c.B6inv if ff else z6, c.Mq if ff else z6, c.Mv if ff else z6,
-                           c.K1, c.K2, np.ascontiguousarray(c.K2inv), c.E, c.vmax, c.T, K.AW_CODES[c.method], c.aw_gain)
+                           c.K1, c.K2, np.ascontiguousarray(c.K2inv), c.E, c.track_in_y, c.vmax, c.T,
+                           K.AW_CODES[c.method], c.aw_gain)
         self._xr = np.zeros(self.d.n)
         self._qv = np.zeros(6)
         self._t6 = np.zeros(6)
@@ -134,9 +159,9 @@ class ControlLoop:
     def fused_args(self) -> tuple:
         """The loop's state and matrices in the order control._kernels.run_periods / flight._fused.chain_chunk take them."""
         sh, o, c, p = self.shaper, self.observer, self.ctrl, self.plant
-        return (self.neutral, (sh.r, sh.rd, sh.rdd, sh._v, sh._ds, sh._tmp), self._sh_args,
+        return (self.neutral, self._sh_state, self._sh_args,
                 (o.x, o._xp, o._innov), (o.Phi, o.Gam, o.H, o.L), (c.u, c.u_raw, c.z), self._ctrl_args,
-                (self._xr, self._qv, self._t6), (p.x, p._xn, p.y), (p.Phi, p.Gam, p.H), self.u, self.r, p.E)
+                (self._xr, self._qv, self._t6), (p.x, p._xn, p.y), (p.Phi, p.Gam, p.H, p.offset), self.u, self.r, p.E)
 
     def after_fused(self, n: int, saturated: bool) -> None:
         """Bookkeeping after ``n`` periods ran in a compiled call."""
@@ -169,7 +194,7 @@ class ControlLoop:
         np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
         sh = self.shaper
         if self.shaping:
-            K.shaper_step(sh.r, sh.rd, sh.rdd, self._target_dev, sh._v, sh._ds, sh._tmp, *self._sh_args)
+            K.shaper_step(*self._sh_state, self._target_dev, *self._sh_args)
             self.r[:] = sh.r
             rd, rdd, ff = sh.rd, sh.rdd, True
         else:
@@ -192,12 +217,12 @@ class ControlLoop:
             xh = self.plant.x
         c = self.ctrl
         a = self._ctrl_args
-        c.saturated = K.controller_step(c.u, c.u_raw, c.z, xh, self.r, rd, rdd, a[0] and ff, *a[1:], self._xr,
+        c.saturated = K.controller_step(c.u, c.u_raw, c.z, xh, self.r, rd, rdd, y, a[0] and ff, *a[1:], self._xr,
                                         self._qv, self._t6)
         self.u[:] = c.u
         p = self.plant
         if p is not None:
-            K.plant_step(p.x, p._xn, p.y, p.Phi, p.Gam, p.H, self.u)
+            K.plant_step(p.x, p._xn, p.y, p.Phi, p.Gam, p.H, p.offset, self.u)
             if p.noise > 0:
                 p.y += p.rng.normal(0.0, p.noise, p.y.shape)
         self.k += 1
@@ -226,7 +251,7 @@ class ControlLoop:
             y = self.plant.y          # measured after the last period (or at reset)
         self._y_last = y
         xh = self.state_estimate(y)
-        u = self.ctrl.step(self.r, xh, rd, rdd)
+        u = self.ctrl.step(self.r, xh, rd, rdd, y)
         self.u[:] = u
         if self.plant is not None:
             self.plant.step(self.u)

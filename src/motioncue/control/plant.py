@@ -1,35 +1,120 @@
-"""The simulated platform: the linear model stepped exactly (ZOH) at the control rate.
+"""The simulated platform: a linear model stepped exactly (ZOH) at the control rate.
 
 It stands in for hardware: ``y = step(u_v)`` applies the voltages for one period
 and returns the measured leg-length deviations (with optional Gaussian sensor
 noise). ``leg_lengths_m`` gives the true lengths (neutral + deviation).
+
+By default the plant IS the design model. :class:`PlantError` makes it differ from the
+model the controller was designed on (input gain, stiffness, a constant voltage bias on
+the motors), to test what eq. (10) promises: zero steady-state error on a real platform,
+which never equals its model (issue 12).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass, field
+
 import numpy as np
 
-from motioncue.control.model import COORD_STATES, RATE_STATES
+from motioncue.control.model import COORD_STATES, RATE_STATES, LinearModel
+from motioncue.errors import MotioncueError
+from motioncue.lti import zoh
+
+
+@dataclass(frozen=True)
+class PlantError:
+    """How the simulated plant differs from the design model.
+
+    Parameters
+    ----------
+    b_scale : float
+        Factor on the whole input matrix B (motor gain; 1 = nominal).
+    stiffness_scale : float
+        Factor on A's acceleration rows (the stiffness and damping the motors fight; 1 = nominal).
+    bias_v : (6,) tuple of float
+        Constant voltage added to each motor's command by the plant (V), e.g. a drive offset.
+    """
+
+    b_scale: float = 1.0
+    stiffness_scale: float = 1.0
+    bias_v: tuple[float, ...] = field(default=(0.0,) * 6)
+
+    KEYS = ("b_scale", "stiffness_scale", "bias_v") + tuple(f"bias_v_leg{i}" for i in range(1, 7))
+
+    @property
+    def nominal(self) -> bool:
+        """True when the plant equals the model."""
+        return self.b_scale == 1.0 and self.stiffness_scale == 1.0 and not any(self.bias_v)
+
+    @classmethod
+    def parse(cls, items: list[str] | tuple[str, ...]) -> "PlantError":
+        """From ``KEY=VALUE`` strings (keys :attr:`KEYS`; ``bias_v`` adds to every leg, ``bias_v_legN`` to leg N).
+
+        Raises
+        ------
+        MotioncueError
+            An unknown key, a missing ``=``, a value that is not a finite number, or a scale <= 0.
+        """
+        b, k = 1.0, 1.0
+        bias = np.zeros(6)
+        for it in items:
+            key, sep, val = str(it).partition("=")
+            key = key.strip()
+            if not sep:
+                raise MotioncueError(f"--plant-error {it!r}: expected KEY=VALUE (keys: {', '.join(cls.KEYS)})")
+            if key not in cls.KEYS:
+                raise MotioncueError(f"--plant-error: unknown key {key!r} (keys: {', '.join(cls.KEYS)})")
+            try:
+                x = float(val)
+            except ValueError:
+                raise MotioncueError(f"--plant-error {key}: not a number: {val!r}") from None
+            if not math.isfinite(x):
+                raise MotioncueError(f"--plant-error {key}: must be finite, got {val!r}")
+            if key in ("b_scale", "stiffness_scale") and x <= 0:
+                raise MotioncueError(f"--plant-error {key}: must be > 0, got {x:g}")
+            if key == "b_scale":
+                b = x
+            elif key == "stiffness_scale":
+                k = x
+            elif key == "bias_v":
+                bias += x
+            else:
+                bias[int(key[-1]) - 1] += x
+        return cls(b, k, tuple(float(v) for v in bias))
+
+    def as_dict(self) -> dict:
+        """JSON-ready: ``{"b_scale", "stiffness_scale", "bias_v"}``."""
+        return {"b_scale": self.b_scale, "stiffness_scale": self.stiffness_scale, "bias_v": list(self.bias_v)}
+
+    def apply(self, model: LinearModel) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of the plant (SI): ``A`` with its acceleration rows scaled, ``B`` scaled."""
+        A = model.A.copy()
+        A[RATE_STATES] *= self.stiffness_scale
+        return A, model.B * self.b_scale
 
 
 class SimulatedPlant:
-    """The linear model stepped exactly (ZOH) at the control rate, standing in for hardware.
+    """The plant ``x+ = Phi x + Gam u + c``, ``y = H x`` (+ noise), in SI.
 
     Parameters
     ----------
     Phi, Gam : arrays
-        The discrete model (x+ = Phi x + Gam u, u in V).
+        ZOH model of the plant at the control period.
     H, E : arrays
-        Measured and tracked output matrices (leg-length deviations, m).
+        Measured and tracked (leg-length) output matrices.
     neutral_lengths_m : (6,) array
-        Leg lengths at the operating point (m, joint to joint).
+        Leg lengths at the operating point (m).
     sensor_noise_m : float
         1-sigma Gaussian noise on the measured lengths (m).
     seed : int
-        Seed of the noise generator (reset restarts it).
+        Noise seed.
+    offset : (n,) array, optional
+        ``c``: the state increment per period of a constant disturbance (``Gam @ bias_v``).
     """
+
     def __init__(self, Phi: np.ndarray, Gam: np.ndarray, H: np.ndarray, E: np.ndarray, neutral_lengths_m: np.ndarray,
-                 sensor_noise_m: float = 0.0, seed: int = 0):
+                 sensor_noise_m: float = 0.0, seed: int = 0, offset: np.ndarray | None = None):
         self.Phi, self.Gam, self.H, self.E = Phi, Gam, H, E
         self.neutral = np.asarray(neutral_lengths_m, float).copy()
         self.noise = float(sensor_noise_m)
@@ -38,6 +123,20 @@ class SimulatedPlant:
         self.x = np.zeros(Phi.shape[0])
         self._xn = np.zeros_like(self.x)
         self.y = np.zeros(H.shape[0])
+        self.offset = np.zeros(Phi.shape[0]) if offset is None else np.ascontiguousarray(offset, float)
+
+    @classmethod
+    def for_model(cls, model: LinearModel, T: float, neutral_lengths_m: np.ndarray, error: PlantError | None = None,
+                  sensor_noise_m: float = 0.0, seed: int = 0) -> "SimulatedPlant":
+        """The plant of ``model`` at period ``T`` (s), optionally differing from it by ``error``."""
+        if error is None or error.nominal:
+            Phi, Gam = zoh(model.A, model.B, T)
+            off = None
+        else:
+            A, B = error.apply(model)
+            Phi, Gam = zoh(A, B, T)
+            off = Gam @ np.asarray(error.bias_v, float)
+        return cls(Phi, Gam, model.H, model.E, neutral_lengths_m, sensor_noise_m, seed, off)
 
     def reset(self, x0: np.ndarray | None = None) -> None:
         """Set the state (SI; default: at neutral, at rest) and restart the noise generator."""
@@ -62,6 +161,7 @@ class SimulatedPlant:
         """Apply ``u_v`` (V) for one period; returns the new measured deviations (m)."""
         np.dot(self.Phi, self.x, out=self._xn)
         self._xn += self.Gam @ u_v
+        self._xn += self.offset
         self.x, self._xn = self._xn, self.x
         return self.measure()
 

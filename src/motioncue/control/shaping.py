@@ -1,178 +1,291 @@
-"""Leg-reference shaping at the control rate: speed, acceleration and voltage limited.
+"""Leg-reference shaping at the control rate: synchronised, jerk-limited and voltage-aware.
 
 The tracking loop of an open-loop-unstable platform with +-12 V motors diverges when
-asked for moves it cannot deliver (shared/reference/control.md). The shaper turns any
-target sequence into leg references (deviations from the neutral lengths) with
+asked for moves it cannot deliver (shared/reference/control.md), and a reference whose
+acceleration switches at the rate the targets arrive makes the feedforward voltage
+switch with it (issue 18: a +-3.6 V square wave at 120 Hz). :class:`ReferenceShaper`
+turns any target sequence (leg-length deviations from the neutral lengths, metres) into
+references r, r', r'' in three stages, every period T:
 
-- per-leg speed |r'| <= ``max_speed_mps``;
-- per-leg acceleration |r''| <= ``max_accel_mps2`` (a mechanical cap);
-- an acceleration VOLTAGE budget: the voltage the model needs to produce the reference
-  acceleration, ``|M_acc r''|_inf`` with ``M_acc = (P B6)^-1``, never exceeds
-  ``accel_voltage_v``. On the paper's model a heave acceleration costs 25x less voltage
-  than a single-leg one, so coordinated directions move fast and expensive ones slowly;
-- a hard stroke guard: every leg can always stop inside ``bounds_m`` braking at
-  ``guaranteed_accel_mps2`` (chosen so that ANY combination of such braking fits the
-  voltage budget), so the references never leave the stroke whatever the targets do;
-- a soft hold-voltage guard: the commanded speed towards the boundary of the holdable
-  set ``|G r|_inf <= hold_voltage_v`` follows a braking curve, so references do not
-  overshoot into poses the motors cannot hold.
+1. **Target interpolation.** Targets that arrive every few periods (the FDM's 120 Hz
+   against the 1 kHz loop) are joined by straight ramps: when a new sample arrives the
+   interpolated target moves from where it is to the sample over the estimated sample
+   interval (one interval of delay, 8.3 ms at 120 Hz), instead of stepping.
+2. **Vector tracker** (state w, w'). All legs move towards the (interpolated) target
+   along the straight line, with a common time scale:
 
-Coordination: all legs cover the same fraction of their remaining distance, and the
-acceleration beyond what the guard needs is scaled as one vector, so the pose moves
-along the requested direction. Fixed-size numpy operations on preallocated arrays.
+   - speed: every leg |w'_i| <= ``max_speed_mps``;
+   - acceleration: every leg |w''_i| <= ``max_accel_mps2`` and the acceleration VOLTAGE
+     ``|M_acc w''|_inf`` (``M_acc = (P B6)^-1``, the voltage the model needs to accelerate
+     the legs) <= ``accel_voltage_v``. Along a direction e the usable acceleration is
+     ``a(e) = min(max_accel, accel_voltage_v |e|_inf / |M_acc e|_inf)``: heave is ~25x
+     cheaper than one leg alone on the paper's model, so coordinated moves are fast and
+     expensive ones slow;
+   - braking: the speed towards the target never exceeds the exact discrete stopping
+     speed of the remaining distance at a(e) (:func:`stop_speed`), so a move from rest
+     lands on its target in finite time, exactly, without overshoot;
+   - safe set: targets are first brought into S = {stroke box} n {|G r|_inf <= hold}
+     (clipped to the stroke, then scaled towards neutral until the static hold voltage
+     fits). S is convex, so a straight move between two points of S stays in S. For
+     moving targets a guard keeps the invariant "braking along the current velocity at
+     a(u) stops inside S" (:meth:`ReferenceShaper._stop_point`); a candidate velocity
+     that would break it is blended towards that braking step, which keeps the stop
+     point where it was.
+3. **Jerk filter**: r is the moving average of w over the last N = ``jerk_time_s / T``
+   periods (r', r'' the averages of w', w''). An average of points of a convex set stays
+   in it and an average of points on a segment stays on it, so r inherits every
+   property above (speed, acceleration and its voltage, S, the straight line, no
+   overshoot, all legs finishing together) and gains a jerk limit: |r'''| <= 2 a / (N T),
+   i.e. a per-period change of the acceleration voltage of at most
+   2 ``accel_voltage_v`` / N (0.144 V with the defaults). A 50 ms window also has exact
+   nulls at every multiple of 20 Hz, the FDM's 120 Hz among them.
+
+``ruckig`` (jerk-limited, time- and phase-synchronised multi-axis trajectories) was
+evaluated for stage 2 and is used as the tests' time-optimality oracle, not here: see
+docs/controller.md ("Why not ruckig").
+
+Fixed-size numpy operations on preallocated arrays; the compiled mirror is
+:func:`motioncue.control._kernels.shaper_step` (tests/control/test_kernels.py).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+#: relative tolerance of the acceleration caps (rounding of equal limits) and of the safe set
+_TOL = 1e-12
+_TOL_M = 1e-12      # m, stroke box
+_TOL_V = 1e-9       # V, hold voltage
 
-class ReferenceShaper:
-    """Shapes leg targets into references the platform can follow (docs/controller.md).
+
+def stop_speed(d: float, a: float, T: float) -> float:
+    """Largest speed from which a discrete move stops within exactly ``d``.
+
+    Speeds change by at most ``a T`` per period and the position advances by ``T`` times
+    the period's speed. From speed s the shortest stop covers ``D(s) = T ((n+1) s -
+    a T n (n+1) / 2)`` with ``n = floor(s / (a T))`` (:func:`stop_distance`); this is its
+    inverse, so ``stop_speed(d - T s) >= s - a T`` on the curve (decelerating by ``a`` is
+    always enough) and the last period lands exactly on the target.
 
     Parameters
     ----------
-    max_speed_mps, max_accel_mps2 : float
-        Per-leg speed (m/s) and acceleration (m/s^2) caps.
-    dt_s : float
-        Control period (s).
-    initial_m : (6,) array
-        Initial reference (m, in the shaper's coordinates).
-    accel_voltage_map : (6, 6) array, optional
-        Motor voltages per leg acceleration (V per m/s^2): accelerations are limited by voltage.
-    accel_voltage_v : float
-        The voltage budget for accelerating the legs (V).
-    guaranteed_accel_mps2 : float, optional
-        An acceleration box that always fits the budget (the braking the stroke guard relies on).
-    bounds_m : (float, float), optional
-        Stroke bounds of the reference (m, shaper coordinates): it brakes to stay inside.
-    hold_gain : (6, 6) array, optional
-        Static voltage per leg deviation (V/m): references never need more than ``hold_voltage_v``.
-    hold_voltage_v : float
-        The hold-voltage guard (V).
+    d : float
+        Remaining distance (m), >= 0.
+    a : float
+        Deceleration available (m/s^2), > 0.
+    T : float
+        Period (s).
     """
+    if d <= 0.0:
+        return 0.0
+    aT2 = a * T * T
+    n = math.floor((math.sqrt(1.0 + 8.0 * d / aT2) - 1.0) * 0.5)
+    return (d / T + a * T * n * (n + 1) * 0.5) / (n + 1)
+
+
+def stop_distance(s: float, a: float, T: float) -> float:
+    """Shortest distance (m) covered from speed ``s`` (m/s, this period included) braking at ``a``."""
+    if s <= 0.0:
+        return 0.0
+    n = math.floor(s / (a * T))
+    return T * ((n + 1) * s - a * T * n * (n + 1) * 0.5)
+
+
+class ReferenceShaper:
+    """Synchronised jerk-limited leg references (module docstring).
+
+    Parameters
+    ----------
+    max_speed_mps : float
+        Per-leg speed limit (m/s).
+    max_accel_mps2 : float
+        Per-leg acceleration limit (m/s^2).
+    dt_s : float
+        Control period T (s).
+    initial_m : (6,) array
+        Initial reference (leg-length deviations, m).
+    accel_voltage_map : (6, 6) array, optional
+        ``M_acc``: volts per (m/s^2) of leg acceleration.
+    accel_voltage_v : float
+        Voltage budget for accelerating the references (V).
+    bounds_m : (lo, hi), optional
+        Stroke box of the references (m, deviations; the same for every leg).
+    hold_gain : (6, 6) array, optional
+        ``G``: static hold voltage per metre of leg deviation (V/m).
+    hold_voltage_v : float
+        Hold-voltage limit of the safe set (V).
+    jerk_time_s : float
+        Length of the jerk filter's moving average (s); 0 or less than one period: none.
+    interpolate : bool
+        Join targets that arrive every few periods by ramps (stage 1).
+    max_interval_s : float
+        Longest gap between two target samples taken as a sampling interval (s); a target
+        that changes after a longer pause is a new move, ramped over the last interval.
+    """
+
     def __init__(self, max_speed_mps: float, max_accel_mps2: float, dt_s: float, initial_m: np.ndarray,
                  accel_voltage_map: np.ndarray | None = None, accel_voltage_v: float = np.inf,
-                 guaranteed_accel_mps2: float | None = None, bounds_m: tuple[float, float] | None = None,
-                 hold_gain: np.ndarray | None = None, hold_voltage_v: float = np.inf):
+                 bounds_m: tuple[float, float] | None = None, hold_gain: np.ndarray | None = None,
+                 hold_voltage_v: float = np.inf, jerk_time_s: float = 0.05, interpolate: bool = True,
+                 max_interval_s: float = 0.03):
         if not (max_speed_mps > 0 and max_accel_mps2 > 0 and dt_s > 0):
             raise ValueError(f"shaper limits must be > 0, got speed {max_speed_mps}, accel {max_accel_mps2}, dt {dt_s}")
+        if not accel_voltage_v > 0:
+            raise ValueError(f"accel_voltage_v must be > 0, got {accel_voltage_v}")
+        if bounds_m is not None and not bounds_m[0] < bounds_m[1]:
+            raise ValueError(f"bounds_m must be (lo, hi) with lo < hi, got {bounds_m}")
         self.vmax = float(max_speed_mps)
         self.amax = float(max_accel_mps2)
         self.dt = float(dt_s)
         self.Macc = None if accel_voltage_map is None else np.ascontiguousarray(accel_voltage_map, float)
         self.vbudget = float(accel_voltage_v)
-        ag = guaranteed_accel_mps2 if guaranteed_accel_mps2 is not None else max_accel_mps2
-        if self.Macc is not None and np.isfinite(self.vbudget):
-            ag = min(ag, self.vbudget / float(np.abs(self.Macc).sum(axis=1).max()))
-        self.ag = float(min(ag, self.amax))
-        if not self.ag > 0:
-            raise ValueError(f"guaranteed_accel_mps2 must be > 0, got {self.ag}")
-        self.bounds = bounds_m
+        self.bounds = None if bounds_m is None else (float(bounds_m[0]), float(bounds_m[1]))
         self.G = None if hold_gain is None else np.ascontiguousarray(hold_gain, float)
         self.hold_v = float(hold_voltage_v)
+        self.n_jerk = max(1, int(round(jerk_time_s / self.dt))) if jerk_time_s > 0 else 1
+        self.interpolate = bool(interpolate)
+        self.n_interval_max = max(1.0, float(max_interval_s) / self.dt)
+        n = np.asarray(initial_m, float).shape[0]
+        self.r = np.zeros(n)
+        self.rd = np.zeros(n)
+        self.rdd = np.zeros(n)
+        self.w = np.zeros(n)              # tracker position (before the jerk filter)
+        self.wd = np.zeros(n)             # tracker velocity applied over the last period
+        self.W = np.zeros((self.n_jerk, n))     # ring buffers of w, w', w'' (jerk filter)
+        self.Wd = np.zeros((self.n_jerk, n))
+        self.Wdd = np.zeros((self.n_jerk, n))
+        self.g = np.zeros(n)              # interpolated target
+        self.g_from = np.zeros(n)         # ramp start
+        self.last_in = np.zeros(n)        # last target sample received
+        # [ring index, ramp position (periods), periods since the last sample, sample interval
+        #  estimate (periods, 0: unknown), samples seen (0, 1, 2+)]
+        self.istate = np.zeros(5)
+        self.reset(initial_m)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, initial_m: np.ndarray) -> None:
+        """At rest at ``initial_m`` (m); the target interpolation forgets its samples."""
+        x = np.asarray(initial_m, float)
+        for a in (self.r, self.w, self.g, self.g_from, self.last_in):
+            a[:] = x
+        for a in (self.rd, self.rdd, self.wd):
+            a[:] = 0.0
+        self.W[:] = x
+        self.Wd[:] = 0.0
+        self.Wdd[:] = 0.0
+        self.istate[:] = 0.0
+
+    # ------------------------------------------------------------------ helpers
+    def accel_along(self, u: np.ndarray) -> float:
+        """Usable acceleration (m/s^2 of the largest leg) along direction ``u`` (any scale)."""
+        un = float(np.abs(u).max())
+        a = self.amax
+        if self.Macc is not None and un > 0:
+            cost = float(np.abs(self.Macc @ u).max()) / un
+            if cost > 0 and self.vbudget / cost < a:
+                a = self.vbudget / cost
+        return a
+
+    def in_safe_set(self, p: np.ndarray) -> bool:
+        """Is ``p`` (m) inside the stroke box and the hold-voltage set (with rounding tolerance)?"""
+        if self.bounds is not None:
+            lo, hi = self.bounds
+            if float(p.min()) < lo - _TOL_M or float(p.max()) > hi + _TOL_M:
+                return False
+        if self.G is not None and float(np.abs(self.G @ p).max()) > self.hold_v + _TOL_V:
+            return False
+        return True
+
+    def project(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``x`` brought into the safe set: clipped to the stroke box, then scaled towards neutral."""
+        out[:] = x
+        if self.bounds is not None:
+            np.clip(out, self.bounds[0], self.bounds[1], out=out)
         if self.G is not None:
-            self._G1 = np.abs(self.G).sum(axis=1)   # max rate of change of (G r)_i per unit leg speed
-        self.r = np.array(initial_m, dtype=float)
-        self.rd = np.zeros_like(self.r)
-        self.rdd = np.zeros_like(self.r)
-        n = self.r.shape
-        self._e, self._v, self._tmp, self._ae, self._w, self._ds = (np.empty(n) for _ in range(6))
-
-    def reset(self, initial_m: np.ndarray, speed_mps: np.ndarray | None = None) -> None:
-        """Restart at ``initial_m`` (m) with leg speeds ``speed_mps`` (m/s, default at rest)."""
-        self.r[:] = initial_m
-        self.rd[:] = 0.0 if speed_mps is None else speed_mps
-        self.rdd[:] = 0.0
-
-    def _curve(self, dist: np.ndarray, a: float | np.ndarray, out: np.ndarray) -> np.ndarray:
-        """Largest speed that stops within ``dist`` at deceleration ``a`` (discrete, <= dist/T)."""
-        T = self.dt
-        d = np.maximum(dist, 0.0)
-        np.multiply(d, 2.0 * a, out=out)
-        out += (0.5 * a * T) ** 2
-        np.sqrt(out, out=out)
-        out -= 0.5 * a * T
-        np.minimum(out, d / T, out=out)
+            hv = float(np.abs(self.G @ out).max())
+            if hv > self.hold_v:
+                out *= self.hold_v / hv
         return out
 
-    def step(self, target_m: np.ndarray) -> np.ndarray:
-        """Advance one period towards ``target_m``; returns the shaped reference (reused array)."""
-        T = self.dt
-        e, v, tmp, ae, w, ds = self._e, self._v, self._tmp, self._ae, self._w, self._ds
-        np.subtract(target_m, self.r, out=e)
-        np.abs(e, out=ae)
-        emax = float(ae.max())
-        if emax > 1e-12:
-            a_dir = self.amax
-            if self.Macc is not None:
-                cost = float(np.abs(self.Macc @ e).max()) / emax   # V per (m/s^2) of max-leg acceleration
-                if cost > 0:
-                    a_dir = min(a_dir, self.vbudget / cost)
-            self._curve(ae, a_dir, v)
-            np.minimum(v, self.vmax, out=v)
-            big = ae > 1e-12
-            s = float(np.min(v[big] / ae[big]))            # common fraction: legs arrive together
-            np.multiply(e, s, out=v)
-            if self.G is not None:
-                self._soft_hold(v, a_dir)
-        else:
-            v[:] = 0.0
-        # hard stroke guard: the braking each leg needs now (never more than ag * T)
-        ds[:] = 0.0
-        if self.bounds is not None:
-            lo, hi = self.bounds
-            self._curve(hi - self.r, self.ag, w)
-            np.minimum(ds, w - self.rd, out=ds)
-            self._curve(self.r - lo, self.ag, w)
-            np.maximum(ds, -w - self.rd, out=ds)
-        base = self.rd + ds
-        np.subtract(v, base, out=tmp)                        # the rest of the desired change
-        c = 1.0
-        dmax = float(np.abs(tmp).max())
-        if dmax > 0:
-            # per-leg cap on the total change
-            room = self.amax * T - np.abs(ds)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lim = np.where(np.abs(tmp) > 0, np.maximum(room, 0.0) / np.abs(tmp), np.inf)
-            c = min(c, float(lim.min()))
-            if self.Macc is not None and np.isfinite(self.vbudget):
-                alpha = self.Macc @ ds / T
-                beta = self.Macc @ tmp / T
-                B = self.vbudget
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    cm = np.where(beta > 0, (B - alpha) / beta, np.where(beta < 0, (B + alpha) / -beta, np.inf))
-                c = min(c, float(np.maximum(cm, 0.0).min()))
-        np.multiply(tmp, max(c, 0.0), out=tmp)
-        np.add(base, tmp, out=v)
-        if self.bounds is not None:
-            lo, hi = self.bounds
-            self._curve(hi - self.r, self.ag, w)
-            over = v > w
-            self._curve(self.r - lo, self.ag, w)
-            under = v < -w
-            if over.any() or under.any():                    # rare: fall back to the guard alone
-                v[:] = base
-        np.subtract(v, self.rd, out=self.rdd)
-        self.rdd /= T
-        self.rd[:] = v
-        self.r += v * T
-        return self.r
+    def _stop_point(self, w: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Where braking along ``v`` (applied from ``w`` this period) at a(v) stops (m)."""
+        s = float(np.abs(v).max())
+        if s <= 0.0:
+            return w.copy()
+        a = self.accel_along(v)
+        return w + v * (stop_distance(s, a, self.dt) / s)
 
-    def _soft_hold(self, v: np.ndarray, a_dir: float) -> None:
-        """Scale the speed command so |G r| approaches its limit on a braking curve."""
-        g = self.G @ self.r
-        gd = self.G @ v
+    def _brake(self, v: np.ndarray) -> np.ndarray:
+        """The braking step from velocity ``v``: the same direction, a(v) T slower (keeps the stop point)."""
+        s = float(np.abs(v).max())
+        if s <= 0.0:
+            return np.zeros_like(v)
+        a = self.accel_along(v)
+        return v * (max(s - a * self.dt, 0.0) / s)
+
+    def _interpolate(self, target: np.ndarray) -> np.ndarray:
+        st = self.istate
+        if np.any(target != self.last_in):              # a new sample
+            if st[4] >= 1 and st[2] <= self.n_interval_max:
+                st[3] = st[2] if st[3] == 0 else 0.5 * (st[3] + st[2])
+            st[4] = min(st[4] + 1, 2)
+            st[2] = 0.0
+            st[1] = 0.0
+            self.g_from[:] = self.g
+            self.last_in[:] = target
+        st[2] += 1.0
+        if not self.interpolate or st[3] <= 1.0:
+            self.g[:] = self.last_in
+        else:
+            st[1] = min(st[1] + 1.0, st[3])
+            f = st[1] / st[3]
+            self.g[:] = self.g_from + (self.last_in - self.g_from) * f
+        return self.g
+
+    # ------------------------------------------------------------------ step
+    def step(self, target_m: np.ndarray) -> np.ndarray:
+        """Advance one period towards ``target_m`` (m); returns the shaped reference (reused array)."""
         T = self.dt
-        worst = 1.0
-        for sign in (1.0, -1.0):
-            dist = self.hold_v - sign * g                  # distance to the boundary, volts
-            rate = sign * gd                               # approach rate, volts per second
-            decel = a_dir * self._G1                       # volts/s^2 available for braking (approx.)
-            allow = np.sqrt(2.0 * decel * np.maximum(dist, 0.0) + (0.5 * decel * T) ** 2) - 0.5 * decel * T
-            allow = np.minimum(allow, np.maximum(dist, 0.0) / T)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                frac = np.where(rate > allow, allow / rate, 1.0)
-            worst = min(worst, float(np.min(frac)))
-        if worst < 1.0:
-            v *= max(worst, 0.0)
+        g = self.project(self._interpolate(np.asarray(target_m, float)), np.empty_like(self.w))
+        w, wd = self.w, self.wd
+        e = g - w
+        emax = float(np.abs(e).max())
+        if emax > 0.0:
+            a_dir = self.accel_along(e)
+            sp = min(stop_speed(emax, a_dir, T), self.vmax)
+            vdes = e * (sp / emax)
+        else:
+            vdes = np.zeros_like(w)
+        dv = vdes - wd
+        c = 1.0
+        dmax = float(np.abs(dv).max())
+        if dmax > 0.0:
+            c = min(c, self.amax * T * (1 + _TOL) / dmax)
+            if self.Macc is not None:
+                mv = float(np.abs(self.Macc @ dv).max())
+                if mv > 0.0:
+                    c = min(c, self.vbudget * T * (1 + _TOL) / mv)
+        v = wd + dv * c
+        if self.in_safe_set(w) and not self.in_safe_set(self._stop_point(w, v)):
+            vb = self._brake(wd)
+            lo, hi = 0.0, 1.0
+            for _ in range(12):
+                mid = 0.5 * (lo + hi)
+                if self.in_safe_set(self._stop_point(w, vb + (v - vb) * mid)):
+                    lo = mid
+                else:
+                    hi = mid
+            v = vb + (v - vb) * lo
+        k = int(self.istate[0])
+        self.Wdd[k] = (v - wd) / T
+        wd[:] = v
+        w += v * T
+        self.W[k] = w
+        self.Wd[k] = v
+        self.istate[0] = (k + 1) % self.n_jerk
+        self.r[:] = self.W.mean(axis=0)
+        self.rd[:] = self.Wd.mean(axis=0)
+        self.rdd[:] = self.Wdd.mean(axis=0)
+        return self.r

@@ -355,6 +355,7 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "control_rate_hz": 1.0 / res.T_ctrl,
         "max_stroke_usage": stroke_usage(np.vstack([res.leg_true, res.r_ctrl[_in_flight(res)]]), pl),
         "max_abs_voltage_v": float(np.max(np.abs(res.u_ctrl))) if len(res.u_ctrl) else 0.0,
+        **command_smoothness(res),
         "clamp_events": clamp_events,
         "clamp_events_by_limit": res.clamp_counts,
         "limit_violations": viol["total"],
@@ -369,6 +370,26 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
     }
     series["sim_poses_abs"] = sim_poses
     return summary, series
+
+
+def control_times(res: FlightResult) -> np.ndarray:
+    """Sim time (s) of every control period of ``res``."""
+    if res.t_ctrl is not None:
+        return res.t_ctrl
+    return (res.t[0] if len(res.t) else 0.0) + np.arange(1, len(res.u_ctrl) + 1) * res.T_ctrl
+
+
+def command_smoothness(res: FlightResult) -> dict:
+    """``voltage_step_p99_v`` and ``fdm_rate_line_v`` of the flight's 1 kHz voltages (control.smoothness).
+
+    Over the control periods inside the flight (a real-time run's soft start and park excluded).
+    """
+    from motioncue.control.smoothness import line_amplitude_v, voltage_step_p99_v
+
+    m = _in_flight(res)
+    u, t = res.u_ctrl[m], control_times(res)[m]
+    return {"voltage_step_p99_v": voltage_step_p99_v(u, t, res.T_ctrl),
+            "fdm_rate_line_v": line_amplitude_v(u, t, 1.0 / res.dt_fdm)}
 
 
 def _in_flight(res: FlightResult) -> np.ndarray:

@@ -1,14 +1,19 @@
 """The seed paper's three experiments (section 3, Figs. 4-9), in two modes.
 
 Each run: pose -> inverse kinematics -> six leg-length references -> eigenstructure
-controller -> simulated plant, starting at rest in the parked pose (all legs at
-minimum length plus the park margin: the paper does not state its initial pose).
+controller -> simulated plant, from rest. Experiment 1 starts parked (all legs at
+minimum length plus the park margin) and goes to dz = 300 mm, the neutral pose; as the
+paper says, that pose "will serve as the initial condition" of experiments 2 and 3, so
+they start at neutral (``start_parked=True``: parked like experiment 1).
 
 ``paper``      linear, unsaturated, full-state feedback, reference steps (as the paper).
-``saturated``  +-12 V with direction-preserving anti-windup, speed/acceleration-shaped
-               references, the Kalman observer on leg-length measurements, and the
-               target governed by the static workspace clamp (stroke, joints,
-               clearance and the hold voltage the model needs at that pose).
+``saturated``  +-12 V with direction-preserving anti-windup, shaped references, the Kalman
+               observer on leg-length measurements, and the target governed by the static
+               workspace clamp (stroke, joints, clearance and the hold voltage the model
+               needs at that pose).
+
+``plant_error`` runs either mode on a plant that differs from the design model
+(:class:`motioncue.control.plant.PlantError`).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from motioncue.control.controller import Design, design
+from motioncue.control.plant import PlantError
 from motioncue.stewart.geometry import Platform
 from motioncue.control.loop import ControlLoop
 from motioncue.stewart.workspace import WorkspaceClamp
@@ -28,47 +34,85 @@ D2R = np.pi / 180.0
 
 @dataclass(frozen=True)
 class Experiment:
-    """One of the seed paper's experiments: a target pose (absolute, m and rad) and its title."""
+    """One of the paper's experiments.
+
+    Attributes
+    ----------
+    name, title : str
+    pose_abs : 6-tuple
+        Target pose of M in F: x, y, z (m), roll, pitch, yaw (rad).
+    start : "parked" or "neutral"
+        Where it starts by default.
+    """
+
     name: str
     title: str
-    pose_abs: tuple[float, float, float, float, float, float]   # x, y, z (m), roll, pitch, yaw (rad)
+    pose_abs: tuple[float, float, float, float, float, float]
+    start: str = "neutral"
 
 
 EXPERIMENTS = (
-    Experiment("exp1_heave", "dz = 300 mm", (0.0, 0.0, 0.300, 0.0, 0.0, 0.0)),
+    Experiment("exp1_heave", "dz = 300 mm", (0.0, 0.0, 0.300, 0.0, 0.0, 0.0), start="parked"),
     Experiment("exp2_pitch", "dz = 300 mm, pitch 30 deg", (0.0, 0.0, 0.300, 0.0, 30 * D2R, 0.0)),
     Experiment("exp3_combined", "dx = dy = 20 mm, dz = 300 mm, roll 10, pitch 20, yaw 30 deg",
                (0.020, 0.020, 0.300, 10 * D2R, 20 * D2R, 30 * D2R)),
 )
 
+#: default durations (s) per mode
+DURATION_S = {"paper": 8.0, "saturated": 25.0}
+
 
 def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration_s: float | None = None,
-                   log_every: int = 10) -> dict:
-    """Run one experiment; returns metrics and the logged time series."""
+                   log_every: int = 10, plant_error: PlantError | None = None, start_parked: bool = False,
+                   keep_full_rate: bool = False) -> dict:
+    """Run one experiment; returns metrics and the logged time series.
+
+    Parameters
+    ----------
+    exp : Experiment
+    mode : "paper" or "saturated"
+    d : Design
+    pl : Platform
+    duration_s : float, optional
+        Default :data:`DURATION_S` of the mode.
+    log_every : int
+        Log every this many control periods (the ``_series`` arrays).
+    plant_error : PlantError, optional
+        The plant differs from the design model.
+    start_parked : bool
+        Start every experiment parked (default: experiment 1 parked, 2 and 3 at neutral).
+    keep_full_rate : bool
+        Also return the shaped references and voltages of every period (``_series["r_full_m"]``,
+        ``["u_full_v"]``).
+    """
     if mode == "paper":
         cfg = d.config.model_copy(update={"voltage_limit_v": float("inf")})
         dd = design(d.model, cfg)
-        loop = ControlLoop(dd, pl, use_observer=False, shaping=False, sensor_noise_m=0.0)
-        duration_s = duration_s or 8.0
+        loop = ControlLoop(dd, pl, use_observer=False, shaping=False, sensor_noise_m=0.0, plant_error=plant_error)
         target_off = np.asarray(exp.pose_abs) - pl.neutral_abs
         governed_scale = 1.0
         limits: list[str] = []
     elif mode == "saturated":
-        loop = ControlLoop(d, pl, sensor_noise_m=0.0)
-        duration_s = duration_s or 25.0
+        loop = ControlLoop(d, pl, sensor_noise_m=0.0, plant_error=plant_error)
         clamp = WorkspaceClamp(pl, d.T)
         target_off, limits, governed_scale = clamp.clamp_static(np.asarray(exp.pose_abs) - pl.neutral_abs)
     else:
         raise ValueError(f"unknown mode {mode!r}: expected 'paper' or 'saturated'")
+    duration_s = duration_s or DURATION_S[mode]
+    start = "parked" if start_parked else exp.start
+    L0 = pl.parked_lengths_m if start == "parked" else pl.neutral_lengths_m
     L_ik = pl.joints.lengths(np.asarray(exp.pose_abs)[None])[0]
     L_cmd = pl.joints.lengths((pl.neutral_abs + target_off)[None])[0]
-    loop.reset(pl.parked_lengths_m)
+    loop.reset(L0)
     N = int(round(duration_s / loop.T))
     nlog = N // log_every + 1
     t_log = np.empty(nlog)
     L_log = np.empty((nlog, 6))
     R_log = np.empty((nlog, 6))
     U_log = np.empty((nlog, 6))
+    if keep_full_rate:
+        R_full = np.empty((N, 6))
+        U_full = np.empty((N, 6))
     peak_u = 0.0
     j = 0
     for k in range(N + 1):
@@ -81,16 +125,23 @@ def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration
         if k == N:
             break
         u = loop.step(L_cmd)
+        if keep_full_rate:
+            R_full[k] = loop.r + loop.neutral
+            U_full[k] = u
         peak_u = max(peak_u, float(np.max(np.abs(u))))
     err = L_log - L_ik
     e0 = np.max(np.abs(err[0]))
     band = max(0.02 * e0, 1e-4)
     outside = np.flatnonzero(np.max(np.abs(err), axis=1) > band)
     settling = float(t_log[outside[-1] + 1]) if outside.size and outside[-1] + 1 < len(t_log) else (0.0 if not outside.size else float("nan"))
+    series = {"t_s": t_log, "L_m": L_log, "r_m": R_log, "u_v": U_log, "L_ik_m": L_ik, "L_cmd_m": L_cmd}
+    if keep_full_rate:
+        series.update(r_full_m=R_full, u_full_v=U_full, L0_m=L0)
     return {
         "name": exp.name,
         "title": exp.title,
         "mode": mode,
+        "start": start,
         "pose_target": list(map(float, exp.pose_abs)),
         "pose_commanded": list(map(float, pl.neutral_abs + target_off)),
         "governed_fraction": float(governed_scale),
@@ -102,29 +153,37 @@ def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration
         "settling_time_s": settling,
         "peak_voltage_v": peak_u,
         "duration_s": float(duration_s),
-        "_series": {"t_s": t_log, "L_m": L_log, "r_m": R_log, "u_v": U_log, "L_ik_m": L_ik},
+        "plant_error": (plant_error or PlantError()).as_dict(),
+        "_series": series,
     }
 
 
-def plot_experiment(res: dict, out_dir: Path) -> list[str]:
-    """Figures like the paper's: lengths converging to IK values, and length errors."""
+def plot_experiment(res: dict, out_dir: Path, voltage_limit_v: float = 12.0) -> list[str]:
+    """Figures like the paper's Figs. 4-9, and one of the voltages.
+
+    ``..._lengths.png``: the six actuator lengths with the IK values (dashed) and, when the
+    saturated run governed the target, the governed target it converges to (dotted);
+    ``..._errors.png``: the length errors (vs the governed target when governed);
+    ``..._voltages.png``: the six motor voltages against the limit.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     s = res["_series"]
-    t, L, Lik = s["t_s"], s["L_m"], s["L_ik_m"]
+    t, L, Lik, Lcmd, U = s["t_s"], s["L_m"], s["L_ik_m"], s["L_cmd_m"], s["u_v"]
+    governed = res["governed_fraction"] < 1.0
     base = f"{res['name']}_{res['mode']}"
     paths = []
 
-    def figure(suffix: str, ylabel: str, title: str, draw) -> None:
-        fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    def figure(suffix: str, ylabel: str, what: str, draw) -> None:
+        fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
         draw(ax)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{res['title']} [{res['mode']}]: {title}")
+        fig.suptitle(f"{res['title']}\n[{res['mode']}, from {res['start']}] {what}", fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(ncol=3, fontsize=8)
+        ax.legend(ncol=4, fontsize=7)
         p = out_dir / f"{base}_{suffix}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)
@@ -134,11 +193,28 @@ def plot_experiment(res: dict, out_dir: Path) -> list[str]:
         for i in range(6):
             line, = ax.plot(t, L[:, i] * 1e3, label=f"leg {i + 1}")
             ax.axhline(Lik[i] * 1e3, color=line.get_color(), ls="--", lw=0.8)
+            if governed:
+                ax.axhline(Lcmd[i] * 1e3, color=line.get_color(), ls=":", lw=1.2)
+        ax.plot([], [], "k--", lw=0.8, label="inverse kinematics")
+        if governed:
+            ax.plot([], [], "k:", lw=1.2, label=f"governed target ({res['governed_fraction']:.1%} of the pose)")
 
     def errors(ax):
+        ref = Lcmd if governed else Lik
         for i in range(6):
-            ax.plot(t, (L[:, i] - Lik[i]) * 1e3, label=f"leg {i + 1}")
+            ax.plot(t, (L[:, i] - ref[i]) * 1e3, label=f"leg {i + 1}")
 
-    figure("lengths", "actuator length (mm)", "lengths (dashed: inverse kinematics)", lengths)
-    figure("errors", "length error (mm)", "actuator length error", errors)
+    def volts(ax):
+        for i in range(6):
+            ax.plot(t, U[:, i], lw=0.9, label=f"u{i + 1}")
+        if res["mode"] == "saturated" or np.max(np.abs(U)) > voltage_limit_v:
+            ax.axhline(voltage_limit_v, color="r", lw=1.0, label=f"limit ±{voltage_limit_v:g} V")
+            ax.axhline(-voltage_limit_v, color="r", lw=1.0)
+
+    what = "actuator lengths (dashed: inverse kinematics" + ("; dotted: governed target)" if governed else ")")
+    figure("lengths", "actuator length (mm)", what, lengths)
+    figure("errors", "length error (mm)",
+           "length error vs the governed target (the IK pose cannot be held at the voltage limit)" if governed
+           else "actuator length error", errors)
+    figure("voltages", "motor voltage (V)", f"motor voltages (peak {res['peak_voltage_v']:.2f} V)", volts)
     return paths
