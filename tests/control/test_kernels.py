@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from motioncue.control.loop import ControlLoop
+from motioncue.control import _kernels as K
+from motioncue.control.loop import ControlLoop, make_shaper
 
 
 @pytest.mark.parametrize("kw", [{}, {"shaping": False, "use_observer": False}, {"sensor_noise_m": 1e-4}])
@@ -57,3 +58,30 @@ def test_saturated_voltages_never_exceed_the_limit_by_even_one_ulp(dsg, platform
             u = loop.step(target, y)
             worst = max(worst, float(np.max(np.abs(u))))
         assert worst == 12.0, (compiled, worst)   # saturated, and never above
+
+
+def test_compiled_shaper_equals_numpy_shaper_with_interpolation_and_guard(dsg, platform):
+    """Targets at 120 Hz (interpolation on), moving fast and often outside the safe set (guard and projection on)."""
+    a = make_shaper(platform, dsg.T, platform.neutral_lengths_m)
+    loop = ControlLoop(dsg, platform, compiled=True)
+    b = loop.shaper
+    for sh in (a, b):
+        sh.reset(np.zeros(6))
+    rng = np.random.default_rng(11)
+    j = 0
+    worst = 0.0
+    for i in range(1, 1500):
+        if i % 90 == 0:
+            base = rng.uniform(-0.3, 0.3, 6) * rng.choice([0.05, 1.0])
+        elif i == 1:
+            base = np.zeros(6)
+        tgt = base + 0.02 * np.sin(0.05 * i + np.arange(6))
+        n = int(round((i + 1) / 120 / dsg.T)) - j
+        for _ in range(n):
+            ra = a.step(tgt)
+            K.shaper_step(*loop._sh_state, tgt, *loop._sh_args)
+            for x, y in ((ra, b.r), (a.rd, b.rd), (a.rdd, b.rdd), (a.w, b.w)):
+                worst = max(worst, float(np.max(np.abs(x - y))))
+        j += n
+    assert np.array_equal(a.istate, b.istate)
+    assert worst < 1e-12

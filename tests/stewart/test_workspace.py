@@ -55,7 +55,7 @@ def test_clamp_plus_shaper_legs_stay_inside_every_limit(platform, oracle, seq):
     sh = make_shaper(platform, CTRL_DT, Ln)      # deviation coordinates, as the control loop uses
     sh.reset(np.zeros(6))
     lo, hi = platform.stroke_bounds(with_margin=False)
-    budget = platform.accel_voltage_v + platform.guaranteed_accel_mps2 * np.abs(platform.accel_voltage_map).sum(1).max()
+    budget = platform.accel_voltage_v
     prev, prev_v = sh.r + Ln, np.zeros(6)
     guess = platform.neutral_abs.copy()
     for req, n in seq:
