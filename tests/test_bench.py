@@ -30,6 +30,9 @@ def test_bench_quick_reports_every_key():
     assert set(r["chain_hops_us"]) >= {"aircraft_state->pose_target", "pose_target->legs_target",
                                        "legs_target->legs_command"}
     assert r["loop_1khz_in_service"]["periods"] > 0
+    # the real-time service's command stream (issue 18): measured from the recorded 1 kHz commands
+    assert r["smoothness_commands"] > 1000
+    assert 0 <= r["voltage_step_p99_v"] < 12.0 and 0 <= r["fdm_rate_line_v"] < 12.0
     hp = Path("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
     if hp.exists():                    # how idle vCPUs wait is part of the machine's description
         assert r["machine"]["guest_halt_poll_ns"] == int(hp.read_text())

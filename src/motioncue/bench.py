@@ -190,17 +190,20 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
         wait_tokens(s, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
         sent: dict[int, float] = {}
         got: dict[int, float] = {}
+        commands: list = []           # (t_s, voltages) of every ENGAGED leg command, for the smoothness figures
         seen: dict[str, dict[int, float]] = {"pose_target": {}, "legs_target": {}}
         ready = threading.Event()
 
         def on_command(smp):          # timestamp on arrival, on zenoh's thread (no polling delay)
             t = time.perf_counter()
             try:
-                c = wire.decode(smp.payload.to_bytes())[1]
+                h, c = wire.decode(smp.payload.to_bytes())
             except wire.WireError:
                 return
             if c.mode == wire.Mode.READY:
                 ready.set()
+            if c.mode == wire.Mode.ENGAGED:
+                commands.append((h.t_s, np.array(c.voltages_v, float)))
             if c.target_seq in sent and c.target_seq not in got:
                 got[c.target_seq] = t
 
@@ -219,6 +222,8 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
                 s.declare_subscriber(keys.legs_target, on_stage("legs_target"))]
         pub = s.declare_publisher(keys.aircraft_state, congestion_control=zenoh.CongestionControl.BLOCK,
                                   express=True, priority=zenoh.Priority.REAL_TIME)
+        # the bench plays the FDM stage: its liveliness token lets the controller engage on the cues
+        fdm_token = s.liveliness().declare_token(keys.health("fdm"))
         ready.wait(60)
         fdm = FlightDynamics(None)
         fdm.reset()
@@ -238,6 +243,7 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
         fdm.close()
         for x in subs:
             x.undeclare()
+        fdm_token.undeclare()
         pub.undeclare()
         s.close()
         for q, tg in sorted(got.items()):
@@ -248,6 +254,7 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
                 "pose_target->legs_target": [legs[q] - pose[q] for q in warm if q in legs and q in pose],
                 "legs_target->legs_command": [got[q] - legs[q] for q in warm if q in got and q in legs]}
         hops_pct = {k: _pct(v) for k, v in hops.items()}
+        smooth = command_smoothness(commands, d.T)
     finally:
         sup.close()
     loop = {}
@@ -262,7 +269,20 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
                     "body_max_us": float(m.group(5)), "bodies_over_one_period": int(m.group(6))}
         if m2:
             loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)), overruns=int(m2.group(3)))
-    return _pct(lat[24:]), loop, hops_pct
+    return _pct(lat[24:]), loop, hops_pct, smooth
+
+
+def command_smoothness(commands: list, T: float, f_hz: float = 120.0) -> dict:
+    """``voltage_step_p99_v`` and ``fdm_rate_line_v`` of recorded leg commands (t_s, voltages) (control.smoothness)."""
+    from motioncue.control.smoothness import line_amplitude_v, voltage_step_p99_v
+
+    if len(commands) < 8:
+        return {"voltage_step_p99_v": None, "fdm_rate_line_v": None, "commands": len(commands)}
+    cmds = sorted(commands, key=lambda c: c[0])
+    t = np.array([c[0] for c in cmds])
+    u = np.array([c[1] for c in cmds])
+    return {"voltage_step_p99_v": voltage_step_p99_v(u, t, T), "fdm_rate_line_v": line_amplitude_v(u, t, f_hz),
+            "commands": len(cmds)}
 
 
 def _idle_settings() -> dict:
@@ -348,10 +368,14 @@ def run_bench(quick: bool = False) -> dict:
         sup.start_router()
         out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000)
         with tempfile.TemporaryDirectory() as tmp:
-            chain, loop_service, hops = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp))
+            chain, loop_service, hops, smooth = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp))
         out["chain_latency_us"] = chain
         out["chain_hops_us"] = hops
         out["loop_1khz_in_service"] = loop_service
+        # the real-time service's command stream (ENGAGED legs/command at 1 kHz, FDM states at 120 Hz)
+        out["voltage_step_p99_v"] = smooth["voltage_step_p99_v"]
+        out["fdm_rate_line_v"] = smooth["fdm_rate_line_v"]
+        out["smoothness_commands"] = smooth["commands"]
     finally:
         sup.close()
     out["bench_wall_time_s"] = time.perf_counter() - t_all

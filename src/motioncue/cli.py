@@ -318,7 +318,11 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
 @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
               help="zenoh router endpoint (started here unless one is reachable)")
 @click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
-def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig):
+@click.option("--log-control", "log_control", type=click.Path(dir_okay=False), default=None,
+              help="also record every 1 kHz control period (voltages, references, measured lengths) to this "
+                   ".csv or .parquet file (Parquet needs pyarrow); the voltage plot is drawn from it")
+def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig,
+            log_control):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -337,6 +341,10 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
     d = _load_design(config)
     pl = _load_platform(platform, d)
     pcfg = load_perception()
+    if log_control is not None:
+        from motioncue.flight.controllog import check_path
+
+        check_path(log_control)
     probe = FlightDynamics(sc)
     probe.reset()
     dt = probe.dt_s
@@ -363,7 +371,9 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
     final = Path(out_dir) if out_dir else Path("out") / sc.name
-    files = write_outputs(final, res, summary, series, pl, plots=not no_plots)
+    if log_control is not None:
+        summary["control_log"] = str(log_control)
+    files = write_outputs(final, res, summary, series, pl, plots=not no_plots, control_log=log_control)
     if as_json:
         summary["plots"] = files[2:]
         click.echo(json.dumps(_json_clean(summary)))
@@ -684,6 +694,9 @@ def bench_cmd(as_json, quick):
         if isinstance(v, dict):
             click.echo(f"  {k:32s} p50 {v['p50']:6.0f} us  p99 {v['p99']:6.0f} us")
     click.echo(f"1 kHz loop in service  {r['loop_1khz_in_service']}")
+    if r.get("voltage_step_p99_v") is not None:
+        click.echo(f"command stream         voltage step p99 {r['voltage_step_p99_v']:.3f} V, line at 120 Hz "
+                   f"{r['fdm_rate_line_v']:.3g} V ({r['smoothness_commands']} ENGAGED commands)")
     click.echo(f"bench took {r['bench_wall_time_s']:.0f} s")
 
 

@@ -128,9 +128,6 @@ def test_random_moves(dsg, platform, start, goal, pattern):
     _check_move(platform, dsg, p0 + Ln, pt + Ln, R, Rd, Rdd)
 
 
-ruckig = pytest.importorskip("ruckig")
-
-
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(goal=st.lists(st.floats(-0.12, 0.12), min_size=6, max_size=6), scale=st.sampled_from([1e-2, 0.1, 1.0]))
 def test_moves_are_near_time_optimal_against_ruckig(platform, goal, scale):
@@ -141,6 +138,8 @@ def test_moves_are_near_time_optimal_against_ruckig(platform, goal, scale):
     Per leg i, the limits of the straight move e: speed vmax |e_i| / |e|_inf, acceleration
     a(e) |e_i| / |e|_inf, jerk 2 a(e) / (N T) |e_i| / |e|_inf (the jerk filter's bound).
     """
+    import ruckig
+
     Ln = platform.neutral_lengths_m
     pt = _safe_point(platform, np.array(goal) * scale)
     sh = make_shaper(platform, T, Ln)

@@ -170,11 +170,13 @@ class ControlLoop:
         self.k += n
 
     def run_periods(self, target_lengths_m: np.ndarray, n: int, r_log: np.ndarray, u_log: np.ndarray,
-                    l_log: np.ndarray, j0: int) -> None:
+                    l_log: np.ndarray, j0: int, m_log: np.ndarray | None = None) -> None:
         """``n`` periods on one target, logging rows j0.. of r_log/u_log/l_log (lengths, volts, plant lengths).
 
         One compiled call when the configuration allows it (:attr:`fusable`); otherwise
-        ``step`` n times. Both give the same numbers.
+        ``step`` n times. Both give the same numbers. ``m_log`` (optional) receives the
+        measured lengths after each period (the plant's, with its sensor noise); the fused
+        path is noise-free, so there they equal the plant lengths.
         """
         if not self.fusable:
             p = self.plant
@@ -183,11 +185,15 @@ class ControlLoop:
                 r_log[j0 + k] = self.r + self.neutral
                 u_log[j0 + k] = self.u
                 l_log[j0 + k] = p.leg_lengths_m
+                if m_log is not None:
+                    m_log[j0 + k] = self.measured_lengths_m
             return
         np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
         a = self.fused_args()
         sat = self.K.run_periods(n, self._target_dev, a, r_log, u_log, l_log, j0)
         self.after_fused(n, sat)
+        if m_log is not None:
+            m_log[j0:j0 + n] = l_log[j0:j0 + n]
 
     def _step_compiled(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None) -> np.ndarray:
         K = self.K

@@ -60,6 +60,7 @@ class FlightResult:
     stage_time_s: dict = field(default_factory=dict)
     t_ctrl: np.ndarray | None = None   # sim time of each control period (None: t[0] + (j + 1) T)
     loop_time_s: float | None = None   # wall time of the stepping loop alone (no setup)
+    leg_meas_ctrl: np.ndarray | None = None   # (M, 6) measured lengths at the control rate (None: = leg_true_ctrl)
 
 
 CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
@@ -115,7 +116,9 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
         from tqdm import tqdm
 
         bar = tqdm(total=round(duration, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
-    logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl)
+    noisy = loop.plant is not None and loop.plant.noise > 0
+    m_ctrl = np.empty((m_est, 6)) if noisy else None     # noise-free: the measured lengths are the plant's
+    logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, m_ctrl)
     parts = _fused_parts(washout, clamp, loop) if fused and step_times is None else None
     t_loop0 = time.perf_counter()
     try:
@@ -134,11 +137,12 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
                         pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
                         leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
                         on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
-                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time)
+                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time,
+                        leg_meas_ctrl=None if m_ctrl is None else m_ctrl[:j])
 
 
 def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times):
-    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, m_ctrl = logs
     T = loop.T
     limits_log: list[str] = []
     tw = {"fdm": 0.0, "washout": 0.0, "kinematics": 0.0, "controller+plant": 0.0}
@@ -161,7 +165,7 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
         # controller periods covering this FDM period
         n_ctrl = min(max(int(round((s.t_s + dt) / T)) - j, 0), m_est - j)
         if n_ctrl:
-            loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j)
+            loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j, m_ctrl)
             j += n_ctrl
         c4 = clock()
         tw["fdm"] += c1 - c0
@@ -196,7 +200,7 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
 def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar):
     from motioncue.flight._fused import FusedLogs, chain_chunk
 
-    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, _ = logs
     wo, cp, loop_args = parts
     T = loop.T
     bits = np.zeros(n_est, np.int64)
@@ -430,17 +434,27 @@ def _json_clean(x):
     return x
 
 
-def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict, pl: Platform, plots: bool = True) -> list[str]:
-    """Write log.csv, summary.json and the plots atomically into ``out_dir``."""
+def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict, pl: Platform, plots: bool = True,
+                  control_log: str | Path | None = None) -> list[str]:
+    """Write log.csv, summary.json and the plots atomically into ``out_dir``.
+
+    ``control_log``: also write the control-rate log there (flight.controllog, CSV or
+    Parquet); the voltage plot is then drawn from that file.
+    """
+    from motioncue.flight import controllog
     from motioncue.io import atomic_write_json, atomic_write_text, staged_dir
 
     files = []
+    control = None
+    if control_log is not None:
+        controllog.write(control_log, controllog.data_of(res))
+        control = controllog.read(control_log)
     with staged_dir(out_dir) as stage:
         atomic_write_text(stage / "log.csv", log_csv_text(res))
         if plots:
             from motioncue.flight.plots import flight_plots
 
-            files = flight_plots(stage, res, series, pl, summary)
+            files = flight_plots(stage, res, series, pl, summary, control)
         summary = dict(summary)
         summary["plots"] = [str(Path(out_dir) / Path(f).name) for f in files]
         atomic_write_json(stage / "summary.json", _json_clean(summary))

@@ -16,9 +16,16 @@ def _plt():
     return plt
 
 
-def flight_plots(out: Path, res, series: dict, pl, summary: dict) -> list[str]:
-    """Write the flight's PNG plots into ``out``; returns their file names."""
+def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict | None = None) -> list[str]:
+    """cues.png, perceived.png, legs.png, voltages.png, pose.png in ``out``.
+
+    ``control``: the control-rate log (flight.controllog: ``t_s``, ``u_v``, ...) the voltage
+    plot is drawn from; default: the flight's own 1 kHz arrays.
+    """
+    from motioncue.flight import controllog
+
     plt = _plt()
+    control = controllog.data_of(res) if control is None else control
     t = res.t
     files = []
     name = res.scenario.name
@@ -97,19 +104,32 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict) -> list[str]:
     plt.close(fig)
     files.append(str(p))
 
-    # 4. voltages
-    fig, ax = plt.subplots(figsize=(12, 4), constrained_layout=True)
-    tc = np.arange(len(res.u_ctrl)) * res.T_ctrl + (t[0] if len(t) else 0.0)
+    # 4. voltages, every control period (from the control-rate log), and a zoom on the busiest second
+    fig, (ax, az) = plt.subplots(2, 1, figsize=(12, 6.5), constrained_layout=True, height_ratios=(3, 2))
+    tc, uc = control["t_s"], control["u_v"]
     for i in range(6):
-        ax.plot(tc, res.u_ctrl[:, i], lw=0.6, label=f"u{i + 1}")
+        ax.plot(tc, uc[:, i], lw=0.6, label=f"u{i + 1}")
     vmax = summary.get("voltage_limit_v", 12.0)
     ax.axhline(vmax, color="r")
     ax.axhline(-vmax, color="r")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("motor voltage (V)")
-    ax.set_title(f"{name}: motor voltages at 1 kHz (limits ±{vmax:g} V)")
+    ax.set_title(f"{name}: motor voltages at 1 kHz (limits ±{vmax:g} V); per-period step p99 "
+                 f"{summary.get('voltage_step_p99_v', float('nan')):.3f} V, line at the FDM rate "
+                 f"{summary.get('fdm_rate_line_v', float('nan')):.2g} V")
     ax.grid(alpha=0.3)
     ax.legend(ncol=6, fontsize=8)
+    if len(uc) > 2:
+        step = np.abs(np.diff(uc, axis=0)).max(axis=1)
+        n = max(1, int(round(1.0 / res.T_ctrl)))
+        c = int(np.argmax(np.convolve(step, np.ones(n), "same"))) if len(step) >= n else len(step) // 2
+        sl = slice(max(0, c - n // 2), min(len(uc), c + n // 2 + 1))
+        for i in range(6):
+            az.plot(tc[sl], uc[sl, i], lw=0.8, marker=".", ms=1.5)
+        az.set_xlabel("time (s)")
+        az.set_ylabel("motor voltage (V)")
+        az.set_title("the second with the largest voltage steps, every period", fontsize=9)
+        az.grid(alpha=0.3)
     p = out / "voltages.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
