@@ -1,0 +1,338 @@
+"""Numbers in the docs, from the code: the generated blocks of docs/paper.md, model-units.md, controller.md.
+
+A doc marks each generated part::
+
+    <!-- BEGIN generated:NAME (scripts/docs_tables.py) -->
+    ...
+    <!-- END generated:NAME -->
+
+:func:`render` computes every block of a doc with the shipped configuration;
+``scripts/docs_tables.py --write`` puts them in, ``--check`` (and
+``tests/flight/test_docs_tables.py``) fails when a doc differs from what the code computes.
+Figures are printed to a few significant digits; residuals at rounding level are printed
+as bounds (``< 1e-12 m``) so that the text does not depend on the machine's last bits.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from motioncue.control.controller import Design, design
+from motioncue.stewart.geometry import Platform
+
+D2R = math.pi / 180.0
+DOCS = ("docs/paper.md", "docs/model-units.md", "docs/controller.md")
+_BLOCK = re.compile(r"(<!-- BEGIN generated:(?P<name>[\w-]+) \(scripts/docs_tables.py\) -->\n)(?P<body>.*?)"
+                    r"(<!-- END generated:(?P=name) -->)", re.S)
+
+
+def bound(x: float, floor: float = 1e-12, unit: str = "m") -> str:
+    """A residual as a bound: ``< 1e-N unit`` (``< floor`` at rounding level), or 3 digits when large."""
+    x = abs(float(x))
+    if x < floor:
+        return f"< {floor:.0e} {unit}".replace("e-0", "e-")
+    if x >= 1e-3:
+        return f"{x * 1e3:.3g} mm" if unit == "m" else f"{x:.3g} {unit}"
+    n = math.floor(math.log10(x))
+    return f"< 1e{n + 1} {unit}"
+
+
+class Context:
+    """The shipped rig and the computations the blocks share (each computed once)."""
+
+    def __init__(self, d: Design | None = None, pl: Platform | None = None):
+        if d is None or pl is None:
+            from motioncue.rig import load_rig
+
+            r = load_rig()
+            d, pl = r.design, r.platform
+        self.d, self.pl = d, pl
+
+    @cached_property
+    def paper_runs(self) -> list[dict]:
+        from motioncue.flight.paper import EXPERIMENTS, run_experiment
+
+        return [run_experiment(e, m, self.d, self.pl) for e in EXPERIMENTS for m in ("paper", "saturated")]
+
+    @cached_property
+    def mismatch_runs(self) -> dict[str, list[dict]]:
+        from motioncue.control.plant import PlantError
+        from motioncue.flight.paper import EXPERIMENTS, run_experiment
+
+        cases = {"bias_v_leg1=0.5": PlantError(bias_v=(0.5, 0, 0, 0, 0, 0)), "b_scale=0.9": PlantError(b_scale=0.9),
+                 "stiffness_scale=1.1": PlantError(stiffness_scale=1.1),
+                 "all three": PlantError(0.9, 1.1, (0.5, 0, 0, 0, 0, 0))}
+        return {k: [run_experiment(x, m, self.d, self.pl, plant_error=e) for x in EXPERIMENTS
+                    for m in ("paper", "saturated")] for k, e in cases.items()}
+
+    def hold_of_pose(self, pose_offset) -> float:
+        return float(self.pl.hold_voltages((self.pl.neutral_abs + np.asarray(pose_offset, float))[None])[0])
+
+
+# ---------------------------------------------------------------- docs/paper.md
+def paper_results(c: Context) -> str:
+    rows = ["| experiment | mode | start | final error vs IK | vs commanded target | settling (2 %) | peak voltage |"
+            " governed |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in c.paper_runs:
+        st = "-" if not math.isfinite(r["settling_time_s"]) else f"{r['settling_time_s']:.2f} s"
+        gov = "-" if r["governed_fraction"] == 1.0 else f"{r['governed_fraction']:.1%} of the pose"
+        rows.append(f"| {r['name']} | {r['mode']} | {r['start']} | {bound(r['max_abs_final_error_m'])} | "
+                    f"{bound(r['max_abs_final_error_vs_commanded_m'])} | {st} | {r['peak_voltage_v']:.2f} V | {gov} |")
+    return "\n".join(rows) + "\n"
+
+
+def paper_exp3(c: Context) -> str:
+    from motioncue.flight.paper import EXPERIMENTS
+
+    e3 = EXPERIMENTS[2]
+    off = np.asarray(e3.pose_abs) - c.pl.neutral_abs
+    hold = c.hold_of_pose(off)
+    yaw = c.hold_of_pose([0, 0, 0, 0, 0, 30 * D2R])
+    r = next(x for x in c.paper_runs if x["name"] == e3.name and x["mode"] == "saturated")
+    best = _best_geometry_hold(c)
+    return (f"Experiment 3 cannot be done at ±{c.d.config.voltage_limit_v:g} V on this model: holding that pose "
+            f"statically needs {hold:.1f} V (yaw 30 deg alone needs {yaw:.1f} V; `docs/model-units.md`). "
+            f"Other geometries do not rescue it: over base and platform radii 0.2-0.5 m and joint-pair angles "
+            f"5-25 deg (neutral at dz = 300 mm), the smallest static hold voltage of the pose is {best:.1f} V. "
+            f"The saturated run therefore governs the target to the largest holdable fraction of the pose "
+            f"({r['governed_fraction']:.1%}), converges there ({bound(r['max_abs_final_error_vs_commanded_m'])} "
+            f"from the governed target) and never exceeds {r['peak_voltage_v']:.2f} V. The paper's own "
+            f"simulation was linear and unsaturated, which is what the `paper` mode reproduces "
+            f"({next(x for x in c.paper_runs if x['name'] == e3.name and x['mode'] == 'paper')['peak_voltage_v']:.1f} V "
+            f"peak).\n")
+
+
+def _best_geometry_hold(c: Context) -> float:
+    from motioncue.flight.paper import EXPERIMENTS
+    from motioncue.stewart.kinematics import Joints, joints
+
+    G = c.pl.hold_gain
+    pose = np.asarray(EXPERIMENTS[2].pose_abs)[None]
+    neutral = np.array([[0.0, 0.0, 0.3, 0.0, 0.0, 0.0]])
+    best = math.inf
+    for rf in (0.2, 0.3, 0.4, 0.5):
+        for rm in (0.2, 0.3, 0.4, 0.5):
+            for lf in (5, 10, 15, 20, 25):
+                for lm in (5, 10, 15, 20, 25):
+                    J = Joints(*joints(rf, rm, lf * D2R, lm * D2R))
+                    dL = J.lengths(pose)[0] - J.lengths(neutral)[0]
+                    best = min(best, float(np.abs(G @ dL).max()))
+    return best
+
+
+def paper_mismatch(c: Context) -> str:
+    from motioncue.control import analysis as an
+
+    rows = ["| `--plant-error` | largest final error vs the commanded target (6 runs) | steady error with the "
+            "integral on the estimate |", "| --- | --- | --- |"]
+    L = an.observer_gain(c.d)
+    cases = {"bias_v_leg1=0.5": (1.0, 1.0, [0.5, 0, 0, 0, 0, 0]), "b_scale=0.9": (0.9, 1.0, [0.0] * 6),
+             "stiffness_scale=1.1": (1.0, 1.1, [0.0] * 6), "all three": (0.9, 1.1, [0.5, 0, 0, 0, 0, 0])}
+    r = np.array([3e-3, -2e-3, 1e-3, 2e-3, -1e-3, 0.0])
+    for k, runs in c.mismatch_runs.items():
+        worst = max(x["max_abs_final_error_vs_commanded_m"] for x in runs)
+        bs, ks, bias = cases[k]
+        M, b = an.loop_map(c.d, L, *an.plant_matrices(c.d, bs, ks), r, np.array(bias), integral="estimate")
+        old = float(np.abs(r - c.d.model.E @ an.steady_state(M, b)[:12]).max())
+        rows.append(f"| `{k}` | {bound(worst)} | {old * 1e3:.3f} mm |")
+    return ("\n".join(rows) + "\n\nThe last column is the former structure (integral on the Kalman estimate), "
+            "from the steady state of the linear loop (`control.analysis`, integral=\"estimate\") at a target a "
+            "few millimetres from neutral.\n")
+
+
+# ---------------------------------------------------------------- docs/model-units.md
+def model_b(c: Context) -> str:
+    b = float(np.abs(c.d.model.B).max()) / c.d.model.length_scale_to_m    # file units (mm/s^2 per volt)
+    v = c.d.config.voltage_limit_v
+    return (f"- B's acceleration rows reach {b:.1f} length-units/s^2 per volt. In mm that is {b * 1e-3:.4f} m/s^2 "
+            f"per volt (about {b * 1e-3 * v:.2f} m/s^2 at {v:g} V on one entry); in metres it would be "
+            f"{b * v:.0f} m/s^2 at {v:g} V, absurd for a ball-screw actuator of a laboratory platform.\n")
+
+
+def model_hold(c: Context) -> str:
+    rows = ["| pose offset held | peak static voltage |", "| --- | --- |"]
+    for name, off in (("heave 100 mm", [0, 0, 0.1, 0, 0, 0]), ("surge 10 mm", [0.01, 0, 0, 0, 0, 0]),
+                      ("sway 10 mm", [0, 0.01, 0, 0, 0, 0]), ("roll 1 deg", [0, 0, 0, D2R, 0, 0]),
+                      ("pitch 1 deg", [0, 0, 0, 0, D2R, 0]), ("yaw 1 deg", [0, 0, 0, 0, 0, D2R])):
+        rows.append(f"| {name} | {c.hold_of_pose(off):.2f} V |")
+    return "\n".join(rows) + "\n"
+
+
+def model_accel(c: Context) -> str:
+    from motioncue.flight.paper import EXPERIMENTS
+
+    v = c.d.config.voltage_limit_v
+    a_box = v / float(np.abs(c.pl.accel_voltage_map).sum(axis=1).max())
+    hold3 = c.hold_of_pose(np.asarray(EXPERIMENTS[2].pose_abs) - c.pl.neutral_abs)
+    return (f"and any leg-acceleration vector with |a_i| <= {a_box * 1e3:.1f} mm/s^2 can be produced with ±{v:g} V "
+            f"(`{v:g} / ||(P B6)^-1||_inf`). Heave is nearly free, horizontal translation and yaw are "
+            f"expensive. This is why motioncue treats the static hold voltage as a workspace limit "
+            f"(`hold_voltage` in the clamp) and why the third paper experiment cannot be held at ±{v:g} V "
+            f"(it needs {hold3:.1f} V statically; `docs/paper.md`).\n")
+
+
+# ---------------------------------------------------------------- docs/controller.md
+def _peaks(d: Design) -> list[float]:
+    return [float(np.abs(d.step_response(k, 1e-3, 4.0)[1]).max()) for k in range(d.q)]
+
+
+def controller_design(c: Context) -> str:
+    rep = c.d.report()
+    p = rep["peak_voltage_per_mm_step_v"]
+    rb = rep["robustness"]
+    cp = "below 1e-9 of the step" if rep["leg_coupling"] < 1e-9 else f"{rep['leg_coupling']:.2g} of the step"
+    return (f"Default design: cond(V) = {rep['cond_V']:.2g}, coupling {cp}, "
+            f"{min(p):.2f}-{max(p):.2f} V per mm step; stable for B x [{rb['b_scale'][0]:.2f}, "
+            f"{rb['b_scale'][1]:.2f}] and stiffness x [{rb['stiffness_scale'][0]:.2f}, "
+            f"{rb['stiffness_scale'][1]:.2f}].\n")
+
+
+POLE_FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
+
+
+def controller_poles(c: Context) -> str:
+    from motioncue.control import analysis as an
+    from motioncue.control.loop import ControlLoop
+
+    base = np.array(c.d.config.poles_per_output_rad_s)
+    v = c.d.config.voltage_limit_v
+    headroom = v * (1.0 - c.pl.cfg.hold_voltage_fraction - c.pl.cfg.accel_voltage_fraction)
+    rows = [f"| poles per leg (rad/s) | feedback V per mm of error | error that uses the {headroom:.1f} V headroom | "
+            "voltage noise (0.1 mm sensor noise, RMS) | stable B scaling | stable stiffness scaling |",
+            "| --- | --- | --- | --- | --- | --- |"]
+    for f in POLE_FACTORS:
+        poles = [float(x) for x in base * f]
+        d = design(c.d.model, c.d.config.model_copy(update={"poles_per_output_rad_s": poles}))
+        pk = _peaks(d)
+        rb = an.robustness(d)
+        loop = ControlLoop(d, c.pl, sensor_noise_m=1e-4)
+        loop.reset(c.pl.neutral_lengths_m)
+        U = np.array([loop.step(c.pl.neutral_lengths_m).copy() for _ in range(4000)])
+        noise = float(U[1000:].std(axis=0).max())
+        top = f"{rb['stiffness_scale'][1]:.2f}" if rb["stiffness_scale"][1] < an.STIFFNESS_SCALE_SEARCH[1] else \
+            f">= {an.STIFFNESS_SCALE_SEARCH[1]:g}"
+        mark = " (default)" if f == 1.0 else ""
+        rows.append(f"| {', '.join(f'{p:g}' for p in poles)}{mark} | {min(pk):.2f}-{max(pk):.2f} V | "
+                    f"{headroom / max(pk):.2f} mm | {noise:.2f} V | [{rb['b_scale'][0]:.2f}, {rb['b_scale'][1]:.2f}] | "
+                    f"[{rb['stiffness_scale'][0]:.2f}, {top}] |")
+    unstable = float(np.max(np.linalg.eigvals(c.d.model.A).real))
+    return "\n".join(rows) + f"\n\nThe plant's fastest unstable open-loop pole is +{unstable:.2f} rad/s.\n"
+
+
+def controller_antiwindup(c: Context) -> str:
+    from motioncue.control.controller import TrackingController
+    from motioncue.control.plant import SimulatedPlant
+
+    rows = ["| anti_windup.method | result |", "| --- | --- |"]
+    for method, label in (("none", "`none`"), ("clamp", "`clamp` (conditional integration)"),
+                          ("backcalc", "`backcalc` (per-channel clip + back-calculation)"),
+                          ("direction_backcalc", "`direction_backcalc` (default: `u * min(1, Vmax / max|u_i|)` + "
+                                                 "back-calculation, `tracking_time_s` 0.05)")):
+        d = design(c.d.model, c.d.config.model_copy(update={"anti_windup": c.d.config.anti_windup.model_copy(
+            update={"method": method})}))
+        plant = SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, np.zeros(6))
+        ctrl = TrackingController(d)
+        r = np.zeros(6)
+        r[2] = 0.020
+        peak, ok = -np.inf, True
+        for _ in range(int(8.0 / d.T)):
+            plant.step(ctrl.step(r, plant.x))
+            peak = max(peak, float(plant.leg_lengths_m[2]))
+            if not np.all(np.isfinite(plant.x)) or np.max(np.abs(plant.x)) > 1.0:
+                ok = False
+                break
+        if ok and abs(plant.leg_lengths_m[2] - 0.020) < 1e-4:
+            rows.append(f"| {label} | converges, {100 * (peak - 0.020) / 0.020:.1f} % overshoot |")
+        else:
+            rows.append(f"| {label} | diverges (the leg runs away) |")
+    return "\n".join(rows) + "\n"
+
+
+def controller_shaper(c: Context) -> str:
+    from motioncue.control.loop import make_shaper
+
+    sh = make_shaper(c.pl, c.d.T, c.pl.neutral_lengths_m, jerk_time_s=c.d.config.reference_shaping.jerk_time_s)
+    N, B = sh.n_jerk, sh.vbudget
+    heave = sh.accel_along(np.ones(6))
+    leg = sh.accel_along(np.eye(6)[0])
+    box = B / float(np.abs(c.pl.accel_voltage_map).sum(axis=1).max())
+    return (f"With the defaults: acceleration budget {B:.1f} V; a heave move may accelerate at {heave:.3f} m/s^2, "
+            f"leg 1 alone at {leg * 1e3:.1f} mm/s^2, and a per-leg box that fits the budget in every direction "
+            f"(what a per-axis limit such as ruckig's would have to use) is {box * 1e3:.2f} mm/s^2, "
+            f"{heave / box:.0f} times less than heave. Jerk filter {N} periods ({N * c.d.T * 1e3:.0f} ms): the "
+            f"acceleration voltage changes by at most {2 * B / N:.3f} V per period, and 120 Hz is "
+            f"{'an exact null' if abs(120.0 * N * c.d.T - round(120.0 * N * c.d.T)) < 1e-9 else 'not a null'} "
+            f"of the window. The references lag 120 Hz targets by about "
+            f"{(1 / 120.0 + 0.5 * N * c.d.T) * 1e3:.0f} ms (one sample interval of interpolation plus half the "
+            f"window).\n")
+
+
+def controller_safe_refs(c: Context) -> str:
+    from motioncue.control.loop import ControlLoop
+
+    pl = c.pl
+    G = pl.hold_gain
+    pitch = pl.joints.lengths((pl.neutral_abs + np.array([0, 0, 0, 0, D2R, 0]))[None])[0] - pl.neutral_lengths_m
+    rows = ["| direction | static hold | largest deviation in the safe set | shaped move to twice that, from neutral |",
+            "| --- | --- | --- | --- |"]
+    for name, e in (("one leg alone", np.eye(6)[0]), ("all legs (heave)", np.ones(6)),
+                    ("pitch pattern", pitch / np.abs(pitch).max())):
+        loop = ControlLoop(c.d, pl, sensor_noise_m=0.0)
+        sh = loop.shaper
+        lo, hi = sh.bounds
+        v_per_m = float(np.abs(G @ e).max())
+        lim = min(pl.hold_voltage_limit_v / v_per_m, hi / max(float(e.max()), 1e-300),
+                  -lo / max(float(-e.min()), 1e-300))
+        goal = sh.project(2 * lim * e, np.empty(6)).copy()      # where the shaper takes a target beyond it
+        loop.reset(pl.neutral_lengths_m)
+        peak = 0.0
+        for _ in range(int(12.0 / c.d.T)):
+            peak = max(peak, float(np.abs(loop.step(pl.neutral_lengths_m + 2 * lim * e)).max()))
+        err = float(np.abs(loop.plant.leg_lengths_m - pl.neutral_lengths_m - goal).max())
+        hold = float(np.abs(G @ goal).max())
+        rows.append(f"| {name} | {v_per_m * 1e-3:.4f} V/mm | {lim * 1e3:.0f} mm | held at the safe set's edge "
+                    f"(hold {hold:.2f} V, {bound(err)} from it), peak {peak:.1f} V |")
+    return "\n".join(rows) + "\n"
+
+
+BLOCKS = {
+    "docs/paper.md": {"paper-results": paper_results, "paper-exp3": paper_exp3, "paper-mismatch": paper_mismatch},
+    "docs/model-units.md": {"model-b": model_b, "model-hold": model_hold, "model-accel": model_accel},
+    "docs/controller.md": {"controller-design": controller_design, "controller-poles": controller_poles,
+                           "controller-antiwindup": controller_antiwindup, "controller-shaper": controller_shaper,
+                           "controller-safe-refs": controller_safe_refs},
+}
+
+
+def render(doc: str, ctx: Context) -> dict[str, str]:
+    """Every generated block of ``doc`` (a key of :data:`BLOCKS`), computed now."""
+    return {name: fn(ctx) for name, fn in BLOCKS[doc].items()}
+
+
+def blocks_in(text: str) -> dict[str, str]:
+    return {m.group("name"): m.group("body") for m in _BLOCK.finditer(text)}
+
+
+def apply(text: str, blocks: dict[str, str]) -> str:
+    """``text`` with each marked block's body replaced; a block the text does not mark is an error."""
+    missing = sorted(set(blocks) - set(blocks_in(text)))
+    if missing:
+        raise ValueError(f"no marker for block(s) {', '.join(missing)}")
+    return _BLOCK.sub(lambda m: m.group(1) + blocks.get(m.group("name"), m.group("body")) + m.group(4), text)
+
+
+def differences(root: Path, ctx: Context | None = None) -> list[str]:
+    """``doc:block`` for every generated block whose text differs from what the code computes."""
+    ctx = ctx or Context()
+    out = []
+    for doc in BLOCKS:
+        have = blocks_in((root / doc).read_text())
+        for name, body in render(doc, ctx).items():
+            if have.get(name) != body:
+                out.append(f"{doc}:{name}")
+    return out
