@@ -25,7 +25,10 @@ from typing import Literal
 
 import numpy as np
 
-from motioncue.control.controller import Design
+#: every function takes a motioncue.control.controller.Design ``d`` (not imported: controller.Design.report
+#: calls :func:`robustness`, and the package has no import circles)
+Design = "motioncue.control.controller.Design"
+
 from motioncue.control.model import COORD_STATES, RATE_STATES
 from motioncue.lti import zoh
 

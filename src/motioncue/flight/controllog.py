@@ -45,6 +45,13 @@ def check_path(path: str | Path) -> Path:
     return p
 
 
+def control_times(res) -> np.ndarray:
+    """Sim time (s) of every control period of a FlightResult ``res``."""
+    if res.t_ctrl is not None:
+        return res.t_ctrl
+    return (res.t[0] if len(res.t) else 0.0) + np.arange(1, len(res.u_ctrl) + 1) * res.T_ctrl
+
+
 def data_of(res) -> dict[str, np.ndarray]:
     """The control-rate arrays of a :class:`~motioncue.flight.inprocess.FlightResult`.
 
@@ -53,8 +60,6 @@ def data_of(res) -> dict[str, np.ndarray]:
     dict
         ``t_s`` (M,), ``u_v``, ``ref_m``, ``measured_m`` (M, 6).
     """
-    from motioncue.flight.inprocess import control_times
-
     meas = res.leg_meas_ctrl if res.leg_meas_ctrl is not None else res.leg_true_ctrl
     return {"t_s": np.asarray(control_times(res), float), "u_v": np.asarray(res.u_ctrl, float),
             "ref_m": np.asarray(res.r_ctrl, float), "measured_m": np.asarray(meas, float)}

@@ -376,19 +376,14 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
     return summary, series
 
 
-def control_times(res: FlightResult) -> np.ndarray:
-    """Sim time (s) of every control period of ``res``."""
-    if res.t_ctrl is not None:
-        return res.t_ctrl
-    return (res.t[0] if len(res.t) else 0.0) + np.arange(1, len(res.u_ctrl) + 1) * res.T_ctrl
-
-
 def command_smoothness(res: FlightResult) -> dict:
     """``voltage_step_p99_v`` and ``fdm_rate_line_v`` of the flight's 1 kHz voltages (control.smoothness).
 
     Over the control periods inside the flight (a real-time run's soft start and park excluded).
     """
     from motioncue.control.smoothness import line_amplitude_v, voltage_step_p99_v
+
+    from motioncue.flight.controllog import control_times
 
     m = _in_flight(res)
     u, t = res.u_ctrl[m], control_times(res)[m]
