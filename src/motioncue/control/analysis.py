@@ -109,6 +109,7 @@ def loop_map(d: Design, L: np.ndarray | None, Phi_p: np.ndarray | None = None, G
 
 
 def spectral_radius(M: np.ndarray) -> float:
+    """Largest eigenvalue magnitude of ``M`` (the discrete loop is stable when it is < 1)."""
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 

@@ -55,12 +55,14 @@ class Context:
 
     @cached_property
     def paper_runs(self) -> list[dict]:
+        """The six runs of ``motioncue paper`` (each experiment in both modes), default configuration."""
         from motioncue.flight.paper import EXPERIMENTS, run_experiment
 
         return [run_experiment(e, m, self.d, self.pl) for e in EXPERIMENTS for m in ("paper", "saturated")]
 
     @cached_property
     def mismatch_runs(self) -> dict[str, list[dict]]:
+        """The same six runs on each plant mismatch of issue 12 and on all three together."""
         from motioncue.control.plant import PlantError
         from motioncue.flight.paper import EXPERIMENTS, run_experiment
 
@@ -71,11 +73,13 @@ class Context:
                     for m in ("paper", "saturated")] for k, e in cases.items()}
 
     def hold_of_pose(self, pose_offset) -> float:
+        """Static hold voltage (V) of a pose offset from neutral (m, rad)."""
         return float(self.pl.hold_voltages((self.pl.neutral_abs + np.asarray(pose_offset, float))[None])[0])
 
 
 # ---------------------------------------------------------------- docs/paper.md
 def paper_results(c: Context) -> str:
+    """docs/paper.md: the results table of the six runs."""
     rows = ["| experiment | mode | start | final error vs IK | vs commanded target | settling (2 %) | peak voltage |"
             " governed |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in c.paper_runs:
@@ -87,6 +91,7 @@ def paper_results(c: Context) -> str:
 
 
 def paper_exp3(c: Context) -> str:
+    """docs/paper.md: why experiment 3 is governed (hold voltages, the geometry search)."""
     from motioncue.flight.paper import EXPERIMENTS
 
     e3 = EXPERIMENTS[2]
@@ -126,6 +131,7 @@ def _best_geometry_hold(c: Context) -> float:
 
 
 def paper_mismatch(c: Context) -> str:
+    """docs/paper.md: final errors on the mismatched plants, and what the former integral left."""
     from motioncue.control import analysis as an
 
     rows = ["| `--plant-error` | largest final error vs the commanded target (6 runs) | steady error with the "
@@ -147,6 +153,7 @@ def paper_mismatch(c: Context) -> str:
 
 # ---------------------------------------------------------------- docs/model-units.md
 def model_b(c: Context) -> str:
+    """docs/model-units.md: B's largest entry read in mm and in metres."""
     b = float(np.abs(c.d.model.B).max()) / c.d.model.length_scale_to_m    # file units (mm/s^2 per volt)
     v = c.d.config.voltage_limit_v
     return (f"- B's acceleration rows reach {b:.1f} length-units/s^2 per volt. In mm that is {b * 1e-3:.4f} m/s^2 "
@@ -155,6 +162,7 @@ def model_b(c: Context) -> str:
 
 
 def model_hold(c: Context) -> str:
+    """docs/model-units.md: static hold voltages of single-axis offsets."""
     rows = ["| pose offset held | peak static voltage |", "| --- | --- |"]
     for name, off in (("heave 100 mm", [0, 0, 0.1, 0, 0, 0]), ("surge 10 mm", [0.01, 0, 0, 0, 0, 0]),
                       ("sway 10 mm", [0, 0.01, 0, 0, 0, 0]), ("roll 1 deg", [0, 0, 0, D2R, 0, 0]),
@@ -164,6 +172,7 @@ def model_hold(c: Context) -> str:
 
 
 def model_accel(c: Context) -> str:
+    """docs/model-units.md: the acceleration box of the voltage limit, experiment 3's hold voltage."""
     from motioncue.flight.paper import EXPERIMENTS
 
     v = c.d.config.voltage_limit_v
@@ -182,6 +191,7 @@ def _peaks(d: Design) -> list[float]:
 
 
 def controller_design(c: Context) -> str:
+    """docs/controller.md: the default design's figures (cond(V), coupling, V per mm, robustness)."""
     rep = c.d.report()
     p = rep["peak_voltage_per_mm_step_v"]
     rb = rep["robustness"]
@@ -196,6 +206,7 @@ POLE_FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
 
 
 def controller_poles(c: Context) -> str:
+    """docs/controller.md: the pole-choice table (feedback voltage, headroom, noise, robustness)."""
     from motioncue.control import analysis as an
     from motioncue.control.loop import ControlLoop
 
@@ -225,6 +236,7 @@ def controller_poles(c: Context) -> str:
 
 
 def controller_antiwindup(c: Context) -> str:
+    """docs/controller.md: the anti-windup table (20 mm single-leg step, true state, no shaping)."""
     from motioncue.control.controller import TrackingController
     from motioncue.control.plant import SimulatedPlant
 
@@ -254,6 +266,7 @@ def controller_antiwindup(c: Context) -> str:
 
 
 def controller_shaper(c: Context) -> str:
+    """docs/controller.md: the shaper's figures (accelerations by direction, jerk bound, lag)."""
     from motioncue.control.loop import make_shaper
 
     sh = make_shaper(c.pl, c.d.T, c.pl.neutral_lengths_m, jerk_time_s=c.d.config.reference_shaping.jerk_time_s)
@@ -273,6 +286,7 @@ def controller_shaper(c: Context) -> str:
 
 
 def controller_safe_refs(c: Context) -> str:
+    """docs/controller.md: shaped moves beyond the safe set, by direction."""
     from motioncue.control.loop import ControlLoop
 
     pl = c.pl
@@ -315,6 +329,7 @@ def render(doc: str, ctx: Context) -> dict[str, str]:
 
 
 def blocks_in(text: str) -> dict[str, str]:
+    """The generated blocks marked in ``text``: name -> body."""
     return {m.group("name"): m.group("body") for m in _BLOCK.finditer(text)}
 
 

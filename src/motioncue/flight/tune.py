@@ -202,6 +202,9 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
         if objective_of(before_train) <= min(history, default=np.inf):
             best = x0_vals                       # never return something worse than the start
         after_train = run(best, train)
+        if best is not x0_vals and objective_of(after_train) > objective_of(before_train):
+            # re-run through the YAML, Powell's best can come out (by rounding) no better than the start
+            best, after_train = x0_vals, before_train
         after_held = run(best, held)
     finally:
         if pool is not None:
