@@ -151,6 +151,20 @@ def test_service_engages_and_every_key_carries_data(service, platform):
     _assert_smooth(platform, got)
 
 
+def test_engaged_command_stream_does_not_buzz_at_the_fdm_rate(service):
+    """Issue 18 over zenoh, in real time: per-period voltage step p99 <= 0.2 V, no 120 Hz line above 0.1 V."""
+    from motioncue.control.smoothness import line_amplitude_v, voltage_step_p99_v
+
+    assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), "the controller never engaged"
+    service["cmds"].drain()
+    got = [(h, p) for h, p in _collect_n(service["cmds"], 3000, 60.0) if p.mode == wire.Mode.ENGAGED]
+    assert len(got) >= 2000, f"only {len(got)} ENGAGED commands"
+    t = np.array([h.t_s for h, _ in got])
+    u = np.array([p.voltages_v for _, p in got])
+    assert voltage_step_p99_v(u, t, 1e-3) <= 0.2            # missed periods (gaps in t) are not steps
+    assert line_amplitude_v(u, t, 120.0) <= 0.1
+
+
 @pytest.mark.parametrize("stage", ["washout", "kinematics", "fdm"])
 def test_killing_an_upstream_stage_fades_to_neutral_and_restart_reengages(service, platform, stage):
     sup = service["sup"]
