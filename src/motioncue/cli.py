@@ -122,6 +122,9 @@ def design_cmd(config, as_json):
     click.echo("eigenvalue          requested                achieved            kappa")
     for rq, ac, kp in zip(rep["eigenvalues_requested"], rep["eigenvalues_achieved"], rep["eigenvalue_condition_numbers"]):
         click.echo(f"  {rq[0]:+10.4f}{rq[1]:+9.4f}j   {ac[0]:+14.10f}{ac[1]:+9.2e}j   {kp:9.3g}")
+    rb = rep["robustness"]
+    click.echo(f"stable for B x [{rb['b_scale'][0]:.3f}, {rb['b_scale'][1]:.3f}], stiffness x "
+               f"[{rb['stiffness_scale'][0]:.3f}, {rb['stiffness_scale'][1]:.3f}] (uniform scalings, discrete loop)")
 
 
 # ---------------------------------------------------------------- kinematics
@@ -226,11 +229,18 @@ def fk_cmd(lengths, platform, as_json):
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
-def paper_cmd(out_dir, config, platform, as_json):
+@click.option("--plant-error", "plant_error", multiple=True, metavar="KEY=VALUE",
+              help="run on a plant that differs from the design model (repeatable): b_scale, stiffness_scale "
+                   "(factors on B and on A's acceleration rows), bias_v (V added to every motor), bias_v_leg1..6")
+@click.option("--start-parked", is_flag=True,
+              help="start experiments 2 and 3 parked too (default: at neutral, dz = 300 mm, as the paper)")
+def paper_cmd(out_dir, config, platform, as_json, plant_error, start_parked):
     """Reproduce the seed paper's three experiments (Figs. 4-9) in 'paper' and 'saturated' modes."""
+    from motioncue.control.plant import PlantError
     from motioncue.io import atomic_write_json, staged_dir
     from motioncue.flight.paper import EXPERIMENTS, plot_experiment, run_experiment
 
+    err = PlantError.parse(plant_error)
     d = _load_design(config)
     pl = _load_platform(platform, d)
     final = Path(out_dir)
@@ -238,8 +248,8 @@ def paper_cmd(out_dir, config, platform, as_json):
     with staged_dir(final) as stage:
         for exp in EXPERIMENTS:
             for mode in ("paper", "saturated"):
-                r = run_experiment(exp, mode, d, pl)
-                figs = plot_experiment(r, stage)
+                r = run_experiment(exp, mode, d, pl, plant_error=err, start_parked=start_parked)
+                figs = plot_experiment(r, stage, d.config.voltage_limit_v)
                 r["figures"] = [str(final / Path(f).name) for f in figs]
                 exps.append(_json_safe(r))
         atomic_write_json(stage / "paper.json", {"experiments": exps})
@@ -498,9 +508,12 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets):
 @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
               help="zenoh router endpoint (started here unless one is reachable)")
 @click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
+@click.option("--log-control", "log_control", type=click.Path(dir_okay=False), default=None,
+              help="also record every 1 kHz control period (voltages, references, measured lengths) to this "
+                   ".csv or .parquet file (Parquet needs pyarrow); the voltage plot is drawn from it")
 @_login_options
 def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint,
-            rig, user, password_file):
+            rig, log_control, user, password_file):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -518,13 +531,13 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
     stop = StopRequest().install()
     try:
         _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform,
-             duration, endpoint, rig, user, password_file)
+             duration, endpoint, rig, log_control, user, password_file)
     finally:
         stop.restore()
 
 
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
-         endpoint, rig, user, password_file):
+         endpoint, rig, log_control, user, password_file):
     from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
@@ -539,6 +552,10 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     pl = _load_platform(platform, d)
     pcfg = load_perception()
     auth = _login(user, password_file)
+    if log_control is not None:
+        from motioncue.flight.controllog import check_path
+
+        check_path(log_control)
     probe = FlightDynamics(sc)
     probe.reset()
     dt = probe.dt_s
@@ -572,7 +589,9 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     summary["washout_overrides"] = list(sets)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
-    files = write_outputs(final, res, summary, series, pl, plots=not no_plots)
+    if log_control is not None:
+        summary["control_log"] = str(log_control)
+    files = write_outputs(final, res, summary, series, pl, plots=not no_plots, control_log=log_control)
     if as_json:
         summary["plots"] = files[2:]
         click.echo(json.dumps(_json_clean(summary)))
@@ -1055,6 +1074,9 @@ def bench_cmd(as_json, quick, user, password_file):
         if isinstance(v, dict):
             click.echo(f"  {k:32s} p50 {v['p50']:6.0f} us  p99 {v['p99']:6.0f} us")
     click.echo(f"1 kHz loop in service  {r['loop_1khz_in_service']}")
+    if r.get("voltage_step_p99_v") is not None:
+        click.echo(f"command stream         voltage step p99 {r['voltage_step_p99_v']:.3f} V, line at 120 Hz "
+                   f"{r['fdm_rate_line_v']:.3g} V ({r['smoothness_commands']} ENGAGED commands)")
     click.echo(f"bench took {r['bench_wall_time_s']:.0f} s")
 
 

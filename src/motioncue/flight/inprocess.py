@@ -64,6 +64,7 @@ class FlightResult:
     stop_reason: str | None = None     # why, in words (None: it ran to the scenario's end)
     scenario_duration_s: float | None = None   # simulated seconds the flight was to last
     stage_time_basis: str = "wall"     # stage_time_s: "wall" time in each stage's step, or "cpu" of each process
+    leg_meas_ctrl: np.ndarray | None = None   # (M, 6) measured lengths at the control rate (None: = leg_true_ctrl)
 
 
 CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
@@ -124,7 +125,9 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
         from tqdm import tqdm
 
         bar = tqdm(total=round(duration, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
-    logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl)
+    noisy = loop.plant is not None and loop.plant.noise > 0
+    m_ctrl = np.empty((m_est, 6)) if noisy else None     # noise-free: the measured lengths are the plant's
+    logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, m_ctrl)
     parts = _fused_parts(washout, clamp, loop) if fused and step_times is None else None
     t_loop0 = time.perf_counter()
     try:
@@ -146,11 +149,12 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
                         on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
                         clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time,
                         interrupted=stopped, scenario_duration_s=float(duration),
-                        stop_reason=(f"stopped at t = {t_arr[k - 1] if k else 0.0:.1f} s" if stopped else None))
+                        stop_reason=(f"stopped at t = {t_arr[k - 1] if k else 0.0:.1f} s" if stopped else None),
+                        leg_meas_ctrl=None if m_ctrl is None else m_ctrl[:j])
 
 
 def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times, stop):
-    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, m_ctrl = logs
     T = loop.T
     limits_log: list[str] = []
     tw = {"fdm": 0.0, "washout": 0.0, "kinematics": 0.0, "controller+plant": 0.0}
@@ -177,7 +181,7 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
         # controller periods covering this FDM period
         n_ctrl = min(max(int(round((s.t_s + dt) / T)) - j, 0), m_est - j)
         if n_ctrl:
-            loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j)
+            loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j, m_ctrl)
             j += n_ctrl
         c4 = clock()
         tw["fdm"] += c1 - c0
@@ -212,7 +216,7 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
 def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar, stop):
     from motioncue.flight._fused import FusedLogs, chain_chunk
 
-    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
+    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, _ = logs
     wo, cp, loop_args = parts
     T = loop.T
     bits = np.zeros(n_est, np.int64)
@@ -458,6 +462,7 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "control_rate_hz": 1.0 / res.T_ctrl,
         "max_stroke_usage": stroke_usage(np.vstack([res.leg_true, res.r_ctrl[_in_flight(res)]]), pl),
         "max_abs_voltage_v": float(np.max(np.abs(res.u_ctrl))) if len(res.u_ctrl) else 0.0,
+        **command_smoothness(res),
         "clamp_events": clamp_events,
         "clamp_events_by_limit": res.clamp_counts,
         "limit_violations": viol["total"],
@@ -479,6 +484,21 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
 
 def _rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(x ** 2))) if x.size else None
+
+
+def command_smoothness(res: FlightResult) -> dict:
+    """``voltage_step_p99_v`` and ``fdm_rate_line_v`` of the flight's 1 kHz voltages (control.smoothness).
+
+    Over the control periods inside the flight (a real-time run's soft start and park excluded).
+    """
+    from motioncue.control.smoothness import line_amplitude_v, voltage_step_p99_v
+
+    from motioncue.flight.controllog import control_times
+
+    m = _in_flight(res)
+    u, t = res.u_ctrl[m], control_times(res)[m]
+    return {"voltage_step_p99_v": voltage_step_p99_v(u, t, res.T_ctrl),
+            "fdm_rate_line_v": line_amplitude_v(u, t, 1.0 / res.dt_fdm)}
 
 
 def _in_flight(res: FlightResult) -> np.ndarray:
@@ -519,17 +539,27 @@ def _json_clean(x):
     return x
 
 
-def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict, pl: Platform, plots: bool = True) -> list[str]:
-    """Write log.csv, summary.json and the plots atomically into ``out_dir``."""
+def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict, pl: Platform, plots: bool = True,
+                  control_log: str | Path | None = None) -> list[str]:
+    """Write log.csv, summary.json and the plots atomically into ``out_dir``.
+
+    ``control_log``: also write the control-rate log there (flight.controllog, CSV or
+    Parquet); the voltage plot is then drawn from that file.
+    """
+    from motioncue.flight import controllog
     from motioncue.io import atomic_write_json, atomic_write_text, staged_dir
 
     files = []
+    control = None
+    if control_log is not None:
+        controllog.write(control_log, controllog.data_of(res))
+        control = controllog.read(control_log)
     with staged_dir(out_dir) as stage:
         atomic_write_text(stage / "log.csv", log_csv_text(res))
         if plots and series:             # a flight too short for the cue series has no plots (summary notes)
             from motioncue.flight.plots import flight_plots
 
-            files = flight_plots(stage, res, series, pl, summary)
+            files = flight_plots(stage, res, series, pl, summary, control)
         summary = dict(summary)
         summary["plots"] = [str(Path(out_dir) / Path(f).name) for f in files]
         atomic_write_json(stage / "summary.json", _json_clean(summary))
