@@ -247,6 +247,15 @@ def _washout_cfg(path):
     return load_washout_config(path)
 
 
+def _effects_cfg(path):
+    """The validated effects YAML, or None without one (no effects)."""
+    if path is None:
+        return None
+    from motioncue.cueing.effects import load_effects_config
+
+    return load_effects_config(path)
+
+
 WASHOUT_IN = ("t_s", "f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s")
 WASHOUT_OUT = ("t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
@@ -308,11 +317,16 @@ def washout_cmd(input_csv, output_csv, washout_yaml):
 @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
               help="zenoh router endpoint (started here unless one is reachable)")
 @click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
-def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig):
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="motion effects YAML (e.g. config/effects.yaml; default: no effects)")
+def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint, rig,
+            effects_yaml):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
     park. --fast: in-process as fast as possible; --fast --transport zenoh: lockstep over zenoh.
+    --effects adds the motion effects (docs/effects.md); summary.json then also has
+    ``effects`` (from in-process reference flights without them and with each one alone).
     """
     from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
     from motioncue.cueing.perception import load_perception
@@ -327,13 +341,19 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
     d = _load_design(config)
     pl = _load_platform(platform, d)
     pcfg = load_perception()
-    probe = FlightDynamics(sc)
+    fx_cfg = _effects_cfg(effects_yaml)
+    probe = FlightDynamics(sc, effect_inputs=fx_cfg is not None)
     probe.reset()
     dt = probe.dt_s
     probe.close()
+    fx = None
+    if fx_cfg is not None:
+        from motioncue.cueing.effects import EffectsGenerator
+
+        fx = EffectsGenerator(fx_cfg, dt, str(effects_yaml))
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
-        res = fly(sc, make_washout(wcfg, dt, pl), d, pl, progress=not as_json, max_duration_s=duration)
+        res = fly(sc, make_washout(wcfg, dt, pl), d, pl, progress=not as_json, max_duration_s=duration, effects=fx)
     else:
         from motioncue.service.orchestrate import fly_zenoh
 
@@ -343,13 +363,21 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
         try:
             res = fly_zenoh(sc, washout_yaml, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=None, duration_s=duration, config=config, platform=platform,
-                            progress=not as_json)
+                            progress=not as_json, effects_yaml=effects_yaml)
         except KeyboardInterrupt:
             _fail("interrupted: every stage was stopped; nothing was written to " + str(final_dir), 130)
         except RuntimeError as exc:
             _fail(str(exc))
-    summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
+    ref = singles = None
+    if fx_cfg is not None:
+        from motioncue.flight.effect_summary import counterfactual_flights
+
+        ref, singles = counterfactual_flights(sc, lambda: make_washout(wcfg, dt, pl), d, pl, fx_cfg, res,
+                                              max_duration_s=duration)
+    summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2, reference=ref, singles=singles)
     summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
+    if fx_cfg is not None:
+        summary["effects_config"] = str(effects_yaml)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
     final = Path(out_dir) if out_dir else Path("out") / sc.name
@@ -362,6 +390,11 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
                    f"({summary['realtime_factor']:.1f}x real time); limit violations {summary['limit_violations']}; "
                    f"clamp events {summary['clamp_events']}; max stroke usage {summary['max_stroke_usage']:.1%}; "
                    f"max |u| {summary['max_abs_voltage_v']:.2f} V")
+        for name, e in (summary.get("effects") or {}).items():
+            if e["active_s"] > 0:
+                pk = e["peak_frequency_hz"]
+                click.echo(f"effect {name:16s} active {e['active_s']:6.1f} s  rms {e['rms_accel_mps2']:.3f} m/s^2 at the "
+                           f"pilot  peak {'-' if pk is None else f'{pk:.1f} Hz'}")
         click.echo(f"outputs in {final}: " + ", ".join(Path(f).name for f in files))
 
 
@@ -463,6 +496,9 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 @click.option("--duration", type=float, default=None, help="fdm: stop after this many simulated seconds")
 @click.option("--no-wait-ready", is_flag=True, help="fdm: do not wait for the controller to report READY")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None, help="washout: YAML")
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="washout: add the motion effects of this YAML (needs an fdm stage with --effect-inputs)")
+@click.option("--effect-inputs", is_flag=True, help="fdm: also publish aircraft/effect_inputs (for --effects)")
 @click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
@@ -475,15 +511,17 @@ def router_cmd(listen, zenoh_config, exit_with_parent, secure, credentials, cont
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
                    "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
-def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, dt_s,
-              config, platform, start, sensor_noise_m, exit_with_parent, user, password_file, realtime):
+def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, effects_yaml,
+              effect_inputs, dt_s, config, platform, start, sensor_noise_m, exit_with_parent, user, password_file,
+              realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     from motioncue.service.node import NodeArgs
     from motioncue.service.stages import STAGES
 
     cls = STAGES[name]
     opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
-                                  washout=washout_yaml, dt_s=dt_s, config=config, platform=platform, start=start,
+                                  washout=washout_yaml, effects=effects_yaml, effect_inputs=effect_inputs,
+                                  dt_s=dt_s, config=config, platform=platform, start=start,
                                   sensor_noise_m=sensor_noise_m, exit_with_parent=exit_with_parent, realtime=realtime)
     from motioncue.service.security import credentials_from
 
@@ -501,7 +539,9 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 @click.option("--no-plant", is_flag=True, help="do not start the simulated plant (hardware publishes legs/measured)")
 @click.option("--restart", is_flag=True, help="restart a stage that dies (the controller fades meanwhile)")
 @click.option("--log-dir", type=click.Path(file_okay=False), default=None, help="one log file per stage")
-def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="motion effects YAML (live-tunable on config/effects; default: no effects)")
+def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir, effects_yaml):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C."""
     import signal as _signal
     import time as _time
@@ -511,6 +551,7 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
 
     sc = resolve_scenario(scenario)
     _washout_cfg(washout_yaml)
+    _effects_cfg(effects_yaml)
     sup = Supervisor(endpoint, rig, log_dir=log_dir)
     stopping = {"flag": False}
     _signal.signal(_signal.SIGTERM, lambda *_: stopping.update(flag=True))
@@ -521,8 +562,9 @@ def up_cmd(scenario, washout_yaml, endpoint, rig, no_plant, restart, log_dir):
             sup.start_stage("plant")
         sup.start_stage("controller")
         sup.start_stage("kinematics")
-        sup.start_stage("washout", ["--washout", washout_yaml] if washout_yaml else [])
-        sup.start_stage("fdm", ["--scenario", str(sc.script)])
+        sup.start_stage("washout", (["--washout", washout_yaml] if washout_yaml else [])
+                        + (["--effects", effects_yaml] if effects_yaml else []))
+        sup.start_stage("fdm", ["--scenario", str(sc.script)] + (["--effect-inputs"] if effects_yaml else []))
         while not stopping["flag"]:
             for n, rc in sup.poll():
                 if n == "fdm" and rc == 0:

@@ -1,9 +1,11 @@
-"""Compiled (numba) kernel of the classical washout (mirrors :class:`.washout.classical.ClassicalWashout`)."""
+"""Compiled (numba) kernels of cueing: the classical washout (mirrors :class:`.washout.classical.ClassicalWashout`)
+and the motion effects (mirrors :class:`.effects.EffectsGenerator`'s numpy step)."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from motioncue._jit import clip_sym, rot_zyx
@@ -85,3 +87,135 @@ def washout_step(fb, wb, last_f, last_w, pose, tilt, g, t_gain, t_lim, r_gain, r
     pose[4] = beta[1] + tilt[1]
     pose[5] = beta[2]
     return bad
+
+
+# ---------------------------------------------------------------- motion effects
+#: layout of effects_run's ``params`` (cueing.effects.EffectsGenerator builds it)
+EFX_ROUGHNESS, EFX_RUMBLE_REF, EFX_TD_REF, EFX_MIN_AIR, EFX_STALL_CFG, EFX_STALL_DEFAULT, EFX_STALL_MARGIN, \
+    EFX_STALL_VMIN, EFX_FLAP_Q, EFX_SPOILER_Q, EFX_UNLOCK, EFX_RPM_REF, EFX_N2_REF = range(13)
+#: layout of the event detectors' state ``det``
+EFX_DET_SIZE = 12
+
+
+@njit(cache=True)
+def effects_run(inp, noise, k0, enabled, params, ch_effect, ch_axis, ch_amp, gear_sign, Ad, Bd, c_disp, x, xn, ring,
+                last_excited, det, out_offset, out_parts, out_active, out_intensity, out_pulses):
+    """``m = inp.shape[0]`` periods of the motion effects (mirrors cueing.effects.EffectsGenerator's numpy step).
+
+    ``inp`` (m, 18): EffectInputs in wire order; ``noise`` (7, m, 6): each effect's noise rows;
+    ``k0``: step index of the first row. Writes per row the offset (6), the parts (7, 6), the
+    active flags (7), the intensities (7) and the event pulses (5: nose, left main, right main,
+    gear, gear event 1 unlock / 2 lock). ``det``: [have_wow, wow x3, airborne steps x3, have_gear, gear_pos, gear_moving,
+    gear_dir, excite]. Returns the step index after the last row.
+    """
+    m = inp.shape[0]
+    C = ch_effect.shape[0]
+    ne = enabled.shape[0]
+    I = np.zeros(ne)
+    for i in range(m):
+        r = inp[i]
+        pul = out_pulses[i]
+        for j in range(5):
+            pul[j] = 0.0
+        if det[0] == 0.0:
+            for g in range(3):
+                det[1 + g] = 1.0 if r[12 + g] > 0.5 else 0.0
+            det[0] = 1.0
+        for g in range(3):
+            w = r[12 + g] > 0.5
+            if w and det[1 + g] == 0.0 and det[4 + g] >= params[EFX_MIN_AIR] and enabled[1]:
+                cv = r[15 + g]
+                if cv < 0.0:
+                    cv = 0.0
+                pul[g] = min(cv / params[EFX_TD_REF], 1.0)
+            det[4 + g] = 0.0 if w else det[4 + g] + 1.0
+            det[1 + g] = 1.0 if w else 0.0
+        pos = r[9]
+        if det[7] == 0.0:
+            det[8] = pos
+            det[7] = 1.0
+        d = pos - det[8]
+        moving = abs(d) > 1e-9
+        if enabled[5]:
+            if moving and det[9] == 0.0:
+                det[10] = 1.0 if d > 0 else -1.0
+                pul[3] = det[10] * params[EFX_UNLOCK]
+                pul[4] = 1.0
+            elif det[9] != 0.0 and not moving and (pos >= 1.0 - 1e-6 or pos <= 1e-6):
+                pul[3] = det[10]
+                pul[4] = 2.0
+        det[9] = 1.0 if moving else 0.0
+        det[8] = pos
+        for e in range(ne):
+            I[e] = 0.0
+        if enabled[0]:
+            v = r[0]
+            if v < 0.0:
+                v = 0.0
+            v = min(v / params[EFX_RUMBLE_REF], 1.0)
+            nw = 0.0
+            for g in range(3):
+                if r[12 + g] > 0.5:
+                    nw += 1.0
+            I[0] = params[EFX_ROUGHNESS] * math.sqrt(v) * (nw / 3.0)
+        if enabled[2]:
+            a_stall = params[EFX_STALL_CFG]
+            if a_stall <= 0.0:
+                a_stall = r[5] if r[5] > 0.0 else params[EFX_STALL_DEFAULT]
+            margin = params[EFX_STALL_MARGIN]
+            if r[2] >= params[EFX_STALL_VMIN]:
+                I[2] = min(max((r[4] - (a_stall - margin)) / margin, 0.0), 1.0)
+        q = r[3] if r[3] > 0.0 else 0.0
+        if enabled[3]:
+            I[3] = min(max(r[6], 0.0) * q / params[EFX_FLAP_Q], 1.0)
+        if enabled[4]:
+            I[4] = min((max(r[7], 0.0) + max(r[8], 0.0)) * q / params[EFX_SPOILER_Q], 1.0)
+        if enabled[6]:
+            I[6] = min(max(max(r[10] / params[EFX_RPM_REF], r[11] / params[EFX_N2_REF]), 0.0), 1.0)
+        if det[11] == 0.0:
+            for e in range(ne):
+                I[e] = 0.0
+            for j in range(5):
+                pul[j] = 0.0
+        parts = out_parts[i]
+        for e in range(ne):
+            for a in range(6):
+                parts[e, a] = 0.0
+        for c in range(C):
+            e = ch_effect[c]
+            a = ch_axis[c]
+            if e == 1:
+                u = gear_sign[c, 0] * pul[0] + gear_sign[c, 1] * pul[1] + gear_sign[c, 2] * pul[2]
+            elif e == 5:
+                u = pul[3]
+            else:
+                u = I[e] * noise[e, i, a] if I[e] > 0.0 else 0.0
+            u *= ch_amp[c]
+            for rr in range(6):
+                s = 0.0
+                for qq in range(6):
+                    s += Ad[c, rr, qq] * x[c, qq]
+                xn[rr] = s + Bd[c, rr] * u
+            y = 0.0
+            for rr in range(6):
+                x[c, rr] = xn[rr]
+                y += c_disp[c, rr] * xn[rr]
+            parts[e, a] += y
+        off = out_offset[i]
+        for a in range(6):
+            s = 0.0
+            for e in range(ne):
+                s += parts[e, a]
+            off[a] = s
+        k = k0 + i
+        inten = out_intensity[i]
+        for e in range(ne):
+            inten[e] = I[e]
+        inten[1] = max(max(pul[0], pul[1]), pul[2])
+        inten[5] = abs(pul[3])
+        act = out_active[i]
+        for e in range(ne):
+            if enabled[e] and inten[e] > 0.0:
+                last_excited[e] = k
+            act[e] = enabled[e] and (k - last_excited[e] < ring[e])
+    return k0 + m

@@ -11,6 +11,13 @@ step k-1 and stamps the sample with step k-1's time, so every field of a sample
 describes the same instant (at the cost of one frame, 8.3 ms at 120 Hz). The first
 ``settle_s`` after run_ic (a ~-1 g artefact on the ground) is run but not emitted.
 
+With ``effect_inputs=True`` each sample also carries :class:`EffectInputs`, what the motion
+effects (:mod:`motioncue.cueing.effects`) need: ground speed, sink rate, dynamic pressure,
+angle of attack and the aircraft's stall angle, flap / spoiler / speedbrake / gear positions,
+engine speed, and per gear (nose, left main, right main) weight-on-wheels and compression
+velocity (:data:`EFFECT_PROPS`, :data:`GEAR_PROPS`). They are read with the rates and attitude,
+so they describe the sample's instant too.
+
 Console output is silenced; unknown aircraft, missing or malformed scripts and unknown
 properties raise :class:`ScenarioError` (never a silent 0.0).
 """
@@ -50,6 +57,33 @@ PROPS = {
     "h_agl": "position/h-agl-ft",
     "vc": "velocities/vc-kts",
 }
+
+#: what the motion effects read (SI after conversion), every one checked with hasNode on load.
+#: c172x and 737 (the shipped scenarios' aircraft) have all of them (tests/cueing/test_fdm.py),
+#: except the engine speed: a piston engine has engine-rpm, a turbine n2; the FDM reads the one
+#: the aircraft has (:data:`ENGINE_PROPS`) and reports 0 for the other.
+EFFECT_PROPS = {
+    "vg": "velocities/vg-fps",                 # ground speed
+    "hdot": "velocities/h-dot-fps",            # climb rate (sink rate = -hdot)
+    "vc": "velocities/vc-kts",                 # calibrated airspeed
+    "qbar": "aero/qbar-psf",                   # dynamic pressure
+    "alpha": "aero/alpha-rad",                 # angle of attack
+    "alpha_max": "aero/alpha-max-rad",         # the aircraft's stall angle (<alphalimits>; 0 if it defines none)
+    "flap": "fcs/flap-pos-norm",
+    "spoiler": "fcs/spoiler-pos-norm",         # ground spoilers (737)
+    "speedbrake": "fcs/speedbrake-pos-norm",   # flight spoilers / speedbrake handle (737)
+    "gear_pos": "gear/gear-pos-norm",          # 0 up, 1 down (fixed gear: 1)
+    "n_gear": "gear/num-units",
+}
+#: engine speed of engine 0: piston rpm or turbine N2 (%)
+ENGINE_PROPS = {"engine_rpm": "propulsion/engine[0]/engine-rpm", "engine_n2": "propulsion/engine[0]/n2"}
+#: per gear unit i (``{i}`` replaced): weight on wheels, compression velocity (ft/s, > 0 compressing), location
+GEAR_PROPS = {"wow": "gear/unit[{i}]/WOW", "cv": "gear/unit[{i}]/compression-velocity-fps",
+              "x": "gear/unit[{i}]/x-position", "y": "gear/unit[{i}]/y-position"}
+#: the gear slots of EffectInputs, in order
+GEAR_SLOTS = ("nose", "left_main", "right_main")
+KTS2MPS = 0.514444
+PSF2PA = 47.880259
 
 #: the FDM's step (s): JSBSim runs the scenarios at 120 Hz; every stage that needs the rate uses this
 FDM_DT_S = 1.0 / 120.0
@@ -149,11 +183,83 @@ def _overlay_aircraft_dir() -> str:
     return str(tmp)
 
 
+class EffectInputs:
+    """What the motion effects need from the FDM at one sample, SI (:mod:`motioncue.cueing.effects`).
+
+    Attributes
+    ----------
+    ground_speed_mps : float
+        Ground speed (m/s).
+    sink_rate_mps : float
+        Descent rate (m/s, > 0 descending).
+    vc_mps : float
+        Calibrated airspeed (m/s).
+    qbar_pa : float
+        Dynamic pressure (Pa).
+    alpha_rad : float
+        Angle of attack (rad).
+    alpha_stall_rad : float
+        The aircraft's stall angle of attack (JSBSim ``aero/alpha-max-rad``), 0 if it defines none.
+    flap_pos_norm, spoiler_pos_norm, speedbrake_pos_norm, gear_pos_norm : float
+        Surface and gear positions, 0 retracted .. 1 fully extended (gear: 1 down).
+    engine_rpm : float
+        Engine 0 crankshaft speed (rev/min; piston engines, else 0).
+    engine_n2_pct : float
+        Engine 0 N2 (% ; turbines, else 0).
+    gear_wow : (3,) bool array
+        Weight on wheels of the nose, left-main and right-main gear (:data:`GEAR_SLOTS`).
+    gear_compression_velocity_mps : (3,) array
+        Their compression velocities (m/s, > 0 compressing).
+    """
+
+    __slots__ = ("ground_speed_mps", "sink_rate_mps", "vc_mps", "qbar_pa", "alpha_rad", "alpha_stall_rad",
+                 "flap_pos_norm", "spoiler_pos_norm", "speedbrake_pos_norm", "gear_pos_norm", "engine_rpm",
+                 "engine_n2_pct", "gear_wow", "gear_compression_velocity_mps")
+    #: the scalar fields in wire order (then gear_wow, then gear_compression_velocity_mps)
+    SCALARS = __slots__[:12]
+    SIZE = 18
+
+    def __init__(self):
+        for k in self.SCALARS:
+            setattr(self, k, 0.0)
+        self.gear_wow = np.zeros(3, bool)
+        self.gear_compression_velocity_mps = np.zeros(3)
+
+    def to_array(self, out: np.ndarray | None = None) -> np.ndarray:
+        """The 18 numbers in wire order (docs/wire-format.md, EFFECT_INPUTS); wow as 1.0 / 0.0."""
+        a = np.empty(self.SIZE) if out is None else out
+        for i, k in enumerate(self.SCALARS):
+            a[i] = getattr(self, k)
+        a[12:15] = self.gear_wow
+        a[15:18] = self.gear_compression_velocity_mps
+        return a
+
+    @classmethod
+    def from_array(cls, a) -> "EffectInputs":
+        """The inputs of 18 numbers in wire order (wow: > 0.5 is on the ground)."""
+        a = np.asarray(a, float)
+        if a.shape != (cls.SIZE,):
+            raise ValueError(f"EffectInputs.from_array needs {cls.SIZE} numbers, got shape {a.shape}")
+        e = cls()
+        for i, k in enumerate(cls.SCALARS):
+            setattr(e, k, float(a[i]))
+        e.gear_wow[:] = a[12:15] > 0.5
+        e.gear_compression_velocity_mps[:] = a[15:18]
+        return e
+
+    def copy(self) -> "EffectInputs":
+        """An independent copy."""
+        return EffectInputs.from_array(self.to_array())
+
+
 class AircraftState:
-    """One FDM sample, SI, reused between steps (no per-step allocation)."""
+    """One FDM sample, SI, reused between steps (no per-step allocation).
+
+    ``effects`` is the sample's :class:`EffectInputs` when the source reads them, else None.
+    """
 
     __slots__ = ("t_s", "f_pilot_body_mps2", "omega_body_rad_s", "omega_dot_body_rad_s2", "euler_rad",
-                 "on_ground", "h_agl_m", "vc_mps")
+                 "on_ground", "h_agl_m", "vc_mps", "effects")
 
     def __init__(self):
         self.t_s = 0.0
@@ -164,6 +270,7 @@ class AircraftState:
         self.on_ground = False
         self.h_agl_m = 0.0
         self.vc_mps = 0.0
+        self.effects: EffectInputs | None = None
 
     def copy(self) -> "AircraftState":
         """An independent copy (arrays copied)."""
@@ -171,14 +278,29 @@ class AircraftState:
         s.t_s, s.on_ground, s.h_agl_m, s.vc_mps = self.t_s, self.on_ground, self.h_agl_m, self.vc_mps
         for k in ("f_pilot_body_mps2", "omega_body_rad_s", "omega_dot_body_rad_s2", "euler_rad"):
             getattr(s, k)[:] = getattr(self, k)
+        s.effects = None if self.effects is None else self.effects.copy()
         return s
 
 
 class FlightDynamics:
-    """Transport-free FDM stage: ``reset()`` then ``step()`` until it returns None."""
+    """Transport-free FDM stage: ``reset()`` then ``step()`` until it returns None.
 
-    def __init__(self, scenario: Scenario | str | None = None, settle_s: float = 0.05, dt_s: float | None = None):
+    Parameters
+    ----------
+    scenario : Scenario or str, optional
+        The scenario (default: the default scenario).
+    settle_s : float
+        Run but do not emit the first ``settle_s`` (s) after run_ic.
+    dt_s : float, optional
+        Override the script's step (s).
+    effect_inputs : bool
+        Also read :class:`EffectInputs` every step (``state.effects``); off, nothing extra is read.
+    """
+
+    def __init__(self, scenario: Scenario | str | None = None, settle_s: float = 0.05, dt_s: float | None = None,
+                 effect_inputs: bool = False):
         self.scenario = scenario if isinstance(scenario, Scenario) else resolve_scenario(scenario)
+        self.effect_inputs = bool(effect_inputs)
         self.settle_s = float(settle_s)
         self.dt_override = dt_s
         self.fdm = None
@@ -238,6 +360,8 @@ class FlightDynamics:
             raise ScenarioError(f"JSBSim could not load scenario {self.scenario.name!r} ({script}): bad aircraft or initialisation file")
         self.fdm = fdm
         self.nodes = {k: self._node(v) for k, v in PROPS.items()}
+        if self.effect_inputs:
+            self._setup_effect_nodes()
         try:
             fdm.run_ic()
         except jsbsim.BaseError as exc:
@@ -265,6 +389,69 @@ class FlightDynamics:
         self._wow_prev = n["wow"].get_double_value() > 0.5
         self._h_prev = n["h_agl"].get_double_value() * FT2M
         self._vc_prev = n["vc"].get_double_value() * 0.514444
+        if self.effect_inputs:
+            self._read_effects(self._eff_prev)
+
+    def _setup_effect_nodes(self) -> None:
+        """Resolve the effect inputs' properties (each checked with hasNode) and the gear slots."""
+        pm = self.fdm.get_property_manager()
+        self.eff_nodes = {k: self._node(v) for k, v in EFFECT_PROPS.items()}
+        engine = {k: pm.get_node(v) for k, v in ENGINE_PROPS.items() if pm.hasNode(v)}
+        if not engine:
+            raise ScenarioError(f"JSBSim properties {' / '.join(ENGINE_PROPS.values())} (engine speed for the motion "
+                                f"effects): neither exists for the aircraft of scenario {self.scenario.name!r}")
+        self.eng_nodes = engine
+        self.gear_slots = self._gear_slots(pm)
+        self._eff_prev = EffectInputs()
+        self.state.effects = EffectInputs()
+
+    def _gear_slots(self, pm) -> list[list[tuple]]:
+        """Gear units grouped into the slots nose, left main, right main.
+
+        Wheel units are those that have every property of :data:`GEAR_PROPS` (JSBSim binds none
+        for STRUCTURE contact points). The nose slot holds the unit nearest the centre line
+        (the most forward on a tie), the left/right main slots every other unit left (y < 0)
+        or right (y > 0) of it. A slot's weight on wheels is any of its units', its
+        compression velocity the largest. Tricycle gear assumed (c172x, 737): a tail wheel
+        would sit in the nose slot.
+        """
+        units = []
+        n = int(self.eff_nodes["n_gear"].get_double_value())
+        for i in range(n):
+            names = {k: v.format(i=i) for k, v in GEAR_PROPS.items()}
+            if all(pm.hasNode(p) for p in names.values()):
+                nodes = {k: pm.get_node(p) for k, p in names.items()}
+                units.append((nodes["x"].get_double_value(), nodes["y"].get_double_value(), nodes))
+        if len(units) < 3:
+            raise ScenarioError(f"the aircraft of scenario {self.scenario.name!r} has {len(units)} wheel units with "
+                                f"{', '.join(GEAR_PROPS.values())}; the motion effects need a nose and two main gears")
+        nose = min(range(len(units)), key=lambda j: (abs(units[j][1]), units[j][0]))
+        rest = [u for j, u in enumerate(units) if j != nose]
+        left = [(u[2]["wow"], u[2]["cv"]) for u in rest if u[1] < 0]
+        right = [(u[2]["wow"], u[2]["cv"]) for u in rest if u[1] > 0]
+        if not left or not right:
+            raise ScenarioError(f"the aircraft of scenario {self.scenario.name!r}: no main gear on "
+                                f"{'the left' if not left else 'the right'} (gear/unit[*]/y-position)")
+        return [[(units[nose][2]["wow"], units[nose][2]["cv"])], left, right]
+
+    def _read_effects(self, e: EffectInputs) -> None:
+        n = self.eff_nodes
+        e.ground_speed_mps = n["vg"].get_double_value() * FT2M
+        e.sink_rate_mps = -n["hdot"].get_double_value() * FT2M
+        e.vc_mps = n["vc"].get_double_value() * KTS2MPS
+        e.qbar_pa = n["qbar"].get_double_value() * PSF2PA
+        e.alpha_rad = n["alpha"].get_double_value()
+        e.alpha_stall_rad = n["alpha_max"].get_double_value()
+        e.flap_pos_norm = n["flap"].get_double_value()
+        e.spoiler_pos_norm = n["spoiler"].get_double_value()
+        e.speedbrake_pos_norm = n["speedbrake"].get_double_value()
+        e.gear_pos_norm = n["gear_pos"].get_double_value()
+        eng = self.eng_nodes
+        e.engine_rpm = eng["engine_rpm"].get_double_value() if "engine_rpm" in eng else 0.0
+        e.engine_n2_pct = eng["engine_n2"].get_double_value() if "engine_n2" in eng else 0.0
+        for j, slot in enumerate(self.gear_slots):
+            e.gear_wow[j] = any(w.get_double_value() > 0.5 for w, _ in slot)
+            e.gear_compression_velocity_mps[j] = max(cv.get_double_value() for _, cv in slot) * FT2M
 
     def step(self) -> AircraftState | None:
         """Advance one FDM step; returns the time-aligned sample, or None at the end."""
@@ -287,5 +474,8 @@ class FlightDynamics:
         s.on_ground = self._wow_prev
         s.h_agl_m = self._h_prev
         s.vc_mps = self._vc_prev
+        if self.effect_inputs:
+            # the inputs of the previous read describe this sample's instant; swap the buffers
+            s.effects, self._eff_prev = self._eff_prev, s.effects
         self._read_prev()
         return s

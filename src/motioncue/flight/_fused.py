@@ -17,17 +17,21 @@ FusedLogs = namedtuple("FusedLogs", "pose_req pose_cmd leg_target leg_meas leg_t
 
 
 @njit(cache=True)
-def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs):
+def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs, eff_in, use_eff, req_in):
     """``n`` FDM periods of the whole in-process chain in one call (the offline pipeline's hot loop).
 
-    Per FDM period i (log row k0 + i): washout_step on (f_in[i], w_in[i]) -> clamp_step ->
+    Per FDM period i (log row k0 + i): washout_step on (f_in[i], w_in[i]) -> with ``use_eff``,
+    the motion effects' offset ``eff_in[i]`` added (cueing.effects.add_effect's rule: an axis
+    whose effect is exactly 0 keeps the washout's value bit for bit) -> clamp_step ->
     control periods up to the cumulative index c_end[i] (run_periods, capped at m_max) ->
     the period's logs. The same kernels in the same order as the per-stage Python path,
     so both give the same numbers (tests/flight/test_inprocess.py). Returns (j, bad inputs, saturated).
 
     Arguments: ``washout`` = (io, args) of ClassicalWashout.kernel_io, ``clamp`` = (state, args,
     work) of WorkspaceClamp.kernel_state, ``loop`` = ControlLoop.fused_args, ``logs`` =
-    :class:`FusedLogs` (FDM-rate rows k0.., control-rate rows j0..).
+    :class:`FusedLogs` (FDM-rate rows k0.., control-rate rows j0..), ``eff_in`` (n, 6) the
+    effects' offsets (m, rad; platform frame), ``req_in`` a (6,) buffer for the clamp's request.
+    pose_req logs the clamp's request (washout + effects).
     """
     wo_io, wo_args = washout
     cp_state, cp_args, cp_work = clamp
@@ -46,11 +50,18 @@ def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs)
     for i in range(n):
         k = k0 + i
         bad += washout_step(f_in[i], w_in[i], last_f, last_w, pose, tilt, *wo_args)
-        bits, _ = clamp_step(pose, prev, prev_L, box, neutral_abs, vstep, grid, chk, out_pose, out_L, P, L_row, req,
+        if use_eff:
+            for q in range(6):
+                ev = eff_in[i, q]
+                req_in[q] = pose[q] + ev if ev != 0.0 else pose[q]
+        else:
+            for q in range(6):
+                req_in[q] = pose[q]
+        bits, _ = clamp_step(req_in, prev, prev_L, box, neutral_abs, vstep, grid, chk, out_pose, out_L, P, L_row, req,
                              res, zeros6, Pabs)
         bits_out[k] = bits
         for q in range(6):
-            pose_req[k, q] = pose[q]
+            pose_req[k, q] = req_in[q]
             prev[q] = out_pose[q]
             pose_cmd[k, q] = out_pose[q]
         for q in range(nl):

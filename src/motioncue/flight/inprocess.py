@@ -25,6 +25,7 @@ from motioncue.control.loop import ControlLoop
 from motioncue.cueing.perception import PerceptionConfig, cue_quality
 from motioncue.stewart.workspace import WorkspaceClamp
 
+#: log.csv's columns (a run with effects appends EFFECT_COLUMNS)
 LOG_COLUMNS = (
     ["t_s", "pose_x_m", "pose_y_m", "pose_z_m", "pose_roll_rad", "pose_pitch_rad", "pose_yaw_rad"]
     + [f"leg{i}_target_m" for i in range(1, 7)]
@@ -33,6 +34,35 @@ LOG_COLUMNS = (
     + ["req_x_m", "req_y_m", "req_z_m", "req_roll_rad", "req_pitch_rad", "req_yaw_rad"]
     + ["f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s", "on_ground", "clamp_limits"]
 )
+#: the motion effects' contribution to the clamp's request (m, rad; platform frame), when a run has effects
+EFFECT_COLUMNS = ["effect_x_m", "effect_y_m", "effect_z_m", "effect_roll_rad", "effect_pitch_rad", "effect_yaw_rad"]
+
+
+@dataclass
+class EffectsLog:
+    """What the motion effects did in a flight, per FDM period (rows of FlightResult.t).
+
+    Attributes
+    ----------
+    names : tuple of str
+        The effects (cueing.effects.EFFECT_NAMES).
+    offset : (N, 6) array
+        Their summed pose offset added to the washout's target before the clamp (m, rad).
+    parts : (N, n_effects, 6) array, optional
+        Each effect's share of it.
+    active : (N, n_effects) bool array, optional
+        Whether each effect was active (excited or ringing down).
+    intensity : (N, n_effects) array, optional
+        Each effect's intensity (events: the pulse).
+    events : list
+        (FDM step, effect, detail, intensity) of each touchdown and gear kick.
+    """
+    names: tuple
+    offset: np.ndarray
+    parts: np.ndarray | None = None
+    active: np.ndarray | None = None
+    intensity: np.ndarray | None = None
+    events: list = field(default_factory=list)
 
 
 @dataclass
@@ -60,6 +90,7 @@ class FlightResult:
     stage_time_s: dict = field(default_factory=dict)
     t_ctrl: np.ndarray | None = None   # sim time of each control period (None: t[0] + (j + 1) T)
     loop_time_s: float | None = None   # wall time of the stepping loop alone (no setup)
+    effects: EffectsLog | None = None  # the motion effects of a run that had them (pose_req includes them)
 
 
 CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
@@ -74,7 +105,8 @@ def _fused_parts(washout, clamp: WorkspaceClamp, loop: ControlLoop):
 
 
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
-        max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True) -> FlightResult:
+        max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True,
+        effects=None) -> FlightResult:
     """Fly ``scenario`` through every stage in one process, as fast as possible.
 
     Two paths with the same numbers (tests/test_pipeline.py): per stage and per FDM
@@ -83,11 +115,23 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     chunk of periods (the aircraft does not depend on the platform), then the chunk goes
     through washout, clamp, controller, observer and plant in one compiled call.
 
+    ``effects`` (a :class:`motioncue.cueing.effects.EffectsGenerator`, or any object with
+    ``reset()`` and ``step(effect_inputs) -> (6,) offset``, optionally ``run(rows)``) adds the
+    motion effects to the washout's target before the clamp; the FDM then also reads its
+    effect inputs. Both paths compute the effects with the same code per period (the fused
+    path per chunk before the compiled call), so they stay bit-identical; without effects
+    nothing changes.
+
     ``scenario`` may also be a ready motion source with FlightDynamics' interface
     (``reset``, ``step``, ``close``, ``dt_s``, ``end_time_s``, ``scenario``), e.g. the
-    synthetic sinusoids of :mod:`motioncue.flight.omct`.
+    synthetic sinusoids of :mod:`motioncue.flight.omct` and
+    :mod:`motioncue.flight.effect_response`.
     """
-    fdm = scenario if hasattr(scenario, "step") and hasattr(scenario, "reset") else FlightDynamics(scenario)
+    needs = effects is not None and getattr(effects, "needs_inputs", True)
+    if hasattr(scenario, "step") and hasattr(scenario, "reset"):
+        fdm = scenario
+    else:
+        fdm = FlightDynamics(scenario, effect_inputs=needs)
     t0 = time.perf_counter()
     fdm.reset()
     dt = fdm.dt_s
@@ -100,6 +144,8 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     clamp = WorkspaceClamp(pl, dt)
     clamp.reset()
     washout.reset()
+    if effects is not None:
+        effects.reset()
     T = loop.T
     m_est = int(duration / T) + 10
     t_arr = np.empty(n_est)
@@ -116,14 +162,16 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
 
         bar = tqdm(total=round(duration, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
     logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl)
+    elog = _EffectsRecorder(effects, n_est) if effects is not None else None
     parts = _fused_parts(washout, clamp, loop) if fused and step_times is None else None
     t_loop0 = time.perf_counter()
     try:
         if parts is None:
             k, j, tw, limits_log = _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar,
-                                                 step_times)
+                                                 step_times, elog)
         else:
-            k, j, tw, limits_log = _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar)
+            k, j, tw, limits_log = _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar,
+                                              elog)
     finally:
         if bar is not None:
             bar.close()
@@ -134,10 +182,68 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
                         pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
                         leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
                         on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
-                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time)
+                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time,
+                        effects=None if elog is None else elog.result(k))
 
 
-def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times):
+class _EffectsRecorder:
+    """Runs the effects for the in-process paths and keeps their logs (one row per FDM period)."""
+
+    def __init__(self, effects, n: int):
+        from motioncue.cueing.effects import EFFECT_NAMES
+
+        self.fx = effects
+        self.needs = getattr(effects, "needs_inputs", True)
+        self.detail = hasattr(effects, "parts")
+        names = getattr(effects, "names", EFFECT_NAMES)
+        self.names = tuple(names)
+        ne = len(self.names)
+        self.offset = np.zeros((n, 6))
+        self.parts = np.zeros((n, ne, 6)) if self.detail else None
+        self.active = np.zeros((n, ne), bool) if self.detail else None
+        self.intensity = np.zeros((n, ne)) if self.detail else None
+        self.rows = np.zeros((n, 18))
+        self.req = np.zeros(6)
+
+    def step(self, k: int, s) -> np.ndarray:
+        """The effects' offset of FDM period ``k`` (sample ``s``), logged."""
+        fx = self.fx
+        off = fx.step(s.effects if self.needs else None)
+        self.offset[k] = off
+        if self.detail:
+            self.parts[k], self.active[k] = fx.parts, fx.active
+            self.intensity[k] = fx.intensity
+        return off
+
+    def keep_inputs(self, i: int, s) -> None:
+        """Remember sample ``s``'s effect inputs as row ``i`` (fused path: run per chunk)."""
+        if self.needs:
+            s.effects.to_array(self.rows[i])
+
+    def run(self, k: int, m: int, samples=None) -> np.ndarray:
+        """Offsets of FDM periods k .. k + m - 1 from the kept rows (the fused path's chunk)."""
+        fx = self.fx
+        if hasattr(fx, "run"):
+            offs, parts, act, inten = fx.run(self.rows[k:k + m])
+            self.offset[k:k + m] = offs
+            if self.detail:
+                self.parts[k:k + m], self.active[k:k + m], self.intensity[k:k + m] = parts, act, inten
+        else:
+            from motioncue.cueing.fdm import EffectInputs
+
+            for i in range(m):
+                st = EffectInputs.from_array(self.rows[k + i]) if self.needs else None
+                self.offset[k + i] = fx.step(st)
+        return self.offset[k:k + m]
+
+    def result(self, k: int) -> EffectsLog:
+        """The log of the first ``k`` periods."""
+        cut = (lambda a: None if a is None else a[:k])
+        return EffectsLog(self.names, self.offset[:k], cut(self.parts), cut(self.active), cut(self.intensity),
+                          list(getattr(self.fx, "events", [])))
+
+
+def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times, elog=None):
     t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
     T = loop.T
     limits_log: list[str] = []
@@ -155,6 +261,10 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
         if s is None or s.t_s > duration + 1e-9 or k >= n_est:
             break
         pose = washout.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+        if elog is not None:
+            from motioncue.cueing.effects import add_effect
+
+            pose = add_effect(pose, elog.step(k, s), elog.req)
         c2 = clock()
         cr = clamp.step(pose)
         c3 = clock()
@@ -193,7 +303,7 @@ def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, b
     return k, j, tw, limits_log
 
 
-def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar):
+def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar, elog=None):
     from motioncue.flight._fused import FusedLogs, chain_chunk
 
     t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl = logs
@@ -205,6 +315,8 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
     t_fdm = t_chain = 0.0
     k = j = 0
     bad_total = 0
+    no_eff = np.zeros((1, 6))
+    req_in = np.zeros(6)
     done = False
     clock = time.perf_counter
     while not done and k < n_est:
@@ -221,13 +333,17 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
             f_arr[i] = s.f_pilot_body_mps2
             w_arr[i] = s.omega_body_rad_s
             g_arr[i] = s.on_ground
+            if elog is not None:
+                elog.keep_inputs(i, s)
             m += 1
         c1 = clock()
         if m:
             # cumulative control-period index at the end of each FDM period (same rounding as round())
             c_end = np.rint((t_arr[k:k + m] + dt) / T).astype(np.int64)
             j0 = j
-            j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo, cp, loop_args, out)
+            eff = no_eff if elog is None else elog.run(k, m)
+            j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo, cp, loop_args, out,
+                                      eff, elog is not None, req_in)
             bad_total += bad
             loop.after_fused(j - j0, sat)
             k += m
@@ -325,8 +441,15 @@ def workspace_utilisation(pose_cmd: np.ndarray, reach: np.ndarray) -> np.ndarray
     return np.maximum(pos, neg)
 
 
-def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: PerceptionConfig, g: float) -> tuple[dict, dict]:
-    """summary.json's figures and the plotted series of a flight (perceived cues, violations, utilisation)."""
+def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: PerceptionConfig, g: float,
+              reference: FlightResult | None = None, singles: dict | None = None) -> tuple[dict, dict]:
+    """summary.json's figures and the plotted series of a flight (perceived cues, violations, utilisation).
+
+    A flight with effects, given the ``reference`` flight without them and ``singles`` (one
+    flight per active effect alone: :func:`motioncue.flight.effect_summary.counterfactual_flights`),
+    also gets ``effects``, ``effects_perception`` and ``effect_events``
+    (:mod:`motioncue.flight.effect_summary`).
+    """
     from motioncue.stewart.frames import body_to_platform
 
     viol = count_limit_violations(res, pl, d.config.voltage_limit_v)
@@ -368,6 +491,14 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "perception": perc,
     }
     series["sim_poses_abs"] = sim_poses
+    if res.effects is not None and reference is not None:
+        from motioncue.flight.effect_summary import effects_perception, effects_summary
+
+        ref_summary, _ = summarize(reference, pl, d, perception_cfg, g)
+        summary["effects"] = effects_summary(res, reference, singles or {}, pl, perception_cfg, g)
+        summary["effects_perception"] = effects_perception(perc, ref_summary["perception"])
+        summary["effect_events"] = [{"t_s": float(res.t[k]) if k < len(res.t) else None, "effect": e, "detail": w,
+                                     "intensity": float(i)} for k, e, w, i in res.effects.events]
     return summary, series
 
 
@@ -384,14 +515,19 @@ def _at_fdm(res: FlightResult) -> np.ndarray:
 
 
 def log_csv_text(res: FlightResult) -> str:
-    """log.csv of a flight (one row per FDM period; the columns of LOG_COLUMNS)."""
+    """log.csv of a flight (one row per FDM period; the columns of LOG_COLUMNS, then EFFECT_COLUMNS if it had effects)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(LOG_COLUMNS)
+    fx = res.effects
+    w.writerow(LOG_COLUMNS + (EFFECT_COLUMNS if fx is not None else []))
     num = np.column_stack([res.t, res.pose_cmd, res.leg_target, res.leg_meas, res.u_fdm, res.pose_req, res.f_body,
                            res.w_body, res.on_ground.astype(float)])
-    for row, lim in zip(num, res.clamp_limits):
-        w.writerow([f"{x:.9g}" for x in row[:-1]] + [int(row[-1]), lim])
+    if fx is None:
+        for row, lim in zip(num, res.clamp_limits):
+            w.writerow([f"{x:.9g}" for x in row[:-1]] + [int(row[-1]), lim])
+    else:
+        for row, lim, e in zip(num, res.clamp_limits, fx.offset):
+            w.writerow([f"{x:.9g}" for x in row[:-1]] + [int(row[-1]), lim] + [f"{x:.9g}" for x in e])
     return buf.getvalue()
 
 

@@ -29,6 +29,7 @@ class Recording:
     targets: dict = field(default_factory=dict)
     commands: list = field(default_factory=list)    # (header, LegsCommand)
     measured: dict = field(default_factory=dict)    # command_seq -> (header, LegsMeasured)
+    effect_inputs: dict = field(default_factory=dict)   # seq -> (header, EffectInputs), runs with effects
     malformed: int = 0
 
 
@@ -37,9 +38,10 @@ class Recorder:
 
     def __init__(self, session, keys: Keys):
         self.keys = keys
-        self.q = {k: Queue() for k in ("aircraft", "poses", "targets", "commands", "measured")}
+        self.q = {k: Queue() for k in ("aircraft", "poses", "targets", "commands", "measured", "effect_inputs")}
         keymap = {"aircraft": keys.aircraft_state, "poses": keys.pose_target, "targets": keys.legs_target,
-                  "commands": keys.legs_command, "measured": keys.legs_measured}
+                  "commands": keys.legs_command, "measured": keys.legs_measured,
+                  "effect_inputs": keys.aircraft_effect_inputs}
         self.subs = []
         for k, q in self.q.items():
             q.sub = session.declare_subscriber(keymap[k], q.handler())
@@ -97,8 +99,14 @@ class Recorder:
 
 
 def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl, wall: float,
-                          lockstep: bool) -> FlightResult:
-    """The :class:`FlightResult` of a recording (FDM samples with their targets, commands and measurements)."""
+                          lockstep: bool, effects_cfg=None) -> FlightResult:
+    """The :class:`FlightResult` of a recording (FDM samples with their targets, commands and measurements).
+
+    With ``effects_cfg`` (the configuration the washout stage ran), the effects' log is
+    recomputed from the recorded effect inputs with the same generator: the effects are a
+    deterministic function of those inputs, so this equals what the stage added as long as
+    no sample was lost and the effects were not retuned during the flight.
+    """
     seqs = sorted(s for s in rec.aircraft if s in rec.targets and s in rec.poses)
     if not seqs:
         raise RuntimeError("no complete FDM sample was recorded (aircraft state + pose target + legs target)")
@@ -149,13 +157,43 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         limits.append("|".join(names))
         for n in names:
             counts[n] = counts.get(n, 0) + 1
+    effects = _effects_log(rec, seqs, effects_cfg, dt_fdm) if effects_cfg is not None else None
     return FlightResult(
+        effects=effects,
         scenario=scenario, dt_fdm=dt_fdm, T_ctrl=T, t=t,
         pose_cmd=np.array([g.pose_offset for g in tg]), pose_req=np.array([rec.poses[s][1].pose_offset for s in seqs]),
         leg_target=np.array([g.lengths_m for g in tg]), leg_meas=leg_true.copy(), leg_true=leg_true, u_fdm=u_fdm,
         f_body=np.array([a.f_pilot_body_mps2 for a in ac]), w_body=np.array([a.omega_body_rad_s for a in ac]),
         on_ground=np.array([a.on_ground for a in ac]), clamp_limits=limits, r_ctrl=r_ctrl, leg_true_ctrl=l_ctrl,
         u_ctrl=u_ctrl, clamp_counts=counts, wall_time_s=wall, t_ctrl=t_ctrl)
+
+
+def _effects_log(rec: Recording, seqs: list, effects_cfg, dt_fdm: float):
+    """The effects' log of the recorded flight: the generator re-run on the recorded effect inputs, in seq order."""
+    from motioncue.cueing.effects import EFFECT_NAMES, EffectsGenerator
+    from motioncue.cueing.fdm import EffectInputs
+    from motioncue.flight.inprocess import EffectsLog
+
+    gen = EffectsGenerator(effects_cfg, dt_fdm)
+    ne = len(EFFECT_NAMES)
+    n = len(seqs)
+    off, parts = np.zeros((n, 6)), np.zeros((n, ne, 6))
+    act, inten = np.zeros((n, ne), bool), np.zeros((n, ne))
+    last = EffectInputs()
+    keep = set(seqs)
+    i = 0
+    for s in sorted(set(rec.effect_inputs) | keep):
+        got = rec.effect_inputs.get(s)
+        if got is not None:
+            last = got[1].to_inputs()
+        o = gen.step(last)
+        if s in keep:
+            off[i], parts[i], act[i], inten[i] = o, gen.parts, gen.active, gen.intensity
+            i += 1
+    steps = {s: j for j, s in enumerate(sorted(set(rec.effect_inputs) | keep))}
+    to_row = {steps[s]: j for j, s in enumerate(seqs)}
+    events = [(to_row.get(k, k), e, d, x) for k, e, d, x in gen.events]
+    return EffectsLog(EFFECT_NAMES, off, parts, act, inten, events)
 
 
 def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor | None = None) -> None:
@@ -179,8 +217,12 @@ def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor |
 
 def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = DEFAULT_ENDPOINT, rig: str = "sim",
               log_dir=None, duration_s: float | None = None, config: str | None = None, platform: str | None = None,
-              progress: bool = False, on_running=None) -> FlightResult:
-    """Fly a scenario with every stage a zenoh process (real time, or lockstep): the same result as in-process."""
+              progress: bool = False, on_running=None, effects_yaml: str | None = None) -> FlightResult:
+    """Fly a scenario with every stage a zenoh process (real time, or lockstep): the same result as in-process.
+
+    ``effects_yaml``: the washout stage adds the motion effects of that file (the fdm stage
+    publishes their inputs); the result's effects log is recomputed from the recording.
+    """
     from motioncue.cueing.fdm import FlightDynamics
 
     probe = FlightDynamics(scenario)
@@ -206,9 +248,12 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
         sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
         sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
-        sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else []))
+        sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else [])
+                        + (["--effects", str(effects_yaml)] if effects_yaml else []))
         wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
         fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]
+        if effects_yaml:
+            fdm_args.append("--effect-inputs")
         if duration_s is not None:
             fdm_args += ["--duration", repr(float(duration_s))]
         sup.start_stage("fdm", fdm_args)
@@ -246,7 +291,12 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         if sup.procs.get("fdm") is not None and sup.procs["fdm"].returncode not in (0, None):
             raise RuntimeError(f"the fdm stage failed with code {sup.procs['fdm'].returncode}")
         wall = time.perf_counter() - t0
-        return result_from_recording(rec.rec, scenario, dt, d.T, pl, wall, lockstep)
+        fx_cfg = None
+        if effects_yaml:
+            from motioncue.cueing.effects import load_effects_config
+
+            fx_cfg = load_effects_config(effects_yaml)
+        return result_from_recording(rec.rec, scenario, dt, d.T, pl, wall, lockstep, fx_cfg)
     finally:
         if rec is not None:
             rec.close()

@@ -45,6 +45,11 @@ class Keys:
         return self.key("aircraft/state")
 
     @property
+    def aircraft_effect_inputs(self) -> str:
+        """``motioncue/{rig}/aircraft/effect_inputs`` (fdm -> washout, when a run has motion effects)."""
+        return self.key("aircraft/effect_inputs")
+
+    @property
     def pose_target(self) -> str:
         """``motioncue/{rig}/platform/pose_target`` (washout -> kinematics)."""
         return self.key("platform/pose_target")
@@ -78,6 +83,16 @@ class Keys:
     def config_washout_status(self) -> str:
         """``motioncue/{rig}/config/washout/status`` (the washout stage's answer, JSON)."""
         return self.key("config/washout/status")
+
+    @property
+    def config_effects(self) -> str:
+        """``motioncue/{rig}/config/effects`` (live retuning of the motion effects: a YAML document)."""
+        return self.key("config/effects")
+
+    @property
+    def config_effects_status(self) -> str:
+        """``motioncue/{rig}/config/effects/status`` (the washout stage's answer to an effects update, JSON)."""
+        return self.key("config/effects/status")
 
     @property
     def sync_period(self) -> str:

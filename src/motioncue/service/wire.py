@@ -47,6 +47,7 @@ class MsgType(IntEnum):
     LEGS_COMMAND = 4
     LEGS_MEASURED = 5
     ESTOP = 6
+    EFFECT_INPUTS = 7
 
 
 #: flags of a leg command
@@ -60,6 +61,7 @@ PAYLOADS = {
     MsgType.LEGS_COMMAND: struct.Struct("<12dQII"),
     MsgType.LEGS_MEASURED: struct.Struct("<6dQ"),
     MsgType.ESTOP: struct.Struct("<II"),
+    MsgType.EFFECT_INPUTS: struct.Struct("<18d"),
 }
 
 LIMIT_BITS = CLAMP_LIMITS    # bit i of LegsTarget.limits_mask (stewart.limits, the one registry)
@@ -131,6 +133,48 @@ class Estop:
     reason: int = 0
 
 
+@dataclass
+class EffectInputs:
+    """aircraft/effect_inputs: what the motion effects need at one FDM sample (SI; docs/wire-format.md).
+
+    The fields of :class:`motioncue.cueing.fdm.EffectInputs`, which :meth:`to_inputs` and
+    :meth:`from_inputs` convert to and from.
+    """
+    ground_speed_mps: float
+    sink_rate_mps: float
+    vc_mps: float
+    qbar_pa: float
+    alpha_rad: float
+    alpha_stall_rad: float
+    flap_pos_norm: float
+    spoiler_pos_norm: float
+    speedbrake_pos_norm: float
+    gear_pos_norm: float
+    engine_rpm: float
+    engine_n2_pct: float
+    gear_wow: np.ndarray                        # (3,) bool: nose, left main, right main
+    gear_compression_velocity_mps: np.ndarray   # (3,)
+
+    @classmethod
+    def from_inputs(cls, e) -> "EffectInputs":
+        """The message of a cueing.fdm.EffectInputs."""
+        a = e.to_array()
+        return cls(*map(float, a[:12]), a[12:15] > 0.5, a[15:18].copy())
+
+    def to_inputs(self):
+        """The cueing.fdm.EffectInputs of this message."""
+        from motioncue.cueing.fdm import EffectInputs as Inputs
+
+        return Inputs.from_array(self.values())
+
+    def values(self) -> np.ndarray:
+        """The 18 numbers in wire order."""
+        return np.array([self.ground_speed_mps, self.sink_rate_mps, self.vc_mps, self.qbar_pa, self.alpha_rad,
+                         self.alpha_stall_rad, self.flap_pos_norm, self.spoiler_pos_norm, self.speedbrake_pos_norm,
+                         self.gear_pos_norm, self.engine_rpm, self.engine_n2_pct,
+                         *np.asarray(self.gear_wow, float), *self.gear_compression_velocity_mps], float)
+
+
 def _header(t: MsgType, seq: int, t_s: float, wall: float | None, size: int) -> bytes:
     return HEADER.pack(MAGIC, VERSION, int(t), size, seq, t_s, time.time() if wall is None else wall)
 
@@ -156,6 +200,9 @@ def encode(msg, seq: int, t_s: float, wall_time_s: float | None = None) -> bytes
     elif isinstance(msg, Estop):
         t = MsgType.ESTOP
         body = PAYLOADS[t].pack(1 if msg.engage else 0, msg.reason)
+    elif isinstance(msg, EffectInputs):
+        t = MsgType.EFFECT_INPUTS
+        body = PAYLOADS[t].pack(*msg.values())
     else:
         raise TypeError(f"cannot encode {type(msg).__name__}")
     return _header(t, seq, t_s, wall_time_s, len(body)) + body
@@ -204,6 +251,8 @@ def decode(buf: bytes, expect: MsgType | None = None):
         p = LegsCommand(a(vals[0:6]), a(vals[6:12]), vals[12], mode, vals[14])
     elif mtype == MsgType.LEGS_MEASURED:
         p = LegsMeasured(a(vals[0:6]), vals[6])
+    elif mtype == MsgType.EFFECT_INPUTS:
+        p = EffectInputs(*vals[:12], a(vals[12:15]) > 0.5, a(vals[15:18]))
     else:
         p = Estop(vals[0] != 0, vals[1])
     return h, p

@@ -1,4 +1,4 @@
-"""The FDM stage: runs the JSBSim scenario and publishes ``aircraft/state``."""
+"""The FDM stage: runs the JSBSim scenario and publishes ``aircraft/state`` (and ``aircraft/effect_inputs``)."""
 
 from __future__ import annotations
 
@@ -25,12 +25,16 @@ class FdmOptions(StageOptions):
         Real time: start only once the controller reports READY (or ENGAGED).
     ready_timeout_s : float
         How long to wait for READY (s).
+    effect_inputs : bool
+        Also publish ``aircraft/effect_inputs`` (EFFECT_INPUTS) before each state: what the
+        washout stage's motion effects need.
     """
 
     scenario: str | None = None
     duration: float | None = None
     wait_ready: bool = True
     ready_timeout_s: float = 60.0
+    effect_inputs: bool = False
 
 
 class FdmNode(Node):
@@ -44,16 +48,19 @@ class FdmNode(Node):
         from motioncue.cueing.fdm import FlightDynamics
 
         x = self.opts
-        fdm = FlightDynamics(x.scenario)
+        fdm = FlightDynamics(x.scenario, effect_inputs=x.effect_inputs)
         fdm.reset()
         duration = x.duration or fdm.end_time_s
         pub = self.publisher(self.keys.aircraft_state)
+        pub_fx = self.publisher(self.keys.aircraft_effect_inputs) if x.effect_inputs else None
         cmds = Fifo() if self.args.lockstep else Latest()
         sub = self.subscribe(self.keys.sync_period if self.args.lockstep else self.keys.legs_command, cmds)
         self.announce()
         if not self.wait_matching([pub]):
             log(self.name, "nobody subscribes to aircraft/state; exiting")
             return 4
+        if pub_fx is not None and not self.wait_matching([pub_fx], timeout_s=5.0):
+            log(self.name, "nobody subscribes to aircraft/effect_inputs (a washout stage without --effects?)")
         if not self.args.lockstep and x.wait_ready:
             ok = self._wait_ready(cmds, x.ready_timeout_s)
             sub.undeclare()          # 1 kHz callbacks are not needed any more
@@ -74,6 +81,8 @@ class FdmNode(Node):
                     delay = t_wall0 + s.t_s - time.perf_counter()
                     if delay > 0:
                         time.sleep(delay)
+                if pub_fx is not None:      # first: the washout pairs it with the state of the same seq
+                    pub_fx.put(wire.encode(wire.EffectInputs.from_inputs(s.effects), seq, s.t_s))
                 pub.put(wire.encode(msg, seq, s.t_s))
                 n += 1
                 if self.args.lockstep and not self._wait_period(cmds, seq):

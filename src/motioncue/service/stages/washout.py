@@ -1,4 +1,11 @@
-"""The washout stage: ``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
+"""The washout stage: ``aircraft/state`` -> washout (+ motion effects) -> ``platform/pose_target``; live-tunable.
+
+With ``--effects YAML`` the stage also subscribes to ``aircraft/effect_inputs`` and adds the
+motion effects (:mod:`motioncue.cueing.effects`) to the washout's pose target, pairing each
+state with the effect inputs of the same sequence number (the FDM publishes those first).
+The effects retune on ``config/effects`` or a changed file, answering on
+``config/effects/status``, like the washout.
+"""
 
 from __future__ import annotations
 
@@ -24,10 +31,13 @@ class WashoutOptions(StageOptions):
         Washout YAML (default config/washout/classical.yaml); watched for changes.
     blend_time_s : float
         A retune blends from the old washout's output to the new one's over this time (s).
+    effects : str, optional
+        Motion-effects YAML (config/effects.yaml format): add the effects; watched for changes.
     """
 
     washout: str | None = None
     blend_time_s: float = 2.0
+    effects: str | None = None
 
 
 class WashoutNode(Node):
@@ -53,38 +63,60 @@ class WashoutNode(Node):
         tunes = Fifo()
         pub = self.publisher(self.keys.pose_target)
         status = self.publisher(self.keys.config_washout_status, express=False, realtime=False)
+        fx = _StageEffects(self, dt, x.effects) if x.effects else None
         last_t = None
 
-        def on_state(h, s):
+        def process(h, s, inputs):
             nonlocal last_t
             if last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
                 log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
             last_t = h.t_s
             pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+            if fx is not None:
+                pose = fx.add(pose, inputs)
             pub.put(wire.encode(wire.PoseTarget(pose), h.seq, h.t_s))
 
-        sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, on_state)
+        if fx is None:
+            sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, lambda h, s: process(h, s, None))
+            sub_fx = None
+        else:
+            sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, lambda h, s: fx.on_state(h, s, process))
+            sub_fx = self.on_each(self.keys.aircraft_effect_inputs, wire.MsgType.EFFECT_INPUTS,
+                                  lambda h, m: fx.on_inputs(h, m, process))
         sub_cfg = self.subscribe(self.keys.config_washout, tunes)
         self.wait_matching([pub])
         self.announce()
-        mtime = Path(path).stat().st_mtime if path else None
+        watched = [(path, lambda src, text: self._retune(wo, text, src, status, load_yaml, load_washout_config))]
+        if fx is not None:
+            watched.append((x.effects, fx.retune))
+        mtimes = {p: Path(p).stat().st_mtime for p, _ in watched if p}
         last_check = time.monotonic()
         while not self.stop.wait(0.05):
-            # live tuning: a put on config/washout, or the YAML file changing on disk
+            # live tuning: a put on config/washout (config/effects), or a YAML file changing on disk
             for text in tunes.drain():
                 self._retune(wo, text.decode("utf-8", "replace"), self.keys.config_washout, status, load_yaml,
                              load_washout_config)
-            if path and time.monotonic() - last_check > 0.5:
+            if fx is not None:
+                fx.tick(process)
+                for text in fx.tunes.drain():
+                    fx.retune(self.keys.config_effects, text.decode("utf-8", "replace"))
+            if time.monotonic() - last_check > 0.5:
                 last_check = time.monotonic()
-                try:
-                    mt = Path(path).stat().st_mtime
-                except OSError:
-                    mt = mtime
-                if mt != mtime:
-                    mtime = mt
-                    self._retune(wo, None, path, status, load_yaml, load_washout_config)
+                for p, retune in watched:
+                    if not p:
+                        continue
+                    try:
+                        mt = Path(p).stat().st_mtime
+                    except OSError:
+                        mt = mtimes[p]
+                    if mt != mtimes[p]:
+                        mtimes[p] = mt
+                        retune(p, None)
         sub.undeclare()
         sub_cfg.undeclare()
+        if fx is not None:
+            sub_fx.undeclare()
+            fx.close()
         return 0
 
     def _retune(self, wo, text, source, status, load_yaml, load_washout_config) -> None:
@@ -111,3 +143,109 @@ class WashoutNode(Node):
             wo.retune(cfg)
         log(self.name, f"washout retuned from {source} (blend {wo.blend_time_s} s)")
         status.put(json.dumps({"ok": True, "source": str(source), "retunes": wo.retunes}))
+
+
+class _StageEffects:
+    """The washout stage's motion effects: pairs states with effect inputs by seq, retunes live.
+
+    A state is processed as soon as the effect inputs of its seq are there (the FDM publishes
+    them first, but the two keys' samples may be delivered in either order); one that arrives
+    before them waits until they come, the next state arrives or 0.2 s pass (then it goes
+    with the last inputs received, counted in ``stale``; none yet: without effects, and a
+    warning that the fdm stage may lack --effect-inputs).
+    """
+
+    def __init__(self, node: Node, dt_s: float, path: str):
+        from motioncue.cueing.effects import RetunableEffects, load_effects_config
+        from motioncue.cueing.fdm import EffectInputs
+
+        self.node = node
+        self.path = path
+        self.fx = RetunableEffects(load_effects_config(path), dt_s)
+        self.fx.step(EffectInputs())        # compile the kernel before announcing
+        self.fx.reset()
+        self.req = np.zeros(6)
+        self.inputs: dict[int, object] = {}
+        self.last = None
+        self.pending = None
+        self.stale = 0
+        self.warned = False
+        self.tunes = Fifo()
+        self.sub_cfg = node.subscribe(node.keys.config_effects, self.tunes)
+        self.status = node.publisher(node.keys.config_effects_status, express=False, realtime=False)
+
+    def on_inputs(self, h, m, process) -> None:
+        """Effect inputs of FDM step ``h.seq``: kept, and a state waiting for them processed."""
+        self.inputs[h.seq] = m.to_inputs()
+        for old in [k for k in self.inputs if k < h.seq - 8]:
+            del self.inputs[old]
+        if self.pending is not None and self.pending[0].seq == h.seq:
+            ph, ps, _ = self.pending
+            self.pending = None
+            process(ph, ps, self.inputs.pop(h.seq))
+
+    def on_state(self, h, s, process) -> None:
+        """A state: processed with its effect inputs, or held until they arrive."""
+        if self.pending is not None:          # its inputs never came: go with the last ones
+            self._flush(process)
+        got = self.inputs.pop(h.seq, None)
+        if got is not None:
+            process(h, s, got)
+        else:
+            self.pending = (h, s, time.monotonic())
+
+    def _flush(self, process) -> None:
+        ph, ps, _ = self.pending
+        self.pending = None
+        self.stale += 1
+        if self.last is None and not self.warned:
+            log(self.node.name, "no aircraft/effect_inputs for a state: does the fdm stage run with --effect-inputs? "
+                                "states go with the last inputs received (none yet: no effects)")
+            self.warned = True
+        process(ph, ps, self.last)
+
+    def tick(self, process, max_wait_s: float = 0.2) -> None:
+        """From the main loop: a state that has waited ``max_wait_s`` (s) for its inputs goes with the last ones."""
+        with self.node.lock:
+            if self.pending is not None and time.monotonic() - self.pending[2] > max_wait_s:
+                self._flush(process)
+
+    def add(self, pose, inputs):
+        """The washout's pose plus the effects of ``inputs`` (None: no effect inputs, the effects rest)."""
+        from motioncue.cueing.effects import add_effect
+
+        if inputs is None:
+            return pose
+        self.last = inputs
+        return add_effect(pose, self.fx.step(inputs), self.req)
+
+    def retune(self, source, text) -> None:
+        """Validate an effects YAML (``text``, or the file ``source`` when None) and switch to it without a jump."""
+        import yaml
+
+        from motioncue.cueing.effects import load_effects_config
+        from motioncue.errors import ConfigError
+
+        try:
+            if text is None:
+                cfg = load_effects_config(source)
+            else:
+                try:
+                    data = yaml.safe_load(text)
+                except yaml.YAMLError as exc:
+                    raise ConfigError(f"malformed YAML on {source}: {exc}") from None
+                if not isinstance(data, dict):
+                    raise ConfigError(f"{source}: top level must be a mapping")
+                cfg = load_effects_config(source, data=data)
+            with self.node.lock:
+                self.fx.retune(cfg, str(source))
+        except ConfigError as exc:
+            log(self.node.name, f"refused effects update, keeping the old one: {exc}")
+            self.status.put(json.dumps({"ok": False, "error": str(exc), "source": str(source)}))
+            return
+        log(self.node.name, f"effects retuned from {source} (the old ones ring down)")
+        self.status.put(json.dumps({"ok": True, "source": str(source), "retunes": self.fx.retunes}))
+
+    def close(self) -> None:
+        """Undeclare the config subscriber."""
+        self.sub_cfg.undeclare()
