@@ -35,7 +35,7 @@ stall_buffet:                # (alpha - (alpha_stall - onset_margin)) / onset_ma
   gain: 1.0
   frequency_hz: 8.0
   bandwidth_hz: 3.0
-  amplitude: {z: 0.8, roll: 1.0, pitch: 0.5}
+  amplitude: {z: 0.8, pitch: 0.5}     # symmetric: roll would be a false cue in wings-level flight
   alpha_stall_deg: null            # null: the aircraft's own (JSBSim aero/alpha-max-rad: c172x 16.0 deg)
   alpha_stall_default_deg: 13.2    # aircraft that define none (737: its CL(alpha) table peaks at 0.23 rad)
   onset_margin_deg: 4.0
@@ -46,7 +46,7 @@ flap_buffet:                 # flap position * qbar / reference_qbar_pa
   gain: 1.0
   frequency_hz: 12.0
   bandwidth_hz: 4.0
-  amplitude: {z: 0.15, roll: 0.1}
+  amplitude: {z: 0.15}
   reference_qbar_pa: 4000.0        # ~ 737 flap-limit speed (175 kt: 0.5 * 1.225 * 90^2 Pa)
 
 spoiler_buffet:              # (ground spoiler + speedbrake position) * qbar / reference_qbar_pa
@@ -54,7 +54,7 @@ spoiler_buffet:              # (ground spoiler + speedbrake position) * qbar / r
   gain: 1.0
   frequency_hz: 10.0
   bandwidth_hz: 4.0
-  amplitude: {z: 0.4, roll: 0.3, pitch: 0.2}
+  amplitude: {z: 0.4, pitch: 0.2}
   reference_qbar_pa: 4000.0
 
 gear_kick:                   # pulses: unlock (unlock_fraction) and the down- or up-lock (1)
@@ -70,6 +70,6 @@ engine_vibration:            # max(rpm / reference_rpm, n2 / reference_n2_pct); 
   gain: 1.0
   frequency_hz: 20.0
   bandwidth_hz: 4.0
-  amplitude: {z: 0.05, roll: 0.05}
+  amplitude: {z: 0.05}
   reference_rpm: 2700.0
   reference_n2_pct: 100.0

@@ -98,14 +98,14 @@ EFX_DET_SIZE = 12
 
 
 @njit(cache=True)
-def effects_run(inp, noise, k0, enabled, params, ch_effect, ch_axis, ch_amp, gear_sign, Ad, Bd, c_disp, x, xn, ring,
-                last_excited, det, out_offset, out_parts, out_active, out_intensity, out_pulses):
+def effects_run(inp, noise, k0, enabled, params, ch_effect, ch_axis, ch_amp, gear_sign, Ad, Bd, c_disp, c_acc, x, xn,
+                ring, last_excited, det, out_offset, out_parts, out_active, out_intensity, out_pulses, out_acc):
     """``m = inp.shape[0]`` periods of the motion effects (mirrors cueing.effects.EffectsGenerator's numpy step).
 
     ``inp`` (m, 18): EffectInputs in wire order; ``noise`` (7, m, 6): each effect's noise rows;
     ``k0``: step index of the first row. Writes per row the offset (6), the parts (7, 6), the
     active flags (7), the intensities (7) and the event pulses (5: nose, left main, right main,
-    gear, gear event 1 unlock / 2 lock). ``det``: [have_wow, wow x3, airborne steps x3, have_gear, gear_pos, gear_moving,
+    gear, gear event 1 unlock / 2 lock) and the commanded acceleration per axis (6: ``c_acc @ x``). ``det``: [have_wow, wow x3, airborne steps x3, have_gear, gear_pos, gear_moving,
     gear_dir, excite]. Returns the step index after the last row.
     """
     m = inp.shape[0]
@@ -207,6 +207,14 @@ def effects_run(inp, noise, k0, enabled, params, ch_effect, ch_axis, ch_amp, gea
             for e in range(ne):
                 s += parts[e, a]
             off[a] = s
+        acc = out_acc[i]
+        for a in range(6):
+            acc[a] = 0.0
+        for c in range(C):
+            s = 0.0
+            for rr in range(6):
+                s += c_acc[c, rr] * x[c, rr]
+            acc[ch_axis[c]] += s
         k = k0 + i
         inten = out_intensity[i]
         for e in range(ne):

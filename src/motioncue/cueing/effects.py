@@ -80,7 +80,8 @@ MAX_FREQUENCY_HZ = 30.0
 GEAR_SIGNS = {"z": (1.0, 1.0, 1.0), "pitch": (-1.0, 1.0, 1.0), "roll": (0.0, 1.0, -1.0),
               "x": (1.0, 1.0, 1.0), "y": (0.0, 1.0, -1.0), "yaw": (0.0, 1.0, -1.0)}
 _NOISE_BLOCK = 256          # noise rows drawn at a time (fixed: the stream is then a function of the step only)
-_RING_FRACTION = 0.01       # an effect stays "active" until its impulse response stays below 1 % of its peak
+_RING_FRACTION = 0.01       # an effect stays "active" until its impulse response (displacement and
+                            # acceleration) stays below 1 % of its peak
 
 
 class Amplitude(Strict):
@@ -272,9 +273,9 @@ class _Filter:
             k *= math.copysign(1.0, first)
         else:
             k = _noise_scale(Ad, Bd, c_acc)
-        peak = np.max(np.abs(acc))
-        loud = np.flatnonzero(np.abs(acc) >= _RING_FRACTION * peak)
-        self.ring_steps = int(loud[-1]) + 1
+        disp = _impulse(Ad, Bd, c_disp, n)
+        self.ring_steps = 1 + max(int(np.flatnonzero(np.abs(r) >= _RING_FRACTION * np.max(np.abs(r)))[-1])
+                                  for r in (acc, disp))
         self.Ad, self.Bd = Ad, Bd * k
         self.c_disp, self.c_acc = c_disp, c_acc
 
@@ -355,6 +356,10 @@ class EffectsGenerator:
         self.intensity = np.zeros(ne)
         self._row = np.zeros((1, EffectInputs.SIZE))
         self._xn = np.zeros(6)
+        self._noise_effects = [e for e in range(ne) if e not in (1, 5) and len(self._noise_ch[e])]
+        # one period's buffers (step): offset, parts, active, intensity, pulses, noise tape
+        self._one = (np.zeros((1, 6)), np.zeros((1, ne, 6)), np.zeros((1, ne), bool), np.zeros((1, ne)),
+                     np.zeros((1, 5)), np.zeros((ne, 1, 6)), np.zeros((1, 6)))
         self.reset()
 
     def _params(self) -> np.ndarray:
@@ -415,6 +420,17 @@ class EffectsGenerator:
         self.k = other.k
         self.det[:11] = other.det[:11]
 
+    def acceleration(self) -> np.ndarray:
+        """The effects' commanded acceleration now, per pose axis (m/s^2, rad/s^2): exact, from the filter states.
+
+        The second derivative of the continuous filters' displacement at the last sample
+        (``c_acc @ x`` per channel, summed per axis).
+        """
+        acc = np.zeros(6)
+        if self.n_channels:
+            np.add.at(acc, self.ch_axis, np.einsum("ij,ij->i", self.c_acc, self.x))
+        return acc
+
     def quiet(self) -> bool:
         """True when every filter state is below 1e-15 (nothing left to ring down)."""
         return not self.x.size or float(np.max(np.abs(self.x))) < 1e-15
@@ -422,9 +438,7 @@ class EffectsGenerator:
     def _noise_tape(self, m: int) -> np.ndarray:
         """(7, m, 6) noise rows for the next ``m`` periods; drawn in fixed blocks, so independent of ``m``."""
         tape = np.zeros((len(EFFECT_NAMES), m, 6))
-        for e in range(len(EFFECT_NAMES)):
-            if e in (1, 5) or not len(self._noise_ch[e]):
-                continue
+        for e in self._noise_effects:
             j = 0
             while j < m:
                 i = self._noise_i[e]
@@ -449,13 +463,16 @@ class EffectsGenerator:
                 self.events.append((k0 + int(i), "gear_kick", "downlock" if rows[i, 9] >= 0.5 else "uplock", 1.0))
 
     # ------------------------------------------------------------ many periods
-    def run(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def run(self, rows: np.ndarray, acc_out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                               np.ndarray]:
         """Step through ``m`` periods at once: EffectInputs rows (m, 18) in wire order.
 
         Parameters
         ----------
         rows : (m, 18) array
             :meth:`EffectInputs.to_array` of each period.
+        acc_out : (m, 6) array, optional
+            Filled with :meth:`acceleration` after each period.
 
         Returns
         -------
@@ -471,14 +488,17 @@ class EffectsGenerator:
             for i in range(m):
                 offs[i] = self.step(EffectInputs.from_array(rows[i]))
                 parts[i], act[i], inten[i] = self.parts, self.active, self.intensity
+                if acc_out is not None:
+                    acc_out[i] = self.acceleration()
             return offs, parts, act, inten
         from motioncue.cueing._kernels import effects_run
 
         pulses = np.zeros((m, 5))
+        acc = np.zeros((m, 6)) if acc_out is None else acc_out
         k0 = self.k
         self.k = effects_run(rows, self._noise_tape(m), k0, self.enabled, self.params, self.ch_effect, self.ch_axis,
-                             self.ch_amp, self.gear_sign, self.Ad, self.Bd, self.c_disp, self.x, self._xn,
-                             self.ring_steps, self.last_excited, self.det, offs, parts, act, inten, pulses)
+                             self.ch_amp, self.gear_sign, self.Ad, self.Bd, self.c_disp, self.c_acc, self.x, self._xn,
+                             self.ring_steps, self.last_excited, self.det, offs, parts, act, inten, pulses, acc)
         self._record_events(pulses, rows, k0)
         if m:
             self.offset[:], self.parts[:], self.active[:], self.intensity[:] = offs[-1], parts[-1], act[-1], inten[-1]
@@ -493,11 +513,28 @@ class EffectsGenerator:
         inputs : EffectInputs
             This sample's FDM inputs (SI).
         """
-        if self.compiled:
-            inputs.to_array(self._row[0])
-            offs, _, _, _ = self.run(self._row)
-            return self.offset
-        return self._step_numpy(inputs)
+        if not self.compiled:
+            return self._step_numpy(inputs)
+        from motioncue.cueing._kernels import effects_run
+
+        inputs.to_array(self._row[0])
+        offs, parts, act, inten, pulses, tape, acc = self._one
+        for e in self._noise_effects:          # this period's noise rows (the same blocks as run())
+            i = self._noise_i[e]
+            if i >= len(self._noise[e]):
+                self._noise[e] = self._rngs[e].standard_normal((_NOISE_BLOCK, 6))
+                i = 0
+            tape[e, 0] = self._noise[e][i]
+            self._noise_i[e] = i + 1
+        k0 = self.k
+        self.k = effects_run(self._row, tape, k0, self.enabled, self.params, self.ch_effect, self.ch_axis, self.ch_amp,
+                             self.gear_sign, self.Ad, self.Bd, self.c_disp, self.c_acc, self.x, self._xn,
+                             self.ring_steps, self.last_excited, self.det, offs, parts, act, inten, pulses, acc)
+        pl = pulses[0]
+        if pl[0] or pl[1] or pl[2] or pl[3]:
+            self._record_events(pulses, self._row, k0)
+        self.offset[:], self.parts[:], self.active[:], self.intensity[:] = offs[0], parts[0], act[0], inten[0]
+        return self.offset
 
     def _step_numpy(self, e: EffectInputs) -> np.ndarray:
         """The specification of one period (the compiled kernel mirrors it)."""

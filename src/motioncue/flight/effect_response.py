@@ -42,11 +42,16 @@ class StillAircraft:
         Gravity (m/s^2): the pilot's specific force is (0, 0, -g) in body axes.
     name : str
         Reported as the scenario's name.
+    effect_inputs : callable, optional
+        ``effect_inputs(k, t_s) -> EffectInputs`` of sample k: the samples then carry them
+        (``state.effects``), so that effects can be driven without JSBSim.
     """
 
-    def __init__(self, duration_s: float, dt_s: float = 1.0 / 120.0, g_mps2: float = 9.80665, name: str = "at rest"):
+    def __init__(self, duration_s: float, dt_s: float = 1.0 / 120.0, g_mps2: float = 9.80665, name: str = "at rest",
+                 effect_inputs=None):
         from motioncue.cueing.fdm import AircraftState, Scenario
 
+        self.effect_inputs = effect_inputs
         self.scenario = Scenario(name, Path("-"), "aircraft at rest (effect response)", "synthetic")
         self.dt_s = float(dt_s)
         self.end_time_s = float(duration_s)
@@ -68,6 +73,8 @@ class StillAircraft:
         s.f_pilot_body_mps2[:] = (0.0, 0.0, -self.g)
         s.omega_body_rad_s[:] = 0.0
         s.on_ground = True
+        if self.effect_inputs is not None:
+            s.effects = self.effect_inputs(self._k, t)
         self._k += 1
         return s
 
