@@ -374,9 +374,12 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
 
         ref, singles = counterfactual_flights(sc, lambda: make_washout(wcfg, dt, pl), d, pl, fx_cfg, res,
                                               max_duration_s=duration)
-    summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2, reference=ref, singles=singles)
+    summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
     if fx_cfg is not None:
+        from motioncue.flight.effect_summary import add_effects_summary
+
+        add_effects_summary(summary, res, ref, singles, pl, d, pcfg, wcfg.g_mps2)
         summary["effects_config"] = str(effects_yaml)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode

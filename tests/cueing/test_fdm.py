@@ -69,3 +69,47 @@ def test_overlay_initialisation_file_is_used():
     s = f.step()
     assert 25 < s.h_agl_m < 35 and not s.on_ground   # 100 ft on short final
     f.close()
+
+
+@pytest.mark.parametrize("aircraft", ["c172x", "737"])
+def test_every_effect_input_property_exists_on_the_shipped_aircraft(aircraft):
+    """hasNode for each JSBSim property the motion effects read (not a silent 0.0), and the gear slots."""
+    import jsbsim
+
+    from motioncue.cueing.fdm import EFFECT_PROPS, ENGINE_PROPS, GEAR_PROPS
+
+    f = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
+    f.set_debug_level(0)
+    assert f.load_model(aircraft)
+    pm = f.get_property_manager()
+    missing = [p for p in EFFECT_PROPS.values() if not pm.hasNode(p)]
+    assert not missing
+    assert any(pm.hasNode(p) for p in ENGINE_PROPS.values())
+    for i in range(3):                       # nose, left main, right main on both
+        assert all(pm.hasNode(p.format(i=i)) for p in GEAR_PROPS.values())
+
+
+def test_effect_inputs_are_si_and_time_aligned_through_a_touchdown():
+    from motioncue.cueing.fdm import FlightDynamics
+
+    fdm = FlightDynamics("c172_approach_touchdown", effect_inputs=True)
+    fdm.reset()
+    rows, vc = [], []
+    try:
+        while (s := fdm.step()) is not None and s.t_s < 21.0:
+            rows.append(s.effects.to_array())
+            vc.append(s.vc_mps)
+    finally:
+        fdm.close()
+    rows = np.array(rows)
+    np.testing.assert_allclose(rows[:, 2], vc, rtol=1e-12)          # the same instant as the state's vc
+    assert 30 < rows[0, 0] < 36                                    # ~65 kt ground speed on final
+    assert 1.0 < rows[0, 1] < 2.5                                  # 3 deg glide path: ~1.7 m/s sink
+    assert rows[0, 5] == pytest.approx(0.28)                       # c172x alphalimits max
+    assert rows[0, 6] == pytest.approx(0.66, abs=0.01) and rows[0, 9] == 1.0    # flaps set, fixed gear
+    assert 1000 < rows[0, 10] < 2700 and rows[0, 11] == 0.0        # piston engine rpm, no N2
+    wow = rows[:, 12:15] > 0.5
+    assert not wow[0].any() and wow[-1].all()
+    k = int(np.argmax(wow[:, 1]))                                   # left main contact
+    assert rows[k, 16] > 0.1                                        # compressing at contact (m/s)
+    assert 500 < rows[0, 3] < 900                                   # qbar at 65 kt (Pa)

@@ -19,6 +19,7 @@ def _samples():
         wire.LegsCommand(a(6), a(6), 99, wire.Mode.FADING, wire.FLAG_END_OF_PERIOD),
         wire.LegsMeasured(a(6), 123456789),
         wire.Estop(True, 3),
+        wire.EffectInputs(*a(12), np.array([True, False, True]), a(3)),
     ]
 
 
@@ -48,6 +49,45 @@ def test_documented_layout_of_legs_command():
     assert struct.unpack_from("<6d", b, 32) == tuple(L)
     assert struct.unpack_from("<6d", b, 80) == tuple(U)
     assert struct.unpack_from("<QII", b, 128) == (7, 3, 1)
+
+
+def test_documented_layout_of_effect_inputs_and_the_fdm_state_it_carries():
+    """EFFECT_INPUTS (type 7) byte offsets as docs/wire-format.md states them; to/from cueing.fdm.EffectInputs."""
+    from motioncue.cueing.fdm import EffectInputs
+
+    e = EffectInputs()
+    for i, k in enumerate(EffectInputs.SCALARS):
+        setattr(e, k, 0.5 + i)
+    e.gear_wow[:] = (True, False, True)
+    e.gear_compression_velocity_mps[:] = (0.1, 0.2, 0.3)
+    b = wire.encode(wire.EffectInputs.from_inputs(e), 9, 4.0, wall_time_s=1.0)
+    assert len(b) == 32 + 144 and b[3] == 7 and struct.unpack_from("<I", b, 4)[0] == 144
+    assert struct.unpack_from("<d", b, 32)[0] == 0.5                 # ground_speed_mps
+    assert struct.unpack_from("<d", b, 72)[0] == 5.5                 # alpha_stall_rad
+    assert struct.unpack_from("<d", b, 120)[0] == 11.5               # engine_n2_pct
+    assert struct.unpack_from("<3d", b, 128) == (1.0, 0.0, 1.0)      # gear_wow
+    assert struct.unpack_from("<3d", b, 152) == (0.1, 0.2, 0.3)
+    h, m = wire.decode(b, wire.MsgType.EFFECT_INPUTS)
+    back = m.to_inputs()
+    np.testing.assert_array_equal(back.to_array(), e.to_array())
+    assert wire.to_json("k", h, m)["gear_wow"] == [True, False, True]
+
+
+def test_a_decoder_that_knows_only_the_old_types_drops_effect_inputs_cleanly():
+    """The example subscriber (a decoder outside motioncue) refuses the new type with its own error."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "sub", Path(__file__).resolve().parents[2] / "examples" / "leg_command_subscriber.py")
+    try:
+        sub = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sub)
+    except ImportError:
+        pytest.skip("zenoh not importable")
+    b = wire.encode(wire.EffectInputs(*np.zeros(12), np.zeros(3, bool), np.zeros(3)), 1, 0.0)
+    with pytest.raises(ValueError):
+        sub.decode(b)
 
 
 def test_rejections_name_the_problem():

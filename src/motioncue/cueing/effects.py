@@ -413,6 +413,7 @@ class EffectsGenerator:
 
     @excite.setter
     def excite(self, on: bool) -> None:
+        """Switch the excitation on or off (the filters keep ringing)."""
         self.det[11] = 1.0 if on else 0.0
 
     def adopt_events(self, other: "EffectsGenerator") -> None:

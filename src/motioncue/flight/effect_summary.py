@@ -143,6 +143,32 @@ def effects_summary(res, reference, singles: dict, pl, perception_cfg, g: float)
         out[name] = {"active_s": n_fdm * res.dt_fdm, "rms_accel_mps2": float(np.sqrt(np.sum(seg ** 2) / n_fdm)),
                      "peak_frequency_hz": peak_frequency(seg, res.dt_fdm)}
     return out
+def add_effects_summary(summary: dict, res, reference, singles: dict, pl, d, perception_cfg, g: float) -> dict:
+    """Add ``effects``, ``effects_perception`` and ``effect_events`` to summarize()'s ``summary`` of ``res``.
+
+    Parameters
+    ----------
+    summary : dict
+        summarize(res, ...)'s summary (updated in place and returned).
+    res, reference : FlightResult
+        The flight with effects and the same flight without them.
+    singles : dict
+        effect name -> the flight with that effect alone (:func:`counterfactual_flights`).
+    pl, d : Platform, Design
+    perception_cfg : PerceptionConfig
+    g : float
+        Gravity (m/s^2).
+    """
+    from motioncue.flight.inprocess import summarize
+
+    ref_summary, _ = summarize(reference, pl, d, perception_cfg, g)
+    summary["effects"] = effects_summary(res, reference, singles, pl, perception_cfg, g)
+    summary["effects_perception"] = effects_perception(summary["perception"], ref_summary["perception"])
+    summary["effect_events"] = [{"t_s": float(res.t[k]) if k < len(res.t) else None, "effect": e, "detail": w,
+                                 "intensity": float(i)} for k, e, w, i in res.effects.events]
+    return summary
+
+
 def effects_perception(perception: dict, ref_perception: dict) -> dict:
     """Mean nrmse of the six perceived channels with and without effects, and the relative change."""
     a, b = mean_nrmse(perception), mean_nrmse(ref_perception)

@@ -441,14 +441,11 @@ def workspace_utilisation(pose_cmd: np.ndarray, reach: np.ndarray) -> np.ndarray
     return np.maximum(pos, neg)
 
 
-def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: PerceptionConfig, g: float,
-              reference: FlightResult | None = None, singles: dict | None = None) -> tuple[dict, dict]:
+def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: PerceptionConfig, g: float) -> tuple[dict, dict]:
     """summary.json's figures and the plotted series of a flight (perceived cues, violations, utilisation).
 
-    A flight with effects, given the ``reference`` flight without them and ``singles`` (one
-    flight per active effect alone: :func:`motioncue.flight.effect_summary.counterfactual_flights`),
-    also gets ``effects``, ``effects_perception`` and ``effect_events``
-    (:mod:`motioncue.flight.effect_summary`).
+    A flight with effects gets its ``effects`` figures from
+    :func:`motioncue.flight.effect_summary.add_effects_summary`.
     """
     from motioncue.stewart.frames import body_to_platform
 
@@ -491,14 +488,6 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "perception": perc,
     }
     series["sim_poses_abs"] = sim_poses
-    if res.effects is not None and reference is not None:
-        from motioncue.flight.effect_summary import effects_perception, effects_summary
-
-        ref_summary, _ = summarize(reference, pl, d, perception_cfg, g)
-        summary["effects"] = effects_summary(res, reference, singles or {}, pl, perception_cfg, g)
-        summary["effects_perception"] = effects_perception(perc, ref_summary["perception"])
-        summary["effect_events"] = [{"t_s": float(res.t[k]) if k < len(res.t) else None, "effect": e, "detail": w,
-                                     "intensity": float(i)} for k, e, w, i in res.effects.events]
     return summary, series
 
 
