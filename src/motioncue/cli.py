@@ -414,12 +414,15 @@ def fly_cmd(scenario, washout_yaml, out_dir, fast, transport, as_json, no_plots,
 @click.option("--duration", type=float, default=None, help="crop every scenario to this many simulated seconds")
 @click.option("--workers", type=int, default=None, help="worker processes (default: one per core)")
 @click.option("--no-plots", is_flag=True, help="skip the heat map and the perceived-signal plots")
-def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots):
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="motion effects YAML added to every flight (default: no effects)")
+def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, effects_yaml):
     """Score the perceived cues of every platform x washout x scenario (and a no-motion baseline)."""
     from motioncue.flight.evaluate import run_evaluation
 
     rep = run_evaluation(list(platforms) or None, list(washouts) or None, list(scenarios) or None, out_dir,
-                         workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots)
+                         workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots,
+                         effects=effects_yaml)
     if as_json:
         click.echo(json.dumps(_json_safe(rep)))
         return

@@ -238,3 +238,34 @@ def test_effects_do_not_worsen_the_perceived_cues_by_more_than_5_percent(scenari
     ch = s["effects_perception"]
     assert ch["change_fraction"] <= 0.05, ch
     assert s["limit_violations"] == 0
+
+
+def test_evaluate_flies_with_effects_and_refuses_a_bad_effects_file(tmp_path):
+    from motioncue.errors import ConfigError
+    from motioncue.flight.evaluate import run_evaluation
+
+    path = config_dir() / "effects.yaml"
+    kw = dict(scenarios=["c172_approach_touchdown"], workers=1, max_duration_s=21.0, plots=False)
+    a = run_evaluation(out_dir=tmp_path / "a", **kw)
+    b = run_evaluation(out_dir=tmp_path / "b", effects=str(path), **kw)
+    assert a["effects"] is None and b["effects"] == str(path.resolve())
+    ra = next(r for r in a["results"] if r["platform"] == "paper")
+    rb = next(r for r in b["results"] if r["platform"] == "paper")
+    assert rb["mean_nrmse"] != ra["mean_nrmse"]
+    assert abs(rb["mean_nrmse"] - ra["mean_nrmse"]) <= 0.05 * ra["mean_nrmse"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(path.read_text().replace("roughness: 0.5", "roughness: 2.0"))
+    with pytest.raises(ConfigError, match=rf"effects\.runway\.roughness: .*\({bad}\)"):
+        run_evaluation(out_dir=tmp_path / "c", effects=str(bad), **kw)
+    assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("cmd", [["fly", "c172_takeoff", "--fast", "--no-plots"], ["up", "c172_takeoff"]])
+def test_a_bad_effects_file_is_refused_before_anything_moves(tmp_path, cmd):
+    bad = tmp_path / "fx.yaml"
+    bad.write_text((config_dir() / "effects.yaml").read_text().replace("frequency_hz: 8.0", "frequency_hz: -8.0"))
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, cmd + ["--effects", str(bad)] + (["--out", str(out)] if cmd[0] == "fly" else []))
+    assert res.exit_code == 2
+    assert "effects.stall_buffet.frequency_hz" in res.output and str(bad) in res.output
+    assert not out.exists()

@@ -24,8 +24,9 @@ DOC = {
     4: ("<12dQII", "LEGS_COMMAND"),
     5: ("<6dQ", "LEGS_MEASURED"),
     6: ("<II", "ESTOP"),
+    7: ("<18d", "EFFECT_INPUTS"),
 }
-DOC_SIZES = {1: 120, 2: 48, 3: 112, 4: 112, 5: 56, 6: 8}
+DOC_SIZES = {1: 120, 2: 48, 3: 112, 4: 112, 5: 56, 6: 8, 7: 144}
 MODES = range(7)            # 0 PARKED .. 6 ESTOP
 HDR = "<2sBBIQdd"
 
@@ -91,7 +92,8 @@ def test_every_float_field_of_every_type_rejects_nan_and_infinities(typ):
     h, p = wire.decode(good)
     assert h.type == typ and type(p).__name__ == {"AIRCRAFT_STATE": "AircraftState", "POSE_TARGET": "PoseTarget",
                                                    "LEGS_TARGET": "LegsTarget", "LEGS_COMMAND": "LegsCommand",
-                                                   "LEGS_MEASURED": "LegsMeasured", "ESTOP": "Estop"}[name]
+                                                   "LEGS_MEASURED": "LegsMeasured", "ESTOP": "Estop",
+                                                   "EFFECT_INPUTS": "EffectInputs"}[name]
     n_float = 0
     for i, c in enumerate(codes):
         if c != "d":
@@ -237,10 +239,13 @@ def test_structured_fuzz_accepts_exactly_what_the_document_allows(buf):
         assert flat[:14] == list(vals[:14]) and flat[14] == (vals[14] > 0.5)
     elif typ == 6:
         assert flat == [vals[0] != 0, vals[1]]
+    elif typ == 7:
+        assert flat[:12] == list(vals[:12]) and flat[12:15] == [v > 0.5 for v in vals[12:15]]
+        assert flat[15:] == list(vals[15:])
     else:
         assert [float(x) if isinstance(x, float) else int(x) for x in flat] == list(vals)
-    # a decoded sample re-encodes to the same bytes (except the normalised on_ground / engage flags)
-    if typ not in (1, 6):
+    # a decoded sample re-encodes to the same bytes (except the normalised on_ground / engage / gear_wow flags)
+    if typ not in (1, 6, 7):
         assert wire.encode(p, h.seq, h.t_s, h.wall_time_s) == buf
 
 

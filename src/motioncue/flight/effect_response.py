@@ -9,9 +9,10 @@ at 1 kHz are turned back into the platform pose by forward kinematics and the fu
 the achieved axis is fitted in steady state; its ratio to the commanded offset is the
 chain's gain at that frequency.
 
-:class:`StillAircraft` (a motion source with FlightDynamics' interface) and :class:`SineOffset`
-(an effect source) are the pieces an OMCT module can share: the former feeds ``fly`` without
-JSBSim, the latter any sinusoidal offset.
+The fit is :func:`motioncue.flight.omct.fundamental`'s. :class:`StillAircraft` (a motion source
+with FlightDynamics' interface that can also carry effect inputs, next to omct's
+``SampledMotion``) and :class:`SineOffset` (an effect source) feed ``fly`` without JSBSim; an
+OMCT of the effects' entry point can use them as they are.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from motioncue.cueing.effects import AXES, EFFECT_NAMES, EVENT_EFFECTS
+from motioncue.flight.omct import fundamental
 
 #: seconds to settle before measuring, and to measure (whole periods are used)
 SETTLE_S = 3.0
@@ -126,14 +128,6 @@ class SineOffset:
         return self.offset
 
 
-def fundamental(t: np.ndarray, y: np.ndarray, frequency_hz: float) -> complex:
-    """Least-squares fundamental of ``y(t)`` at ``frequency_hz``: ``a`` with y ~ Im(a e^{j w t}) + c (a's modulus: amplitude)."""
-    w = 2.0 * math.pi * frequency_hz
-    M = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
-    (s, c, _), *_ = np.linalg.lstsq(M, y, rcond=None)
-    return complex(s, c)
-
-
 def chain_response(d, pl, axis: int, frequency_hz: float, offset_amplitude: float, *, settle_s: float = SETTLE_S,
                    measure_s: float = MEASURE_S, washout=None, dt_s: float = 1.0 / 120.0) -> dict:
     """Gain and phase of the chain from an effect offset on ``axis`` to the platform's achieved pose.
@@ -174,8 +168,9 @@ def chain_response(d, pl, axis: int, frequency_hz: float, offset_amplitude: floa
     tc = res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
     win = (tc >= settle) & (tc <= settle + measure)
     poses, _ = pl.joints.forward_batch(res.leg_true_ctrl[win], pl.neutral_abs)
-    ach = fundamental(tc[win], poses[:, axis] - pl.neutral_abs[axis], frequency_hz)
-    cmd = fundamental(tc[win], src.value(tc[win]), frequency_hz)
+    w = 2.0 * math.pi * frequency_hz
+    ach, _ = fundamental(tc[win], poses[:, axis] - pl.neutral_abs[axis], w)
+    cmd, _ = fundamental(tc[win], src.value(tc[win]), w)
     g = ach / cmd
     viol = count_limit_violations(res, pl, d.config.voltage_limit_v)
     return {"gain": abs(g), "phase_deg": math.degrees(math.atan2(g.imag, g.real)), "commanded": abs(cmd),

@@ -62,6 +62,7 @@ class Job:
     scenario_script: str
     max_duration_s: float | None
     plot_dir: str | None
+    effects: str | None = None      # motion-effects YAML flown with (None: no effects)
 
 
 def _finite(x):
@@ -115,7 +116,12 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
     dt = probe.dt_s
     probe.close()
     pcfg = load_perception(rig.perception_path)
-    res = fly(sc, make_washout(wcfg, dt), d, pl, max_duration_s=job.max_duration_s, **rig.fly_kwargs())
+    fx = None
+    if job.effects is not None:
+        from motioncue.cueing.effects import EffectsGenerator, load_effects_config
+
+        fx = EffectsGenerator(load_effects_config(job.effects), dt, job.effects)
+    res = fly(sc, make_washout(wcfg, dt), d, pl, max_duration_s=job.max_duration_s, effects=fx, **rig.fly_kwargs())
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     channels = channel_metrics(summary["perception"])
     row = {"platform": choice.name, "washout": job.washout.name, "scenario": job.scenario_name,
@@ -196,7 +202,7 @@ def _order(rows: list[dict], scenarios: list[str], platforms: list[str], washout
 
 def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str | Path = "out/evaluate", *,
                    workers: int | None = None, max_duration_s: float | None = None, progress: bool = False,
-                   plots: bool = True) -> dict:
+                   plots: bool = True, effects: str | Path | None = None) -> dict:
     """Fly every combination, score it, write evaluation.json, evaluation.md and the figures.
 
     Parameters
@@ -213,6 +219,9 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
         Show a progress bar on stderr when it is a terminal.
     plots : bool
         Write the heat map and the per-combination perceived-signal plots.
+    effects : path, optional
+        A motion-effects YAML (config/effects.yaml format) every flight adds to its washout
+        (docs/effects.md); validated before anything runs. Default: no effects.
 
     Returns
     -------
@@ -224,13 +233,18 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
 
     t0 = time.perf_counter()
     pls, wos, scs = plan(platforms, washouts, scenarios)
+    if effects is not None:
+        from motioncue.cueing.effects import load_effects_config
+
+        load_effects_config(effects)
+        effects = str(Path(effects).resolve())
     final = Path(out_dir)
     jobs_n = len(pls) * len(wos) * len(scs)
     n_workers = max(1, min(workers or os.cpu_count() or 1, jobs_n))
     rows: list[dict] = []
     series_by_scenario: dict[str, dict] = {}
     with staged_dir(final) as stage:
-        jobs = [Job(p, w, s.name, str(s.script), max_duration_s, str(stage) if plots else None)
+        jobs = [Job(p, w, s.name, str(s.script), max_duration_s, str(stage) if plots else None, effects)
                 for s in scs for p in pls for w in wos]
         bar = None
         if progress:
@@ -270,7 +284,7 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
         report = {"platforms": [{"name": p.name, "source": p.source} for p in pls],
                   "washouts": [{"name": w.name, "path": w.path} for w in wos],
                   "scenarios": [s.name for s in scs], "channels": list(CHANNELS), "baseline": BASELINE,
-                  "workers": n_workers, "max_duration_s": max_duration_s,
+                  "workers": n_workers, "max_duration_s": max_duration_s, "effects": effects,
                   "wall_time_s": time.perf_counter() - t0, "results": rows}
         atomic_write_text(stage / "evaluation.md", markdown_table(rows))
         files = [str(final / "evaluation.json"), str(final / "evaluation.md")] + files
