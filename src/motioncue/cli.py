@@ -445,6 +445,15 @@ def config_check_cmd(file, kind, sets):
     click.echo(f"{p}: ok ({kind}, {n} top-level key{'s' if n != 1 else ''}{extra})")
 
 
+def _effects_cfg(path):
+    """The validated effects YAML, or None without one (no effects)."""
+    if path is None:
+        return None
+    from motioncue.cueing.effects import load_effects_config
+
+    return load_effects_config(path)
+
+
 WASHOUT_IN = ("t_s", "f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s")
 WASHOUT_OUT = ("t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
@@ -511,9 +520,11 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets):
 @click.option("--log-control", "log_control", type=click.Path(dir_okay=False), default=None,
               help="also record every 1 kHz control period (voltages, references, measured lengths) to this "
                    ".csv or .parquet file (Parquet needs pyarrow); the voltage plot is drawn from it")
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="motion effects YAML (e.g. config/effects.yaml; default: no effects)")
 @_login_options
 def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint,
-            rig, log_control, user, password_file):
+            rig, log_control, effects_yaml, user, password_file):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -524,20 +535,22 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
     writes what was flown (summary.json "interrupted": true, "duration_s" the flown time);
     exit code 130 (SIGINT) or 143 (SIGTERM). A stage that dies ends the flight the same way,
     naming the stage; exit code 1. With --user, a router started here is secured with that
-    login and every stage logs in with it.
+    login and every stage logs in with it. --effects adds the motion effects (docs/effects.md);
+    summary.json then also has ``effects`` (from in-process reference flights without them and
+    with each one alone).
     """
     from motioncue.service.supervisor import StopRequest
 
     stop = StopRequest().install()
     try:
         _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform,
-             duration, endpoint, rig, log_control, user, password_file)
+             duration, endpoint, rig, log_control, effects_yaml, user, password_file)
     finally:
         stop.restore()
 
 
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
-         endpoint, rig, log_control, user, password_file):
+         endpoint, rig, log_control, effects_yaml, user, password_file):
     from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
@@ -556,17 +569,24 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         from motioncue.flight.controllog import check_path
 
         check_path(log_control)
-    probe = FlightDynamics(sc)
+    fx_cfg = _effects_cfg(effects_yaml)
+    probe = FlightDynamics(sc, effect_inputs=fx_cfg is not None)
     probe.reset()
     dt = probe.dt_s
     probe.close()
+    fx = None
+    if fx_cfg is not None:
+        from motioncue.cueing.effects import EffectsGenerator
+
+        fx = EffectsGenerator(fx_cfg, dt, str(effects_yaml))
     final = Path(out_dir) if out_dir else Path("out") / sc.name
     if stop.is_set():
         _fail(f"interrupted by {stop.name} before the flight started: nothing was flown; nothing written to {final}",
               stop.exit_code)
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
-        res = fly(sc, make_washout(wcfg, dt, pl), d, pl, progress=not as_json, max_duration_s=duration, stop=stop.is_set)
+        res = fly(sc, make_washout(wcfg, dt, pl), d, pl, progress=not as_json, max_duration_s=duration, stop=stop.is_set,
+                  effects=fx)
         if res.interrupted:
             res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
     else:
@@ -577,16 +597,28 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         try:
             res = fly_zenoh(sc, washout_yaml, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=None, duration_s=duration, config=config, platform=platform,
-                            progress=True, stop=stop, washout_set=sets, **auth)
+                            progress=True, stop=stop, washout_set=sets,
+                            effects_yaml=effects_yaml, **auth)
         except RecordingError as exc:
             _fail(f"{exc}; nothing written to {final}", stop.exit_code if stop.signum else 1)
         except RuntimeError as exc:
             _fail(str(exc), stop.exit_code if stop.signum else 2)
     if res.interrupted and not len(res.t):
         _fail(f"{res.stop_reason}: nothing was flown; nothing written to {final}", stop.exit_code if stop.signum else 1)
+    ref = singles = None
+    if fx_cfg is not None:
+        from motioncue.flight.effect_summary import counterfactual_flights
+
+        ref, singles = counterfactual_flights(sc, lambda: make_washout(wcfg, dt, pl), d, pl, fx_cfg, res,
+                                              max_duration_s=duration)
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
     summary["washout_overrides"] = list(sets)
+    if fx_cfg is not None:
+        from motioncue.flight.effect_summary import add_effects_summary
+
+        add_effects_summary(summary, res, ref, singles, pl, d, pcfg, wcfg.g_mps2)
+        summary["effects_config"] = str(effects_yaml)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
     if log_control is not None:
@@ -600,6 +632,11 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
                    f"({summary['realtime_factor']:.1f}x real time); limit violations {summary['limit_violations']}; "
                    f"clamp events {summary['clamp_events']}; max stroke usage {summary['max_stroke_usage']:.1%}; "
                    f"max |u| {summary['max_abs_voltage_v']:.2f} V")
+        for name, e in (summary.get("effects") or {}).items():
+            if e["active_s"] > 0:
+                pk = e["peak_frequency_hz"]
+                click.echo(f"effect {name:16s} active {e['active_s']:6.1f} s  rms {e['rms_accel_mps2']:.3f} m/s^2 at the "
+                           f"pilot  peak {'-' if pk is None else f'{pk:.1f} Hz'}")
         click.echo(f"outputs in {final}: " + ", ".join(Path(f).name for f in files))
     for note in summary["notes"]:
         click.echo(f"motioncue: note: {note}", err=True)
@@ -625,13 +662,15 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 @click.option("--workers", type=int, default=None, help="worker processes (default: one per core)")
 @click.option("--no-plots", is_flag=True, help="skip the heat map and the perceived-signal plots")
 @_set_option("washout (of every --washout file)")
-def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, sets):
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="motion effects YAML added to every flight (default: no effects)")
+def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, sets, effects_yaml):
     """Score the perceived cues of every platform x washout x scenario (and a no-motion baseline)."""
     from motioncue.flight.evaluate import run_evaluation
 
     rep = run_evaluation(list(platforms) or None, list(washouts) or None, list(scenarios) or None, out_dir,
                          workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots,
-                         washout_set=sets)
+                         washout_set=sets, effects=effects_yaml)
     if as_json:
         click.echo(json.dumps(_json_safe(rep)))
         return
@@ -785,6 +824,9 @@ def certs_cmd(out_dir, hosts, days, addresses, force):
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
               help="washout: YAML, only the keys it changes")
 @_set_option("washout stage")
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="washout: add the motion effects of this YAML (needs an fdm stage with --effect-inputs)")
+@click.option("--effect-inputs", is_flag=True, help="fdm: also publish aircraft/effect_inputs (for --effects)")
 @click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
@@ -795,8 +837,9 @@ def certs_cmd(out_dir, hosts, days, addresses, force):
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
                    "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
-def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, sets, dt_s,
-              config, platform, start, sensor_noise_m, exit_with_parent, user, password_file, realtime):
+def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, sets,
+              effects_yaml, effect_inputs, dt_s, config, platform, start, sensor_noise_m, exit_with_parent, user,
+              password_file, realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     from motioncue.service.node import NodeArgs
     from motioncue.service.stages import STAGES
@@ -807,7 +850,8 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
         _washout_cfg(washout_yaml, sets)       # refuse a bad configuration before connecting
     cls = STAGES[name]
     opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
-                                  washout=washout_yaml, washout_set=tuple(sets), dt_s=dt_s, config=config,
+                                  washout=washout_yaml, washout_set=tuple(sets), effects=effects_yaml,
+                                  effect_inputs=effect_inputs, dt_s=dt_s, config=config,
                                   platform=platform, start=start, sensor_noise_m=sensor_noise_m,
                                   exit_with_parent=exit_with_parent, realtime=realtime)
     from motioncue.service.security import credentials_from
@@ -828,8 +872,11 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 @click.option("--no-plant", is_flag=True, help="do not start the simulated plant (hardware publishes legs/measured)")
 @click.option("--restart", is_flag=True, help="restart a stage that dies (the controller fades meanwhile)")
 @click.option("--log-dir", type=click.Path(file_okay=False), default=None, help="one log file per stage")
+@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
+              help="motion effects YAML (live-tunable on config/effects; default: no effects)")
 @_login_options
-def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, user, password_file):
+def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
+           password_file):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C.
 
     SIGINT or SIGTERM at any moment parks the platform and stops every stage; exit code
@@ -841,13 +888,15 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
 
     stop = StopRequest().install()
     try:
-        _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, user, password_file)
+        _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
+            password_file)
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
 
 
-def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, user, password_file):
+def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
+        password_file):
     import time as _time
 
     from motioncue.cueing.fdm import resolve_scenario
@@ -857,6 +906,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
 
     sc = resolve_scenario(scenario)
     _washout_cfg(washout_yaml, sets)
+    _effects_cfg(effects_yaml)
     auth = _login(user, password_file)
     sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
     session = None
@@ -883,8 +933,9 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
         starts = ([("plant", [])] if not no_plant else []) + [
             ("controller", []), ("kinematics", []),
-            ("washout", (["--washout", washout_yaml] if washout_yaml else []) + [x for kv in sets for x in ("--set", kv)]),
-            ("fdm", ["--scenario", str(sc.script)])]
+            ("washout", (["--washout", washout_yaml] if washout_yaml else []) + [x for kv in sets for x in ("--set", kv)]
+             + (["--effects", effects_yaml] if effects_yaml else [])),
+            ("fdm", ["--scenario", str(sc.script)] + (["--effect-inputs"] if effects_yaml else []))]
         for name, extra in starts:
             if stop.is_set():
                 break
