@@ -1,6 +1,6 @@
 import pytest
 
-from _physics_rig import build
+from _support.physics_rig import build
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from motioncue.errors import ConfigError
 from motioncue.stewart import _plant_kernels as pk
 from motioncue.stewart import physics as ph
 
-from _physics_rig import NEUTRAL, build, physics_dict
+from _support.physics_rig import NEUTRAL, build, physics_dict
 
 G = 9.80665
 AXES = ("surge", "sway", "heave", "roll", "pitch", "yaw")

@@ -489,6 +489,8 @@ class NonlinearReference:
         return L, np.sum(n * vj, axis=1)
 
     def stop_forces(self, L: np.ndarray, Ld: np.ndarray) -> np.ndarray:
+        """End-stop forces along the legs (N): a stiff, damped, push-only spring beyond either end of the
+        stroke, for leg lengths ``L`` (m) and rates ``Ld`` (m/s)."""
         lo, hi = self.pp.stroke_m
         f = np.where(L > hi, -self.kstop * (L - hi) - self.cstop * Ld, 0.0)
         f = np.where(L > hi, np.minimum(f, 0.0), f)

@@ -1,7 +1,7 @@
 """A test rig for the physics tests: full-size geometry with the candidate physics."""
 
 import numpy as np
-from motioncue.kinematics import joints
+from motioncue.stewart.kinematics import joints
 
 # Moog MB-E-6DOF/12/1000 class joints (shared/reference/platforms.md): base pairs 0.7874 m out,
 # joints 0.1016 m to either side; platform 0.5715 m and 0.1016 m; neutral 0.69752 m above the base plane.
