@@ -117,3 +117,14 @@ def kill_leftovers(text: str, what: str, exclude: set[int] = frozenset(), wait_s
             pass
     if left:
         raise AssertionError(f"processes outlived {what} (killed now): {left}")
+
+
+def wait_for(pred, timeout_s: float, step: float = 0.05):
+    """Poll ``pred()`` every ``step`` s until it returns something truthy (returned) or ``timeout_s`` passes (None)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        v = pred()
+        if v:
+            return v
+        time.sleep(step)
+    return None

@@ -24,6 +24,8 @@ import pytest
 from motioncue.service import wire
 from motioncue.service.transport import Fifo, Keys, free_port, open_session, reachable
 
+from _support.net import wait_for
+
 ROOT = Path(__file__).resolve().parents[2]
 DRIVER = ROOT / "examples" / "ideal_actuator_driver.py"
 KEYS = Keys("sim")
@@ -31,13 +33,7 @@ FLAG_MEASUREMENT_LOST = 2          # written out, as a driver outside motioncue 
 
 
 def _wait(pred, timeout_s, step=0.02):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return None
+    return wait_for(pred, timeout_s, step)
 
 
 def _stop(proc, sig=signal.SIGINT, timeout_s=15.0):

@@ -4,7 +4,6 @@ in-process, and live retuning on config/effects. Every wait is bounded; the stag
 started here are stopped here."""
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -17,18 +16,14 @@ from motioncue.service import wire
 from motioncue.service.supervisor import Supervisor
 from motioncue.service.transport import Fifo, Keys, free_port, open_session
 
+from _support.net import wait_for
+
 KEYS = Keys("sim")
 DT = 1 / 120
 
 
 def _wait(pred, timeout_s, step=0.02):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return None
+    return wait_for(pred, timeout_s, step)
 
 
 def _samples(n):

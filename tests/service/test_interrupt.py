@@ -24,6 +24,8 @@ from motioncue.service import wire
 from motioncue.service.supervisor import PARK_WAIT_S, STOP_GRACE_S, StopRequest, Supervisor
 from motioncue.service.transport import Fifo, Keys, free_port, open_session, reachable
 
+from _support.net import wait_for
+
 KEYS = Keys("sim")
 ROOT = Path(__file__).resolve().parents[2]
 #: a bound for a whole stop (park, stages, writing the outputs) on a loaded 2-core machine; the
@@ -46,13 +48,7 @@ def _procs_with(text: str) -> list[int]:
 
 
 def _wait(pred, timeout_s, step=0.05):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return None
+    return wait_for(pred, timeout_s, step)
 
 
 class Run:

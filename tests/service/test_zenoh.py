@@ -20,7 +20,7 @@ from motioncue.service import wire
 from motioncue.service.supervisor import Supervisor
 from motioncue.service.transport import Fifo, Keys, open_session
 
-from _support.net import kill_leftovers, procs_with, start_router, stop_process
+from _support.net import kill_leftovers, procs_with, start_router, stop_process, wait_for
 
 KEYS = Keys("sim")
 
@@ -53,13 +53,7 @@ def _decode_all(bufs):
 
 
 def _wait(pred, timeout_s, step=0.05):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return None
+    return wait_for(pred, timeout_s, step)
 
 
 @pytest.fixture(scope="module")
