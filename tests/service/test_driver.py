@@ -298,7 +298,9 @@ def test_up_no_plant_engages_with_the_driver_and_reacts_when_it_stops(tmp_path):
                  str(tmp_path / "logs")], tmp_path / "up.log", env)
     drv = s = None
     try:
-        assert _wait(lambda: reachable(ep), 30.0), (tmp_path / "up.log").read_text()
+        # (generous: on a loaded machine the start-up imports alone take tens of seconds)
+        assert _wait(lambda: reachable(ep) or up.poll() is not None, 120.0, 0.2) and up.poll() is None, \
+            (tmp_path / "up.log").read_text()
         s = open_session("client", [ep])
         cmds = Rx(s, KEYS.legs_command)
         meas = Rx(s, KEYS.legs_measured)
