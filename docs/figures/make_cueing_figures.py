@@ -80,6 +80,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--omct-only", action="store_true", help="keep docs/figures/evaluate/ as it is")
+    ap.add_argument("--tables-only", action="store_true",
+                    help="rewrite cueing_numbers.md from the JSON files already there (no run)")
     ap.add_argument("--timing", action="store_true",
                     help="only time 3 scenarios x 2 platforms x 2 washouts (the paper's platform a second time "
                          "from its geometry file while it is the only profile) into evaluate_timing.md")
@@ -89,9 +91,9 @@ def main() -> None:
         return
     t0 = time.perf_counter()
     platforms = list(PLATFORM_NAMES)
-    if a.omct_only:
-        import json
+    import json
 
+    if a.omct_only or a.tables_only:
         ev = json.loads((HERE / "evaluate" / "evaluation.json").read_text())
     else:
         ev = run_evaluation(platforms, [str(w) for w in WASHOUTS], None, HERE / "evaluate",
@@ -104,7 +106,9 @@ def main() -> None:
     freqs = [0.251, 1.0, 3.981, 15.85] if a.quick else None
     for p in platforms:
         for w in WASHOUTS:
-            rep = run_omct(p, w, HERE / "omct" / f"{p}_{w.stem}", frequencies=freqs)
+            out = HERE / "omct" / f"{p}_{w.stem}"
+            rep = (json.loads((out / "omct.json").read_text()) if a.tables_only
+                   else run_omct(p, w, out, frequencies=freqs))
             lines += [(f"`motioncue omct --platform {p} --washout config/washout/{w.name}`: "
                        f"{rep['wall_time_s']:.1f} s"), ""] + _omct_table(rep)
     (HERE / "cueing_numbers.md").write_text("\n".join(lines) + "\n")
