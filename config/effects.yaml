@@ -68,7 +68,7 @@ gear_kick:                   # pulses: unlock (unlock_fraction) and the down- or
 engine_vibration:            # max(rpm / reference_rpm, n2 / reference_n2_pct); off by default
   enabled: false
   gain: 1.0
-  frequency_hz: 20.0
+  frequency_hz: 15.0               # the shipped chain passes nothing at 20 Hz (the shaper's 50 ms average)
   bandwidth_hz: 4.0
   amplitude: {z: 0.05}
   reference_rpm: 2700.0

@@ -202,6 +202,18 @@ def main():
     for ch in sf["without"]:
         lines.append(f"| {ch} | {sf['without'][ch]:.3f} | {sf['shipped'][ch]:.3f} | {sf['roll 1.0 rad/s^2'][ch]:.3f} |")
     if not a.skip_response:
+        from motioncue.flight.effect_response import chain_response
+
+        for name, rig in rigs.items():
+            tau = rig.design.config.reference_shaping.jerk_time_s
+            lines += ["", f"## A small heave sine through the chain: platform `{name}`", "",
+                      "0.5 m/s^2 amplitude added to the target at rest; the reference shaper's jerk filter is a "
+                      f"moving average over jerk_time_s = {tau} s, whose gain is |sinc(f tau)|.", "",
+                      "| f (Hz) | gain | phase (deg) | abs(sinc(f tau)) |", "| --- | --- | --- | --- |"]
+            for f in (2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0):
+                w = 2 * np.pi * f
+                r = chain_response(rig.design, rig.platform, 2, f, 0.5 / w ** 2)
+                lines.append(f"| {f:.0f} | {r['gain']:.3f} | {r['phase_deg']:.1f} | {abs(np.sinc(f * tau)):.3f} |")
         for name, rig in rigs.items():
             lines += ["", f"## What arrives at the pilot: platform `{name}`", "",
                       "A sine at the effect's full-intensity amplitude (noise effects: sqrt(2) x RMS; events: the "

@@ -178,14 +178,18 @@ def test_each_effects_achieved_motion_peaks_within_2_hz_of_its_frequency(name, d
     assert count_limit_violations(res, platform, dsg.config.voltage_limit_v)["total"] == 0
 
 
-def test_the_paper_platform_passes_small_effects_up_to_ten_hz(dsg, platform):
-    """A 0.5 m/s^2 heave sine at 4 and 10 Hz added to the target at rest arrives with a gain near 1
-    (within 5 %): the tracking controller and plant pass effect-sized motion at these frequencies."""
-    for f in (4.0, 10.0):
+def test_small_heave_effects_arrive_through_the_shapers_jerk_filter(dsg, platform):
+    """A 0.5 m/s^2 heave sine added to the target at rest arrives with the gain of the reference
+    shaper's jerk filter, a moving average over jerk_time_s (|sinc(f tau)|: 0 at 1 / tau), within
+    0.03: the controller and plant add almost nothing at these amplitudes; no limit is touched."""
+    tau = dsg.config.reference_shaping.jerk_time_s
+    for f in (4.0, 10.0, 15.0):
         w = 2 * math.pi * f
         r = chain_response(dsg, platform, 2, f, 0.5 / w ** 2)
-        assert r["gain"] == pytest.approx(1.0, abs=0.05), (f, r)
-        assert -90 < r["phase_deg"] < 0 and r["limit_violations"] == 0
+        assert r["gain"] == pytest.approx(abs(np.sinc(f * tau)), abs=0.03), (f, r)
+        assert r["limit_violations"] == 0 and r["clamp_events"] == 0
+        if f == 4.0:
+            assert -180 < r["phase_deg"] < 0          # a lag (wrapped beyond 180 deg at the higher frequencies)
 
 
 # ---------------------------------------------------------------- limits and perception
