@@ -181,7 +181,7 @@ def _login(dep, host: str, user: str) -> dict:
     """The probe's login on ``host`` in the TLS setup (its user is in that host's credentials)."""
     if not dep.secure:
         return {}
-    return {"user": user, "password_file": str(dep.etc(host) / f"{user}.pw")}
+    return {"user": user, "password_file": str(dep.password_file(host, user))}
 
 
 def main() -> None:

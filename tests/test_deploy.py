@@ -138,6 +138,13 @@ def test_the_router_runs_its_hosts_config(host, config):
     assert shipped.is_file(), f"{cfg.name} is not in deploy/zenoh/ (the secured per-host configs of issue 18.3)"
     text = shipped.read_text()
     assert '"tcp/127.0.0.1:7447"' in text and "multicast: { enabled: false }" in text
+    if host == "sim-host":
+        # its config logs in at the motion host as "sim-host": the unit supplies the real password
+        u = units_of(host)["router"]
+        assert argv[argv.index("--user") + 1] == "sim-host" and "sim-host" in credentials_example_users()
+        cred = re.fullmatch(r"%d/([\w-]+)", argv[argv.index("--password-file") + 1])
+        assert cred and f"{cred.group(1)}:/etc/motioncue/passwords/sim-host" in [
+            v for k, v in u["Service"] if k == "LoadCredential"]
 
 
 def test_the_fdm_unit_says_what_happens_when_the_scenario_ends():

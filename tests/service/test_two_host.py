@@ -214,7 +214,7 @@ def test_the_motion_network_endpoint_admits_only_routers_of_the_ca(rig, tmp_path
     """Secure: only a certificate of the deployment's CA opens the motion host's network endpoint.
     Open: anyone on the motion network joins with plain TCP and reads the leg commands (pinned)."""
     dep = rig.dep
-    login = {"user": "observer", "password_file": str(dep.etc(MOTION) / "observer.pw")} if rig.secure else {}
+    login = {"user": "observer", "password_file": str(dep.password_file(MOTION, "observer"))} if rig.secure else {}
     listen = {"listen_key": KEY, "seconds": 1.5}
     if not rig.secure:
         r = _probe(rig, "plain", SIM, connect=[f"tcp/{NETWORK}"], **listen)
@@ -254,7 +254,7 @@ def test_only_the_controller_commands_legs_across_the_hosts(rig):
     """A session on the sim host puts leg commands (and a wildcard key that covers them).
     Secure: the motion host's allow-list refuses them. Open: they reach the driver (pinned)."""
     dep = rig.dep
-    login = {"user": "observer", "password_file": str(dep.etc(SIM) / "observer.pw")} if rig.secure else {}
+    login = {"user": "observer", "password_file": str(dep.password_file(SIM, "observer"))} if rig.secure else {}
     i0 = rig.cmds.poll()
     res = _probes(rig, {
         "intruder": (SIM, dict(connect=["tcp/127.0.0.1:7447"], put_key=KEY, put_hex=_wire_command(INTRUDER_SEQ),

@@ -77,8 +77,9 @@ def read_users(credentials_file: str | Path) -> list[str]:
 #: Keys (after ``motioncue/{rig}/``) every authenticated session may put or delete on: all
 #: of motioncue's data keys except ``legs/command``. tests/test_security.py checks that this
 #: list covers every key of :class:`motioncue.transport.Keys`.
-DATA_KEY_SUFFIXES = ("aircraft/state", "platform/pose_target", "legs/target", "legs/measured", "estop",
-                     "config/washout", "config/washout/status", "sync/period_done")
+DATA_KEY_SUFFIXES = ("aircraft/state", "aircraft/effect_inputs", "platform/pose_target", "legs/target",
+                     "legs/measured", "estop", "config/washout", "config/washout/status", "config/effects",
+                     "config/effects/status", "sync/period_done")
 _DECLARATIONS = ["declare_subscriber", "declare_queryable", "query", "reply", "liveliness_token",
                  "liveliness_query", "declare_liveliness_subscriber"]
 

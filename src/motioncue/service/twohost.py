@@ -217,13 +217,21 @@ class TwoHostDeployment:
             for user in USERS[h]:
                 pw = self.passwords.setdefault((h, user), secrets.token_urlsafe(18))
                 lines.append(f"{user}:{pw}\n")
-                self._write_secret(self.etc(h) / f"{user}.pw", pw)
+                self._write_secret(self.password_file(h, user), pw)
             self._write_secret(self.etc(h) / "credentials.txt", "".join(lines))
         # the sim host's router logs in at the motion host with the motion host's "sim-host" password
-        self._write_secret(self.etc(SIM) / "sim-host.pw", self.passwords[(MOTION, SIM)])
+        self._write_secret(self.password_file(SIM, SIM), self.passwords[(MOTION, SIM)])
+
+    def password_file(self, host: str, user: str) -> Path:
+        """Where ``user``'s password lives on ``host`` (``/etc/motioncue/passwords/USER``, as the systemd units).
+
+        On the sim host, ``sim-host`` is the password its router logs in with at the motion host.
+        """
+        return self.etc(host) / "passwords" / user
 
     @staticmethod
     def _write_secret(path: Path, text: str) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         with os.fdopen(fd, "w") as f:
             f.write(text)
@@ -232,7 +240,7 @@ class TwoHostDeployment:
         """``--user U --password-file F`` for a user of ``host`` (secure deployment), else nothing."""
         if not self.secure:
             return []
-        return ["--user", user, "--password-file", str(self.etc(host) / f"{user}.pw")]
+        return ["--user", user, "--password-file", str(self.password_file(host, user))]
 
     # ------------------------------------------------------------ processes
     def start(self, name: str, host: str, argv: list[str]) -> subprocess.Popen:
@@ -258,7 +266,7 @@ class TwoHostDeployment:
         seen = log.read_bytes().count(b"listening on") if log.exists() else 0
         argv = ["router", "--zenoh-config", str(self.config(host)), "--exit-with-parent"]
         if self.secure and host == SIM:
-            argv += ["--user", SIM, "--password-file", str(self.etc(SIM) / "sim-host.pw")]
+            argv += ["--user", SIM, "--password-file", str(self.password_file(SIM, SIM))]
         p = self.start(name, host, argv)
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout_s:
