@@ -129,14 +129,15 @@ class NetnsPair:
     def remove_stale() -> list[str]:
         """Delete namespaces this class created in runs that died without cleaning up.
 
-        Only ``mc-sim-TAG`` / ``mc-mot-TAG`` namespaces whose TAG ends in the id of a process
-        that no longer exists and that hold no process; returns their names.
+        Only ``mc-sim-TAG`` / ``mc-mot-TAG`` (and :func:`netns_unavailable`'s ``mc-probe-PID``)
+        namespaces whose TAG ends in the id of a process that no longer exists and that hold no
+        process; returns their names.
         """
         r = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, timeout=10)
         gone = []
         for line in r.stdout.splitlines():
             name = line.split()[0] if line.split() else ""
-            m = re.fullmatch(r"mc-(?:sim|mot)-[A-Za-z-]*?(\d+)", name)
+            m = re.fullmatch(r"mc-(?:sim-|mot-|probe-)[A-Za-z-]*?(\d+)", name)
             if not m or Path(f"/proc/{m.group(1)}").exists():
                 continue
             pids = subprocess.run(["ip", "netns", "pids", name], capture_output=True, text=True, timeout=10).stdout
