@@ -338,3 +338,20 @@ def test_a_restart_of_the_motion_hosts_router_is_survived(rig, platform):
     assert jump < 0.01, f"commanded leg lengths jumped {jump * 1000:.1f} mm across the restart"
     _assert_smooth(platform, after[live:], "after the restart")
     _all_alive(dep)
+
+
+def test_stale_namespaces_of_dead_runs_are_removed_and_live_ones_kept():
+    """NetnsPair.remove_stale deletes only this tooling's namespaces whose creator is gone."""
+    import subprocess
+
+    dead = 5_000_000 + os.getpid() % 1000          # above any pid_max (2**22): no such process
+    names = [f"mc-sim-x{dead}", f"mc-probe-{dead}", f"mc-mot-x{os.getpid()}"]
+    try:
+        for n in names:
+            subprocess.run(["ip", "netns", "add", n], check=True, capture_output=True, timeout=10)
+        gone = NetnsPair.remove_stale()
+        assert set(names[:2]) <= set(gone) and names[2] not in gone
+        assert Path(f"/run/netns/{names[2]}").exists() and not Path(f"/run/netns/{names[0]}").exists()
+    finally:
+        for n in names:
+            subprocess.run(["ip", "netns", "del", n], capture_output=True, timeout=10)
