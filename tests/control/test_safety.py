@@ -131,3 +131,23 @@ def test_the_safety_section_is_validated_with_key_and_file(tmp_path):
     p.write_text(text)
     with pytest.raises(ConfigError, match=r"controller\.safety\.measurement_timeout_s: .*-1.*controller\.yaml"):
         load_design(p)
+
+
+@pytest.mark.parametrize("bad", [np.full(6, 3.7), np.full(6, np.nan), np.r_[np.full(5, 0.45), -1.0]])
+def test_a_measurement_outside_the_stroke_is_a_sensor_fault_never_a_restart(parts, platform, bad):
+    """Found by the two-host test under load: a plant that drifted to 3.7 m was taken as the legs' position
+    and the loop restarted from it, commanding lengths far outside the stroke. Judged by the stroke itself."""
+    loop, plant = parts
+    pol = SafetyPolicy(loop, SafetyConfig(measurement_timeout_s=0.05))
+    lo, hi = platform.stroke_bounds(with_margin=False)
+    d = pol.step(0.0, measured=True, legs_now_m=bad, alive=UP)
+    assert d.action == Action.SILENT and pol.bad_measurements == 1
+    assert any("outside the stroke" in e for e in d.events)
+    # after good measurements, a bad one is ignored; the loop goes to 0 V once the good one is stale
+    run(pol, plant, 50, 0.1, alive=UP)
+    decs = [pol.step(0.15 + k * T, measured=True, legs_now_m=bad, alive=UP) for k in range(100)]
+    for dec in decs:
+        if dec.action == Action.RUN:
+            ref = loop.r + loop.neutral
+            assert np.all(ref >= lo - 1e-9) and np.all(ref <= hi + 1e-9)
+    assert decs[-1].action == Action.ZERO and decs[-1].flags == FLAG_MEASUREMENT_LOST

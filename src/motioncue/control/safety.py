@@ -82,7 +82,15 @@ class SafetyPolicy:
         self.seq = Sequencer(self.pl, self.cfg)
         self._zeros = np.zeros(loop.d.model.m)
         self._P = np.ascontiguousarray(loop.d.model.P)
+        lo, hi = self.pl.stroke_bounds(with_margin=False)
+        self._lo, self._hi = lo - self.cfg.measurement_tolerance_m, hi + self.cfg.measurement_tolerance_m
+        self._last_good = None
         self.reset()
+
+    def _plausible(self, legs_m) -> bool:
+        """A measurement the loop may use: six finite lengths inside the stroke (plus the tolerance)."""
+        L = np.asarray(legs_m, float)
+        return bool(L.shape == (6,) and np.all(np.isfinite(L)) and np.all(L >= self._lo) and np.all(L <= self._hi))
 
     def reset(self) -> None:
         """Forget everything: no measurement yet, parked (or, in lockstep, engaged at neutral)."""
@@ -93,6 +101,7 @@ class SafetyPolicy:
         self.stop_time = None
         self.mode = Mode.PARKED
         self.seq.reset(Mode.PARKED)
+        self.bad_measurements = 0
 
     def step(self, now_s: float, *, measured: bool, target_pose: np.ndarray | None = None,
              target_lengths_m: np.ndarray | None = None, target_time_s: float = -np.inf,
@@ -122,9 +131,18 @@ class SafetyPolicy:
         """
         ev: list[str] = []
         c = self.cfg
+        if measured and not self._plausible(legs_now_m):
+            # a sensor fault, not a leg: never close the loop on (or restart from) a length outside the
+            # stroke; it counts as no measurement, so the loop falls to 0 V after the timeout
+            self.bad_measurements += 1
+            if self.bad_measurements <= 3 or self.bad_measurements % 1000 == 0:
+                ev.append(f"leg measurement outside the stroke or non-finite (#{self.bad_measurements}): ignored")
+            measured = False
+            legs_now_m = self._last_good
         if measured:
             self.y_time = now_s
             self.has_measurement = True
+            self._last_good = np.array(legs_now_m, float)
         if estop is not None and estop != self.estop:
             self.estop = bool(estop)
             ev.append("E-STOP engaged: parking" if estop else "e-stop released")

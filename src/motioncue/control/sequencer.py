@@ -70,6 +70,9 @@ class SafetyConfig(SequencerConfig):
     ----------
     measurement_timeout_s : float
         No leg measurement for this long (s): no closed loop is possible; 0 V is commanded.
+    measurement_tolerance_m : float
+        A measured leg length more than this (m) outside the stroke, or non-finite, is a sensor
+        fault: it is ignored (counts as no measurement), so the loop never restarts from it.
     park_timeout_s : float
         After a stop request the loop ends when parked, or after this long (s) at the latest.
     upstream : list of str
@@ -77,6 +80,7 @@ class SafetyConfig(SequencerConfig):
     """
 
     measurement_timeout_s: float = Field(0.25, gt=0)
+    measurement_tolerance_m: float = Field(0.005, ge=0)
     park_timeout_s: float = Field(30.0, gt=0)
     upstream: tuple[str, ...] = ("fdm", "washout", "kinematics")
 
