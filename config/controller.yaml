@@ -5,8 +5,8 @@ sample_rate_hz: 1000.0
 # continuous: design in continuous time and reuse K at the sample rate
 design: discrete
 eigenvector_strategy: decoupled     # decoupled | desired | robust
-# The same three closed-loop poles for every tracked leg (rad/s): the most robust choice
-# on this model (shared/reference/control.md) and unique, so it has a closed form.
+# The same three closed-loop poles for every tracked leg (rad/s): decoupled and unique (it has
+# a closed form); why -4, -6, -8 (voltage budget, noise, robustness): docs/controller.md.
 poles_per_output_rad_s: [-4.0, -6.0, -8.0]
 voltage_limit_v: 12.0
 anti_windup:
@@ -20,6 +20,13 @@ reference_shaping:
   # limits (config/platform.yaml)
   max_speed_mps: null
   max_accel_mps2: null
+  # moving-average length of the jerk filter (s): acceleration ramps take this long, the
+  # acceleration voltage changes by at most 2 x budget / (jerk_time_s x rate) per period, and a
+  # 50 ms window has exact nulls at every multiple of 20 Hz (the FDM's 120 Hz among them)
+  jerk_time_s: 0.05
+  # join targets that arrive every few periods (the FDM rate) by ramps instead of steps
+  interpolate_targets: true
+  max_target_interval_s: 0.03     # longer gaps between target samples are pauses, not the sample rate
 observer:
   enabled: true
   measurement_noise_m: 1.0e-4      # 1-sigma of the leg-length sensors
