@@ -27,6 +27,10 @@ reference_shaping:
   # join targets that arrive every few periods (the FDM rate) by ramps instead of steps
   interpolate_targets: true
   max_target_interval_s: 0.03     # longer gaps between target samples are pauses, not the sample rate
+  # references: the references never leave the hold-voltage set (50 % of the limit), also while
+  # chasing moving targets; targets: only the targets are kept in it, which follows targets that
+  # slide along its edge more closely (docs/controller.md: the cost of each)
+  hold_guard: references
 observer:
   enabled: true
   measurement_noise_m: 1.0e-4      # 1-sigma of the leg-length sensors

@@ -1,5 +1,7 @@
 """The compiled hot path equals the readable numpy implementation (the specification)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -60,10 +62,13 @@ def test_saturated_voltages_never_exceed_the_limit_by_even_one_ulp(dsg, platform
         assert worst == 12.0, (compiled, worst)   # saturated, and never above
 
 
-def test_compiled_shaper_equals_numpy_shaper_with_interpolation_and_guard(dsg, platform):
+@pytest.mark.parametrize("hold_guard", ["references", "targets"])
+def test_compiled_shaper_equals_numpy_shaper_with_interpolation_and_guard(dsg, platform, hold_guard):
     """Targets at 120 Hz (interpolation on), moving fast and often outside the safe set (guard and projection on)."""
-    a = make_shaper(platform, dsg.T, platform.neutral_lengths_m)
-    loop = ControlLoop(dsg, platform, compiled=True)
+    a = make_shaper(platform, dsg.T, platform.neutral_lengths_m, hold_guard=hold_guard)
+    cfg = dsg.config.model_copy(update={"reference_shaping": dsg.config.reference_shaping.model_copy(
+        update={"hold_guard": hold_guard})})
+    loop = ControlLoop(dataclasses.replace(dsg, config=cfg), platform, compiled=True)
     b = loop.shaper
     for sh in (a, b):
         sh.reset(np.zeros(6))

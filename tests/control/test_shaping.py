@@ -187,6 +187,21 @@ def test_targets_outside_the_safe_set_never_take_the_references_out_of_it(dsg, p
     assert worst_hold > 0.9 * platform.hold_voltage_limit_v     # the targets did push it to the boundary
 
 
+def test_hold_guard_targets_only_keeps_targets_and_fixed_moves_inside(dsg, platform):
+    """hold_guard: targets: targets are still projected, so a move from rest stays inside (convexity);
+    a reference chasing targets along the edge may pass it, by less than its braking distance."""
+    Ln = platform.neutral_lengths_m
+    sh = make_shaper(platform, T, Ln, hold_guard="targets")
+    sh.reset(np.zeros(6))
+    far = np.eye(6)[0] * 0.2                         # 200 mm on leg 1: far beyond the 6 V hold limit
+    for _ in range(6000):
+        R = sh.step(far)
+    hold = np.abs(platform.hold_gain @ R).max()
+    assert hold == pytest.approx(platform.hold_voltage_limit_v, rel=1e-9)
+    with pytest.raises(ValueError, match="hold_guard must be"):
+        make_shaper(platform, T, Ln, hold_guard="none")
+
+
 def test_interpolated_targets_ramp_between_samples(platform):
     """Samples every 8-9 periods (120 Hz against 1 kHz): the interpolated target moves every period."""
     sh = make_shaper(platform, T, platform.neutral_lengths_m)

@@ -100,7 +100,7 @@ def _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_
 @njit(cache=True)
 def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work, target,
                 vmax, amax, T, use_macc, Macc, vbudget, use_bounds, lo, hi, use_hold, G, hold_v,
-                interpolate, n_interval_max):
+                interpolate, n_interval_max, guard_hold):
     """One period of :class:`motioncue.control.shaping.ReferenceShaper` (same operations, in place).
 
     State: outputs r, r', r''; tracker w, w'; jerk-filter rings W, Wd, Wdd (N x 6); the
@@ -172,8 +172,9 @@ def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work,
                 c = min(c, vbudget * T * (1 + _TOL) / mv)
     for i in range(n):
         v[i] = wd[i] + dv[i] * c
-    if _in_safe(w, use_bounds, lo, hi, use_hold, G, hold_v) and \
-            not _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_hold, G, hold_v):
+    gh = use_hold and guard_hold
+    if _in_safe(w, use_bounds, lo, hi, gh, G, hold_v) and \
+            not _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, gh, G, hold_v):
         # blend towards the braking step (dv := brake step, e := the blend being tried)
         s = _absmax(wd)
         fb = 0.0
@@ -187,7 +188,7 @@ def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work,
             mid = 0.5 * (blo + bhi)
             for i in range(n):
                 e[i] = dv[i] + (v[i] - dv[i]) * mid
-            if _stop_ok(w, e, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_hold, G, hold_v):
+            if _stop_ok(w, e, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, gh, G, hold_v):
                 blo = mid
             else:
                 bhi = mid

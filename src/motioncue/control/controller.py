@@ -59,6 +59,9 @@ class Shaping(Strict):
         Join targets that arrive every few periods (the FDM rate) by ramps instead of steps.
     max_target_interval_s : float
         Longest gap between target samples still taken as the sampling interval (s).
+    hold_guard : "references" or "targets"
+        Keep the references themselves inside the hold-voltage set (default), or only the
+        targets (a chasing reference may then pass the set's edge by its braking distance).
     """
 
     enabled: bool = True
@@ -67,6 +70,7 @@ class Shaping(Strict):
     jerk_time_s: float = Field(0.05, ge=0, le=1.0)
     interpolate_targets: bool = True
     max_target_interval_s: float = Field(0.03, gt=0, le=1.0)
+    hold_guard: Literal["references", "targets"] = "references"
 
 
 class ObserverCfg(Strict):

@@ -19,7 +19,7 @@ from motioncue.control.shaping import ReferenceShaper
 
 def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed_mps: float | None = None,
                 max_accel_mps2: float | None = None, *, jerk_time_s: float = 0.05, interpolate: bool = True,
-                max_interval_s: float = 0.03) -> ReferenceShaper:
+                max_interval_s: float = 0.03, hold_guard: str = "references") -> ReferenceShaper:
     """The platform's reference shaper, in coordinates relative to ``origin_m`` (neutral lengths or zeros).
 
     Parameters
@@ -32,7 +32,7 @@ def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed
         Leg lengths the references are deviations from (m).
     max_speed_mps, max_accel_mps2 : float, optional
         Override the platform's caps (m/s, m/s^2).
-    jerk_time_s, interpolate, max_interval_s
+    jerk_time_s, interpolate, max_interval_s, hold_guard
         As :class:`~motioncue.control.shaping.ReferenceShaper`.
     """
     lo, hi = platform.stroke_bounds(with_margin=True)
@@ -42,7 +42,8 @@ def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed
                            accel_voltage_v=platform.accel_voltage_v,
                            bounds_m=(lo - float(origin.min()), hi - float(origin.max())),
                            hold_gain=platform.hold_gain, hold_voltage_v=platform.hold_voltage_limit_v,
-                           jerk_time_s=jerk_time_s, interpolate=interpolate, max_interval_s=max_interval_s)
+                           jerk_time_s=jerk_time_s, interpolate=interpolate, max_interval_s=max_interval_s,
+                           hold_guard=hold_guard)
 
 
 class ControlLoop:
@@ -81,7 +82,7 @@ class ControlLoop:
         sp = cfg.reference_shaping
         self.shaper = make_shaper(platform, d.T, self.neutral, sp.max_speed_mps, sp.max_accel_mps2,
                                   jerk_time_s=sp.jerk_time_s, interpolate=sp.interpolate_targets,
-                                  max_interval_s=sp.max_target_interval_s)
+                                  max_interval_s=sp.max_target_interval_s, hold_guard=sp.hold_guard)
         self.observer = (KalmanObserver(d.Phi, d.Gam, d.model.H, d.model.A, d.T, cfg.observer.measurement_noise_m,
                                         cfg.observer.process_noise_accel_mps2, cfg.observer.mode)
                          if use_observer else None)
@@ -109,7 +110,7 @@ class ControlLoop:
                           sh.istate, np.zeros((4, 6)))
         self._sh_args = (sh.vmax, sh.amax, sh.dt, sh.Macc is not None, sh.Macc if sh.Macc is not None else z6,
                          sh.vbudget, sh.bounds is not None, lo, hi, sh.G is not None, sh.G if sh.G is not None else z6,
-                         sh.hold_v, sh.interpolate, sh.n_interval_max)
+                         sh.hold_v, sh.interpolate, sh.n_interval_max, sh.guard_hold)
         c = self.ctrl
         ff = c.feedforward
         self._ctrl_args = (ff, c.Pinv if ff else z6, c.B6inv if ff else z6, c.Mq if ff else z6, c.Mv if ff else z6,

@@ -123,13 +123,18 @@ class ReferenceShaper:
     max_interval_s : float
         Longest gap between two target samples taken as a sampling interval (s); a target
         that changes after a longer pause is a new move, ramped over the last interval.
+    hold_guard : "references" or "targets"
+        ``references`` (default): the guard keeps the references themselves inside the
+        hold-voltage set, also while following moving targets; ``targets``: only the targets
+        are brought into it (the guard keeps the stroke), so a reference chasing a target
+        along the set's edge may pass it by its braking distance (docs/controller.md).
     """
 
     def __init__(self, max_speed_mps: float, max_accel_mps2: float, dt_s: float, initial_m: np.ndarray,
                  accel_voltage_map: np.ndarray | None = None, accel_voltage_v: float = np.inf,
                  bounds_m: tuple[float, float] | None = None, hold_gain: np.ndarray | None = None,
                  hold_voltage_v: float = np.inf, jerk_time_s: float = 0.05, interpolate: bool = True,
-                 max_interval_s: float = 0.03):
+                 max_interval_s: float = 0.03, hold_guard: str = "references"):
         if not (max_speed_mps > 0 and max_accel_mps2 > 0 and dt_s > 0):
             raise ValueError(f"shaper limits must be > 0, got speed {max_speed_mps}, accel {max_accel_mps2}, dt {dt_s}")
         if not accel_voltage_v > 0:
@@ -144,6 +149,9 @@ class ReferenceShaper:
         self.bounds = None if bounds_m is None else (float(bounds_m[0]), float(bounds_m[1]))
         self.G = None if hold_gain is None else np.ascontiguousarray(hold_gain, float)
         self.hold_v = float(hold_voltage_v)
+        if hold_guard not in ("references", "targets"):
+            raise ValueError(f"hold_guard must be 'references' or 'targets', got {hold_guard!r}")
+        self.guard_hold = hold_guard == "references"
         self.n_jerk = max(1, int(round(jerk_time_s / self.dt))) if jerk_time_s > 0 else 1
         self.interpolate = bool(interpolate)
         self.n_interval_max = max(1.0, float(max_interval_s) / self.dt)
@@ -188,13 +196,13 @@ class ReferenceShaper:
                 a = self.vbudget / cost
         return a
 
-    def in_safe_set(self, p: np.ndarray) -> bool:
-        """Is ``p`` (m) inside the stroke box and the hold-voltage set (with rounding tolerance)?"""
+    def in_safe_set(self, p: np.ndarray, hold: bool = True) -> bool:
+        """Is ``p`` (m) inside the stroke box and (``hold``) the hold-voltage set, with rounding tolerance?"""
         if self.bounds is not None:
             lo, hi = self.bounds
             if float(p.min()) < lo - _TOL_M or float(p.max()) > hi + _TOL_M:
                 return False
-        if self.G is not None and float(np.abs(self.G @ p).max()) > self.hold_v + _TOL_V:
+        if hold and self.G is not None and float(np.abs(self.G @ p).max()) > self.hold_v + _TOL_V:
             return False
         return True
 
@@ -268,12 +276,13 @@ class ReferenceShaper:
                 if mv > 0.0:
                     c = min(c, self.vbudget * T * (1 + _TOL) / mv)
         v = wd + dv * c
-        if self.in_safe_set(w) and not self.in_safe_set(self._stop_point(w, v)):
+        gh = self.guard_hold
+        if self.in_safe_set(w, gh) and not self.in_safe_set(self._stop_point(w, v), gh):
             vb = self._brake(wd)
             lo, hi = 0.0, 1.0
             for _ in range(12):
                 mid = 0.5 * (lo + hi)
-                if self.in_safe_set(self._stop_point(w, vb + (v - vb) * mid)):
+                if self.in_safe_set(self._stop_point(w, vb + (v - vb) * mid), gh):
                     lo = mid
                 else:
                     hi = mid

@@ -15,6 +15,7 @@ as bounds (``< 1e-12 m``) so that the text does not depend on the machine's last
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from functools import cached_property
@@ -314,12 +315,36 @@ def controller_safe_refs(c: Context) -> str:
     return "\n".join(rows) + "\n"
 
 
+def controller_hold_guard(c: Context) -> str:
+    """docs/controller.md: what each ``hold_guard`` costs in flight (pitch cue, the references' hold voltage)."""
+    from motioncue.cueing.fdm import list_scenarios
+    from motioncue.cueing.perception import load_perception
+    from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.flight.inprocess import fly, summarize
+
+    wcfg = load_washout_config(None)
+    rows = ["| scenario | hold_guard | pitch-rate cue: RMS error (rad/s) | false-cue fraction | largest hold voltage of the "
+            "references |", "| --- | --- | --- | --- | --- |"]
+    shipped = sorted(s.name for s in list_scenarios() if s.source == "motioncue")
+    for name in shipped:
+        for mode in ("references", "targets"):
+            cfg = c.d.config.model_copy(update={"reference_shaping": c.d.config.reference_shaping.model_copy(
+                update={"hold_guard": mode})})
+            d = dataclasses.replace(c.d, config=cfg)      # the same gains; only the shaper's guard differs
+            res = fly(name, make_washout(wcfg, 1 / 120), d, c.pl)
+            sm, _ = summarize(res, c.pl, d, load_perception(), wcfg.g_mps2)
+            p = sm["perception"]["rate_pitch"]
+            hold = float(np.abs((res.r_ctrl - c.pl.neutral_lengths_m) @ c.pl.hold_gain.T).max())
+            rows.append(f"| {name} | {mode} | {p['rms_error']:.4f} | {p['false_cue_fraction']:.3f} | {hold:.2f} V |")
+    return "\n".join(rows) + "\n"
+
+
 BLOCKS = {
     "docs/paper.md": {"paper-results": paper_results, "paper-exp3": paper_exp3, "paper-mismatch": paper_mismatch},
     "docs/model-units.md": {"model-b": model_b, "model-hold": model_hold, "model-accel": model_accel},
     "docs/controller.md": {"controller-design": controller_design, "controller-poles": controller_poles,
                            "controller-antiwindup": controller_antiwindup, "controller-shaper": controller_shaper,
-                           "controller-safe-refs": controller_safe_refs},
+                           "controller-safe-refs": controller_safe_refs, "controller-hold-guard": controller_hold_guard},
 }
 
 
