@@ -60,7 +60,7 @@ def test_the_voltage_plot_is_drawn_from_the_file(tmp_path, monkeypatch, dsg, pla
     res.t = np.zeros(1)
     monkeypatch.setattr(inprocess, "log_csv_text", lambda r: "x\n")
     path = tmp_path / "c.csv"
-    inprocess.write_outputs(tmp_path / "o", res, {}, {}, platform, plots=True, control_log=path)
+    inprocess.write_outputs(tmp_path / "o", res, {}, {"sim_df": None}, platform, plots=True, control_log=path)
     assert np.array_equal(seen["control"]["u_v"], controllog.read(path)["u_v"])
     assert np.array_equal(seen["control"]["measured_m"], np.ones((5, 6)))
 
