@@ -98,9 +98,13 @@ class Run:
                 pass
 
     def mode(self, modes, timeout_s: float = 120.0) -> bool:
+        return self.seen_command(lambda c: c.mode in modes, timeout_s)
+
+    def seen_command(self, pred, timeout_s: float = 120.0) -> bool:
+        """Whether a command satisfying ``pred`` is observed within ``timeout_s``."""
         def check():
             self.pump()
-            return any(c.mode in modes for _, c in self.seen)
+            return any(pred(c) for _, c in self.seen)
         return bool(_wait(check, timeout_s, 0.02))
 
     def signal(self, sig) -> None:
@@ -201,6 +205,13 @@ def test_fly_sigint_while_raising_parks_from_where_it_is(run, tmp_path, platform
     r = run("fly", "--connect", "{ep}", "--out", str(out), "--no-plots")
     r.join()
     assert r.mode({wire.Mode.RAISING}), "the controller never started raising"
+    # partly raised: a third of the way from parked to neutral, so the park has a way to go
+    # (signalled at the raise's first command, the legs are still within the settle tolerance of
+    # parked and the controller goes straight to PARKED)
+    way_m = np.max(np.abs(platform.neutral_lengths_m - platform.parked_lengths_m))
+    assert r.seen_command(lambda c: c.mode == wire.Mode.RAISING
+                          and np.max(np.abs(c.lengths_m - platform.parked_lengths_m)) > way_m / 3), \
+        "the raise never got a third of the way"
     r.signal(signal.SIGINT)
     assert r.finish() == 130
     modes = [c.mode for c in r.after_signal()]

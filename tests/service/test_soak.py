@@ -18,7 +18,8 @@ from motioncue.service.transport import Fifo, Keys, open_session
 from _support.net import kill_leftovers, start_router, stop_process
 
 KEYS = Keys("sim")
-SOAK_S = 110.0
+# 40 s in the suite (four 10 s windows); a long soak: MOTIONCUE_SOAK_S=3600 pytest tests/service/test_soak.py
+SOAK_S = float(os.environ.get("MOTIONCUE_SOAK_S", "40"))
 
 
 def _rss_mb(pid: int) -> float:
@@ -80,7 +81,7 @@ def test_soak_rate_and_memory_stay_steady(tmp_path):
         rss1 = {n_: _rss_mb(p) for n_, p in pids.items() if n_ != "fdm"}
         sub.undeclare()
         assert proc.poll() is None, "motioncue up died during the soak"
-        assert len(windows) >= 10 and min(windows) >= 50, f"command rate per 10 s window: {np.round(windows)}"
+        assert len(windows) >= int(SOAK_S // 10) - 1 and min(windows) >= 50, f"command rate per 10 s window: {np.round(windows)}"
         assert max(peaks) <= 12.0
         growth = {k: rss1[k] - rss0[k] for k in rss0}
         assert all(g < 25.0 for g in growth.values()), f"memory growth (MB) over the soak: {growth}"

@@ -308,6 +308,8 @@ def test_a_restart_of_the_motion_hosts_router_is_survived(rig, platform):
     _keep_flying(dep)
     assert cmds.wait_mode("engaged", 60.0), _diag(rig)
     i0 = cmds.poll()
+    # a second of commands observed before the restart, so there is a "before" to judge
+    assert cmds.wait(lambda: len(cmds.rows) > i0 + 1000, 30.0), "too few commands before the restart: " + _diag(rig)
     dep.stop(["router-motion-host"], 10.0)
     time.sleep(1.0)
     dep.start_router(MOTION)

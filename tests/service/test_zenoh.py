@@ -295,8 +295,8 @@ def test_fly_realtime_external_client_and_sigint(tmp_path):
     try:
         session, cmds, sub = _join_and_wait_engaged(ep)
         cmds.drain()
-        n = len(_collect_n(cmds, 500, 30.0))
-        assert n >= 500, f"only {n} leg commands in 30 s"
+        n = len(_collect_n(cmds, 1500, 30.0))        # 1.5 s engaged: the flight log must cover > 1 s
+        assert n >= 1500, f"only {n} leg commands in 30 s"
         sub.undeclare()
         session.close()
         proc.send_signal(signal.SIGINT)
@@ -326,6 +326,9 @@ def _try_open(ep):
     return open_session("client", [ep])
 
 
+LOCKSTEP_S = 25.0
+
+
 def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform, tmp_path):
     from motioncue.cueing.fdm import resolve_scenario
     from motioncue.flight.inprocess import fly
@@ -333,10 +336,12 @@ def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, plat
     from motioncue.cueing.washout import load_washout_config, make_washout
 
     sc = resolve_scenario(None)
-    a = fly(sc, make_washout(load_washout_config(), 1 / 120), dsg, platform)
+    # the first 25 s: the take-off roll, rotation and climb-out, with clamp events (asserted below);
+    # the whole 60 s flight over zenoh is 'motioncue fly --fast --transport zenoh' (docs/platforms.md)
+    a = fly(sc, make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=LOCKSTEP_S)
     router, ep, port = start_router(tmp_path / "router.log")
     try:
-        b = fly_zenoh(sc, None, dsg, platform, lockstep=True, endpoint=ep)
+        b = fly_zenoh(sc, None, dsg, platform, lockstep=True, endpoint=ep, duration_s=LOCKSTEP_S)
         kill_leftovers(f"127.0.0.1:{port}", "the lockstep run", exclude={router.pid})
     finally:
         stop_process(router)
@@ -349,6 +354,7 @@ def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, plat
     assert np.array_equal(a.on_ground, b.on_ground)
     assert a.clamp_limits == b.clamp_limits
     assert {k: v for k, v in a.clamp_counts.items() if v} == {k: v for k, v in b.clamp_counts.items() if v}
+    assert sum(a.clamp_counts.values()) > 0, "no clamp acted: the clamped pose was not compared where it matters"
     # the plant's answer at the FDM rate (true lengths after each FDM period's last command)
     assert np.max(np.abs(a.leg_true - b.leg_true)) <= 1e-9
     assert np.max(np.abs(a.u_fdm - b.u_fdm)) <= 1e-9
