@@ -44,7 +44,7 @@ def bench_jsbsim(scenario) -> float:
     return n / dt
 
 
-def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float, float]:
+def bench_pipeline(scenario, d, pl, physical=None, washout_path=None) -> tuple[float, dict, float, float]:
     """The offline pipeline's FDM steps per second (fused path), and per-stage step times.
 
     Stage times come from a second flight through each stage's own ``step`` (what the
@@ -54,11 +54,11 @@ def bench_pipeline(scenario, d, pl) -> tuple[float, dict, float, float]:
     from motioncue.flight.inprocess import fly
     from motioncue.cueing.washout import load_washout_config, make_washout
 
-    cfg = load_washout_config()
-    fly(scenario, make_washout(cfg, 1 / 120), d, pl, max_duration_s=1.0)      # load compiled kernels
-    res = fly(scenario, make_washout(cfg, 1 / 120), d, pl)
+    cfg = load_washout_config(washout_path)
+    fly(scenario, make_washout(cfg, 1 / 120), d, pl, max_duration_s=1.0, physical=physical)   # load compiled kernels
+    res = fly(scenario, make_washout(cfg, 1 / 120), d, pl, physical=physical)
     times: dict = {}
-    res_steps = fly(scenario, make_washout(cfg, 1 / 120), d, pl, step_times=times)
+    res_steps = fly(scenario, make_washout(cfg, 1 / 120), d, pl, step_times=times, physical=physical)
     n = len(res.t)
     stepwise = len(res_steps.t) / res_steps.loop_time_s
     return n / res.loop_time_s, {k: _pct(v) for k, v in times.items()}, res.wall_time_s, stepwise
@@ -84,7 +84,7 @@ def bench_ik(pl) -> tuple[float, dict]:
     return ik_rate, _pct(ts)
 
 
-def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True, rt_cfg=None) -> dict:
+def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True, rt_cfg=None, physical=None) -> dict:
     """The controller's real-time 1 kHz loop (shaper + observer + controller + plant), alone.
 
     Same waiting and scheduling as the controller node (controller.yaml ``realtime``).
@@ -97,7 +97,7 @@ def bench_loop_1khz(d, pl, seconds: float = 10.0, work: bool = True, rt_cfg=None
     from motioncue.control.loop import ControlLoop
     from motioncue.service.rt import PeriodicClock, enter_realtime, leave_realtime
 
-    cl = ControlLoop(d, pl)
+    cl = ControlLoop(d, pl, physical=physical)
     cl.reset(pl.neutral_lengths_m)
     target = pl.neutral_lengths_m
     for _ in range(100):          # load every kernel before timing
@@ -174,7 +174,7 @@ def bench_hop(ep: str, n: int = 3000, user: str | None = None, password: str | N
 
 
 def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None, user: str | None = None,
-                password: str | None = None) -> tuple[dict, dict, dict, dict]:
+                password: str | None = None, platform: str | None = None) -> tuple[dict, dict, dict, dict]:
     """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival.
 
     Also times each stage's output at the same subscriber (``chain_hops_us``): the first hop
@@ -195,7 +195,7 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     hops_pct: dict = {}
     try:
         for st in ("plant", "controller", "kinematics", "washout"):
-            sup.start_stage(st)
+            sup.start_stage(st, ["--platform", str(platform)] if platform else [])
         s = open_session("client", [ep], **auth)
         wait_tokens(s, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
         sent: dict[int, float] = {}
@@ -338,9 +338,11 @@ def bench_mpc(scenario, pl, seconds: float) -> dict:
             "p99_vs_half_period": float(p99 / (0.5 * period_us))}
 
 
-def run_bench(quick: bool = False, user: str | None = None, password: str | None = None) -> dict:
+def run_bench(quick: bool = False, user: str | None = None, password: str | None = None,
+              platform: str | None = None) -> dict:
     """Every figure of ``motioncue bench``; ``user``/``password``: its router is secured with that login
-    and every session and stage logs in with it (the secured transport's cost is then in the figures)."""
+    and every session and stage logs in with it (the secured transport's cost is then in the figures);
+    ``platform``: the profile to measure on (default the paper's)."""
     import platform as _platform
     import tempfile
 
@@ -349,15 +351,16 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     from motioncue.service.supervisor import Supervisor
     from motioncue.service.transport import free_port
 
-    rig = load_rig()
+    rig = load_rig(platform=platform)
     d, pl = rig.design, rig.platform
+    phys = rig.plant_physics
     sc = resolve_scenario(None)
     out: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
                              "processor": _platform.processor() or _platform.machine(), **_idle_settings()},
-                 "scenario": sc.name}
+                 "scenario": sc.name, "platform": rig.name}
     t_all = time.perf_counter()
     js = bench_jsbsim(sc)
-    pipe, stages, wall, stepwise = bench_pipeline(sc, d, pl)
+    pipe, stages, wall, stepwise = bench_pipeline(sc, d, pl, phys, rig.profile.washout_path)
     out["jsbsim_steps_per_s"] = js
     out["pipeline_steps_per_s"] = pipe
     out["pipeline_vs_jsbsim"] = pipe / js
@@ -369,10 +372,10 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     out["mpc_solve_us"] = bench_mpc(sc, pl, 10.0 if quick else 30.0)
     out["ik_poses_per_s"] = ik
     out["ik_clamp_single_us"] = clamp_t
-    out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0)
-    out["loop_1khz_empty_body"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, work=False)
+    out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, physical=phys)
+    out["loop_1khz_empty_body"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, work=False, physical=phys)
     rt_cfg = realtime_config(d).model_copy(update={"idle_poll": True})
-    out["loop_1khz_idle_poll"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, rt_cfg=rt_cfg)
+    out["loop_1khz_idle_poll"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, rt_cfg=rt_cfg, physical=phys)
     ep = f"tcp/127.0.0.1:{free_port()}"
     sup = Supervisor(ep, "bench", quiet=True, user=user, password=password)
     try:
@@ -380,7 +383,7 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
         out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000, user, password)
         with tempfile.TemporaryDirectory() as tmp:
             chain, loop_service, hops, smooth = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp), user,
-                                                            password)
+                                                            password, platform)
         out["chain_latency_us"] = chain
         out["chain_hops_us"] = hops
         out["loop_1khz_in_service"] = loop_service

@@ -101,14 +101,42 @@ def _load_platform(platform: str | None, d=None):
     return platform_for(d, platform)
 
 
+PLATFORM_HELP = ("platform profile: a name (paper, full-size), a profile folder or profile.yaml, or a geometry "
+                 "YAML (the paper's profile with that geometry)")
+
+
+def _rig(config: str | None, platform: str | None, default: str = "paper"):
+    """The rig of a profile (``--platform NAME|PATH``, default ``default``), validated before anything runs."""
+    from motioncue.rig import load_rig
+    from motioncue.service.rt import realtime_config
+
+    r = load_rig(config, platform, default_profile=default)
+    realtime_config(r.design)
+    return r
+
+
+def _project_relative(p) -> str:
+    """A config path as the summaries name it: relative to the project folder when inside it."""
+    from motioncue.config import project_dir
+
+    q = Path(p).resolve()
+    try:
+        return str(q.relative_to(project_dir().resolve()))
+    except ValueError:
+        return str(p)
+
+
 @main.command("design")
 @click.option("--config", "config", type=click.Path(dir_okay=False), default=None,
               help="controller YAML (default: config/controller.yaml)")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
-def design_cmd(config, as_json):
+def design_cmd(config, platform, as_json):
     """Design the eigenstructure tracking controller and print its report."""
-    d = _load_design(config)
+    r = _rig(config, platform)
+    d = r.design
     rep = d.report()
+    rep["platform"] = r.name
     if as_json:
         click.echo(json.dumps(rep))
         return
@@ -125,6 +153,59 @@ def design_cmd(config, as_json):
     rb = rep["robustness"]
     click.echo(f"stable for B x [{rb['b_scale'][0]:.3f}, {rb['b_scale'][1]:.3f}], stiffness x "
                f"[{rb['stiffness_scale'][0]:.3f}, {rb['stiffness_scale'][1]:.3f}] (uniform scalings, discrete loop)")
+
+
+@main.command("model")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
+              help="write the linear model here (the format of config/platform_model.yaml, lengths in m)")
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+def model_cmd(platform, output, as_json):
+    """The platform's linear model at neutral: build it from the physical description (or load the
+    profile's model file), then report its modes, hold voltages, acceleration authority and reach."""
+    import yaml
+
+    from motioncue.control.authority import model_report
+    from motioncue.io import atomic_write_text
+
+    rg = _rig(None, platform)
+    d, pl = rg.design, rg.platform
+    m = d.model
+    rep = {"platform": rg.name, "plant": rg.plant_kind,
+           "source": str(rg.profile.physics_path or rg.profile.model_path),
+           "built_from_physics": rg.physical is not None}
+    rep.update(model_report(m, pl, d.config.voltage_limit_v, rg.physical))
+    if output:
+        data = {"units": {"length": "m", "input": "V", "time": "s"}, "state_order": list(m.state_order),
+                "A": m.A.tolist(), "B": m.B.tolist(), "C": m.C.tolist(), "D": m.D.tolist(),
+                "tracked_outputs": list(m.tracked), "measured_outputs": list(m.measured)}
+        if m.u0_v is not None:
+            data["operating_point_voltage_v"] = m.u0_v.tolist()
+        head = (f"# Linear model of platform profile {rg.name!r} at its neutral pose, written by motioncue model\n"
+                f"# ({'built from ' + str(rg.profile.physics_path) if rg.physical is not None else 'from ' + str(rg.profile.model_path)}).\n"
+                "# x' = A x + B (u - u0), y = C x; states [v1, q1, ..., v6, q6] (q: leg-length coordinate, m;\n"
+                "# v: its rate, m/s); outputs 1-6 leg lengths, 7-12 leg rates; input motor voltages (V).\n")
+        atomic_write_text(output, head + yaml.safe_dump(data, sort_keys=False, width=200))
+        rep["written"] = str(output)
+    if as_json:
+        click.echo(json.dumps(_json_safe(rep)))
+        return
+    click.echo(f"platform {rg.name} ({rg.plant_kind} plant), model {rep['source']}")
+    click.echo("modes (Hz, damping ratio): " + ", ".join(f"{x['frequency_hz']:.3g}/{x['damping_ratio']:+.2f}"
+                                                         for x in rep["modes"]))
+    click.echo(f"hold at neutral {rep['hold_voltage_v']['neutral']:.2f} V of {rep['voltage_limit_v']:g} V")
+    click.echo("axis    accel authority          velocity authority   reach                hold")
+    for ax in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
+        rot = ax in ("roll", "pitch", "yaw")
+        sc, un = (np.rad2deg(1.0), "deg") if rot else (1.0, "m")
+        a = rep["accel_authority"][ax] * sc
+        v = rep["velocity_authority"][ax]
+        lo, hi = (x * sc for x in rep["reach"][ax])
+        vs = f"{v * sc:8.3f} {un}/s" if v is not None else "   (none)   "
+        click.echo(f"{ax:6s} {a:10.3f} {un}/s^2   {vs:>18s}   [{lo:+.3f}, {hi:+.3f}] {un}   "
+                   f"{rep['hold_voltage_v'][ax]:.2f} V")
+    if output:
+        click.echo(f"model written to {output}")
 
 
 # ---------------------------------------------------------------- kinematics
@@ -165,14 +246,14 @@ def _read_poses_csv(path: str) -> np.ndarray:
 @click.option("--poses", "poses_file", type=click.Path(dir_okay=False), default=None,
               help="CSV with columns x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad")
 @click.option("--absolute", is_flag=True, help="poses are absolute (M in F), not offsets from neutral")
-@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def ik_cmd(pose, poses_file, absolute, platform, as_json):
     """Inverse kinematics (eqs. 1-6): pose -> six leg lengths, with limit checks."""
     if (pose is None) == (poses_file is None):
         _fail("give exactly one of --pose X Y Z ROLL PITCH YAW or --poses FILE.csv")
-    d = _load_design(None)
-    pl = _load_platform(platform, d)
+    r = _rig(None, platform)
+    d, pl = r.design, r.platform
     P = np.array([pose], float) if pose is not None else _read_poses_csv(poses_file)
     P_abs = P if absolute else P + pl.neutral_abs
     L = pl.joints.lengths(P_abs)
@@ -187,7 +268,7 @@ def ik_cmd(pose, poses_file, absolute, platform, as_json):
                         "reachable": not viol, "violations": viol,
                         "hold_voltage_v": float(hold[i]) if finite else None,
                         "holdable": bool(finite and not checks["hold_voltage"][i])})
-    out = {"geometry": pl.geometry_json(), "absolute": bool(absolute), "results": results}
+    out = {"platform": r.name, "geometry": pl.geometry_json(), "absolute": bool(absolute), "results": results}
     if as_json:
         click.echo(json.dumps(_json_safe(out)))
     else:
@@ -200,18 +281,18 @@ def ik_cmd(pose, poses_file, absolute, platform, as_json):
 
 @main.command("fk")
 @click.argument("lengths", nargs=6, type=float)
-@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def fk_cmd(lengths, platform, as_json):
     """Forward kinematics: six leg lengths (m) -> pose offset from neutral (Newton-Raphson)."""
-    d = _load_design(None)
-    pl = _load_platform(platform, d)
+    r = _rig(None, platform)
+    d, pl = r.design, r.platform
     pose_abs, res, it = pl.joints.forward(np.array(lengths), pl.neutral_abs)
     Js = pl.joints.twist_jacobian(pose_abs, pl.cfg.platform_radius_m)
     sv = np.linalg.svd(Js, compute_uv=False)
     checks = pl.check(pose_abs[None], with_margin=False)
     viol = [k for k, v in checks.items() if v[0] and k in KINEMATIC_LIMITS]
-    out = {"lengths_m": list(lengths), "pose": (pose_abs - pl.neutral_abs).tolist(), "pose_abs": pose_abs.tolist(),
+    out = {"platform": r.name, "lengths_m": list(lengths), "pose": (pose_abs - pl.neutral_abs).tolist(), "pose_abs": pose_abs.tolist(),
            "residual_m": res, "iterations": it, "jacobian_cond": float(sv[0] / sv[-1]),
            "jacobian_sigma_min": float(sv[-1]), "near_singular": bool(sv[-1] / sv[0] < 1e-3),
            "reachable": not viol, "violations": viol, "hold_voltage_v": float(pl.hold_voltages(pose_abs[None])[0]),
@@ -227,7 +308,7 @@ def fk_cmd(lengths, platform, as_json):
 @main.command("paper")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/paper", show_default=True)
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
-@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 @click.option("--plant-error", "plant_error", multiple=True, metavar="KEY=VALUE",
               help="run on a plant that differs from the design model (repeatable): b_scale, stiffness_scale "
@@ -241,19 +322,20 @@ def paper_cmd(out_dir, config, platform, as_json, plant_error, start_parked):
     from motioncue.flight.paper import EXPERIMENTS, plot_experiment, run_experiment
 
     err = PlantError.parse(plant_error)
-    d = _load_design(config)
-    pl = _load_platform(platform, d)
+    rg = _rig(config, platform)
+    d, pl = rg.design, rg.platform
     final = Path(out_dir)
     exps = []
     with staged_dir(final) as stage:
         for exp in EXPERIMENTS:
             for mode in ("paper", "saturated"):
-                r = run_experiment(exp, mode, d, pl, plant_error=err, start_parked=start_parked)
+                r = run_experiment(exp, mode, d, pl, plant_error=err, start_parked=start_parked,
+                                   physical=rg.plant_physics)
                 figs = plot_experiment(r, stage, d.config.voltage_limit_v)
                 r["figures"] = [str(final / Path(f).name) for f in figs]
                 exps.append(_json_safe(r))
-        atomic_write_json(stage / "paper.json", {"experiments": exps})
-    out = {"experiments": exps}
+        atomic_write_json(stage / "paper.json", {"platform": rg.name, "experiments": exps})
+    out = {"platform": rg.name, "experiments": exps}
     if as_json:
         click.echo(json.dumps(out))
     else:
@@ -462,9 +544,10 @@ WASHOUT_OUT = ("t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 @click.argument("input_csv", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "output_csv", type=click.Path(dir_okay=False), required=True, help="output CSV")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout YAML, only the keys it changes (default: config/washout/classical.yaml)")
+              help="washout YAML, only the keys it changes (default: the platform profile's)")
 @_set_option()
-def washout_cmd(input_csv, output_csv, washout_yaml, sets):
+@click.option("--platform", default=None, help=PLATFORM_HELP + " (its default washout) [default: paper]")
+def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
     """Run only the washout on recorded aircraft motion (body axes x fwd, y right, z down).
 
     Input columns t_s,f_x_mps2,f_y_mps2,f_z_mps2,p_rad_s,q_rad_s,r_rad_s (specific force: at
@@ -473,7 +556,10 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets):
     """
     from motioncue.io import atomic_write_text
     from motioncue.cueing.washout import make_washout
+    from motioncue.rig import resolve_profile
 
+    if washout_yaml is None and platform is not None:
+        washout_yaml = str(resolve_profile(platform)[0].washout_path)
     cfg = _washout_cfg(washout_yaml, sets)
     p = Path(input_csv)
     data = _read_csv_columns(input_csv, WASHOUT_IN, "input")
@@ -502,7 +588,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets):
 @main.command("fly")
 @click.argument("scenario", required=False)
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout YAML, only the keys it changes (default: config/washout/classical.yaml)")
+              help="washout YAML, only the keys it changes (default: the platform profile's)")
 @_set_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="output folder (default: out/SCENARIO)")
@@ -511,8 +597,8 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets):
               help="with --fast: inprocess (default) or zenoh (lockstep, same leg commands)")
 @click.option("--json", "as_json", is_flag=True, help="print summary.json to stdout")
 @click.option("--no-plots", is_flag=True, help="skip the PNG plots")
-@click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
-@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML (default: the profile's)")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: full-size]")
 @click.option("--duration", type=float, default=None, help="stop after this many simulated seconds")
 @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
               help="zenoh router endpoint (started here unless one is reachable)")
@@ -559,11 +645,15 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     if transport is not None and not fast:
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
     # validate everything before anything moves
+    from motioncue.rig import FLIGHT_PROFILE
+
     sc = resolve_scenario(scenario)
-    wcfg = _washout_cfg(washout_yaml, sets)
-    d = _load_design(config)
-    pl = _load_platform(platform, d)
-    pcfg = load_perception()
+    platform = platform or FLIGHT_PROFILE
+    rg = _rig(config, platform)
+    d, pl = rg.design, rg.platform
+    washout_path = washout_yaml or str(rg.profile.washout_path)
+    wcfg = _washout_cfg(washout_path, sets)
+    pcfg = load_perception(rg.profile.perception_path)
     auth = _login(user, password_file)
     if log_control is not None:
         from motioncue.flight.controllog import check_path
@@ -586,7 +676,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
         res = fly(sc, make_washout(wcfg, dt, pl), d, pl, progress=not as_json, max_duration_s=duration, stop=stop.is_set,
-                  effects=fx)
+                  effects=fx, physical=rg.plant_physics)
         if res.interrupted:
             res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
     else:
@@ -595,7 +685,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         lockstep = bool(fast)
         mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
         try:
-            res = fly_zenoh(sc, washout_yaml, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
+            res = fly_zenoh(sc, washout_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=None, duration_s=duration, config=config, platform=platform,
                             progress=True, stop=stop, washout_set=sets,
                             effects_yaml=effects_yaml, **auth)
@@ -610,9 +700,10 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         from motioncue.flight.effect_summary import counterfactual_flights
 
         ref, singles = counterfactual_flights(sc, lambda: make_washout(wcfg, dt, pl), d, pl, fx_cfg, res,
-                                              max_duration_s=duration)
+                                              max_duration_s=duration, physical=rg.plant_physics)
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
-    summary["washout_config"] = str(washout_yaml or "config/washout/classical.yaml")
+    summary["platform"] = rg.name
+    summary["washout_config"] = washout_yaml if washout_yaml else _project_relative(washout_path)
     summary["washout_overrides"] = list(sets)
     if fx_cfg is not None:
         from motioncue.flight.effect_summary import add_effects_summary
@@ -628,7 +719,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         summary["plots"] = files[2:]
         click.echo(json.dumps(_json_clean(summary)))
     else:
-        click.echo(f"{sc.name} ({mode}): {summary['duration_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
+        click.echo(f"{sc.name} on {rg.name} ({mode}): {summary['duration_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
                    f"({summary['realtime_factor']:.1f}x real time); limit violations {summary['limit_violations']}; "
                    f"clamp events {summary['clamp_events']}; max stroke usage {summary['max_stroke_usage']:.1%}; "
                    f"max |u| {summary['max_abs_voltage_v']:.2f} V")
@@ -651,7 +742,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 # ---------------------------------------------------------------- yardsticks
 @main.command("evaluate")
 @click.option("--platform", "platforms", multiple=True,
-              help="platform: a name (paper) or a platform geometry YAML; repeat for several (default: paper)")
+              help="platform: a profile name (paper, full-size), profile folder or a platform geometry YAML; repeat for several (default: paper)")
 @click.option("--washout", "washouts", multiple=True, type=click.Path(dir_okay=False),
               help="washout YAML; repeat for several (default: config/washout/classical.yaml)")
 @click.option("--scenario", "scenarios", multiple=True,
@@ -684,7 +775,7 @@ def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, wor
 @main.command("tune")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), required=True,
               help="the classical washout YAML to start from")
-@click.option("--platform", default=None, help="platform: a name or a platform geometry YAML (default: paper)")
+@click.option("--platform", default=None, help="platform: a profile name (paper, full-size), profile folder or a platform geometry YAML (default: paper)")
 @click.option("--scenario", "scenarios", multiple=True,
               help="scenario; repeat (default: every shipped scenario); at least two")
 @click.option("--holdout", multiple=True, help="scenario scored but not tuned on (default: the last one)")
@@ -714,7 +805,7 @@ def tune_cmd(washout_yaml, platform, scenarios, holdout, out_yaml, max_evaluatio
 
 
 @main.command("omct")
-@click.option("--platform", default=None, help="platform: a name (paper) or a platform geometry YAML (default: paper)")
+@click.option("--platform", default=None, help="platform: a profile name (paper, full-size), profile folder or a platform geometry YAML (default: paper)")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
               help="washout YAML (default: config/washout/classical.yaml)")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/omct", show_default=True)
@@ -829,7 +920,7 @@ def certs_cmd(out_dir, hosts, days, addresses, force):
 @click.option("--effect-inputs", is_flag=True, help="fdm: also publish aircraft/effect_inputs (for --effects)")
 @click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
-@click.option("--platform", type=click.Path(dir_okay=False), default=None, help="platform geometry YAML")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
 @click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
 @click.option("--sensor-noise-m", type=float, default=None, help="plant: leg sensor noise (1-sigma, m)")
 @click.option("--exit-with-parent", is_flag=True, help="stop (cleanly) when the parent process dies (supervised runs)")
@@ -875,8 +966,9 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 @click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
               help="motion effects YAML (live-tunable on config/effects; default: no effects)")
 @_login_options
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: full-size]")
 def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-           password_file):
+           password_file, platform):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C.
 
     SIGINT or SIGTERM at any moment parks the platform and stops every stage; exit code
@@ -889,14 +981,14 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
     stop = StopRequest().install()
     try:
         _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-            password_file)
+            password_file, platform)
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
 
 
 def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-        password_file):
+        password_file, platform=None):
     import time as _time
 
     from motioncue.cueing.fdm import resolve_scenario
@@ -904,9 +996,16 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
     from motioncue.service.supervisor import Supervisor
     from motioncue.service.transport import Keys, Ring, open_session
 
+    from motioncue.rig import FLIGHT_PROFILE
+
     sc = resolve_scenario(scenario)
+    platform = platform or FLIGHT_PROFILE
+    rg = _rig(None, platform)              # validate the whole profile before anything starts
+    washout_yaml = washout_yaml or str(rg.profile.washout_path)
     _washout_cfg(washout_yaml, sets)
     _effects_cfg(effects_yaml)
+    prof = ["--platform", str(platform)]
+    click.echo(f"platform {rg.name} ({rg.plant_kind} plant)", err=True)
     auth = _login(user, password_file)
     sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
     session = None
@@ -931,9 +1030,9 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
         session = open_session("client", [endpoint], **auth)       # fails here, clearly, on a refused login
         ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
-        starts = ([("plant", [])] if not no_plant else []) + [
-            ("controller", []), ("kinematics", []),
-            ("washout", (["--washout", washout_yaml] if washout_yaml else []) + [x for kv in sets for x in ("--set", kv)]
+        starts = ([("plant", prof)] if not no_plant else []) + [
+            ("controller", prof), ("kinematics", prof),
+            ("washout", prof + ["--washout", washout_yaml] + [x for kv in sets for x in ("--set", kv)]
              + (["--effects", effects_yaml] if effects_yaml else [])),
             ("fdm", ["--scenario", str(sc.script)] + (["--effect-inputs"] if effects_yaml else []))]
         for name, extra in starts:
@@ -1094,7 +1193,8 @@ def estop_cmd(release, connect, rig, timeout_s, user, password_file):
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("--quick", is_flag=True, help="shorter runs (a smoke test, not figures to quote)")
 @_login_options
-def bench_cmd(as_json, quick, user, password_file):
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
+def bench_cmd(as_json, quick, user, password_file, platform):
     """Measure speed in one run: JSBSim, pipeline, stages, zenoh hop, chain latency, 1 kHz loop, IK.
 
     The zenoh figures use a router of its own on a free loopback port; with --user it is
@@ -1102,7 +1202,7 @@ def bench_cmd(as_json, quick, user, password_file):
     """
     from motioncue.bench import run_bench
 
-    r = run_bench(quick=quick, **_login(user, password_file))
+    r = run_bench(quick=quick, platform=platform, **_login(user, password_file))
     if as_json:
         click.echo(json.dumps(r))
         return

@@ -1,36 +1,161 @@
-"""The one assembly of a rig from files: controller design, platform, limits and service settings.
+"""The one assembly of a rig from files: platform profile, controller design, platform, limits and plant.
 
 Every entry point (the CLI, the zenoh stages, ``motioncue bench``, the tests) builds the chain's
 static parts here, so they all get the same objects: the controller design on the linear
 model, the platform with the leg capability that model implies (hold-voltage limit,
-acceleration budget) at the design's voltage limit, and the service sections of the
-controller YAML (``safety``) validated with errors that name key and file; the OS-scheduling
-section ``realtime`` belongs to the service (:func:`motioncue.service.rt.realtime_config`).
+acceleration budget) at the design's voltage limit, the simulated plant the profile asks for
+(the linear model, or the nonlinear physics), and the service sections of the controller YAML
+(``safety``) validated with errors that name key and file; the OS-scheduling section
+``realtime`` belongs to the service (:func:`motioncue.service.rt.realtime_config`).
+
+**Platform profiles** (``config/platforms/NAME/profile.yaml``, docs/platforms.md): a folder with
+the geometry and limits, either the linear model (``model:``, the paper's ADAMS model as printed)
+or the physical description it is built from (``physics:``, :mod:`motioncue.stewart.physics`),
+the controller settings, the default washout and perception. ``--platform NAME|PATH`` names a
+shipped profile, a profile folder or its ``profile.yaml``; a geometry YAML (the old
+``--platform FILE``) is the paper's profile with that geometry.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
+from pydantic import model_validator
+
+from motioncue.config import Strict, config_dir, load, load_yaml
 from motioncue.control.controller import Design, design, load_controller_config
-from motioncue.control.model import leg_capability, load_model
-from motioncue.stewart.geometry import Platform, load_platform
+from motioncue.control.model import LinearModel, ModelFile, leg_capability, load_model, model_from_file_data
+from motioncue.errors import ConfigError
+from motioncue.stewart.geometry import GeometryConfig, Platform, load_platform
+from motioncue.stewart.kinematics import joints
+
+#: the profile the Python API and most commands use; ``fly`` and ``up`` default to FLIGHT_PROFILE
+DEFAULT_PROFILE = "paper"
+FLIGHT_PROFILE = "full-size"
 
 
-def load_design(config: str | Path | None = None) -> Design:
+def profiles_dir() -> Path:
+    """The shipped profiles: ``config/platforms/``."""
+    return config_dir() / "platforms"
+
+
+class ProfileFile(Strict):
+    """``profile.yaml``: what a platform profile is made of (paths relative to its folder)."""
+
+    name: str
+    description: str = ""
+    plant: Literal["linear", "nonlinear"] = "linear"
+    platform: str = "platform.yaml"
+    model: str | None = None
+    physics: str | None = None
+    controller: str = "controller.yaml"
+    washout: str = "washout.yaml"
+    perception: str = "perception.yaml"
+
+    @model_validator(mode="after")
+    def _one_model(self):
+        if (self.model is None) == (self.physics is None):
+            raise ValueError("give exactly one of model (a linear-model file) and physics (a physical description "
+                             "the model is built from)")
+        if self.plant == "nonlinear" and self.physics is None:
+            raise ValueError("plant: nonlinear needs a physics description")
+        return self
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A resolved platform profile: its name and the absolute paths of its files."""
+
+    name: str
+    folder: Path
+    source: str
+    plant: str
+    platform_path: Path
+    model_path: Path | None
+    physics_path: Path | None
+    controller_path: Path
+    washout_path: Path
+    perception_path: Path
+    description: str = ""
+
+
+def available_profiles() -> list[str]:
+    """Names of the shipped profiles."""
+    d = profiles_dir()
+    return sorted(p.name for p in d.iterdir() if (p / "profile.yaml").is_file()) if d.is_dir() else []
+
+
+def load_profile(folder_or_file: str | Path) -> Profile:
+    """Load a profile from its folder or its ``profile.yaml``; errors name key and file."""
+    p = Path(folder_or_file)
+    f = p / "profile.yaml" if p.is_dir() else p
+    cfg = load(ProfileFile, f, prefix="profile")
+    base = f.parent
+
+    def at(rel: str | None) -> Path | None:
+        if rel is None:
+            return None
+        q = Path(rel)
+        return q if q.is_absolute() else base / q
+
+    out = Profile(name=cfg.name, folder=base, source=str(f), plant=cfg.plant, platform_path=at(cfg.platform),
+                  model_path=at(cfg.model), physics_path=at(cfg.physics), controller_path=at(cfg.controller),
+                  washout_path=at(cfg.washout), perception_path=at(cfg.perception), description=cfg.description)
+    for key in ("platform", "model", "physics", "controller", "washout", "perception"):
+        q = getattr(out, f"{key}_path")
+        if q is not None and not q.is_file():
+            raise ConfigError(f"profile.{key}: file not found: {q} ({f})")
+    return out
+
+
+def resolve_profile(spec: str | Path | None, default: str = DEFAULT_PROFILE) -> tuple[Profile, Path | None]:
+    """``--platform NAME|PATH`` -> (profile, geometry override or None).
+
+    NAME is a folder of ``config/platforms/``; PATH a profile folder, a ``profile.yaml``, or a
+    geometry YAML (the paper's profile with that geometry and limits, as before profiles).
+    """
+    spec = default if spec is None else spec
+    s = str(spec)
+    named = profiles_dir() / s
+    if "/" not in s and (named / "profile.yaml").is_file():
+        return load_profile(named), None
+    p = Path(s)
+    if p.is_dir():
+        if not (p / "profile.yaml").is_file():
+            raise ConfigError(f"--platform: {p} is a folder without a profile.yaml")
+        return load_profile(p), None
+    if p.is_file():
+        data = load_yaml(p)
+        if "plant" in data or "name" in data and ("model" in data or "physics" in data):
+            return load_profile(p), None
+        return load_profile(profiles_dir() / DEFAULT_PROFILE), p
+    raise ConfigError(f"--platform: no profile named {s!r} (shipped: {', '.join(available_profiles())}) "
+                      f"and no such file or folder")
+
+
+def load_design(config: str | Path | None = None, model: LinearModel | None = None) -> Design:
     """The eigenstructure design of a controller YAML (default ``config/controller.yaml``).
 
     Parameters
     ----------
     config : str or Path, optional
         The controller YAML; its ``model`` key names the linear-model file, relative to it.
+    model : LinearModel, optional
+        Design on this model instead (a profile's physics-built one); the YAML's ``model`` key is
+        then ignored.
     """
     cfg, path = load_controller_config(config)
-    mpath = Path(cfg.model)
-    if not mpath.is_absolute():
-        mpath = path.parent / mpath
-    return design(load_model(mpath), cfg, str(path))
+    if model is None:
+        if cfg.model is None:
+            raise ConfigError(f"controller.model: null means the platform profile builds the model; give a model "
+                              f"file here or use --platform with a physics profile ({path})")
+        mpath = Path(cfg.model)
+        if not mpath.is_absolute():
+            mpath = path.parent / mpath
+        model = load_model(mpath)
+    return design(model, cfg, str(path))
 
 
 def platform_for(d: Design | None, platform: str | Path | None = None) -> Platform:
@@ -48,15 +173,108 @@ def platform_for(d: Design | None, platform: str | Path | None = None) -> Platfo
     return load_platform(platform, cap)
 
 
+def physical_platform(physics_path: str | Path, geometry_path: str | Path):
+    """The validated :class:`~motioncue.stewart.physics.PhysicalPlatform` of a physics file and a geometry file."""
+    from motioncue.stewart import physics as ph
+
+    pcfg = ph.load_physics(physics_path)
+    g = load(GeometryConfig, geometry_path, prefix="platform")
+    import numpy as np
+
+    F, M = joints(g.base_radius_m, g.platform_radius_m, np.deg2rad(g.lambda_f_deg), np.deg2rad(g.lambda_m_deg))
+    return ph.describe(pcfg, F, M, np.array(g.neutral_pose, float), g.leg_min_length_m, g.leg_max_length_m,
+                       physics_src=str(physics_path), geometry_src=str(geometry_path),
+                       platform_radius_m=g.platform_radius_m)
+
+
+def physics_model(physical, source: str = "") -> LinearModel:
+    """The linear model at neutral of a physical platform, through the model-file loader (one format)."""
+    from motioncue.stewart import physics as ph
+
+    data = ph.model_file_data(ph.linearise(physical))
+    return model_from_file_data(ModelFile.model_validate(data), source or f"built from {physical.source}")
+
+
 @dataclass(frozen=True)
 class Rig:
-    """A rig's static parts: the controller design and the platform it runs on."""
+    """A rig's static parts: the controller design, the platform it runs on, its profile and plant.
+
+    Attributes
+    ----------
+    design : Design
+    platform : Platform
+    profile : Profile, optional
+        The profile it came from (None for the bare :func:`load_design` / :func:`platform_for` path).
+    physical : PhysicalPlatform, optional
+        The physical description, for profiles built from one.
+    """
 
     design: Design
     platform: Platform
+    profile: Profile | None = None
+    physical: object | None = None
+
+    @property
+    def name(self) -> str:
+        """The profile's name (``platform`` in summaries and reports)."""
+        return self.profile.name if self.profile is not None else "paper"
+
+    @property
+    def plant_kind(self) -> str:
+        return self.profile.plant if self.profile is not None else "linear"
+
+    @property
+    def plant_physics(self):
+        """The physical platform when the simulated plant is the nonlinear one, else None."""
+        return self.physical if self.plant_kind == "nonlinear" else None
+
+    def control_loop(self, **kw):
+        """A :class:`~motioncue.control.loop.ControlLoop` with the profile's simulated plant."""
+        from motioncue.control.loop import ControlLoop
+
+        return ControlLoop(self.design, self.platform, physical=self.plant_physics, **kw)
+
+    def make_plant(self, sensor_noise_m: float, seed: int):
+        """The profile's simulated plant alone (the plant stage)."""
+        from motioncue.control.plant import NonlinearPlant, SimulatedPlant
+
+        d, pl = self.design, self.platform
+        if self.plant_physics is not None:
+            return NonlinearPlant(self.plant_physics, d.model.H, d.model.E, pl.neutral_lengths_m, d.T, sensor_noise_m,
+                                  seed)
+        return SimulatedPlant.for_model(d.model, d.T, pl.neutral_lengths_m, None, sensor_noise_m, seed)
 
 
-def load_rig(config: str | Path | None = None, platform: str | Path | None = None) -> Rig:
-    """Design and platform from a controller YAML and a geometry YAML (defaults: the shipped ones)."""
-    d = load_design(config)
-    return Rig(design=d, platform=platform_for(d, platform))
+def load_rig(config: str | Path | None = None, platform: str | Path | None = None, *,
+             default_profile: str = DEFAULT_PROFILE) -> Rig:
+    """Design, platform and plant of a profile (``platform``: NAME|PATH, default ``default_profile``).
+
+    Parameters
+    ----------
+    config : str or Path, optional
+        A controller YAML overriding the profile's (its ``model`` key, if set, names the model;
+        if null the profile supplies it).
+    platform : str or Path, optional
+        Profile name, profile folder or ``profile.yaml``, or a geometry YAML (legacy: the paper's
+        profile with that geometry).
+    default_profile : str
+        The profile when ``platform`` is None.
+    """
+    prof, geometry = resolve_profile(platform, default_profile)
+    cfg_path = Path(config) if config is not None else prof.controller_path
+    cfg, _ = load_controller_config(cfg_path)
+    physical = None
+    model = None
+    if prof.physics_path is not None:
+        physical = physical_platform(prof.physics_path, geometry or prof.platform_path)
+    if config is not None and cfg.model is not None:
+        model = None                      # the given controller YAML names its own model
+    elif prof.model_path is not None:
+        model = load_model(prof.model_path)
+    else:
+        model = physics_model(physical)
+    d = load_design(cfg_path, model)
+    if physical is not None and d.config.voltage_limit_v > physical.voltage_limit_v:
+        raise ConfigError(f"controller.voltage_limit_v: {d.config.voltage_limit_v} V exceeds the actuators' "
+                          f"voltage_limit_v {physical.voltage_limit_v} V ({physical.source}) ({cfg_path})")
+    return Rig(design=d, platform=platform_for(d, geometry or prof.platform_path), profile=prof, physical=physical)

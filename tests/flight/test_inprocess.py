@@ -18,7 +18,8 @@ SUMMARY_KEYS = ("scenario", "duration_s", "wall_time_s", "realtime_factor", "max
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("fly") / "c172"
-    res = CliRunner().invoke(main, ["fly", "--fast", "--out", str(out), "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(main, ["fly", "--fast", "--platform", "paper", "--out", str(out), "--json"],
+                             catch_exceptions=False)
     assert res.exit_code == 0, res.output
     return out, json.loads(res.output.strip().splitlines()[-1])
 

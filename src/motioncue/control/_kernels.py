@@ -16,6 +16,7 @@ from numba import njit
 from motioncue._jit import clip_sym
 from motioncue._jit import predict as _predict
 from motioncue.control.shaping import _TOL, _TOL_M, _TOL_V
+from motioncue.stewart._plant_kernels import nl_plant_step
 
 AW_NONE, AW_CLAMP, AW_BACKCALC, AW_DIRECTION = 0, 1, 2, 3
 AW_CODES = {"none": AW_NONE, "clamp": AW_CLAMP, "backcalc": AW_BACKCALC, "direction_backcalc": AW_DIRECTION}
@@ -236,12 +237,39 @@ def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
 
 
 @njit(cache=True)
+def _saturate_about(u, du, u0, vmax, keep_direction):
+    """u = u0 + f du within +-vmax: f = 1 if it fits, else the largest f that keeps every leg inside
+    (direction of du kept), or each leg clipped alone; returns True when saturated."""
+    m = u.shape[0]
+    f = 1.0
+    for i in range(m):
+        x = u0[i] + du[i]
+        if x > vmax and du[i] > 0.0:
+            g = (vmax - u0[i]) / du[i]
+            if g < f:
+                f = g
+        elif x < -vmax and du[i] < 0.0:
+            g = (-vmax - u0[i]) / du[i]
+            if g < f:
+                f = g
+    if f < 0.0:
+        f = 0.0
+    sat = f < 1.0
+    for i in range(m):
+        x = u0[i] + (du[i] * f if keep_direction else du[i])
+        u[i] = vmax if x > vmax else (-vmax if x < -vmax else x)
+    return sat
+
+
+@njit(cache=True)
 def controller_step(u, u_raw, z, xh, r, rd, rdd, y, use_ff, Pinv, B6inv, Mq, Mv, K1, K2, K2inv, E, track_in_y,
-                    vmax, T, method, aw_gain, xr, qv, tmp6):
+                    vmax, T, method, aw_gain, xr, qv, tmp6, use_u0, u0, u_dev):
     """One period of :class:`motioncue.control.controller.TrackingController` (same operations, in place).
 
     ``y``: the measured outputs (deviations); ``track_in_y[i]`` is the row of ``y`` that measures
-    tracked output i (-1: not measured, the integral uses the estimate ``E x_hat``).
+    tracked output i (-1: not measured, the integral uses the estimate ``E x_hat``). With
+    ``use_u0`` the law runs in deviations from the operating-point input u0: u = u0 + du,
+    saturated so that the direction of du is kept, and u_dev <- u - u0.
     """
     n = xh.shape[0]
     m = u.shape[0]
@@ -285,8 +313,16 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, y, use_ff, Pinv, B6inv, Mq, Mv,
         u_raw[i] += s
         if abs(u_raw[i]) > peak:
             peak = abs(u_raw[i])
-    sat = peak > vmax
-    if method == AW_DIRECTION:
+    if use_u0:
+        sat = _saturate_about(u, u_raw, u0, vmax, method == AW_DIRECTION)
+        for i in range(m):
+            u_dev[i] = u[i] - u0[i]
+            u_raw[i] += u0[i]
+    else:
+        sat = peak > vmax
+    if use_u0:
+        pass
+    elif method == AW_DIRECTION:
         f = vmax / peak if sat else 1.0
         for i in range(m):
             x = u_raw[i] * f          # can exceed vmax by 1 ulp: clamp too
@@ -341,15 +377,22 @@ def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
 
     Same operations as ControlLoop.step (compiled path) called ``n`` times; row j0 + k of the
     logs receives the shaped reference (lengths), the voltages and the plant's leg lengths.
-    ``loop`` is ControlLoop.fused_args().
+    ``loop`` is ControlLoop.fused_args(). Its last two members:
+    ``u0_args`` = (use_u0, u0, u_obs): the operating-point input and the array the observer sees
+    (u itself without u0, else u - u0; a linear plant gets u and its offset -Gam u0).
+    ``nl_plant`` = (is_nonlinear, s, dt, substeps, F, Mj, cM, IM, scal, Ln, work): with
+    is_nonlinear the plant is stewart._plant_kernels.nl_plant_step on the applied voltages,
+    else the linear ZOH step.
     """
     (neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work, plant_state, plant_mats, u,
-     r_out, E) = loop
+     r_out, E, u0_args, nl_plant) = loop
     x, xp, inn = obs_state
     Phi, Gam, H, L = obs_mats
     cu, u_raw, z = ctrl_state
     xr, qv, t6 = ctrl_work
     px, pxn, py = plant_state
+    use_u0, u0, u_obs = u0_args
+    is_nl, ns, ndt, nsub, nF, nM, ncM, nIM, nscal, nLn, nwork = nl_plant
     m = u.shape[0]
     sat = False
     for k in range(n):
@@ -357,11 +400,15 @@ def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
         r = sh_state[0]
         for i in range(r.shape[0]):
             r_out[i] = r[i]
-        observer_step(x, xp, inn, Phi, Gam, H, L, py, u)
-        sat = controller_step(cu, u_raw, z, x, r_out, sh_state[1], sh_state[2], py, *ctrl_args, xr, qv, t6)
+        observer_step(x, xp, inn, Phi, Gam, H, L, py, u_obs)
+        sat = controller_step(cu, u_raw, z, x, r_out, sh_state[1], sh_state[2], py, *ctrl_args, xr, qv, t6, use_u0, u0,
+                              u_obs)
         for i in range(m):
             u[i] = cu[i]
-        plant_step(px, pxn, py, plant_mats[0], plant_mats[1], plant_mats[2], plant_mats[3], u)
+        if is_nl:
+            nl_plant_step(ns, px, py, plant_mats[2], u, ndt, nsub, nF, nM, ncM, nIM, nscal, nLn, nwork)
+        else:
+            plant_step(px, pxn, py, plant_mats[0], plant_mats[1], plant_mats[2], plant_mats[3], u)
         row = j0 + k
         for i in range(r.shape[0]):
             r_log[row, i] = r[i] + neutral[i]

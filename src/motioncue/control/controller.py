@@ -112,8 +112,9 @@ class ControllerConfig(Strict):
 
     Parameters
     ----------
-    model : str
-        The linear-model YAML, relative to this file's folder or absolute.
+    model : str or None
+        The linear-model YAML, relative to this file's folder or absolute; null: the platform
+        profile builds the model from its physical description (motioncue.rig).
     sample_rate_hz : float
         Control rate of the loop.
     design : str
@@ -137,7 +138,7 @@ class ControllerConfig(Strict):
     realtime : mapping
         OS scheduling of the 1 kHz loop thread (the realtime.* keys).
     """
-    model: str = "platform_model.yaml"
+    model: str | None = "platform_model.yaml"
     sample_rate_hz: float = Field(1000.0, gt=0, le=100000)
     design: Literal["discrete", "continuous"] = "discrete"
     eigenvector_strategy: Literal["decoupled", "desired", "robust"] = "decoupled"
@@ -301,6 +302,19 @@ class Design:
         }
 
 
+def _saturate_about(out: np.ndarray, du: np.ndarray, u0: np.ndarray, vmax: float, keep_direction: bool) -> bool:
+    """out <- u0 + f du inside +-vmax (f = 1 if it fits, else the largest f keeping every leg inside when
+    ``keep_direction``, else each leg clipped alone); True when saturated."""
+    x = u0 + du
+    over = ((x > vmax) & (du > 0)) | ((x < -vmax) & (du < 0))
+    f = 1.0
+    if np.any(over):
+        lim = np.where(du > 0, vmax - u0, -vmax - u0)
+        f = max(0.0, float(np.min(lim[over] / du[over])))
+    np.clip(u0 + (du * f if keep_direction else du), -vmax, vmax, out=out)
+    return f < 1.0
+
+
 def _sort(l: np.ndarray) -> np.ndarray:
     return l[np.lexsort((l.imag, l.real))]
 
@@ -408,6 +422,11 @@ class TrackingController:
         self._dx = np.zeros(n)
         #: row of the measurement vector that measures each tracked output (-1: not measured)
         self.track_in_y = np.array([m.measured.index(t) if t in m.measured else -1 for t in m.tracked], np.int64)
+        # operating-point input (a physics-built model holds the weight with it): the law above
+        # gives the deviation du; the applied voltage is u0 + du, and u_dev = u - u0 is what the
+        # linear model (observer, linear plant) sees
+        self.u0 = None if m.u0_v is None else np.asarray(m.u0_v, float).copy()
+        self.u_dev = self.u if self.u0 is None else np.zeros(m.m)
 
     def reset(self, x_hat: np.ndarray | None = None, u0: np.ndarray | None = None) -> None:
         """Zero the integrator, or (bumpless) set it so that K1 x_hat + K2 z = u0."""
@@ -416,6 +435,9 @@ class TrackingController:
         else:
             self.z[:] = 0.0
         self.u[:] = 0.0
+        if self.u0 is not None:
+            self.u[:] = self.u0          # at rest the operating point's input is applied
+            self.u_dev[:] = 0.0
 
     def step(self, r_m: np.ndarray, x_hat: np.ndarray, rd_mps: np.ndarray | None = None,
              rdd_mps2: np.ndarray | None = None, y_m: np.ndarray | None = None) -> np.ndarray:
@@ -450,7 +472,11 @@ class TrackingController:
         vmax = self.vmax
         peak = float(np.max(np.abs(u)))
         self.saturated = peak > vmax
-        if self.method == "direction_backcalc":
+        if self.u0 is not None:
+            self.saturated = _saturate_about(self.u, u, self.u0, vmax, self.method == "direction_backcalc")
+            np.subtract(self.u, self.u0, out=self.u_dev)
+            u += self.u0
+        elif self.method == "direction_backcalc":
             self.u[:] = u * (vmax / peak) if self.saturated else u
             np.clip(self.u, -vmax, vmax, out=self.u)    # u * (vmax / peak) can exceed vmax by 1 ulp
         else:

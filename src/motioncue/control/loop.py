@@ -13,7 +13,7 @@ from motioncue.control.controller import Design, TrackingController
 from motioncue.control.model import COORD_STATES
 from motioncue.stewart.geometry import Platform
 from motioncue.control.observer import KalmanObserver
-from motioncue.control.plant import PlantError, SimulatedPlant
+from motioncue.control.plant import NonlinearPlant, PlantError, SimulatedPlant, linear_plant_bundle
 from motioncue.control.shaping import ReferenceShaper
 
 
@@ -66,11 +66,14 @@ class ControlLoop:
         Run the numba kernels (else the numpy reference implementation; the same numbers).
     plant_error : PlantError, optional
         Make the simulated plant differ from the design model (issue 12).
+    physical : motioncue.stewart.physics.PhysicalPlatform, optional
+        With it the simulated plant is the nonlinear one (``plant: nonlinear`` profiles);
+        without it, the linear model stepped exactly.
     """
 
     def __init__(self, d: Design, platform: Platform, *, use_observer: bool | None = None,
                  shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True,
-                 compiled: bool = True, plant_error: PlantError | None = None):
+                 compiled: bool = True, plant_error: PlantError | None = None, physical=None):
         cfg = d.config
         self.d = d
         self.pl = platform
@@ -88,9 +91,16 @@ class ControlLoop:
                          if use_observer else None)
         noise = cfg.plant.sensor_noise_m if sensor_noise_m is None else sensor_noise_m
         self.plant_error = plant_error
-        self.plant = (SimulatedPlant.for_model(d.model, d.T, self.neutral, plant_error, noise, cfg.plant.seed)
-                      if simulate_plant else None)
+        self.plant = None
+        if simulate_plant and physical is not None:
+            if plant_error is not None and not plant_error.nominal:
+                raise ValueError("plant_error applies to the linear plant; the nonlinear plant is its own physics")
+            self.plant = NonlinearPlant(physical, d.model.H, d.model.E, self.neutral, d.T, noise, cfg.plant.seed)
+        elif simulate_plant:
+            self.plant = SimulatedPlant.for_model(d.model, d.T, self.neutral, plant_error, noise, cfg.plant.seed)
         self.u = np.zeros(d.model.m)
+        # what the observer (and a linear plant) see: u, or u - u0 with an operating-point input
+        self._u_obs = self.u if self.ctrl.u0 is None else self.ctrl.u_dev
         self.r = np.zeros(6)
         self._target_dev = np.zeros(6)
         self._y_last = np.zeros(6)
@@ -120,6 +130,7 @@ class ControlLoop:
         self._qv = np.zeros(6)
         self._t6 = np.zeros(6)
         self._zeros6 = np.zeros(6)
+        self._u0_args = (c.u0 is not None, c.u0 if c.u0 is not None else np.zeros(self.d.model.m), self._u_obs)
         self._fast_obs = self.observer is not None and self.observer.mode == "steady_state"
 
     def reset(self, lengths_m: np.ndarray | None = None) -> None:
@@ -138,7 +149,7 @@ class ControlLoop:
             self.ctrl.reset()             # the feedforward supplies the hold voltage; z starts at 0
         else:
             self.ctrl.reset(x0, u_hold)   # K1 x0 + K2 z = u_hold
-        self.u[:] = 0.0
+        self.u[:] = 0.0 if self.ctrl.u0 is None else self.ctrl.u0
         self.shaper.reset(L - self.neutral)
         self.r[:] = L - self.neutral
         self.k = 0
@@ -162,7 +173,14 @@ class ControlLoop:
         o, c, p = self.observer, self.ctrl, self.plant
         return (self.neutral, self._sh_state, self._sh_args,
                 (o.x, o._xp, o._innov), (o.Phi, o.Gam, o.H, o.L), (c.u, c.u_raw, c.z), self._ctrl_args,
-                (self._xr, self._qv, self._t6), (p.x, p._xn, p.y), (p.Phi, p.Gam, p.H, p.offset), self.u, self.r, p.E)
+                (self._xr, self._qv, self._t6), (p.x, p._xn, p.y), (p.Phi, p.Gam, p.H, p.offset), self.u, self.r, p.E,
+                self._u0_args, self._nl_bundle())
+
+    def _nl_bundle(self) -> tuple:
+        if getattr(self, "_nl", None) is None:
+            p = self.plant
+            self._nl = p.kernel_args() if p is not None and p.kind == "nonlinear" else linear_plant_bundle()
+        return self._nl
 
     def after_fused(self, n: int, saturated: bool) -> None:
         """Bookkeeping after ``n`` periods ran in a compiled call."""
@@ -216,29 +234,32 @@ class ControlLoop:
         if self.observer is not None:
             if self._fast_obs:
                 o = self.observer
-                K.observer_step(o.x, o._xp, o._innov, o.Phi, o.Gam, o.H, o.L, y, self.u)
+                K.observer_step(o.x, o._xp, o._innov, o.Phi, o.Gam, o.H, o.L, y, self._u_obs)
                 xh = o.x
             else:
-                xh = self.observer.step(y, self.u)
+                xh = self.observer.step(y, self._u_obs)
         else:
             xh = self.plant.x
         c = self.ctrl
         a = self._ctrl_args
         c.saturated = K.controller_step(c.u, c.u_raw, c.z, xh, self.r, rd, rdd, y, a[0] and ff, *a[1:], self._xr,
-                                        self._qv, self._t6)
+                                        self._qv, self._t6, *self._u0_args)
         self.u[:] = c.u
         p = self.plant
         if p is not None:
-            K.plant_step(p.x, p._xn, p.y, p.Phi, p.Gam, p.H, p.offset, self.u)
-            if p.noise > 0:
-                p.y += p.rng.normal(0.0, p.noise, p.y.shape)
+            if p.kind == "nonlinear":
+                p.step(self.u)
+            else:
+                K.plant_step(p.x, p._xn, p.y, p.Phi, p.Gam, p.H, p.offset, self.u)
+                if p.noise > 0:
+                    p.y += p.rng.normal(0.0, p.noise, p.y.shape)
         self.k += 1
         return self.u
 
     def state_estimate(self, y_dev: np.ndarray) -> np.ndarray:
         """The state estimate for measured deviations ``y_dev`` (m): the observer's, or the plant's true state without one."""
         if self.observer is not None:
-            return self.observer.step(y_dev, self.u)
+            return self.observer.step(y_dev, self._u_obs)
         return self.plant.x  # full-state feedback (the paper's simulation)
 
     def step(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None = None) -> np.ndarray:

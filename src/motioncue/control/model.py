@@ -73,6 +73,9 @@ class ModelFile(Strict):
     D: list[list[float]] | None = None
     tracked_outputs: list[int] = Field(default_factory=lambda: [0, 1, 2, 3, 4, 5])
     measured_outputs: list[int] = Field(default_factory=lambda: [0, 1, 2, 3, 4, 5])
+    # the input at the operating point (V): x' = A x + B (u - u0). Absent for the paper's model
+    # (its operating point needs no voltage); a physics-built model holds the payload's weight with it
+    operating_point_voltage_v: list[float] | None = None
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,7 @@ class LinearModel:
     length_scale_to_m : factor applied to file lengths (1e-3 for mm).
     state_order : names of the states.
     source : where the model came from.
+    u0_v : (m,) input at the operating point (V), or None for zero: x' = A x + B (u - u0).
     """
 
     A: np.ndarray
@@ -101,6 +105,7 @@ class LinearModel:
     length_scale_to_m: float
     state_order: tuple[str, ...]
     source: str
+    u0_v: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -183,9 +188,17 @@ def model_from_file_data(data: ModelFile, src: str) -> LinearModel:
     order = tuple(data.state_order) if data.state_order else tuple(f"x{i + 1}" for i in range(n))
     if len(order) != n:
         raise ConfigError(f"model.state_order: has {len(order)} names, expected {n} ({src})")
+    u0 = None
+    if data.operating_point_voltage_v is not None:
+        u0 = np.asarray(data.operating_point_voltage_v, float)
+        if u0.shape != (m,) or not np.all(np.isfinite(u0)):
+            raise ConfigError(f"model.operating_point_voltage_v: must be {m} finite voltages, got "
+                              f"{data.operating_point_voltage_v} ({src})")
+        if not np.any(u0):
+            u0 = None
     return LinearModel(A=A, B=B * s, C=C, D=D, tracked=tuple(data.tracked_outputs),
                        measured=tuple(data.measured_outputs), length_scale_to_m=s,
-                       state_order=order, source=src)
+                       state_order=order, source=src, u0_v=u0)
 
 
 def default_model_path() -> Path:
@@ -206,7 +219,9 @@ def leg_capability(model: LinearModel, voltage_limit_v: float) -> LegCapability:
     In leg coordinates l = P q the model reads l'' = P M P^-1 l + P B6 u. Holding a
     deviation l at rest takes u = G l with G = -(P B6)^-1 P M P^-1. Any leg
     acceleration vector with |a_i| <= a_box can be produced with |u_i| <= Vmax when
-    a_box = Vmax / ||(P B6)^-1||_inf.
+    a_box = Vmax / ||(P B6)^-1||_inf. A model with velocity terms (back-EMF) costs
+    -(P B6)^-1 P D P^-1 l' at steady leg rates l' (``speed_voltage_map``); a model with an
+    operating-point input u0 spends max|u0| before anything moves (``operating_voltage_v``).
     """
     if model.n != 12 or model.m != 6 or model.E.shape[0] != 6:
         raise ConfigError("leg capability needs a 12-state, 6-input model tracking six legs")
@@ -215,5 +230,8 @@ def leg_capability(model: LinearModel, voltage_limit_v: float) -> LegCapability:
     iPB = np.linalg.inv(PB)
     G = -iPB @ (P @ M @ np.linalg.inv(P))
     a_box = voltage_limit_v / np.abs(iPB).sum(axis=1).max()
+    D = model.A_damping
+    S = -iPB @ (P @ D @ np.linalg.inv(P)) if np.any(D) else None
+    u0 = float(np.abs(model.u0_v).max()) if model.u0_v is not None else 0.0
     return LegCapability(hold_gain=G, box_accel_mps2=float(a_box), accel_voltage_map=iPB,
-                         voltage_limit_v=float(voltage_limit_v))
+                         voltage_limit_v=float(voltage_limit_v), operating_voltage_v=u0, speed_voltage_map=S)

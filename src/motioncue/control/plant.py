@@ -8,6 +8,16 @@ By default the plant IS the design model. :class:`PlantError` makes it differ fr
 model the controller was designed on (input gain, stiffness, a constant voltage bias on
 the motors), to test what eq. (10) promises: zero steady-state error on a real platform,
 which never equals its model (issue 12).
+
+The nonlinear plant (``plant: nonlinear`` profiles) has the same interface and keeps ``x`` in the
+linear model's coordinates ([q1', q1, ...]: the legs' rates and length deviations), so that E x
+are the true leg-length deviations either way:
+
+- :class:`SimulatedPlant`: x+ = Phi x + Gam u + c; a model with an operating-point input u0
+  (x' = A x + B (u - u0)) has c = -Gam u0 (plus any PlantError bias).
+- :class:`NonlinearPlant`: the payload's rigid-body dynamics on six ball-screw legs with the
+  legs' actual directions, saturation and end stops (:mod:`motioncue.stewart.physics`,
+  compiled in :mod:`motioncue.stewart._plant_kernels`).
 """
 
 from __future__ import annotations
@@ -113,6 +123,8 @@ class SimulatedPlant:
         ``c``: the state increment per period of a constant disturbance (``Gam @ bias_v``).
     """
 
+    kind = "linear"
+
     def __init__(self, Phi: np.ndarray, Gam: np.ndarray, H: np.ndarray, E: np.ndarray, neutral_lengths_m: np.ndarray,
                  sensor_noise_m: float = 0.0, seed: int = 0, offset: np.ndarray | None = None):
         self.Phi, self.Gam, self.H, self.E = Phi, Gam, H, E
@@ -136,6 +148,8 @@ class SimulatedPlant:
             A, B = error.apply(model)
             Phi, Gam = zoh(A, B, T)
             off = Gam @ np.asarray(error.bias_v, float)
+        if model.u0_v is not None:           # x' = A x + B (u - u0): a constant -Gam u0 per period
+            off = (0.0 if off is None else off) - Gam @ np.asarray(model.u0_v, float)
         return cls(Phi, Gam, model.H, model.E, neutral_lengths_m, sensor_noise_m, seed, off)
 
     def reset(self, x0: np.ndarray | None = None) -> None:
@@ -174,3 +188,113 @@ class SimulatedPlant:
     def leg_rates_mps(self) -> np.ndarray:
         """True leg speeds (m/s)."""
         return self.E[:, COORD_STATES] @ self.x[RATE_STATES]
+
+
+class NonlinearPlant:
+    """The nonlinear platform (``plant: nonlinear``), stepped by RK4 with the voltages held over each period.
+
+    Parameters
+    ----------
+    physical : motioncue.stewart.physics.PhysicalPlatform
+        Geometry, composite body, drive, end stops and voltage limit.
+    H, E : arrays
+        Measured and tracked output matrices of the linear model built from ``physical``
+        (identity on the length coordinates).
+    neutral_lengths_m : (6,) array
+        Leg lengths at the neutral pose (m): the origin of the measurements.
+    dt_s : float
+        The control period (s).
+    sensor_noise_m, seed : leg-sensor noise (1-sigma, m) and its seed.
+    """
+
+    kind = "nonlinear"
+
+    def __init__(self, physical, H: np.ndarray, E: np.ndarray, neutral_lengths_m: np.ndarray, dt_s: float,
+                 sensor_noise_m: float = 0.0, seed: int = 0):
+        from motioncue.stewart import _plant_kernels as pk
+        from motioncue.stewart import physics as ph
+        from motioncue.stewart.kinematics import Joints
+
+        if not np.allclose(E[:, COORD_STATES], np.eye(6)) or np.any(E[:, RATE_STATES]):
+            raise ValueError("the nonlinear plant needs a model whose coordinates are the leg lengths (P = I)")
+        self.pp = physical
+        self._ph, self._pk = ph, pk
+        self.H, self.E = H, E
+        self.neutral = np.asarray(neutral_lengths_m, float).copy()
+        self.dt = float(dt_s)
+        self.nsub = int(physical.substeps)
+        F, Mj, cM, IM, scal, _ = physical.kernel_params()
+        self.params = (F, Mj, cM, IM, scal, np.ascontiguousarray(self.neutral))
+        self.work = pk.make_work()
+        self.joints = Joints(physical.base_joints_m, physical.platform_joints_m)
+        self.noise = float(sensor_noise_m)
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.s = ph.state_from_pose(physical.neutral_abs)
+        self.x = np.zeros(12)
+        self._xn = np.zeros(12)              # unused (the fused kernels' argument layout)
+        self.Phi = np.zeros((12, 12))        # ditto
+        self.Gam = np.zeros((12, 6))
+        self.offset = np.zeros(12)
+        self.y = np.zeros(H.shape[0])
+        self._refresh()
+
+    def _refresh(self) -> None:
+        pk = self._pk
+        w = self.work
+        pk.nl_legs(self.s, self.params[0], self.params[1], w[0], w[1], w[2], w[3], w[7])
+        self.x[RATE_STATES] = w[3]
+        self.x[COORD_STATES] = w[2] - self.neutral
+
+    def reset(self, x0: np.ndarray | None = None) -> None:
+        """At the lengths and rates of linear-model state x0 (default neutral at rest)."""
+        x0 = np.zeros(12) if x0 is None else np.asarray(x0, float)
+        L = self.neutral + x0[COORD_STATES]
+        pose, _, _ = self.joints.forward(L, self.pp.neutral_abs)
+        J = self._ph.twist_jacobian(self.pp.base_joints_m, self.pp.platform_joints_m, pose)
+        self.s[:] = self._ph.state_from_pose(pose, np.linalg.solve(J, x0[RATE_STATES]))
+        self._refresh()
+        self.rng = np.random.default_rng(self.seed)
+
+    def state_for_lengths(self, lengths_m: np.ndarray) -> np.ndarray:
+        x = np.zeros(12)
+        x[COORD_STATES] = np.asarray(lengths_m, float) - self.neutral
+        return x
+
+    def measure(self) -> np.ndarray:
+        np.dot(self.H, self.x, out=self.y)
+        if self.noise > 0:
+            self.y += self.rng.normal(0.0, self.noise, self.y.shape)
+        return self.y
+
+    def kernel_args(self) -> tuple:
+        """(True, s, dt, substeps, F, Mj, cM, IM, scal, Ln, work): the fused kernels' nonlinear-plant bundle."""
+        return (True, self.s, self.dt, self.nsub, *self.params, self.work)
+
+    def step(self, u_v: np.ndarray) -> np.ndarray:
+        self._pk.nl_plant_step(self.s, self.x, self.y, self.H, np.ascontiguousarray(u_v, dtype=float), self.dt,
+                               self.nsub, *self.params, self.work)
+        if self.noise > 0:
+            self.y += self.rng.normal(0.0, self.noise, self.y.shape)
+        return self.y
+
+    @property
+    def leg_lengths_m(self) -> np.ndarray:
+        return self.neutral + self.x[COORD_STATES]
+
+    @property
+    def leg_rates_mps(self) -> np.ndarray:
+        return self.x[RATE_STATES].copy()
+
+    @property
+    def pose_abs(self) -> np.ndarray:
+        """The payload's true pose (m, rad), from the physical state."""
+        return np.concatenate([self.s[:3], self._ph.euler_from_quat(self.s[3:7])])
+
+
+def linear_plant_bundle() -> tuple:
+    """The fused kernels' nonlinear-plant argument for a linear plant: (False, dummies of the right types)."""
+    from motioncue.stewart import _plant_kernels as pk
+
+    return (False, np.zeros(13), 1e-3, 1, np.zeros((6, 3)), np.zeros((6, 3)), np.zeros(3), np.zeros((3, 3)),
+            np.zeros(10), np.zeros(6), pk.make_work())

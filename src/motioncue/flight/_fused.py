@@ -36,7 +36,7 @@ def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs,
     wo_io, wo_args = washout
     cp_state, cp_args, cp_work = clamp
     (neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work, plant_state, plant_mats, u,
-     r_out, E) = loop
+     r_out, E, _u0, _nl) = loop
     pose_req, pose_cmd, leg_target, leg_meas, leg_true, u_fdm, bits_out, r_log, u_log, l_log = logs
     last_f, last_w, pose, tilt = wo_io
     prev, prev_L = cp_state

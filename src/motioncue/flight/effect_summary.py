@@ -76,7 +76,8 @@ def single_effect_configs(effects_cfg, active_names) -> dict:
     return {n: effects_cfg.model_copy(update={o: None for o in EFFECT_NAMES if o != n}) for n in active_names}
 
 
-def counterfactual_flights(scenario, washout_factory, d, pl, effects_cfg, res, *, max_duration_s=None) -> tuple:
+def counterfactual_flights(scenario, washout_factory, d, pl, effects_cfg, res, *, max_duration_s=None,
+                           physical=None) -> tuple:
     """The reference flight without effects and one flight per effect active in ``res`` with that effect alone.
 
     Parameters
@@ -91,6 +92,8 @@ def counterfactual_flights(scenario, washout_factory, d, pl, effects_cfg, res, *
         The flight with effects.
     max_duration_s : float, optional
         As for ``res``.
+    physical : PhysicalPlatform, optional
+        The nonlinear plant ``res`` was flown with (``plant: nonlinear`` profiles).
 
     Returns
     -------
@@ -100,10 +103,10 @@ def counterfactual_flights(scenario, washout_factory, d, pl, effects_cfg, res, *
     from motioncue.flight.inprocess import fly
 
     dt = res.dt_fdm
-    ref = fly(scenario, washout_factory(), d, pl, max_duration_s=max_duration_s)
+    ref = fly(scenario, washout_factory(), d, pl, max_duration_s=max_duration_s, physical=physical)
     fx = res.effects
     active = [n for e, n in enumerate(fx.names) if fx.active is not None and np.any(fx.active[:, e])]
-    singles = {n: fly(scenario, washout_factory(), d, pl, max_duration_s=max_duration_s,
+    singles = {n: fly(scenario, washout_factory(), d, pl, max_duration_s=max_duration_s, physical=physical,
                       effects=EffectsGenerator(c, dt)) for n, c in single_effect_configs(effects_cfg, active).items()}
     return ref, singles
 

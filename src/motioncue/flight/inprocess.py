@@ -111,7 +111,7 @@ def _fused_parts(washout, clamp: WorkspaceClamp, loop: ControlLoop):
 
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
         max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True,
-        stop=None, effects=None) -> FlightResult:
+        stop=None, effects=None, physical=None) -> FlightResult:
     """Fly ``scenario`` through every stage in one process, as fast as possible.
 
     Two paths with the same numbers (tests/test_pipeline.py): per stage and per FDM
@@ -148,7 +148,7 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     duration = min(fdm.end_time_s, max_duration_s or math.inf)
     stop = stop or (lambda: False)
     n_est = int(duration / dt) + 2
-    loop = ControlLoop(d, pl)
+    loop = ControlLoop(d, pl, physical=physical)
     loop.reset(pl.neutral_lengths_m)
     clamp = WorkspaceClamp(pl, dt)
     clamp.reset()
@@ -593,6 +593,7 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "stage_time_basis": res.stage_time_basis,
         "perception": perc,
         "notes": notes,
+        "response_lag_s": response_lag(res, poses_c - pl.neutral_abs, tc),
     }
     if series:
         series["sim_poses_abs"] = sim_poses
@@ -616,6 +617,92 @@ def command_smoothness(res: FlightResult) -> dict:
     u, t = res.u_ctrl[m], control_times(res)[m]
     return {"voltage_step_p99_v": voltage_step_p99_v(u, t, res.T_ctrl),
             "fdm_rate_line_v": line_amplitude_v(u, t, 1.0 / res.dt_fdm)}
+
+
+#: an axis "moves" when its commanded offset spans at least this much (m, rad: 2 mm, 0.1 deg)
+LAG_MIN_SPAN = (0.002, 0.002, 0.002, np.deg2rad(0.1), np.deg2rad(0.1), np.deg2rad(0.1))
+LAG_MAX_S = 3.0
+
+
+def response_lag(res: FlightResult, achieved: np.ndarray, tc: np.ndarray, max_lag_s: float = LAG_MAX_S) -> dict:
+    """Lag (s) of the achieved pose behind the commanded, clamped pose, per axis: the cross-correlation peak.
+
+    Parameters
+    ----------
+    res : FlightResult
+        Supplies the commanded pose offsets ``pose_cmd`` at the FDM times ``t`` (each held until
+        the next FDM sample, as the controller sees it).
+    achieved : (M, 6) array
+        Achieved pose offsets from neutral (forward kinematics of the plant's legs) at the
+        control-period ends ``tc`` (s).
+    max_lag_s : float
+        Search window: lags in [-max_lag_s, max_lag_s].
+
+    Returns
+    -------
+    dict
+        {x, y, z, roll, pitch, yaw}: the lag in seconds (positive: the platform follows late) at
+        the peak of the lagged Pearson correlation (each lag over its own overlap), refined
+        between samples by a parabola through the peak; None for an axis whose
+        command spans less than LAG_MIN_SPAN (it does not move).
+    """
+    keys = ("x", "y", "z", "roll", "pitch", "yaw")
+    out = {k: None for k in keys}
+    if not len(res.t) or len(tc) < 4:
+        return out
+    m = _in_flight(res)
+    tcm, ach = tc[m], achieved[m]
+    idx = np.clip(np.searchsorted(res.t, tcm, side="left") - 1, 0, len(res.t) - 1)
+    cmd = res.pose_cmd[idx]
+    T = res.T_ctrl
+    L = int(round(max_lag_s / T))
+    n = len(tcm)
+    for k, key in enumerate(keys):
+        c = cmd[:, k]
+        if not np.all(np.isfinite(c)) or float(np.ptp(c)) < LAG_MIN_SPAN[k]:
+            continue
+        rho = _lagged_correlation(c, ach[:, k], min(L, n // 2))
+        m_ = len(rho) // 2
+        i = int(np.argmax(rho))
+        frac = 0.0
+        if 0 < i < len(rho) - 1:
+            y0, y1, y2 = rho[i - 1], rho[i], rho[i + 1]
+            den = y0 - 2 * y1 + y2
+            frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        out[key] = float((i - m_ + frac) * T)
+    return out
+
+
+def _lagged_correlation(c: np.ndarray, a: np.ndarray, L: int) -> np.ndarray:
+    """Pearson correlation of c(t) with a(t + tau) over their overlap, for tau = -L..L samples (2L + 1,).
+
+    Normalising each lag by its own overlap (rather than summing over a zero-padded record) keeps
+    the peak where a is c delayed even when slow, large motions (a held tilt) dominate both.
+    """
+    n = len(c)
+    c = c - c.mean()
+    a = a - a.mean()
+    nfft = 1 << int(np.ceil(np.log2(2 * n)))
+    r = np.fft.irfft(np.conj(np.fft.rfft(c, nfft)) * np.fft.rfft(a, nfft), nfft)   # sum_t c(t) a(t + tau)
+    cs, cs2 = np.concatenate([[0.0], np.cumsum(c)]), np.concatenate([[0.0], np.cumsum(c * c)])
+    as_, as2 = np.concatenate([[0.0], np.cumsum(a)]), np.concatenate([[0.0], np.cumsum(a * a)])
+    out = np.full(2 * L + 1, -np.inf)
+    for j, tau in enumerate(range(-L, L + 1)):
+        if tau >= 0:   # c[0:n-tau] with a[tau:n]
+            m = n - tau
+            sxy = r[tau]
+            sx, sx2 = cs[m], cs2[m]
+            sy, sy2 = as_[n] - as_[tau], as2[n] - as2[tau]
+        else:          # c[-tau:n] with a[0:n+tau]
+            m = n + tau
+            sxy = r[nfft + tau]
+            sx, sx2 = cs[n] - cs[-tau], cs2[n] - cs2[-tau]
+            sy, sy2 = as_[m], as2[m]
+        vx = sx2 - sx * sx / m
+        vy = sy2 - sy * sy / m
+        if m > 1 and vx > 0 and vy > 0:
+            out[j] = (sxy - sx * sy / m) / np.sqrt(vx * vy)
+    return out
 
 
 def _in_flight(res: FlightResult) -> np.ndarray:

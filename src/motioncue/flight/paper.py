@@ -64,7 +64,7 @@ DURATION_S = {"paper": 8.0, "saturated": 25.0}
 
 def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration_s: float | None = None,
                    log_every: int = 10, plant_error: PlantError | None = None, start_parked: bool = False,
-                   keep_full_rate: bool = False) -> dict:
+                   keep_full_rate: bool = False, physical=None) -> dict:
     """Run one experiment; returns metrics and the logged time series.
 
     Parameters
@@ -84,16 +84,19 @@ def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration
     keep_full_rate : bool
         Also return the shaped references and voltages of every period (``_series["r_full_m"]``,
         ``["u_full_v"]``).
+    physical : PhysicalPlatform, optional
+        Simulate the nonlinear plant of this physical description (``plant: nonlinear`` profiles).
     """
     if mode == "paper":
         cfg = d.config.model_copy(update={"voltage_limit_v": float("inf")})
         dd = design(d.model, cfg)
-        loop = ControlLoop(dd, pl, use_observer=False, shaping=False, sensor_noise_m=0.0, plant_error=plant_error)
+        loop = ControlLoop(dd, pl, use_observer=False, shaping=False, sensor_noise_m=0.0, plant_error=plant_error,
+                           physical=physical)
         target_off = np.asarray(exp.pose_abs) - pl.neutral_abs
         governed_scale = 1.0
         limits: list[str] = []
     elif mode == "saturated":
-        loop = ControlLoop(d, pl, sensor_noise_m=0.0, plant_error=plant_error)
+        loop = ControlLoop(d, pl, sensor_noise_m=0.0, plant_error=plant_error, physical=physical)
         clamp = WorkspaceClamp(pl, d.T)
         target_off, limits, governed_scale = clamp.clamp_static(np.asarray(exp.pose_abs) - pl.neutral_abs)
     else:

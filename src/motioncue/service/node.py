@@ -48,7 +48,8 @@ class StageOptions:
     config : str, optional
         Controller YAML (design, limits, ``safety:``); default config/controller.yaml.
     platform : str, optional
-        Platform geometry-and-limits YAML; default config/platform.yaml.
+        Platform profile: a name, a profile folder, or a geometry YAML (the paper's profile with
+        that geometry); default the paper's profile.
     dt_s : float
         The FDM step (s).
     realtime : bool
@@ -187,6 +188,7 @@ class Node:
         from motioncue.rig import load_rig
 
         rig = load_rig(self.opts.config, self.opts.platform)
+        self.rig = rig
         return rig.design, rig.platform
 
     def announce(self) -> None:

@@ -23,6 +23,14 @@ from motioncue.stewart.kinematics import Joints, R_platform2base, joints
 class GeometryConfig(Strict):
     """``config/platform.yaml``: geometry and limits of the 6-6 platform (frames: docs/conventions.md).
 
+    The joints are given either as the paper's circles and angles (``base_radius_m``,
+    ``lambda_f_deg``, ``platform_radius_m``, ``lambda_m_deg``, eqs. 1-4) or as joint pairs, the
+    way motion-base data sheets give them: each pair's centre ``*_pair_radius_m`` from the
+    middle and its two joints ``*_joint_half_spacing_m`` to either side (perpendicular to the
+    radius). The pair form is converted to the circle form on load (radius sqrt(R^2 + s^2),
+    angle atan(s / R)); the pair layout itself is the paper's (base pairs around 60, 180 and
+    300 deg, platform pairs turned 60 deg, each leg to the nearer joint of the next pair).
+
     Parameters
     ----------
     base_radius_m : float
@@ -64,6 +72,7 @@ class GeometryConfig(Strict):
         Fraction of the voltage limit spent accelerating the legs; the rest of the budget
         (1 - hold - accel) is feedback headroom.
     """
+
     base_radius_m: float = Field(gt=0)
     platform_radius_m: float = Field(gt=0)
     lambda_f_deg: float = Field(ge=0, lt=30)
@@ -82,6 +91,34 @@ class GeometryConfig(Strict):
     leg_max_accel_mps2: float | None = Field(None, gt=0)
     hold_voltage_fraction: float = Field(0.5, gt=0, lt=1)
     accel_voltage_fraction: float = Field(0.3, gt=0, lt=1)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _pairs(cls, data):
+        if not isinstance(data, dict):
+            return data
+        pair_keys = ("base_pair_radius_m", "base_joint_half_spacing_m", "platform_pair_radius_m",
+                     "platform_joint_half_spacing_m")
+        given = [k for k in pair_keys if k in data]
+        if not given:
+            return data
+        if len(given) != 4:
+            raise ValueError(f"the joint-pair form needs all of {', '.join(pair_keys)}; got only {', '.join(given)}")
+        clash = [k for k in ("base_radius_m", "platform_radius_m", "lambda_f_deg", "lambda_m_deg") if k in data]
+        if clash:
+            raise ValueError(f"give the joints either as joint pairs or as {', '.join(clash)}, not both")
+        d = dict(data)
+        vals = {}
+        for k in pair_keys:
+            v = d.pop(k)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
+                raise ValueError(f"{k} must be a number > 0, got {v!r}")
+            vals[k] = float(v)
+        for side, lam in (("base", "lambda_f_deg"), ("platform", "lambda_m_deg")):
+            R, h = vals[f"{side}_pair_radius_m"], vals[f"{side}_joint_half_spacing_m"]
+            d[f"{side}_radius_m"] = float(np.hypot(R, h))
+            d[lam] = float(np.degrees(np.arctan2(h, R)))
+        return d
 
     @model_validator(mode="after")
     def _stroke(self):
@@ -139,6 +176,8 @@ class Platform:
     accel_voltage_map: np.ndarray | None = None   # (6 x 6) V per (m/s^2) of leg acceleration
     accel_voltage_v: float = float("inf")         # voltage budget for accelerating the legs
     guaranteed_accel_mps2: float = 0.0            # any leg-acceleration box this size fits the budget
+    speed_voltage_v: float = 0.0                  # back-EMF at the leg speed limit (worst leg, all legs at it)
+    speed_voltage_map: np.ndarray | None = None   # (6 x 6) V per (m/s) of steady leg rate (back-EMF), or None
     source: str = ""
 
     # ---- limits with margins (the clamp's targets) and without (violations) ----
@@ -273,12 +312,21 @@ class LegCapability:
         (P B6)^-1: motor voltages (V) per leg acceleration (m/s^2).
     voltage_limit_v : float
         The voltage limit those figures are for (V).
+    operating_voltage_v : float
+        Largest |u0_i|: the voltage the legs need at the operating point itself (V; 0 for the
+        paper's model, the payload's weight for a physics-built one). Holding any pose costs
+        u0 + G dl, so the hold-voltage limit for G dl is the hold budget minus this.
+    speed_voltage_map : (6, 6) array, optional
+        Motor voltages (V) per leg rate (m/s) at steady speed (back-EMF and viscous friction;
+        None when the model has no velocity terms, as the paper's).
     """
 
     hold_gain: np.ndarray
     box_accel_mps2: float
     accel_voltage_map: np.ndarray
     voltage_limit_v: float
+    operating_voltage_v: float = 0.0
+    speed_voltage_map: np.ndarray | None = None
 
 
 def default_platform_path() -> Path:
@@ -328,12 +376,30 @@ def build_platform(cfg: GeometryConfig, capability: LegCapability | None, src: s
     hold_lim = np.inf
     v_acc = np.inf
     a_guaranteed = 0.0
+    speed = cfg.leg_max_speed_mps if cfg.leg_max_speed_mps is not None else 0.05
+    v_speed = 0.0
     if capability is not None:
         voltage_limit_v = capability.voltage_limit_v
         G, a_box, iPB = capability.hold_gain, capability.box_accel_mps2, capability.accel_voltage_map
         hold_lim = cfg.hold_voltage_fraction * voltage_limit_v
+        if capability.operating_voltage_v > 0:
+            hold_lim -= capability.operating_voltage_v
+            if hold_lim <= 0:
+                raise ConfigError(f"platform.hold_voltage_fraction: {cfg.hold_voltage_fraction} of "
+                                  f"{voltage_limit_v} V does not even hold the operating point "
+                                  f"({capability.operating_voltage_v:.1f} V) ({src})")
         v_acc = cfg.accel_voltage_fraction * voltage_limit_v
         a_guaranteed = a_box * v_acc / voltage_limit_v
+        if capability.speed_voltage_map is not None:
+            # a model with back-EMF: the acceleration budget pays for the legs' speed too (the shaper
+            # bounds |M_acc r'' + S r'|); braking at the guaranteed rate must fit next to top speed
+            S = capability.speed_voltage_map
+            v_speed = float(np.abs(S).sum(axis=1).max()) * speed
+            if v_speed >= v_acc:
+                raise ConfigError(f"platform.leg_max_speed_mps: {speed} m/s costs {v_speed:.1f} V of back-EMF, not less "
+                                  f"than the {v_acc:.1f} V acceleration budget (accel_voltage_fraction) that pays "
+                                  f"for it ({src})")
+            a_guaranteed = a_box * (v_acc - v_speed) / voltage_limit_v
     accel = cfg.leg_max_accel_mps2
     if accel is None:
         if iPB is None:
@@ -342,9 +408,9 @@ def build_platform(cfg: GeometryConfig, capability: LegCapability | None, src: s
         accel = v_acc / float(np.abs(iPB @ np.ones(6)).max())
     if a_guaranteed <= 0 or a_guaranteed > accel:
         a_guaranteed = accel if a_guaranteed <= 0 else min(a_guaranteed, accel)
-    speed = cfg.leg_max_speed_mps if cfg.leg_max_speed_mps is not None else 0.05
     return Platform(cfg=cfg, joints=J, neutral_abs=neutral, neutral_lengths_m=Ln, parked_abs=parked,
                     parked_lengths_m=Lpark, base_axes=base_axes, platform_axes=platform_axes,
                     leg_max_speed_mps=float(speed), leg_max_accel_mps2=float(accel), hold_gain=G,
                     hold_voltage_limit_v=float(hold_lim), accel_voltage_map=iPB, accel_voltage_v=float(v_acc),
-                    guaranteed_accel_mps2=float(a_guaranteed), source=src)
+                    guaranteed_accel_mps2=float(a_guaranteed), source=src, speed_voltage_v=v_speed,
+                    speed_voltage_map=None if capability is None else capability.speed_voltage_map)

@@ -35,12 +35,10 @@ class PlantNode(Node):
 
     def loop(self) -> int:
         """Apply every leg command for one period and publish the measurement until stopped."""
-        from motioncue.control.plant import SimulatedPlant
-
         x = self.opts
         d, pl = self.design_and_platform()
         noise = d.config.plant.sensor_noise_m if x.sensor_noise_m is None else x.sensor_noise_m
-        plant = SimulatedPlant(d.Phi, d.Gam, d.model.H, d.model.E, pl.neutral_lengths_m, noise, d.config.plant.seed)
+        plant = self.rig.make_plant(noise, d.config.plant.seed)     # linear model or nonlinear physics
         start = pl.neutral_lengths_m if x.start == "neutral" else pl.parked_lengths_m
         plant.reset(plant.state_for_lengths(start))
         vmax = d.config.voltage_limit_v

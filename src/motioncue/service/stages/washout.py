@@ -63,6 +63,10 @@ class WashoutNode(Node):
 
         x = self.opts
         path = x.washout
+        if path is None and x.platform:
+            from motioncue.rig import resolve_profile
+
+            path = str(resolve_profile(x.platform)[0].washout_path)   # the profile's default washout
         sets = tuple(x.washout_set)
         cfg = load_washout_config(path, overrides=sets)
         dt = float(x.dt_s)

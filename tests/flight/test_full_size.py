@@ -1,0 +1,74 @@
+"""Every shipped scenario on the full-size profile: the nonlinear plant, 0 limit violations, a fast response."""
+
+import numpy as np
+import pytest
+
+from motioncue.cueing.fdm import list_scenarios
+from motioncue.cueing.perception import load_perception
+from motioncue.cueing.washout import load_washout_config, make_washout
+from motioncue.flight.inprocess import fly, response_lag, summarize
+from motioncue.rig import load_rig
+
+SHIPPED = [s.name for s in list_scenarios(include_jsbsim=False)]
+
+
+@pytest.fixture(scope="module")
+def fs():
+    return load_rig(platform="full-size")
+
+
+def test_three_scenarios_are_shipped():
+    assert sorted(SHIPPED) == ["b737_turn_turbulence", "c172_approach_touchdown", "c172_takeoff"]
+
+
+@pytest.mark.parametrize("scenario", SHIPPED)
+def test_every_shipped_scenario_flies_on_full_size(fs, scenario):
+    wcfg = load_washout_config(fs.profile.washout_path)
+    res = fly(scenario, make_washout(wcfg, 1 / 120), fs.design, fs.platform, physical=fs.plant_physics)
+    s, _ = summarize(res, fs.platform, fs.design, load_perception(fs.profile.perception_path), wcfg.g_mps2)
+    assert s["limit_violations"] == 0, s["limit_violations_by_kind"]
+    assert s["max_abs_voltage_v"] <= 320.0
+    lag = s["response_lag_s"]
+    moving = {k: v for k, v in lag.items() if v is not None}
+    assert len(moving) >= 5, lag                                # the platform moves on (nearly) every axis
+    assert all(abs(v) <= 0.05 for v in moving.values()), lag
+    # the legs really follow their targets (not a lag found in noise): error under 15 % of the motion
+    motion_rms = float(np.sqrt(np.mean((res.leg_target - fs.platform.neutral_lengths_m) ** 2)))
+    assert s["tracking_rms_m"] < 0.15 * motion_rms, (s["tracking_rms_m"], motion_rms)
+
+
+def test_response_lag_recovers_a_known_delay():
+    """An achieved pose that is the commanded one delayed by 37 ms gives 0.037 s (and None for still axes)."""
+    from types import SimpleNamespace
+
+    T, dt = 1e-3, 1 / 120
+    t = np.arange(0, 30, dt)
+    cmd = np.zeros((len(t), 6))
+    rng = np.random.default_rng(0)
+    for k in (0, 3, 5):
+        cmd[:, k] = np.convolve(rng.normal(0, 1, len(t)), np.ones(60) / 60, mode="same") * 0.05
+    tc = t[0] + np.arange(1, int(30 / T)) * T
+    idx = np.clip(np.searchsorted(t, tc - 0.037, side="left") - 1, 0, len(t) - 1)
+    achieved = cmd[idx]
+    res = SimpleNamespace(t=t, pose_cmd=cmd, T_ctrl=T, t_ctrl=None, r_ctrl=np.zeros((len(tc), 6)), dt_fdm=dt)
+    lag = response_lag(res, achieved, tc)
+    for k, key in ((0, "x"), (3, "roll"), (5, "yaw")):
+        assert lag[key] == pytest.approx(0.037, abs=0.0015), (key, lag[key])
+    assert lag["y"] is None and lag["z"] is None and lag["pitch"] is None
+
+
+def test_lockstep_over_zenoh_equals_in_process_on_full_size(fs):
+    from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.service.orchestrate import fly_zenoh
+    from motioncue.service.transport import free_port
+
+    sc = resolve_scenario("c172_approach_touchdown")
+    wpath = str(fs.profile.washout_path)
+    a = fly(sc, make_washout(load_washout_config(wpath), 1 / 120), fs.design, fs.platform, physical=fs.plant_physics,
+            max_duration_s=6.0)
+    b = fly_zenoh(sc, wpath, fs.design, fs.platform, lockstep=True, endpoint=f"tcp/127.0.0.1:{free_port()}",
+                  duration_s=6.0, platform="full-size")
+    assert a.r_ctrl.shape == b.r_ctrl.shape and len(a.t) == len(b.t)
+    assert np.max(np.abs(a.r_ctrl - b.r_ctrl)) <= 1e-9
+    assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-7
+    assert np.max(np.abs(a.leg_meas - b.leg_meas)) <= 1e-9
