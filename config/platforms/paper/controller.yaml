@@ -27,6 +27,16 @@ observer:
 plant:
   sensor_noise_m: 0.0              # 1-sigma noise added to measured leg lengths
   seed: 0
+# The controller stage's safety policy (control/safety.py, docs/service.md): watchdogs, fades, park.
+safety:
+  stale_timeout_s: 0.1             # cue targets older than this are stale: fade to neutral
+  fade_time_s: 2.0                 # fade to neutral over this time
+  reengage_time_s: 1.0             # fresh targets again: blend back in over this time
+  settle_tolerance_m: 0.0005       # "arrived" at neutral / parked: every leg within this ...
+  settle_speed_mps: 0.002          # ... and slower than this
+  measurement_timeout_s: 0.25      # no leg measurement for this long: 0 V (mode ESTOP, flag 2)
+  park_timeout_s: 30.0             # after a stop request: end when parked, or after this long
+  upstream: [fdm, washout, kinematics]   # stages whose liveliness makes cue targets count
 # The 1 kHz loop's thread in the controller node (and in 'motioncue bench'): SCHED_FIFO when
 # the process may (root, CAP_SYS_NICE or systemd CPUSchedulingPolicy=fifo), else the normal
 # policy with a log line; wake spin_us before each deadline and spin to it; freeze the GC.

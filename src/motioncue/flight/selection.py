@@ -6,10 +6,10 @@ refused with an error naming it. :func:`select_platform` is the single place tha
 platform specification into the controller design and the :class:`~motioncue.geometry.Platform`
 the chain runs on; platform profiles (issue 13, ``config/platforms/<name>/``) plug in here.
 
-Accepted platform specifications today: ``None``, ``"default"`` or ``"paper"`` (the paper's
-rig: ``config/controller.yaml`` + ``config/platform_model.yaml`` + ``config/platform.yaml``)
-and a path to a platform geometry YAML (the same design, that geometry): what the other
-commands' ``--platform FILE`` accepts.
+Accepted platform specifications: ``None`` or ``"default"`` (the paper's rig), a platform
+profile (``paper``, ``full-size``, a profile folder or its ``profile.yaml``: :mod:`motioncue.rig`)
+and a path to a platform geometry YAML (the paper's design, that geometry): what the other
+commands' ``--platform NAME|PATH`` accepts.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from pathlib import Path
 
 from motioncue.errors import ConfigError
 
-#: the platform names this build knows (profiles from issue 13 extend this)
-PLATFORM_NAMES = ("paper",)
+#: the platform names this build knows: the shipped profiles (config/platforms/)
+PLATFORM_NAMES = ("full-size", "paper")
 DEFAULT_PLATFORM = "paper"
 
 
@@ -72,11 +72,17 @@ class WashoutChoice:
 def _platform_choice(spec: str | None) -> PlatformChoice:
     from motioncue.config import config_dir
 
+    from motioncue.rig import profiles_dir, resolve_profile
+
     if spec is None or spec in ("default", DEFAULT_PLATFORM):
         return PlatformChoice(DEFAULT_PLATFORM, DEFAULT_PLATFORM, str(config_dir() / "platform.yaml"))
     if not isinstance(spec, str) or not spec.strip():
         raise ConfigError("--platform: empty platform name")
     p = Path(spec)
+    if ("/" not in spec and (profiles_dir() / spec / "profile.yaml").is_file()) or p.is_dir() \
+            or p.name == "profile.yaml":
+        prof, _ = resolve_profile(spec)
+        return PlatformChoice(spec, prof.name, prof.source)
     if p.suffix in (".yaml", ".yml") or p.exists():
         if not p.is_file():
             raise ConfigError(f"--platform: platform geometry file not found: {p}")
@@ -97,8 +103,8 @@ class SelectedRig:
     platform : Platform
         Geometry and limits, with the leg capability of the design's model.
     physical : object or None
-        The physical description driving a nonlinear simulated plant; None: the design's
-        linear model is the plant (every platform today).
+        The physical description driving a nonlinear simulated plant (``plant: nonlinear``
+        profiles); None: the design's linear model is the plant.
     perception_path : str or None
         The platform's perception YAML; None: config/perception.yaml.
     """
@@ -134,12 +140,17 @@ def select_platform(spec: str | None) -> SelectedRig:
     ConfigError
         Unknown name, missing file, or a file that does not validate (key and file named).
     """
-    from motioncue.rig import load_design, platform_for
+    from motioncue.rig import load_design, load_rig, platform_for
 
     choice = _platform_choice(spec)
-    d = load_design(None)
-    pl = platform_for(d, None if choice.spec == DEFAULT_PLATFORM else choice.spec)
-    return SelectedRig(choice, d, pl)
+    if choice.spec == DEFAULT_PLATFORM or Path(choice.spec).suffix in (".yaml", ".yml") \
+            and Path(choice.spec).name != "profile.yaml":
+        d = load_design(None)
+        pl = platform_for(d, None if choice.spec == DEFAULT_PLATFORM else choice.spec)
+        return SelectedRig(choice, d, pl)
+    rig = load_rig(None, choice.spec)
+    return SelectedRig(choice, rig.design, rig.platform, physical=rig.plant_physics,
+                       perception_path=str(rig.profile.perception_path))
 
 
 def select_platforms(specs) -> list[PlatformChoice]:

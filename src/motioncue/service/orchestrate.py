@@ -466,7 +466,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
             sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
             sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
-            sup.start_stage("washout", [*ls, "--dt", repr(dt)] + (["--washout", str(washout_yaml)] if washout_yaml else [])
+            sup.start_stage("washout", [*common, *ls, "--dt", repr(dt)]
+                            + (["--washout", str(washout_yaml)] if washout_yaml else [])
                             + [a for kv in washout_set for a in ("--set", kv)]
                             + (["--effects", str(effects_yaml)] if effects_yaml else []))
         if not stop.is_set() and wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0,
