@@ -156,8 +156,15 @@ def zenoh_flights(rig, scenarios, inproc: dict) -> dict:
 
     out = {}
     for sc in scenarios:
-        res = fly_zenoh(resolve_scenario(sc), str(rig.profile.washout_path), rig.design, rig.platform, lockstep=True,
-                        endpoint=f"tcp/127.0.0.1:{free_port()}", platform="full-size")
+        for attempt in range(3):          # a loaded machine can keep the stages from starting within 60 s
+            try:
+                res = fly_zenoh(resolve_scenario(sc), str(rig.profile.washout_path), rig.design, rig.platform,
+                                lockstep=True, endpoint=f"tcp/127.0.0.1:{free_port()}", platform="full-size")
+                break
+            except RuntimeError as exc:
+                print(f"zenoh flight of {sc}: {exc}; retrying", file=sys.stderr)
+        else:
+            raise RuntimeError(f"the zenoh flight of {sc} never started")
         s, _ = summarize(res, rig.platform, rig.design, load_perception(rig.profile.perception_path), G)
         a = inproc[sc]["_res"]
         out[sc] = {"violations": s["limit_violations"], "max_du_v": float(np.max(np.abs(a.u_ctrl - res.u_ctrl))),
@@ -327,8 +334,10 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
         ("end_stops", f"{float(phys['end_stops']['stiffness_n_per_m']):.0e} N/m, {float(phys['end_stops']['damping_n_s_per_m']):.0e} N s/m",
          f"chosen: stiff rubber stops; the flights below stay {stop_gap * 1e3:.1f} mm or more away from them"),
         ("controller poles (controller.yaml)", f"{ctl['poles_per_output_rad_s']} rad/s", "the pole study below"),
-        ("reference_shaping.smoothing_periods/stages", f"{ctl['reference_shaping']['smoothing_periods']} x "
-         f"{ctl['reference_shaping']['smoothing_stages']}", "one FDM period, three stages (below)"),
+        ("reference_shaping.jerk_time_s", f"{ctl['reference_shaping']['jerk_time_s']} s",
+         f"chosen: the shaper's jerk filter (docs/controller.md) over {ctl['reference_shaping']['jerk_time_s'] * 1e3:.0f} ms "
+         f"instead of the default 50 ms: {ctl['reference_shaping']['jerk_time_s'] * 1e3 / 2:.1f} ms of delay, nulls at "
+         f"multiples of {1 / ctl['reference_shaping']['jerk_time_s']:.0f} Hz (the FDM's 120 Hz among them)"),
     ]
     for k, v, s in rows:
         w(f"| `{k}` | {v} | {s} |")
@@ -342,7 +351,7 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
     # ------------------------------------------------------------------ data sheet
     L.extend(model_section(rep, reps["paper"]))
     # ------------------------------------------------------------------ poles
-    w("## The full-size controller: poles, smoothing, voltage budget\n")
+    w("## The full-size controller: poles, shaping, voltage budget\n")
     w("The paper's controller unchanged: entire eigenstructure assignment with integral action, the same "
       "three poles on every leg (decoupled; unique gain), designed on the ZOH-discretised linear model at "
       "1 kHz, a model-inverse feedforward of the shaped reference, a Kalman observer on the leg lengths. "
@@ -352,7 +361,7 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
       "cost voltage per millimetre of error, which must fit the feedback headroom next to the weight, "
       "holding, accelerating and back-EMF. The study (one flight: c172_approach_touchdown):\n")
     w(f"Columns: the voltage a 1 mm reference step on one leg asks (feedback alone), its 10-90 % rise, then the "
-      f"flight: legs against their targets (`tracking_rms_m`, which includes the smoothing delay), legs against "
+      f"flight: legs against their targets (`tracking_rms_m`, which includes the shaper's interpolation and jerk-filter delay), legs against "
       f"the shaped reference (`reference_tracking_rms_m`: what the feedback leaves), peak voltage, the largest "
       f"response lag; and the same flight on a plant whose payload is {PERTURBED['mass_kg']:.0f} kg with its CG "
       f"at {PERTURBED['cg_m'][2]} m (the design keeps the nominal model). Violations: both flights.\n")
@@ -371,9 +380,10 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
       f"triple leaves {slow['heavy_reference_rms_m'] / mid['heavy_reference_rms_m']:.2f} times the chosen one's "
       f"error to the reference, the faster one {fast['heavy_reference_rms_m'] / mid['heavy_reference_rms_m']:.2f} "
       f"times, for {fast['peak_v_per_mm'] / mid['peak_v_per_mm']:.1f} times the voltage per millimetre (which on "
-      "hardware multiplies sensor noise alike). The 120 Hz leg targets pass three moving "
-      "averages of one FDM period before the shaper (`reference_shaping.smoothing_*`): held targets made the "
-      "shaped reference brake and accelerate every frame, which this platform, unlike the paper's, follows.\n")
+      "hardware multiplies sensor noise alike). The shaper joins the 120 Hz leg targets by ramps "
+      "and averages its reference over `jerk_time_s` (docs/controller.md): without that the held targets make "
+      "the reference brake and accelerate every frame, which this platform, unlike the paper's, follows; its "
+      "back-EMF shares the acceleration budget (each leg's M_acc r'' + S r' stays within it).\n")
     # ------------------------------------------------------------------ flights
     w("## Flights: both profiles, every shipped scenario (in-process, `motioncue fly --fast`)\n")
     w("Each profile with its own washout (`paper`: config/washout/classical.yaml; `full-size`: its washout.yaml, "

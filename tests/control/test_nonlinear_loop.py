@@ -1,15 +1,12 @@
-"""The control loop on a physics-built model: operating-point input, back-EMF budget, target smoothing,
-the nonlinear plant; compiled == numpy, fused == stepwise, and the controller designed on the linear
+"""The control loop on a physics-built model: operating-point input, back-EMF budget, the nonlinear plant; compiled == numpy, fused == stepwise, and the controller designed on the linear
 model runs the nonlinear plant as it runs the linear one."""
 
 import numpy as np
 import pytest
 
-from motioncue.control._kernels import smoother_step
 from motioncue.control.controller import _saturate_about
 from motioncue.control.loop import ControlLoop
 from motioncue.control.plant import NonlinearPlant, SimulatedPlant
-from motioncue.control.shaping import TargetSmoother
 from motioncue.rig import load_rig
 
 
@@ -20,10 +17,15 @@ def fs():
 
 def test_full_size_loop_uses_the_nonlinear_plant(fs):
     lp = fs.control_loop()
-    assert isinstance(lp.plant, NonlinearPlant) and lp.ctrl.u0 is not None and lp.smoother is not None
-    assert lp.shaper.S is not None
+    assert isinstance(lp.plant, NonlinearPlant) and lp.ctrl.u0 is not None
     lin = ControlLoop(fs.design, fs.platform)
-    assert isinstance(lin.plant, SimulatedPlant) and lin.plant.u0 is not None
+    assert isinstance(lin.plant, SimulatedPlant)
+    # the linear plant of a model with an operating-point input: x+ = Phi x + Gam (u - u0)
+    assert np.allclose(lin.plant.offset, -lin.plant.Gam @ fs.design.model.u0_v, rtol=0, atol=1e-15)
+    # the shaper bounds acceleration and back-EMF together within the acceleration budget
+    pl = fs.platform
+    assert pl.speed_voltage_v > 0
+    assert lp.shaper.S is not None and lp.shaper.vbudget == pytest.approx(pl.cfg.accel_voltage_fraction * 320.0)
 
 
 @pytest.mark.parametrize("kw", [{}, {"shaping": False, "use_observer": False}, {"sensor_noise_m": 1e-5}])
@@ -95,25 +97,6 @@ def test_designed_on_the_linear_model_the_nonlinear_plant_tracks_like_the_linear
     dev_l = Ll - pl.neutral_lengths_m
     assert abs(dev_l[-1, leg] - 0.002) < 1e-5                 # tracked (integral action)
     assert np.max(np.abs(Ln - Ll)) <= 0.01 * 0.002           # within 1 % of the step, every leg, all along
-
-
-def test_smoother_kernel_equals_numpy_and_one_stage_interpolates_the_frames():
-    rng = np.random.default_rng(1)
-    a = TargetSmoother(8, 3, np.zeros(6))
-    b = TargetSmoother(8, 3, np.zeros(6))
-    out = np.zeros(6)
-    for k in range(400):
-        if k % 8 == 0:
-            t = rng.normal(0, 0.01, 6)
-        x = a.step(t).copy()
-        smoother_step(t, out, b.buf, b.pos)
-        assert np.allclose(x, out, rtol=0, atol=1e-15)
-    # one stage on a staircase of 8-period frames is the linear interpolation between the frames
-    one = TargetSmoother(8, 1, np.zeros(1))
-    ys = [one.step(np.array([float(k // 8)]))[0] for k in range(64)]
-    k = np.arange(64)
-    # y_k = mean of the last 8 held values = (k - 7) / 8: from frame m - 1 at k = 8m - 1 to m at 8m + 7
-    assert np.allclose(ys[7:], (k[7:] - 7) / 8.0, atol=1e-15)
 
 
 def test_saturation_about_the_operating_point_keeps_the_direction():

@@ -36,6 +36,8 @@ def test_fly_fast_equals_the_recorded_baseline(tmp_path, scenario):
     assert set(summary["response_lag_s"]) == {"x", "y", "z", "roll", "pitch", "yaw"}
     got = {k: v for k, v in summary.items() if k not in VOLATILE | ADDED}
     exp = {k: v for k, v in want["summary"].items() if k not in VOLATILE}
-    diff = sorted(k for k in set(got) | set(exp) if got.get(k) != exp.get(k))
+    # every recorded key must be unchanged; keys added since the recording (interrupted, notes, ...) are not
+    # in it and are not compared
+    diff = sorted(k for k in exp if got.get(k) != exp[k])
     assert not diff, f"summary keys that changed: {diff}"
     assert hashlib.sha256(log).hexdigest() == want["log_csv_sha256"], "log.csv differs from the recorded run"

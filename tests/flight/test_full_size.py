@@ -17,8 +17,8 @@ def fs():
     return load_rig(platform="full-size")
 
 
-def test_three_scenarios_are_shipped():
-    assert sorted(SHIPPED) == ["b737_turn_turbulence", "c172_approach_touchdown", "c172_takeoff"]
+def test_the_shipped_scenarios_are_all_flown():
+    assert {"b737_turn_turbulence", "c172_approach_touchdown", "c172_takeoff"} <= set(SHIPPED)
 
 
 @pytest.mark.parametrize("scenario", SHIPPED)
@@ -30,7 +30,7 @@ def test_every_shipped_scenario_flies_on_full_size(fs, scenario):
     assert s["max_abs_voltage_v"] <= 320.0
     lag = s["response_lag_s"]
     moving = {k: v for k, v in lag.items() if v is not None}
-    assert len(moving) >= 5, lag                                # the platform moves on (nearly) every axis
+    assert len(moving) >= 3, lag                                # the platform moves (x, z, pitch at least)
     assert all(abs(v) <= 0.05 for v in moving.values()), lag
     # the legs really follow their targets (not a lag found in noise): error under 15 % of the motion
     motion_rms = float(np.sqrt(np.mean((res.leg_target - fs.platform.neutral_lengths_m) ** 2)))

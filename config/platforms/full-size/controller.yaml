@@ -15,11 +15,11 @@ reference_shaping:
   enabled: true
   max_speed_mps: null
   max_accel_mps2: null
-  # the 120 Hz targets through three moving averages of one FDM period (8 ms): a smooth reference
-  # (continuous acceleration) 10.5 ms late; without it the held targets make the legs' reference
-  # accelerate and brake every FDM period, which this platform, unlike the paper's, follows
-  smoothing_periods: 8
-  smoothing_stages: 3
+  # the 120 Hz targets are joined by ramps (interpolate_targets) and the shaped reference is a
+  # moving average over jerk_time_s: 25 ms (12.5 ms of delay) instead of the default 50 ms keeps
+  # this platform's response lag well under 50 ms; its nulls at multiples of 40 Hz include 120 Hz
+  jerk_time_s: 0.025
+  interpolate_targets: true
 observer:
   enabled: true
   measurement_noise_m: 1.0e-5      # 1-sigma of the legs' position sensors (motor encoders through the screw)

@@ -101,8 +101,10 @@ def _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_
 @njit(cache=True)
 def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work, target,
                 vmax, amax, T, use_macc, Macc, vbudget, use_bounds, lo, hi, use_hold, G, hold_v,
-                interpolate, n_interval_max, guard_hold):
+                interpolate, n_interval_max, guard_hold, use_S, S):
     """One period of :class:`motioncue.control.shaping.ReferenceShaper` (same operations, in place).
+
+    ``use_S``: the acceleration budget also pays the back-EMF of the next speed, ``S w'`` (V per m/s).
 
     State: outputs r, r', r''; tracker w, w'; jerk-filter rings W, Wd, Wdd (N x 6); the
     interpolation's g, g_from, last_in; ``istate`` = [ring index, ramp position, periods since
@@ -167,10 +169,28 @@ def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work,
     dmax = _absmax(dv)
     if dmax > 0.0:
         c = min(c, amax * T * (1 + _TOL) / dmax)
-        if use_macc:
+        if use_macc and not use_S:
             mv = _mat_absmax(Macc, dv)
             if mv > 0.0:
                 c = min(c, vbudget * T * (1 + _TOL) / mv)
+        elif use_macc:
+            # leg i's voltage after the step: alpha_i + beta_i c (acceleration and back-EMF)
+            for i in range(n):
+                alpha = 0.0
+                beta = 0.0
+                for j in range(n):
+                    alpha += S[i, j] * wd[j]
+                    beta += Macc[i, j] * dv[j] / T + S[i, j] * dv[j]
+                if beta > 0.0:
+                    cm = (vbudget - alpha) / beta
+                elif beta < 0.0:
+                    cm = (vbudget + alpha) / -beta
+                else:
+                    cm = c
+                if cm < 0.0:
+                    cm = 0.0
+                if cm < c:
+                    c = cm
     for i in range(n):
         v[i] = wd[i] + dv[i] * c
     gh = use_hold and guard_hold

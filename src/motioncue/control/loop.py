@@ -43,7 +43,7 @@ def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed
                            bounds_m=(lo - float(origin.min()), hi - float(origin.max())),
                            hold_gain=platform.hold_gain, hold_voltage_v=platform.hold_voltage_limit_v,
                            jerk_time_s=jerk_time_s, interpolate=interpolate, max_interval_s=max_interval_s,
-                           hold_guard=hold_guard)
+                           hold_guard=hold_guard, speed_voltage_map=platform.speed_voltage_map)
 
 
 class ControlLoop:
@@ -120,7 +120,8 @@ class ControlLoop:
                           sh.istate, np.zeros((4, 6)))
         self._sh_args = (sh.vmax, sh.amax, sh.dt, sh.Macc is not None, sh.Macc if sh.Macc is not None else z6,
                          sh.vbudget, sh.bounds is not None, lo, hi, sh.G is not None, sh.G if sh.G is not None else z6,
-                         sh.hold_v, sh.interpolate, sh.n_interval_max, sh.guard_hold)
+                         sh.hold_v, sh.interpolate, sh.n_interval_max, sh.guard_hold, sh.S is not None,
+                         sh.S if sh.S is not None else z6)
         c = self.ctrl
         ff = c.feedforward
         self._ctrl_args = (ff, c.Pinv if ff else z6, c.B6inv if ff else z6, c.Mq if ff else z6, c.Mv if ff else z6,

@@ -64,6 +64,10 @@ class ModelFile(Strict):
         Rows of C that are tracked (the leg lengths).
     measured_outputs : list of int
         Rows of C that are measured (the observer's outputs).
+    operating_point_voltage_v : list of float or None
+        The input at the operating point (V): x' = A x + B (u - u0). Null for the paper's model
+        (its operating point needs no voltage); a physics-built model holds the payload's weight
+        with it.
     """
     units: Units
     state_order: list[str] | None = None

@@ -128,13 +128,18 @@ class ReferenceShaper:
         hold-voltage set, also while following moving targets; ``targets``: only the targets
         are brought into it (the guard keeps the stroke), so a reference chasing a target
         along the set's edge may pass it by its braking distance (docs/controller.md).
+    speed_voltage_map : (6, 6) array, optional
+        ``S``: volts per (m/s) of steady leg rate (back-EMF of a physics-built model). With it
+        the acceleration budget bounds each leg's ``M_acc w'' + S w'`` (acceleration and speed
+        share ``accel_voltage_v``); None: acceleration only (the paper's model has no back-EMF).
     """
 
     def __init__(self, max_speed_mps: float, max_accel_mps2: float, dt_s: float, initial_m: np.ndarray,
                  accel_voltage_map: np.ndarray | None = None, accel_voltage_v: float = np.inf,
                  bounds_m: tuple[float, float] | None = None, hold_gain: np.ndarray | None = None,
                  hold_voltage_v: float = np.inf, jerk_time_s: float = 0.05, interpolate: bool = True,
-                 max_interval_s: float = 0.03, hold_guard: str = "references"):
+                 max_interval_s: float = 0.03, hold_guard: str = "references",
+                 speed_voltage_map: np.ndarray | None = None):
         if not (max_speed_mps > 0 and max_accel_mps2 > 0 and dt_s > 0):
             raise ValueError(f"shaper limits must be > 0, got speed {max_speed_mps}, accel {max_accel_mps2}, dt {dt_s}")
         if not accel_voltage_v > 0:
@@ -145,6 +150,7 @@ class ReferenceShaper:
         self.amax = float(max_accel_mps2)
         self.dt = float(dt_s)
         self.Macc = None if accel_voltage_map is None else np.ascontiguousarray(accel_voltage_map, float)
+        self.S = None if speed_voltage_map is None else np.ascontiguousarray(speed_voltage_map, float)
         self.vbudget = float(accel_voltage_v)
         self.bounds = None if bounds_m is None else (float(bounds_m[0]), float(bounds_m[1]))
         self.G = None if hold_gain is None else np.ascontiguousarray(hold_gain, float)
@@ -271,10 +277,18 @@ class ReferenceShaper:
         dmax = float(np.abs(dv).max())
         if dmax > 0.0:
             c = min(c, self.amax * T * (1 + _TOL) / dmax)
-            if self.Macc is not None:
+            if self.Macc is not None and self.S is None:
                 mv = float(np.abs(self.Macc @ dv).max())
                 if mv > 0.0:
                     c = min(c, self.vbudget * T * (1 + _TOL) / mv)
+            elif self.Macc is not None:
+                # each leg's voltage after the step, alpha + beta c: acceleration and back-EMF
+                alpha = self.S @ wd
+                beta = self.Macc @ dv / T + self.S @ dv
+                B = self.vbudget
+                for a_i, b_i in zip(alpha, beta):
+                    cm = (B - a_i) / b_i if b_i > 0 else ((B + a_i) / -b_i if b_i < 0 else c)
+                    c = min(c, max(cm, 0.0))
         v = wd + dv * c
         gh = self.guard_hold
         if self.in_safe_set(w, gh) and not self.in_safe_set(self._stop_point(w, v), gh):

@@ -544,11 +544,13 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
     else:
         tc = np.empty(0)
     series: dict = {}
+    lag_ok = False
     if len(res.t) >= MIN_SAMPLES and len(res.leg_true_ctrl) >= MIN_SAMPLES:
         idx = np.clip(np.searchsorted(res.t, tc), 0, len(res.t) - 1)
         poses_c, fk_res_c = _forward_batch_safe(pl, res.leg_true_ctrl, pl.neutral_abs + res.pose_cmd[idx])
         fk_res = np.concatenate([fk_res, fk_res_c])
         if np.all(np.isfinite(poses_c)):
+            lag_ok = True
             perc, series = cue_quality(perception_cfg, res.t, ac_f, ac_w, poses_c, g, sim_t=tc)
         else:
             perc = _empty_perception(perception_cfg)
@@ -593,7 +595,8 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "stage_time_basis": res.stage_time_basis,
         "perception": perc,
         "notes": notes,
-        "response_lag_s": response_lag(res, poses_c - pl.neutral_abs, tc),
+        "response_lag_s": (response_lag(res, poses_c - pl.neutral_abs, tc) if lag_ok
+                           else dict.fromkeys(("x", "y", "z", "roll", "pitch", "yaw"))),
     }
     if series:
         series["sim_poses_abs"] = sim_poses

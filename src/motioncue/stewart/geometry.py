@@ -391,8 +391,9 @@ def build_platform(cfg: GeometryConfig, capability: LegCapability | None, src: s
         v_acc = cfg.accel_voltage_fraction * voltage_limit_v
         a_guaranteed = a_box * v_acc / voltage_limit_v
         if capability.speed_voltage_map is not None:
-            # a model with back-EMF: the acceleration budget pays for the legs' speed too (the shaper
-            # bounds |M_acc r'' + S r'|); braking at the guaranteed rate must fit next to top speed
+            # a model with back-EMF: the legs' speed costs voltage too; the shaper's acceleration budget
+            # pays for both (it bounds each leg's M_acc r'' + S r'), so the speed limit's back-EMF must
+            # leave room in it for braking
             S = capability.speed_voltage_map
             v_speed = float(np.abs(S).sum(axis=1).max()) * speed
             if v_speed >= v_acc:
