@@ -35,6 +35,7 @@ safety:
   settle_tolerance_m: 0.0005       # "arrived" at neutral / parked: every leg within this ...
   settle_speed_mps: 0.002          # ... and slower than this
   measurement_timeout_s: 0.25      # no leg measurement for this long: 0 V (mode ESTOP, flag 2)
+  measurement_tolerance_m: 0.005   # a measured length further outside the stroke (or NaN) is a sensor fault: ignored
   park_timeout_s: 30.0             # after a stop request: end when parked, or after this long
   upstream: [fdm, washout, kinematics]   # stages whose liveliness makes cue targets count
 # The 1 kHz loop's thread in the controller node (and in 'motioncue bench'): SCHED_FIFO when

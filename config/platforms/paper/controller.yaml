@@ -5,8 +5,8 @@ sample_rate_hz: 1000.0
 # continuous: design in continuous time and reuse K at the sample rate
 design: discrete
 eigenvector_strategy: decoupled     # decoupled | desired | robust
-# The same three closed-loop poles for every tracked leg (rad/s): the most robust choice
-# on this model (shared/reference/control.md) and unique, so it has a closed form.
+# The same three closed-loop poles for every tracked leg (rad/s): decoupled and unique (it has
+# a closed form); why -4, -6, -8 (voltage budget, noise, robustness): docs/controller.md.
 poles_per_output_rad_s: [-4.0, -6.0, -8.0]
 voltage_limit_v: 12.0
 anti_windup:
@@ -20,6 +20,17 @@ reference_shaping:
   # limits (config/platform.yaml)
   max_speed_mps: null
   max_accel_mps2: null
+  # moving-average length of the jerk filter (s): acceleration ramps take this long, the
+  # acceleration voltage changes by at most 2 x budget / (jerk_time_s x rate) per period, and a
+  # 50 ms window has exact nulls at every multiple of 20 Hz (the FDM's 120 Hz among them)
+  jerk_time_s: 0.05
+  # join targets that arrive every few periods (the FDM rate) by ramps instead of steps
+  interpolate_targets: true
+  max_target_interval_s: 0.03     # longer gaps between target samples are pauses, not the sample rate
+  # references: the references never leave the hold-voltage set (50 % of the limit), also while
+  # chasing moving targets; targets: only the targets are kept in it, which follows targets that
+  # slide along its edge more closely (docs/controller.md: the cost of each)
+  hold_guard: references
 observer:
   enabled: true
   measurement_noise_m: 1.0e-4      # 1-sigma of the leg-length sensors
@@ -35,6 +46,7 @@ safety:
   settle_tolerance_m: 0.0005       # "arrived" at neutral / parked: every leg within this ...
   settle_speed_mps: 0.002          # ... and slower than this
   measurement_timeout_s: 0.25      # no leg measurement for this long: 0 V (mode ESTOP, flag 2)
+  measurement_tolerance_m: 0.005   # a measured length further outside the stroke (or NaN) is a sensor fault: ignored
   park_timeout_s: 30.0             # after a stop request: end when parked, or after this long
   upstream: [fdm, washout, kinematics]   # stages whose liveliness makes cue targets count
 # The 1 kHz loop's thread in the controller node (and in 'motioncue bench'): SCHED_FIFO when
