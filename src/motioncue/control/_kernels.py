@@ -16,6 +16,7 @@ from numba import njit
 from motioncue._jit import clip_sym
 from motioncue._jit import predict as _predict
 from motioncue.control.shaping import _TOL, _TOL_M, _TOL_V
+from motioncue.stewart._plant_kernels import nl_plant_step
 
 AW_NONE, AW_CLAMP, AW_BACKCALC, AW_DIRECTION = 0, 1, 2, 3
 AW_CODES = {"none": AW_NONE, "clamp": AW_CLAMP, "backcalc": AW_BACKCALC, "direction_backcalc": AW_DIRECTION}
@@ -100,8 +101,10 @@ def _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_
 @njit(cache=True)
 def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work, target,
                 vmax, amax, T, use_macc, Macc, vbudget, use_bounds, lo, hi, use_hold, G, hold_v,
-                interpolate, n_interval_max, guard_hold):
+                interpolate, n_interval_max, guard_hold, use_S, S):
     """One period of :class:`motioncue.control.shaping.ReferenceShaper` (same operations, in place).
+
+    ``use_S``: the acceleration budget also pays the back-EMF of the next speed, ``S w'`` (V per m/s).
 
     State: outputs r, r', r''; tracker w, w'; jerk-filter rings W, Wd, Wdd (N x 6); the
     interpolation's g, g_from, last_in; ``istate`` = [ring index, ramp position, periods since
@@ -166,10 +169,28 @@ def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work,
     dmax = _absmax(dv)
     if dmax > 0.0:
         c = min(c, amax * T * (1 + _TOL) / dmax)
-        if use_macc:
+        if use_macc and not use_S:
             mv = _mat_absmax(Macc, dv)
             if mv > 0.0:
                 c = min(c, vbudget * T * (1 + _TOL) / mv)
+        elif use_macc:
+            # leg i's voltage after the step: alpha_i + beta_i c (acceleration and back-EMF)
+            for i in range(n):
+                alpha = 0.0
+                beta = 0.0
+                for j in range(n):
+                    alpha += S[i, j] * wd[j]
+                    beta += Macc[i, j] * dv[j] / T + S[i, j] * dv[j]
+                if beta > 0.0:
+                    cm = (vbudget - alpha) / beta
+                elif beta < 0.0:
+                    cm = (vbudget + alpha) / -beta
+                else:
+                    cm = c
+                if cm < 0.0:
+                    cm = 0.0
+                if cm < c:
+                    c = cm
     for i in range(n):
         v[i] = wd[i] + dv[i] * c
     gh = use_hold and guard_hold
@@ -236,12 +257,39 @@ def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
 
 
 @njit(cache=True)
+def _saturate_about(u, du, u0, vmax, keep_direction):
+    """u = u0 + f du within +-vmax: f = 1 if it fits, else the largest f that keeps every leg inside
+    (direction of du kept), or each leg clipped alone; returns True when saturated."""
+    m = u.shape[0]
+    f = 1.0
+    for i in range(m):
+        x = u0[i] + du[i]
+        if x > vmax and du[i] > 0.0:
+            g = (vmax - u0[i]) / du[i]
+            if g < f:
+                f = g
+        elif x < -vmax and du[i] < 0.0:
+            g = (-vmax - u0[i]) / du[i]
+            if g < f:
+                f = g
+    if f < 0.0:
+        f = 0.0
+    sat = f < 1.0
+    for i in range(m):
+        x = u0[i] + (du[i] * f if keep_direction else du[i])
+        u[i] = vmax if x > vmax else (-vmax if x < -vmax else x)
+    return sat
+
+
+@njit(cache=True)
 def controller_step(u, u_raw, z, xh, r, rd, rdd, y, use_ff, Pinv, B6inv, Mq, Mv, K1, K2, K2inv, E, track_in_y,
-                    vmax, T, method, aw_gain, xr, qv, tmp6):
+                    vmax, T, method, aw_gain, xr, qv, tmp6, use_u0, u0, u_dev):
     """One period of :class:`motioncue.control.controller.TrackingController` (same operations, in place).
 
     ``y``: the measured outputs (deviations); ``track_in_y[i]`` is the row of ``y`` that measures
-    tracked output i (-1: not measured, the integral uses the estimate ``E x_hat``).
+    tracked output i (-1: not measured, the integral uses the estimate ``E x_hat``). With
+    ``use_u0`` the law runs in deviations from the operating-point input u0: u = u0 + du,
+    saturated so that the direction of du is kept, and u_dev <- u - u0.
     """
     n = xh.shape[0]
     m = u.shape[0]
@@ -285,8 +333,16 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, y, use_ff, Pinv, B6inv, Mq, Mv,
         u_raw[i] += s
         if abs(u_raw[i]) > peak:
             peak = abs(u_raw[i])
-    sat = peak > vmax
-    if method == AW_DIRECTION:
+    if use_u0:
+        sat = _saturate_about(u, u_raw, u0, vmax, method == AW_DIRECTION)
+        for i in range(m):
+            u_dev[i] = u[i] - u0[i]
+            u_raw[i] += u0[i]
+    else:
+        sat = peak > vmax
+    if use_u0:
+        pass
+    elif method == AW_DIRECTION:
         f = vmax / peak if sat else 1.0
         for i in range(m):
             x = u_raw[i] * f          # can exceed vmax by 1 ulp: clamp too
@@ -341,15 +397,22 @@ def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
 
     Same operations as ControlLoop.step (compiled path) called ``n`` times; row j0 + k of the
     logs receives the shaped reference (lengths), the voltages and the plant's leg lengths.
-    ``loop`` is ControlLoop.fused_args().
+    ``loop`` is ControlLoop.fused_args(). Its last two members:
+    ``u0_args`` = (use_u0, u0, u_obs): the operating-point input and the array the observer sees
+    (u itself without u0, else u - u0; a linear plant gets u and its offset -Gam u0).
+    ``nl_plant`` = (is_nonlinear, s, dt, substeps, F, Mj, cM, IM, scal, Ln, work): with
+    is_nonlinear the plant is stewart._plant_kernels.nl_plant_step on the applied voltages,
+    else the linear ZOH step.
     """
     (neutral, sh_state, sh_args, obs_state, obs_mats, ctrl_state, ctrl_args, ctrl_work, plant_state, plant_mats, u,
-     r_out, E) = loop
+     r_out, E, u0_args, nl_plant) = loop
     x, xp, inn = obs_state
     Phi, Gam, H, L = obs_mats
     cu, u_raw, z = ctrl_state
     xr, qv, t6 = ctrl_work
     px, pxn, py = plant_state
+    use_u0, u0, u_obs = u0_args
+    is_nl, ns, ndt, nsub, nF, nM, ncM, nIM, nscal, nLn, nwork = nl_plant
     m = u.shape[0]
     sat = False
     for k in range(n):
@@ -357,11 +420,15 @@ def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
         r = sh_state[0]
         for i in range(r.shape[0]):
             r_out[i] = r[i]
-        observer_step(x, xp, inn, Phi, Gam, H, L, py, u)
-        sat = controller_step(cu, u_raw, z, x, r_out, sh_state[1], sh_state[2], py, *ctrl_args, xr, qv, t6)
+        observer_step(x, xp, inn, Phi, Gam, H, L, py, u_obs)
+        sat = controller_step(cu, u_raw, z, x, r_out, sh_state[1], sh_state[2], py, *ctrl_args, xr, qv, t6, use_u0, u0,
+                              u_obs)
         for i in range(m):
             u[i] = cu[i]
-        plant_step(px, pxn, py, plant_mats[0], plant_mats[1], plant_mats[2], plant_mats[3], u)
+        if is_nl:
+            nl_plant_step(ns, px, py, plant_mats[2], u, ndt, nsub, nF, nM, ncM, nIM, nscal, nLn, nwork)
+        else:
+            plant_step(px, pxn, py, plant_mats[0], plant_mats[1], plant_mats[2], plant_mats[3], u)
         row = j0 + k
         for i in range(r.shape[0]):
             r_log[row, i] = r[i] + neutral[i]
