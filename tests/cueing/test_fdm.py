@@ -113,3 +113,38 @@ def test_effect_inputs_are_si_and_time_aligned_through_a_touchdown():
     k = int(np.argmax(wow[:, 1]))                                   # left main contact
     assert rows[k, 16] > 0.1                                        # compressing at contact (m/s)
     assert 500 < rows[0, 3] < 900                                   # qbar at 65 kt (Pa)
+
+
+def _listening_ports() -> set[int]:
+    """TCP ports in LISTEN state on this machine (/proc/net/tcp and tcp6)."""
+    ports = set()
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = open(name).read().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            f = line.split()
+            if f[3] == "0A":                                  # TCP_LISTEN
+                ports.add(int(f[1].rsplit(":", 1)[1], 16))
+    return ports
+
+
+@pytest.mark.parametrize("scenario,ports", [("c172_takeoff", {1137}), ("b737_turn_turbulence", {5137, 5139})])
+def test_the_aircraft_opens_no_socket(scenario, ports):
+    """JSBSim's c172x and 737 definitions listen on these ports (on every interface); motioncue's
+    copy of the definition has no <input>/<output> of its own, so nothing listens while it flies."""
+    import jsbsim
+    from pathlib import Path
+
+    aircraft = {"c172_takeoff": "c172x", "b737_turn_turbulence": "737"}[scenario]
+    text = (Path(jsbsim.get_default_root_dir()) / "aircraft" / aircraft / f"{aircraft}.xml").read_text()
+    assert all(f'port="{p}"' in text for p in ports)          # what the shipped definition asks for
+    assert not ports & _listening_ports(), "something else listens on the aircraft's ports already"
+    fdm = FlightDynamics(scenario)
+    try:
+        fdm.reset()
+        assert fdm.step() is not None
+        assert not ports & _listening_ports()
+    finally:
+        fdm.close()

@@ -18,7 +18,9 @@ engine speed, and per gear (nose, left main, right main) weight-on-wheels and co
 velocity (:data:`EFFECT_PROPS`, :data:`GEAR_PROPS`). They are read with the rates and attitude,
 so they describe the sample's instant too.
 
-Console output is silenced; unknown aircraft, missing or malformed scripts and unknown
+Console output is silenced, and the aircraft definition's own network sockets and output files
+(JSBSim's c172x listens on TCP port 1137 on every interface) are removed from the copy that is
+loaded; unknown aircraft, missing or malformed scripts and unknown
 properties raise :class:`ScenarioError` (never a silent 0.0).
 """
 
@@ -162,6 +164,13 @@ def resolve_scenario(name_or_path: str | None) -> Scenario:
                         "(JSBSim's shipped scripts and script paths work too; see 'motioncue scenarios')")
 
 
+# Top-level elements of an aircraft definition that open network sockets or write files: JSBSim's
+# c172x listens on TCP port 1137 on every interface and sends to localhost:1138/1140, the 737
+# listens on 5137 and 5139 (an input port per loaded aircraft; a second concurrent FDM prints
+# "Could not bind"). The overlay copy of the aircraft a scenario uses has none of them.
+_IO_ELEMENTS = ("input", "output")
+
+
 def _overlay_aircraft_dir() -> str:
     """A temporary aircraft folder: JSBSim's aircraft with the project's overlay files on top."""
     root = jsbsim_root() / "aircraft"
@@ -181,6 +190,37 @@ def _overlay_aircraft_dir() -> str:
         else:
             (tmp / d.name).symlink_to(d)
     return str(tmp)
+
+
+def _without_io(overlay_dir: str, aircraft: str) -> None:
+    """Replace the overlay's ``aircraft/aircraft.xml`` by a copy without top-level input and output.
+
+    Only the definition's own ``<input port=...>`` and ``<output ...>`` children of ``fdm_config``
+    go (sockets, CSV files); the components' ``<input>``/``<output>`` properties are nested
+    deeper and stay. A folder that was a symlink to JSBSim's becomes a folder of symlinks first.
+    """
+    folder = Path(overlay_dir) / aircraft
+    src = folder / f"{aircraft}.xml"
+    if not src.exists():
+        return                                   # JSBSim reports the missing definition itself
+    try:
+        tree = ET.parse(src)
+    except ET.ParseError as exc:
+        raise ScenarioError(f"malformed aircraft definition {src.resolve()}: {exc}") from None
+    root = tree.getroot()
+    io = [el for el in root if el.tag in _IO_ELEMENTS]
+    if not io:
+        return
+    for el in io:
+        root.remove(el)
+    if folder.is_symlink():
+        target = folder.resolve()
+        folder.unlink()
+        folder.mkdir()
+        for f in target.iterdir():
+            (folder / f.name).symlink_to(f)
+    (folder / src.name).unlink()
+    tree.write(folder / src.name, encoding="utf-8", xml_declaration=True)
 
 
 class EffectInputs:
@@ -349,6 +389,8 @@ class FlightDynamics:
         m = re.search(r'<use\s+aircraft="([^"]+)"', text)
         if m and not (Path(self._tmp_aircraft) / m.group(1)).exists():
             raise ScenarioError(f"scenario {self.scenario.name!r} ({script}): unknown aircraft {m.group(1)!r}")
+        if m:
+            _without_io(self._tmp_aircraft, m.group(1))
         try:
             kw = {"delta_t": self.dt_override} if self.dt_override else {}
             ok = fdm.load_script(str(script), **kw)
