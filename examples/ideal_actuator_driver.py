@@ -46,6 +46,13 @@ LEGS_COMMAND = struct.Struct("<6d6dQII")     # lengths_m, voltages_v, target_seq
 LEGS_MEASURED = struct.Struct("<6dQ")        # lengths_m, command_seq (56-byte payload)
 MAGIC, VERSION = b"MC", 1
 TYPE_LEGS_COMMAND, TYPE_LEGS_MEASURED = 4, 5
+# The shipped profiles' strokes (config/platforms/NAME/platform.yaml: leg_min_length_m,
+# leg_max_length_m, and where motioncue parks: the minimum plus park_margin_m);
+# tests/service/test_driver.py checks them against the profiles.
+STROKES = {
+    "full-size": {"min_m": 0.7186, "max_m": 1.05896, "parked_m": 0.7186 + 0.02036},
+    "paper": {"min_m": 0.25, "max_m": 0.60, "parked_m": 0.26},
+}
 MODES = ("parked", "raising", "ready", "engaged", "fading", "parking", "estop")
 MODE_ESTOP = 6
 FLAG_MEASUREMENT_LOST = 2                    # with mode ESTOP: 0 V because the controller has no measurements
@@ -83,7 +90,7 @@ class IdealActuator:
     ----------
     start_m : float
         Joint-to-joint length of every leg at start (m); motioncue parks at the minimum length
-        plus ``park_margin_m`` (0.25 + 0.01 m on the default platform).
+        plus ``park_margin_m`` (0.7186 + 0.02036 m on the full-size profile, 0.25 + 0.01 m on the paper's).
     min_m, max_m : float
         The stroke: shortest and longest joint-to-joint length (m).
     """
@@ -256,10 +263,17 @@ def main(argv=None) -> int:
                     help="file holding the password (or MOTIONCUE_ZENOH_PASSWORD); never on the command line")
     ap.add_argument("--rate-hz", type=float, default=1000.0, help="measurement rate (Hz)")
     ap.add_argument("--command-timeout", type=float, default=0.05, help="brake after this long without a command (s)")
-    ap.add_argument("--start-length", type=float, default=0.26, help="every leg's length at start (m, joint to joint)")
-    ap.add_argument("--min-length", type=float, default=0.25, help="shortest leg length (m, joint to joint)")
-    ap.add_argument("--max-length", type=float, default=0.60, help="longest leg length (m, joint to joint)")
+    ap.add_argument("--platform", choices=sorted(STROKES), default="full-size",
+                    help="the shipped profile whose stroke the legs have (motioncue up's --platform; default full-size)")
+    ap.add_argument("--start-length", type=float, default=None,
+                    help="every leg's length at start (m, joint to joint; default: the profile's parked length)")
+    ap.add_argument("--min-length", type=float, default=None, help="shortest leg length (m, joint to joint)")
+    ap.add_argument("--max-length", type=float, default=None, help="longest leg length (m, joint to joint)")
     a = ap.parse_args(argv)
+    stroke = STROKES[a.platform]
+    a.start_length = stroke["parked_m"] if a.start_length is None else a.start_length
+    a.min_length = stroke["min_m"] if a.min_length is None else a.min_length
+    a.max_length = stroke["max_m"] if a.max_length is None else a.max_length
     if not _loopback(a.connect):
         print(f"ideal-driver: error: {a.connect!r} is not a loopback endpoint; connect to this host's router "
               "(it links to the other hosts)", file=sys.stderr)

@@ -71,11 +71,13 @@ def test_the_wheel_carries_config_and_aircraft(installed):
 def test_the_installed_package_finds_its_data_inside_itself(installed, tmp_path):
     code = ("import json, motioncue, motioncue.config as c; from motioncue.cueing.fdm import resolve_scenario; "
             "print(json.dumps([motioncue.__file__, str(c.config_dir()), str(c.aircraft_dir()), "
-            "str(resolve_scenario(None).script)]))")
+            "str(resolve_scenario(None).script), str(resolve_profile(None, 'full-size')[0].physics_path)]))")
+    code = code.replace("import json, ", "import json, motioncue.rig; from motioncue.rig import resolve_profile; import ")
     out = _run([str(installed["python"]), "-c", code], tmp_path, 120, installed["env"])
-    mod, cfg, air, script = json.loads(out.stdout)
+    mod, cfg, air, script, physics = json.loads(out.stdout)
     site = str(installed["venv"])
     assert mod.startswith(site) and cfg.startswith(site) and air.startswith(site) and script.startswith(site)
+    assert physics.startswith(site) and physics.endswith("platforms/full-size/physics.yaml")   # fly's default profile
     assert cfg.endswith("motioncue/_data/config") and air.endswith("motioncue/_data/aircraft")
 
 
@@ -83,7 +85,8 @@ def test_fly_fast_from_outside_the_source_tree_equals_the_in_tree_flight(install
     work = tmp_path / "elsewhere"
     work.mkdir()
     assert ROOT not in work.parents
-    out = _run([str(installed["bin"] / "motioncue"), "fly", "--fast", "--json", "--no-plots"], work, 600,
+    # the recorded baseline is the paper profile's flight (fly's default is full-size)
+    out = _run([str(installed["bin"] / "motioncue"), "fly", "--fast", "--platform", "paper", "--json", "--no-plots"], work, 600,
                installed["env"])
     summary = json.loads(out.stdout.strip().splitlines()[-1])
     assert summary["scenario"] == "c172_takeoff" and summary["limit_violations"] == 0
@@ -92,5 +95,6 @@ def test_fly_fast_from_outside_the_source_tree_equals_the_in_tree_flight(install
     assert (folder / "summary.json").is_file() and (folder / "log.csv").is_file()
     got = {k: v for k, v in json.loads((folder / "summary.json").read_text()).items() if k not in VOLATILE}
     exp = {k: v for k, v in BASELINE["summary"].items() if k not in VOLATILE}
-    assert sorted(k for k in set(got) | set(exp) if got.get(k) != exp.get(k)) == []
+    # the recorded keys (keys added since, such as response_lag_s, are the baseline test's business)
+    assert sorted(k for k in exp if got.get(k) != exp[k]) == [] and got["platform"] == "paper"
     assert hashlib.sha256((folder / "log.csv").read_bytes()).hexdigest() == BASELINE["log_csv_sha256"]

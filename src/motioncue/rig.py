@@ -221,6 +221,7 @@ class Rig:
 
     @property
     def plant_kind(self) -> str:
+        """The simulated plant: ``linear`` (the model) or ``nonlinear`` (the physics)."""
         return self.profile.plant if self.profile is not None else "linear"
 
     @property

@@ -116,7 +116,17 @@ def test_effect_inputs_are_si_and_time_aligned_through_a_touchdown():
 
 
 def _listening_ports() -> set[int]:
-    """TCP ports in LISTEN state on this machine (/proc/net/tcp and tcp6)."""
+    """TCP ports this process listens on (its socket inodes matched in /proc/net/tcp and tcp6)."""
+    import os
+
+    mine = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            link = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if link.startswith("socket:["):
+            mine.add(link[8:-1])
     ports = set()
     for name in ("/proc/net/tcp", "/proc/net/tcp6"):
         try:
@@ -125,26 +135,28 @@ def _listening_ports() -> set[int]:
             continue
         for line in lines:
             f = line.split()
-            if f[3] == "0A":                                  # TCP_LISTEN
+            if f[3] == "0A" and f[9] in mine:                   # TCP_LISTEN, one of ours
                 ports.add(int(f[1].rsplit(":", 1)[1], 16))
     return ports
 
 
 @pytest.mark.parametrize("scenario,ports", [("c172_takeoff", {1137}), ("b737_turn_turbulence", {5137, 5139})])
-def test_the_aircraft_opens_no_socket(scenario, ports):
+def test_the_aircraft_opens_no_socket(scenario, ports, capfd):
     """JSBSim's c172x and 737 definitions listen on these ports (on every interface); motioncue's
-    copy of the definition has no <input>/<output> of its own, so nothing listens while it flies."""
+    copy of the definition has no <input>/<output> of its own, so nothing listens while it flies.
+    (Were the port taken by another process, JSBSim would print "Could not bind" instead.)"""
     import jsbsim
     from pathlib import Path
 
     aircraft = {"c172_takeoff": "c172x", "b737_turn_turbulence": "737"}[scenario]
     text = (Path(jsbsim.get_default_root_dir()) / "aircraft" / aircraft / f"{aircraft}.xml").read_text()
     assert all(f'port="{p}"' in text for p in ports)          # what the shipped definition asks for
-    assert not ports & _listening_ports(), "something else listens on the aircraft's ports already"
     fdm = FlightDynamics(scenario)
     try:
         fdm.reset()
         assert fdm.step() is not None
         assert not ports & _listening_ports()
+        out = capfd.readouterr()
+        assert "bind" not in out.out + out.err, out
     finally:
         fdm.close()

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from motioncue.rig import load_rig
 from motioncue.service import wire
 from motioncue.service.transport import Fifo, Keys, free_port, open_session, reachable
 
@@ -102,7 +103,7 @@ def _cmd(seq, lengths, mode=wire.Mode.ENGAGED, flags=0, t_s=None, volts=None):
 def test_the_driver_measures_before_any_command_follows_commands_and_brakes_on_timeout(router, tmp_path):
     ep = router
     log = tmp_path / "driver.log"
-    drv = _driver(ep, log, "--command-timeout", "0.05", "--start-length", "0.27")
+    drv = _driver(ep, log, "--platform", "paper", "--command-timeout", "0.05", "--start-length", "0.27")
     s = None
     try:
         s = open_session("client", [ep])
@@ -206,7 +207,7 @@ def test_the_driver_logs_in_to_a_secured_router_and_a_wrong_password_is_refused(
         # the right one (from the environment for the user, a file for the password)
         env = dict(os.environ, MOTIONCUE_ZENOH_USER="driver")
         env.pop("MOTIONCUE_ZENOH_PASSWORD", None)
-        drv = _driver(ep, tmp_path / "driver.log", "--password-file", str(pw), env=env)
+        drv = _driver(ep, tmp_path / "driver.log", "--platform", "paper", "--password-file", str(pw), env=env)
         s = open_session("client", [ep], user="controller", password="c-secret")
         meas = Rx(s, KEYS.legs_measured)
         assert len(meas.fresh(20.0, n=20)) >= 20, (tmp_path / "driver.log").read_text()
@@ -266,9 +267,7 @@ def test_the_driver_doc_numbers_are_the_codes():
     assert f"{timeout * 1e3:g} ms" in doc and f"`--command-timeout {timeout:g}`" in doc
     assert f"{timeout / d.T:g} control periods" in doc
     assert f"({c.leg_max_speed_mps:g} m/s" in doc and f"{c.leg_max_speed_mps * timeout * 1e3:g} mm in" in doc
-    assert f"--start-length\", type=float, default={pl.parked_lengths_m[0]:g}" in src
-    assert f"--min-length\", type=float, default={c.leg_min_length_m:g}" in src
-    assert f"--max-length\", type=float, default={c.leg_max_length_m:.2f}" in src
+    # the example's strokes per profile: test_the_drivers_strokes_are_the_profiles
     assert f"CONTROL_PERIOD_S = {d.T:g}" in src
 
 
@@ -283,6 +282,21 @@ def test_the_driver_refuses_bad_options_before_connecting(args, match):
     env = {k: v for k, v in os.environ.items() if not k.startswith("MOTIONCUE_ZENOH")}
     out = subprocess.run([sys.executable, str(DRIVER), *args], capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 2 and match in out.stderr
+
+
+def test_the_drivers_strokes_are_the_profiles():
+    """The example's --platform presets: each shipped profile's stroke and parked length."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ideal_actuator_driver", DRIVER)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert set(mod.STROKES) == {"paper", "full-size"}
+    for name, st in mod.STROKES.items():
+        c = load_rig(platform=name).platform
+        assert st["min_m"] == pytest.approx(c.cfg.leg_min_length_m, abs=1e-12), name
+        assert st["max_m"] == pytest.approx(c.cfg.leg_max_length_m, abs=1e-12), name
+        np.testing.assert_allclose(c.parked_lengths_m, st["parked_m"], atol=1e-12, err_msg=name)
 
 
 def test_up_no_plant_engages_with_the_driver_and_reacts_when_it_stops(tmp_path):
@@ -326,7 +340,9 @@ def test_up_no_plant_engages_with_the_driver_and_reacts_when_it_stops(tmp_path):
         modes = [c.mode for _, c in got]
         assert wire.Mode.RAISING in modes and modes.index(wire.Mode.RAISING) < modes.index(wire.Mode.ENGAGED)
         U = np.array([c.voltages_v for _, c in got])
-        assert np.all(np.isfinite(U)) and np.max(np.abs(U)) <= 12.0
+        # motioncue up flies the full-size profile by default, and so does the driver
+        fs = load_rig(platform="full-size")
+        assert np.all(np.isfinite(U)) and np.max(np.abs(U)) <= fs.design.config.voltage_limit_v
         # the ideal actuator follows the setpoints: every measurement is the lengths of the command it names
         by_seq = {h.seq: c.lengths_m for h, c in got}
         answered = [(m.command_seq, m.lengths_m) for _, m in meas.pump() if m.command_seq in by_seq]
@@ -334,7 +350,8 @@ def test_up_no_plant_engages_with_the_driver_and_reacts_when_it_stops(tmp_path):
         assert max(np.max(np.abs(L - by_seq[k])) for k, L in answered) < 1e-12
         # the platform rose from the parked pose: the legs moved by centimetres, within the stroke
         L = np.array([L for _, L in answered])
-        assert np.ptp(L, axis=0).max() > 0.01 and L.min() >= 0.25 and L.max() <= 0.60
+        c = fs.platform.cfg
+        assert np.ptp(L, axis=0).max() > 0.01 and L.min() >= c.leg_min_length_m and L.max() <= c.leg_max_length_m
         # stop the driver: the controller loses the measurements (timeout 0.25 s) and, with none
         # coming back, commands 0 V in mode ESTOP with the measurement-lost flag, period after period
         _stop(drv, signal.SIGTERM)

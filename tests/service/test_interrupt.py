@@ -155,6 +155,14 @@ class Run:
             i = nxt
 
 
+@pytest.fixture(scope="module")
+def flown():
+    """The platform 'motioncue fly' and 'up' fly by default (the full-size profile)."""
+    from motioncue.rig import FLIGHT_PROFILE, load_rig
+
+    return load_rig(platform=FLIGHT_PROFILE).platform
+
+
 @pytest.fixture
 def run():
     runs = []
@@ -200,7 +208,8 @@ def test_fly_sigterm_during_start_up_stops_everything_and_writes_nothing(run, tm
     r.no_traceback()
 
 
-def test_fly_sigint_while_raising_parks_from_where_it_is(run, tmp_path, platform):
+def test_fly_sigint_while_raising_parks_from_where_it_is(run, tmp_path, flown):
+    platform = flown
     out = tmp_path / "out"
     r = run("fly", "--connect", "{ep}", "--out", str(out), "--no-plots")
     r.join()
@@ -222,8 +231,9 @@ def test_fly_sigint_while_raising_parks_from_where_it_is(run, tmp_path, platform
     r.no_traceback()
 
 
-def test_fly_sigint_when_engaged_parks_and_writes_what_was_flown(run, tmp_path, platform, dsg):
+def test_fly_sigint_when_engaged_parks_and_writes_what_was_flown(run, tmp_path, flown, dsg):
     """Also 18.7: its summary has the keys of an in-process flight's, and the phases are printed."""
+    platform = flown
     out = tmp_path / "out"
     r = run("fly", "--connect", "{ep}", "--out", str(out))          # with the plots
     r.join()

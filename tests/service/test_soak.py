@@ -82,7 +82,9 @@ def test_soak_rate_and_memory_stay_steady(tmp_path):
         sub.undeclare()
         assert proc.poll() is None, "motioncue up died during the soak"
         assert len(windows) >= int(SOAK_S // 10) - 1 and min(windows) >= 50, f"command rate per 10 s window: {np.round(windows)}"
-        assert max(peaks) <= 12.0
+        from motioncue.rig import FLIGHT_PROFILE, load_rig        # what 'motioncue up' flies by default
+
+        assert max(peaks) <= load_rig(platform=FLIGHT_PROFILE).design.config.voltage_limit_v
         growth = {k: rss1[k] - rss0[k] for k in rss0}
         assert all(g < 25.0 for g in growth.values()), f"memory growth (MB) over the soak: {growth}"
     finally:

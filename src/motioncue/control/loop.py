@@ -71,6 +71,8 @@ class ControlLoop:
         without it, the linear model stepped exactly.
     """
 
+    MAX_MEASUREMENT_AGE = 32     # periods: an older measurement corrects nothing
+
     def __init__(self, d: Design, platform: Platform, *, use_observer: bool | None = None,
                  shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True,
                  compiled: bool = True, plant_error: PlantError | None = None, physical=None):
@@ -104,6 +106,14 @@ class ControlLoop:
         self.r = np.zeros(6)
         self._target_dev = np.zeros(6)
         self._y_last = np.zeros(6)
+        self._y_pred = np.zeros(6)      # the observer's predicted leg deviations (late or missing measurements)
+        # late measurements: the last MAX_MEASUREMENT_AGE + 1 predictions and the carried gains
+        self._priors = self._L_late = None
+        if self.observer is not None:
+            n_x = self.observer.x.shape[0]
+            self._priors = np.zeros((self.MAX_MEASUREMENT_AGE + 1, n_x))
+            self._L_late = self.observer.delayed_gains(self.MAX_MEASUREMENT_AGE)
+            self._inn_late, self._dx_late = np.zeros(6), np.zeros(n_x)
         self.k = 0
         self.compiled = bool(compiled)
         if self.compiled:
@@ -215,7 +225,8 @@ class ControlLoop:
         if m_log is not None:
             m_log[j0:j0 + n] = l_log[j0:j0 + n]
 
-    def _step_compiled(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None) -> np.ndarray:
+    def _step_compiled(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None,
+                       age: int | None = 0) -> np.ndarray:
         K = self.K
         np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
         sh = self.shaper
@@ -229,16 +240,23 @@ class ControlLoop:
         if y_measured_m is not None:
             y = self._y_last
             np.subtract(y_measured_m, self.neutral, out=y)
-        else:
+        elif self.plant is not None:
             y = self.plant.y
             self._y_last = y
+        else:
+            y = self._y_last              # none new (age None): only predicted
         if self.observer is not None:
-            if self._fast_obs:
+            if age != 0:
+                xh = self.state_estimate(y, age)
+                y = self._y_pred
+                np.dot(self.observer.H, xh, out=y)
+            elif self._fast_obs:
                 o = self.observer
                 K.observer_step(o.x, o._xp, o._innov, o.Phi, o.Gam, o.H, o.L, y, self._u_obs)
                 xh = o.x
+                self._remember_prior()
             else:
-                xh = self.observer.step(y, self._u_obs)
+                xh = self.state_estimate(y, 0)
         else:
             xh = self.plant.x
         c = self.ctrl
@@ -257,16 +275,56 @@ class ControlLoop:
         self.k += 1
         return self.u
 
-    def state_estimate(self, y_dev: np.ndarray) -> np.ndarray:
-        """The state estimate for measured deviations ``y_dev`` (m): the observer's, or the plant's true state without one."""
-        if self.observer is not None:
-            return self.observer.step(y_dev, self._u_obs)
-        return self.plant.x  # full-state feedback (the paper's simulation)
+    def state_estimate(self, y_dev: np.ndarray, age: int | None = 0) -> np.ndarray:
+        """The state estimate for measured deviations ``y_dev`` (m): the observer's, or the plant's true state without one.
 
-    def step(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None = None) -> np.ndarray:
-        """One control period: returns the voltages applied over it."""
+        ``age``: how many periods older ``y_dev`` is than the measurement after the last period's
+        voltages (0: it is that one; None: no new measurement this period).
+        """
+        if self.observer is None:
+            return self.plant.x  # full-state feedback (the paper's simulation)
+        o = self.observer
+        if age == 0:
+            xh = o.step(y_dev, self._u_obs)
+        else:
+            xh = o.predict(self._u_obs)
+            if age is not None:
+                self._correct_delayed(y_dev, age)
+        self._remember_prior()
+        return xh
+
+    def _remember_prior(self) -> None:
+        """Keep this period's prediction (what a late measurement of it is compared with)."""
+        if self._priors is not None:
+            self._priors[self.k % len(self._priors)] = self.observer._xp
+
+    def _correct_delayed(self, y_dev: np.ndarray, age: int) -> None:
+        """Correct the estimate with a measurement ``age`` (>= 1) periods late: its innovation
+        against the prediction made for it then, through the gain carried to now (Phi^age L)."""
+        if self._priors is None or age > self.MAX_MEASUREMENT_AGE or age > self.k or self.observer.mode == "filterpy":
+            return
+        o = self.observer
+        prior = self._priors[(self.k - age) % len(self._priors)]
+        inn = self._inn_late
+        np.dot(o.H, prior, out=inn)
+        np.subtract(y_dev, inn, out=inn)
+        np.dot(self._L_late[age], inn, out=self._dx_late)
+        o.x += self._dx_late
+
+    def step(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None = None,
+             age: int | None = 0) -> np.ndarray:
+        """One control period: returns the voltages applied over it.
+
+        ``age`` (real time): how many periods older ``y_measured_m`` is than the measurement
+        after the last period's voltages (0: it answers them; None: no new measurement arrived).
+        A late measurement corrects the estimate through the prediction made for its own
+        period (:meth:`_correct_delayed`), none leaves the observer predicting; in both cases
+        the integral acts on the estimate's leg lengths. Correcting with a measurement one
+        period old as if it were new reads, on a leg at 0.15 m/s, a 0.15 mm error as a velocity
+        error of 0.15 m/s (the voltage jumps that real time showed on the full-size platform).
+        """
         if self.compiled:
-            return self._step_compiled(target_lengths_m, y_measured_m)
+            return self._step_compiled(target_lengths_m, y_measured_m, age)
         np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
         if self.shaping:
             r = self.shaper.step(self._target_dev)
@@ -276,10 +334,14 @@ class ControlLoop:
         self.r[:] = r
         if y_measured_m is not None:
             y = np.asarray(y_measured_m, float) - self.neutral
-        else:
+        elif self.plant is not None:
             y = self.plant.y          # measured after the last period (or at reset)
+        else:
+            y = self._y_last          # none new (age None): only predicted
         self._y_last = y
-        xh = self.state_estimate(y)
+        xh = self.state_estimate(y, age)
+        if age != 0 and self.observer is not None:
+            y = self.observer.H @ xh
         u = self.ctrl.step(self.r, xh, rd, rdd, y)
         self.u[:] = u
         if self.plant is not None:

@@ -74,6 +74,27 @@ class KalmanObserver:
         self.kf.P = self.P_ss.copy()
         self._initialised = True
 
+    def predict(self, u_prev_v: np.ndarray) -> np.ndarray:
+        """Predict with ``u_prev_v`` (V) only: a period without a measurement of its own; returns the estimate."""
+        if self.mode == "filterpy":
+            self.kf.predict(u=u_prev_v.reshape(-1, 1))
+            self.x[:] = self.kf.x[:, 0]
+            return self.x
+        xp = self._xp
+        np.dot(self.Phi, self.x, out=xp)
+        xp += self.Gam @ u_prev_v
+        self.x[:] = xp
+        return self.x
+
+    def delayed_gains(self, max_age: int) -> np.ndarray:
+        """``Phi^a L`` for a = 0 .. max_age, shape (max_age + 1, n, p): the correction of a
+        measurement ``a`` periods old, carried through the ``a`` predictions made since."""
+        out = np.empty((max_age + 1,) + self.L.shape)
+        out[0] = self.L
+        for a in range(1, max_age + 1):
+            out[a] = self.Phi @ out[a - 1]
+        return out
+
     def step(self, y_m: np.ndarray, u_prev_v: np.ndarray) -> np.ndarray:
         """Predict with ``u_prev_v`` (V), correct with the measured deviations ``y_m`` (m); returns the estimate."""
         if self.mode == "filterpy":

@@ -257,11 +257,13 @@ class NonlinearPlant:
         self.rng = np.random.default_rng(self.seed)
 
     def state_for_lengths(self, lengths_m: np.ndarray) -> np.ndarray:
+        """The linear-model state (deviations from neutral, at rest) of the legs at ``lengths_m`` (m)."""
         x = np.zeros(12)
         x[COORD_STATES] = np.asarray(lengths_m, float) - self.neutral
         return x
 
     def measure(self) -> np.ndarray:
+        """The leg sensors now: length deviations from neutral (m), with the sensor noise."""
         np.dot(self.H, self.x, out=self.y)
         if self.noise > 0:
             self.y += self.rng.normal(0.0, self.noise, self.y.shape)
@@ -272,6 +274,7 @@ class NonlinearPlant:
         return (True, self.s, self.dt, self.nsub, *self.params, self.work)
 
     def step(self, u_v: np.ndarray) -> np.ndarray:
+        """Hold the motor voltages ``u_v`` (V) over one period (RK4 substeps); the leg measurement after it (m)."""
         self._pk.nl_plant_step(self.s, self.x, self.y, self.H, np.ascontiguousarray(u_v, dtype=float), self.dt,
                                self.nsub, *self.params, self.work)
         if self.noise > 0:
@@ -280,10 +283,12 @@ class NonlinearPlant:
 
     @property
     def leg_lengths_m(self) -> np.ndarray:
+        """The true leg lengths (m, joint to joint)."""
         return self.neutral + self.x[COORD_STATES]
 
     @property
     def leg_rates_mps(self) -> np.ndarray:
+        """The true leg extension rates (m/s)."""
         return self.x[RATE_STATES].copy()
 
     @property

@@ -106,7 +106,7 @@ class SafetyPolicy:
     def step(self, now_s: float, *, measured: bool, target_pose: np.ndarray | None = None,
              target_lengths_m: np.ndarray | None = None, target_time_s: float = -np.inf,
              estop: bool | None = None, stop_requested: bool = False, alive: set[str] | frozenset = frozenset(),
-             legs_now_m: np.ndarray | None = None) -> Decision:
+             legs_now_m: np.ndarray | None = None, measurement_age: int = 0) -> Decision:
         """Decide this period.
 
         Parameters
@@ -128,6 +128,10 @@ class SafetyPolicy:
             Stages whose liveliness tokens are present.
         legs_now_m : (6,) array
             The latest measured leg lengths (m, joint to joint).
+        measurement_age : int
+            How many commands older than the last one sent the new measurement answers (its
+            ``command_seq``): 0 for the measurement after the last command; a late one corrects
+            the observer through its own period's prediction (:meth:`ControlLoop.step`).
         """
         ev: list[str] = []
         c = self.cfg
@@ -173,6 +177,6 @@ class SafetyPolicy:
         goal, mode = self.seq.step(now_s, target_pose, target_time_s, estop=self.estop, upstream_ok=ok,
                                    legs_now=legs_now_m, legs_speed=speed, target_lengths=target_lengths_m)
         self.mode = mode
-        u = lp.step(goal, legs_now_m)
+        u = lp.step(goal, legs_now_m, age=int(measurement_age) if measured else None)
         final = self.stop_time is not None and (mode == Mode.PARKED or now_s - self.stop_time > c.park_timeout_s)
         return Decision(Action.RUN, mode, u, goal, final=final, events=ev)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from motioncue.control.loop import ControlLoop
 from motioncue.control.safety import Action, SafetyPolicy
 from motioncue.service import wire
 from motioncue.service.node import Node, StageOptions, _zenoh, log
@@ -143,14 +144,24 @@ class ControllerNode(Node):
             now = t_body - pc.t0
             # inputs
             dm = self.decode(self.keys.legs_measured, meas.take(), wire.MsgType.LEGS_MEASURED)
+            # a measurement counts when it answers one of our last MAX_MEASUREMENT_AGE commands
+            # (age 0: the last one); any other (a driver's command_seq from another controller
+            # run, or far too late) is as good as none, and none for measurement_timeout_s is
+            # measurement loss (0 V)
+            age = None
             if dm is not None:
-                y = dm[1].lengths_m
+                a = self._seq - dm[1].command_seq
+                if 0 <= a <= ControlLoop.MAX_MEASUREMENT_AGE:
+                    age, y = a, dm[1].lengths_m
+                elif not policy.started:
+                    y = dm[1].lengths_m              # before the first command: where the legs are
             dt_ = self.decode(self.keys.legs_target, targets.take(), wire.MsgType.LEGS_TARGET)
             pose = lengths = None
             if dt_ is not None:
                 pose, lengths, target_seq, t_target = dt_[1].pose_offset, dt_[1].lengths_m, dt_[0].seq, now
             de = self.decode(self.keys.estop, estop.take(), wire.MsgType.ESTOP)
-            dec = policy.step(now, measured=dm is not None, target_pose=pose, target_lengths_m=lengths,
+            dec = policy.step(now, measured=age is not None or (dm is not None and not policy.started),
+                              measurement_age=age or 0, target_pose=pose, target_lengths_m=lengths,
                               target_time_s=t_target, estop=None if de is None else de[1].engage,
                               stop_requested=self.stop.is_set(), alive=alive, legs_now_m=y)
             for e in dec.events:
