@@ -149,10 +149,20 @@ def _ramp_case(rig, r, compiled):
         clamp.reset(start)
     out, acted = _judge(platform, oracle, clamp, reqs, start)
     # once the request is well past the edge and held, the clamp holds the pose near the edge
-    if r["overshoot"] > 1.05 and r["hold"] >= 30:
+    if r["overshoot"] > 1.05 and r["hold"] >= 30 and not _reenters(platform, oracle, r, t_edge):
         k = int(np.argmax(np.linalg.norm(reqs, axis=1)))
         frac = np.linalg.norm(out[k]) / (t_edge * np.linalg.norm(r["dir"]))
         assert frac <= 1.0 + 1e-9
+
+
+def _reenters(platform, oracle, r, t_edge) -> bool:
+    """Whether the ray is feasible again somewhere between its first exit and the overshoot: then
+    the clamp, which searches from its last output towards the request, may rightly stop at a
+    feasible pose past the first exit (hypothesis found one 0.9 % past it, feasible by the oracle)."""
+    t = np.linspace(1.0 + 1e-6, r["overshoot"], 400) * t_edge
+    P = platform.neutral_abs + t[:, None] * r["dir"][None]
+    ok = np.all(np.array([v >= 0 for v in oracle.slacks(P, with_margin=True).values()]), axis=0)
+    return bool(np.any(ok))
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

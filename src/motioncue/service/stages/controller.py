@@ -13,11 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from motioncue.control.loop import ControlLoop
+from motioncue.control.pacing import MeasurementGate, TargetPacer
 from motioncue.control.safety import Action, SafetyPolicy
 from motioncue.service import wire
 from motioncue.service.node import Node, StageOptions, _zenoh, log
 from motioncue.service.rt import PeriodicClock, enter_realtime, realtime_config
 from motioncue.service.transport import Fifo, Ring
+
+# Real time: a cue target waits this many periods after the period its FDM time stamp maps to,
+# so that arrival jitter up to that much does not reach the reference shaper (4 ms of delay).
+PACING_DELAY_PERIODS = 4
 
 
 @dataclass(frozen=True)
@@ -33,8 +38,6 @@ class ControllerNode(Node):
 
     def loop(self) -> int:
         """Design, compile, then run the loop in real time or lockstep until stopped (parks first)."""
-        from motioncue.control.loop import ControlLoop
-
         d, pl = self.design_and_platform()
         self.d, self.pl = d, pl
         self.rt_cfg = realtime_config(d)
@@ -130,7 +133,10 @@ class ControllerNode(Node):
         T = self.cl.T
         y = None
         target_seq = 0
+        gate = MeasurementGate(ControlLoop.MAX_MEASUREMENT_AGE)
         t_target = -np.inf
+        # targets applied at their stamped period + PACING_DELAY_PERIODS (control/pacing.py)
+        pacer = TargetPacer(T, PACING_DELAY_PERIODS)
         pc = PeriodicClock(T, rt_cfg.spin_us * 1e-6)
         body = np.zeros(200000)           # body time per period (s), for the log and bench
         nb = 0
@@ -144,21 +150,23 @@ class ControllerNode(Node):
             now = t_body - pc.t0
             # inputs
             dm = self.decode(self.keys.legs_measured, meas.take(), wire.MsgType.LEGS_MEASURED)
-            # a measurement counts when it answers one of our last MAX_MEASUREMENT_AGE commands
-            # (age 0: the last one); any other (a driver's command_seq from another controller
-            # run, or far too late) is as good as none, and none for measurement_timeout_s is
+            # a measurement counts once, when it answers one of our last MAX_MEASUREMENT_AGE
+            # commands (control/pacing.py MeasurementGate); none for measurement_timeout_s is
             # measurement loss (0 V)
             age = None
             if dm is not None:
-                a = self._seq - dm[1].command_seq
-                if 0 <= a <= ControlLoop.MAX_MEASUREMENT_AGE:
-                    age, y = a, dm[1].lengths_m
-                elif not policy.started:
-                    y = dm[1].lengths_m              # before the first command: where the legs are
+                age, position = gate.accept(self._seq, dm[1].command_seq, policy.started)
+                if position:
+                    y = dm[1].lengths_m
             dt_ = self.decode(self.keys.legs_target, targets.take(), wire.MsgType.LEGS_TARGET)
             pose = lengths = None
+            k_now = round(now / T)
             if dt_ is not None:
-                pose, lengths, target_seq, t_target = dt_[1].pose_offset, dt_[1].lengths_m, dt_[0].seq, now
+                pacer.arrive(k_now, dt_[0].t_s, (dt_[1].pose_offset, dt_[1].lengths_m, dt_[0].seq))
+            due = pacer.due(k_now)
+            if due is not None:
+                pose, lengths, target_seq = due
+                t_target = now
             de = self.decode(self.keys.estop, estop.take(), wire.MsgType.ESTOP)
             dec = policy.step(now, measured=age is not None or (dm is not None and not policy.started),
                               measurement_age=age or 0, target_pose=pose, target_lengths_m=lengths,
