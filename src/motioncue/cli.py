@@ -744,7 +744,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 @click.option("--platform", "platforms", multiple=True,
               help="platform: a profile name (paper, full-size), profile folder or a platform geometry YAML; repeat for several (default: paper)")
 @click.option("--washout", "washouts", multiple=True, type=click.Path(dir_okay=False),
-              help="washout YAML; repeat for several (default: config/washout/classical.yaml)")
+              help="washout YAML; repeat for several (default: each platform profile's own washout, e.g. config/platforms/full-size/washout.yaml)")
 @click.option("--scenario", "scenarios", multiple=True,
               help="scenario name or script; repeat for several (default: every shipped scenario)")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/evaluate", show_default=True)
@@ -807,7 +807,7 @@ def tune_cmd(washout_yaml, platform, scenarios, holdout, out_yaml, max_evaluatio
 @main.command("omct")
 @click.option("--platform", default=None, help="platform: a profile name (paper, full-size), profile folder or a platform geometry YAML (default: paper)")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout YAML (default: config/washout/classical.yaml)")
+              help="washout YAML (default: the platform profile's own washout)")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/omct", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="print omct.json to stdout")
 @click.option("--test", "tests", multiple=True, help="run only these tests (default: all ten)")

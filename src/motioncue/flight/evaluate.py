@@ -109,7 +109,7 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
 
     rig = select_platform(job.platform.spec)
     choice, d, pl = rig.choice, rig.design, rig.platform
-    wcfg = job.washout.load()
+    wcfg = job.washout.for_platform(job.platform.spec).load()
     sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
     probe = FlightDynamics(sc)
     probe.reset()
@@ -171,7 +171,7 @@ def plan(platforms=None, washouts=None, scenarios=None, washout_set=()):
         Platform specifications (:func:`~motioncue.flight.selection.select_platform`);
         None: the default platform.
     washouts : list of path or None
-        Washout YAML files; None: the default washout.
+        Washout YAML files; None: each platform's own (the washout its profile names).
     scenarios : list of str or None
         Scenario names or script paths; None: every shipped scenario.
     washout_set : iterable of str
@@ -186,7 +186,8 @@ def plan(platforms=None, washouts=None, scenarios=None, washout_set=()):
     MotioncueError
         Naming the unknown scenario, platform or washout file, or the empty selection.
     """
-    return select_platforms(platforms), select_washouts(washouts, washout_set), select_scenarios(scenarios)
+    pls = select_platforms(platforms)
+    return pls, select_washouts(washouts, washout_set, [p.spec for p in pls]), select_scenarios(scenarios)
 
 
 def _safe(s: str) -> str:
@@ -286,7 +287,9 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
                 if r.get("plot"):
                     r["plot"] = str(final / Path(r["plot"]).name)
         report = {"platforms": [{"name": p.name, "source": p.source} for p in pls],
-                  "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides)} for w in wos],
+                  "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides),
+                                **({"per_platform": {p.name: w.for_platform(p.spec).path for p in pls}}
+                                   if w.profile_default else {})} for w in wos],
                   "scenarios": [s.name for s in scs], "channels": list(CHANNELS), "baseline": BASELINE,
                   "workers": n_workers, "max_duration_s": max_duration_s, "effects": effects,
                   "wall_time_s": time.perf_counter() - t0, "results": rows}

@@ -397,7 +397,7 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
         raise ConfigError(f"frequencies must be a non-empty list of positive rad/s, got {freqs}")
     rig = select_platform(platform)
     choice, d = rig.choice, rig.design
-    wo = select_washouts(None if washout is None else [washout])[0]
+    wo = select_washouts(None if washout is None else [washout], platforms=[choice.spec])[0].for_platform(choice.spec)
     if not (amplitude_scale > 0 and math.isfinite(amplitude_scale)):
         raise ConfigError(f"amplitude scale must be a positive number, got {amplitude_scale}")
     jobs = [_Job(nm, k, float(w), choice.spec, wo.path, settle_min_s, measure_min_s, float(amplitude_scale))

@@ -61,6 +61,15 @@ class WashoutChoice:
     path: str
     name: str
     overrides: tuple[str, ...] = ()
+    profile_default: bool = False
+
+    def for_platform(self, spec: str | None) -> "WashoutChoice":
+        """The washout flown on platform ``spec``: this file, or, for the default choice (no
+        ``--washout`` given: ``profile_default``), the washout the platform's profile names
+        (config/platforms/<name>/profile.yaml ``washout``; a geometry YAML: the default washout)."""
+        if not self.profile_default:
+            return self
+        return WashoutChoice(profile_washout_path(spec), self.name, self.overrides, True)
 
     def load(self):
         """The validated configuration: the file, then the overrides."""
@@ -172,12 +181,37 @@ def select_platforms(specs) -> list[PlatformChoice]:
     return out
 
 
-def select_washouts(paths, overrides=()) -> list[WashoutChoice]:
+def profile_washout_path(spec: str | None) -> str:
+    """The washout YAML a platform specification flies by default (absolute path).
+
+    A profile (``paper``, ``full-size``, a profile folder or ``profile.yaml``): the file its
+    ``washout`` key names; ``None``/``"default"``/a geometry YAML: config/washout/classical.yaml.
+    """
+    from motioncue.cueing.washout import default_washout_path
+    from motioncue.rig import resolve_profile
+
+    choice = _platform_choice(spec)
+    p = Path(choice.spec)
+    if choice.spec == DEFAULT_PLATFORM or (p.suffix in (".yaml", ".yml") and p.name != "profile.yaml"):
+        if choice.spec == DEFAULT_PLATFORM:
+            prof, _ = resolve_profile(DEFAULT_PLATFORM)
+            return str(Path(prof.washout_path).resolve())
+        return str(default_washout_path().resolve())
+    prof, _ = resolve_profile(choice.spec)
+    return str(Path(prof.washout_path).resolve())
+
+
+def select_washouts(paths, overrides=(), platforms=None) -> list[WashoutChoice]:
     """Validate washout YAML files (``None``: the default washout); errors name key and file.
 
     ``overrides``: ``KEY=VALUE`` strings (``--set``) applied over every file, in order.
+    ``platforms``: the platform specifications the washouts will fly on. ``paths`` None (or a
+    None entry in it) is the platforms' own default (``profile_default``: each platform
+    flies the washout its profile names, :meth:`WashoutChoice.for_platform`), validated for
+    every platform given; its label is the algorithm of those files (``classical``).
+    
     """
-    from motioncue.cueing.washout import default_washout_path, load_washout_config
+    from motioncue.cueing.washout import load_washout_config
 
     if paths is None:
         paths = [None]
@@ -185,11 +219,21 @@ def select_washouts(paths, overrides=()) -> list[WashoutChoice]:
         paths = [paths]
     if len(paths) == 0:
         raise ConfigError("--washout: empty selection (give at least one washout YAML, or none for the default)")
+    specs = [None] if platforms is None else ([platforms] if isinstance(platforms, str) else list(platforms))
+    specs = specs or [None]
     out = []
     for p in paths:
-        if p is not None and not str(p).strip():
+        if p is None:       # each platform's own washout
+            files = []
+            for s in specs:
+                f = profile_washout_path(s)
+                files.append((f, load_washout_config(f, overrides=overrides).algorithm))
+            algos = sorted({a for _, a in files})
+            out.append(WashoutChoice(files[0][0], "-".join(algos), tuple(overrides), True))
+            continue
+        if not str(p).strip():
             raise ConfigError("--washout: empty file name")
-        path = Path(p) if p is not None else default_washout_path()
+        path = Path(p)
         if not path.is_file():
             raise ConfigError(f"--washout: washout file not found: {path}")
         load_washout_config(path, overrides=overrides)
@@ -235,6 +279,7 @@ __all__ = [
     "PlatformChoice",
     "SelectedRig",
     "WashoutChoice",
+    "profile_washout_path",
     "select_platform",
     "select_platforms",
     "select_scenarios",

@@ -121,7 +121,23 @@ def load_washout_config(path: str | Path | None = None, data: dict | None = None
     else:
         start = Layer(default_config(algo).model_dump(), _defaults_source(algo))
     merged, origins = merge_layers([start, *layers])
-    return validate(cfg_cls, merged, p, prefix="washout", origins=origins)
+    cfg = validate(cfg_cls, merged, p, prefix="washout", origins=origins)
+    return _resolve_perception(cfg, p)
+
+
+def _resolve_perception(cfg, p: Path):
+    """An MPC washout's relative ``perception`` path names a file next to the washout YAML when
+    one is there (config/platforms/full-size/mpc.yaml: ``perception: perception.yaml``), else
+    it stays relative to the working folder; a file that exists nowhere is refused here."""
+    rel = getattr(cfg, "perception", None)
+    if not rel or Path(rel).is_absolute():
+        return cfg
+    beside = p.parent / rel
+    if beside.is_file():
+        return cfg.model_copy(update={"perception": str(beside.resolve())})
+    if not Path(rel).is_file():
+        raise ConfigError(f"washout.perception: file not found: {rel} (looked next to {p} and in the working folder)")
+    return cfg
 
 
 def make_washout(cfg, dt_s: float, platform=None, realtime: bool = False):
