@@ -221,7 +221,8 @@ def test_the_washout_stage_retunes_on_partial_documents_and_keeps_the_old_on_err
     f.write_text("surge: {gain: 0.5}\n")                                # the file changed on disk
     node._retune(wo, None, f, st, sets)
     assert st.sent[-1]["ok"] is True
-    assert (wo.cfg.surge.gain, wo.cfg.yaw.gain, wo.cfg.tilt.enabled) == (0.5, 0.3, False)
+    # the yaw gain is the shipped default again (0.0 since the paper-rig retune of issue 15)
+    assert (wo.cfg.surge.gain, wo.cfg.yaw.gain, wo.cfg.tilt.enabled) == (0.5, load_washout_config().yaw.gain, False)
 
 
 # ---------------------------------------------------------------- the commands take --set
@@ -353,7 +354,7 @@ def test_config_explain_file_shows_the_values_in_use(tmp_path):
     p.write_text("surge: {gain: 0.6}\n")
     docs = {d["key"]: d for d in json.loads(cli("config", "explain", str(p), "--json", "--set", "yaw.gain=0.1").output)}
     assert docs["surge.gain"]["value"] == 0.6 and docs["surge.gain"]["default"] == 0.3
-    assert docs["yaw.gain"]["value"] == 0.1 and docs["sway.gain"]["value"] == 0.3
+    assert docs["yaw.gain"]["value"] == 0.1 and docs["sway.gain"]["value"] == load_washout_config().sway.gain
     text = cli("config", "explain", str(p)).output
     assert "0.6 (default 0.3)" in text
 

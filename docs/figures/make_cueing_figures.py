@@ -1,27 +1,50 @@
 """Regenerate the cue-quality figures and numbers of docs/cueing.md and docs/omct.md.
 
-    PYTHONPATH=src python3 docs/figures/make_cueing_figures.py [--quick]
+    PYTHONPATH=src python3 docs/figures/make_cueing_figures.py [--quick] [--platform P ...]
+        [--evaluate-only | --omct-only | --tables-only] [--omct-washout LABEL ...]
 
-Writes docs/figures/evaluate/ (``motioncue evaluate`` on every shipped scenario, every
-known platform profile, both shipped washouts) and docs/figures/omct/<platform>_<washout>/
-(``motioncue omct``), then docs/figures/cueing_numbers.md: the tables the two documents
-quote. ``--quick`` crops the flights to 10 s and runs the OMCT at four frequencies (a smoke
-test of the script, not figures to commit).
+Writes, per platform profile (``paper``, ``full-size``), docs/figures/evaluate/<platform>/
+(``motioncue evaluate --platform <platform>`` on every shipped scenario with the washouts of
+:data:`WASHOUTS`) and docs/figures/omct/<platform>_<washout>/ (``motioncue omct``), the
+OMCT comparison figures docs/figures/omct/compare_<platform>.png (MPC against the classical
+washout), then docs/figures/cueing_numbers.md: every table the two documents quote, with the
+issue-15 targets computed from evaluation.json. ``--quick`` crops the flights to 10 s and runs
+the OMCT at four frequencies (a smoke test of the script, not figures to commit).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
 from motioncue.config import config_dir
-from motioncue.flight.evaluate import run_evaluation
+from motioncue.flight.evaluate import CHANNELS, run_evaluation
 from motioncue.flight.omct import run_omct
 from motioncue.flight.selection import PLATFORM_NAMES
 
 HERE = Path(__file__).resolve().parent
-WASHOUTS = [config_dir() / "washout" / "classical.yaml", config_dir() / "washout" / "transport.yaml"]
+ROOT = HERE.parents[1]
+CFG = config_dir()
+FULL = CFG / "platforms" / "full-size"
+#: per platform: (label, washout YAML or None = the profile's own washout, labelled ``classical``)
+WASHOUTS = {
+    "paper": [("classical", CFG / "washout" / "classical.yaml"), ("transport", CFG / "washout" / "transport.yaml"),
+              ("mpc", CFG / "washout" / "mpc.yaml")],
+    "full-size": [("classical", None), ("washout_tuned", FULL / "washout_tuned.yaml"), ("mpc", FULL / "mpc.yaml")],
+}
+#: the washouts whose OMCT is run per platform
+OMCT_WASHOUTS = {"paper": ["classical", "transport", "mpc"], "full-size": ["classical", "mpc"]}
+#: the held-out scenario of the full-size tuning (config/platforms/full-size/washout_tuned.yaml)
+TUNE_HOLDOUT = "c172_takeoff"
+
+
+def _rel(p) -> str:
+    try:
+        return str(Path(p).resolve().relative_to(ROOT))
+    except ValueError:
+        return str(p)
 
 
 def _omct_table(rep: dict) -> list[str]:
@@ -45,14 +68,110 @@ def _omct_table(rep: dict) -> list[str]:
     return lines + [""]
 
 
+def _false(r: dict) -> float:
+    return sum(r["channels"][c]["false_cue_fraction"] for c in CHANNELS)
+
+
+def targets_table(evs: dict) -> list[str]:
+    """The issue-15 targets, computed from the evaluation.json of each platform."""
+    out = ["## Issue 15 targets, from evaluation.json", ""]
+    if "full-size" in evs:
+        rows = evs["full-size"]["results"]
+        by = {(r["scenario"], r["washout"]): r for r in rows}
+        scs = evs["full-size"]["scenarios"]
+        out += ["### Full-size: MPC against the shipped classical and the tuned classical", "",
+                ("Reduction = 1 - MPC / classical (target >= 25 %); false cues: sum over the six channels of the "
+                 "false-cue fraction (target: MPC no more than classical); violations (target 0)."), "",
+                "| scenario | classical | tuned classical | MPC | MPC vs classical | MPC < tuned | false cues classical"
+                " / tuned / MPC | violations classical / tuned / MPC |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for s in scs:
+            c, t, m = by.get((s, "classical")), by.get((s, "washout_tuned")), by.get((s, "mpc"))
+            if c is None or m is None:
+                continue
+            red = 1.0 - m["mean_nrmse"] / c["mean_nrmse"]
+            tv = "-" if t is None else f"{t['mean_nrmse']:.3f}"
+            below = "-" if t is None else ("yes" if m["mean_nrmse"] < t["mean_nrmse"] else "no")
+            tf = "-" if t is None else f"{_false(t):.3f}"
+            tl = "-" if t is None else str(t["limit_violations"])
+            out.append(f"| {s} | {c['mean_nrmse']:.3f} | {tv} | {m['mean_nrmse']:.3f} | {red:.1%} | {below} | "
+                       f"{_false(c):.3f} / {tf} / {_false(m):.3f} | {c['limit_violations']} / {tl} / "
+                       f"{m['limit_violations']} |")
+        means = {}
+        for w in ("classical", "washout_tuned", "mpc"):
+            v = [by[(s, w)]["mean_nrmse"] for s in scs if (s, w) in by]
+            if len(v) == len(scs):
+                means[w] = sum(v) / len(v)
+        if "classical" in means and "mpc" in means:
+            out.append(f"| mean of the scenarios | {means['classical']:.3f} | "
+                       f"{means.get('washout_tuned', float('nan')):.3f} | {means['mpc']:.3f} | "
+                       f"{1 - means['mpc'] / means['classical']:.1%} | | | |")
+        t0, t1 = by.get((TUNE_HOLDOUT, "classical")), by.get((TUNE_HOLDOUT, "washout_tuned"))
+        if t0 is not None and t1 is not None:
+            out += ["", (f"Tuned classical on the held-out scenario {TUNE_HOLDOUT}: {t0['mean_nrmse']:.3f} -> "
+                         f"{t1['mean_nrmse']:.3f} ({1 - t1['mean_nrmse'] / t0['mean_nrmse']:.1%} lower; target "
+                         ">= 10 %).")]
+        out.append("")
+    if "paper" in evs:
+        rows = [r for r in evs["paper"]["results"] if r["platform"] != "none"]
+        out += ["### Paper: the largest channel nrmse of each shipped washout (target <= 1.0) and the means", "",
+                "| washout | largest channel nrmse (scenario, channel) | channels above 1.0 | mean over scenarios |",
+                "| --- | --- | --- | --- |"]
+        for w in [x["name"] for x in evs["paper"]["washouts"]]:
+            rs = [r for r in rows if r["washout"] == w]
+            worst = max(((r["channels"][c]["nrmse"], r["scenario"], c) for r in rs for c in CHANNELS
+                         if r["channels"][c]["nrmse"] is not None), default=None)
+            above = sum(1 for r in rs for c in CHANNELS if (r["channels"][c]["nrmse"] or 0) > 1.0)
+            mean = sum(r["mean_nrmse"] for r in rs) / len(rs)
+            out.append(f"| {w} | {worst[0]:.4f} ({worst[1]}, {worst[2]}) | {above} | {mean:.4f} |")
+        out.append("")
+    return out
+
+
+def compare_figure(platform: str, reps: list[dict], out: Path) -> str:
+    """Gain and phase of every OMCT test, one curve per washout (MPC against classical)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = [t["name"] for t in reps[0]["tests"]]
+    fig, axs = plt.subplots(4, 5, figsize=(17, 10), constrained_layout=True)
+    for k, nm in enumerate(names):
+        ag, ap = axs[2 * (k // 5), k % 5], axs[2 * (k // 5) + 1, k % 5]
+        for rep in reps:
+            t = next(x for x in rep["tests"] if x["name"] == nm)
+            w = np.array(t["frequencies_rad_s"])
+            g = np.array(t["gain"])
+            (ln,) = ag.loglog(w, np.maximum(g, 1e-4), "o-", ms=3, label=rep["washout"])
+            hit = np.array(t["limits_hit"], bool)
+            if hit.any():
+                ag.loglog(w[hit], np.maximum(g[hit], 1e-4), "x", color=ln.get_color(), ms=7)
+            ap.semilogx(w, t["phase_deg"], "o-", ms=3, color=ln.get_color())
+        ag.set_title(f"{nm} ({t['gain_unit']})", fontsize=9)
+        ag.grid(alpha=0.3, which="both")
+        ap.grid(alpha=0.3, which="both")
+        ap.set_xlabel("rad/s", fontsize=8)
+        if k % 5 == 0:
+            ag.set_ylabel("gain")
+            ap.set_ylabel("phase (deg)")
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle(f"OMCT on {platform}: " + " vs ".join(r["washout"] for r in reps)
+                 + " (x: a limit acted at that frequency)")
+    p = out / f"compare_{platform}.png"
+    fig.savefig(p, dpi=85)
+    plt.close(fig)
+    return str(p)
+
+
 def timing() -> None:
     import os
+    import resource
     import tempfile
 
     platforms = list(PLATFORM_NAMES)[:2]
-    if len(platforms) < 2:
-        platforms.append(str(config_dir() / "platform.yaml"))
-    import resource
+    washouts = [str(CFG / "washout" / "classical.yaml"), str(CFG / "washout" / "transport.yaml")]
 
     def cpu_s() -> float:
         return sum(getattr(resource.getrusage(who), k) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
@@ -61,7 +180,8 @@ def timing() -> None:
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
         t0, c0 = time.perf_counter(), cpu_s()
-        rep = run_evaluation(platforms, [str(w) for w in WASHOUTS], None, Path(d) / "out")
+        rep = run_evaluation(platforms, washouts, ["c172_takeoff", "c172_approach_touchdown", "b737_turn_turbulence"],
+                             Path(d) / "out")
         wall, cpu = time.perf_counter() - t0, cpu_s() - c0
     n = len(rep["platforms"]) * len(rep["washouts"]) * len(rep["scenarios"])
     (HERE / "evaluate_timing.md").write_text(
@@ -79,38 +199,57 @@ def timing() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--omct-only", action="store_true", help="keep docs/figures/evaluate/ as it is")
-    ap.add_argument("--tables-only", action="store_true",
-                    help="rewrite cueing_numbers.md from the JSON files already there (no run)")
-    ap.add_argument("--timing", action="store_true",
-                    help="only time 3 scenarios x 2 platforms x 2 washouts (the paper's platform a second time "
-                         "from its geometry file while it is the only profile) into evaluate_timing.md")
+    ap.add_argument("--platform", action="append", choices=list(WASHOUTS), help="only this platform (repeat)")
+    ap.add_argument("--omct-washout", action="append", help="only the OMCT of these washout labels (repeat)")
+    ap.add_argument("--workers", type=int, default=None)
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--evaluate-only", action="store_true", help="keep docs/figures/omct/ as it is")
+    g.add_argument("--omct-only", action="store_true", help="keep docs/figures/evaluate/ as it is")
+    g.add_argument("--tables-only", action="store_true",
+                   help="rewrite cueing_numbers.md and the comparison figures from the JSON files already there")
+    g.add_argument("--timing", action="store_true",
+                   help="only time 3 scenarios x 2 platforms x 2 washouts into evaluate_timing.md")
     a = ap.parse_args()
     if a.timing:
         timing()
         return
     t0 = time.perf_counter()
-    platforms = list(PLATFORM_NAMES)
-    import json
-
-    if a.omct_only or a.tables_only:
-        ev = json.loads((HERE / "evaluate" / "evaluation.json").read_text())
-    else:
-        ev = run_evaluation(platforms, [str(w) for w in WASHOUTS], None, HERE / "evaluate",
-                            max_duration_s=10.0 if a.quick else None)
-    lines = ["# Numbers quoted by docs/cueing.md and docs/omct.md", "",
-             "Generated by docs/figures/make_cueing_figures.py; do not edit.", "",
-             (f"`motioncue evaluate`: {len(ev['results'])} rows in {ev['wall_time_s']:.1f} s on "
-              f"{ev['workers']} workers."), ""]
-    lines += (HERE / "evaluate" / "evaluation.md").read_text().splitlines()[2:] + [""]
+    run_platforms = a.platform or list(WASHOUTS)
     freqs = [0.251, 1.0, 3.981, 15.85] if a.quick else None
-    for p in platforms:
-        for w in WASHOUTS:
-            out = HERE / "omct" / f"{p}_{w.stem}"
-            rep = (json.loads((out / "omct.json").read_text()) if a.tables_only
-                   else run_omct(p, w, out, frequencies=freqs))
-            lines += [(f"`motioncue omct --platform {p} --washout config/washout/{w.name}`: "
+    evs, omcts = {}, {}
+    for p in WASHOUTS:
+        out = HERE / "evaluate" / p
+        if p in run_platforms and not (a.omct_only or a.tables_only):
+            evs[p] = run_evaluation([p], [None if w is None else str(w) for _, w in WASHOUTS[p]], None, out,
+                                    max_duration_s=10.0 if a.quick else None, workers=a.workers)
+        elif (out / "evaluation.json").is_file():
+            evs[p] = json.loads((out / "evaluation.json").read_text())
+        for label in OMCT_WASHOUTS[p]:
+            w = dict(WASHOUTS[p])[label]
+            od = HERE / "omct" / f"{p}_{label}"
+            if (p in run_platforms and not (a.evaluate_only or a.tables_only)
+                    and (a.omct_washout is None or label in a.omct_washout)):
+                omcts[(p, label)] = run_omct(p, w, od, frequencies=freqs, workers=a.workers)
+            elif (od / "omct.json").is_file():
+                omcts[(p, label)] = json.loads((od / "omct.json").read_text())
+    lines = ["# Numbers quoted by docs/cueing.md and docs/omct.md", "",
+             "Generated by docs/figures/make_cueing_figures.py; do not edit.", ""]
+    for p, ev in evs.items():
+        wl = ", ".join(f"`{w['name']}` ({_rel(w.get('per_platform', {}).get(p, w['path']))})" for w in ev["washouts"])
+        lines += [f"## `motioncue evaluate --platform {p}`", "",
+                  (f"Washouts: {wl}. {len(ev['results'])} rows in {ev['wall_time_s']:.1f} s on "
+                   f"{ev['workers']} worker(s)."), ""]
+        lines += [("#" + ln if ln.startswith("## ") else ln)
+                  for ln in (HERE / "evaluate" / p / "evaluation.md").read_text().splitlines()[2:]] + [""]
+    lines += targets_table(evs)
+    for p in WASHOUTS:
+        reps = [omcts[(p, lab)] for lab in OMCT_WASHOUTS[p] if (p, lab) in omcts]
+        for rep in reps:
+            lines += [(f"`motioncue omct --platform {p} --washout {_rel(rep['washout_config'])}`: "
                        f"{rep['wall_time_s']:.1f} s"), ""] + _omct_table(rep)
+        have = [r for r in reps if r["washout"] in ("classical", "mpc")]
+        if len(have) == 2 and not a.quick:
+            compare_figure(p, have, HERE / "omct")
     (HERE / "cueing_numbers.md").write_text("\n".join(lines) + "\n")
     print(f"done in {time.perf_counter() - t0:.0f} s")
 

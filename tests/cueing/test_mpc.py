@@ -207,3 +207,16 @@ def test_a_bad_mpc_yaml_names_the_key_and_file(key, value, match):
 def test_mpc_without_a_platform_is_refused(mpc_cfg):
     with pytest.raises(ConfigError, match="mpc needs the platform"):
         make_washout(mpc_cfg, DT)
+
+
+def test_a_sustained_roll_is_not_followed_into_a_false_lateral_force(platform, mpc_cfg):
+    """The tilt-rate rows bound the platform's rate to the band between rest and the aircraft's own
+    rate (widened by the tilt rate), not to the aircraft's rate itself: rolling into a 20 deg bank
+    (10 deg/s for 2 s, coordinated: no lateral force) is cued at the onset, and the platform does not
+    follow it to a bank whose gravity component would be a false sway cue."""
+    wo = make_washout(mpc_cfg, DT, platform)
+    f, w = at_rest(480)
+    w[:240, 0] = np.deg2rad(10.0)
+    out = run(wo, f, w)
+    assert np.max(np.diff(out[:60, 3])) > 0.0                  # the onset is cued with its sign
+    assert np.max(np.abs(out[:, 3])) < np.deg2rad(10.0)        # well short of the aircraft's 20 deg

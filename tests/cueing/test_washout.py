@@ -17,9 +17,21 @@ G = 9.80665
 DT = 1.0 / 120.0
 
 
+#: every channel on, as the light-aircraft washout shipped before the paper-rig retune (issue 15): the
+#: mechanics below are tested on it (the shipped config/washout/classical.yaml turns sway, roll and yaw
+#: off and keeps the tilt small for the paper's rig, docs/cueing.md)
+ALL_ON = ("sway.gain=0.3", "roll.gain=0.5", "yaw.gain=0.3", "pitch.hp_omega_rad_s=1.0", "tilt.lp_omega_rad_s=2.0",
+          "tilt.rate_limit_deg_s=3.0", "tilt.limit_deg=12.0")
+
+
+def mech_cfg():
+    """The classical washout with every channel on (ALL_ON over the shipped file)."""
+    return load_washout_config(overrides=ALL_ON)
+
+
 @pytest.fixture(params=[False, True], ids=["numpy", "compiled"])
 def wo(request):
-    return ClassicalWashout(load_washout_config(), DT, compiled=request.param)
+    return ClassicalWashout(mech_cfg(), DT, compiled=request.param)
 
 
 def run(wo, f_body, w_body, seconds):
@@ -48,7 +60,7 @@ def test_aircraft_at_rest_leaves_platform_at_rest(wo):
 def test_sustained_forward_force_tilts_nose_up_within_rate_limit_and_surge_washes_out(wo):
     fx = 2.0
     P = run(wo, [fx, 0, -G], [0, 0, 0], 40)
-    cfg = load_washout_config()
+    cfg = mech_cfg()
     # nose-up in the y-left platform frame is a NEGATIVE pitch angle
     pitch = P[:, 4]
     assert pitch[-1] < 0
@@ -64,7 +76,7 @@ def test_sustained_forward_force_tilts_nose_up_within_rate_limit_and_surge_washe
 
 
 def test_tilt_rate_never_exceeds_limit_for_a_step(wo):
-    cfg = load_washout_config()
+    cfg = mech_cfg()
     P = run(wo, [5.0, -3.0, -G], [0, 0, 0], 30)
     # pure tilt (no rotational input): pitch and roll rates bounded by the tilt-rate limit
     lim = np.deg2rad(cfg.tilt.rate_limit_deg_s)
@@ -143,7 +155,7 @@ def test_live_retune_cross_fades_without_a_jump():
     from motioncue.config import config_dir
     from motioncue.cueing.washout import RetunableWashout
 
-    a = load_washout_config()
+    a = mech_cfg()
     b = load_washout_config(config_dir() / "washout" / "transport.yaml")
     wo = RetunableWashout(a, DT, blend_time_s=2.0)
     poses = []
@@ -169,7 +181,7 @@ def test_sustained_lateral_force_rolls_the_cabin_so_gravity_points_the_same_way(
     P = run(wo, [0, fy, -G], [0, 0, 0], 40)
     R = R_platform2base(P[-1, 3], P[-1, 4], P[-1, 5])
     felt = R.T @ np.array([0, 0, G])
-    cfg = load_washout_config()
+    cfg = mech_cfg()
     assert felt[1] == pytest.approx(-cfg.sway.gain * fy, rel=1e-3)      # platform y is left: -f_y of the body
     assert np.min(P[:, 1]) < -1e-4                                      # the sway onset moves the cabin right (-y)
     assert abs(P[-1, 1]) < 1e-4
@@ -192,7 +204,7 @@ def test_pitch_rate_onset_sign(wo):
 
 def test_limits_of_the_input_scaling_hold(wo):
     """Inputs far beyond the limits saturate: the onset is the same for 5 and 50 m/s^2 of surge force."""
-    cfg = load_washout_config()
+    cfg = mech_cfg()
     a = run(wo, [cfg.surge.limit_mps2 / cfg.surge.gain * 1.01, 0, -G], [0, 0, 0], 3)
     b = run(wo, [50.0, 0, -G], [0, 0, 0], 3)
     assert np.allclose(a, b, atol=1e-12)

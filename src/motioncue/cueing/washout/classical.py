@@ -67,8 +67,8 @@ class Tilt(Strict):
     limit_deg: float = Field(gt=0, lt=45, description="largest tilt angle")
 
 
-def _trans(limit_mps2: float) -> TransAxis:
-    return TransAxis(gain=0.3, limit_mps2=limit_mps2, hp_omega_rad_s=4.0, hp_zeta=1.0, hp_break_rad_s=0.5)
+def _trans(limit_mps2: float, gain: float = 0.3) -> TransAxis:
+    return TransAxis(gain=gain, limit_mps2=limit_mps2, hp_omega_rad_s=4.0, hp_zeta=1.0, hp_break_rad_s=0.5)
 
 
 def _rot(gain: float, hp_omega_rad_s: float) -> RotAxis:
@@ -86,14 +86,14 @@ class ClassicalConfig(Strict):
     g_mps2: float = Field(9.80665, gt=9.0, lt=10.5, description="gravity removed from and added back to the "
                                                                 "specific force")
     surge: TransAxis = Field(default_factory=lambda: _trans(3.0), description="surge channel (x, forward)")
-    sway: TransAxis = Field(default_factory=lambda: _trans(3.0), description="sway channel (y, left)")
+    sway: TransAxis = Field(default_factory=lambda: _trans(3.0, 0.0), description="sway channel (y, left)")
     heave: TransAxis = Field(default_factory=lambda: _trans(5.0), description="heave channel (z, up)")
-    tilt: Tilt = Field(default_factory=lambda: Tilt(enabled=True, lp_omega_rad_s=2.0, lp_zeta=1.0,
-                                                    rate_limit_deg_s=3.0, limit_deg=12.0),
+    tilt: Tilt = Field(default_factory=lambda: Tilt(enabled=True, lp_omega_rad_s=1.0, lp_zeta=1.0,
+                                                    rate_limit_deg_s=1.0, limit_deg=2.5),
                        description="tilt coordination")
-    roll: RotAxis = Field(default_factory=lambda: _rot(0.5, 1.0), description="roll channel")
-    pitch: RotAxis = Field(default_factory=lambda: _rot(0.5, 1.0), description="pitch channel")
-    yaw: RotAxis = Field(default_factory=lambda: _rot(0.3, 1.5), description="yaw channel")
+    roll: RotAxis = Field(default_factory=lambda: _rot(0.0, 1.0), description="roll channel")
+    pitch: RotAxis = Field(default_factory=lambda: _rot(0.5, 0.3), description="pitch channel")
+    yaw: RotAxis = Field(default_factory=lambda: _rot(0.0, 1.5), description="yaw channel")
 
 
 class LinearBank:

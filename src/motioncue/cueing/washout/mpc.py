@@ -20,8 +20,8 @@ Cost per horizon step: perceived-error weights (per channel, normalised by the p
 thresholds), washout to neutral (pose and rate weights), acceleration weights, and a slack
 penalty. Constraints: per-axis excursion, velocity and acceleration; the legs' lengths and speeds
 through the IK Jacobian linearised about the current pose (updated every solve: same sparsity,
-new values); the tilt rate (the platform's roll/pitch rate beyond the aircraft's own) below the
-rotation threshold; and zero rates at the horizon's end, so the plan can always stop inside
+new values); the tilt rate (the platform's roll/pitch rate beyond the band between rest and the
+aircraft's own rate) below the rotation threshold; and zero rates at the horizon's end, so the plan can always stop inside
 the stroke. Leg and tilt-rate rows are softened by one slack per step (never infeasible from a
 state the linearisation puts just outside).
 
@@ -146,8 +146,8 @@ class Limits(Strict):
     excursion_fraction : float
         Fraction of the platform's static reach along each axis the plan may use (excursion null).
     tilt_rate_deg_s : float
-        Largest platform roll/pitch rate beyond the aircraft's own (tilt): keep it below the
-        rotation threshold.
+        Largest platform roll/pitch rate outside the band between rest and the aircraft's own rate
+        (tilt): keep it below the rotation threshold.
     """
 
     excursion: PerAxisLimit = PerAxisLimit()
@@ -644,13 +644,16 @@ class MPCWashout:
             r += 24
         if relin:
             self._Ax[self._jcsc] = np.tile(J.ravel(), 4 * N)
-        # tilt rates: |v_rot - w_ac| <= tilt_rate (+ slack)
+        # tilt rates: the platform's roll/pitch rate lies between rest and the aircraft's own rate, widened
+        # by tilt_rate on both sides (+ slack): min(0, w_ac) - tilt <= v_rot <= max(0, w_ac) + tilt. Rotating
+        # less than the aircraft (down to not at all) is a missed cue the cost weighs, never a forced one;
+        # rotating beyond it, or against it, is tilt, kept below the rotation threshold.
         r = self.r_tilt
         for k in range(N):
             for i in range(2):
-                u[r] = w_ac[k, i] + self.tilt_rate
+                u[r] = max(w_ac[k, i], 0.0) + self.tilt_rate
                 l[r] = -inf
-                l[r + 1] = w_ac[k, i] - self.tilt_rate
+                l[r + 1] = min(w_ac[k, i], 0.0) - self.tilt_rate
                 u[r + 1] = inf
                 r += 2
         t0 = time.perf_counter()
