@@ -12,6 +12,7 @@ from motioncue.cueing.perception import axis_metrics
 from motioncue.errors import ConfigError, ScenarioError
 from motioncue.flight.evaluate import (
     CHANNELS,
+    NO_CUE_FRACTION,
     baseline_row,
     channel_metrics,
     mean_nrmse,
@@ -97,7 +98,10 @@ def test_same_numbers_as_an_in_process_flight(evaluation):
     row = rep["results"][1]
     for ch in CHANNELS:
         p = summary["perception"][ch]
-        assert row["channels"][ch]["nrmse"] == pytest.approx(p["rms_error"] / p["aircraft_rms"], rel=1e-12)
+        if p["aircraft_rms"] < NO_CUE_FRACTION * p["threshold"]:
+            assert row["channels"][ch]["nrmse"] is None                # no cue on that channel
+        else:
+            assert row["channels"][ch]["nrmse"] == pytest.approx(p["rms_error"] / p["aircraft_rms"], rel=1e-12)
         assert row["channels"][ch]["missed_cue_fraction"] == p["missed_cue_fraction"]
     assert row["limit_violations"] == summary["limit_violations"]
 
@@ -118,6 +122,21 @@ def test_baseline_scores_the_aircraft_against_no_motion():
         np.mean(np.abs(pw[:, 0]) > np.deg2rad(cfg.threshold_rate_deg_s.roll)))
     assert row["channels"]["specific_force_y"]["nrmse"] is None      # no aircraft cue: undefined, not 1
     assert row["channels"]["specific_force_x"]["nrmse"] == 1.0
+
+
+def test_a_channel_far_below_its_threshold_carries_no_cue():
+    """An aircraft signal at 0.5 % of the threshold (numerical noise, imperceptible) has no nrmse; at 2 % it has."""
+    thr = 0.17
+
+    def metrics(ac_rms):
+        m = {"aircraft_rms": ac_rms, "rms_error": 5 * ac_rms, "correlation": 0.0, "threshold": thr,
+             "false_cue_fraction": 0.1, "missed_cue_fraction": 0.0}
+        return channel_metrics({ch: m for ch in CHANNELS})["specific_force_y"]
+
+    assert NO_CUE_FRACTION == 0.01
+    low = metrics(0.005 * thr)
+    assert low["nrmse"] is None and low["false_cue_fraction"] == 0.1     # its false cues still count
+    assert metrics(0.02 * thr)["nrmse"] == pytest.approx(5.0)
 
 
 def test_outputs(evaluation):

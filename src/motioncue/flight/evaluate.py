@@ -69,6 +69,13 @@ def _finite(x):
     return float(x) if x is not None and math.isfinite(x) else None
 
 
+#: a channel whose perceived aircraft signal has an RMS below this fraction of the channel's perception
+#: threshold carries no cue: its nrmse is None (a ratio to numerical noise would measure the noise; e.g.
+#: b737_approach_stall_config's sway, roll and yaw, 5.9e-5 m/s^2, 1.6e-5 and 1.4e-5 rad/s: 0.03 % of the
+#: thresholds). Its false cues still count (false_cue_fraction).
+NO_CUE_FRACTION = 0.01
+
+
 def channel_metrics(perception: dict) -> dict:
     """The four per-channel figures of the evaluation from a ``cue_quality`` result.
 
@@ -81,13 +88,15 @@ def channel_metrics(perception: dict) -> dict:
     -------
     dict
         ``{channel: {nrmse, correlation, false_cue_fraction, missed_cue_fraction}}``; a
-        channel whose perceived aircraft signal is identically zero has ``nrmse`` None.
+        channel whose perceived aircraft signal carries no cue (RMS below
+        :data:`NO_CUE_FRACTION` of its threshold, identically zero included) has ``nrmse`` None.
     """
     out = {}
     for ch in CHANNELS:
         m = perception[ch]
         ac = m["aircraft_rms"]
-        out[ch] = {"nrmse": _finite(m["rms_error"] / ac) if ac > 0 else None,
+        cue = ac > 0 and ac >= NO_CUE_FRACTION * float(m.get("threshold", 0.0))
+        out[ch] = {"nrmse": _finite(m["rms_error"] / ac) if cue else None,
                    "correlation": _finite(m["correlation"]),
                    "false_cue_fraction": float(m["false_cue_fraction"]),
                    "missed_cue_fraction": float(m["missed_cue_fraction"])}
@@ -419,6 +428,7 @@ def perceived_plot(out: Path, row: dict, series: dict) -> str:
 __all__ = [
     "BASELINE",
     "CHANNELS",
+    "NO_CUE_FRACTION",
     "baseline_row",
     "channel_metrics",
     "heatmap",
