@@ -36,6 +36,9 @@ WASHOUTS = {
 }
 #: the washouts whose OMCT is run per platform
 OMCT_WASHOUTS = {"paper": ["classical", "transport", "mpc"], "full-size": ["classical", "mpc"]}
+#: the MPC's OMCT: the six direct tests at four of the twelve frequencies (its QP at 40 Hz on the
+#: full-size nonlinear plant made the whole grid too slow for this round's machine)
+MPC_OMCT = {"tests": ["pitch", "roll", "yaw", "surge", "sway", "heave"], "frequencies": [0.251, 1.0, 3.981, 15.85]}
 #: the held-out scenario of the full-size tuning (config/platforms/full-size/washout_tuned.yaml)
 TUNE_HOLDOUT = "c172_takeoff"
 
@@ -47,6 +50,10 @@ def _rel(p) -> str:
         return str(p)
 
 
+def _f(x, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
 def _omct_table(rep: dict) -> list[str]:
     w = rep["tests"][0]["frequencies_rad_s"]
     lines = [f"### OMCT, {rep['platform']} with {rep['washout']} (input {rep['amplitude_rule']})", "",
@@ -55,15 +62,15 @@ def _omct_table(rep: dict) -> list[str]:
              "| test | unit | " + " | ".join(f"{x:.3g}" for x in w) + " rad/s |",
              "|" + " --- |" * (len(w) + 2)]
     for t in rep["tests"]:
-        cells = [f"{g:.3g} ({p:.0f}){'*' if h else ''}{'?' if u is not None and u > 0.05 else ''}"
+        cells = [f"{_f(g, '.3g')} ({_f(p, '.0f')}){'*' if h else ''}{'?' if u is not None and u > 0.05 else ''}"
                  for g, p, h, u in zip(t["gain"], t["phase_deg"], t["limits_hit"], t["uncertainty"])]
         lines.append(f"| {t['name']} | {t['gain_unit']} | " + " | ".join(cells) + " |")
     lines += ["", ("Extra phase lag of IK + shaper + controller + plant (deg; achieved against commanded) and "
                    "achieved / commanded gain:"), "",
               "| test | " + " | ".join(f"{x:.3g}" for x in w) + " rad/s |", "|" + " --- |" * (len(w) + 1)]
     for t in rep["tests"]:
-        cells = [f"{lag:.1f} / {g:.2f}{'*' if h else ''}{'?' if u is not None and u > 0.05 else ''}" for lag, g, h, u in
-                 zip(t["extra_phase_lag_deg"], t["platform_gain"], t["limits_hit"], t["uncertainty"])]
+        cells = [f"{_f(lag, '.1f')} / {_f(g, '.2f')}{'*' if h else ''}{'?' if u is not None and u > 0.05 else ''}"
+                 for lag, g, h, u in zip(t["extra_phase_lag_deg"], t["platform_gain"], t["limits_hit"], t["uncertainty"])]
         lines.append(f"| {t['name']} | " + " | ".join(cells) + " |")
     return lines + [""]
 
@@ -136,8 +143,11 @@ def compare_figure(platform: str, reps: list[dict], out: Path) -> str:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    names = [t["name"] for t in reps[0]["tests"]]
+    names = [t["name"] for t in reps[0]["tests"] if all(any(x["name"] == t["name"] for x in r["tests"]) for r in reps)]
     fig, axs = plt.subplots(4, 5, figsize=(17, 10), constrained_layout=True)
+    for k in range(len(names), 10):
+        axs[2 * (k // 5), k % 5].set_visible(False)
+        axs[2 * (k // 5) + 1, k % 5].set_visible(False)
     for k, nm in enumerate(names):
         ag, ap = axs[2 * (k // 5), k % 5], axs[2 * (k // 5) + 1, k % 5]
         for rep in reps:
@@ -229,7 +239,8 @@ def main() -> None:
             od = HERE / "omct" / f"{p}_{label}"
             if (p in run_platforms and not (a.evaluate_only or a.tables_only)
                     and (a.omct_washout is None or label in a.omct_washout)):
-                omcts[(p, label)] = run_omct(p, w, od, frequencies=freqs, workers=a.workers)
+                kw = dict(MPC_OMCT) if label == "mpc" and not a.quick else {"frequencies": freqs}
+                omcts[(p, label)] = run_omct(p, w, od, workers=a.workers, **kw)
             elif (od / "omct.json").is_file():
                 omcts[(p, label)] = json.loads((od / "omct.json").read_text())
     lines = ["# Numbers quoted by docs/cueing.md and docs/omct.md", "",

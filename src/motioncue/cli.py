@@ -784,13 +784,17 @@ def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, wor
               help="objective evaluations (each flies every training scenario)")
 @click.option("--duration", type=float, default=None, help="crop every flight to this many simulated seconds")
 @click.option("--workers", type=int, default=None, help="worker processes (default: 2)")
+@click.option("--parameters", default=None,
+              help="comma-separated subset of the tunable keys (e.g. pitch.hp_omega_rad_s,tilt.limit_deg; default: all)")
 @click.option("--json", "as_json", is_flag=True, help="print the report as JSON")
-def tune_cmd(washout_yaml, platform, scenarios, holdout, out_yaml, max_evaluations, duration, workers, as_json):
+def tune_cmd(washout_yaml, platform, scenarios, holdout, out_yaml, max_evaluations, duration, workers, parameters,
+             as_json):
     """Tune the classical washout to minimise evaluate's mean NRMSE with zero limit violations."""
     from motioncue.flight.tune import tune
 
     rep = tune(washout_yaml, platform, list(scenarios) or None, list(holdout) or None, out_yaml,
-               max_evaluations=max_evaluations, max_duration_s=duration, workers=workers, progress=not as_json)
+               max_evaluations=max_evaluations, max_duration_s=duration, workers=workers, progress=not as_json,
+               parameters=[p.strip() for p in parameters.split(",") if p.strip()] if parameters else None)
     if as_json:
         click.echo(json.dumps(_json_safe(rep)))
         return

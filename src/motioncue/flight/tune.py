@@ -121,7 +121,7 @@ def _from_unit(u, lo, hi, log):
 
 def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, holdout: list[str] | None = None,
          out_yaml: str | Path = "tuned.yaml", *, max_evaluations: int = 60, max_duration_s: float | None = None,
-         workers: int | None = None, progress: bool = False) -> dict:
+         workers: int | None = None, progress: bool = False, parameters=None) -> dict:
     """Tune a classical washout YAML (module docstring); write ``out_yaml``; return the report.
 
     Parameters
@@ -138,6 +138,10 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
         Objective evaluations the optimiser may use (each flies every training scenario).
     max_duration_s : float, optional
         Crop every flight (quick runs and tests).
+    parameters : list of str, optional
+        Tune only these of :data:`PARAMETERS` (``"pitch.hp_omega_rad_s"``, ...; default: all).
+        Powell's first sweep visits one parameter after the other, so on a slow platform a
+        physically chosen subset gets further within ``max_evaluations``.
     """
     from scipy.optimize import minimize
 
@@ -160,10 +164,18 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
     train = [s for s in scs if s not in held]
     if not train:
         raise ConfigError("--holdout: every scenario is held out; nothing is left to tune on")
+    names = [f"{s}.{k}" for s, k, *_ in PARAMETERS]
+    if parameters:
+        bad = [p for p in parameters if p not in names]
+        if bad:
+            raise ConfigError(f"--parameters: unknown {bad}; tunable: {', '.join(names)}")
+        params = tuple(p for p in PARAMETERS if f"{p[0]}.{p[1]}" in parameters)
+    else:
+        params = PARAMETERS
     text = Path(wo.path).read_text()
     data = load_yaml(wo.path)
-    x0_vals = {(s, k): get_value(data, s, k) for s, k, *_ in PARAMETERS}
-    for (s, k, lo, hi, _) in PARAMETERS:
+    x0_vals = {(s, k): get_value(data, s, k) for s, k, *_ in params}
+    for (s, k, lo, hi, _) in params:
         x0_vals[(s, k)] = min(max(x0_vals[(s, k)], lo), hi)
     n_workers = max(1, min(workers or 2, len(train)))
     pool = ProcessPoolExecutor(max_workers=n_workers) if n_workers > 1 else None
@@ -182,7 +194,7 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
         return list(pool.map(_score, jobs)) if pool is not None else [_score(j) for j in jobs]
 
     def values_of(u) -> dict:
-        return {(s, k): _from_unit(ui, lo, hi, lg) for ui, (s, k, lo, hi, lg) in zip(u, PARAMETERS)}
+        return {(s, k): _from_unit(ui, lo, hi, lg) for ui, (s, k, lo, hi, lg) in zip(u, params)}
 
     def f(u) -> float:
         val = objective_of(run(values_of(u), train))
@@ -195,8 +207,8 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
     try:
         before_train = run(x0_vals, train)
         before_held = run(x0_vals, held)
-        u0 = np.array([_to_unit(x0_vals[(s, k)], lo, hi, lg) for s, k, lo, hi, lg in PARAMETERS])
-        res = minimize(f, u0, method="Powell", bounds=[(0.0, 1.0)] * len(PARAMETERS),
+        u0 = np.array([_to_unit(x0_vals[(s, k)], lo, hi, lg) for s, k, lo, hi, lg in params])
+        res = minimize(f, u0, method="Powell", bounds=[(0.0, 1.0)] * len(params),
                        options={"maxfev": max_evaluations, "xtol": 1e-3, "ftol": 1e-4})
         best = values_of(res.x)
         if objective_of(before_train) <= min(history, default=np.inf):
@@ -215,7 +227,7 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
         "washout": wo.path, "platform": select_platform(platform).choice.name, "train": train, "holdout": held,
         "evaluations": len(history), "wall_time_s": time.perf_counter() - t0, "max_duration_s": max_duration_s,
         "parameters": {f"{s}.{k}": {"before": x0_vals[(s, k)], "after": best[(s, k)], "bounds": [lo, hi]}
-                       for s, k, lo, hi, _ in PARAMETERS},
+                       for s, k, lo, hi, _ in params},
         "objective": {"train_before": objective_of(before_train), "train_after": objective_of(after_train),
                       "holdout_before": objective_of(before_held), "holdout_after": objective_of(after_held)},
         "scenarios": {r0["scenario"]: {"before": _brief(r0), "after": _brief(r1)}
