@@ -11,11 +11,13 @@ step_s: 0.1                      # the rest of this length (s)
 solve_rate_hz: 40.0              # one QP every 1/40 s (every 3 FDM periods at 120 Hz)
 # The aircraft's future is unknown: hold its current motion over the horizon (hold), or let it
 # decay to zero with decay_time_s (decay).
-predictor: {kind: hold, decay_time_s: 1.0}
+# (decay: holding a ground-roll oscillation over 2 s made the plan commit to it; it reverses within a second)
+predictor: {kind: decay, decay_time_s: 1.0}
 weights:
-  # perceived error per channel, in units of that channel's perception threshold (squared)
-  perceived: {specific_force_x: 1.0, specific_force_y: 1.0, specific_force_z: 1.0,
-              rate_roll: 1.0, rate_pitch: 1.0, rate_yaw: 1.0}
+  # perceived error per channel, in units of that channel's perception threshold (squared); a false
+  # rotation (what tilt produces) counts 10x on roll and pitch, a false lateral force 3x (issue 15)
+  perceived: {specific_force_x: 1.0, specific_force_y: 3.0, specific_force_z: 1.0,
+              rate_roll: 10.0, rate_pitch: 10.0, rate_yaw: 1.0}
   # washout to neutral: pose (per m^2, rad^2) and rate (per (m/s)^2, (rad/s)^2)
   position: {x: 20.0, y: 20.0, z: 20.0, roll: 20.0, pitch: 20.0, yaw: 20.0}
   velocity: {x: 1.0, y: 1.0, z: 1.0, roll: 1.0, pitch: 1.0, yaw: 1.0}
@@ -30,6 +32,6 @@ limits:
   velocity: {x: null, y: null, z: null, roll: null, pitch: null, yaw: null}
   acceleration: {x: null, y: null, z: null, roll: null, pitch: null, yaw: null}
   excursion_fraction: 0.9
-  tilt_rate_deg_s: 3.0           # platform roll/pitch rate beyond the aircraft's own (tilt): below the threshold
+  tilt_rate_deg_s: 1.0           # platform roll/pitch rate outside [rest, aircraft's rate] (tilt): well below the threshold
 solver: {max_iter: 200, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25}
 fallback_bandwidth_rad_s: 1.5    # a failed or late solve: brake the plan to neutral at this bandwidth

@@ -62,7 +62,9 @@ def test_forward_acceleration_is_felt_forward_through_tilt_coordination(platform
     """A sustained forward specific force (aircraft accelerating) is cued with its sign: the cabin's
     specific force at the head is forward, supplied by a nose-up tilt (negative pitch in the platform
     frame: f_x = -g sin(pitch)) at a rate below the rotation threshold."""
-    wo = make_washout(mpc_cfg, DT, platform)
+    # a sustained force is what the hold predictor models (the shipped decay predictor expects it to
+    # fade within a second and invests less in it)
+    wo = make_washout(load_washout_config(MPC_YAML, overrides=["predictor.kind=hold"]), DT, platform)
     n = 600
     f, w = at_rest(n)
     f[:, 0] = 1.5                       # body x forward, m/s^2
