@@ -116,21 +116,23 @@ def targets_table(evs: dict) -> list[str]:
         t0, t1 = by.get((TUNE_HOLDOUT, "classical")), by.get((TUNE_HOLDOUT, "washout_tuned"))
         if t0 is not None and t1 is not None:
             out += ["", (f"Tuned classical on the held-out scenario {TUNE_HOLDOUT}: {t0['mean_nrmse']:.3f} -> "
-                         f"{t1['mean_nrmse']:.3f} ({1 - t1['mean_nrmse'] / t0['mean_nrmse']:.1%} lower; target "
+                         f"{t1['mean_nrmse']:.3f} ({1 - t1['mean_nrmse'] / t0['mean_nrmse']:.1%} lower, negative: higher; target "
                          ">= 10 %).")]
         out.append("")
     if "paper" in evs:
         rows = [r for r in evs["paper"]["results"] if r["platform"] != "none"]
         out += ["### Paper: the largest channel nrmse of each shipped washout (target <= 1.0) and the means", "",
-                "| washout | largest channel nrmse (scenario, channel) | channels above 1.0 | mean over scenarios |",
-                "| --- | --- | --- | --- |"]
+                "| washout | largest channel nrmse (scenario, channel) | channels above 1.0 | of them above 1.005 "
+                "(shown above 1.00) | mean over scenarios |",
+                "| --- | --- | --- | --- | --- |"]
         for w in [x["name"] for x in evs["paper"]["washouts"]]:
             rs = [r for r in rows if r["washout"] == w]
             worst = max(((r["channels"][c]["nrmse"], r["scenario"], c) for r in rs for c in CHANNELS
                          if r["channels"][c]["nrmse"] is not None), default=None)
             above = sum(1 for r in rs for c in CHANNELS if (r["channels"][c]["nrmse"] or 0) > 1.0)
+            shown = sum(1 for r in rs for c in CHANNELS if (r["channels"][c]["nrmse"] or 0) > 1.005)
             mean = sum(r["mean_nrmse"] for r in rs) / len(rs)
-            out.append(f"| {w} | {worst[0]:.4f} ({worst[1]}, {worst[2]}) | {above} | {mean:.4f} |")
+            out.append(f"| {w} | {worst[0]:.4f} ({worst[1]}, {worst[2]}) | {above} | {shown} | {mean:.4f} |")
         out.append("")
     return out
 
