@@ -36,9 +36,10 @@ WASHOUTS = {
 }
 #: the washouts whose OMCT is run per platform
 OMCT_WASHOUTS = {"paper": ["classical", "transport", "mpc"], "full-size": ["classical", "mpc"]}
-#: the MPC's OMCT: the six direct tests at four of the twelve frequencies (its QP at 40 Hz on the
-#: full-size nonlinear plant made the whole grid too slow for this round's machine)
-MPC_OMCT = {"tests": ["pitch", "roll", "yaw", "surge", "sway", "heave"], "frequencies": [0.251, 1.0, 3.981, 15.85]}
+#: the MPC's OMCT: the six direct tests at four of the twelve frequencies (its QP at 40 Hz made the
+#: whole grid too slow for this round's shared machine)
+_DIRECT = ["pitch", "roll", "yaw", "surge", "sway", "heave"]
+MPC_OMCT = {p: {"tests": _DIRECT, "frequencies": [0.251, 1.0, 3.981, 15.85]} for p in ("full-size", "paper")}
 #: the held-out scenario of the full-size tuning (config/platforms/full-size/washout_tuned.yaml)
 TUNE_HOLDOUT = "c172_takeoff"
 
@@ -241,7 +242,7 @@ def main() -> None:
             od = HERE / "omct" / f"{p}_{label}"
             if (p in run_platforms and not (a.evaluate_only or a.tables_only)
                     and (a.omct_washout is None or label in a.omct_washout)):
-                kw = dict(MPC_OMCT) if label == "mpc" and not a.quick else {"frequencies": freqs}
+                kw = dict(MPC_OMCT[p]) if label == "mpc" and not a.quick else {"frequencies": freqs}
                 omcts[(p, label)] = run_omct(p, w, od, workers=a.workers, **kw)
             elif (od / "omct.json").is_file():
                 omcts[(p, label)] = json.loads((od / "omct.json").read_text())
