@@ -72,3 +72,10 @@ def test_bad_selections_are_refused_before_anything_flies(tmp_path, kw, match):
 def test_only_a_classical_washout_is_tuned(tmp_path):
     with pytest.raises(ConfigError, match=r"only the classical washout is tuned.*'mpc'"):
         tune(config_dir() / "washout" / "mpc.yaml", None, None, None, tmp_path / "t.yaml", max_evaluations=1)
+
+
+def test_an_unknown_parameter_is_refused_before_anything_flies(tmp_path):
+    with pytest.raises(ConfigError, match=r"--parameters: unknown \['pitch.gian'\]"):
+        tune(CLASSICAL, None, None, None, tmp_path / "t.yaml", max_evaluations=1,
+             parameters=["pitch.gain", "pitch.gian"])
+    assert not (tmp_path / "t.yaml").exists()
