@@ -69,6 +69,13 @@ def _finite(x):
     return float(x) if x is not None and math.isfinite(x) else None
 
 
+#: a channel whose perceived aircraft signal has an RMS below this fraction of the channel's perception
+#: threshold carries no cue: its nrmse is None (a ratio to numerical noise would measure the noise; e.g.
+#: b737_approach_stall_config's sway, roll and yaw, 5.9e-5 m/s^2, 1.6e-5 and 1.4e-5 rad/s: 0.03 % of the
+#: thresholds). Its false cues still count (false_cue_fraction).
+NO_CUE_FRACTION = 0.01
+
+
 def channel_metrics(perception: dict) -> dict:
     """The four per-channel figures of the evaluation from a ``cue_quality`` result.
 
@@ -81,13 +88,15 @@ def channel_metrics(perception: dict) -> dict:
     -------
     dict
         ``{channel: {nrmse, correlation, false_cue_fraction, missed_cue_fraction}}``; a
-        channel whose perceived aircraft signal is identically zero has ``nrmse`` None.
+        channel whose perceived aircraft signal carries no cue (RMS below
+        :data:`NO_CUE_FRACTION` of its threshold, identically zero included) has ``nrmse`` None.
     """
     out = {}
     for ch in CHANNELS:
         m = perception[ch]
         ac = m["aircraft_rms"]
-        out[ch] = {"nrmse": _finite(m["rms_error"] / ac) if ac > 0 else None,
+        cue = ac > 0 and ac >= NO_CUE_FRACTION * float(m.get("threshold", 0.0))
+        out[ch] = {"nrmse": _finite(m["rms_error"] / ac) if cue else None,
                    "correlation": _finite(m["correlation"]),
                    "false_cue_fraction": float(m["false_cue_fraction"]),
                    "missed_cue_fraction": float(m["missed_cue_fraction"])}
@@ -109,7 +118,7 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
 
     rig = select_platform(job.platform.spec)
     choice, d, pl = rig.choice, rig.design, rig.platform
-    wcfg = job.washout.load()
+    wcfg = job.washout.for_platform(job.platform.spec).load()
     sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
     probe = FlightDynamics(sc)
     probe.reset()
@@ -171,7 +180,7 @@ def plan(platforms=None, washouts=None, scenarios=None, washout_set=()):
         Platform specifications (:func:`~motioncue.flight.selection.select_platform`);
         None: the default platform.
     washouts : list of path or None
-        Washout YAML files; None: the default washout.
+        Washout YAML files; None: each platform's own (the washout its profile names).
     scenarios : list of str or None
         Scenario names or script paths; None: every shipped scenario.
     washout_set : iterable of str
@@ -186,7 +195,8 @@ def plan(platforms=None, washouts=None, scenarios=None, washout_set=()):
     MotioncueError
         Naming the unknown scenario, platform or washout file, or the empty selection.
     """
-    return select_platforms(platforms), select_washouts(washouts, washout_set), select_scenarios(scenarios)
+    pls = select_platforms(platforms)
+    return pls, select_washouts(washouts, washout_set, [p.spec for p in pls]), select_scenarios(scenarios)
 
 
 def _safe(s: str) -> str:
@@ -286,7 +296,9 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
                 if r.get("plot"):
                     r["plot"] = str(final / Path(r["plot"]).name)
         report = {"platforms": [{"name": p.name, "source": p.source} for p in pls],
-                  "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides)} for w in wos],
+                  "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides),
+                                **({"per_platform": {p.name: w.for_platform(p.spec).path for p in pls}}
+                                   if w.profile_default else {})} for w in wos],
                   "scenarios": [s.name for s in scs], "channels": list(CHANNELS), "baseline": BASELINE,
                   "workers": n_workers, "max_duration_s": max_duration_s, "effects": effects,
                   "wall_time_s": time.perf_counter() - t0, "results": rows}
@@ -416,6 +428,7 @@ def perceived_plot(out: Path, row: dict, series: dict) -> str:
 __all__ = [
     "BASELINE",
     "CHANNELS",
+    "NO_CUE_FRACTION",
     "baseline_row",
     "channel_metrics",
     "heatmap",
