@@ -115,29 +115,13 @@ def test_effect_inputs_are_si_and_time_aligned_through_a_touchdown():
     assert 500 < rows[0, 3] < 900                                   # qbar at 65 kt (Pa)
 
 
-def _listening_ports() -> set[int]:
-    """TCP ports this process listens on (its socket inodes matched in /proc/net/tcp and tcp6)."""
+def _listening_ports(ports) -> set[int]:
+    """Those of ``ports`` this process listens on (TCP)."""
     import os
 
-    mine = set()
-    for fd in os.listdir("/proc/self/fd"):
-        try:
-            link = os.readlink(f"/proc/self/fd/{fd}")
-        except OSError:
-            continue
-        if link.startswith("socket:["):
-            mine.add(link[8:-1])
-    ports = set()
-    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
-        try:
-            lines = open(name).read().splitlines()[1:]
-        except OSError:
-            continue
-        for line in lines:
-            f = line.split()
-            if f[3] == "0A" and f[9] in mine:                   # TCP_LISTEN, one of ours
-                ports.add(int(f[1].rsplit(":", 1)[1], 16))
-    return ports
+    from _support.net import owns_listening_port
+
+    return {p for p in ports if owns_listening_port(os.getpid(), p)}
 
 
 @pytest.mark.parametrize("scenario,ports", [("c172_takeoff", {1137}), ("b737_turn_turbulence", {5137, 5139})])
@@ -155,7 +139,7 @@ def test_the_aircraft_opens_no_socket(scenario, ports, capfd):
     try:
         fdm.reset()
         assert fdm.step() is not None
-        assert not ports & _listening_ports()
+        assert not _listening_ports(ports)
         out = capfd.readouterr()
         assert "bind" not in out.out + out.err, out
     finally:
