@@ -149,7 +149,12 @@ def _ramp_case(rig, r, compiled):
         clamp.reset(start)
     out, acted = _judge(platform, oracle, clamp, reqs, start)
     # once the request is well past the edge and held, the clamp holds the pose near the edge
-    if r["overshoot"] > 1.05 and r["hold"] >= 30 and not _reenters(platform, oracle, r, t_edge):
+    # (not where the leg-speed limit or the per-axis box acted: the one scales each leg's step, the
+    # other clips one axis of the request, and either takes the pose off the ray, so the clamp may
+    # stop at a feasible pose past the ray's exit: hypothesis found one 0.9 % past it, both paths
+    # alike, feasible by the oracle)
+    off_ray = any("leg_speed" in a or "box" in a for a in acted)
+    if r["overshoot"] > 1.05 and r["hold"] >= 30 and not off_ray and not _reenters(platform, oracle, r, t_edge):
         k = int(np.argmax(np.linalg.norm(reqs, axis=1)))
         frac = np.linalg.norm(out[k]) / (t_edge * np.linalg.norm(r["dir"]))
         assert frac <= 1.0 + 1e-9
@@ -158,7 +163,7 @@ def _ramp_case(rig, r, compiled):
 def _reenters(platform, oracle, r, t_edge) -> bool:
     """Whether the ray is feasible again somewhere between its first exit and the overshoot: then
     the clamp, which searches from its last output towards the request, may rightly stop at a
-    feasible pose past the first exit (hypothesis found one 0.9 % past it, feasible by the oracle)."""
+    feasible pose past the first exit."""
     t = np.linspace(1.0 + 1e-6, r["overshoot"], 400) * t_edge
     P = platform.neutral_abs + t[:, None] * r["dir"][None]
     ok = np.all(np.array([v >= 0 for v in oracle.slacks(P, with_margin=True).values()]), axis=0)
