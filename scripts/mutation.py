@@ -10,10 +10,15 @@ default (the machine is shared). Results: ``docs/mutation/PART.json`` (every mut
 and a summary table printed at the end; docs/testing.md explains the numbers and lists the
 surviving mutants judged equivalent.
 
-mutmut does not mutate decorated functions, so the numba kernels (``@njit``) of
-``stewart/_kernels.py`` and ``cueing/_kernels.py`` are not mutated by it; their behaviour is pinned
-by the kernel-equals-numpy tests against the mutated numpy references, and by
-hand-seeded kernel mutants (docs/testing.md); a kernel mutator is not written yet.
+mutmut does not mutate decorated functions, so the numba kernels (``@njit``) are out of its reach
+as written. A part listed in ``JIT_FREE`` (``clamp``) is made mutable instead: in its scratch copy
+the ``@njit(...)`` decorators of the named files are deleted and its tests run with
+``NUMBA_DISABLE_JIT=1``, so the kernels the product runs (``stewart/_kernels.py``: the pose check,
+the segment distance, the clamp's search and step) are mutated and executed as plain Python, the
+same source numba compiles. Pure-Python kernels are ~1000x slower, so that part's test selection is
+the small-input oracle tests of ``tests/stewart/test_clamp_small.py`` (docs/testing.md).
+``cueing/_kernels.py`` and ``control/_kernels.py`` are still covered only by the kernel-equals-numpy
+tests and the hand-seeded kernel mutants.
 """
 
 from __future__ import annotations
@@ -36,8 +41,9 @@ PARTS = {
              ["tests/service/test_wire.py", "tests/service/test_wire_structured.py"]),
     "eigenstructure": (["src/motioncue/control/eigenstructure.py"],
                        ["tests/control/test_eigenstructure.py", "tests/control/test_eigenstructure_strategies.py"]),
-    "clamp": (["src/motioncue/stewart/workspace.py", "src/motioncue/stewart/limits.py"],
-              ["tests/stewart/test_workspace.py", "tests/stewart/test_kernels.py", "tests/stewart/test_clamp_ramps.py"]),
+    "clamp": (["src/motioncue/stewart/_kernels.py", "src/motioncue/stewart/workspace.py",
+               "src/motioncue/stewart/limits.py", "src/motioncue/stewart/geometry.py", "src/motioncue/_jit.py"],
+              ["tests/stewart/test_clamp_small.py"]),
     "geometry": (["src/motioncue/stewart/geometry.py"],
                  ["tests/stewart/test_oracles.py", "tests/stewart/test_workspace.py"]),
     "kinematics": (["src/motioncue/stewart/kinematics.py", "src/motioncue/stewart/frames.py"],
@@ -49,10 +55,20 @@ PARTS = {
                     "tests/control/test_kernels.py"]),
 }
 
+#: part -> files whose ``@njit`` decorators are deleted in the scratch copy; the part runs with NUMBA_DISABLE_JIT=1
+JIT_FREE = {"clamp": ["src/motioncue/stewart/_kernels.py", "src/motioncue/_jit.py"]}
+#: part -> regexes of source lines not to mutate (mutmut's do_not_mutate_patterns: a matching ``def`` or
+#: ``class`` line excludes the whole statement). For ``clamp``: geometry.py's config loading and
+#: platform building (the ``geometry`` part's) and _jit.predict (the control kernels'), so that what
+#: is mutated is the limit checks, the clamp and what they call.
+EXCLUDE = {"clamp": [r"^class GeometryConfig\b", r"^class LegCapability\b", r"^def (default_platform_path|load_platform|build_platform)\b",
+                     r"^    def (geometry_json|usable_stroke_m)\b", r"^def predict\b"]}
+_NJIT = re.compile(r"(?m)^@njit(\(.*\))?\n")
+
 STATUS = re.compile(r"^\s*(\S+):\s*(\w[\w ]*)$")
 
 
-def _pyproject(sources: list[str], tests: list[str]) -> str:
+def _pyproject(sources: list[str], tests: list[str], exclude: list[str] = ()) -> str:
     text = (ROOT / "pyproject.toml").read_text()
     text = re.sub(r"(?ms)^\[tool\.mutmut\].*?(?=^\[|\Z)", "", text)
     cfg = ["[tool.mutmut]", f"source_paths = {json.dumps(['src'])}",
@@ -60,7 +76,10 @@ def _pyproject(sources: list[str], tests: list[str]) -> str:
            f"also_copy = {json.dumps(['config', 'aircraft', 'examples', 'docs'])}",
            f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
            'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x"]',
-           "timeout_multiplier = 5.0", "use_git_change_detection = false", ""]
+           "timeout_multiplier = 5.0", "use_git_change_detection = false"]
+    if exclude:
+        cfg.append(f"do_not_mutate_patterns = {json.dumps(list(exclude))}")
+    cfg.append("")
     return text.rstrip() + "\n\n" + "\n".join(cfg)
 
 
@@ -73,9 +92,17 @@ def run_part(name: str, max_children: int, out_dir: Path) -> dict:
     for d in ("src", "tests", "config", "aircraft", "examples", "docs"):
         if (ROOT / d).exists():
             shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
-    (work / "pyproject.toml").write_text(_pyproject(sources, tests))
+    (work / "pyproject.toml").write_text(_pyproject(sources, tests, EXCLUDE.get(name, [])))
     env = dict(os.environ, PYTHONPATH="", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
     env.pop("PYTHONPATH")
+    for rel in JIT_FREE.get(name, []):
+        f = work / rel
+        text, n = _NJIT.subn("", f.read_text())
+        if not n:
+            raise SystemExit(f"{rel}: no @njit decorator found to remove")
+        f.write_text(text)
+    if name in JIT_FREE:
+        env["NUMBA_DISABLE_JIT"] = "1"
     cmd = ["nice", "-n", "19", sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)]
     print(f"== {name}: mutating {', '.join(sources)} against {', '.join(tests)}", flush=True)
     with open(work / "mutmut-run.log", "w") as log:
