@@ -57,18 +57,46 @@ PARTS = {
 
 #: part -> files whose ``@njit`` decorators are deleted in the scratch copy; the part runs with NUMBA_DISABLE_JIT=1
 JIT_FREE = {"clamp": ["src/motioncue/stewart/_kernels.py", "src/motioncue/_jit.py"]}
-#: part -> regexes of source lines not to mutate (mutmut's do_not_mutate_patterns: a matching ``def`` or
-#: ``class`` line excludes the whole statement). For ``clamp``: geometry.py's config loading and
-#: platform building (the ``geometry`` part's) and _jit.predict (the control kernels'), so that what
-#: is mutated is the limit checks, the clamp and what they call.
-EXCLUDE = {"clamp": [r"^class GeometryConfig\b", r"^class LegCapability\b", r"^def (default_platform_path|load_platform|build_platform)\b",
-                     r"^    def (geometry_json|usable_stroke_m)\b", r"^def predict\b"]}
+#: part -> {file: functions and classes not to mutate} (``Class.method`` for methods): the scratch copy
+#: gets ``# pragma: no mutate start`` / ``end`` around them. For ``clamp``: geometry.py's config
+#: loading, platform building and reporting (the ``geometry`` part's) and _jit.predict (the control
+#: kernels'), so that what is mutated is the limit checks, the clamp and what they call.
+EXCLUDE = {"clamp": {"src/motioncue/stewart/geometry.py": ["GeometryConfig", "LegCapability", "default_platform_path",
+                                                          "load_platform", "build_platform", "Platform.geometry_json",
+                                                          "Platform.usable_stroke_m"],
+                     "src/motioncue/_jit.py": ["predict"]}}
 _NJIT = re.compile(r"(?m)^@njit(\(.*\))?\n")
 
 STATUS = re.compile(r"^\s*(\S+):\s*(\w[\w ]*)$")
 
 
-def _pyproject(sources: list[str], tests: list[str], exclude: list[str] = ()) -> str:
+def _exclude(path: Path, names: list[str]) -> None:
+    """Put ``# pragma: no mutate start`` / ``end`` lines around the named top-level functions, classes and methods."""
+    import ast
+
+    lines = path.read_text().splitlines(keepends=True)
+    spans = []
+    for node in ast.parse("".join(lines)).body:
+        if not isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            continue
+        subs = [(node.name, node)]
+        if isinstance(node, ast.ClassDef):
+            subs += [(f"{node.name}.{n.name}", n) for n in node.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))]
+        for qual, n in subs:
+            if qual in names:
+                first = min([n.lineno] + [d.lineno for d in getattr(n, "decorator_list", [])])
+                spans.append((first, n.end_lineno, n.col_offset, qual))
+    missing = set(names) - {q for *_, q in spans}
+    if missing:
+        raise SystemExit(f"{path}: nothing named {sorted(missing)} to exclude from mutation")
+    for first, last, col, _ in sorted(spans, reverse=True):
+        pad = " " * col
+        lines.insert(last, f"{pad}# pragma: no mutate end\n")
+        lines.insert(first - 1, f"{pad}# pragma: no mutate start\n")
+    path.write_text("".join(lines))
+
+
+def _pyproject(sources: list[str], tests: list[str]) -> str:
     text = (ROOT / "pyproject.toml").read_text()
     text = re.sub(r"(?ms)^\[tool\.mutmut\].*?(?=^\[|\Z)", "", text)
     cfg = ["[tool.mutmut]", f"source_paths = {json.dumps(['src'])}",
@@ -76,10 +104,7 @@ def _pyproject(sources: list[str], tests: list[str], exclude: list[str] = ()) ->
            f"also_copy = {json.dumps(['config', 'aircraft', 'examples', 'docs'])}",
            f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
            'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x"]',
-           "timeout_multiplier = 5.0", "use_git_change_detection = false"]
-    if exclude:
-        cfg.append(f"do_not_mutate_patterns = {json.dumps(list(exclude))}")
-    cfg.append("")
+           "timeout_multiplier = 5.0", "use_git_change_detection = false", ""]
     return text.rstrip() + "\n\n" + "\n".join(cfg)
 
 
@@ -92,7 +117,9 @@ def run_part(name: str, max_children: int, out_dir: Path) -> dict:
     for d in ("src", "tests", "config", "aircraft", "examples", "docs"):
         if (ROOT / d).exists():
             shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
-    (work / "pyproject.toml").write_text(_pyproject(sources, tests, EXCLUDE.get(name, [])))
+    (work / "pyproject.toml").write_text(_pyproject(sources, tests))
+    for rel, names in EXCLUDE.get(name, {}).items():
+        _exclude(work / rel, names)
     env = dict(os.environ, PYTHONPATH="", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
     env.pop("PYTHONPATH")
     for rel in JIT_FREE.get(name, []):

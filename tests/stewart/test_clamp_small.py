@@ -314,3 +314,30 @@ def test_reset_count_bits_and_limit_names(platform, oracle):
     assert state[0] is clamp.prev and state[1] is clamp.prev_L
     assert np.array_equal(args[0], [0.5] * 3 + [1.0] * 3) and args[2] == pytest.approx(platform.leg_max_speed_mps * FDM_DT)
     assert len(work) == 9 and all(w.shape in ((6,), (1, 6)) for w in work)
+
+
+@pytest.mark.parametrize("which", ["shipped", "no_hold", "wide_cones"])
+def test_static_clamp_keeps_the_largest_feasible_fraction(platform, oracle, which):
+    """clamp_static alone (both paths): the limits it reports are the ones the oracle sees, and it keeps
+    the largest fraction of the request the oracle finds feasible, to within 16^-3."""
+    platform, oracle, box = _rig(which, platform, oracle)
+    rng = np.random.default_rng(21)
+    D = rng.normal(size=(4, 6)) * SCALE
+    t = _edges(oracle, platform.neutral_abs, D, True)
+    reqs = [f * te * d for d, te in zip(D, t) if np.isfinite(te) for f in (0.5, 1.4)]
+    assert len(reqs) >= 4
+    for q in reqs:
+        got = []
+        for compiled in (True, False):
+            clamp = WorkspaceClamp(platform, FDM_DT, box_rad=box, compiled=compiled)
+            off, limits, scale = clamp.clamp_static(q)
+            s = oracle.slacks(platform.neutral_abs + q, True)
+            assert set(limits) == {k for k, v in s.items() if v[0] < 0}
+            if limits:
+                edge = _edges(oracle, platform.neutral_abs, q[None], True)[0]
+                assert 0 < scale <= edge + 1e-12 and edge - scale < 1.0 / 16 ** 3
+                assert np.max(np.abs(off - scale * q)) < 1e-15
+            else:
+                assert scale == 1.0 and np.array_equal(off, q)
+            got.append((off, limits, scale))
+        assert np.array_equal(got[0][0], got[1][0]) and got[0][1:] == got[1][1:]
