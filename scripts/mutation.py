@@ -70,13 +70,18 @@ _NJIT = re.compile(r"(?m)^@njit(\(.*\))?\n")
 STATUS = re.compile(r"^\s*(\S+):\s*(\w[\w ]*)$")
 
 
+EXCLUDED_MARK = "# mutation: excluded"
+
+
 def _exclude(path: Path, names: list[str]) -> None:
-    """Put ``# pragma: no mutate start`` / ``end`` lines around the named top-level functions, classes and methods."""
+    """Mark every line of the named top-level functions, classes and methods with EXCLUDED_MARK, which
+    ``do_not_mutate_patterns`` then matches (mutmut's patterns act on single lines; its pragma
+    start/end pairs trip over comments between top-level definitions)."""
     import ast
 
-    lines = path.read_text().splitlines(keepends=True)
+    lines = path.read_text().splitlines()
     spans = []
-    for node in ast.parse("".join(lines)).body:
+    for node in ast.parse("\n".join(lines)).body:
         if not isinstance(node, (ast.FunctionDef, ast.ClassDef)):
             continue
         subs = [(node.name, node)]
@@ -85,15 +90,17 @@ def _exclude(path: Path, names: list[str]) -> None:
         for qual, n in subs:
             if qual in names:
                 first = min([n.lineno] + [d.lineno for d in getattr(n, "decorator_list", [])])
-                spans.append((first, n.end_lineno, n.col_offset, qual))
+                spans.append((first, n.end_lineno, qual))
     missing = set(names) - {q for *_, q in spans}
     if missing:
         raise SystemExit(f"{path}: nothing named {sorted(missing)} to exclude from mutation")
-    for first, last, col, _ in sorted(spans, reverse=True):
-        pad = " " * col
-        lines.insert(last, f"{pad}# pragma: no mutate end\n")
-        lines.insert(first - 1, f"{pad}# pragma: no mutate start\n")
-    path.write_text("".join(lines))
+    for first, last, _ in spans:
+        for i in range(first - 1, last):
+            if lines[i].rstrip().endswith("\\"):
+                raise SystemExit(f"{path}:{i + 1}: a continuation line cannot take the exclusion mark")
+            if lines[i].strip():
+                lines[i] = lines[i] + "  " + EXCLUDED_MARK
+    path.write_text("\n".join(lines) + "\n")
 
 
 def _pyproject(sources: list[str], tests: list[str]) -> str:
@@ -104,7 +111,8 @@ def _pyproject(sources: list[str], tests: list[str]) -> str:
            f"also_copy = {json.dumps(['config', 'aircraft', 'examples', 'docs'])}",
            f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
            'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x"]',
-           "timeout_multiplier = 5.0", "use_git_change_detection = false", ""]
+           "timeout_multiplier = 5.0", "use_git_change_detection = false",
+           f"do_not_mutate_patterns = {json.dumps([re.escape(EXCLUDED_MARK) + '$'])}", ""]
     return text.rstrip() + "\n\n" + "\n".join(cfg)
 
 

@@ -15,6 +15,8 @@ Judged independently: closed-loop eigenpairs by numpy, allowable subspaces by sc
 null_space, the coupling from step responses of the continuous loop (matrix exponential).
 """
 
+import math
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -260,3 +262,149 @@ def test_discrete_assignment_places_z_plane_eigenvalues():
     assert np.max(np.abs(_sorted(got) - _sorted(zs))) < 1e-9
     # augment_discrete is x+ = Phi x + Gam u, z+ = z + T (r - E x)
     assert np.allclose(Ad[n:, :n], -T * E) and np.allclose(Ad[n:, n:], np.eye(q)) and np.allclose(Bd[:n], Gam)
+
+
+# ---- contracts pinned for mutation testing (docs/testing.md): closed forms, scipy, exact messages ----
+
+def test_augment_is_eqs_12_to_14_in_closed_form():
+    A, B, E = np.array([[-1.0, 2.0], [0.5, -3.0]]), np.array([[1.0], [4.0]]), np.array([[2.0, -1.0]])
+    Abar, Bbar, Bref = es.augment(A, B, E)
+    assert np.array_equal(Abar, [[-1, 2, 0], [0.5, -3, 0], [-2, 1, 0]])
+    assert np.array_equal(Bbar, [[1], [4], [0]]) and np.array_equal(Bref, [[0], [0], [1]])
+
+
+def test_pbh_rank_tolerance_is_relative_to_the_largest_entry_of_A_above_one():
+    """diag(a1, a2) with inputs [[1, 0], [0, e]]: the PBH matrix at a2 has rows (.., 1, 0) and (0, .., e),
+    orthogonal, so its smallest singular value is e exactly; rank n - 1 iff e <= 1e-9 max(1, max|A|)."""
+    def rank(a1, a2, e):
+        return es.controllability_rank(np.diag([a1, a2]), np.array([[1.0, 0.0], [0.0, e]]))
+    assert rank(-100.0, -50.0, 5e-8) == 1 and rank(-100.0, -50.0, 2e-7) == 2      # tolerance 1e-7
+    assert rank(-0.5, -0.25, 0.5e-9) == 1 and rank(-0.5, -0.25, 1.5e-9) == 2     # tolerance 1e-9
+    assert rank(-1.0, -2.0, 1e-13) == 1                                          # not numpy's eps-level default
+
+
+def test_check_tracking_design_names_each_failure():
+    A, B = np.diag([-1.0, -2.0]), np.array([[1.0], [1.0]])
+    with pytest.raises(DesignError, match=r"^shapes do not match: A \(2, 3\), B \(2, 1\), E \(1, 2\)$"):
+        es.check_tracking_design(np.zeros((2, 3)), B, np.array([[1.0, 0.0]]))
+    with pytest.raises(DesignError, match=r"^shapes do not match: A \(2, 2\), B \(2, 1\), E \(1, 3\)$"):
+        es.check_tracking_design(A, B, np.array([[1.0, 0.0, 0.0]]))
+    with pytest.raises(DesignError, match=r"^cannot track 2 outputs with 1 inputs \(eq. 17 needs q <= m\)$"):
+        es.check_tracking_design(A, B, np.eye(2))
+    # E (-A)^-1 B = 0: a transmission zero at s = 0, so integral tracking is impossible (eq. 17 rank 2 < 3)
+    with pytest.raises(DesignError, match=r"^rank test of eq. \(17\) fails: rank \[\[B, A\], \[0, -E\]\] = 2, needs n \+ q = 3$"):
+        es.check_tracking_design(A, B, np.array([[1.0, -2.0]]))
+    assert es.check_tracking_design(A, B, np.array([[1.0, 0.0]])) == 3
+
+
+def _uncontrollable():
+    """x1' = -x1 + u, x2' = -3 x2 (no input), tracked y = x1: the mode -3 is uncontrollable."""
+    A, B, E = np.diag([-1.0, -3.0]), np.array([[1.0], [0.0]]), np.array([[1.0, 0.0]])
+    return es.augment(A, B, E)
+
+
+@pytest.mark.parametrize("lam", [-3.0, -3.0 * (1 + 1e-13), complex(-3.0, 1e-13)])
+def test_an_uncontrollable_mode_or_one_within_1e_11_of_it_has_no_allowable_subspace(lam):
+    Abar, Bbar, _ = _uncontrollable()
+    msg = (r"^allowable subspace for eigenvalue .* has dimension 2, expected rank\(B\) = 1: "
+           r"it is an uncontrollable mode or coincides with a transmission zero$")
+    with pytest.raises(DesignError, match=msg):
+        es.allowable_subspace(Abar, Bbar, lam, 1)
+    Nv, Ng = es.allowable_subspace(Abar, Bbar, -2.0, 1)              # elsewhere: one vector, (A - lam) v + B g = 0
+    assert Nv.shape == (3, 1) and np.linalg.norm((Abar + 2.0 * np.eye(3)) @ Nv + Bbar @ Ng) < 1e-12
+
+
+def test_assign_messages_and_defaults():
+    _, Abar, Bbar, Et, eig, outs = _build("so_complex")
+    N = Abar.shape[0]
+    real = [-3.0, -3.0, -4.0, -5.0, -6.0, -7.0]
+    with pytest.raises(DesignError, match=r"^requested eigenvalues must be finite$"):
+        es.assign(Abar, Bbar, [np.inf] + real[1:], strategy="robust")
+    for bad in (0.0, 0.5):
+        with pytest.raises(DesignError, match=r"are in the closed right half-plane: the closed loop would be unstable$"):
+            es.assign(Abar, Bbar, [bad] + real[1:], output_of=outs, E_track=Et)
+    with pytest.raises(DesignError, match=r"are on or outside the unit circle: the closed loop would be unstable$"):
+        es.assign(Abar, Bbar, [-1.0] + [0.5] * 5, output_of=outs, E_track=Et, discrete=True)
+    with pytest.raises(DesignError, match=r"^strategy 'decoupled' needs output_of \(the tracked output of every eigenvalue\)$"):
+        es.assign(Abar, Bbar, eig, E_track=Et)
+    with pytest.raises(DesignError, match=r"^strategy 'decoupled' needs E_track \(tracked-output map\)$"):
+        es.assign(Abar, Bbar, eig, output_of=outs)
+    with pytest.raises(DesignError, match=r"output_of entry 2 is not a tracked output index in \[0, 1\]"):
+        es.assign(Abar, Bbar, eig, strategy="robust", output_of=[2] + outs[1:], E_track=Et)
+    with pytest.raises(DesignError, match=r"matrix of desired eigenvectors, got None$"):
+        es.assign(Abar, Bbar, eig, strategy="desired")
+    with pytest.raises(DesignError, match=r"^strategy 'desired' needs an \(6, 6\) matrix of desired eigenvectors, got \(2, 2\)$"):
+        es.assign(Abar, Bbar, eig, strategy="desired", desired=np.eye(2))
+    # a complex eigenvalue whose conjugate is attached to another output, or missing altogether
+    with pytest.raises(DesignError, match=r"^complex eigenvalue \(-2\+1j\) has no conjugate partner attached to the same output$"):
+        es.assign(Abar, Bbar, eig, output_of=[0, 1, 0, 1, 0, 1], E_track=Et)
+    with pytest.raises(DesignError, match=r"^complex eigenvalue \(-2\+1j\) has no conjugate partner$"):
+        es.assign(Abar, Bbar, [complex(-2, 1)] + real[1:], strategy="desired", desired=np.eye(N))
+    # a desired vector orthogonal to (here: zero on) the allowable subspace
+    with pytest.raises(DesignError, match=r"^no usable eigenvector for eigenvalue -3\+0j: the projection onto its allowable subspace vanishes$"):
+        es.assign(Abar, Bbar, real, strategy="desired", desired=np.zeros((N, N)))
+    # defaults: the decoupled strategy, no sweeps; the result records what was asked
+    dflt = es.assign(Abar, Bbar, eig, output_of=outs, E_track=Et)
+    dec = es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs, E_track=Et)
+    assert dflt.strategy == "decoupled" and np.array_equal(dflt.K, dec.K) and dflt.sweeps == 0
+    assert dflt.eigenvalues.dtype == complex and np.array_equal(dflt.eigenvalues, np.asarray(eig, complex))
+    des = es.assign(Abar, Bbar, real, strategy="desired", desired=np.random.default_rng(0).normal(size=(N, N)))
+    assert des.sweeps == 0 and des.strategy == "desired" and des.eigenvalues.dtype == complex
+    rob = es.assign(Abar, Bbar, eig, strategy="robust", output_of=outs, E_track=Et)
+    assert rob.strategy == "robust" and math.isnan(rob.decoupling_residual)
+
+
+def test_eigenvalue_tolerances_are_1e_9_relative_above_one_absolute_below():
+    """Two requested eigenvalues are the same one (multiplicity, conjugate partner, twice on an output)
+    when they differ by at most 1e-9 max(1, |lam|); the output check rounds to 1e-9."""
+    _, Abar, Bbar, Et, eig, outs = _build("generic_repeated")          # rank(B) = 3
+    rest = [-3.0, -4, -5, -6, -7]
+    with pytest.raises(DesignError, match=r"requested 4 times but rank\(B\) = 3"):
+        es.assign(Abar, Bbar, [-100.0, -100 - 5e-8, -100 + 5e-8, -100 - 2e-8] + rest, output_of=outs, E_track=Et)
+    # 1.5e-9 apart below |lam| = 1: distinct (whatever else then happens, it is not the multiplicity error)
+    try:
+        es.assign(Abar, Bbar, [-0.5, -0.5, -0.5, -0.5 - 1.5e-9] + rest, output_of=[0, 1, 2, 0, 1, 2, 0, 1, 2], E_track=Et)
+    except DesignError as exc:
+        assert "requested" not in str(exc)
+    # attached twice to one output: equal after rounding to 9 decimals (real or imaginary part)
+    with pytest.raises(DesignError, match=r"attached twice to tracked output 0"):
+        es.assign(Abar, Bbar, [-2.0, -3, -4, -2.0 - 4e-10, -5, -6, -7, -8, -9], output_of=[0, 1, 2] * 3, E_track=Et)
+    _, Ab, Bb, Etc, _, _ = _build("generic_complex")                    # 7 states, rank(B) = 2
+    with pytest.raises(DesignError, match=r"attached twice to tracked output 0"):
+        es.assign(Ab, Bb, [complex(-1.5, 2), complex(-1.5, -2), complex(-1.5, 2 + 4e-10), complex(-1.5, -2 - 4e-10),
+                           -2.5, -4.0, -6.0], output_of=[0, 0, 0, 0, 1, 1, 1], E_track=Etc)
+    # a conjugate partner 5e-8 off at |lam| ~ 100 is accepted (tolerance 1e-7) ...
+    pair = [complex(-100, 5), complex(-100, -5) + 5e-8, complex(-3, 0.5), complex(-3, -0.5), -2.5, -4.0, -6.0]
+    asg = es.assign(Ab, Bb, pair, output_of=[0, 0, 1, 1, 0, 1, 1], E_track=Etc)
+    got, want = _sorted(np.linalg.eigvals(Ab + Bb @ asg.K)), _sorted(np.array(pair[:1] + [complex(-100, -5)] + pair[2:]))
+    assert np.max(np.abs(got - want) / np.abs(want)) < 1e-6
+    # ... one 1.5e-9 off at |lam| < 1 is not
+    with pytest.raises(DesignError, match=r"^complex eigenvalue \(-0.5\+0.5j\) has no conjugate partner attached to the same output$"):
+        es.assign(Ab, Bb, [complex(-0.5, 0.5), complex(-0.5, -0.5) + 1.5e-9, complex(-3, 0.5), complex(-3, -0.5), -2.5, -4.0,
+                           -6.0], output_of=[0, 0, 1, 1, 0, 1, 1], E_track=Etc)
+
+
+@pytest.mark.parametrize("name", ["generic_complex", "generic_distinct", "so_grouped"])
+def test_robust_sweeps_every_eigenvector_and_keeps_improving(name):
+    """Sweeps are counted, bounded by max_sweeps, never worsen cond(V), and here more than one helps;
+    every eigenvector (complex pairs first in the list or not) is turned away from its decoupled start."""
+    _, Abar, Bbar, Et, eig, outs = _build(name)
+    dec = es.assign(Abar, Bbar, eig, strategy="decoupled", output_of=outs, E_track=Et)
+    one = es.assign(Abar, Bbar, eig, strategy="robust", output_of=outs, E_track=Et, max_sweeps=1)
+    full = es.assign(Abar, Bbar, eig, strategy="robust", output_of=outs, E_track=Et)
+    assert one.sweeps == 1 and one.cond_V < dec.cond_V and 2 <= full.sweeps <= 30
+    assert full.cond_V < 0.5 * one.cond_V
+    for i in range(len(eig)):
+        a, b = full.V_complex[:, i], dec.V_complex[:, i]
+        assert abs(np.vdot(a, b)) / (np.linalg.norm(a) * np.linalg.norm(b)) < 1 - 1e-6, i
+
+
+def test_eigenvalue_conditions_equal_scipys_left_and_right_eigenvectors():
+    _, Abar, Bbar, Et, eig, outs = _build("generic_complex")
+    asg = es.assign(Abar, Bbar, eig, strategy="robust", output_of=outs, E_track=Et)
+    w, vl, vr = sla.eig(Abar + Bbar @ asg.K, left=True, right=True)
+    kap = np.abs(1.0 / np.einsum("ij,ij->j", vl.conj(), vr)) * np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
+    got = asg.eigenvalue_conditions()
+    for i, lam in enumerate(asg.eigenvalues):
+        j = int(np.argmin(np.abs(w - lam)))
+        assert got[i] == pytest.approx(kap[j], rel=1e-6), (i, lam)

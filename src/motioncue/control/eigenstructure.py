@@ -137,28 +137,6 @@ class Assignment:
         return np.linalg.norm(self.V_complex, axis=0) * np.linalg.norm(W, axis=1)
 
 
-def _group(eigs: Sequence[complex], tol: float = 1e-9) -> list[tuple[complex, int | None]]:
-    """Order eigenvalues as real ones and (lam, conj lam) pairs; returns [(lam, pair_index)]."""
-    vals = [complex(e) for e in eigs]
-    used = [False] * len(vals)
-    out: list[tuple[complex, int | None]] = []
-    for i, lam in enumerate(vals):
-        if used[i]:
-            continue
-        used[i] = True
-        if abs(lam.imag) <= tol * max(1.0, abs(lam)):
-            out.append((complex(lam.real, 0.0), None))
-            continue
-        for j in range(i + 1, len(vals)):
-            if not used[j] and abs(vals[j] - lam.conjugate()) <= 1e-9 * max(1.0, abs(lam)):
-                used[j] = True
-                out.append((lam, j))
-                break
-        else:
-            raise DesignError(f"complex eigenvalue {lam} has no conjugate partner in the requested set")
-    return out
-
-
 def allowable_subspace(Abar: np.ndarray, Bbar: np.ndarray, lam: complex, rank_b: int) -> tuple[np.ndarray, np.ndarray]:
     """Basis [Nv; Ng] of ker [Abar - lam I, Bbar] (eq. 24), split into v and g parts."""
     N = Abar.shape[0]
