@@ -408,3 +408,28 @@ def test_eigenvalue_conditions_equal_scipys_left_and_right_eigenvectors():
     for i, lam in enumerate(asg.eigenvalues):
         j = int(np.argmin(np.abs(w - lam)))
         assert got[i] == pytest.approx(kap[j], rel=1e-6), (i, lam)
+
+
+def test_decoupling_residual_where_a_requested_eigenvalue_is_a_transmission_zero():
+    """E's second row is the first plus a vector u with u^T (lam0 I - A)^-1 B = 0, so at lam0 = -2 both
+    tracked outputs of every allowable eigenvector are equal: e_0 lies 1/sqrt(2) from them (closed form)."""
+    r = np.random.default_rng(5)
+    A, B = r.normal(size=(3, 3)), r.normal(size=(3, 2))
+    G0 = np.linalg.solve(-2.0 * np.eye(3) - A, B)
+    e1 = r.normal(size=3)
+    E = np.vstack([e1, e1 + sla.null_space(G0.T)[:, 0]])
+    Abar, Bbar, _ = es.augment(A, B, E)
+    asg = es.assign(Abar, Bbar, [-2.0, -1, -3, -4, -5], output_of=[0, 1, 0, 1, 1], E_track=np.hstack([E, np.zeros((2, 2))]))
+    assert asg.decoupling_residual == pytest.approx(1 / math.sqrt(2), rel=1e-9)
+
+
+def test_robust_stops_after_max_sweeps_default_30():
+    """A system whose sweep keeps improving cond(V) by more than 1e-6 per sweep: it stops at the cap."""
+    r = np.random.default_rng(2)
+    A, B, E = r.normal(size=(6, 6)), r.normal(size=(6, 3)), r.normal(size=(3, 6))
+    Abar, Bbar, _ = es.augment(A, B, E)
+    kw = dict(strategy="robust", output_of=[k % 3 for k in range(9)], E_track=np.hstack([E, np.zeros((3, 3))]))
+    full = es.assign(Abar, Bbar, -np.arange(1, 10.0), **kw)
+    assert full.sweeps == 30
+    five = es.assign(Abar, Bbar, -np.arange(1, 10.0), max_sweeps=5, **kw)
+    assert five.sweeps == 5 and full.cond_V <= five.cond_V

@@ -341,3 +341,61 @@ def test_static_clamp_keeps_the_largest_feasible_fraction(platform, oracle, whic
                 assert scale == 1.0 and np.array_equal(off, q)
             got.append((off, limits, scale))
         assert np.array_equal(got[0][0], got[1][0]) and got[0][1:] == got[1][1:]
+
+
+def test_the_fused_chains_kernel_state_clamps_like_step(platform, oracle):
+    """kernel_state() is what flight._fused.chain_chunk runs clamp_step on, updating the state in place:
+    the same outputs as step() on a fresh clamp, every one inside the oracle's limits."""
+    reqs = _requests(platform, oracle, 1.0, np.random.default_rng(31), 2)
+    ref = WorkspaceClamp(platform, FDM_DT)
+    fused = WorkspaceClamp(platform, FDM_DT)
+    start = np.array([0.004, 0.0, -0.01, 0.0, 0.02, 0.0])
+    ref.reset(start)
+    fused.reset(start)
+    (prev, prev_L), (box, neutral_abs, vstep, grid, chk), work = fused.kernel_state()
+    assert prev.dtype == float and np.array_equal(prev, start)
+    assert np.max(np.abs(prev_L - oracle.lengths(platform.neutral_abs + start)[0])) < 1e-12
+    assert (chk.lo, chk.hi) == platform.stroke_bounds(True) and chk.hold_lim == platform.hold_voltage_limit_v
+    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, _ = work
+    last_L = prev_L.copy()
+    for q in reqs:
+        q_in = np.ascontiguousarray(q, float)
+        bits, scale = K.clamp_step(q_in, prev, prev_L, box, neutral_abs, vstep, grid, chk, out_pose, out_L, P, L_row, req,
+                                   res, zeros6, Pabs)
+        r = ref.step(q)
+        assert LM.mask_to_limits(int(bits)) == list(r.limits) and scale == r.scale
+        assert np.array_equal(out_pose, r.pose_offset) and np.array_equal(out_L, r.lengths_m)
+        s = oracle.slacks(platform.neutral_abs + out_pose, True)
+        assert all(v[0] >= -1e-12 for v in s.values())
+        assert np.max(np.abs(out_L - last_L)) <= vstep + 1e-12
+        prev[:] = out_pose
+        prev_L[:] = out_L
+        last_L = out_L.copy()
+    assert np.array_equal(fused.prev, ref.prev) and np.array_equal(fused.prev_L, ref.prev_L)   # state updated in place
+
+
+def test_counts_add_up_and_odd_inputs(platform, oracle):
+    clamp = WorkspaceClamp(platform, FDM_DT)
+    clamp.count_bits(np.array([4, 4, 64], np.int64))
+    clamp.count_bits(np.array([4, 1], np.int64))
+    assert clamp.counts["stroke"] == 3 and clamp.counts["leg_speed"] == 1 and clamp.counts["nonfinite"] == 1
+    # restarted outside the pose box (reset takes any pose): a NaN request holds it, and both limits are named
+    for compiled in (True, False):
+        c = WorkspaceClamp(platform, FDM_DT, box_m=0.001, compiled=compiled)
+        c.reset(np.array([0.002, 0, 0, 0, 0, 0]))
+        res = c.step(np.array([np.nan, 0, 0, 0, 0, 0]))
+        assert res.limits[:2] == ("nonfinite", "box") and 0.001 <= res.pose_offset[0] < 0.002
+    # a request given as a (1, 6) list is the same request on both paths
+    q = [[1e-5, 0.0, 2e-5, 0.0, 1e-4, 0.0]]
+    a, b = WorkspaceClamp(platform, FDM_DT), WorkspaceClamp(platform, FDM_DT, compiled=False)
+    ra, rb = a.step(q), b.step(q)
+    assert np.array_equal(ra.pose_offset, np.array(q[0])) and np.array_equal(rb.pose_offset, ra.pose_offset)
+    # the numpy check's result: exactly its five limits, boolean, with the margins by default
+    P = platform.neutral_abs + np.array([[0, 0, 0, 0, 0, 0.6], [0, 0, 0, 0, 0, 0]])
+    for pl in (platform, _rig("no_hold", platform, oracle)[0]):
+        got = pl.check(P)
+        assert set(got) == {"nonfinite", "stroke", "joint_angle", "leg_clearance", "hold_voltage"}
+        assert all(v.dtype == bool and v.shape == (2,) for v in got.values())
+        assert all(np.array_equal(got[k], pl.check(P, True)[k]) for k in got)
+    assert platform.check(P)["hold_voltage"].tolist() == [True, False]
+    assert platform.stroke_bounds() == platform.stroke_bounds(True)
