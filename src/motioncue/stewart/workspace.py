@@ -170,10 +170,7 @@ class WorkspaceClamp:
         L = pl.joints.lengths((neutral + req)[None])[0]
         if np.any(np.abs(L - prev_L) > vstep):
             acted.append("leg_speed")
-            if self.compiled:
-                _, req = self._largest_compiled(prev, req, True)
-            else:
-                _, req = self._largest_feasible(prev, req, speed_ok)
+            _, req = self._largest_feasible(prev, req, speed_ok)
             L = pl.joints.lengths((neutral + req)[None])[0]
         for k in acted:
             self.counts[k] += 1
