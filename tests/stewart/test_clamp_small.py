@@ -399,3 +399,30 @@ def test_counts_add_up_and_odd_inputs(platform, oracle):
         assert all(np.array_equal(got[k], pl.check(P, True)[k]) for k in got)
     assert platform.check(P)["hold_voltage"].tolist() == [True, False]
     assert platform.stroke_bounds() == platform.stroke_bounds(True)
+
+
+def test_a_feasible_end_is_returned_whole_by_both_searches(platform, oracle):
+    """The search's contract where nothing needs cutting: the largest t with ok(start + t (end - start)) is 1."""
+    start = np.array([0.002, 0.0, 0.0, 0.0, 0.0, 0.01])
+    end = np.array([0.0, 0.003, -0.004, 0.02, 0.0, -0.01])
+    assert all(v[0] > 0 for v in oracle.slacks(platform.neutral_abs + np.vstack([start, end]), True).values())
+    res = np.empty(6)
+    t = K._largest(start, end, platform.neutral_abs, np.linspace(0.0, 1.0, 17), platform.kernel_args(True),
+                   oracle.lengths(platform.neutral_abs + start)[0], 1.0, True, res, np.empty((1, 6)), np.empty((1, 6)))
+    assert t == 1.0 and np.max(np.abs(res - end)) < 1e-15
+    clamp = WorkspaceClamp(platform, FDM_DT, compiled=False)
+    t2, r2 = clamp._largest_feasible(start, end, lambda P: np.ones(len(P), bool))
+    assert t2 == 1.0 and np.max(np.abs(r2 - end)) < 1e-15
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_fresh_clamp_starts_at_neutral(platform, oracle, compiled):
+    """Without reset(): the previous pose is neutral (a NaN request holds it) and the compiled kernel is the default."""
+    assert WorkspaceClamp(platform, FDM_DT).compiled is True
+    clamp = WorkspaceClamp(platform, FDM_DT, compiled=compiled)
+    res = clamp.step(np.array([np.nan] * 6))
+    assert res.limits == ("nonfinite",) and np.array_equal(res.pose_offset, np.zeros(6))
+    assert np.max(np.abs(res.lengths_m - oracle.L_neutral)) < 1e-12
+    small = np.array([0.0, 0.0, 0.0001, 0.0, 0.0, 0.0])
+    res = WorkspaceClamp(platform, FDM_DT, compiled=compiled).step(small)
+    assert res.limits == () and np.array_equal(res.pose_offset, small)
