@@ -137,6 +137,10 @@ def test_hold_voltages_and_stroke_bounds_equal_closed_forms(platform, oracle):
     assert k0.hold_lim == pytest.approx(oracle.voltage_limit_v * oracle.hold_fraction, rel=1e-12)
     assert k1.hold_lim == pytest.approx(oracle.voltage_limit_v, rel=1e-12)
     assert k0.use_hold and not nh.kernel_args(True).use_hold
+    assert platform.kernel_args() is k0                   # with the margins by default, built once
+    # without a linear model the kernel still gets a (6, 6) array: zeros (numba needs an array there)
+    assert nh.kernel_args(True).G.shape == (6, 6) and not nh.kernel_args(True).G.any()
+    assert np.array_equal(k0.G, platform.hold_gain)
 
 
 def test_segment_distance_kernel_and_numpy_equal_the_oracle():
