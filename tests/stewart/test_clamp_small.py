@@ -34,9 +34,14 @@ _RIGS: dict = {}
 
 
 def _rig(name, platform, oracle):
-    """(platform, oracle, pose box in rad) of a rig, built once."""
+    """(platform, oracle, pose box in rad) of a rig, built once per test session (per ``platform``: mutmut
+    forks every mutant's session from one that has run the tests, and a rig cached across sessions
+    would keep the unmutated platform's cached kernel arguments)."""
     if name == "shipped":
         return platform, oracle, 1.0
+    if _RIGS.get("session") is not platform:
+        _RIGS.clear()
+        _RIGS["session"] = platform
     if name not in _RIGS:
         cfg = load(GeometryConfig, default_platform_path(), prefix="platform").model_copy(update={"leg_max_accel_mps2": 1.0})
         box = 1.0
@@ -223,7 +228,8 @@ def _requests(platform, oracle, box, rng, n_dir):
         reqs += [np.zeros(6)]                                         # a big jump back: the speed limit
     reqs += [np.array([np.nan, 0, 0, 0, 0, 0]), np.array([0, 0, 0, 0, np.inf, 0]),
              np.array([0.0, 0, 0, 0, 0, -np.inf])]
-    reqs += [np.array([0, 0, 0, 0, 0, 3.0 * box]), np.array([0.9, 0, 0, 0, 0, 0]), np.zeros(6)]
+    reqs += [np.array([0, 0, 0, 0, 0, 3.0 * box]), np.array([0.9, 0, 0, 0, 0, 0]), np.zeros(6),
+             np.array([0, 0, 0, -3.0 * box, 0, 0]), np.array([0, -0.9, 0, 0, 0, 0]), np.zeros(6)]
     return reqs
 
 
@@ -395,13 +401,17 @@ def test_counts_add_up_and_odd_inputs(platform, oracle):
     ra, rb = a.step(q), b.step(q)
     assert np.array_equal(ra.pose_offset, np.array(q[0])) and np.array_equal(rb.pose_offset, ra.pose_offset)
     # the numpy check's result: exactly its five limits, boolean, with the margins by default
-    P = platform.neutral_abs + np.array([[0, 0, 0, 0, 0, 0.6], [0, 0, 0, 0, 0, 0]])
+    # yaw just past the hold-voltage limit with its margin (6 V), well inside the one without (12 V)
+    yaw = 1.05 * _edges(oracle, platform.neutral_abs, np.eye(6)[5:6], True, only="hold_voltage")[0]
+    assert 6.0 < oracle.hold_voltage(platform.neutral_abs + yaw * np.eye(6)[5])[0] < 12.0
+    P = platform.neutral_abs + np.array([[0, 0, 0, 0, 0, yaw], [0, 0, 0, 0, 0, 0]])
     for pl in (platform, _rig("no_hold", platform, oracle)[0]):
         got = pl.check(P)
         assert set(got) == {"nonfinite", "stroke", "joint_angle", "leg_clearance", "hold_voltage"}
         assert all(v.dtype == bool and v.shape == (2,) for v in got.values())
         assert all(np.array_equal(got[k], pl.check(P, True)[k]) for k in got)
     assert platform.check(P)["hold_voltage"].tolist() == [True, False]
+    assert platform.check(P, False)["hold_voltage"].tolist() == [False, False]
     assert platform.stroke_bounds() == platform.stroke_bounds(True)
 
 
