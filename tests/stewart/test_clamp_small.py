@@ -308,7 +308,7 @@ def test_clamp_steps_judged_by_the_oracle_and_both_paths_equal(platform, oracle,
 
 def test_reset_count_bits_and_limit_names(platform, oracle):
     clamp = WorkspaceClamp(platform, FDM_DT)
-    pose = np.array([0.01, -0.005, 0.02, 0.03, -0.02, 0.05])
+    pose = np.array([0.002, -0.001, 0.005, 0.005, -0.004, 0.01])      # inside every limit
     clamp.reset(pose)
     assert np.array_equal(clamp.prev, pose)
     assert np.max(np.abs(clamp.prev_L - oracle.lengths(platform.neutral_abs + pose)[0])) < 1e-12
@@ -440,3 +440,20 @@ def test_a_fresh_clamp_starts_at_neutral(platform, oracle, compiled):
     small = np.array([0.0, 0.0, 0.0001, 0.0, 0.0, 0.0])
     res = WorkspaceClamp(platform, FDM_DT, compiled=compiled).step(small)
     assert res.limits == () and np.array_equal(res.pose_offset, small)
+
+
+def test_reset_refuses_a_start_outside_the_limits(platform, oracle):
+    """A clamp started at an infeasible pose held it for ever (asked for neutral 200 times from yaw
+    0.6 rad it stayed there, both paths): reset refuses such a start and keeps its state."""
+    yaw = np.array([0, 0, 0, 0, 0, 0.6])
+    assert not all(v[0] >= 0 for v in oracle.slacks((platform.neutral_abs + yaw)[None], True).values())
+    for compiled in (True, False):
+        c = WorkspaceClamp(platform, FDM_DT, compiled=compiled)
+        inside = np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.02])
+        c.reset(inside)
+        with pytest.raises(ValueError, match=r"outside the platform's limits \(.*hold_voltage.*\)"):
+            c.reset(yaw)
+        with pytest.raises(ValueError, match="is not finite"):
+            c.reset(np.array([np.nan, 0, 0, 0, 0, 0]))
+        assert np.array_equal(c.prev, inside)                        # the state is the last good start
+        assert np.max(np.abs(c.step(np.zeros(6)).pose_offset - np.zeros(6))) < np.max(np.abs(inside)) + 1e-12

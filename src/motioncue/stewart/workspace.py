@@ -57,8 +57,22 @@ class WorkspaceClamp:
         self._names: dict[int, tuple[str, ...]] = {}
 
     def reset(self, pose_offset: np.ndarray | None = None) -> None:
-        """Restart from ``pose_offset`` (default neutral) as the previous output."""
-        self.prev = np.zeros(6) if pose_offset is None else np.array(pose_offset, float)
+        """Restart from ``pose_offset`` (default neutral) as the previous output.
+
+        The clamp searches from its previous output towards each request, so it must start
+        inside the limits: a non-finite ``pose_offset``, or one outside a static limit (with
+        the margins), is refused with a ValueError naming the limits, and the clamp keeps its
+        state (the clamp started at an infeasible pose would hold it for ever).
+        """
+        pose = np.zeros(6) if pose_offset is None else np.array(pose_offset, float).reshape(6)
+        if not np.all(np.isfinite(pose)):
+            raise ValueError(f"clamp reset: pose offset {pose.tolist()} is not finite")
+        mask = int(self.pl.limit_mask((self.pl.neutral_abs + pose)[None])[0])
+        if mask:
+            names = ", ".join(name for bit, name in CHECK_BITS if mask & bit)
+            raise ValueError(f"clamp reset: pose offset {np.round(pose, 6).tolist()} is outside the platform's "
+                             f"limits ({names}); the clamp must start inside them")
+        self.prev = pose
         self.prev_L = self.pl.joints.lengths((self.pl.neutral_abs + self.prev)[None])[0]
 
     def _largest_compiled(self, start: np.ndarray, end: np.ndarray, speed: bool) -> tuple[float, np.ndarray]:
