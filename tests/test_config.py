@@ -67,7 +67,7 @@ def test_a_partial_file_is_merged_over_the_defaults(tmp_path):
 def test_the_transport_file_is_complete_and_its_own():
     b = load_washout_config(config_dir() / "washout" / "transport.yaml")
     assert validate(ClassicalConfig, load_yaml(config_dir() / "washout" / "transport.yaml"), "t") == b
-    assert b.sway.gain == 0.15 and b != ClassicalConfig()
+    assert b.sway.limit_mps2 == 2.0 and b != ClassicalConfig() and ClassicalConfig().sway.limit_mps2 == 3.0
 
 
 # ---------------------------------------------------------------- strict types
@@ -268,7 +268,8 @@ def test_evaluate_applies_set_over_every_washout_file(tmp_path):
                      washout_set=["surge.gain=0.6"])
     assert [w.overrides for w in wos] == [("surge.gain=0.6",)] * 2
     a, b = (w.load() for w in wos)
-    assert a.surge.gain == b.surge.gain == 0.6 and b.sway.gain == 0.15      # the rest from each file
+    assert a.surge.gain == b.surge.gain == 0.6                             # the override on both
+    assert a.sway.limit_mps2 == 3.0 and b.sway.limit_mps2 == 2.0           # the rest from each file
 
 
 def test_set_is_refused_on_other_stages():

@@ -144,7 +144,10 @@ def _ramp_case(rig, r, compiled):
         return
     clamp = WorkspaceClamp(platform, FDM_DT, box_rad=box, compiled=compiled)
     start = None
-    if r["start"] < 0.98:               # start where the request starts (the clamp already there)
+    # start where the request starts (the clamp already there), if the oracle finds it feasible
+    # (reset refuses an infeasible start; with a ray that leaves and re-enters the feasible set the
+    # bisected edge may lie beyond a first exit)
+    if r["start"] < 0.98 and _feasible(platform, oracle, reqs[0]):
         start = reqs[0]
         clamp.reset(start)
     out, acted = _judge(platform, oracle, clamp, reqs, start)
@@ -158,6 +161,11 @@ def _ramp_case(rig, r, compiled):
         k = int(np.argmax(np.linalg.norm(reqs, axis=1)))
         frac = np.linalg.norm(out[k]) / (t_edge * np.linalg.norm(r["dir"]))
         assert frac <= 1.0 + 1e-9
+
+
+def _feasible(platform, oracle, pose_offset) -> bool:
+    """Inside every static limit with the margins, by the oracle."""
+    return all(v[0] >= 0 for v in oracle.slacks((platform.neutral_abs + pose_offset)[None], True).values())
 
 
 def _reenters(platform, oracle, r, t_edge) -> bool:
@@ -195,7 +203,7 @@ def test_slow_oscillation_about_a_boundary(rig, d, amp, period_s, centre):
     s = centre + amp * np.sin(2 * np.pi * t / period_s)
     reqs = s[:, None] * t_edge * d[None]
     clamp = WorkspaceClamp(platform, FDM_DT, box_rad=box)
-    start = reqs[0] if s[0] < 0.99 else None
+    start = reqs[0] if s[0] < 0.99 and _feasible(platform, oracle, reqs[0]) else None
     if start is not None:
         clamp.reset(start)
     _judge(platform, oracle, clamp, reqs, start)
