@@ -19,11 +19,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from motioncue.config import load
-from motioncue.stewart.geometry import GeometryConfig, build_platform, default_platform_path
 from motioncue.stewart.workspace import WorkspaceClamp
 
-from _support.oracle import Oracle
+from _support.rigs import RIGS, clamp_rig
 
 FDM_DT = 1.0 / 120.0
 AXES = np.eye(6)
@@ -37,26 +35,13 @@ direction = st.one_of(
     unit.map(np.array),
 ).map(lambda v: v * SCALE / np.linalg.norm(v * SCALE) * np.linalg.norm(SCALE))
 
-RIGS = ("shipped", "no_hold", "wide_cones")
 
 
-_RIGS: dict = {}
 
 
 def _make_rig(name, platform, oracle):
-    """(platform, oracle, pose box in rad) of one of the three rigs (built once)."""
-    if name == "shipped":
-        return platform, oracle, 1.0
-    if name not in _RIGS:
-        cfg = load(GeometryConfig, default_platform_path(), prefix="platform").model_copy(update={"leg_max_accel_mps2": 1.0})
-        box = 1.0
-        if name == "wide_cones":
-            cfg = cfg.model_copy(update={"base_joint_max_angle_deg": 80.0, "platform_joint_max_angle_deg": 80.0,
-                                         "leg_diameter_m": 0.055})
-            box = 2.0
-        pl = build_platform(cfg, None, name)
-        _RIGS[name] = (pl, Oracle.of(pl, None), box)
-    return _RIGS[name]
+    """(platform, oracle, pose box in rad) of one of the three rigs (tests/_support/rigs.py)."""
+    return clamp_rig(name, platform, oracle)
 
 
 @pytest.fixture(params=RIGS)

@@ -18,40 +18,23 @@ import numpy as np
 import pytest
 
 from motioncue._jit import clip, clip_sym, rot_zyx
-from motioncue.config import load
 from motioncue.stewart import _kernels as K
 from motioncue.stewart import limits as LM
-from motioncue.stewart.geometry import GeometryConfig, _segment_distances, build_platform, default_platform_path
+from motioncue.stewart.geometry import _segment_distances
 from motioncue.stewart.workspace import WorkspaceClamp
 
-from _support.oracle import Oracle, rot, segment_distance
+from _support.rigs import clamp_rig
+from _support.oracle import rot, segment_distance
 
 FDM_DT = 1.0 / 120.0
 SCALE = np.array([0.06, 0.06, 0.1, 0.35, 0.35, 0.8])
 NAMES = ("stroke", "joint_angle", "leg_clearance", "hold_voltage")
 BITS = {"stroke": 1, "joint_angle": 2, "leg_clearance": 4, "hold_voltage": 8}     # documented in Platform.limit_mask
-_RIGS: dict = {}
 
 
 def _rig(name, platform, oracle):
-    """(platform, oracle, pose box in rad) of a rig, built once per test session (per ``platform``: mutmut
-    forks every mutant's session from one that has run the tests, and a rig cached across sessions
-    would keep the unmutated platform's cached kernel arguments)."""
-    if name == "shipped":
-        return platform, oracle, 1.0
-    if _RIGS.get("session") is not platform:
-        _RIGS.clear()
-        _RIGS["session"] = platform
-    if name not in _RIGS:
-        cfg = load(GeometryConfig, default_platform_path(), prefix="platform").model_copy(update={"leg_max_accel_mps2": 1.0})
-        box = 1.0
-        if name == "wide_cones":
-            cfg = cfg.model_copy(update={"base_joint_max_angle_deg": 80.0, "platform_joint_max_angle_deg": 80.0,
-                                         "leg_diameter_m": 0.055})
-            box = 2.0
-        pl = build_platform(cfg, None, name)
-        _RIGS[name] = (pl, Oracle.of(pl, None), box)
-    return _RIGS[name]
+    """(platform, oracle, pose box in rad) of one of the three rigs (tests/_support/rigs.py)."""
+    return clamp_rig(name, platform, oracle)
 
 
 def _edges(oracle, neutral, D, with_margin, only=None):
