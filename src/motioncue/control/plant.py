@@ -32,6 +32,14 @@ from motioncue.errors import MotioncueError
 from motioncue.lti import zoh
 
 
+def _measure(plant) -> np.ndarray:
+    """``plant.y`` <- H x plus the sensor noise (either plant: the same sensors)."""
+    np.dot(plant.H, plant.x, out=plant.y)
+    if plant.noise > 0:
+        plant.y += plant.rng.normal(0.0, plant.noise, plant.y.shape)
+    return plant.y
+
+
 @dataclass(frozen=True)
 class PlantError:
     """How the simulated plant differs from the design model.
@@ -166,10 +174,7 @@ class SimulatedPlant:
 
     def measure(self) -> np.ndarray:
         """Measured leg-length deviations (m), with sensor noise."""
-        np.dot(self.H, self.x, out=self.y)
-        if self.noise > 0:
-            self.y += self.rng.normal(0.0, self.noise, self.y.shape)
-        return self.y
+        return _measure(self)
 
     def step(self, u_v: np.ndarray) -> np.ndarray:
         """Apply ``u_v`` (V) for one period; returns the new measured deviations (m)."""
@@ -264,10 +269,7 @@ class NonlinearPlant:
 
     def measure(self) -> np.ndarray:
         """The leg sensors now: length deviations from neutral (m), with the sensor noise."""
-        np.dot(self.H, self.x, out=self.y)
-        if self.noise > 0:
-            self.y += self.rng.normal(0.0, self.noise, self.y.shape)
-        return self.y
+        return _measure(self)
 
     def kernel_args(self) -> tuple:
         """(True, s, dt, substeps, F, Mj, cM, IM, scal, Ln, work): the fused kernels' nonlinear-plant bundle."""
