@@ -341,7 +341,8 @@ class ControlLoop:
         self._y_last = y
         xh = self.state_estimate(y, age)
         if age != 0 and self.observer is not None:
-            y = self.observer.H @ xh
+            y = self._y_pred                  # the estimate's leg lengths (none or a late measurement)
+            np.dot(self.observer.H, xh, out=y)
         u = self.ctrl.step(self.r, xh, rd, rdd, y)
         self.u[:] = u
         if self.plant is not None:

@@ -80,11 +80,15 @@ class KalmanObserver:
             self.kf.predict(u=u_prev_v.reshape(-1, 1))
             self.x[:] = self.kf.x[:, 0]
             return self.x
+        self.x[:] = self._prior(u_prev_v)
+        return self.x
+
+    def _prior(self, u_prev_v: np.ndarray) -> np.ndarray:
+        """The prediction Phi x + Gam u into ``_xp`` (steady-state mode)."""
         xp = self._xp
         np.dot(self.Phi, self.x, out=xp)
         xp += self.Gam @ u_prev_v
-        self.x[:] = xp
-        return self.x
+        return xp
 
     def delayed_gains(self, max_age: int) -> np.ndarray:
         """``Phi^a L`` for a = 0 .. max_age, shape (max_age + 1, n, p): the correction of a
@@ -102,9 +106,7 @@ class KalmanObserver:
             self.kf.update(y_m.reshape(-1, 1))
             self.x[:] = self.kf.x[:, 0]
             return self.x
-        xp = self._xp
-        np.dot(self.Phi, self.x, out=xp)
-        xp += self.Gam @ u_prev_v
+        xp = self._prior(u_prev_v)
         inn = self._innov
         np.dot(self.H, xp, out=inn)
         np.subtract(y_m, inn, out=inn)
