@@ -144,3 +144,22 @@ def test_the_aircraft_opens_no_socket(scenario, ports, capfd):
         assert "bind" not in out.out + out.err, out
     finally:
         fdm.close()
+
+
+def test_a_complete_flight_ends_within_the_orchestrators_shortfall():
+    """`motioncue fly` calls an fdm stage that exits 0 with its last sample more than
+    FDM_END_SHORTFALL_FRAMES short of the script's end an early stop (exit 1); the FDM's own last
+    sample of the default scenario must lie inside that (it was flagged on every real-time flight)."""
+    from motioncue.service.orchestrate import FDM_END_SHORTFALL_FRAMES
+
+    f = FlightDynamics()
+    f.reset()
+    last = None
+    for _ in range(100000):
+        s = f.step()
+        if s is None:
+            break
+        last = s.t_s
+    f.close()
+    short = (f.end_time_s - last) / f.dt_s
+    assert 1.0 <= short <= FDM_END_SHORTFALL_FRAMES - 1.0, short

@@ -127,6 +127,9 @@ class Recorder:
             s.undeclare()
 
 
+# frames (and one more) by which a complete flight's last FDM sample falls short of the script's end
+FDM_END_SHORTFALL_FRAMES = 8.5
+
 def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl, wall: float,
                           lockstep: bool, effects_cfg=None) -> FlightResult:
     """The :class:`FlightResult` of a recording: the FDM samples that went through every stage.
@@ -490,8 +493,10 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             dead = [(n, rc) for n, rc in sup.poll()]
             for name, rc in dead:
                 if name == "fdm" and rc == 0:
+                    # the FDM's last sample is not at the script's end: JSBSim's last step, the pairing
+                    # and the settle leave it 7 frames short (59.942 s of a 60 s script at 120 Hz)
                     tt = rec.latest_t()
-                    if tt is None or tt < end - 1.5 * dt:
+                    if tt is None or tt < end - FDM_END_SHORTFALL_FRAMES * dt:
                         reason = (f"the fdm stage stopped at t = {tt if tt is not None else 0.0:.1f} s, before the "
                                   f"scenario's end ({end:.1f} s)")
                     continue
