@@ -608,9 +608,12 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
                    ".csv or .parquet file (Parquet needs pyarrow); the voltage plot is drawn from it")
 @click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
               help="motion effects YAML (e.g. config/effects.yaml; default: no effects)")
+@click.option("--stage-logs", "stage_logs", type=click.Path(file_okay=False), default=None,
+              help="over zenoh: write each process's log (router, fdm, washout, kinematics, controller, plant) "
+                   "to DIR/NAME.log, appended (default: discarded)")
 @_login_options
 def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint,
-            rig, log_control, effects_yaml, user, password_file):
+            rig, log_control, effects_yaml, stage_logs, user, password_file):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -630,13 +633,13 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
     stop = StopRequest().install()
     try:
         _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform,
-             duration, endpoint, rig, log_control, effects_yaml, user, password_file)
+             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs)
     finally:
         stop.restore()
 
 
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
-         endpoint, rig, log_control, effects_yaml, user, password_file):
+         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None):
     from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
@@ -644,6 +647,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 
     if transport is not None and not fast:
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
+    if stage_logs is not None and fast and transport in (None, "inprocess"):
+        _fail("--stage-logs only applies over zenoh (the default run, or --fast --transport zenoh)")
     # validate everything before anything moves
     from motioncue.rig import FLIGHT_PROFILE
 
@@ -686,7 +691,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
         try:
             res = fly_zenoh(sc, washout_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
-                            log_dir=None, duration_s=duration, config=config, platform=platform,
+                            log_dir=stage_logs, duration_s=duration, config=config, platform=platform,
                             progress=True, stop=stop, washout_set=sets,
                             effects_yaml=effects_yaml, **auth)
         except RecordingError as exc:
