@@ -717,6 +717,10 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         summary["effects_config"] = str(effects_yaml)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
+    if summary["measurement_lost_periods"]:
+        click.echo(f"motioncue: warning: the controller lost the leg measurements for "
+                   f"{summary['measurement_lost_periods']} control periods (0 V commanded) and restarted "
+                   f"{summary['loop_restarts']} time(s): see the controller's log (--stage-logs DIR)", err=True)
     if log_control is not None:
         summary["control_log"] = str(log_control)
     files = write_outputs(final, res, summary, series, pl, plots=not no_plots, control_log=log_control)

@@ -109,6 +109,10 @@ def test_the_gate_uses_each_commands_measurement_once():
     assert g.accept(100, 50, started=True) == (None, False)    # 50 periods late: beyond 32
     assert g.accept(100, 101, started=True) == (None, False)   # a command never sent
     assert g.accept(100, 100, started=True) == (0, True)
+    # not started (a restart after measurement loss): a stale answer is not the legs' position
+    assert g.accept(200, 150, started=False) == (None, False)  # answers a command 50 periods old
+    assert g.accept(200, 168, started=False) == (32, True)     # 32 old: still fresh enough
+    assert g.accept(200, 900, started=False) == (None, True)   # a command never sent: another run's keep-alive
 
 
 def test_a_repeated_measurement_corrected_twice_would_move_the_voltages():

@@ -92,3 +92,18 @@ def test_reference_speed_acceleration_stroke_voltage_and_nonfinite_are_counted(p
     assert v["voltage"] == 1 and v["nonfinite"] == 1
     assert v["leg_speed"] == 2 and v["leg_accel"] == 3         # up, down; and the three second differences
     assert v["total"] == sum(x for k, x in v.items() if k != "total")
+
+
+def test_a_restart_of_the_loop_is_not_a_move_but_a_jump_elsewhere_is(platform):
+    """After a measurement loss the loop restarts from the measured legs: the reference's step there is a
+    re-initialisation (no leg was asked to jump), not a speed; the same step one period later is one."""
+    res = _run(platform)
+    res.r_ctrl = res.r_ctrl.copy()
+    res.r_ctrl[200:, 0] -= 0.02                       # the legs sank 2 cm at 0 V; the loop restarts there
+    res.restart_ctrl = np.zeros(len(res.r_ctrl), bool)
+    res.restart_ctrl[200] = True
+    v = count_limit_violations(res, platform, 12.0)
+    assert v["leg_speed"] == 0 and v["leg_accel"] == 0 and v["total"] == 0
+    res.restart_ctrl[200], res.restart_ctrl[201] = False, True     # flagged at the wrong period
+    v = count_limit_violations(res, platform, 12.0)
+    assert v["leg_speed"] == 1 and v["leg_accel"] == 1         # the step itself; one of its two second differences

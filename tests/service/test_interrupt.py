@@ -408,3 +408,46 @@ def test_flight_report_phases_and_progress_at_the_real_rate():
     for t in range(10):                               # many updates within 5 s: one line
         rep.progress(float(t), 60.0, realtime=True)
     assert len(quiet.getvalue().splitlines()) == 1
+
+
+def test_a_stalled_plant_is_a_measurement_loss_the_loop_recovers_from(run, tmp_path):
+    """Found flying in real time on a loaded machine: the plant stage starved for 0.3 s. The controller must
+    command the measurement-lost 0 V, restart from where the legs are now (never from an answer to a command
+    long gone: that restarted it from a 6 mm old position, a reference jump), raise and engage again, and the
+    flight ends normally with the fault reported and no limit violated. The stall is a SIGSTOP of the plant."""
+    out, logs = tmp_path / "out", tmp_path / "logs"
+    r = run("fly", "--duration", "14", "--connect", "{ep}", "--out", str(out), "--no-plots", "--json",
+            "--stage-logs", str(logs))
+    r.join()
+    assert r.mode({wire.Mode.ENGAGED}), "never engaged"
+    time.sleep(1.0)
+    plant = [p for p in _procs_with(f"127.0.0.1:{r.port}")
+             if "stage plant" in Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()]
+    assert len(plant) == 1
+    r.t_signal = time.monotonic()
+    os.kill(plant[0], signal.SIGSTOP)
+    try:
+        time.sleep(0.6)
+    finally:
+        os.kill(plant[0], signal.SIGCONT)
+    assert r.seen_command(lambda c: c.flags & wire.FLAG_MEASUREMENT_LOST and r.t_signal is not None, 20.0)
+
+    def engaged_again():
+        after = r.after_signal()
+        i = next((k for k, c in enumerate(after) if c.flags & wire.FLAG_MEASUREMENT_LOST), None)
+        return i is not None and any(c.mode == wire.Mode.ENGAGED for c in after[i:])
+    assert r.seen_command(lambda c: engaged_again(), 60.0), "did not engage again after the loss"
+    after = r.after_signal()
+    i = next(k for k, c in enumerate(after) if c.flags & wire.FLAG_MEASUREMENT_LOST)
+    modes = [c.mode for c in after[i:]]
+    assert wire.Mode.RAISING in modes and modes.index(wire.Mode.RAISING) < modes.index(wire.Mode.ENGAGED)
+    assert r.finish() == 0
+    s = json.loads(r.out[-1])
+    assert s["interrupted"] is False
+    assert s["measurement_lost_periods"] > 0 and s["loop_restarts"] >= 1
+    assert s["limit_violations"] == 0, s["limit_violations_by_kind"]
+    assert s["max_abs_voltage_v"] <= s["voltage_limit_v"]
+    r.line(r"warning: the controller lost the leg measurements for \d+ control periods \(0 V commanded\) "
+           r"and restarted \d+ time", 1.0)
+    assert "leg measurements lost" in (logs / "controller.log").read_text()
+    r.no_traceback()

@@ -83,7 +83,13 @@ class MeasurementGate:
     periods (0: the measurement after the last command). A repeat (a driver publishing faster
     than the commands come, the plant's keep-alive), an older one, one far too late, or one
     naming a command never sent (another controller run) gives no age: the observer predicts.
-    Before the loop has started any measurement says where the legs are (``position``).
+    Before the loop has started a measurement says where the legs are (``position``) unless it
+    answers one of our own commands older than ``max_age``: that one is stale (a plant or driver
+    that fell behind by more than ``max_age`` periods), and the loop never restarts from where the
+    legs were that long ago (found in real time: a plant stage starved for 0.3 s answered the
+    measurement-lost 0 V commands so late that the loop restarted from a 6 mm old position, and
+    the reference jumped by it). A measurement naming a command never sent (``command_seq`` above
+    the last one: a plant's keep-alive for another controller run) is the legs' current position.
     """
 
     def __init__(self, max_age: int):
@@ -100,4 +106,4 @@ class MeasurementGate:
         if 0 <= a <= self.max_age and command_seq > self.last_used:
             self.last_used = int(command_seq)
             return a, True
-        return None, not started
+        return None, not started and a <= self.max_age

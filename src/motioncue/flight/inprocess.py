@@ -96,6 +96,11 @@ class FlightResult:
     stage_time_basis: str = "wall"     # stage_time_s: "wall" time in each stage's step, or "cpu" of each process
     leg_meas_ctrl: np.ndarray | None = None   # (M, 6) measured lengths at the control rate (None: = leg_true_ctrl)
     effects: EffectsLog | None = None  # the motion effects of a run that had them (pose_req includes them)
+    # (M,) bool: the command of that period was the measurement-lost 0 V (None: never, in-process)
+    lost_ctrl: np.ndarray | None = None
+    # (M,) bool: that period does not continue the one before (the loop restarted from the measured
+    # legs after a measurement loss, or the recording misses a command); None: one run throughout
+    restart_ctrl: np.ndarray | None = None
 
 
 CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
@@ -382,6 +387,14 @@ def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, log
     return k, j, {"fdm": t_fdm, "washout+kinematics+controller+plant (fused)": t_chain}, limits_log, stopped
 
 
+def _restarts(res: FlightResult) -> int:
+    """Restarts of the loop after a measurement loss: a period that follows a measurement-lost one and is not."""
+    if res.lost_ctrl is None or len(res.lost_ctrl) < 2:
+        return 0
+    lost = np.asarray(res.lost_ctrl, bool)
+    return int(np.sum(lost[:-1] & ~lost[1:]))
+
+
 def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> dict:
     """Every commanded quantity checked against the platform's TRUE limits (no margins).
 
@@ -405,12 +418,20 @@ def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> di
     r = res.r_ctrl
     v = np.diff(r, axis=0) / T
     a = np.diff(v, axis=0) / T
+    # a restart (the loop starting again from the measured legs after a measurement loss, or a
+    # command missing from the recording) is not a move: no speed across it, no acceleration
+    # from a speed across it
+    v_ok = np.ones(len(v), bool)
+    restart = getattr(res, "restart_ctrl", None)
+    if restart is not None and len(v):
+        v_ok = ~np.asarray(restart, bool)[1:]
+    a_ok = v_ok[1:] & v_ok[:-1]
     tol = 1e-6
     out = {
         "stroke_commanded": int(np.sum(np.any((r < lo) | (r > hi), axis=1))),
         "stroke_measured": int(np.sum(np.any((res.leg_true < lo) | (res.leg_true > hi), axis=1))),
-        "leg_speed": int(np.sum(np.any(np.abs(v) > pl.leg_max_speed_mps * (1 + tol), axis=1))),
-        "leg_accel": int(np.sum(np.any(np.abs(a) > pl.leg_max_accel_mps2 * (1 + tol), axis=1))),
+        "leg_speed": int(np.sum(np.any(np.abs(v) > pl.leg_max_speed_mps * (1 + tol), axis=1) & v_ok)),
+        "leg_accel": int(np.sum(np.any(np.abs(a) > pl.leg_max_accel_mps2 * (1 + tol), axis=1) & a_ok)),
         "voltage": int(np.sum(np.any(np.abs(res.u_ctrl) > vmax_v, axis=1))),
         "nonfinite": int(np.sum(~np.isfinite(r).all(axis=1)) + np.sum(~np.isfinite(res.u_ctrl).all(axis=1))),
     }
@@ -586,6 +607,10 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "clamp_events_by_limit": res.clamp_counts,
         "limit_violations": viol["total"],
         "limit_violations_by_kind": viol,
+        # faults, not limits: control periods spent at the measurement-lost 0 V, and restarts of the
+        # loop from the measured legs after one (over zenoh; always 0 in-process)
+        "measurement_lost_periods": int(np.sum(res.lost_ctrl)) if res.lost_ctrl is not None else 0,
+        "loop_restarts": _restarts(res),
         "tracking_rms_m": _rms(res.leg_true - res.leg_target),
         "reference_tracking_rms_m": _rms(res.leg_true - _at_fdm(res)),
         "workspace_utilisation": dict(zip(["x", "y", "z", "roll", "pitch", "yaw"], map(float, util))),

@@ -156,6 +156,14 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         cmds = [c for c in cmds if c[0].seq > 0]
     r_ctrl = np.array([c[1].lengths_m for c in cmds]) if cmds else np.empty((0, 6))
     u_ctrl = np.array([c[1].voltages_v for c in cmds]) if cmds else np.empty((0, 6))
+    # the measurement-lost 0 V periods, and where the loop does not continue the period before:
+    # the first period after such a run (the loop restarts from the measured legs), or a command
+    # missing from the recording
+    lost = np.array([bool(c[1].flags & wire.FLAG_MEASUREMENT_LOST) for c in cmds], bool)
+    hseq = np.array([c[0].seq for c in cmds], np.int64)
+    restart = np.zeros(len(cmds), bool)
+    if len(cmds) > 1:
+        restart[1:] = (lost[:-1] & ~lost[1:]) | (np.diff(hseq) != 1)
     meas = [rec.measured.get(c[0].seq) for c in cmds]
     last = pl.neutral_lengths_m
     l_ctrl = np.empty((len(cmds), 6))
@@ -203,7 +211,8 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         leg_target=np.array([g.lengths_m for g in tg]), leg_meas=leg_true.copy(), leg_true=leg_true, u_fdm=u_fdm,
         f_body=np.array([a.f_pilot_body_mps2 for a in ac]), w_body=np.array([a.omega_body_rad_s for a in ac]),
         on_ground=np.array([a.on_ground for a in ac]), clamp_limits=limits, r_ctrl=r_ctrl, leg_true_ctrl=l_ctrl,
-        u_ctrl=u_ctrl, clamp_counts=counts, wall_time_s=wall, t_ctrl=t_ctrl)
+        u_ctrl=u_ctrl, clamp_counts=counts, wall_time_s=wall, t_ctrl=t_ctrl, lost_ctrl=lost,
+        restart_ctrl=restart)
 
 
 def _effects_log(rec: Recording, seqs: list, effects_cfg, dt_fdm: float):
