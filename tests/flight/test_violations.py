@@ -107,3 +107,31 @@ def test_a_restart_of_the_loop_is_not_a_move_but_a_jump_elsewhere_is(platform):
     res.restart_ctrl[200], res.restart_ctrl[201] = False, True     # flagged at the wrong period
     v = count_limit_violations(res, platform, 12.0)
     assert v["leg_speed"] == 1 and v["leg_accel"] == 1         # the step itself; one of its two second differences
+
+
+def test_a_restart_from_legs_on_an_end_stop_returns_into_the_stroke_without_counting(platform):
+    """Legs that sank onto the lower stop at 0 V rest just below the stroke; the restarted reference starts
+    there and rises: not a command to be outside. Moving further out after the restart, or starting outside
+    without a restart, still counts (judged by the stroke bounds themselves)."""
+    lo, hi = platform.stroke_bounds(with_margin=False)
+    res = _run(platform)
+    m = len(res.r_ctrl)
+    r = res.r_ctrl.copy()
+    k = 200
+    rise = lo - 0.001 + 1e-5 * np.arange(m - k)          # 1 mm below, rising 10 um per period
+    r[k:] = np.minimum(rise, platform.neutral_lengths_m[0])[:, None]
+    res.r_ctrl = r
+    res.restart_ctrl = np.zeros(m, bool)
+    res.restart_ctrl[k] = True
+    res.leg_true = res.leg_true.copy()
+    v = count_limit_violations(res, platform, 12.0)
+    assert v["stroke_commanded"] == 0 and v["total"] == 0
+    r2 = r.copy()
+    r2[k + 50, 3] = lo - 0.002                             # further out than the period before, during the return
+    res.r_ctrl = r2
+    v = count_limit_violations(res, platform, 12.0)
+    assert v["stroke_commanded"] >= 1
+    res.r_ctrl = r
+    res.restart_ctrl = None                                # the same reference without a restart
+    v = count_limit_violations(res, platform, 12.0)
+    assert v["stroke_commanded"] == 100                    # the 100 periods below lo

@@ -395,6 +395,26 @@ def _restarts(res: FlightResult) -> int:
     return int(np.sum(lost[:-1] & ~lost[1:]))
 
 
+def _returning_from_outside(r: np.ndarray, lo: float, hi: float, restart: np.ndarray) -> np.ndarray:
+    """(M,) bool: periods of a restart's return into the stroke, not commands to be outside it.
+
+    A loop restarted after a measurement loss starts its reference at the measured legs; legs
+    that sank onto an end stop at 0 V rest just beyond the stroke (the stop's compliance), and
+    the reference then runs from there into the stroke. Those periods, from the restart while
+    the reference is outside and no further outside than the period before, ask the legs to
+    come back in; any period that moves further out, or outside after being inside, still counts.
+    """
+    excess = np.maximum(np.max(lo - r, axis=1), np.max(r - hi, axis=1))
+    ok = np.zeros(len(r), bool)
+    for k in np.flatnonzero(restart):
+        j, prev = int(k), excess[k]
+        while j < len(r) and excess[j] > 0.0 and excess[j] <= prev:
+            ok[j] = True
+            prev = excess[j]
+            j += 1
+    return ok
+
+
 def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> dict:
     """Every commanded quantity checked against the platform's TRUE limits (no margins).
 
@@ -427,8 +447,11 @@ def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> di
         v_ok = ~np.asarray(restart, bool)[1:]
     a_ok = v_ok[1:] & v_ok[:-1]
     tol = 1e-6
+    outside = np.any((r < lo) | (r > hi), axis=1)
+    if restart is not None and np.any(outside):
+        outside = outside & ~_returning_from_outside(r, lo, hi, np.asarray(restart, bool))
     out = {
-        "stroke_commanded": int(np.sum(np.any((r < lo) | (r > hi), axis=1))),
+        "stroke_commanded": int(np.sum(outside)),
         "stroke_measured": int(np.sum(np.any((res.leg_true < lo) | (res.leg_true > hi), axis=1))),
         "leg_speed": int(np.sum(np.any(np.abs(v) > pl.leg_max_speed_mps * (1 + tol), axis=1) & v_ok)),
         "leg_accel": int(np.sum(np.any(np.abs(a) > pl.leg_max_accel_mps2 * (1 + tol), axis=1) & a_ok)),
