@@ -57,6 +57,30 @@ def test_response_lag_recovers_a_known_delay():
     assert lag["y"] is None and lag["z"] is None and lag["pitch"] is None
 
 
+def test_response_lag_is_judged_after_a_real_time_runs_engagement_blend():
+    """A real-time run blends onto the first targets over 1 s (the 737 approach's 42 mm surge onset falls in
+    it, and read as a 74 ms lag); judged from ``lag_from_s`` on, the 37 ms delay is found again."""
+    from types import SimpleNamespace
+
+    T, dt = 1e-3, 1 / 120
+    t = np.arange(0, 20, dt)
+    rng = np.random.default_rng(1)
+    cmd = np.zeros((len(t), 6))
+    cmd[:, 0] = np.convolve(rng.normal(0, 1, len(t)), np.ones(60) / 60, mode="same") * 0.005
+    cmd[:, 0] += 0.04 * np.exp(-((t - 0.6) / 0.25) ** 2)          # a large onset in the first second
+    tc = t[0] + np.arange(1, int(20 / T)) * T
+    idx = np.clip(np.searchsorted(t, tc - 0.037, side="left") - 1, 0, len(t) - 1)
+    blend = np.clip(tc / 1.0, 0.0, 1.0) ** 3                       # the platform fades in over the first second
+    achieved = cmd[idx] * blend[:, None]
+    res = SimpleNamespace(t=t, pose_cmd=cmd, T_ctrl=T, t_ctrl=tc, r_ctrl=np.zeros((len(tc), 6)), dt_fdm=dt,
+                          lag_from_s=None)
+    whole = response_lag(res, achieved, tc)["x"]
+    res.lag_from_s = 1.0
+    after = response_lag(res, achieved, tc)["x"]
+    assert abs(whole - 0.037) > 0.01, whole                        # the blend biases the whole-flight estimate
+    assert after == pytest.approx(0.037, abs=0.0015)
+
+
 def test_lockstep_over_zenoh_equals_in_process_on_full_size(fs):
     from motioncue.cueing.fdm import resolve_scenario
     from motioncue.service.orchestrate import fly_zenoh

@@ -101,6 +101,9 @@ class FlightResult:
     # (M,) bool: that period does not continue the one before (the loop restarted from the measured
     # legs after a measurement loss, or the recording misses a command); None: one run throughout
     restart_ctrl: np.ndarray | None = None
+    # sim time (s) from which the response lag is judged: after a real-time run's blend onto the
+    # first cue targets (None: the whole flight; in-process and lockstep start engaged)
+    lag_from_s: float | None = None
 
 
 CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
@@ -702,7 +705,13 @@ def response_lag(res: FlightResult, achieved: np.ndarray, tc: np.ndarray, max_la
     if not len(res.t) or len(tc) < 4:
         return out
     m = _in_flight(res)
+    lag_from = getattr(res, "lag_from_s", None)
+    if lag_from is not None:
+        # the engagement blend (a deliberate 1 s fade onto the targets) is not a response delay
+        m = m & (tc >= lag_from)
     tcm, ach = tc[m], achieved[m]
+    if len(tcm) < 4:
+        return out
     idx = np.clip(np.searchsorted(res.t, tcm, side="left") - 1, 0, len(res.t) - 1)
     cmd = res.pose_cmd[idx]
     T = res.T_ctrl

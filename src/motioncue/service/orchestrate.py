@@ -131,8 +131,12 @@ class Recorder:
 FDM_END_SHORTFALL_FRAMES = 8.5
 
 def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl, wall: float,
-                          lockstep: bool, effects_cfg=None) -> FlightResult:
+                          lockstep: bool, effects_cfg=None, engage_blend_s: float = 0.0) -> FlightResult:
     """The :class:`FlightResult` of a recording: the FDM samples that went through every stage.
+
+    ``engage_blend_s``: how long the controller blends onto the first cue targets after the raise
+    (safety ``reengage_time_s`` in real time; 0 in lockstep, which starts engaged); the response
+    lag is judged after it (``FlightResult.lag_from_s``).
 
     Raises
     ------
@@ -196,6 +200,8 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         offs = [tmap[c[1].target_seq] - c[0].t_s for c in cmds if c[1].target_seq in tmap and c[1].mode == wire.Mode.ENGAGED]
         off = float(np.median(offs)) if offs else 0.0
         t_ctrl = np.array([c[0].t_s for c in cmds]) + off
+    first = next((i for i, c in enumerate(cmds) if c[1].mode == wire.Mode.ENGAGED), None)
+    lag_from = float(t_ctrl[first]) + float(engage_blend_s) if first is not None and engage_blend_s > 0 else None
     counts: dict = {k: 0 for k in CLAMP_LIMITS}      # every limit, as in-process: the same summary keys
     limits = []
     for g in tg:
@@ -212,7 +218,7 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         f_body=np.array([a.f_pilot_body_mps2 for a in ac]), w_body=np.array([a.omega_body_rad_s for a in ac]),
         on_ground=np.array([a.on_ground for a in ac]), clamp_limits=limits, r_ctrl=r_ctrl, leg_true_ctrl=l_ctrl,
         u_ctrl=u_ctrl, clamp_counts=counts, wall_time_s=wall, t_ctrl=t_ctrl, lost_ctrl=lost,
-        restart_ctrl=restart)
+        restart_ctrl=restart, lag_from_s=lag_from)
 
 
 def _effects_log(rec: Recording, seqs: list, effects_cfg, dt_fdm: float):
@@ -574,7 +580,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
                 from motioncue.cueing.effects import load_effects_config
 
                 fx_cfg = load_effects_config(effects_yaml)
-            res = result_from_recording(rec.rec, scenario, dt, d.T, pl, wall, lockstep, fx_cfg)
+            res = result_from_recording(rec.rec, scenario, dt, d.T, pl, wall, lockstep, fx_cfg,
+                                        0.0 if lockstep else d.config.safety.reengage_time_s)
         except RecordingError as exc:
             if reason is not None:
                 raise RecordingError(f"{reason}: {exc}") from None
