@@ -68,3 +68,33 @@ def test_a_measurement_older_than_the_limit_corrects_nothing(full_size):
     ua = a.step(pl.neutral_lengths_m, pl.neutral_lengths_m + 0.01, age=ControlLoop.MAX_MEASUREMENT_AGE + 1).copy()
     ub = b.step(pl.neutral_lengths_m, None, age=None).copy()
     np.testing.assert_array_equal(ua, ub)
+
+
+def _raise_delayed(rig, delay: int, n: int = N) -> np.ndarray:
+    """Voltages of the raise when every measurement arrives ``delay`` periods late (a plant that fell behind)."""
+    d, pl = rig.design, rig.platform
+    lp = ControlLoop(d, pl, physical=rig.plant_physics)
+    lp.reset(pl.parked_lengths_m)
+    pol = SafetyPolicy(lp, lockstep=False)
+    hist = [lp.measured_lengths_m.copy()]
+    out = []
+    for k in range(n):
+        a = min(delay, len(hist) - 1)
+        dec = pol.step(k * lp.T, measured=True, legs_now_m=hist[-1 - a].copy(),
+                       alive={"fdm", "washout", "kinematics"}, measurement_age=a)
+        hist.append(lp.measured_lengths_m.copy())
+        out.append(dec.u_v.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("delay", [4, 12, ControlLoop.MAX_MEASUREMENT_AGE])
+def test_a_steady_delay_leaves_the_raise_stable_and_as_it_is_on_time(full_size, delay):
+    """Found in real time under load: the plant stage fell 20-30 periods behind and the loop went bang-bang
+    at +-320 V (each late innovation was taken against a prior that did not know the corrections made since,
+    so a steady delay of d counted every error d times). Judged by the on-time raise (the same physics)."""
+    on_time = _raise(full_size, 0.0, True)
+    late = _raise_delayed(full_size, delay)
+    vmax = full_size.design.config.voltage_limit_v
+    assert np.abs(late).max() < 0.95 * vmax
+    assert np.max(np.abs(late - on_time)) < 0.05 * vmax, np.max(np.abs(late - on_time))
+    assert np.abs(np.diff(late, axis=0)).max() < 1.5 * np.abs(np.diff(on_time, axis=0)).max()

@@ -114,6 +114,7 @@ class ControlLoop:
             self._priors = np.zeros((self.MAX_MEASUREMENT_AGE + 1, n_x))
             self._L_late = self.observer.delayed_gains(self.MAX_MEASUREMENT_AGE)
             self._inn_late, self._dx_late = np.zeros(6), np.zeros(n_x)
+            self._ring_dx = np.zeros((self.MAX_MEASUREMENT_AGE + 1, n_x))
         self.k = 0
         self.compiled = bool(compiled)
         if self.compiled:
@@ -286,30 +287,52 @@ class ControlLoop:
         o = self.observer
         if age == 0:
             xh = o.step(y_dev, self._u_obs)
+            self._remember_prior()
         else:
             xh = o.predict(self._u_obs)
             if age is not None:
                 self._correct_delayed(y_dev, age)
-        self._remember_prior()
+            # this period's state given every measurement so far (all of them of earlier periods)
+            self._remember_prior(o.x)
         return xh
 
-    def _remember_prior(self) -> None:
-        """Keep this period's prediction (what a late measurement of it is compared with)."""
+    def _remember_prior(self, x: np.ndarray | None = None) -> None:
+        """Keep this period's prior: the estimate of this period's state from the measurements of
+        earlier periods (what its measurement, arriving late, is compared with); default the
+        observer's prediction."""
         if self._priors is not None:
-            self._priors[self.k % len(self._priors)] = self.observer._xp
+            self._priors[self.k % len(self._priors)] = self.observer._xp if x is None else x
 
     def _correct_delayed(self, y_dev: np.ndarray, age: int) -> None:
         """Correct the estimate with a measurement ``age`` (>= 1) periods late: its innovation
-        against the prediction made for it then, through the gain carried to now (Phi^age L)."""
+        against the prior kept for its period, through the gain carried to now (Phi^age L).
+
+        The priors kept for the periods since (whose measurements are still to come) get the same
+        correction carried to each of them (Phi^b L, b periods later), so that each later
+        measurement is compared with a prior that knows this one: the result is the on-time
+        filter's, delayed. Without that, a steady delay of d periods counted every error d times
+        over, and the loop went unstable from d = 4 on the full-size platform (the bang-bang
+        +-320 V seen in real time when the plant stage fell behind).
+        """
         if self._priors is None or age > self.MAX_MEASUREMENT_AGE or age > self.k or self.observer.mode == "filterpy":
             return
         o = self.observer
-        prior = self._priors[(self.k - age) % len(self._priors)]
+        n = len(self._priors)
+        j = self.k - age                      # the measured period
+        prior = self._priors[j % n]
         inn = self._inn_late
         np.dot(o.H, prior, out=inn)
         np.subtract(y_dev, inn, out=inn)
         np.dot(self._L_late[age], inn, out=self._dx_late)
         o.x += self._dx_late
+        if age > 1:
+            dx = self._ring_dx[:age - 1]
+            np.dot(self._L_late[1:age], inn, out=dx)      # periods j+1 .. k-1
+            a0 = (j + 1) % n
+            first = min(age - 1, n - a0)
+            self._priors[a0:a0 + first] += dx[:first]
+            if first < age - 1:
+                self._priors[:age - 1 - first] += dx[first:]
 
     def step(self, target_lengths_m: np.ndarray, y_measured_m: np.ndarray | None = None,
              age: int | None = 0) -> np.ndarray:
