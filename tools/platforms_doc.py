@@ -420,6 +420,10 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
         for sc, z in zen.items():
             w(f"| {sc} | {z['violations']} | {z['max_du_v']:.2g} V | {z['max_dr_m']:.2g} m |")
         w("")
+    w("In real time (`motioncue fly SCENARIO`, the default: every stage its own process on the wall clock): "
+      "violations, faults, response lag, voltages and missed deadlines of every shipped scenario in "
+      "[figures/realtime_full-size.md](figures/realtime_full-size.md), written by `tools/realtime_doc.py` "
+      "(a separate script: real time depends on the machine and its load, which it records).\n")
     # ------------------------------------------------------------------ caveats
     w("## What to keep in mind\n")
     w("- The input is a motor voltage into a resistive winding (electrical time constant neglected). Real "
