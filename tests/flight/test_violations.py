@@ -135,3 +135,22 @@ def test_a_restart_from_legs_on_an_end_stop_returns_into_the_stroke_without_coun
     res.restart_ctrl = None                                # the same reference without a restart
     v = count_limit_violations(res, platform, 12.0)
     assert v["stroke_commanded"] == 100                    # the 100 periods below lo
+
+
+def test_the_reference_standing_still_in_a_measurement_loss_is_not_a_deceleration(platform):
+    """At a measurement loss the loop is open (0 V) and the published reference stops where it was: a
+    leg moving at 0.04 m/s 'stops' in one period. Not a commanded deceleration; the same stop without the
+    loss is one (judged by the acceleration limit itself)."""
+    res = _run(platform)
+    m = len(res.r_ctrl)
+    res.r_ctrl = res.r_ctrl.copy()
+    k = 200
+    res.r_ctrl[:k, 0] += 0.04 * T_CTRL * (np.arange(k) - k)      # 0.04 m/s up to period k, then still
+    res.lost_ctrl = np.zeros(m, bool)
+    res.lost_ctrl[k:k + 100] = True
+    res.restart_ctrl = np.zeros(m, bool)
+    v = count_limit_violations(res, platform, 12.0)
+    assert v["leg_accel"] == 0 and v["total"] == 0
+    res.lost_ctrl[:] = False
+    v = count_limit_violations(res, platform, 12.0)
+    assert v["leg_accel"] >= 1

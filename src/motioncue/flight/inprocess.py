@@ -443,11 +443,15 @@ def count_limit_violations(res: FlightResult, pl: Platform, vmax_v: float) -> di
     a = np.diff(v, axis=0) / T
     # a restart (the loop starting again from the measured legs after a measurement loss, or a
     # command missing from the recording) is not a move: no speed across it, no acceleration
-    # from a speed across it
+    # from a speed across it; the same for the step into a measurement-lost period
     v_ok = np.ones(len(v), bool)
     restart = getattr(res, "restart_ctrl", None)
     if restart is not None and len(v):
         v_ok = ~np.asarray(restart, bool)[1:]
+    lost = getattr(res, "lost_ctrl", None)
+    if lost is not None and len(v):
+        # nor into a measurement-lost period: the loop is open (0 V), its reference stands still
+        v_ok = v_ok & ~np.asarray(lost, bool)[1:]
     a_ok = v_ok[1:] & v_ok[:-1]
     tol = 1e-6
     outside = np.any((r < lo) | (r > hi), axis=1)

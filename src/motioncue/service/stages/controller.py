@@ -46,6 +46,7 @@ class ControllerNode(Node):
         self.cl.reset(pl.parked_lengths_m)
         self.cl.step(pl.neutral_lengths_m, pl.parked_lengths_m)
         pl.feasible(pl.neutral_abs[None])
+        pl.joints.lengths(pl.neutral_abs[None])          # the IK of the sequencer's blended poses
         self.cl.reset(pl.parked_lengths_m)     # setpoints published before the first measurement
         self.policy = SafetyPolicy(self.cl, d.config.safety, lockstep=self.args.lockstep)
         self.pub = None

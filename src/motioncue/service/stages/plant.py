@@ -40,6 +40,11 @@ class PlantNode(Node):
         noise = d.config.plant.sensor_noise_m if x.sensor_noise_m is None else x.sensor_noise_m
         plant = self.rig.make_plant(noise, d.config.plant.seed)     # linear model or nonlinear physics
         start = pl.neutral_lengths_m if x.start == "neutral" else pl.parked_lengths_m
+        # compile the plant's step before announcing: on a fresh install (no numba cache) the first
+        # command would otherwise wait seconds for it, and the controller, raising the platform,
+        # lose the measurements (found running the README's first command in a fresh venv)
+        plant.reset(plant.state_for_lengths(start))
+        plant.step(np.zeros(6))
         plant.reset(plant.state_for_lengths(start))
         vmax = d.config.voltage_limit_v
         T = d.T
