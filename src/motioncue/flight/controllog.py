@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from motioncue.errors import MotioncueError
+from motioncue.io import atomic_write_text
 
 COLUMNS = (["t_s"] + [f"u{i}_v" for i in range(1, 7)] + [f"leg{i}_ref_m" for i in range(1, 7)]
            + [f"leg{i}_measured_m" for i in range(1, 7)])
@@ -72,24 +73,21 @@ def _table(data: dict) -> np.ndarray:
 def write(path: str | Path, data: dict) -> Path:
     """Write ``data`` (see :func:`data_of`) atomically as CSV or Parquet, by the path's suffix."""
     p = check_path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
     tab = _table(data)
+    if p.suffix.lower() != ".parquet":
+        buf = io.StringIO()
+        buf.write(",".join(COLUMNS) + "\n")
+        np.savetxt(buf, tab, fmt="%.9g", delimiter=",")
+        atomic_write_text(p, buf.getvalue())
+        return p
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".part")
     os.close(fd)
     try:
-        if p.suffix.lower() == ".parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
-            pq.write_table(pa.table({c: tab[:, i] for i, c in enumerate(COLUMNS)}), tmp)
-        else:
-            buf = io.StringIO()
-            buf.write(",".join(COLUMNS) + "\n")
-            np.savetxt(buf, tab, fmt="%.9g", delimiter=",")
-            with open(tmp, "w") as f:
-                f.write(buf.getvalue())
-                f.flush()
-                os.fsync(f.fileno())
+        pq.write_table(pa.table({c: tab[:, i] for i, c in enumerate(COLUMNS)}), tmp)
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

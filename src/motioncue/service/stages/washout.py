@@ -17,8 +17,8 @@ The effects retune on ``config/effects`` or a changed file, answering on
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,21 @@ import numpy as np
 from motioncue.service import wire
 from motioncue.service.node import Node, StageOptions, log
 from motioncue.service.transport import Fifo
+
+
+def _mapping(text: str, source) -> dict:
+    """A live update's YAML text as a mapping, or a ConfigError naming ``source``."""
+    import yaml
+
+    from motioncue.errors import ConfigError
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"malformed YAML on {source}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: top level must be a mapping")
+    return data
 
 
 @dataclass(frozen=True)
@@ -139,7 +154,6 @@ class WashoutNode(Node):
         ``text`` None: the ``--washout`` file changed (defaults <- file <- ``sets``); else a YAML
         document from ``source`` (a zenoh key), merged over the configuration in use.
         """
-        import yaml
 
         from motioncue.cueing.washout import load_washout_config
         from motioncue.errors import ConfigError
@@ -148,13 +162,7 @@ class WashoutNode(Node):
             if text is None:
                 cfg = load_washout_config(source, overrides=sets)
             else:
-                try:
-                    data = yaml.safe_load(text)
-                except yaml.YAMLError as exc:
-                    raise ConfigError(f"malformed YAML on {source}: {exc}") from None
-                if not isinstance(data, dict):
-                    raise ConfigError(f"{source}: top level must be a mapping")
-                cfg = load_washout_config(source, data=data, base=wo.cfg)
+                cfg = load_washout_config(source, data=_mapping(text, source), base=wo.cfg)
         except ConfigError as exc:
             log(self.name, f"refused washout update, keeping the old one: {exc}")
             status.put(json.dumps({"ok": False, "error": str(exc), "source": str(source)}))
@@ -241,7 +249,6 @@ class _StageEffects:
 
     def retune(self, source, text) -> None:
         """Validate an effects YAML (``text``, or the file ``source`` when None) and switch to it without a jump."""
-        import yaml
 
         from motioncue.cueing.effects import load_effects_config
         from motioncue.errors import ConfigError
@@ -250,13 +257,7 @@ class _StageEffects:
             if text is None:
                 cfg = load_effects_config(source)
             else:
-                try:
-                    data = yaml.safe_load(text)
-                except yaml.YAMLError as exc:
-                    raise ConfigError(f"malformed YAML on {source}: {exc}") from None
-                if not isinstance(data, dict):
-                    raise ConfigError(f"{source}: top level must be a mapping")
-                cfg = load_effects_config(source, data=data)
+                cfg = load_effects_config(source, data=_mapping(text, source))
             with self.node.lock:
                 self.fx.retune(cfg, str(source))
         except ConfigError as exc:
