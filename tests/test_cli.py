@@ -91,3 +91,13 @@ def test_ik_csv_and_unreachable(tmp_path, oracle):
 def test_console_script_installed():
     out = subprocess.run([sys.executable, "-m", "motioncue", "--help"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "motion cueing" in out.stdout
+
+
+def test_fly_refuses_options_that_do_not_apply_before_anything_flies(tmp_path):
+    """--stage-logs keeps the zenoh processes' logs: an in-process run has none; --transport needs --fast."""
+    res = CliRunner().invoke(main, ["fly", "--fast", "--stage-logs", str(tmp_path / "logs"), "--out",
+                                    str(tmp_path / "out")])
+    assert res.exit_code != 0 and "--stage-logs only applies over zenoh" in res.output
+    res = CliRunner().invoke(main, ["fly", "--transport", "zenoh", "--out", str(tmp_path / "out")])
+    assert res.exit_code != 0 and "--transport only applies with --fast" in res.output
+    assert not (tmp_path / "out").exists() and not (tmp_path / "logs").exists()
