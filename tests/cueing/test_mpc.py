@@ -20,7 +20,7 @@ def cfg(**overrides):
         node = d
         *path, last = key.split(".")
         for k in path:
-            node = node[k]
+            node = node.setdefault(k, {})
         node[last] = value
     return load_washout_config(MPC_YAML, data=d)
 
@@ -222,3 +222,75 @@ def test_a_sustained_roll_is_not_followed_into_a_false_lateral_force(platform, m
     out = run(wo, f, w)
     assert np.max(np.diff(out[:60, 3])) > 0.0                  # the onset is cued with its sign
     assert np.max(np.abs(out[:, 3])) < np.deg2rad(10.0)        # well short of the aircraft's 20 deg
+
+
+@pytest.mark.parametrize("overrides", [
+    {"predictor.kind": "split"},
+    {"predictor.kind": "split", "weights.adaptive.enabled": True},
+])
+def test_split_predictor_and_adaptive_weights_stay_causal(platform, overrides):
+    rng = np.random.default_rng(5)
+    n = 300
+    f = np.column_stack([rng.normal(0, 1, n), rng.normal(0, 1, n), -G + rng.normal(0, 1, n)])
+    w = rng.normal(0, 0.1, (n, 3))
+    c = cfg(**{**overrides, "solver.relinearize_s": 0.05})      # several weight updates within the test
+    a = run(make_washout(c, DT, platform), f, w)
+    f2, w2 = f.copy(), w.copy()
+    f2[200:] = -f2[200:]
+    w2[200:] = 0.0
+    b = run(make_washout(c, DT, platform), f2, w2)
+    np.testing.assert_array_equal(a[:200], b[:200])
+
+
+def test_the_split_predictor_holds_a_sustained_input_and_lets_a_new_one_decay(platform):
+    """Closed form: after a constant input much longer than the low-pass, the held part is the input
+    (the hold predictor's forecast); right after a step, the held part is near zero (decay's)."""
+    c = cfg(**{"predictor.kind": "split", "predictor.lowpass_time_s": 0.5, "predictor.decay_time_s": 0.3})
+    wo = make_washout(c, DT, platform)
+    f, w = at_rest(1)
+    f[0, 0] = 1.0
+    wo.step(f[0], w[0])
+    lp = 1.0 - np.exp(-DT / 0.5)
+    np.testing.assert_allclose(wo._u_lp[0], lp, rtol=1e-12)          # one FDM period of the low-pass
+    for _ in range(int(10 / DT)):
+        wo.step(f[0], w[0])
+    np.testing.assert_allclose(wo._u_lp[0], 1.0, atol=1e-6)            # 20 time constants: all of it held
+    wo._u_lp[3] = 0.0                                                   # the rate's slow part: none yet
+    _, rates = wo._predict_aircraft(np.array([1.0, 0, 0, 0.2, 0, 0]))
+    t_end = np.cumsum(wo.dts)
+    np.testing.assert_allclose(rates[:, 0], 0.2 * np.exp(-t_end / 0.3), rtol=1e-12)
+
+
+def test_adaptive_weights_follow_the_aircrafts_past_cue_per_channel(platform):
+    """At rest every factor is 1 (the configured weights); after a sustained surge cue the surge
+    weight falls and the quiet channels' rise (mean_c(m) / m_c with m_c = max(r_c, floor)^2), and the
+    QP's cost matrix keeps its sparsity (OSQP's P updated in place)."""
+    # (factors up to 179 here: OSQP needs more than the shipped 200 iterations after such a jump)
+    c = cfg(**{"weights.adaptive.enabled": True, "weights.adaptive.time_constant_s": 2.0, "solver.max_iter": 1000})
+    wo = make_washout(c, DT, platform)
+    run(wo, *at_rest(60))
+    np.testing.assert_allclose(wo.weight_factors, 1.0)
+    f, w = at_rest(600)
+    f[:, 0] = 2.0
+    run(wo, f, w)
+    r = np.maximum(np.sqrt(wo._ms) / wo.thr, c.weights.adaptive.floor) ** 2
+    assert r[0] > r[1:].max()
+    assert wo.weight_factors[0] < 1.0 < wo.weight_factors[1]
+    np.testing.assert_allclose(np.diag(wo.Wy), np.diag(wo.Wy0) * wo.weight_factors)   # the factors in use
+    assert wo.failures == 0
+
+
+def test_the_terminal_position_weight_enters_the_last_horizon_step_only(platform):
+    c = cfg(**{"weights.terminal_position": {"x": 500.0, "y": 0.0, "z": 0.0, "roll": 0.0, "pitch": 0.0,
+                                             "yaw": 0.0}})
+    wo = make_washout(c, DT, platform)
+    base = make_washout(cfg(), DT, platform)
+    d = (wo.P - base.P).tocoo()
+    nz = np.abs(d.data) > 0
+    assert set(zip(d.row[nz], d.col[nz])) == {(wo.ix(wo.N - 1), wo.ix(wo.N - 1))}
+    np.testing.assert_allclose(d.data[nz], 2 * 500.0)
+
+
+def test_a_bad_adaptive_weight_key_names_the_key_and_file():
+    with pytest.raises(ConfigError, match=r"washout\.weights\.adaptive\.floor: .*mpc\.yaml"):
+        cfg(**{"weights.adaptive.floor": 0.0})

@@ -120,6 +120,36 @@ class PerChannel(Strict):
         return np.array([getattr(self, c) for c in CHANNELS], float)
 
 
+class Adaptive(Strict):
+    """Perceived-error weights relative to the motion the aircraft has had in each channel (causal).
+
+    A false cue in a channel the aircraft has been quiet in is noticed against nothing; the same
+    error in a channel with a large cue is a small part of it. With ``enabled`` each channel's
+    perceived weight is multiplied by ``mean_c(m) / m_c``, ``m_c = max(r_c, floor)^exponent``, where
+    ``r_c`` is the running RMS (exponential, ``time_constant_s``) of the aircraft's perceived signal
+    over the past, in units of the channel's threshold: at rest every factor is 1 (the weights as
+    configured). Only the past is used. The factors are updated with the leg rows'
+    relinearisation (new values in the QP's P: OSQP refactors).
+
+    Parameters
+    ----------
+    enabled : bool
+        Scale the perceived weights by the factors above (false: the weights as configured).
+    time_constant_s : float
+        Time constant of the running mean square.
+    floor : float
+        Smallest RMS counted, in units of the channel's threshold (caps the factor of a quiet channel).
+    exponent : float
+        ``m_c = max(r_c, floor)^exponent``: 2 weighs each channel's error relative to its own cue as
+        the nrmse does; smaller exponents flatten the factors (0: none).
+    """
+
+    enabled: bool = False
+    time_constant_s: float = Field(30.0, gt=0)
+    floor: float = Field(0.25, gt=0)
+    exponent: float = Field(2.0, ge=0, le=2)
+
+
 class Weights(Strict):
     """Cost weights: perceived error (per threshold^2), washout of pose and rate, acceleration, the change
     of acceleration between steps (smoothness: no chatter), slack.
@@ -128,6 +158,10 @@ class Weights(Strict):
     ----------
     slack : float
         Cost per unit violation of the softened leg and tilt-rate rows.
+    terminal_position : PerAxis or None
+        Extra weight on the pose at the horizon's end (per m^2, rad^2): what the washout to neutral is
+        worth beyond the horizon (a plan parked at its excursion bound has no room for the next cue);
+        null: none.
     """
 
     perceived: PerChannel
@@ -136,6 +170,8 @@ class Weights(Strict):
     acceleration: PerAxis
     acceleration_change: PerAxis
     slack: float = Field(1e4, gt=0)
+    adaptive: Adaptive = Adaptive()
+    terminal_position: PerAxis | None = None
 
 
 class Limits(Strict):
@@ -158,18 +194,24 @@ class Limits(Strict):
 
 
 class Predictor(Strict):
-    """How the aircraft's motion is extrapolated over the horizon: held, or decaying to zero.
+    """How the aircraft's motion is extrapolated over the horizon: held, decaying to zero, or split.
 
     Parameters
     ----------
     kind : str
-        hold (the current aircraft motion over the whole horizon) or decay (to zero).
+        hold (the current aircraft motion over the whole horizon), decay (to zero), or split: the
+        motion's slow part (a first-order low-pass of the past input, time constant
+        ``lowpass_time_s``) held, the rest (current minus slow) decaying with ``decay_time_s``. A
+        sustained force or rate is held, an oscillation or a jolt is not.
     decay_time_s : float
         Time constant of the decay.
+    lowpass_time_s : float
+        split: time constant of the low-pass whose output is held.
     """
 
-    kind: Literal["hold", "decay"] = "hold"
+    kind: Literal["hold", "decay", "split"] = "hold"
     decay_time_s: float = Field(1.0, gt=0)
+    lowpass_time_s: float = Field(2.0, gt=0)
 
 
 class Solver(Strict):
@@ -367,6 +409,7 @@ class MPCWashout:
         self.T_solve = self.solve_every * self.dt_s
         self.budget_s = cfg.solver.time_budget_s or 0.5 * self.T_solve
         self._relin_every = max(1, int(round(cfg.solver.relinearize_s / self.dt_s)))
+        self._lp_a = 1.0 - np.exp(-self.dt_s / cfg.predictor.lowpass_time_s)
         # horizon: the first step is the solve period (its input is applied exactly), then step_s
         n_rest = max(1, int(round((cfg.horizon_s - self.T_solve) / cfg.step_s)))
         self.dts = np.array([self.T_solve] + [cfg.step_s] * n_rest)
@@ -427,7 +470,10 @@ class MPCWashout:
         thr = np.array([pc.threshold_specific_force_mps2.x, pc.threshold_specific_force_mps2.y,
                         pc.threshold_specific_force_mps2.z] + list(np.deg2rad(
                             [pc.threshold_rate_deg_s.roll, pc.threshold_rate_deg_s.pitch, pc.threshold_rate_deg_s.yaw])))
-        self.Wy = np.diag(cfg.weights.perceived.array() / thr ** 2)
+        self.thr = thr
+        self.Wy0 = np.diag(cfg.weights.perceived.array() / thr ** 2)
+        self.Wy = self.Wy0.copy()
+        self._ms_a = 1.0 - np.exp(-self.dt_s / cfg.weights.adaptive.time_constant_s)
         # ---------------------------------------------------------------- the QP
         self._build_qp()
         self.solver = osqp.OSQP()
@@ -439,6 +485,42 @@ class MPCWashout:
         self.reset()
 
     # ------------------------------------------------------------------ QP structure
+    def _P_matrix(self, Wy: np.ndarray) -> sp.csc_matrix:
+        """The QP's cost matrix (upper triangle, CSC) for perceived weights ``Wy``; the same sparsity for
+        any positive scaling of them (the adaptive weights update its values only)."""
+        N, w = self.N, self.cfg.weights
+        Qx = self.Cy.T @ Wy @ self.Cy
+        Qx[:NP, :NP] += np.diag(w.position.array())
+        Qx[NP:NP + NV, NP:NP + NV] += np.diag(w.velocity.array())
+        R = np.diag(w.acceleration.array())
+        # sum_k |u_k - u_{k-1}|^2_Wj with u_{-1} the acceleration applied now (its cross term goes to q)
+        D = sp.eye(N) * 2.0 - sp.eye(N, k=1) - sp.eye(N, k=-1)
+        D = D.tolil()
+        D[N - 1, N - 1] = 1.0
+        Ru = sp.kron(sp.eye(N), sp.csc_matrix(R)) + sp.kron(D.tocsc(), sp.csc_matrix(self.Wj))
+        QN = Qx.copy()
+        if w.terminal_position is not None:
+            QN[:NP, :NP] += np.diag(w.terminal_position.array())
+        Qs = sp.block_diag([sp.kron(sp.eye(N - 1), sp.csc_matrix(Qx)), sp.csc_matrix(QN)])
+        P = sp.block_diag([Qs, Ru, sp.eye(N) * w.slack], format="csc")
+        P = sp.triu(2.0 * P, format="csc")
+        P.sort_indices()
+        return P
+
+    def _adapt_weights(self) -> np.ndarray | None:
+        """New P values for the adaptive perceived weights (Adaptive), or None when they are off."""
+        ad = self.cfg.weights.adaptive
+        if not ad.enabled:
+            return None
+        m = np.maximum(np.sqrt(self._ms) / self.thr, ad.floor) ** ad.exponent
+        self.weight_factors = m.mean() / m
+        self.Wy = self.Wy0 * self.weight_factors[:, None]
+        P = self._P_matrix(self.Wy)
+        if P.nnz != self.P.nnz or not (np.array_equal(P.indices, self.P.indices)
+                                       and np.array_equal(P.indptr, self.P.indptr)):
+            raise RuntimeError("MPC: the adaptive weights changed the cost matrix's sparsity")
+        return P.data
+
     def _build_qp(self) -> None:
         N, cfg = self.N, self.cfg
         nz = N * (NX + NU + 1)
@@ -446,18 +528,8 @@ class MPCWashout:
         self.iu = N * NX                                        # u_k blocks start
         self.isl = N * (NX + NU)                                # slacks start
         w = cfg.weights
-        Qx = self.Cy.T @ self.Wy @ self.Cy
-        Qx[:NP, :NP] += np.diag(w.position.array())
-        Qx[NP:NP + NV, NP:NP + NV] += np.diag(w.velocity.array())
-        R = np.diag(w.acceleration.array())
-        self.Wj = Wj = np.diag(w.acceleration_change.array())
-        # sum_k |u_k - u_{k-1}|^2_Wj with u_{-1} the acceleration applied now (its cross term goes to q)
-        D = sp.eye(N) * 2.0 - sp.eye(N, k=1) - sp.eye(N, k=-1)
-        D = D.tolil()
-        D[N - 1, N - 1] = 1.0
-        Ru = sp.kron(sp.eye(N), sp.csc_matrix(R)) + sp.kron(D.tocsc(), sp.csc_matrix(Wj))
-        P = sp.block_diag([sp.kron(sp.eye(N), sp.csc_matrix(Qx)), Ru, sp.eye(N) * w.slack], format="csc")
-        self.P = (2.0 * P).tocsc()
+        self.Wj = np.diag(w.acceleration_change.array())
+        self.P = self._P_matrix(self.Wy)
         self.q = np.zeros(nz)
         self.q[self.isl:] = w.slack          # linear slack penalty (exact softening)
         rows, cols, vals = [], [], []
@@ -570,6 +642,10 @@ class MPCWashout:
         self._last_w = np.zeros(3)
         self._df = np.zeros(3)
         self._in = np.zeros(6)
+        self._u_lp = np.zeros(6)
+        self._ms = np.zeros(6)
+        self.weight_factors = np.ones(6)
+        self.Wy = self.Wy0.copy()
         self.solve_times_s = []
         self._J = None
         self._k_lin = 0
@@ -597,20 +673,22 @@ class MPCWashout:
         x = self.x_ac.copy()
         t = 0.0
         pr = self.cfg.predictor
+        # held part and decaying part of the input: hold (all held), decay (none), split (the low-pass held)
+        held = u_ac if pr.kind == "hold" else (self._u_lp if pr.kind == "split" else np.zeros_like(u_ac))
+        fast = u_ac - held
         for k in range(N):
-            if pr.kind == "decay":
-                tm = t + 0.5 * self.dts[k]
-                uk = u_ac * np.exp(-tm / pr.decay_time_s)
-            else:
-                uk = u_ac
+            tm = t + 0.5 * self.dts[k]
+            uk = held + fast * np.exp(-tm / pr.decay_time_s)
             x = self.Aac[k] @ x + self.Bac[k] @ uk
             t += self.dts[k]
             y[k] = self.Cac @ x
-            rates[k] = (u_ac * (np.exp(-t / pr.decay_time_s) if pr.kind == "decay" else 1.0))[3:]
+            rates[k] = (held + fast * np.exp(-t / pr.decay_time_s))[3:]
         return y, rates
 
     def _solve(self, u_ac: np.ndarray) -> bool:
         N = self.N
+        relin = self._J is None or self.k - self._k_lin >= self._relin_every
+        Px = self._adapt_weights() if relin else None      # before q: q uses the weights too
         y_ac, w_ac = self._predict_aircraft(u_ac)
         # cost: -2 Cy^T Wy y_ac,k on x_{k+1}
         q = self.q
@@ -625,7 +703,6 @@ class MPCWashout:
         # pose/rate bounds are fixed (set once, softened); terminal zero rates fixed too
         # legs, linearised about the current pose: L0 + J (p - p0) within the stroke; |J v| <= leg speed
         p0 = x0[:NP]
-        relin = self._J is None or self.k - self._k_lin >= self._relin_every
         if relin:
             self._J = leg_jacobian(self.pl, p0)
             self._p_lin = p0.copy()
@@ -657,7 +734,9 @@ class MPCWashout:
                 u[r + 1] = inf
                 r += 2
         t0 = time.perf_counter()
-        if relin:
+        if Px is not None:
+            self.solver.update(q=q, l=l, u=u, Ax=self._Ax, Px=Px)
+        elif relin:
             self.solver.update(q=q, l=l, u=u, Ax=self._Ax)
         else:
             self.solver.update(q=q, l=l, u=u)
@@ -686,6 +765,8 @@ class MPCWashout:
         """One FDM period; returns the pose offset [x, y, z, roll, pitch, yaw] (a view, reused)."""
         u_ac = self._inputs(np.asarray(f_pilot_body_mps2, float), np.asarray(omega_body_rad_s, float))
         self.x_ac = self.Aac_fdm @ self.x_ac + self.Bac_fdm @ u_ac
+        self._u_lp += self._lp_a * (u_ac - self._u_lp)      # the split predictor's slow part (causal)
+        self._ms += self._ms_a * ((self.Cac @ self.x_ac) ** 2 - self._ms)   # the adaptive weights' mean square
         if self.k % self.solve_every == 0:
             ok = self._solve(u_ac)
             self.fallback = not ok
