@@ -33,5 +33,5 @@ limits:
   acceleration: {x: null, y: null, z: null, roll: null, pitch: null, yaw: null}
   excursion_fraction: 0.9
   tilt_rate_deg_s: 1.0           # platform roll/pitch rate outside [rest, aircraft's rate] (tilt): well below the threshold
-solver: {max_iter: 200, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25}
+solver: {max_iter: 400, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25}
 fallback_bandwidth_rad_s: 1.5    # a failed or late solve: brake the plan to neutral at this bandwidth

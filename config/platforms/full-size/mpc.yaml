@@ -37,5 +37,5 @@ limits:
   # platform roll/pitch rate outside the band between rest and the aircraft's own rate: 2 deg/s,
   # below the 3.0 / 3.6 deg/s roll / pitch thresholds with margin
   tilt_rate_deg_s: 2.0
-solver: {max_iter: 200, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25}
+solver: {max_iter: 400, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25}
 fallback_bandwidth_rad_s: 1.5    # a failed or late solve: brake the plan to neutral at this bandwidth

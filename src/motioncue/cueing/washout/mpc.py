@@ -162,6 +162,11 @@ class Weights(Strict):
         Extra weight on the pose at the horizon's end (per m^2, rad^2): what the washout to neutral is
         worth beyond the horizon (a plan parked at its excursion bound has no room for the next cue);
         null: none.
+    tracking : PerChannel or None
+        Weight of the error of the cabin's own specific force and rates (before the vestibular
+        models) against the aircraft's predicted ones (per threshold^2): the perceived error alone
+        lets the plan answer an oscillation it cannot predict with a force of the wrong phase (the
+        otolith's lag hides it within the horizon); null: none.
     """
 
     perceived: PerChannel
@@ -172,6 +177,7 @@ class Weights(Strict):
     slack: float = Field(1e4, gt=0)
     adaptive: Adaptive = Adaptive()
     terminal_position: PerAxis | None = None
+    tracking: PerChannel | None = None
 
 
 class Limits(Strict):
@@ -184,6 +190,10 @@ class Limits(Strict):
     tilt_rate_deg_s : float
         Largest platform roll/pitch rate outside the band between rest and the aircraft's own rate
         (tilt): keep it below the rotation threshold.
+    hold_voltage_fraction : float
+        Fraction of the platform's static hold-voltage budget (|G (L - L_neutral)| per motor, a
+        platform with a linear model) the plan's poses may need; the rest absorbs the leg rows'
+        linearisation. Without a hold model: unused.
     """
 
     excursion: PerAxisLimit = PerAxisLimit()
@@ -191,6 +201,7 @@ class Limits(Strict):
     acceleration: PerAxisLimit = PerAxisLimit()
     excursion_fraction: float = Field(0.9, gt=0, le=1)
     tilt_rate_deg_s: float = Field(3.0, gt=0)
+    hold_voltage_fraction: float = Field(0.95, gt=0, le=1)
 
 
 class Predictor(Strict):
@@ -207,11 +218,16 @@ class Predictor(Strict):
         Time constant of the decay.
     lowpass_time_s : float
         split: time constant of the low-pass whose output is held.
+    lead_s : float
+        The platform's latency from the washout's command to the achieved motion (shaper, controller,
+        plant): the plan's step k is compared with the aircraft predicted ``lead_s`` after it, by the
+        same predictor (so it is still a forecast from the past, never the scenario's future).
     """
 
     kind: Literal["hold", "decay", "split"] = "hold"
     decay_time_s: float = Field(1.0, gt=0)
     lowpass_time_s: float = Field(2.0, gt=0)
+    lead_s: float = Field(0.0, ge=0, le=0.2)
 
 
 class Solver(Strict):
@@ -443,6 +459,7 @@ class MPCWashout:
         Fx[1, 3], Fu[1, 1], Fu[1, 3] = g, 1.0, -h          # f_y = a_y - h a_roll + g roll
         Fu[2, 2] = 1.0                                      # f_z = a_z
         Fx[3:, NP + 3:NP + 6] = np.eye(3)                   # canal inputs: roll, pitch, yaw rates
+        self.Fx, self.Fu = Fx, Fu
         A = np.zeros((NX, NX))
         B = np.zeros((NX, NU))
         A[:NP, NP:NP + NV] = np.eye(6)
@@ -467,6 +484,7 @@ class MPCWashout:
         self.Aac = [ac_steps[dt][0] for dt in self.dts]
         self.Bac = [ac_steps[dt][1] for dt in self.dts]
         self.Cac = Cv
+        self._lead = zoh(Av, Bv, cfg.predictor.lead_s) if cfg.predictor.lead_s > 0 else None
         thr = np.array([pc.threshold_specific_force_mps2.x, pc.threshold_specific_force_mps2.y,
                         pc.threshold_specific_force_mps2.z] + list(np.deg2rad(
                             [pc.threshold_rate_deg_s.roll, pc.threshold_rate_deg_s.pitch, pc.threshold_rate_deg_s.yaw])))
@@ -474,6 +492,8 @@ class MPCWashout:
         self.Wy0 = np.diag(cfg.weights.perceived.array() / thr ** 2)
         self.Wy = self.Wy0.copy()
         self._ms_a = 1.0 - np.exp(-self.dt_s / cfg.weights.adaptive.time_constant_s)
+        tw = cfg.weights.tracking
+        self.Wt = np.diag(tw.array() / thr ** 2) if tw is not None else None
         # ---------------------------------------------------------------- the QP
         self._build_qp()
         self.solver = osqp.OSQP()
@@ -503,9 +523,35 @@ class MPCWashout:
             QN[:NP, :NP] += np.diag(w.terminal_position.array())
         Qs = sp.block_diag([sp.kron(sp.eye(N - 1), sp.csc_matrix(Qx)), sp.csc_matrix(QN)])
         P = sp.block_diag([Qs, Ru, sp.eye(N) * w.slack], format="csc")
+        if w.tracking is not None:
+            P = P + self._tracking_P()
         P = sp.triu(2.0 * P, format="csc")
         P.sort_indices()
         return P
+
+    def _tracking_P(self) -> sp.csc_matrix:
+        """Quadratic part of the tracking cost sum_k |F_x x_k + F_u u_k - f_ac,k|^2_Wt (x_0 is known:
+        step 0 weighs u_0 alone, its cross term with x_0 goes to q)."""
+        N = self.N
+        nz = N * (NX + NU + 1)
+        Wt = self.Wt
+        Fx, Fu = self.Fx, self.Fu
+        blocks = []
+        for k in range(N):
+            iu = self.iu + k * NU
+            blocks.append((iu, iu, Fu.T @ Wt @ Fu))
+            if k > 0:
+                ix = self.ix(k - 1)
+                blocks.append((ix, ix, Fx.T @ Wt @ Fx))
+                blocks.append((ix, iu, Fx.T @ Wt @ Fu))
+                blocks.append((iu, ix, Fu.T @ Wt @ Fx))
+        rows, cols, vals = [], [], []
+        for r0, c0, M in blocks:
+            i, j = np.nonzero(M)
+            rows.append(r0 + i)
+            cols.append(c0 + j)
+            vals.append(M[i, j])
+        return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nz, nz))
 
     def _adapt_weights(self) -> np.ndarray | None:
         """New P values for the adaptive perceived weights (Adaptive), or None when they are off."""
@@ -598,6 +644,21 @@ class MPCWashout:
                     r += 1
         lo += [0.0] * (4 * N)
         up += [0.0] * (4 * N)
+        # (h) hold voltage, linear in the leg lengths: |G (L0 + J (p - p0) - L_neutral)| <= budget (-/+ s)
+        self.r_hold = r
+        self._gjpos = []
+        self._has_hold = self.pl.hold_gain is not None
+        if self._has_hold:
+            for k in range(N):
+                for side in (-1.0, 1.0):
+                    for i in range(6):
+                        for j in range(6):
+                            self._gjpos.append(len(vals))
+                            add([r + i], [self.ix(k) + j], [1.0])
+                        add([r + i], [self.isl + k], [side])
+                    r += 6
+            lo += [0.0] * (12 * N)
+            up += [0.0] * (12 * N)
         # (g) slacks >= 0
         self.r_sl = r
         add(range(r, r + N), range(self.isl, self.isl + N), [1.0] * N)
@@ -614,6 +675,7 @@ class MPCWashout:
         inv = np.empty_like(order)
         inv[order] = np.arange(len(order))
         self._jcsc = inv[np.asarray(self._jpos)]   # csc positions of the J entries, in insertion order
+        self._gjcsc = inv[np.asarray(self._gjpos, dtype=np.int64)]   # and of the G J entries
         self.Aqp = sp.csc_matrix((self._vals[order], csc.indices, csc.indptr), shape=(r, nz))
         self.l = np.asarray(lo, float)
         self.u = np.asarray(up, float)
@@ -644,6 +706,7 @@ class MPCWashout:
         self._in = np.zeros(6)
         self._u_lp = np.zeros(6)
         self._ms = np.zeros(6)
+        self._raw_targets = np.zeros((self.N, 6))
         self.weight_factors = np.ones(6)
         self.Wy = self.Wy0.copy()
         self.solve_times_s = []
@@ -676,9 +739,15 @@ class MPCWashout:
         # held part and decaying part of the input: hold (all held), decay (none), split (the low-pass held)
         held = u_ac if pr.kind == "hold" else (self._u_lp if pr.kind == "split" else np.zeros_like(u_ac))
         fast = u_ac - held
+        if self._lead is not None:          # the aircraft lead_s ahead, by the predictor
+            Al, Bl = self._lead
+            t = pr.lead_s
+            x = Al @ x + Bl @ (held + fast * np.exp(-0.5 * t / pr.decay_time_s))
+        raw = self._raw_targets
         for k in range(N):
             tm = t + 0.5 * self.dts[k]
             uk = held + fast * np.exp(-tm / pr.decay_time_s)
+            raw[k] = uk
             x = self.Aac[k] @ x + self.Bac[k] @ uk
             t += self.dts[k]
             y[k] = self.Cac @ x
@@ -693,7 +762,16 @@ class MPCWashout:
         # cost: -2 Cy^T Wy y_ac,k on x_{k+1}
         q = self.q
         q[:N * NX] = (-2.0 * (y_ac @ self.Wy @ self.Cy)).ravel()
+        q[self.iu:self.iu + N * NU] = 0.0
         q[self.iu:self.iu + NU] = -2.0 * (self.Wj @ self.u_now)
+        if self.Wt is not None:
+            # tracking: -2 f_ac,k^T Wt (Fx x_k + Fu u_k); step 0: + 2 (Fx x_0)^T Wt Fu u_0
+            f_ac = self._raw_targets
+            gx = -2.0 * (f_ac @ self.Wt @ self.Fx)          # (N, NX) on x_k
+            gu = -2.0 * (f_ac @ self.Wt @ self.Fu)          # (N, NU) on u_k
+            gu[0] += 2.0 * (self.Fx @ self.x) @ self.Wt @ self.Fu
+            q[:(N - 1) * NX] += gx[1:].ravel()
+            q[self.iu:self.iu + N * NU] += gu.ravel()
         l, u = self.l, self.u
         x0 = self.x
         # dynamics: first block's rhs A_0 x0
@@ -721,6 +799,16 @@ class MPCWashout:
             r += 24
         if relin:
             self._Ax[self._jcsc] = np.tile(J.ravel(), 4 * N)
+            if self._has_hold:
+                G = self.pl.hold_gain
+                self._Ax[self._gjcsc] = np.tile((G @ J).ravel(), 2 * N)
+                c = G @ (off - self.pl.neutral_lengths_m)
+                lim = self.cfg.limits.hold_voltage_fraction * self.pl.hold_voltage_limit_v
+                r = self.r_hold
+                for k in range(N):
+                    l[r:r + 6], u[r:r + 6] = -inf, lim - c
+                    l[r + 6:r + 12], u[r + 6:r + 12] = -lim - c, inf
+                    r += 12
         # tilt rates: the platform's roll/pitch rate lies between rest and the aircraft's own rate, widened
         # by tilt_rate on both sides (+ slack): min(0, w_ac) - tilt <= v_rot <= max(0, w_ac) + tilt. Rotating
         # less than the aircraft (down to not at all) is a missed cue the cost weighs, never a forced one;
@@ -740,7 +828,12 @@ class MPCWashout:
             self.solver.update(q=q, l=l, u=u, Ax=self._Ax)
         else:
             self.solver.update(q=q, l=l, u=u)
+        cold = self.solves == 0
+        if cold:        # the first solve of a run starts from nothing: more iterations than a warm one
+            self.solver.update_settings(max_iter=10 * self.cfg.solver.max_iter)
         res = self.solver.solve(raise_error=False)
+        if cold:
+            self.solver.update_settings(max_iter=self.cfg.solver.max_iter)
         dt = time.perf_counter() - t0
         self.solve_times_s.append(dt)
         self.solves += 1
