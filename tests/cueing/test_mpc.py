@@ -368,3 +368,17 @@ def test_the_tracking_cost_is_the_cabins_own_force_and_rate_error(platform):
         e0 = (on.Fx @ on.x - tgt[0]) if k == 0 else -tgt[k]
         const += e0 @ Wt @ e0
     np.testing.assert_allclose(obj(on) - obj(off), total - const, rtol=1e-9, atol=1e-9)
+
+
+def test_the_gravity_residual_is_what_the_linear_model_leaves_out(platform):
+    """Closed form at a nose-up tilt theta (pitch -theta): the cabin's gravity deviation is
+    [g sin theta, 0, -g (1 - cos theta)], the linear model's [g theta, 0, 0]; the plan stays causal."""
+    wo = make_washout(cfg(gravity_exact=True), DT, platform)
+    np.testing.assert_allclose(wo._gravity_residual(np.zeros(6)), 0.0, atol=1e-12)
+    th = np.deg2rad(10.0)
+    r = wo._gravity_residual(np.array([0.0, 0.0, 0.0, 0.0, -th, np.deg2rad(30.0)]))
+    np.testing.assert_allclose(r, [G * np.sin(th) - G * th, 0.0, -G * (1 - np.cos(th))], atol=1e-12)
+    f, w = at_rest(360)
+    f[:, 0] = 1.5
+    out = run(wo, f, w)
+    assert out[-1, 4] < 0 and wo.failures == 0          # still tilts nose-up for a forward force

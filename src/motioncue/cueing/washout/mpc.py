@@ -276,6 +276,11 @@ class MPCConfig(Strict):
         QP solves per second.
     fallback_bandwidth_rad_s : float
         A failed or late solve brakes the plan to neutral at this bandwidth.
+    gravity_exact : bool
+        Add to the linear specific-force model (``-g pitch``, ``g roll``, nothing in z) the rest of the
+        cabin's gravity at the current attitude (``R^T g e_z - g e_z`` minus its linear part: the
+        ``-g (1 - cos)`` a tilt costs in heave, ``sin`` against the angle), held over the horizon and
+        in the plan's own perceived state; false: the linear model alone.
     """
 
     algorithm: Literal["mpc"] = "mpc"
@@ -291,6 +296,7 @@ class MPCConfig(Strict):
     limits: Limits = Limits()
     solver: Solver = Solver()
     fallback_bandwidth_rad_s: float = Field(1.5, gt=0)
+    gravity_exact: bool = False
 
     @model_validator(mode="after")
     def _horizon(self):
@@ -471,6 +477,12 @@ class MPCWashout:
         self.Cy = np.zeros((6, NX))
         self.Cy[:, vs] = Cv
         self.Ad_fdm, self.Bd_fdm = zoh(A, B, self.dt_s)
+        # the gravity residual (gravity_exact) enters the otolith inputs like a specific force
+        E = np.zeros((NX, 3))
+        E[vs] = Bv[:, :3]
+        self.Ed_fdm = zoh(A, E, self.dt_s)[1]
+        e_steps = {dt: zoh(A, E, dt)[1] for dt in set(self.dts.tolist())}
+        self.Ed = [e_steps[dt] for dt in self.dts]
         steps = {}
         self.Ad, self.Bd = [], []
         for dt in self.dts:
@@ -776,6 +788,13 @@ class MPCWashout:
         x0 = self.x
         # dynamics: first block's rhs A_0 x0
         rhs = self.Ad[0] @ x0
+        if self.cfg.gravity_exact:
+            res_g = self._gravity_residual(x0[:NP])
+            rhs = rhs + self.Ed[0] @ res_g
+            r = self.r_dyn + NX
+            for k in range(1, N):
+                l[r:r + NX] = u[r:r + NX] = self.Ed[k] @ res_g
+                r += NX
         l[self.r_dyn:self.r_dyn + NX] = rhs
         u[self.r_dyn:self.r_dyn + NX] = rhs
         # pose/rate bounds are fixed (set once, softened); terminal zero rates fixed too
@@ -848,6 +867,14 @@ class MPCWashout:
         self.u_now[:] = np.clip(res.x[self.iu:self.iu + NU], -self.a_max, self.a_max)
         return True
 
+    def _gravity_residual(self, p: np.ndarray) -> np.ndarray:
+        """Cabin gravity deviation at attitude ``p`` (exact) minus the linear model's [-g pitch, g roll, 0]."""
+        from motioncue.stewart.kinematics import R_platform2base
+
+        R = R_platform2base(p[3], p[4], p[5])
+        exact = self.g * R[2] - np.array([0.0, 0.0, self.g])        # R^T g e_z - g e_z
+        return exact - np.array([-self.g * p[4], self.g * p[3], 0.0])
+
     def _brake(self) -> None:
         """Critically damped, limited fade of the plan to neutral (the safe path)."""
         wn = self.cfg.fallback_bandwidth_rad_s
@@ -867,7 +894,10 @@ class MPCWashout:
                 self._brake()
         elif self.fallback:
             self._brake()
-        self.x = self.Ad_fdm @ self.x + self.Bd_fdm @ self.u_now
+        if self.cfg.gravity_exact:
+            self.x = self.Ad_fdm @ self.x + self.Bd_fdm @ self.u_now + self.Ed_fdm @ self._gravity_residual(self.x[:NP])
+        else:
+            self.x = self.Ad_fdm @ self.x + self.Bd_fdm @ self.u_now
         self.k += 1
         # the last safety net: the excursion and rate bounds are soft in the QP (never infeasible); a plan
         # that an extreme input pushed past them is projected back (outward rate zeroed), and counted
