@@ -33,5 +33,8 @@ limits:
   acceleration: {x: null, y: null, z: null, roll: null, pitch: null, yaw: null}
   excursion_fraction: 0.9
   tilt_rate_deg_s: 1.0           # platform roll/pitch rate outside [rest, aircraft's rate] (tilt): well below the threshold
+  # the platform's static hold-voltage budget (its linear model) the plan's poses may need, as QP rows
+  # linearised with the legs; the rest absorbs the linearisation
+  hold_voltage_fraction: 0.95
 solver: {max_iter: 400, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25}
 fallback_bandwidth_rad_s: 1.5    # a failed or late solve: brake the plan to neutral at this bandwidth

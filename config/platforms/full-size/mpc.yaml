@@ -12,16 +12,22 @@ step_s: 0.1                      # the rest of this length (s)
 solve_rate_hz: 40.0              # one QP every 1/40 s (every 3 FDM periods at 120 Hz)
 # The aircraft's future is unknown. Holding its current motion over 2 s made the plan commit to
 # ground-roll oscillations that reverse within a second (the c172 rollout: sway nrmse 1.6 to 2.0,
-# reversed); letting it decay over 1 s keeps the plan to what is happening now.
-predictor: {kind: decay, decay_time_s: 1.0}
+# reversed); letting all of it decay over 1 s made it expect a sustained force to end, so it parked
+# at its surge bound (+0.2 m for the whole takeoff) instead of tilting. split: the motion's slow
+# part (a 1.5 s low-pass of the past input) is held, the rest decays within 0.3 s; lead_s: the
+# plan's step k is compared with the aircraft 0.06 s after it (the platform's command-to-motion
+# latency, 3 to 5 FDM frames measured on the c172 approach), by the same predictor.
+predictor: {kind: split, lowpass_time_s: 1.5, decay_time_s: 0.3, lead_s: 0.06}
 weights:
   # perceived error per channel, in units of that channel's perception threshold (squared).
-  # A false rotation is what the canals notice first and what this rig's tilt produces: roll and
-  # pitch count 10x, yaw 3x; sway 3x (in coordinated flight a lateral force is a false cue).
+  # A false rotation is what the canals notice first and what this rig's tilt produces: roll 10x,
+  # pitch 30x (the tilt's own rotation: 10x let it cost the 737 approach-to-stall pitch 1.14 to 1.21),
+  # yaw 3x; sway 3x (in coordinated flight a lateral force is a false cue).
   perceived: {specific_force_x: 1.0, specific_force_y: 3.0, specific_force_z: 1.0,
-              rate_roll: 10.0, rate_pitch: 10.0, rate_yaw: 3.0}
-  # washout to neutral: pose (per m^2, rad^2) and rate (per (m/s)^2, (rad/s)^2)
-  position: {x: 20.0, y: 20.0, z: 20.0, roll: 20.0, pitch: 20.0, yaw: 20.0}
+              rate_roll: 10.0, rate_pitch: 30.0, rate_yaw: 3.0}
+  # washout to neutral: pose (per m^2, rad^2) and rate (per (m/s)^2, (rad/s)^2); 100 on the
+  # translations: 20 let the plan sit at its excursion bound with no room for the next onset
+  position: {x: 100.0, y: 100.0, z: 100.0, roll: 20.0, pitch: 20.0, yaw: 20.0}
   velocity: {x: 1.0, y: 1.0, z: 1.0, roll: 1.0, pitch: 1.0, yaw: 1.0}
   acceleration: {x: 0.01, y: 0.01, z: 0.01, roll: 0.01, pitch: 0.01, yaw: 0.01}
   # change of acceleration from one step to the next (smoothness, per (m/s^2)^2, (rad/s^2)^2)
@@ -37,5 +43,9 @@ limits:
   # platform roll/pitch rate outside the band between rest and the aircraft's own rate: 2 deg/s,
   # below the 3.0 / 3.6 deg/s roll / pitch thresholds with margin
   tilt_rate_deg_s: 2.0
+  # the platform's static hold-voltage budget (its linear model) the plan's poses may need, as QP rows
+  # linearised with the legs; the rest absorbs the linearisation
+  hold_voltage_fraction: 0.95
+# 400 iterations: with the hold-voltage rows 200 left about 1 solve in 1000 unfinished (a fallback brake)
 solver: {max_iter: 400, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25}
 fallback_bandwidth_rad_s: 1.5    # a failed or late solve: brake the plan to neutral at this bandwidth
