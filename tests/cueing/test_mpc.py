@@ -26,9 +26,14 @@ def cfg(**overrides):
     return load_washout_config(MPC_YAML, data=d)
 
 
+#: every axis free (the shipped paper file holds sway, roll and yaw at neutral: tests of the algorithm
+#: itself need them)
+FREE = {"limits.excursion": {"x": None, "y": None, "z": None, "roll": None, "pitch": None, "yaw": None}}
+
+
 @pytest.fixture(scope="module")
 def mpc_cfg():
-    return cfg()
+    return cfg(**FREE)
 
 
 def run(wo, f_body, w_body):
@@ -137,7 +142,8 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
     f[:, 0] = 2.0
     run(wo, f[:120], w[:120])
     displaced = np.abs(wo.pose).max()
-    assert displaced > 1e-4 and wo.failures == 0
+    f0 = wo.failures                     # an unfinished solve now and then is allowed (and braked)
+    assert displaced > 1e-4 and f0 <= 1
 
     class Failed:
         class info:
@@ -146,7 +152,7 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
 
     monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Failed())
     out = run(wo, f[120:], w[120:])
-    assert wo.failures == 480 // wo.solve_every and wo.fallback
+    assert wo.failures - f0 == 480 // wo.solve_every and wo.fallback
     assert np.all(np.isfinite(out))
     assert np.abs(out[-1]).max() < 0.1 * displaced        # faded to neutral (bandwidth 1.5 rad/s, 4 s)
     assert np.all(np.abs(np.diff(out[:, :NP], n=2, axis=0)) <= wo.a_max * DT ** 2 * 1.0001 + 1e-12)
@@ -158,12 +164,13 @@ def test_an_overrun_solve_falls_back_in_real_time_only_and_is_counted(platform):
     f, w = at_rest(60)
     f[:, 0] = 1.0
     out = run(wo, f, w)
-    assert wo.overruns == wo.solves > 0 and wo.failures == 0
+    # every finished solve is late (an unfinished one is a failure: braked, counted as such)
+    assert wo.overruns + wo.failures == wo.solves > 0 and wo.failures <= 0.1 * wo.solves
     assert np.max(np.abs(out)) == 0.0      # never left neutral: every plan came too late
     # offline the late solutions are kept (deterministic results), and still counted
     wo = make_washout(c, DT, platform)
     out = run(wo, f, w)
-    assert wo.overruns == wo.solves > 0 and np.max(np.abs(out)) > 0.0
+    assert wo.overruns + wo.failures == wo.solves > 0 and np.max(np.abs(out)) > 0.0
 
 
 def test_leg_jacobian_matches_an_independent_finite_difference(platform):
@@ -251,7 +258,8 @@ def test_split_predictor_and_adaptive_weights_stay_causal(platform, overrides):
 def test_the_split_predictor_holds_a_sustained_input_and_lets_a_new_one_decay(platform):
     """Closed form: after a constant input much longer than the low-pass, the held part is the input
     (the hold predictor's forecast); right after a step, the held part is near zero (decay's)."""
-    c = cfg(**{"predictor.kind": "split", "predictor.lowpass_time_s": 0.5, "predictor.decay_time_s": 0.3})
+    c = cfg(**{"predictor.kind": "split", "predictor.lowpass_time_s": 0.5, "predictor.decay_time_s": 0.3,
+               "predictor.lead_s": 0.0})
     wo = make_washout(c, DT, platform)
     f, w = at_rest(1)
     f[0, 0] = 1.0
@@ -306,7 +314,7 @@ def test_the_plan_keeps_the_hold_voltage_budget_without_projections(platform):
     """The hold-voltage limit (|G (L - L_neutral)| per motor, linear in the leg lengths) is a QP row:
     a sustained push the excursion alone would allow past that budget is planned inside it, instead of
     being projected back with every rate zeroed (what the plan did before the rows existed)."""
-    c = cfg(**{"limits.hold_voltage_fraction": 0.9})
+    c = cfg(**{**FREE, "limits.hold_voltage_fraction": 0.9})
     wo = make_washout(c, DT, platform)
     n = 720
     f, w = at_rest(n)

@@ -22,9 +22,10 @@ weights:
   # perceived error per channel, in units of that channel's perception threshold (squared).
   # A false rotation is what the canals notice first and what this rig's tilt produces: roll 10x,
   # pitch 30x (the tilt's own rotation: 10x let it cost the 737 approach-to-stall pitch 1.14 to 1.21),
-  # yaw 3x; sway 3x (in coordinated flight a lateral force is a false cue).
+  # yaw 30x (the c172 rollout's yaw: 3x left it at 0.78, 30x 0.41); sway 3x (in coordinated flight
+  # a lateral force is a false cue).
   perceived: {specific_force_x: 1.0, specific_force_y: 3.0, specific_force_z: 1.0,
-              rate_roll: 10.0, rate_pitch: 30.0, rate_yaw: 3.0}
+              rate_roll: 10.0, rate_pitch: 30.0, rate_yaw: 30.0}
   # washout to neutral: pose (per m^2, rad^2) and rate (per (m/s)^2, (rad/s)^2); 100 on the
   # translations: 20 let the plan sit at its excursion bound with no room for the next onset
   position: {x: 100.0, y: 100.0, z: 100.0, roll: 20.0, pitch: 20.0, yaw: 20.0}
