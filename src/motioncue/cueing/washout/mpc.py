@@ -13,20 +13,26 @@ The prediction model (continuous, ZOH-discretised per horizon step) has 27 state
 
 The aircraft's perceived signals come from the same vestibular models run on the aircraft's
 (scaled) specific force and rates. The future is unknown in a live simulator: the prediction over
-the horizon holds the current aircraft motion (``predictor.kind: hold``) or lets it decay to
-zero with a configured time constant (``decay``); the scenario's future is never used.
+the horizon holds the current aircraft motion (``predictor.kind: hold``), lets it decay to
+zero with a configured time constant (``decay``), or holds its slow part (a low-pass of the past
+input) and lets the rest decay (``split``), optionally compared ``lead_s`` ahead of the plan (the
+platform's latency); the scenario's future is never used.
 
 Cost per horizon step: perceived-error weights (per channel, normalised by the perception
-thresholds), washout to neutral (pose and rate weights), acceleration weights, and a slack
+thresholds; optionally scaled by the aircraft's past cue per channel, ``weights.adaptive``),
+washout to neutral (pose and rate weights, optionally a terminal pose weight), acceleration
+weights, optionally the cabin's own force and rate error (``weights.tracking``), and a slack
 penalty. Constraints: per-axis excursion, velocity and acceleration; the legs' lengths and speeds
 through the IK Jacobian linearised about the current pose (updated every solve: same sparsity,
-new values); the tilt rate (the platform's roll/pitch rate beyond the band between rest and the
+new values); the static hold voltage |G (L - L_neutral)| (linear in the leg lengths, so through
+the same Jacobian) where the platform has a linear model; the tilt rate (the platform's roll/pitch rate beyond the band between rest and the
 aircraft's own rate) below the rotation threshold; and zero rates at the horizon's end, so the plan can always stop inside
-the stroke. Leg and tilt-rate rows are softened by one slack per step (never infeasible from a
+the stroke. Leg, hold-voltage and tilt-rate rows are softened by one slack per step (never infeasible from a
 state the linearisation puts just outside).
 
-The QP is solved with OSQP every ``1 / solve_rate_hz`` (fixed P; q, l, u and the Jacobian
-values updated; warm start), and its first acceleration is applied until the next solve. If a
+The QP is solved with OSQP every ``1 / solve_rate_hz`` (fixed P, or new P values with the
+adaptive weights; q, l, u and the Jacobian values updated; warm start; the first solve of a run
+gets ten times the iterations), and its first acceleration is applied until the next solve. If a
 solve fails or overruns its time budget, the washout brakes the platform to neutral (a
 critically damped, limited fade) and counts it (``failures``, ``overruns``); the next good
 solve takes over again. Outputs are always finite and inside the configured excursion (a plan
