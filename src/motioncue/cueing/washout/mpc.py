@@ -163,7 +163,7 @@ class Weights(Strict):
     Parameters
     ----------
     slack : float
-        Cost per unit violation of the softened leg and tilt-rate rows.
+        Cost per unit violation of the softened leg, hold-voltage and tilt-rate rows.
     terminal_position : PerAxis or None
         Extra weight on the pose at the horizon's end (per m^2, rad^2): what the washout to neutral is
         worth beyond the horizon (a plan parked at its excursion bound has no room for the next cue);
