@@ -143,6 +143,7 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
     run(wo, f[:120], w[:120])
     displaced = np.abs(wo.pose).max()
     f0 = wo.failures                     # an unfinished solve now and then is allowed (and braked)
+    p0 = wo.projections
     assert displaced > 1e-4 and f0 <= 1
 
     class Failed:
@@ -155,7 +156,10 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
     assert wo.failures - f0 == 480 // wo.solve_every and wo.fallback
     assert np.all(np.isfinite(out))
     assert np.abs(out[-1]).max() < 0.1 * displaced        # faded to neutral (bandwidth 1.5 rad/s, 4 s)
-    assert np.all(np.abs(np.diff(out[:, :NP], n=2, axis=0)) <= wo.a_max * DT ** 2 * 1.0001 + 1e-12)
+    # within the acceleration limits, bar the samples where the excursion projection acted (the brake
+    # itself does not know the excursion bound: a projected sample and its neighbour)
+    over = np.abs(np.diff(out[:, :NP], n=2, axis=0)) > wo.a_max * DT ** 2 * 1.0001 + 1e-12
+    assert over.any(axis=1).sum() <= 2 * (wo.projections - p0)
 
 
 def test_an_overrun_solve_falls_back_in_real_time_only_and_is_counted(platform):
@@ -390,3 +394,35 @@ def test_the_gravity_residual_is_what_the_linear_model_leaves_out(platform):
     f[:, 0] = 1.5
     out = run(wo, f, w)
     assert out[-1, 4] < 0 and wo.failures == 0          # still tilts nose-up for a forward force
+
+
+@pytest.mark.parametrize("prim_res, applied", [(1e-5, True), (0.5, False)])
+def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monkeypatch, prim_res, applied):
+    """accept_feasible: a solve stopped at max_iter (OSQP status 7) whose constraints hold (primal
+    residual within eps_abs) is applied and counted in ``unfinished``; one that violates them is a
+    failure (the brake)."""
+    c = cfg(**{**FREE, "solver.accept_feasible": True})
+    wo = make_washout(c, DT, platform)
+    f, w = at_rest(30)
+    f[:, 0] = 1.0
+    run(wo, f, w)
+    f0, u0 = wo.failures, wo.unfinished
+    x = np.zeros(wo.P.shape[0])
+    x[wo.iu:wo.iu + 6] = 0.01                     # a recognisable first input
+
+    class Info:
+        status_val = 7                            # OSQP_MAX_ITER_REACHED
+
+    Info.prim_res = prim_res
+
+    class Stopped:
+        info = Info
+
+    Stopped.x = x
+    monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Stopped())
+    assert wo._solve(wo._in.copy()) is applied
+    if applied:
+        assert wo.unfinished == u0 + 1 and wo.failures == f0
+        np.testing.assert_allclose(wo.u_now, 0.01)
+    else:
+        assert wo.failures == f0 + 1 and wo.unfinished == u0

@@ -250,6 +250,12 @@ class Solver(Strict):
         Largest time one solve may take in real time; null: half the solve period.
     relinearize_s : float
         Linearise the leg rows about the current pose again after this long.
+    polish : bool
+        OSQP's solution polishing (one more factorisation per solve).
+    accept_feasible : bool
+        A solve that stops at ``max_iter`` with its constraints met (primal residual within
+        ``eps_abs``) is applied, suboptimal, and counted in ``unfinished``; false: it is a failure
+        (the fallback brake).
     """
 
     max_iter: int = Field(200, ge=1)
@@ -257,6 +263,8 @@ class Solver(Strict):
     eps_rel: float = Field(1e-3, gt=0)
     time_budget_s: float | None = Field(None, gt=0)
     relinearize_s: float = Field(0.25, gt=0)
+    polish: bool = True
+    accept_feasible: bool = False
 
 
 class MPCConfig(Strict):
@@ -517,7 +525,7 @@ class MPCWashout:
         self.solver = osqp.OSQP()
         s = cfg.solver
         self.solver.setup(self.P, self.q, self.Aqp, self.l, self.u, verbose=False, warm_starting=True,
-                          polishing=True, max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
+                          polishing=s.polish, max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
                           check_termination=5, adaptive_rho=True, scaling=10)
         self.solve_times_s: list[float] = []
         self.reset()
@@ -713,6 +721,7 @@ class MPCWashout:
         self.pose = np.zeros(6)
         self.k = 0
         self.failures = 0
+        self.unfinished = 0
         self.overruns = 0
         self.projections = 0
         self.solves = 0
@@ -863,6 +872,10 @@ class MPCWashout:
         self.solve_times_s.append(dt)
         self.solves += 1
         ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))
+        if (not ok and self.cfg.solver.accept_feasible and res.info.status_val == 7 and res.x is not None
+                and np.all(np.isfinite(res.x)) and res.info.prim_res <= self.cfg.solver.eps_abs):
+            self.unfinished += 1            # OSQP_MAX_ITER_REACHED, primal feasible: applied, suboptimal
+            ok = True
         if not ok:
             self.failures += 1
             return False
