@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 import yaml
 
 from motioncue.config import config_dir
@@ -20,14 +21,19 @@ def cfg(**overrides):
         node = d
         *path, last = key.split(".")
         for k in path:
-            node = node[k]
+            node = node.setdefault(k, {})
         node[last] = value
     return load_washout_config(MPC_YAML, data=d)
 
 
+#: every axis free (the shipped paper file holds sway, roll and yaw at neutral: tests of the algorithm
+#: itself need them)
+FREE = {"limits.excursion": {"x": None, "y": None, "z": None, "roll": None, "pitch": None, "yaw": None}}
+
+
 @pytest.fixture(scope="module")
 def mpc_cfg():
-    return cfg()
+    return cfg(**FREE)
 
 
 def run(wo, f_body, w_body):
@@ -136,7 +142,9 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
     f[:, 0] = 2.0
     run(wo, f[:120], w[:120])
     displaced = np.abs(wo.pose).max()
-    assert displaced > 1e-4 and wo.failures == 0
+    f0 = wo.failures                     # an unfinished solve now and then is allowed (and braked)
+    p0 = wo.projections
+    assert displaced > 1e-4 and f0 <= 1
 
     class Failed:
         class info:
@@ -145,10 +153,13 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
 
     monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Failed())
     out = run(wo, f[120:], w[120:])
-    assert wo.failures == 480 // wo.solve_every and wo.fallback
+    assert wo.failures - f0 == 480 // wo.solve_every and wo.fallback
     assert np.all(np.isfinite(out))
     assert np.abs(out[-1]).max() < 0.1 * displaced        # faded to neutral (bandwidth 1.5 rad/s, 4 s)
-    assert np.all(np.abs(np.diff(out[:, :NP], n=2, axis=0)) <= wo.a_max * DT ** 2 * 1.0001 + 1e-12)
+    # within the acceleration limits, bar the samples where the excursion projection acted (the brake
+    # itself does not know the excursion bound: a projected sample and its neighbour)
+    over = np.abs(np.diff(out[:, :NP], n=2, axis=0)) > wo.a_max * DT ** 2 * 1.0001 + 1e-12
+    assert over.any(axis=1).sum() <= 2 * (wo.projections - p0)
 
 
 def test_an_overrun_solve_falls_back_in_real_time_only_and_is_counted(platform):
@@ -157,12 +168,13 @@ def test_an_overrun_solve_falls_back_in_real_time_only_and_is_counted(platform):
     f, w = at_rest(60)
     f[:, 0] = 1.0
     out = run(wo, f, w)
-    assert wo.overruns == wo.solves > 0 and wo.failures == 0
+    # every finished solve is late (an unfinished one is a failure: braked, counted as such)
+    assert wo.overruns + wo.failures == wo.solves > 0 and wo.failures <= 0.1 * wo.solves
     assert np.max(np.abs(out)) == 0.0      # never left neutral: every plan came too late
     # offline the late solutions are kept (deterministic results), and still counted
     wo = make_washout(c, DT, platform)
     out = run(wo, f, w)
-    assert wo.overruns == wo.solves > 0 and np.max(np.abs(out)) > 0.0
+    assert wo.overruns + wo.failures == wo.solves > 0 and np.max(np.abs(out)) > 0.0
 
 
 def test_leg_jacobian_matches_an_independent_finite_difference(platform):
@@ -222,3 +234,195 @@ def test_a_sustained_roll_is_not_followed_into_a_false_lateral_force(platform, m
     out = run(wo, f, w)
     assert np.max(np.diff(out[:60, 3])) > 0.0                  # the onset is cued with its sign
     assert np.max(np.abs(out[:, 3])) < np.deg2rad(10.0)        # well short of the aircraft's 20 deg
+
+
+TRACK = {"specific_force_x": 0.5, "specific_force_y": 3.0, "specific_force_z": 0.2, "rate_roll": 1.0,
+         "rate_pitch": 0.7, "rate_yaw": 3.0}
+
+
+@pytest.mark.parametrize("overrides", [
+    {"predictor.kind": "split"},
+    {"predictor.kind": "split", "weights.adaptive.enabled": True},
+    {"predictor.kind": "split", "predictor.lead_s": 0.03, "weights.tracking": TRACK},
+])
+def test_split_predictor_and_adaptive_weights_stay_causal(platform, overrides):
+    rng = np.random.default_rng(5)
+    n = 300
+    f = np.column_stack([rng.normal(0, 1, n), rng.normal(0, 1, n), -G + rng.normal(0, 1, n)])
+    w = rng.normal(0, 0.1, (n, 3))
+    c = cfg(**{**overrides, "solver.relinearize_s": 0.05})      # several weight updates within the test
+    a = run(make_washout(c, DT, platform), f, w)
+    f2, w2 = f.copy(), w.copy()
+    f2[200:] = -f2[200:]
+    w2[200:] = 0.0
+    b = run(make_washout(c, DT, platform), f2, w2)
+    np.testing.assert_array_equal(a[:200], b[:200])
+
+
+def test_the_split_predictor_holds_a_sustained_input_and_lets_a_new_one_decay(platform):
+    """Closed form: after a constant input much longer than the low-pass, the held part is the input
+    (the hold predictor's forecast); right after a step, the held part is near zero (decay's)."""
+    c = cfg(**{"predictor.kind": "split", "predictor.lowpass_time_s": 0.5, "predictor.decay_time_s": 0.3,
+               "predictor.lead_s": 0.0})
+    wo = make_washout(c, DT, platform)
+    f, w = at_rest(1)
+    f[0, 0] = 1.0
+    wo.step(f[0], w[0])
+    lp = 1.0 - np.exp(-DT / 0.5)
+    np.testing.assert_allclose(wo._u_lp[0], lp, rtol=1e-12)          # one FDM period of the low-pass
+    for _ in range(int(10 / DT)):
+        wo.step(f[0], w[0])
+    np.testing.assert_allclose(wo._u_lp[0], 1.0, atol=1e-6)            # 20 time constants: all of it held
+    wo._u_lp[3] = 0.0                                                   # the rate's slow part: none yet
+    _, rates = wo._predict_aircraft(np.array([1.0, 0, 0, 0.2, 0, 0]))
+    t_end = np.cumsum(wo.dts)
+    np.testing.assert_allclose(rates[:, 0], 0.2 * np.exp(-t_end / 0.3), rtol=1e-12)
+
+
+def test_adaptive_weights_follow_the_aircrafts_past_cue_per_channel(platform):
+    """At rest every factor is 1 (the configured weights); after a sustained surge cue the surge
+    weight falls and the quiet channels' rise (mean_c(m) / m_c with m_c = max(r_c, floor)^2), and the
+    QP's cost matrix keeps its sparsity (OSQP's P updated in place)."""
+    # (factors up to 179 here: OSQP needs more than the shipped 200 iterations after such a jump)
+    c = cfg(**{"weights.adaptive.enabled": True, "weights.adaptive.time_constant_s": 2.0, "solver.max_iter": 1000})
+    wo = make_washout(c, DT, platform)
+    run(wo, *at_rest(60))
+    np.testing.assert_allclose(wo.weight_factors, 1.0)
+    f, w = at_rest(600)
+    f[:, 0] = 2.0
+    run(wo, f, w)
+    r = np.maximum(np.sqrt(wo._ms) / wo.thr, c.weights.adaptive.floor) ** 2
+    assert r[0] > r[1:].max()
+    assert wo.weight_factors[0] < 1.0 < wo.weight_factors[1]
+    np.testing.assert_allclose(np.diag(wo.Wy), np.diag(wo.Wy0) * wo.weight_factors)   # the factors in use
+    assert wo.failures <= 0.02 * wo.solves
+
+
+def test_the_terminal_position_weight_enters_the_last_horizon_step_only(platform):
+    c = cfg(**{"weights.terminal_position": {"x": 500.0, "y": 0.0, "z": 0.0, "roll": 0.0, "pitch": 0.0,
+                                             "yaw": 0.0}})
+    wo = make_washout(c, DT, platform)
+    base = make_washout(cfg(), DT, platform)
+    d = (wo.P - base.P).tocoo()
+    nz = np.abs(d.data) > 0
+    assert set(zip(d.row[nz], d.col[nz])) == {(wo.ix(wo.N - 1), wo.ix(wo.N - 1))}
+    np.testing.assert_allclose(d.data[nz], 2 * 500.0)
+
+
+def test_a_bad_adaptive_weight_key_names_the_key_and_file():
+    with pytest.raises(ConfigError, match=r"washout\.weights\.adaptive\.floor: .*mpc\.yaml"):
+        cfg(**{"weights.adaptive.floor": 0.0})
+
+
+def test_the_plan_keeps_the_hold_voltage_budget_without_projections(platform):
+    """The hold-voltage limit (|G (L - L_neutral)| per motor, linear in the leg lengths) is a QP row:
+    a sustained push the excursion alone would allow past that budget is planned inside it, instead of
+    being projected back with every rate zeroed (what the plan did before the rows existed)."""
+    c = cfg(**{**FREE, "limits.hold_voltage_fraction": 0.9})
+    wo = make_washout(c, DT, platform)
+    n = 720
+    f, w = at_rest(n)
+    f[:, 0] = 4.0
+    f[:, 1] = -3.0
+    w[:, 2] = np.deg2rad(20.0)
+    out = run(wo, f, w)
+    hv = platform.hold_voltages(platform.neutral_abs + out)
+    # the linearisation about a pose up to 0.25 s old: within the budget, bar the linearisation error
+    assert hv.max() <= 0.9 * platform.hold_voltage_limit_v * 1.05
+    assert hv.max() > 0.5 * platform.hold_voltage_limit_v     # and the budget was worth using
+    assert wo.projections <= 0.01 * n and wo.failures <= 0.02 * wo.solves
+
+
+def test_the_tracking_cost_is_the_cabins_own_force_and_rate_error(platform):
+    """Independent assembly: the QP objective's tracking part (with tracking minus without, the same
+    targets) equals sum_k |F_x x_k + F_u u_k - f_ac,k|^2_Wt minus its constant, for any plan z."""
+    from motioncue.cueing.washout.mpc import NU, NX
+
+    c_on = cfg(**{"weights.tracking": TRACK})
+    on, off = make_washout(c_on, DT, platform), make_washout(cfg(), DT, platform)
+    rng = np.random.default_rng(2)
+    f = np.array([1.0, -0.5, -G + 0.8])
+    wb = np.array([0.05, -0.02, 0.1])
+    x0 = rng.normal(0, 0.01, NX)               # any current state (x_0 enters the step-0 cross term)
+    for wo in (on, off):
+        for _ in range(5):
+            wo.step(f, wb)
+        wo.x[:] = x0
+        wo.u_now[:] = 0.0                          # the smoothness term's previous input, the same too
+        captured = {}
+
+        class Failed:
+            class info:
+                status_val = -2
+            x = None
+
+        def grab(raise_error=False, wo=wo, captured=captured):
+            captured["q"] = wo.q.copy()
+            return Failed()
+        wo.solver.solve = grab
+        wo._solve(wo._in.copy())
+        wo.captured = captured
+    z = rng.normal(0, 0.1, on.P.shape[0])
+    def obj(wo):
+        P = wo.P + sp.triu(wo.P, 1).T                       # the full symmetric matrix
+        return 0.5 * z @ P @ z + wo.captured["q"] @ z
+    np.testing.assert_allclose(on.x, off.x)
+    N = on.N
+    Wt = on.Wt
+    tgt = on._raw_targets
+    total = 0.0
+    const = 0.0
+    for k in range(N):
+        xk = on.x if k == 0 else z[on.ix(k - 1):on.ix(k - 1) + NX]
+        uk = z[on.iu + k * NU:on.iu + (k + 1) * NU]
+        e = on.Fx @ xk + on.Fu @ uk - tgt[k]
+        total += e @ Wt @ e
+        e0 = (on.Fx @ on.x - tgt[0]) if k == 0 else -tgt[k]
+        const += e0 @ Wt @ e0
+    np.testing.assert_allclose(obj(on) - obj(off), total - const, rtol=1e-9, atol=1e-9)
+
+
+def test_the_gravity_residual_is_what_the_linear_model_leaves_out(platform):
+    """Closed form at a nose-up tilt theta (pitch -theta): the cabin's gravity deviation is
+    [g sin theta, 0, -g (1 - cos theta)], the linear model's [g theta, 0, 0]; the plan stays causal."""
+    wo = make_washout(cfg(gravity_exact=True), DT, platform)
+    np.testing.assert_allclose(wo._gravity_residual(np.zeros(6)), 0.0, atol=1e-12)
+    th = np.deg2rad(10.0)
+    r = wo._gravity_residual(np.array([0.0, 0.0, 0.0, 0.0, -th, np.deg2rad(30.0)]))
+    np.testing.assert_allclose(r, [G * np.sin(th) - G * th, 0.0, -G * (1 - np.cos(th))], atol=1e-12)
+    f, w = at_rest(360)
+    f[:, 0] = 1.5
+    out = run(wo, f, w)
+    assert out[-1, 4] < 0 and wo.failures == 0          # still tilts nose-up for a forward force
+
+
+@pytest.mark.parametrize("prim_res, applied", [(1e-5, True), (0.5, False)])
+def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monkeypatch, prim_res, applied):
+    """accept_feasible: a solve stopped at max_iter (OSQP status 7) whose constraints hold (primal
+    residual within eps_abs) is applied and counted in ``unfinished``; one that violates them is a
+    failure (the brake)."""
+    c = cfg(**{**FREE, "solver.accept_feasible": True})
+    wo = make_washout(c, DT, platform)
+    f, w = at_rest(30)
+    f[:, 0] = 1.0
+    run(wo, f, w)
+    f0, u0 = wo.failures, wo.unfinished
+    x = np.zeros(wo.P.shape[0])
+    x[wo.iu:wo.iu + 6] = 0.01                     # a recognisable first input
+
+    class Info:
+        status_val = 7                            # OSQP_MAX_ITER_REACHED
+
+    Info.prim_res = prim_res
+
+    class Stopped:
+        info = Info
+
+    Stopped.x = x
+    monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Stopped())
+    assert wo._solve(wo._in.copy()) is applied
+    if applied:
+        assert wo.unfinished == u0 + 1 and wo.failures == f0
+        np.testing.assert_allclose(wo.u_now, 0.01)
+    else:
+        assert wo.failures == f0 + 1 and wo.unfinished == u0

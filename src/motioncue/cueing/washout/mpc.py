@@ -13,20 +13,26 @@ The prediction model (continuous, ZOH-discretised per horizon step) has 27 state
 
 The aircraft's perceived signals come from the same vestibular models run on the aircraft's
 (scaled) specific force and rates. The future is unknown in a live simulator: the prediction over
-the horizon holds the current aircraft motion (``predictor.kind: hold``) or lets it decay to
-zero with a configured time constant (``decay``); the scenario's future is never used.
+the horizon holds the current aircraft motion (``predictor.kind: hold``), lets it decay to
+zero with a configured time constant (``decay``), or holds its slow part (a low-pass of the past
+input) and lets the rest decay (``split``), optionally compared ``lead_s`` ahead of the plan (the
+platform's latency); the scenario's future is never used.
 
 Cost per horizon step: perceived-error weights (per channel, normalised by the perception
-thresholds), washout to neutral (pose and rate weights), acceleration weights, and a slack
+thresholds; optionally scaled by the aircraft's past cue per channel, ``weights.adaptive``),
+washout to neutral (pose and rate weights, optionally a terminal pose weight), acceleration
+weights, optionally the cabin's own force and rate error (``weights.tracking``), and a slack
 penalty. Constraints: per-axis excursion, velocity and acceleration; the legs' lengths and speeds
 through the IK Jacobian linearised about the current pose (updated every solve: same sparsity,
-new values); the tilt rate (the platform's roll/pitch rate beyond the band between rest and the
+new values); the static hold voltage |G (L - L_neutral)| (linear in the leg lengths, so through
+the same Jacobian) where the platform has a linear model; the tilt rate (the platform's roll/pitch rate beyond the band between rest and the
 aircraft's own rate) below the rotation threshold; and zero rates at the horizon's end, so the plan can always stop inside
-the stroke. Leg and tilt-rate rows are softened by one slack per step (never infeasible from a
+the stroke. Leg, hold-voltage and tilt-rate rows are softened by one slack per step (never infeasible from a
 state the linearisation puts just outside).
 
-The QP is solved with OSQP every ``1 / solve_rate_hz`` (fixed P; q, l, u and the Jacobian
-values updated; warm start), and its first acceleration is applied until the next solve. If a
+The QP is solved with OSQP every ``1 / solve_rate_hz`` (fixed P, or new P values with the
+adaptive weights; q, l, u and the Jacobian values updated; warm start; the first solve of a run
+gets ten times the iterations), and its first acceleration is applied until the next solve. If a
 solve fails or overruns its time budget, the washout brakes the platform to neutral (a
 critically damped, limited fade) and counts it (``failures``, ``overruns``); the next good
 solve takes over again. Outputs are always finite and inside the configured excursion (a plan
@@ -120,6 +126,36 @@ class PerChannel(Strict):
         return np.array([getattr(self, c) for c in CHANNELS], float)
 
 
+class Adaptive(Strict):
+    """Perceived-error weights relative to the motion the aircraft has had in each channel (causal).
+
+    A false cue in a channel the aircraft has been quiet in is noticed against nothing; the same
+    error in a channel with a large cue is a small part of it. With ``enabled`` each channel's
+    perceived weight is multiplied by ``mean_c(m) / m_c``, ``m_c = max(r_c, floor)^exponent``, where
+    ``r_c`` is the running RMS (exponential, ``time_constant_s``) of the aircraft's perceived signal
+    over the past, in units of the channel's threshold: at rest every factor is 1 (the weights as
+    configured). Only the past is used. The factors are updated with the leg rows'
+    relinearisation (new values in the QP's P: OSQP refactors).
+
+    Parameters
+    ----------
+    enabled : bool
+        Scale the perceived weights by the factors above (false: the weights as configured).
+    time_constant_s : float
+        Time constant of the running mean square.
+    floor : float
+        Smallest RMS counted, in units of the channel's threshold (caps the factor of a quiet channel).
+    exponent : float
+        ``m_c = max(r_c, floor)^exponent``: 2 weighs each channel's error relative to its own cue as
+        the nrmse does; smaller exponents flatten the factors (0: none).
+    """
+
+    enabled: bool = False
+    time_constant_s: float = Field(30.0, gt=0)
+    floor: float = Field(0.25, gt=0)
+    exponent: float = Field(2.0, ge=0, le=2)
+
+
 class Weights(Strict):
     """Cost weights: perceived error (per threshold^2), washout of pose and rate, acceleration, the change
     of acceleration between steps (smoothness: no chatter), slack.
@@ -127,7 +163,16 @@ class Weights(Strict):
     Parameters
     ----------
     slack : float
-        Cost per unit violation of the softened leg and tilt-rate rows.
+        Cost per unit violation of the softened leg, hold-voltage and tilt-rate rows.
+    terminal_position : PerAxis or None
+        Extra weight on the pose at the horizon's end (per m^2, rad^2): what the washout to neutral is
+        worth beyond the horizon (a plan parked at its excursion bound has no room for the next cue);
+        null: none.
+    tracking : PerChannel or None
+        Weight of the error of the cabin's own specific force and rates (before the vestibular
+        models) against the aircraft's predicted ones (per threshold^2): the perceived error alone
+        lets the plan answer an oscillation it cannot predict with a force of the wrong phase (the
+        otolith's lag hides it within the horizon); null: none.
     """
 
     perceived: PerChannel
@@ -136,6 +181,9 @@ class Weights(Strict):
     acceleration: PerAxis
     acceleration_change: PerAxis
     slack: float = Field(1e4, gt=0)
+    adaptive: Adaptive = Adaptive()
+    terminal_position: PerAxis | None = None
+    tracking: PerChannel | None = None
 
 
 class Limits(Strict):
@@ -148,6 +196,10 @@ class Limits(Strict):
     tilt_rate_deg_s : float
         Largest platform roll/pitch rate outside the band between rest and the aircraft's own rate
         (tilt): keep it below the rotation threshold.
+    hold_voltage_fraction : float
+        Fraction of the platform's static hold-voltage budget (|G (L - L_neutral)| per motor, a
+        platform with a linear model) the plan's poses may need; the rest absorbs the leg rows'
+        linearisation. Without a hold model: unused.
     """
 
     excursion: PerAxisLimit = PerAxisLimit()
@@ -155,21 +207,33 @@ class Limits(Strict):
     acceleration: PerAxisLimit = PerAxisLimit()
     excursion_fraction: float = Field(0.9, gt=0, le=1)
     tilt_rate_deg_s: float = Field(3.0, gt=0)
+    hold_voltage_fraction: float = Field(0.95, gt=0, le=1)
 
 
 class Predictor(Strict):
-    """How the aircraft's motion is extrapolated over the horizon: held, or decaying to zero.
+    """How the aircraft's motion is extrapolated over the horizon: held, decaying to zero, or split.
 
     Parameters
     ----------
     kind : str
-        hold (the current aircraft motion over the whole horizon) or decay (to zero).
+        hold (the current aircraft motion over the whole horizon), decay (to zero), or split: the
+        motion's slow part (a first-order low-pass of the past input, time constant
+        ``lowpass_time_s``) held, the rest (current minus slow) decaying with ``decay_time_s``. A
+        sustained force or rate is held, an oscillation or a jolt is not.
     decay_time_s : float
         Time constant of the decay.
+    lowpass_time_s : float
+        split: time constant of the low-pass whose output is held.
+    lead_s : float
+        The platform's latency from the washout's command to the achieved motion (shaper, controller,
+        plant): the plan's step k is compared with the aircraft predicted ``lead_s`` after it, by the
+        same predictor (so it is still a forecast from the past, never the scenario's future).
     """
 
-    kind: Literal["hold", "decay"] = "hold"
+    kind: Literal["hold", "decay", "split"] = "hold"
     decay_time_s: float = Field(1.0, gt=0)
+    lowpass_time_s: float = Field(2.0, gt=0)
+    lead_s: float = Field(0.0, ge=0, le=0.2)
 
 
 class Solver(Strict):
@@ -186,6 +250,12 @@ class Solver(Strict):
         Largest time one solve may take in real time; null: half the solve period.
     relinearize_s : float
         Linearise the leg rows about the current pose again after this long.
+    polish : bool
+        OSQP's solution polishing (one more factorisation per solve).
+    accept_feasible : bool
+        A solve that stops at ``max_iter`` with its constraints met (primal residual within
+        ``eps_abs``) is applied, suboptimal, and counted in ``unfinished``; false: it is a failure
+        (the fallback brake).
     """
 
     max_iter: int = Field(200, ge=1)
@@ -193,6 +263,8 @@ class Solver(Strict):
     eps_rel: float = Field(1e-3, gt=0)
     time_budget_s: float | None = Field(None, gt=0)
     relinearize_s: float = Field(0.25, gt=0)
+    polish: bool = True
+    accept_feasible: bool = False
 
 
 class MPCConfig(Strict):
@@ -218,6 +290,11 @@ class MPCConfig(Strict):
         QP solves per second.
     fallback_bandwidth_rad_s : float
         A failed or late solve brakes the plan to neutral at this bandwidth.
+    gravity_exact : bool
+        Add to the linear specific-force model (``-g pitch``, ``g roll``, nothing in z) the rest of the
+        cabin's gravity at the current attitude (``R^T g e_z - g e_z`` minus its linear part: the
+        ``-g (1 - cos)`` a tilt costs in heave, ``sin`` against the angle), held over the horizon and
+        in the plan's own perceived state; false: the linear model alone.
     """
 
     algorithm: Literal["mpc"] = "mpc"
@@ -233,6 +310,7 @@ class MPCConfig(Strict):
     limits: Limits = Limits()
     solver: Solver = Solver()
     fallback_bandwidth_rad_s: float = Field(1.5, gt=0)
+    gravity_exact: bool = False
 
     @model_validator(mode="after")
     def _horizon(self):
@@ -367,6 +445,7 @@ class MPCWashout:
         self.T_solve = self.solve_every * self.dt_s
         self.budget_s = cfg.solver.time_budget_s or 0.5 * self.T_solve
         self._relin_every = max(1, int(round(cfg.solver.relinearize_s / self.dt_s)))
+        self._lp_a = 1.0 - np.exp(-self.dt_s / cfg.predictor.lowpass_time_s)
         # horizon: the first step is the solve period (its input is applied exactly), then step_s
         n_rest = max(1, int(round((cfg.horizon_s - self.T_solve) / cfg.step_s)))
         self.dts = np.array([self.T_solve] + [cfg.step_s] * n_rest)
@@ -400,6 +479,7 @@ class MPCWashout:
         Fx[1, 3], Fu[1, 1], Fu[1, 3] = g, 1.0, -h          # f_y = a_y - h a_roll + g roll
         Fu[2, 2] = 1.0                                      # f_z = a_z
         Fx[3:, NP + 3:NP + 6] = np.eye(3)                   # canal inputs: roll, pitch, yaw rates
+        self.Fx, self.Fu = Fx, Fu
         A = np.zeros((NX, NX))
         B = np.zeros((NX, NU))
         A[:NP, NP:NP + NV] = np.eye(6)
@@ -411,6 +491,12 @@ class MPCWashout:
         self.Cy = np.zeros((6, NX))
         self.Cy[:, vs] = Cv
         self.Ad_fdm, self.Bd_fdm = zoh(A, B, self.dt_s)
+        # the gravity residual (gravity_exact) enters the otolith inputs like a specific force
+        E = np.zeros((NX, 3))
+        E[vs] = Bv[:, :3]
+        self.Ed_fdm = zoh(A, E, self.dt_s)[1]
+        e_steps = {dt: zoh(A, E, dt)[1] for dt in set(self.dts.tolist())}
+        self.Ed = [e_steps[dt] for dt in self.dts]
         steps = {}
         self.Ad, self.Bd = [], []
         for dt in self.dts:
@@ -424,21 +510,89 @@ class MPCWashout:
         self.Aac = [ac_steps[dt][0] for dt in self.dts]
         self.Bac = [ac_steps[dt][1] for dt in self.dts]
         self.Cac = Cv
+        self._lead = zoh(Av, Bv, cfg.predictor.lead_s) if cfg.predictor.lead_s > 0 else None
         thr = np.array([pc.threshold_specific_force_mps2.x, pc.threshold_specific_force_mps2.y,
                         pc.threshold_specific_force_mps2.z] + list(np.deg2rad(
                             [pc.threshold_rate_deg_s.roll, pc.threshold_rate_deg_s.pitch, pc.threshold_rate_deg_s.yaw])))
-        self.Wy = np.diag(cfg.weights.perceived.array() / thr ** 2)
+        self.thr = thr
+        self.Wy0 = np.diag(cfg.weights.perceived.array() / thr ** 2)
+        self.Wy = self.Wy0.copy()
+        self._ms_a = 1.0 - np.exp(-self.dt_s / cfg.weights.adaptive.time_constant_s)
+        tw = cfg.weights.tracking
+        self.Wt = np.diag(tw.array() / thr ** 2) if tw is not None else None
         # ---------------------------------------------------------------- the QP
         self._build_qp()
         self.solver = osqp.OSQP()
         s = cfg.solver
         self.solver.setup(self.P, self.q, self.Aqp, self.l, self.u, verbose=False, warm_starting=True,
-                          polishing=True, max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
+                          polishing=s.polish, max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
                           check_termination=5, adaptive_rho=True, scaling=10)
         self.solve_times_s: list[float] = []
         self.reset()
 
     # ------------------------------------------------------------------ QP structure
+    def _P_matrix(self, Wy: np.ndarray) -> sp.csc_matrix:
+        """The QP's cost matrix (upper triangle, CSC) for perceived weights ``Wy``; the same sparsity for
+        any positive scaling of them (the adaptive weights update its values only)."""
+        N, w = self.N, self.cfg.weights
+        Qx = self.Cy.T @ Wy @ self.Cy
+        Qx[:NP, :NP] += np.diag(w.position.array())
+        Qx[NP:NP + NV, NP:NP + NV] += np.diag(w.velocity.array())
+        R = np.diag(w.acceleration.array())
+        # sum_k |u_k - u_{k-1}|^2_Wj with u_{-1} the acceleration applied now (its cross term goes to q)
+        D = sp.eye(N) * 2.0 - sp.eye(N, k=1) - sp.eye(N, k=-1)
+        D = D.tolil()
+        D[N - 1, N - 1] = 1.0
+        Ru = sp.kron(sp.eye(N), sp.csc_matrix(R)) + sp.kron(D.tocsc(), sp.csc_matrix(self.Wj))
+        QN = Qx.copy()
+        if w.terminal_position is not None:
+            QN[:NP, :NP] += np.diag(w.terminal_position.array())
+        Qs = sp.block_diag([sp.kron(sp.eye(N - 1), sp.csc_matrix(Qx)), sp.csc_matrix(QN)])
+        P = sp.block_diag([Qs, Ru, sp.eye(N) * w.slack], format="csc")
+        if w.tracking is not None:
+            P = P + self._tracking_P()
+        P = sp.triu(2.0 * P, format="csc")
+        P.sort_indices()
+        return P
+
+    def _tracking_P(self) -> sp.csc_matrix:
+        """Quadratic part of the tracking cost sum_k |F_x x_k + F_u u_k - f_ac,k|^2_Wt (x_0 is known:
+        step 0 weighs u_0 alone, its cross term with x_0 goes to q)."""
+        N = self.N
+        nz = N * (NX + NU + 1)
+        Wt = self.Wt
+        Fx, Fu = self.Fx, self.Fu
+        blocks = []
+        for k in range(N):
+            iu = self.iu + k * NU
+            blocks.append((iu, iu, Fu.T @ Wt @ Fu))
+            if k > 0:
+                ix = self.ix(k - 1)
+                blocks.append((ix, ix, Fx.T @ Wt @ Fx))
+                blocks.append((ix, iu, Fx.T @ Wt @ Fu))
+                blocks.append((iu, ix, Fu.T @ Wt @ Fx))
+        rows, cols, vals = [], [], []
+        for r0, c0, M in blocks:
+            i, j = np.nonzero(M)
+            rows.append(r0 + i)
+            cols.append(c0 + j)
+            vals.append(M[i, j])
+        return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nz, nz))
+
+    def _adapt_weights(self) -> np.ndarray | None:
+        """New P values for the adaptive perceived weights (Adaptive), or None when they are off."""
+        ad = self.cfg.weights.adaptive
+        if not ad.enabled:
+            return None
+        m = np.maximum(np.sqrt(self._ms) / self.thr, ad.floor) ** ad.exponent
+        self.weight_factors = m.mean() / m
+        self.Wy = self.Wy0 * self.weight_factors[:, None]
+        P = self._P_matrix(self.Wy)
+        if P.nnz != self.P.nnz or not (np.array_equal(P.indices, self.P.indices)
+                                       and np.array_equal(P.indptr, self.P.indptr)):
+            raise RuntimeError("MPC: the adaptive weights changed the cost matrix's sparsity")
+        return P.data
+
     def _build_qp(self) -> None:
         N, cfg = self.N, self.cfg
         nz = N * (NX + NU + 1)
@@ -446,18 +600,8 @@ class MPCWashout:
         self.iu = N * NX                                        # u_k blocks start
         self.isl = N * (NX + NU)                                # slacks start
         w = cfg.weights
-        Qx = self.Cy.T @ self.Wy @ self.Cy
-        Qx[:NP, :NP] += np.diag(w.position.array())
-        Qx[NP:NP + NV, NP:NP + NV] += np.diag(w.velocity.array())
-        R = np.diag(w.acceleration.array())
-        self.Wj = Wj = np.diag(w.acceleration_change.array())
-        # sum_k |u_k - u_{k-1}|^2_Wj with u_{-1} the acceleration applied now (its cross term goes to q)
-        D = sp.eye(N) * 2.0 - sp.eye(N, k=1) - sp.eye(N, k=-1)
-        D = D.tolil()
-        D[N - 1, N - 1] = 1.0
-        Ru = sp.kron(sp.eye(N), sp.csc_matrix(R)) + sp.kron(D.tocsc(), sp.csc_matrix(Wj))
-        P = sp.block_diag([sp.kron(sp.eye(N), sp.csc_matrix(Qx)), Ru, sp.eye(N) * w.slack], format="csc")
-        self.P = (2.0 * P).tocsc()
+        self.Wj = np.diag(w.acceleration_change.array())
+        self.P = self._P_matrix(self.Wy)
         self.q = np.zeros(nz)
         self.q[self.isl:] = w.slack          # linear slack penalty (exact softening)
         rows, cols, vals = [], [], []
@@ -526,6 +670,21 @@ class MPCWashout:
                     r += 1
         lo += [0.0] * (4 * N)
         up += [0.0] * (4 * N)
+        # (h) hold voltage, linear in the leg lengths: |G (L0 + J (p - p0) - L_neutral)| <= budget (-/+ s)
+        self.r_hold = r
+        self._gjpos = []
+        self._has_hold = self.pl.hold_gain is not None
+        if self._has_hold:
+            for k in range(N):
+                for side in (-1.0, 1.0):
+                    for i in range(6):
+                        for j in range(6):
+                            self._gjpos.append(len(vals))
+                            add([r + i], [self.ix(k) + j], [1.0])
+                        add([r + i], [self.isl + k], [side])
+                    r += 6
+            lo += [0.0] * (12 * N)
+            up += [0.0] * (12 * N)
         # (g) slacks >= 0
         self.r_sl = r
         add(range(r, r + N), range(self.isl, self.isl + N), [1.0] * N)
@@ -542,6 +701,7 @@ class MPCWashout:
         inv = np.empty_like(order)
         inv[order] = np.arange(len(order))
         self._jcsc = inv[np.asarray(self._jpos)]   # csc positions of the J entries, in insertion order
+        self._gjcsc = inv[np.asarray(self._gjpos, dtype=np.int64)]   # and of the G J entries
         self.Aqp = sp.csc_matrix((self._vals[order], csc.indices, csc.indptr), shape=(r, nz))
         self.l = np.asarray(lo, float)
         self.u = np.asarray(up, float)
@@ -561,6 +721,7 @@ class MPCWashout:
         self.pose = np.zeros(6)
         self.k = 0
         self.failures = 0
+        self.unfinished = 0
         self.overruns = 0
         self.projections = 0
         self.solves = 0
@@ -570,6 +731,11 @@ class MPCWashout:
         self._last_w = np.zeros(3)
         self._df = np.zeros(3)
         self._in = np.zeros(6)
+        self._u_lp = np.zeros(6)
+        self._ms = np.zeros(6)
+        self._raw_targets = np.zeros((self.N, 6))
+        self.weight_factors = np.ones(6)
+        self.Wy = self.Wy0.copy()
         self.solve_times_s = []
         self._J = None
         self._k_lin = 0
@@ -597,35 +763,58 @@ class MPCWashout:
         x = self.x_ac.copy()
         t = 0.0
         pr = self.cfg.predictor
+        # held part and decaying part of the input: hold (all held), decay (none), split (the low-pass held)
+        held = u_ac if pr.kind == "hold" else (self._u_lp if pr.kind == "split" else np.zeros_like(u_ac))
+        fast = u_ac - held
+        if self._lead is not None:          # the aircraft lead_s ahead, by the predictor
+            Al, Bl = self._lead
+            t = pr.lead_s
+            x = Al @ x + Bl @ (held + fast * np.exp(-0.5 * t / pr.decay_time_s))
+        raw = self._raw_targets
         for k in range(N):
-            if pr.kind == "decay":
-                tm = t + 0.5 * self.dts[k]
-                uk = u_ac * np.exp(-tm / pr.decay_time_s)
-            else:
-                uk = u_ac
+            tm = t + 0.5 * self.dts[k]
+            uk = held + fast * np.exp(-tm / pr.decay_time_s)
+            raw[k] = uk
             x = self.Aac[k] @ x + self.Bac[k] @ uk
             t += self.dts[k]
             y[k] = self.Cac @ x
-            rates[k] = (u_ac * (np.exp(-t / pr.decay_time_s) if pr.kind == "decay" else 1.0))[3:]
+            rates[k] = (held + fast * np.exp(-t / pr.decay_time_s))[3:]
         return y, rates
 
     def _solve(self, u_ac: np.ndarray) -> bool:
         N = self.N
+        relin = self._J is None or self.k - self._k_lin >= self._relin_every
+        Px = self._adapt_weights() if relin else None      # before q: q uses the weights too
         y_ac, w_ac = self._predict_aircraft(u_ac)
         # cost: -2 Cy^T Wy y_ac,k on x_{k+1}
         q = self.q
         q[:N * NX] = (-2.0 * (y_ac @ self.Wy @ self.Cy)).ravel()
+        q[self.iu:self.iu + N * NU] = 0.0
         q[self.iu:self.iu + NU] = -2.0 * (self.Wj @ self.u_now)
+        if self.Wt is not None:
+            # tracking: -2 f_ac,k^T Wt (Fx x_k + Fu u_k); step 0: + 2 (Fx x_0)^T Wt Fu u_0
+            f_ac = self._raw_targets
+            gx = -2.0 * (f_ac @ self.Wt @ self.Fx)          # (N, NX) on x_k
+            gu = -2.0 * (f_ac @ self.Wt @ self.Fu)          # (N, NU) on u_k
+            gu[0] += 2.0 * (self.Fx @ self.x) @ self.Wt @ self.Fu
+            q[:(N - 1) * NX] += gx[1:].ravel()
+            q[self.iu:self.iu + N * NU] += gu.ravel()
         l, u = self.l, self.u
         x0 = self.x
         # dynamics: first block's rhs A_0 x0
         rhs = self.Ad[0] @ x0
+        if self.cfg.gravity_exact:
+            res_g = self._gravity_residual(x0[:NP])
+            rhs = rhs + self.Ed[0] @ res_g
+            r = self.r_dyn + NX
+            for k in range(1, N):
+                l[r:r + NX] = u[r:r + NX] = self.Ed[k] @ res_g
+                r += NX
         l[self.r_dyn:self.r_dyn + NX] = rhs
         u[self.r_dyn:self.r_dyn + NX] = rhs
         # pose/rate bounds are fixed (set once, softened); terminal zero rates fixed too
         # legs, linearised about the current pose: L0 + J (p - p0) within the stroke; |J v| <= leg speed
         p0 = x0[:NP]
-        relin = self._J is None or self.k - self._k_lin >= self._relin_every
         if relin:
             self._J = leg_jacobian(self.pl, p0)
             self._p_lin = p0.copy()
@@ -644,6 +833,16 @@ class MPCWashout:
             r += 24
         if relin:
             self._Ax[self._jcsc] = np.tile(J.ravel(), 4 * N)
+            if self._has_hold:
+                G = self.pl.hold_gain
+                self._Ax[self._gjcsc] = np.tile((G @ J).ravel(), 2 * N)
+                c = G @ (off - self.pl.neutral_lengths_m)
+                lim = self.cfg.limits.hold_voltage_fraction * self.pl.hold_voltage_limit_v
+                r = self.r_hold
+                for k in range(N):
+                    l[r:r + 6], u[r:r + 6] = -inf, lim - c
+                    l[r + 6:r + 12], u[r + 6:r + 12] = -lim - c, inf
+                    r += 12
         # tilt rates: the platform's roll/pitch rate lies between rest and the aircraft's own rate, widened
         # by tilt_rate on both sides (+ slack): min(0, w_ac) - tilt <= v_rot <= max(0, w_ac) + tilt. Rotating
         # less than the aircraft (down to not at all) is a missed cue the cost weighs, never a forced one;
@@ -657,15 +856,26 @@ class MPCWashout:
                 u[r + 1] = inf
                 r += 2
         t0 = time.perf_counter()
-        if relin:
+        if Px is not None:
+            self.solver.update(q=q, l=l, u=u, Ax=self._Ax, Px=Px)
+        elif relin:
             self.solver.update(q=q, l=l, u=u, Ax=self._Ax)
         else:
             self.solver.update(q=q, l=l, u=u)
+        cold = self.solves == 0
+        if cold:        # the first solve of a run starts from nothing: more iterations than a warm one
+            self.solver.update_settings(max_iter=10 * self.cfg.solver.max_iter)
         res = self.solver.solve(raise_error=False)
+        if cold:
+            self.solver.update_settings(max_iter=self.cfg.solver.max_iter)
         dt = time.perf_counter() - t0
         self.solve_times_s.append(dt)
         self.solves += 1
         ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))
+        if (not ok and self.cfg.solver.accept_feasible and res.info.status_val == 7 and res.x is not None
+                and np.all(np.isfinite(res.x)) and res.info.prim_res <= self.cfg.solver.eps_abs):
+            self.unfinished += 1            # OSQP_MAX_ITER_REACHED, primal feasible: applied, suboptimal
+            ok = True
         if not ok:
             self.failures += 1
             return False
@@ -675,6 +885,14 @@ class MPCWashout:
                 return False
         self.u_now[:] = np.clip(res.x[self.iu:self.iu + NU], -self.a_max, self.a_max)
         return True
+
+    def _gravity_residual(self, p: np.ndarray) -> np.ndarray:
+        """Cabin gravity deviation at attitude ``p`` (exact) minus the linear model's [-g pitch, g roll, 0]."""
+        from motioncue.stewart.kinematics import R_platform2base
+
+        R = R_platform2base(p[3], p[4], p[5])
+        exact = self.g * R[2] - np.array([0.0, 0.0, self.g])        # R^T g e_z - g e_z
+        return exact - np.array([-self.g * p[4], self.g * p[3], 0.0])
 
     def _brake(self) -> None:
         """Critically damped, limited fade of the plan to neutral (the safe path)."""
@@ -686,6 +904,8 @@ class MPCWashout:
         """One FDM period; returns the pose offset [x, y, z, roll, pitch, yaw] (a view, reused)."""
         u_ac = self._inputs(np.asarray(f_pilot_body_mps2, float), np.asarray(omega_body_rad_s, float))
         self.x_ac = self.Aac_fdm @ self.x_ac + self.Bac_fdm @ u_ac
+        self._u_lp += self._lp_a * (u_ac - self._u_lp)      # the split predictor's slow part (causal)
+        self._ms += self._ms_a * ((self.Cac @ self.x_ac) ** 2 - self._ms)   # the adaptive weights' mean square
         if self.k % self.solve_every == 0:
             ok = self._solve(u_ac)
             self.fallback = not ok
@@ -693,7 +913,10 @@ class MPCWashout:
                 self._brake()
         elif self.fallback:
             self._brake()
-        self.x = self.Ad_fdm @ self.x + self.Bd_fdm @ self.u_now
+        if self.cfg.gravity_exact:
+            self.x = self.Ad_fdm @ self.x + self.Bd_fdm @ self.u_now + self.Ed_fdm @ self._gravity_residual(self.x[:NP])
+        else:
+            self.x = self.Ad_fdm @ self.x + self.Bd_fdm @ self.u_now
         self.k += 1
         # the last safety net: the excursion and rate bounds are soft in the QP (never infeasible); a plan
         # that an extreme input pushed past them is projected back (outward rate zeroed), and counted
