@@ -45,9 +45,16 @@ TUNE_HOLDOUT = "c172_takeoff"
 
 
 def _rel(p) -> str:
+    """A config path as the project names it: relative to this checkout, or (a report written in
+    another checkout of the project) from its last ``config`` folder on."""
+    path = Path(p)
     try:
-        return str(Path(p).resolve().relative_to(ROOT))
+        return str(path.resolve().relative_to(ROOT))
     except ValueError:
+        parts = path.parts
+        if "config" in parts:
+            i = len(parts) - 1 - parts[::-1].index("config")
+            return str(Path(*parts[i:]))
         return str(p)
 
 
