@@ -114,10 +114,19 @@ def test_rejections_name_the_problem():
 @settings(max_examples=400, deadline=None)
 @given(st.binary(max_size=200))
 def test_fuzz_decoder_never_raises_anything_but_wire_error(buf):
+    """Random bytes: a WireError, or (rarely) a message that is whole: its type known, its arrays finite."""
     try:
-        wire.decode(buf)
+        h, p = wire.decode(buf)
     except wire.WireError:
-        pass
+        return
+    _assert_whole(h, p)
+
+
+def _assert_whole(h, p) -> None:
+    assert isinstance(h.type, wire.MsgType)
+    for v in vars(p).values():
+        if isinstance(v, np.ndarray):
+            assert np.all(np.isfinite(v))
 
 
 @settings(max_examples=200, deadline=None)
@@ -131,6 +140,4 @@ def test_fuzz_mutated_valid_messages(i, data):
         h, p = wire.decode(bytes(b))
     except wire.WireError:
         return
-    for v in vars(p).values():
-        if isinstance(v, np.ndarray):
-            assert np.all(np.isfinite(v))
+    _assert_whole(h, p)

@@ -43,7 +43,6 @@ class PlantNode(Node):
         # compile the plant's step before announcing: on a fresh install (no numba cache) the first
         # command would otherwise wait seconds for it, and the controller, raising the platform,
         # lose the measurements (found running the README's first command in a fresh venv)
-        plant.reset(plant.state_for_lengths(start))
         plant.step(np.zeros(6))
         plant.reset(plant.state_for_lengths(start))
         vmax = d.config.voltage_limit_v
