@@ -26,6 +26,7 @@ properties raise :class:`ScenarioError` (never a silent 0.0).
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -521,3 +522,79 @@ class FlightDynamics:
             s.effects, self._eff_prev = self._eff_prev, s.effects
         self._read_prev()
         return s
+
+
+class RecordedFlight:
+    """A scenario's aircraft motion flown once by JSBSim, kept in memory and replayed.
+
+    The aircraft does not depend on the platform, so every washout, platform and tuning
+    candidate flying a scenario sees the same samples: ``evaluate`` and ``tune`` fly JSBSim once
+    per scenario and replay it (the 737 costs about 0.5 s of CPU per simulated second, the rest
+    of the chain a tenth of that). A replay has FlightDynamics' interface (``reset``, ``step``,
+    ``close``, ``dt_s``, ``end_time_s``, ``scenario``, ``effect_inputs``) and gives the same
+    samples bit for bit (tests/cueing/test_fdm_recording.py). ``step`` returns the stored
+    samples themselves: read them, do not change them.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario flown.
+    states : list of AircraftState
+        Its samples in order (independent copies).
+    dt_s, end_time_s : float
+        The FDM period and the script's end time (s).
+    effect_inputs : bool
+        Whether the samples carry :class:`EffectInputs`.
+    """
+
+    def __init__(self, scenario: Scenario, states: list, dt_s: float, end_time_s: float, effect_inputs: bool,
+                 cropped_at_s: float | None = None):
+        self.scenario = scenario
+        self.states = states
+        self.dt_s = float(dt_s)
+        self.end_time_s = float(end_time_s)
+        self.effect_inputs = bool(effect_inputs)
+        self.cropped_at_s = cropped_at_s
+        self._i = 0
+
+    @classmethod
+    def record(cls, scenario: Scenario | str | None = None, *, effect_inputs: bool = False,
+               max_duration_s: float | None = None) -> "RecordedFlight":
+        """Fly ``scenario`` in JSBSim to its end (or to the first sample after ``max_duration_s``) and keep it."""
+        fdm = FlightDynamics(scenario, effect_inputs=effect_inputs)
+        states = []
+        stop = math.inf if max_duration_s is None else float(max_duration_s)
+        try:
+            fdm.reset()
+            while True:
+                s = fdm.step()
+                if s is None:
+                    break
+                states.append(s.copy())
+                if s.t_s > stop + 1e-9:          # the sample a flight cropped there stops at is kept too
+                    break
+            return cls(fdm.scenario, states, fdm.dt_s, fdm.end_time_s, effect_inputs,
+                       None if max_duration_s is None else stop)
+        finally:
+            fdm.close()
+
+    def covers(self, max_duration_s: float | None, effect_inputs: bool) -> bool:
+        """Whether this recording replays a live flight cropped at ``max_duration_s`` (None: whole) exactly."""
+        if effect_inputs and not self.effect_inputs:
+            return False
+        return self.cropped_at_s is None or (max_duration_s is not None and max_duration_s <= self.cropped_at_s)
+
+    def reset(self) -> None:
+        """Back to the first sample."""
+        self._i = 0
+
+    def step(self) -> AircraftState | None:
+        """The next sample, or None at the end."""
+        if self._i >= len(self.states):
+            return None
+        s = self.states[self._i]
+        self._i += 1
+        return s
+
+    def close(self) -> None:
+        """Nothing to release (FlightDynamics' interface)."""

@@ -33,7 +33,7 @@ import re
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +63,15 @@ class Job:
     max_duration_s: float | None
     plot_dir: str | None
     effects: str | None = None      # motion-effects YAML flown with (None: no effects)
+    motion: object = None           # the scenario's RecordedFlight (None: fly JSBSim in the worker)
+
+
+def _record(job: Job):
+    """Worker: fly a job's scenario in JSBSim once (with the effects' inputs when it has effects)."""
+    from motioncue.cueing.fdm import RecordedFlight, Scenario
+
+    sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
+    return RecordedFlight.record(sc, effect_inputs=job.effects is not None, max_duration_s=job.max_duration_s)
 
 
 def _finite(x):
@@ -120,10 +129,13 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
     choice, d, pl = rig.choice, rig.design, rig.platform
     wcfg = job.washout.for_platform(job.platform.spec).load()
     sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
-    probe = FlightDynamics(sc)
-    probe.reset()
-    dt = probe.dt_s
-    probe.close()
+    if job.motion is not None:
+        sc, dt = job.motion, job.motion.dt_s          # the scenario's one JSBSim flight, replayed
+    else:
+        probe = FlightDynamics(sc)
+        probe.reset()
+        dt = probe.dt_s
+        probe.close()
     pcfg = load_perception(rig.perception_path)
     fx = None
     if job.effects is not None:
@@ -266,6 +278,16 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
 
             bar = tqdm(total=len(jobs), unit="flight", disable=not sys.stderr.isatty(), leave=False)
         try:
+            # the aircraft does not depend on the platform or the washout: JSBSim flies each scenario
+            # once, and every combination replays that flight (cueing/fdm.py RecordedFlight)
+            firsts = [next(j for j in jobs if j.scenario_name == s.name) for s in scs]
+            if n_workers == 1 or len(firsts) == 1:
+                motions = [_record(j) for j in firsts]
+            else:
+                with ProcessPoolExecutor(max_workers=min(n_workers, len(firsts))) as pool:
+                    motions = list(pool.map(_record, firsts))
+            by_name = {s.name: m for s, m in zip(scs, motions)}
+            jobs = [replace(j, motion=by_name[j.scenario_name]) for j in jobs]
             if n_workers == 1:
                 done = ((j, _fly_one(j)) for j in jobs)
                 for j, (row, ser) in done:

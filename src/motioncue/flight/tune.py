@@ -47,6 +47,20 @@ class _Job:
     max_duration_s: float | None
 
 
+#: this process's JSBSim flights, one per scenario: every candidate replays them (the aircraft does not
+#: depend on the washout; cueing/fdm.py RecordedFlight)
+_MOTIONS: dict = {}
+
+
+def _motion(scenario: str, max_duration_s: float | None):
+    from motioncue.cueing.fdm import RecordedFlight, resolve_scenario
+
+    rec = _MOTIONS.get(scenario)
+    if rec is None or not rec.covers(max_duration_s, False):
+        rec = _MOTIONS[scenario] = RecordedFlight.record(resolve_scenario(scenario), max_duration_s=max_duration_s)
+    return rec
+
+
 def _score(job: _Job) -> dict:
     """Worker: fly one scenario with one washout configuration; its evaluation figures."""
     from motioncue.cueing.fdm import FDM_DT_S, resolve_scenario
@@ -56,7 +70,7 @@ def _score(job: _Job) -> dict:
 
     rig = select_platform(job.platform)
     cfg = load_washout_config("<tuning candidate>", data=job.data)
-    res = fly(resolve_scenario(job.scenario), make_washout(cfg, FDM_DT_S, rig.platform), rig.design, rig.platform,
+    res = fly(_motion(job.scenario, job.max_duration_s), make_washout(cfg, FDM_DT_S, rig.platform), rig.design, rig.platform,
               max_duration_s=job.max_duration_s, **rig.fly_kwargs())
     summary, _ = summarize(res, rig.platform, rig.design, load_perception(rig.perception_path), cfg.g_mps2)
     ch = channel_metrics(summary["perception"])
