@@ -63,7 +63,7 @@ def _motion(scenario: str, max_duration_s: float | None):
 
 def _score(job: _Job) -> dict:
     """Worker: fly one scenario with one washout configuration; its evaluation figures."""
-    from motioncue.cueing.fdm import FDM_DT_S, resolve_scenario
+    from motioncue.cueing.fdm import FDM_DT_S
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import load_washout_config, make_washout
     from motioncue.flight.inprocess import fly, summarize
