@@ -10,7 +10,6 @@ equal the recorded in-tree baseline.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -20,6 +19,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from _support.fingerprint import log_differences, log_fingerprint, summary_differences
 
 ROOT = Path(__file__).resolve().parents[1]
 NEEDED = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "src", "config", "aircraft")
@@ -96,5 +96,5 @@ def test_fly_fast_from_outside_the_source_tree_equals_the_in_tree_flight(install
     got = {k: v for k, v in json.loads((folder / "summary.json").read_text()).items() if k not in VOLATILE}
     exp = {k: v for k, v in BASELINE["summary"].items() if k not in VOLATILE}
     # the recorded keys (keys added since, such as response_lag_s, are the baseline test's business)
-    assert sorted(k for k in exp if got.get(k) != exp[k]) == [] and got["platform"] == "paper"
-    assert hashlib.sha256((folder / "log.csv").read_bytes()).hexdigest() == BASELINE["log_csv_sha256"]
+    assert summary_differences(got, exp) == [] and got["platform"] == "paper"
+    assert log_differences(log_fingerprint((folder / "log.csv").read_bytes()), BASELINE["log_csv"]) == []

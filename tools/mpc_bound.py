@@ -155,6 +155,16 @@ def main(argv=None) -> int:
         cells = [f"{orc[j * k + i]['mean']:.3f} / {orc[j * k + i]['false']:.2f} / {orc[j * k + i]['violations']}"
                  for i in range(k)]
         lines.append(f"| {j} | {' '.join(v) or 'shipped'} | " + " | ".join(cells) + " |")
+    lines += ["", "Oracle per channel (nrmse f_x, f_y, f_z, roll, pitch, yaw) per variant:", "",
+              "| # | " + " | ".join(names) + " |", "| --- | " + " | ".join("---" for _ in names) + " |"]
+    for j in range(len(VARIANTS)):
+        lines.append(f"| {j} | " + " | ".join(" ".join(_fmt(x) for x in orc[j * k + i]["channels"].values())
+                                              for i in range(k)) + " |")
+    fp = [(orc[j * k]["channels"]["specific_force_x"], orc[j * k]["channels"]["rate_pitch"]) for j in range(len(VARIANTS))]
+    if all(a is not None and b is not None for a, b in fp):
+        lines += ["", f"{names[0]}, oracle: surge {min(a for a, _ in fp):.2f} to {max(a for a, _ in fp):.2f}, "
+                  f"pitch {min(b for _, b in fp):.2f} to {max(b for _, b in fp):.2f}; their sum at least "
+                  f"{min(a + b for a, b in fp):.2f} over the variants."]
     lines += ["", "Per channel (nrmse), shipped weights: classical / MPC causal / MPC oracle:", "",
               "| scenario | f_x | f_y | f_z | roll | pitch | yaw |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for i, n in enumerate(names):
