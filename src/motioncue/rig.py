@@ -243,7 +243,9 @@ class Rig:
         if self.plant_physics is not None:
             return NonlinearPlant(self.plant_physics, d.model.H, d.model.E, pl.neutral_lengths_m, d.T, sensor_noise_m,
                                   seed)
-        return SimulatedPlant.for_model(d.model, d.T, pl.neutral_lengths_m, None, sensor_noise_m, seed)
+        plant = SimulatedPlant.for_model(d.model, d.T, pl.neutral_lengths_m, None, sensor_noise_m, seed)
+        plant.set_end_stops(*pl.stroke_bounds(with_margin=False))      # it stands in for hardware
+        return plant
 
 
 def load_rig(config: str | Path | None = None, platform: str | Path | None = None, *,

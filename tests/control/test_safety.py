@@ -151,3 +151,37 @@ def test_a_measurement_outside_the_stroke_is_a_sensor_fault_never_a_restart(part
             ref = loop.r + loop.neutral
             assert np.all(ref >= lo - 1e-9) and np.all(ref <= hi + 1e-9)
     assert decs[-1].action == Action.ZERO and decs[-1].flags == FLAG_MEASUREMENT_LOST
+
+
+def test_the_plant_stage_legs_stop_at_their_ends_at_0_v():
+    """The paper's model is open-loop unstable: at 0 V (a measurement loss) the linear plant's legs
+    leave the stroke within seconds and every later measurement is implausible. The plant stage's
+    plant (rig.make_plant: it stands in for hardware) has end stops; the oracle is the stroke itself
+    and the free model's own divergence."""
+    from motioncue.rig import load_rig
+
+    r = load_rig(platform="paper")
+    pl, T = r.platform, r.design.T
+    lo, hi = pl.stroke_bounds(with_margin=False)
+    stage, free = r.make_plant(0.0, 0), type(r.make_plant(0.0, 0)).for_model(r.design.model, T, pl.neutral_lengths_m)
+    start = stage.state_for_lengths(pl.neutral_lengths_m + 1e-4 * np.array([1, -1, 1, -1, 1, -1]))
+    stage.reset(start)
+    free.reset(start)
+    Ls, Lf = [], []
+    for _ in range(round(8.0 / T)):
+        stage.step(np.zeros(6))
+        free.step(np.zeros(6))
+        Ls.append(stage.leg_lengths_m.copy())
+        Lf.append(free.leg_lengths_m.copy())
+    Ls, Lf = np.array(Ls), np.array(Lf)
+    assert Lf.min() < lo - 0.01 or Lf.max() > hi + 0.01              # without stops: out of the stroke
+    assert Ls.min() >= lo - 1e-12 and Ls.max() <= hi + 1e-12           # with them: never
+    on_stop = (np.abs(Ls[-1] - lo) < 1e-9) | (np.abs(Ls[-1] - hi) < 1e-9)
+    assert on_stop.any()                                               # and resting on one
+    v = stage.leg_rates_mps
+    assert np.all(v[np.abs(Ls[-1] - lo) < 1e-9] >= -1e-12) and np.all(v[np.abs(Ls[-1] - hi) < 1e-9] <= 1e-12)
+    # inside the stroke the stops change nothing: the same steps as the free model
+    stage.reset(start)
+    free.reset(start)
+    for _ in range(50):
+        assert np.array_equal(stage.step(np.full(6, 0.5)), free.step(np.full(6, 0.5)))

@@ -144,6 +144,33 @@ class SimulatedPlant:
         self._xn = np.zeros_like(self.x)
         self.y = np.zeros(H.shape[0])
         self.offset = np.zeros(Phi.shape[0]) if offset is None else np.ascontiguousarray(offset, float)
+        self._stops = None
+
+    def set_end_stops(self, shortest_m: float, longest_m: float) -> None:
+        """Give the legs mechanical end stops at ``shortest_m`` / ``longest_m`` (m, joint to joint).
+
+        The linear model knows no stroke: the paper's model is open-loop unstable (eigenvalues up
+        to +1.31 1/s), so at 0 V (a measurement loss) its legs left the stroke within seconds and
+        every later measurement was implausible, the service stuck at 0 V for good (found in the
+        zenoh suite under load). A real leg stops at its end: a leg that a step takes past one is
+        put on it with its outward speed zeroed (an inelastic stop), in the model's coordinates
+        (q = P^-1 (L - L_neutral)). The plant stage, which stands in for hardware, has them; an
+        in-process flight's plant does not, so that any command past the stroke shows as a limit
+        violation instead of being absorbed.
+        """
+        P = self.E[:, COORD_STATES]
+        self._stops = (float(shortest_m), float(longest_m), P, np.linalg.inv(P))
+
+    def _end_stops(self) -> None:
+        lo, hi, P, Pinv = self._stops
+        L = self.neutral + P @ self.x[COORD_STATES]
+        out_lo, out_hi = L < lo, L > hi
+        if not (out_lo.any() or out_hi.any()):
+            return
+        Ld = P @ self.x[RATE_STATES]
+        Ld[(out_lo & (Ld < 0)) | (out_hi & (Ld > 0))] = 0.0
+        self.x[COORD_STATES] = Pinv @ (np.clip(L, lo, hi) - self.neutral)
+        self.x[RATE_STATES] = Pinv @ Ld
 
     @classmethod
     def for_model(cls, model: LinearModel, T: float, neutral_lengths_m: np.ndarray, error: PlantError | None = None,
@@ -182,6 +209,8 @@ class SimulatedPlant:
         self._xn += self.Gam @ u_v
         self._xn += self.offset
         self.x, self._xn = self._xn, self.x
+        if self._stops is not None:
+            self._end_stops()
         return self.measure()
 
     @property
