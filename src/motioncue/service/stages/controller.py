@@ -154,7 +154,7 @@ class ControllerNode(Node):
             # a measurement counts once, when it answers one of our last MAX_MEASUREMENT_AGE
             # commands (control/pacing.py MeasurementGate); none for measurement_timeout_s is
             # measurement loss (0 V)
-            age = None
+            age, position = None, False
             if dm is not None:
                 age, position = gate.accept(self._seq, dm[1].command_seq, policy.started)
                 if position:
@@ -169,7 +169,9 @@ class ControllerNode(Node):
                 pose, lengths, target_seq = due
                 t_target = now
             de = self.decode(self.keys.estop, estop.take(), wire.MsgType.ESTOP)
-            dec = policy.step(now, measured=age is not None or (dm is not None and not policy.started),
+            # measured: a fresh answer (age), or, before the (re)start, one the gate takes as the legs'
+            # position; a stale answer is neither, so the loop never restarts from where the legs were
+            dec = policy.step(now, measured=position,
                               measurement_age=age or 0, target_pose=pose, target_lengths_m=lengths,
                               target_time_s=t_target, estop=None if de is None else de[1].engage,
                               stop_requested=self.stop.is_set(), alive=alive, legs_now_m=y)
