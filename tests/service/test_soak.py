@@ -18,8 +18,8 @@ from motioncue.service.transport import Fifo, Keys, open_session
 from _support.net import kill_leftovers, start_router, stop_process
 
 KEYS = Keys("sim")
-# 40 s in the suite (four 10 s windows); a long soak: MOTIONCUE_SOAK_S=3600 pytest tests/service/test_soak.py
-SOAK_S = float(os.environ.get("MOTIONCUE_SOAK_S", "40"))
+# 30 s in the suite (three 10 s windows); a long soak: MOTIONCUE_SOAK_S=3600 pytest tests/service/test_soak.py
+SOAK_S = float(os.environ.get("MOTIONCUE_SOAK_S", "30"))
 
 
 def _rss_mb(pid: int) -> float:

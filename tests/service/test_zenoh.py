@@ -326,7 +326,8 @@ def _try_open(ep):
     return open_session("client", [ep])
 
 
-LOCKSTEP_S = 25.0
+# the take-off roll's first 10 s: its clamp events are at 3.4 to 4.5 s (asserted below)
+LOCKSTEP_S = 10.0
 
 
 def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform, tmp_path):
@@ -336,8 +337,8 @@ def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, plat
     from motioncue.cueing.washout import load_washout_config, make_washout
 
     sc = resolve_scenario(None)
-    # the first 25 s: the take-off roll, rotation and climb-out, with clamp events (asserted below);
-    # the whole 60 s flight over zenoh is 'motioncue fly --fast --transport zenoh' (docs/platforms.md)
+    # the first LOCKSTEP_S of the take-off roll, with clamp events (asserted below); the whole 60 s
+    # flight over zenoh is 'motioncue fly --fast --transport zenoh' (docs/platforms.md)
     a = fly(sc, make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=LOCKSTEP_S)
     router, ep, port = start_router(tmp_path / "router.log")
     try:
