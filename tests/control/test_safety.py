@@ -158,12 +158,13 @@ def test_the_plant_stage_legs_stop_at_their_ends_at_0_v():
     leave the stroke within seconds and every later measurement is implausible. The plant stage's
     plant (rig.make_plant: it stands in for hardware) has end stops; the oracle is the stroke itself
     and the free model's own divergence."""
+    from motioncue.control.plant import SimulatedPlant
     from motioncue.rig import load_rig
 
     r = load_rig(platform="paper")
     pl, T = r.platform, r.design.T
     lo, hi = pl.stroke_bounds(with_margin=False)
-    stage, free = r.make_plant(0.0, 0), type(r.make_plant(0.0, 0)).for_model(r.design.model, T, pl.neutral_lengths_m)
+    stage, free = r.make_plant(0.0, 0), SimulatedPlant.for_model(r.design.model, T, pl.neutral_lengths_m)
     start = stage.state_for_lengths(pl.neutral_lengths_m + 1e-4 * np.array([1, -1, 1, -1, 1, -1]))
     stage.reset(start)
     free.reset(start)

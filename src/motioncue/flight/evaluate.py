@@ -120,7 +120,6 @@ def mean_nrmse(channels: dict) -> float | None:
 
 def _fly_one(job: Job) -> tuple[dict, dict]:
     """Worker: fly one combination; returns (result row, perceived series for the baseline/plots)."""
-    from motioncue.cueing.fdm import FlightDynamics, Scenario
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
     from motioncue.flight.inprocess import fly, summarize
@@ -128,14 +127,8 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
     rig = select_platform(job.platform.spec)
     choice, d, pl = rig.choice, rig.design, rig.platform
     wcfg = job.washout.for_platform(job.platform.spec).load()
-    sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
-    if job.motion is not None:
-        sc, dt = job.motion, job.motion.dt_s          # the scenario's one JSBSim flight, replayed
-    else:
-        probe = FlightDynamics(sc)
-        probe.reset()
-        dt = probe.dt_s
-        probe.close()
+    sc = job.motion if job.motion is not None else _record(job)   # the scenario's one JSBSim flight, replayed
+    dt = sc.dt_s
     pcfg = load_perception(rig.perception_path)
     fx = None
     if job.effects is not None:
