@@ -347,6 +347,81 @@ def paper_cmd(out_dir, config, platform, as_json, plant_error, start_parked):
 
 
 # ---------------------------------------------------------------- flight
+@main.command("sources")
+@click.option("--json", "as_json", is_flag=True, help="as JSON")
+def sources_cmd(as_json):
+    """List the kinds of motion source (--source SPEC on fly, up, stage fdm; docs/sources.md)."""
+    from motioncue.cueing.sources import KINDS
+
+    if as_json:
+        click.echo(json.dumps([{"kind": k, "spec": v[0], "description": v[1],
+                                "default": None if v[2] is None else f"{v[2][0]}:{v[2][1]}"} for k, v in KINDS.items()]))
+        return
+    for k, (form, what, default) in KINDS.items():
+        click.echo(f"{form:28s} {what}" + (f" [default udp {default[0]}:{default[1]}]" if default else ""))
+
+
+@main.group("source", cls=_Group)
+def source_grp() -> None:
+    """Inspect a motion source before flying it."""
+
+
+@source_grp.command("probe")
+@click.argument("spec")
+@click.option("--duration", type=float, default=5.0, show_default=True,
+              help="listen this long (s; jsbsim:/replay: simulated seconds read)")
+@click.option("--json", "as_json", is_flag=True, help="print the report as JSON")
+@click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True,
+              help="zenoh router (for the zenoh source)")
+@click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
+@_login_options
+def source_probe_cmd(spec, duration, as_json, endpoint, rig, user, password_file):
+    """Show what a source delivers: packets, rate, jitter, age, refusals by reason, the last state in SI.
+
+    Exit code 0 when valid samples arrived, 1 when none did, 2 on a bad spec.
+    """
+    from motioncue.cueing.sources import parse_source
+    from motioncue.service.probe import probe
+
+    sp = parse_source(spec)
+    if not duration > 0:
+        _fail(f"--duration {duration}: must be > 0")
+    session = keys = None
+    if sp.kind == "zenoh":
+        from motioncue.service.transport import Keys, open_session
+
+        session, keys = open_session("client", [endpoint], **_login(user, password_file)), Keys(rig)
+    try:
+        st = probe(sp, duration, warn=lambda m: click.echo(f"motioncue: warning: {m}", err=True),
+                   session=session, keys=keys)
+    finally:
+        if session is not None:
+            session.close()
+    if as_json:
+        click.echo(json.dumps(_json_safe(st)))
+    else:
+        _print_probe(st)
+    if not st["accepted"]:
+        sys.exit(1)
+
+
+def _print_probe(st: dict) -> None:
+    where = st.get("listening", st["spec"])
+    click.echo(f"{st['spec']} ({where}), {st['duration_s']:g} s: {st['packets']} packets, {st['accepted']} valid, "
+               f"{st['rate_hz']:.1f} Hz" + (f", jitter {st['jitter_ms']:.2f} ms" if st.get("jitter_ms") else "")
+               + (f", newest {st['age_ms']:.0f} ms old" if st.get("age_ms") is not None else ""))
+    for reason, n in sorted(st["refused"].items()):
+        click.echo(f"  refused {n} ({reason})")
+    for line in st.get("events", []):
+        click.echo(f"  {line}")
+    last = st.get("last")
+    if last:
+        click.echo("  last: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                          for k, v in last.items()))
+    if not st["accepted"]:
+        click.echo(f"  nothing valid arrived: is the simulator sending to {where}? (docs/sources.md)")
+
+
 @main.command("scenarios")
 @click.option("--all", "show_all", is_flag=True, help="also list JSBSim's shipped scripts")
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
@@ -611,9 +686,12 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
 @click.option("--stage-logs", "stage_logs", type=click.Path(file_okay=False), default=None,
               help="over zenoh: write each process's log (router, fdm, washout, kinematics, controller, plant) "
                    "to DIR/NAME.log, appended (default: discarded)")
+@click.option("--source", "source", default=None, metavar="SPEC",
+              help="where the aircraft's motion comes from: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, "
+                   "xplane:udp://HOST:PORT, replay:FILE, zenoh (motioncue sources; docs/sources.md)")
 @_login_options
 def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint,
-            rig, log_control, effects_yaml, stage_logs, user, password_file):
+            rig, log_control, effects_yaml, stage_logs, source, user, password_file):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -633,14 +711,40 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
     stop = StopRequest().install()
     try:
         _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform,
-             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs)
+             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs, source)
     finally:
         stop.restore()
 
 
+def _flight_source(scenario, source, fast, effects_yaml):
+    """(scenario or motion source, live SourceSpec or None, spec text) of fly's arguments; refusals name why."""
+    from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.cueing.sources import parse_source
+
+    spec = parse_source(source) if source else None
+    if spec is not None and scenario:
+        _fail(f"give a scenario or --source, not both (got {scenario!r} and --source {source!r})")
+    if spec is None or spec.kind == "jsbsim":
+        sc = resolve_scenario(spec.target if spec is not None else scenario)
+        return sc, None, f"jsbsim:{sc.name}"
+    if effects_yaml:
+        _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
+    if spec.kind == "replay":
+        from motioncue.cueing.sources.replay import ReplaySource
+
+        return ReplaySource(spec.target), spec, spec.text
+    if fast:
+        _fail(f"--source {spec.text} is live: it runs in real time (--fast needs a flight known in advance: "
+              f"jsbsim:SCENARIO or replay:FILE)")
+    from motioncue.cueing.fdm import Scenario
+
+    name = spec.kind if spec.kind == "zenoh" else f"{spec.kind}-{spec.port}"
+    return Scenario(name, Path(spec.text), f"live source {spec.text}", spec.kind), spec, spec.text
+
+
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
-         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None):
-    from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
+         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None, source=None):
+    from motioncue.cueing.fdm import FlightDynamics
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
     from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
@@ -652,7 +756,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     # validate everything before anything moves
     from motioncue.rig import FLIGHT_PROFILE
 
-    sc = resolve_scenario(scenario)
+    src, spec, source_text = _flight_source(scenario, source, fast, effects_yaml)
+    sc = src if spec is None else src.scenario if spec.kind == "replay" else src
     platform = platform or FLIGHT_PROFILE
     rg = _rig(config, platform)
     d, pl = rg.design, rg.platform
@@ -665,10 +770,13 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 
         check_path(log_control)
     fx_cfg = _effects_cfg(effects_yaml)
-    probe = FlightDynamics(sc, effect_inputs=fx_cfg is not None)
-    probe.reset()
-    dt = probe.dt_s
-    probe.close()
+    if spec is None:
+        probe = FlightDynamics(sc, effect_inputs=fx_cfg is not None)
+        probe.reset()
+        dt = probe.dt_s
+        probe.close()
+    else:
+        dt = src.dt_s if spec.kind == "replay" else FDM_DT_S
     fx = None
     if fx_cfg is not None:
         from motioncue.cueing.effects import EffectsGenerator
@@ -680,8 +788,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
               stop.exit_code)
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
-        res = fly(sc, make_washout(wcfg, dt, pl), d, pl, progress=not as_json, max_duration_s=duration, stop=stop.is_set,
-                  effects=fx, physical=rg.plant_physics)
+        res = fly(sc if spec is None else src, make_washout(wcfg, dt, pl), d, pl, progress=not as_json,
+                  max_duration_s=duration, stop=stop.is_set, effects=fx, physical=rg.plant_physics)
         if res.interrupted:
             res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
     else:
@@ -693,7 +801,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
             res = fly_zenoh(sc, washout_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=stage_logs, duration_s=duration, config=config, platform=platform,
                             progress=True, stop=stop, washout_set=sets,
-                            effects_yaml=effects_yaml, **auth)
+                            effects_yaml=effects_yaml, source=spec, timing=None if spec is None or spec.is_live
+                            else (src.dt_s, src.end_time_s), **auth)
         except RecordingError as exc:
             _fail(f"{exc}; nothing written to {final}", stop.exit_code if stop.signum else 1)
         except RuntimeError as exc:
@@ -708,6 +817,9 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
                                               max_duration_s=duration, physical=rg.plant_physics)
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["platform"] = rg.name
+    summary["source"] = source_text
+    if getattr(res, "source_status", None) is not None:
+        summary["source_status"] = res.source_status
     summary["washout_config"] = washout_yaml if washout_yaml else _project_relative(washout_path)
     summary["washout_overrides"] = list(sets)
     if fx_cfg is not None:
@@ -925,6 +1037,9 @@ def certs_cmd(out_dir, hosts, days, addresses, force):
 @click.option("--scenario", default=None, help="fdm: scenario name or script path")
 @click.option("--duration", type=float, default=None, help="fdm: stop after this many simulated seconds")
 @click.option("--no-wait-ready", is_flag=True, help="fdm: do not wait for the controller to report READY")
+@click.option("--source", default=None, metavar="SPEC", help="fdm: the motion source (motioncue sources; default the scenario)")
+@click.option("--end-after", "end_after_s", type=float, default=None,
+              help="fdm, live source: end after the source has been silent this long (s; default: never)")
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
               help="washout: YAML, only the keys it changes")
 @_set_option("washout stage")
@@ -941,9 +1056,9 @@ def certs_cmd(out_dir, hosts, days, addresses, force):
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
                    "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
-def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, washout_yaml, sets,
-              effects_yaml, effect_inputs, dt_s, config, platform, start, sensor_noise_m, exit_with_parent, user,
-              password_file, realtime):
+def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, source, end_after_s,
+              washout_yaml, sets, effects_yaml, effect_inputs, dt_s, config, platform, start, sensor_noise_m,
+              exit_with_parent, user, password_file, realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     from motioncue.service.node import NodeArgs
     from motioncue.service.stages import STAGES
@@ -952,8 +1067,17 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
         _fail("--set only applies to the washout stage")
     if name == "washout":
         _washout_cfg(washout_yaml, sets)       # refuse a bad configuration before connecting
+    if source is not None:
+        from motioncue.cueing.sources import parse_source
+
+        if name != "fdm":
+            _fail("--source only applies to the fdm stage")
+        if scenario:
+            _fail("give the fdm stage --scenario or --source, not both")
+        parse_source(source)                   # refuse a bad spec before connecting
     cls = STAGES[name]
     opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
+                                  source=source, end_after_s=end_after_s,
                                   washout=washout_yaml, washout_set=tuple(sets), effects=effects_yaml,
                                   effect_inputs=effect_inputs, dt_s=dt_s, config=config,
                                   platform=platform, start=start, sensor_noise_m=sensor_noise_m,
@@ -980,8 +1104,11 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
               help="motion effects YAML (live-tunable on config/effects; default: no effects)")
 @_login_options
 @click.option("--platform", default=None, help=PLATFORM_HELP + " [default: full-size]")
+@click.option("--source", default=None, metavar="SPEC",
+              help="the motion source: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, xplane:udp://HOST:PORT, "
+                   "replay:FILE, zenoh (motioncue sources)")
 def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-           password_file, platform):
+           password_file, platform, source):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C.
 
     SIGINT or SIGTERM at any moment parks the platform and stops every stage; exit code
@@ -994,14 +1121,14 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
     stop = StopRequest().install()
     try:
         _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-            password_file, platform)
+            password_file, platform, source)
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
 
 
 def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-        password_file, platform=None):
+        password_file, platform=None, source=None):
     import time as _time
 
     from motioncue.cueing.fdm import resolve_scenario
@@ -1011,7 +1138,19 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
 
     from motioncue.rig import FLIGHT_PROFILE
 
-    sc = resolve_scenario(scenario)
+    from motioncue.cueing.sources import parse_source
+
+    spec = parse_source(source) if source else None
+    if spec is not None and scenario:
+        _fail(f"give a scenario or --source, not both (got {scenario!r} and --source {source!r})")
+    if spec is not None and spec.kind != "jsbsim" and effects_yaml:
+        _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
+    if spec is not None and spec.kind == "replay":
+        from motioncue.cueing.sources.replay import ReplaySource
+
+        ReplaySource(spec.target)          # refuse a bad file before anything starts
+    sc = resolve_scenario(spec.target if spec is not None and spec.kind == "jsbsim" else scenario)
+    fdm_src = ["--source", spec.text] if spec is not None and spec.kind != "jsbsim" else ["--scenario", str(sc.script)]
     platform = platform or FLIGHT_PROFILE
     rg = _rig(None, platform)              # validate the whole profile before anything starts
     washout_yaml = washout_yaml or str(rg.profile.washout_path)
@@ -1047,7 +1186,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
             ("controller", prof), ("kinematics", prof),
             ("washout", prof + ["--washout", washout_yaml] + [x for kv in sets for x in ("--set", kv)]
              + (["--effects", effects_yaml] if effects_yaml else [])),
-            ("fdm", ["--scenario", str(sc.script)] + (["--effect-inputs"] if effects_yaml else []))]
+            ("fdm", fdm_src + (["--effect-inputs"] if effects_yaml else []))]
         for name, extra in starts:
             if stop.is_set():
                 break
@@ -1055,7 +1194,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         while not stop.is_set():
             for n, rc in sup.poll():
                 if n == "fdm" and rc == 0:
-                    click.echo("fdm: scenario finished; the platform fades to neutral (Ctrl-C parks and stops)", err=True)
+                    click.echo("fdm: the source ended; the platform fades to neutral (Ctrl-C parks and stops)", err=True)
                     continue
                 click.echo(f"stage {n} exited with code {rc}; the controller keeps the platform safe", err=True)
                 if restart and n != "router":

@@ -21,7 +21,7 @@ BASELINE = json.loads((Path(__file__).resolve().parents[1] / "data" / "fly_fast_
 #: wall-clock timings and paths differ run to run; everything else is compared exactly
 VOLATILE = {"wall_time_s", "realtime_factor", "stage_time_s", "scenario_script", "plots"}
 #: summary keys added after the recording (issue 13), not in the baseline
-ADDED = {"platform", "response_lag_s"}
+ADDED = {"platform", "response_lag_s", "source"}
 
 
 @pytest.mark.parametrize("scenario", sorted(BASELINE))

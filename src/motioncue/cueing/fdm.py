@@ -336,14 +336,19 @@ class FlightDynamics:
         Override the script's step (s).
     effect_inputs : bool
         Also read :class:`EffectInputs` every step (``state.effects``); off, nothing extra is read.
+    output_directive : path, optional
+        A JSBSim ``<output>`` file loaded before the initial conditions, e.g. a ``type="FLIGHTGEAR"``
+        output that makes this flight send FlightGear's native FDM packets (a stand-in simulator:
+        examples/jsbsim_flightgear_sender.py). The aircraft's own outputs stay removed.
     """
 
     def __init__(self, scenario: Scenario | str | None = None, settle_s: float = 0.05, dt_s: float | None = None,
-                 effect_inputs: bool = False):
+                 effect_inputs: bool = False, output_directive: str | None = None):
         self.scenario = scenario if isinstance(scenario, Scenario) else resolve_scenario(scenario)
         self.effect_inputs = bool(effect_inputs)
         self.settle_s = float(settle_s)
         self.dt_override = dt_s
+        self.output_directive = None if output_directive is None else str(Path(output_directive).resolve())
         self.fdm = None
         self._tmp_aircraft: str | None = None
         self.state = AircraftState()
@@ -402,6 +407,8 @@ class FlightDynamics:
         if not ok:
             raise ScenarioError(f"JSBSim could not load scenario {self.scenario.name!r} ({script}): bad aircraft or initialisation file")
         self.fdm = fdm
+        if self.output_directive is not None and not fdm.set_output_directive(self.output_directive):
+            raise ScenarioError(f"JSBSim refused the output directive {self.output_directive}")
         self.nodes = {k: self._node(v) for k, v in PROPS.items()}
         if self.effect_inputs:
             self._setup_effect_nodes()

@@ -93,6 +93,7 @@ class FlightResult:
     interrupted: bool = False          # the flight ended before the scenario did (stop request, dead stage)
     stop_reason: str | None = None     # why, in words (None: it ran to the scenario's end)
     scenario_duration_s: float | None = None   # simulated seconds the flight was to last
+    source_status: dict | None = None  # a live source's last counters (source/status), when it had one
     stage_time_basis: str = "wall"     # stage_time_s: "wall" time in each stage's step, or "cpu" of each process
     leg_meas_ctrl: np.ndarray | None = None   # (M, 6) measured lengths at the control rate (None: = leg_true_ctrl)
     effects: EffectsLog | None = None  # the motion effects of a run that had them (pose_req includes them)
@@ -789,12 +790,14 @@ def log_csv_text(res: FlightResult) -> str:
     w.writerow(LOG_COLUMNS + (EFFECT_COLUMNS if fx is not None else []))
     num = np.column_stack([res.t, res.pose_cmd, res.leg_target, res.leg_meas, res.u_fdm, res.pose_req, res.f_body,
                            res.w_body, res.on_ground.astype(float)])
-    if fx is None:
-        for row, lim in zip(num, res.clamp_limits):
-            w.writerow([f"{x:.9g}" for x in row[:-1]] + [int(row[-1]), lim])
-    else:
-        for row, lim, e in zip(num, res.clamp_limits, fx.offset):
-            w.writerow([f"{x:.9g}" for x in row[:-1]] + [int(row[-1]), lim] + [f"{x:.9g}" for x in e])
+    # the aircraft's motion at full precision (repr): a replay of this file (replay:log.csv) flies the same numbers
+    j0, j1 = LOG_COLUMNS.index("f_x_mps2"), LOG_COLUMNS.index("r_rad_s") + 1
+    for i, (row, lim) in enumerate(zip(num, res.clamp_limits)):
+        cells = ([f"{x:.9g}" for x in row[:j0]] + [repr(float(x)) for x in row[j0:j1]]
+                 + [f"{x:.9g}" for x in row[j1:-1]] + [int(row[-1]), lim])
+        if fx is not None:
+            cells += [f"{x:.9g}" for x in fx.offset[i]]
+        w.writerow(cells)
     return buf.getvalue()
 
 

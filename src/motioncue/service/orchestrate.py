@@ -16,12 +16,15 @@ otherwise.
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.errors import MotioncueError
 from motioncue.flight.inprocess import FlightResult
 from motioncue.service import wire
@@ -67,6 +70,15 @@ class Recorder:
         self.last_mode = None
         self.n_commands = 0
         self.n_raw_commands = 0           # commands seen by collect (decoded or not yet)
+        self.source_status = None         # the newest source/status (a live source's counters)
+
+        def on_status(sample):
+            try:
+                self.source_status = json.loads(sample.payload.to_bytes())
+            except ValueError:
+                pass
+
+        self.subs.append(session.declare_subscriber(keys.source_status, on_status))
 
     def collect(self) -> int:
         """Move raw samples out of the queues (cheap: decoding waits for :meth:`pump`)."""
@@ -126,6 +138,9 @@ class Recorder:
         for s in self.subs:
             s.undeclare()
 
+
+#: a live source that falls silent this long (s) after sending ends a flight (``fly --source``)
+LIVE_END_AFTER_S = 3.0
 
 # frames (and one more) by which a complete flight's last FDM sample falls short of the script's end
 FDM_END_SHORTFALL_FRAMES = 8.5
@@ -401,7 +416,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
               log_dir=None, duration_s: float | None = None, config: str | None = None, platform: str | None = None,
               progress: bool = False, on_running=None, stop: StopRequest | None = None,
               user: str | None = None, password: str | None = None,
-              report: FlightReport | None = None, washout_set=(), effects_yaml: str | None = None) -> FlightResult:
+              report: FlightReport | None = None, washout_set=(), effects_yaml: str | None = None,
+              source=None, timing: tuple[float, float] | None = None) -> FlightResult:
     """Fly ``scenario`` with every stage a zenoh process; the result of what was recorded.
 
     Parameters
@@ -433,6 +449,13 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
     effects_yaml : path, optional
         The washout stage adds the motion effects of that file (the fdm stage publishes their
         inputs); the result's effects log is recomputed from the recording.
+    source : SourceSpec, optional
+        Where the fdm stage takes the aircraft's motion from (default: ``scenario``'s JSBSim
+        script). A live source flies until ``duration_s``, its end (silent for ``end_after_s``,
+        :data:`LIVE_END_AFTER_S` unless the spec sets it) or a stop; its last ``source/status``
+        is the result's ``source_status``.
+    timing : (dt_s, end_time_s), optional
+        The FDM period and end of a recorded source (replay), instead of probing JSBSim.
 
     Returns
     -------
@@ -452,11 +475,17 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
 
     stop = stop if stop is not None else StopRequest()
     rep = report if report is not None else FlightReport(enabled=progress)
-    probe = FlightDynamics(scenario)
-    probe.reset()
-    dt = probe.dt_s
-    end = probe.end_time_s if duration_s is None else min(duration_s, probe.end_time_s)
-    probe.close()
+    live = source is not None and source.is_live
+    if live:
+        dt, end_time = FDM_DT_S, math.inf
+    elif timing is not None:
+        dt, end_time = timing
+    else:
+        probe = FlightDynamics(scenario)
+        probe.reset()
+        dt, end_time = probe.dt_s, probe.end_time_s
+        probe.close()
+    end = end_time if duration_s is None else min(duration_s, end_time)
     keys = Keys(rig)
     auth = {"user": user, "password": password} if user is not None else {}
     sup = Supervisor(endpoint, rig, log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
@@ -490,7 +519,12 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
                             + (["--effects", str(effects_yaml)] if effects_yaml else []))
         if not stop.is_set() and wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0,
                                              sup, stop):
-            fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]
+            if source is not None:
+                fdm_args = [*ls, "--source", source.text]
+                if live and source.live.end_after_s is None:
+                    fdm_args += ["--end-after", repr(LIVE_END_AFTER_S)]
+            else:
+                fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]
             if effects_yaml:
                 fdm_args.append("--effect-inputs")
             if duration_s is not None:
@@ -507,6 +541,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             rec.collect()
             dead = [(n, rc) for n, rc in sup.poll()]
             for name, rc in dead:
+                if name == "fdm" and rc == 0 and live:
+                    continue                     # a live source ends when it falls silent
                 if name == "fdm" and rc == 0:
                     # the FDM's last sample is not at the script's end: JSBSim's last step, the pairing
                     # and the settle leave it 7 frames short (59.942 s of a 60 s script at 120 Hz)
@@ -522,8 +558,9 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
                 break
             mode = rec.latest_mode()
             if phase == "raising" and mode in (wire.Mode.READY, wire.Mode.ENGAGED):
-                rep.line(f"platform raised (READY); flying {getattr(scenario, 'name', scenario)}, {end:.1f} s "
-                         f"in real time")
+                rep.line(f"platform raised (READY); flying {getattr(scenario, 'name', scenario)}, "
+                         + (f"{end:.1f} s in real time" if math.isfinite(end) else
+                            f"live from {source.text} until it stops (or Ctrl-C)"))
                 phase = "flight"
             tt = rec.latest_t()
             if tt is not None and t_flight0 is None:
@@ -535,7 +572,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
                 engaged = True
             if tt is not None:
                 el = time.perf_counter() - t_flight0
-                rep.progress(tt, end, realtime=not lockstep, rate=(tt / el if el > 1.0 else None))
+                rep.progress(tt, end if math.isfinite(end) else tt, realtime=not lockstep,
+                             rate=(tt / el if el > 1.0 else None))
             stop.wait(0.05)
         rep.close()
         if rec is None:                   # stopped while the router was starting
@@ -588,7 +626,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             raise
         res.interrupted = reason is not None
         res.stop_reason = reason
-        res.scenario_duration_s = float(end)
+        res.scenario_duration_s = float(end) if math.isfinite(end) else res.scenario_duration_s
+        res.source_status = rec.source_status
         res.stage_time_s = _stage_times(cpu_flight)
         res.stage_time_basis = "cpu"
         return res

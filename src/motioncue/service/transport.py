@@ -50,6 +50,11 @@ class Keys:
         return self.key("aircraft/effect_inputs")
 
     @property
+    def source_status(self) -> str:
+        """``motioncue/{rig}/source/status`` (fdm, a live source: JSON counters once a second)."""
+        return self.key("source/status")
+
+    @property
     def pose_target(self) -> str:
         """``motioncue/{rig}/platform/pose_target`` (washout -> kinematics)."""
         return self.key("platform/pose_target")

@@ -1,11 +1,20 @@
-"""The FDM stage: runs the JSBSim scenario and publishes ``aircraft/state`` (and ``aircraft/effect_inputs``)."""
+"""The FDM stage: the aircraft's source -> ``aircraft/state`` (and ``aircraft/effect_inputs``).
+
+Sources (``--source``, docs/sources.md): a scripted JSBSim scenario or a replayed recording (paced on
+the wall clock, or in lockstep), a live simulator over UDP (FlightGear, X-Plane: one state per FDM
+period, the newest sample held; nothing while the source is silent, so the controller fades), or
+``zenoh`` (an external process publishes ``aircraft/state``; this stage only watches it and ends the
+flight when it stops). A live source's counters go out on ``source/status`` (JSON) every second.
+"""
 
 from __future__ import annotations
 
+import json
+import math
 import time
+from dataclasses import dataclass
 
 from motioncue.service import wire
-from dataclasses import dataclass
 
 from motioncue.service.node import Node, StageOptions, log
 from motioncue.service.transport import Fifo, Latest
@@ -35,6 +44,12 @@ class FdmOptions(StageOptions):
     wait_ready: bool = True
     ready_timeout_s: float = 60.0
     effect_inputs: bool = False
+    source: str | None = None
+    end_after_s: float | None = None
+
+
+#: a live source's schedule slips by more than this many periods: skip ahead (counted)
+_SLIP_PERIODS = 5
 
 
 class FdmNode(Node):
@@ -44,11 +59,27 @@ class FdmNode(Node):
     Options = FdmOptions
 
     def loop(self) -> int:
-        """Run the scenario, publishing aircraft/state paced on the wall clock (or in lockstep)."""
-        from motioncue.cueing.fdm import FlightDynamics
+        """Publish the source's states: paced on the wall clock, in lockstep, or as a live source delivers them."""
+        from motioncue.cueing.sources import parse_source
 
         x = self.opts
-        fdm = FlightDynamics(x.scenario, effect_inputs=x.effect_inputs)
+        spec = parse_source(x.source) if x.source else None
+        if spec is not None and spec.is_live:
+            if self.args.lockstep:
+                log(self.name, f"source {spec.text}: a live source cannot run in lockstep")
+                return 2
+            if x.effect_inputs:
+                log(self.name, f"source {spec.text}: live sources carry no effect inputs (no --effects)")
+                return 2
+            return self._watch_zenoh(spec) if spec.kind == "zenoh" else self._live(spec)
+        if spec is not None and spec.kind == "replay":
+            from motioncue.cueing.sources.replay import ReplaySource
+
+            fdm = ReplaySource(spec.target, dt_s=float(x.dt_s))
+        else:
+            from motioncue.cueing.fdm import FlightDynamics
+
+            fdm = FlightDynamics(spec.target if spec is not None else x.scenario, effect_inputs=x.effect_inputs)
         fdm.reset()
         duration = x.duration or fdm.end_time_s
         pub = self.publisher(self.keys.aircraft_state)
@@ -117,3 +148,124 @@ class FdmNode(Node):
             if d is not None and d[1].target_seq == seq and d[1].flags & wire.FLAG_END_OF_PERIOD:
                 return True
         return False
+
+    # ---------------------------------------------------------------- live sources
+    def _start_publishing(self, pub) -> int | None:
+        """Wait for a subscriber and the controller's READY; the exit code if the stage should end instead."""
+        x = self.opts
+        cmds = Latest()
+        sub = self.subscribe(self.keys.legs_command, cmds)
+        self.announce()
+        try:
+            if not self.wait_matching([pub], timeout_s=float(x.ready_timeout_s)):
+                if self.stop.is_set():
+                    return 0
+                log(self.name, f"nobody subscribed to aircraft/state within {x.ready_timeout_s:g} s; exiting")
+                return 4
+            if x.wait_ready and not self._wait_ready(cmds, x.ready_timeout_s):
+                return 0 if self.stop.is_set() else 5
+        finally:
+            sub.undeclare()
+        return None
+
+    def _status(self, pub_status, core, now: float, extra: dict) -> None:
+        st = core.stats(now)
+        st.update(extra)
+        pub_status.put(json.dumps(st).encode())
+        for line in list(core.events):
+            log(self.name, line)
+        core.events.clear()
+
+    def _live(self, spec) -> int:
+        """A live UDP source: one state per FDM period from the newest sample; nothing while it is silent."""
+        from motioncue.cueing.sources import make_live
+        from motioncue.service.udp import UdpReceiver
+
+        x = self.opts
+        live = spec.live if x.end_after_s is None else spec.live.model_copy(update={"end_after_s": x.end_after_s})
+        core = make_live(spec.__class__(spec.kind, spec.text, spec.target, spec.host, spec.port, live, spec.xplane))
+        rx = UdpReceiver(spec, core, warn=lambda m: log(self.name, "warning: " + m)).start()
+        log(self.name, f"source {spec.text}: listening on udp {spec.host}:{rx.port}")
+        pub = self.publisher(self.keys.aircraft_state)
+        pub_status = self.publisher(self.keys.source_status, express=False, realtime=False)
+        try:
+            rc = self._start_publishing(pub)
+            if rc is not None:
+                return rc
+            return self._live_loop(spec, core, pub, pub_status)
+        finally:
+            rx.stop()
+
+    def _live_loop(self, spec, core, pub, pub_status) -> int:
+        x = self.opts
+        dt = float(x.dt_s)
+        duration = x.duration if x.duration is not None else math.inf
+        t0 = time.monotonic()
+        k, n, slips, t_status = 0, 0, 0, t0
+        while not self.stop.is_set() and k * dt <= duration + 1e-9:
+            delay = t0 + k * dt - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            now = time.monotonic()
+            s = core.step(now)
+            if s is not None:
+                s.t_s = k * dt
+                pub.put(wire.encode(wire.AircraftState(s.f_pilot_body_mps2, s.omega_body_rad_s,
+                                                       s.omega_dot_body_rad_s2, s.euler_rad, s.h_agl_m, s.vc_mps,
+                                                       s.on_ground), self.next_seq(), s.t_s))
+                n += 1
+            elif core.finished(now):
+                log(self.name, f"source {spec.text}: silent for {core.cfg.end_after_s:g} s after sending: the "
+                               f"flight ends")
+                break
+            if now - t_status >= 1.0:
+                t_status = now
+                self._status(pub_status, core, now, {"published": n, "slips": slips})
+            k += 1
+            behind = int((time.monotonic() - t0) / dt) - k
+            if behind > _SLIP_PERIODS:
+                k += behind
+                slips += 1
+        self._status(pub_status, core, time.monotonic(), {"published": n, "slips": slips, "final": True})
+        log(self.name, f"source {spec.text}: {n} states published, {core.packets} packets, refused {core.refused}")
+        return 0
+
+    def _watch_zenoh(self, spec) -> int:
+        """``--source zenoh``: another process publishes aircraft/state; watch it, end when it stops."""
+        x = self.opts
+        arrivals = Latest()
+        sub = self.subscribe(self.keys.aircraft_state, arrivals)
+        pub_status = self.publisher(self.keys.source_status, express=False, realtime=False)
+        self.announce()
+        log(self.name, f"source zenoh: waiting for an external publisher on {self.keys.aircraft_state}")
+        end_after = x.end_after_s if x.end_after_s is not None else spec.live.end_after_s
+        t_first = t_last = None
+        n = bad = 0
+        t_status = time.monotonic()
+        try:
+            while not self.stop.is_set():
+                b = arrivals.take()
+                now = time.monotonic()
+                if b is not None:
+                    try:
+                        wire.decode(b, wire.MsgType.AIRCRAFT_STATE)
+                        n += 1
+                        t_last = now
+                        t_first = t_first or now
+                    except wire.WireError:
+                        bad += 1
+                if t_first is not None and x.duration is not None and now - t_first > x.duration:
+                    break
+                if t_last is not None and end_after is not None and now - t_last > end_after:
+                    log(self.name, f"source zenoh: silent for {end_after:g} s after sending: the flight ends")
+                    break
+                if now - t_status >= 1.0:
+                    t_status = now
+                    pub_status.put(json.dumps({"source": "zenoh", "packets": n + bad, "accepted": n,
+                                               "refused": {"wire": bad} if bad else {},
+                                               "age_ms": None if t_last is None else (now - t_last) * 1e3}).encode())
+                time.sleep(0.002)
+        finally:
+            sub.undeclare()
+        log(self.name, f"source zenoh: {n} states seen, {bad} malformed")
+        return 0

@@ -66,6 +66,11 @@ class WashoutOptions(StageOptions):
     effects: str | None = None
 
 
+#: aircraft/state stamps further apart than this (or going back) restart the washout; longer than the
+#: controller's default stale timeout (0.1 s), so the platform is already fading when it happens
+RESTART_GAP_S = 0.25
+
+
 class WashoutNode(Node):
     """``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
 
@@ -98,7 +103,13 @@ class WashoutNode(Node):
 
         def process(h, s, inputs):
             nonlocal last_t
-            if last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
+            if last_t is not None and (h.t_s - last_t > RESTART_GAP_S or h.t_s < last_t - 1e-9):
+                # a live source that was silent or jumped (or a restarted fdm stage): the controller has
+                # faded meanwhile; start from the new state instead of filtering across the gap
+                log(self.name, f"aircraft/state resumed after a gap ({last_t:.3f} -> {h.t_s:.3f} s): the washout "
+                               f"restarts from the new state")
+                wo.reset()
+            elif last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
                 log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
             last_t = h.t_s
             pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
