@@ -97,7 +97,7 @@ def test_a_flood_is_skipped_before_decoding():
     src = _src(max_rate_hz=1000.0)
     for i in range(10_000):                                    # 10 000 packets in one second
         src.feed(fg_packet(), i * 1e-4)
-    assert src.refused["flood"] >= 8_900 and src.accepted <= 1_001
+    assert src.refused["flood"] >= 8_800 and src.accepted <= 1_101      # 1000/s plus a 0.1 s burst
 
 
 def test_allow_list_refuses_other_senders():

@@ -7,6 +7,7 @@ survive an X-Plane restart. Binds loopback unless the spec names another address
 
 from __future__ import annotations
 
+import os
 import socket
 import threading
 import time
@@ -17,6 +18,8 @@ from motioncue.errors import ConfigError
 
 RCVBUF_BYTES = 1 << 20
 RESUBSCRIBE_S = 5.0
+#: the receiver thread's nice value (Linux: per thread): under a flood it yields to every other stage
+RECEIVER_NICE = 10
 
 
 class UdpReceiver:
@@ -61,6 +64,10 @@ class UdpReceiver:
                 pass
 
     def _run(self) -> None:
+        try:                # a flood on the socket must not take CPU from the 1 kHz loop's processes
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RECEIVER_NICE)
+        except (AttributeError, OSError):
+            pass
         feed, recv, clock = self.core.feed, self.sock.recvfrom, time.monotonic
         t_sub = -RESUBSCRIBE_S
         while not self._stop.is_set():

@@ -8,8 +8,8 @@ period with the same clock. What it does in between (docs/sources.md):
   counted per reason (``refused``) and logged once per reason and at most every ``log_every_s``
   after; so are samples that are physically impossible (specific force above
   ``max_specific_force_mps2``, a rate above ``max_rate_rad_s``, a pitch beyond +-90 deg), senders
-  outside ``allow``, and arrivals closer than ``1/max_rate_hz`` to the last one (a flood: skipped
-  before decoding).
+  outside ``allow``, and arrivals beyond ``max_rate_hz`` on average (a flood: skipped before
+  decoding; bursts of a tenth of a second pass, as when a late reader drains its queue).
 - **Resample** by holding the newest sample (zero-order hold): the state used in a period is the
   newest that arrived before it; its age (``age_ms``) is at most one sender period plus jitter
   while the sender keeps up. No extrapolation, no interpolation delay.
@@ -76,7 +76,6 @@ class LiveSource:
         self._wdot = np.zeros(3)
         self._state = AircraftState()
         self._lock = threading.Lock()
-        self._min_gap = 1.0 / self.cfg.max_rate_hz
         self.events: deque[str] = deque(maxlen=256)
         self.reset()
 
@@ -93,6 +92,7 @@ class LiveSource:
             self.t_new = -math.inf      # arrival of the newest valid sample
             self.t_prev = -math.inf
             self.t_raw = -math.inf      # arrival of the newest datagram of any kind
+            self._tokens = self.cfg.max_rate_hz * 0.1
             self.steady_since = math.inf
             self.was_live = False
             self._intervals: deque[float] = deque(maxlen=256)
@@ -118,10 +118,14 @@ class LiveSource:
             if self.cfg.allow and sender is not None and sender not in self.cfg.allow:
                 self._refuse("sender", f"sender {sender} is not in the allow-list", arrival_s)
                 return False
-            if arrival_s - self.t_raw < self._min_gap:
-                self._refuse("flood", f"arrivals faster than {self.cfg.max_rate_hz:g}/s: skipped", arrival_s)
-                return False
+            # token bucket: max_rate_hz on average, bursts of a tenth of a second (a late reader drains a queue)
+            rate = self.cfg.max_rate_hz
+            self._tokens = min(rate * 0.1, self._tokens + max(arrival_s - self.t_raw, 0.0) * rate)
             self.t_raw = arrival_s
+            if self._tokens < 1.0:
+                self._refuse("flood", f"more than {rate:g} packets/s: skipped", arrival_s)
+                return False
+            self._tokens -= 1.0
             try:
                 self.decode(buf, self._buf)
                 self._plausible(self._buf)

@@ -1,0 +1,221 @@
+"""Live sources through the whole zenoh service: FlightGear packets from JSBSim's own encoder in another
+process (with garbage and a flood on the same port), and the zenoh example publisher."""
+
+import csv
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _support.packets import fg_packet
+from motioncue.cueing.fdm import RecordedFlight
+from motioncue.cueing.perception import load_perception, perceive, simulator_motion
+from motioncue.cueing.washout import load_washout_config, make_washout
+from motioncue.flight.inprocess import _forward_batch_safe, fly, log_csv_text
+from motioncue.rig import load_rig
+from motioncue.service.transport import free_port
+
+ROOT = Path(__file__).resolve().parents[2]
+FLIGHT_S = 12.0
+pytestmark = pytest.mark.wallclock
+
+
+def _free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class _Cmd:
+    """A process with stderr collected line by line; killed (with its group) on close."""
+
+    def __init__(self, argv):
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     start_new_session=True, cwd=ROOT)
+        self.err: list[str] = []
+        self.out: list[str] = []
+        self._t = [threading.Thread(target=lambda s=s, l=l: [l.append(x.rstrip()) for x in s], daemon=True)
+                   for s, l in ((self.proc.stderr, self.err), (self.proc.stdout, self.out))]
+        for t in self._t:
+            t.start()
+
+    def wait_line(self, pattern, timeout_s):
+        rx = re.compile(pattern)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout_s and self.proc.poll() is None:
+            if any(rx.search(x) for x in self.err):
+                return True
+            time.sleep(0.05)
+        return any(rx.search(x) for x in self.err)
+
+    def wait(self, timeout_s):
+        try:
+            return self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def close(self):
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            if self.wait(30) is None:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=10)
+        for t in self._t:
+            t.join(timeout=5)
+
+
+def _log(path: Path) -> dict:
+    with path.open() as f:
+        rows = list(csv.reader(f))
+    h = rows[0]
+    data = np.array([[float(x) for x in r[:h.index("on_ground")]] for r in rows[1:]])
+    return {c: data[:, i] for i, c in enumerate(h[:h.index("on_ground")])}
+
+
+def _perceived_platform(log: dict, pl, pcfg) -> np.ndarray:
+    """Perceived specific force and rate of the platform the legs achieved (FK of the measured lengths)."""
+    legs = np.column_stack([log[f"leg{i}_m"] for i in range(1, 7)])
+    guess = pl.neutral_abs + np.column_stack([log[k] for k in ("pose_x_m", "pose_y_m", "pose_z_m", "pose_roll_rad",
+                                                               "pose_pitch_rad", "pose_yaw_rad")])
+    poses, _ = _forward_batch_safe(pl, legs, guess)
+    df, w = simulator_motion(poses, 1 / 120, np.asarray(pcfg.head_position_m), 9.80665)
+    pf, pw = perceive(pcfg, df, w, 1 / 120)
+    return np.column_stack([pf, pw])
+
+
+def _flood(port: int, seconds: float, stop: threading.Event) -> int:
+    """10 000 bad packets per second (byte-swapped, short, NaN, impossible) for ``seconds``."""
+    bad = [fg_packet(endian="<"), fg_packet()[:200], fg_packet(phi=float("nan")), fg_packet(f_mps2=(0, 0, -500.0))]
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    n, t0 = 0, time.monotonic()
+    try:
+        for burst in range(int(seconds * 100)):                 # 100 bursts of 100 packets per second
+            if stop.is_set():
+                break
+            for i in range(100):
+                s.sendto(bad[i % 4], ("127.0.0.1", port))
+                n += 1
+            delay = t0 + (burst + 1) * 0.01 - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+    finally:
+        s.close()
+    return n
+
+
+@pytest.fixture(scope="module")
+def paper():
+    rg = load_rig(platform="paper")
+    return rg, load_perception(rg.profile.perception_path)
+
+
+def test_flightgear_packets_from_jsbsim_fly_like_the_scripted_flight(tmp_path, paper):
+    rg, pcfg = paper
+    udp = _free_udp_port()
+    out = tmp_path / "fg"
+    fly_cmd = _Cmd([sys.executable, "-m", "motioncue", "fly", "--source",
+                    f"flightgear:udp://127.0.0.1:{udp}?end_after_s=1", "--platform", "paper", "--duration",
+                    str(FLIGHT_S), "--connect", f"tcp/127.0.0.1:{free_port()}", "--out", str(out), "--no-plots"])
+    sender = None
+    stop = threading.Event()
+    try:
+        assert fly_cmd.wait_line(r"platform raised \(READY\)", 120), "\n".join(fly_cmd.err)
+        sender = _Cmd([sys.executable, "examples/jsbsim_flightgear_sender.py", "c172_takeoff", "--port", str(udp),
+                       "--rate", "120", "--duration", str(FLIGHT_S + 3)])
+        assert fly_cmd.wait_line(r"engaged: the platform follows", 30), "\n".join(fly_cmd.err)
+        time.sleep(3.0)
+        sent = _flood(udp, 1.0, stop)
+        assert fly_cmd.wait(90) == 0, "\n".join(fly_cmd.err)
+    finally:
+        stop.set()
+        fly_cmd.close()
+        if sender is not None:
+            sender.close()
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["limit_violations"] == 0 and summary["max_abs_voltage_v"] <= rg.design.config.voltage_limit_v
+    st = summary["source_status"]
+    assert summary["source"].startswith("flightgear:") and st["rate_hz"] == pytest.approx(120, rel=0.1)
+    refused = sum(st["refused"].values())
+    assert refused >= sent * 0.5 and {"byte_order", "short"} <= set(st["refused"]) | {"flood"}, st
+    assert any("controller stopped in mode PARKED" in x for x in fly_cmd.err), "\n".join(fly_cmd.err)
+    # the same scenario from jsbsim:, in process: the perceived cues of the achieved motion agree
+    rec = RecordedFlight.record("c172_takeoff", max_duration_s=FLIGHT_S + 2)
+    wo = make_washout(load_washout_config(str(rg.profile.washout_path)), rec.dt_s, rg.platform)
+    ref_path = tmp_path / "ref.csv"
+    ref_path.write_text(log_csv_text(fly(rec, wo, rg.design, rg.platform)))
+    a, b = _log(out / "log.csv"), _log(ref_path)
+    lag = int(np.argmin([np.sum((a["f_x_mps2"][:600] - b["f_x_mps2"][k:k + 600]) ** 2) for k in range(0, 400)]))
+    pa, pb = _perceived_platform(a, rg.platform, pcfg), _perceived_platform(b, rg.platform, pcfg)
+    n = min(len(pa), len(pb) - lag)
+    sl = slice(int(2.0 * 120), n)                      # after the 1 s engagement blend
+    d = pa[sl] - pb[lag:lag + n][sl.start - 0:][: n - sl.start]
+    ref = pb[lag:lag + n][sl.start:]
+    nrmse = np.sqrt(np.mean(d ** 2, axis=0)) / np.maximum(np.ptp(ref, axis=0), 1e-3)
+    print("lag", lag, "nrmse", np.round(nrmse, 4))
+    assert np.all(nrmse <= 0.05), nrmse
+
+
+def test_probe_sees_the_zenoh_example_publisher(tmp_path):
+    import json
+
+    from _support.net import start_router, stop_process
+
+    router, ep, _ = start_router(tmp_path / "router.log")
+    pub = None
+    try:
+        pub = _Cmd([sys.executable, "examples/aircraft_state_publisher.py", "--connect", ep, "--duration", "20"])
+        r = subprocess.run([sys.executable, "-m", "motioncue", "source", "probe", "zenoh", "--connect", ep,
+                            "--duration", "2", "--json"], capture_output=True, text=True, timeout=60, cwd=ROOT)
+        assert r.returncode == 0, r.stderr
+        st = json.loads(r.stdout)
+        assert st["packets"] > 100 and st["refused"] == {} and st["rate_hz"] == pytest.approx(120, rel=0.15)
+        assert st["age_ms"] < 100 and st["last"]["f_z_mps2"] <= -9.80
+    finally:
+        if pub is not None:
+            pub.close()
+        stop_process(router)
+
+
+def test_probe_counts_byte_swapped_and_short_flightgear_packets():
+    import json
+
+    udp = _free_udp_port()
+    stop = threading.Event()
+
+    def send():
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            for k in range(400):                       # 60 Hz for at most ~6.7 s
+                if stop.is_set():
+                    break
+                pkt = fg_packet(endian="<") if k % 10 == 0 else fg_packet()[:100] if k % 10 == 1 else fg_packet()
+                s.sendto(pkt, ("127.0.0.1", udp))
+                time.sleep(1 / 60)
+        finally:
+            s.close()
+
+    th = threading.Thread(target=send, daemon=True)
+    th.start()
+    try:
+        r = subprocess.run([sys.executable, "-m", "motioncue", "source", "probe", f"flightgear:udp://127.0.0.1:{udp}",
+                            "--duration", "2", "--json"], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    finally:
+        stop.set()
+        th.join(timeout=10)
+    assert r.returncode == 0, r.stderr
+    st = json.loads(r.stdout)
+    assert {"packets", "rate_hz", "jitter_ms", "age_ms", "refused", "last"} <= set(st)
+    assert set(st["refused"]) == {"byte_order", "short"} and st["accepted"] > 40
+    assert st["last"]["f_z_mps2"] == pytest.approx(-9.80665, abs=1e-4) and st["last"]["p_rad_s"] == 0.0
