@@ -101,3 +101,40 @@ def test_fly_refuses_options_that_do_not_apply_before_anything_flies(tmp_path):
     res = CliRunner().invoke(main, ["fly", "--transport", "zenoh", "--out", str(tmp_path / "out")])
     assert res.exit_code != 0 and "--transport only applies with --fast" in res.output
     assert not (tmp_path / "out").exists() and not (tmp_path / "logs").exists()
+
+
+def test_washout_command_plans_the_mpc_against_the_named_platform(tmp_path):
+    """``washout --platform full-size`` builds the MPC on the full-size rig, not the paper's.
+
+    Issue 24: the command built every MPC on the paper rig, so its output on full-size was byte-identical
+    to --platform paper. The oracle (tests/_support/oracle.py, from the geometry YAML and the linear
+    model only) judges the plans: the full-size plan of a sustained 3 m/s^2 surge stays inside the
+    full-size rig's static limits and needs far more than the paper rig's 12 V hold-voltage budget.
+    """
+    from _support.oracle import Oracle
+    from motioncue.config import project_dir
+    from motioncue.rig import load_rig
+
+    inp = tmp_path / "in.csv"
+    lines = ["t_s,f_x_mps2,f_y_mps2,f_z_mps2,p_rad_s,q_rad_s,r_rad_s"]
+    lines += [f"{k / 120:.6f},{3.0 if k > 60 else 0.0},0,-9.80665,0,0,0" for k in range(480)]
+    inp.write_text("\n".join(lines) + "\n")
+    mpc = str(project_dir() / "config" / "platforms" / "full-size" / "mpc.yaml")
+    out = {}
+    for name in ("paper", "full-size"):
+        res = run("washout", str(inp), "-o", str(tmp_path / f"{name}.csv"), "--platform", name, "--washout", mpc)
+        assert res.exit_code == 0, res.output
+        out[name] = np.loadtxt(tmp_path / f"{name}.csv", delimiter=",", skiprows=1)[:, 1:]
+    res = run("washout", str(inp), "-o", str(tmp_path / "default.csv"), "--washout", mpc)
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "default.csv").read_bytes() == (tmp_path / "paper.csv").read_bytes()   # default: paper
+    assert np.max(np.abs(out["full-size"][:, 0])) > 10 * np.max(np.abs(out["paper"][:, 0]))   # surge: 0.19 m vs 11 mm
+    judged = {}
+    for name in ("paper", "full-size"):
+        rg = load_rig(None, name)
+        o = Oracle.of(rg.platform, rg.design.model, rg.design.config.voltage_limit_v)
+        judged[name] = {plan: {k: float(v.min()) for k, v in o.slacks(o.neutral + out[plan], False).items()}
+                        for plan in out}
+    assert min(judged["full-size"]["full-size"].values()) > 0, judged["full-size"]
+    assert min(judged["paper"]["paper"].values()) > 0, judged["paper"]
+    assert judged["paper"]["full-size"]["hold_voltage"] < -12.0, judged["paper"]   # > 2x the paper's 12 V

@@ -95,12 +95,6 @@ def _load_design(config: str | None):
     return d
 
 
-def _load_platform(platform: str | None, d=None):
-    from motioncue.rig import platform_for
-
-    return platform_for(d, platform)
-
-
 PLATFORM_HELP = ("platform profile: a name (paper, full-size), a profile folder or profile.yaml, or a geometry "
                  "YAML (the paper's profile with that geometry)")
 
@@ -575,7 +569,8 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
         raise MotioncueError(f"{p}: t_s must increase in even steps (median step {dt:g} s, worst deviation {np.max(np.abs(dts - dt)):g} s)")
     from motioncue.cueing.washout import NEEDS_PLATFORM
 
-    pl = _load_platform(None, _load_design(None)) if cfg.algorithm in NEEDS_PLATFORM else None
+    # the MPC's constraints are the named profile's rig (its design supplies the leg capability)
+    pl = _rig(None, platform).platform if cfg.algorithm in NEEDS_PLATFORM else None
     wo = make_washout(cfg, dt, pl)
     out = io_lines = [",".join(WASHOUT_OUT)]
     for row in data:
