@@ -236,6 +236,31 @@ def test_a_sustained_roll_is_not_followed_into_a_false_lateral_force(platform, m
     assert np.max(np.abs(out[:, 3])) < np.deg2rad(10.0)        # well short of the aircraft's 20 deg
 
 
+@pytest.mark.parametrize("axis, tilt", [(0, 4), (1, 3)], ids=["surge-pitch", "sway-roll"])
+def test_a_sustained_force_tilts_no_faster_than_the_tilt_rate_limit(platform, mpc_cfg, axis, tilt):
+    """A sustained 3 m/s^2 surge (sway) is cued by a pitch (roll) tilt at ``limits.tilt_rate_deg_s``:
+    the tilt-rate rows hold roll and pitch (issue 24: rows seeded on roll and yaw let a surge pitch the
+    paper rig at 3.3 deg/s within 2.2 s against its 1 deg/s limit, and no test looked).
+
+    The oracle is the plan itself: finite differences of the output angles (deg/s). The aircraft does not
+    rotate, so the band is [-limit, +limit] on both tilt axes. The QP meets its rows to OSQP's tolerance
+    (shipped eps 1e-3, 200 iterations): peaks of 1.30 (surge) and 1.22 (sway) deg/s, 1.0001 with eps
+    1e-6 (too slow for the suite); the tilting rides the limit (median 1.00 deg/s)."""
+    wo = make_washout(mpc_cfg, DT, platform)
+    f, w = at_rest(270)
+    f[60:, axis] = 3.0                                  # body x forward / y right, m/s^2
+    out = run(wo, f, w)
+    assert wo.projections == 0                          # the rows alone, not the excursion safety net
+    limit = mpc_cfg.limits.tilt_rate_deg_s
+    rate = np.rad2deg(np.abs(np.diff(out[:, 3:5], axis=0)) / DT)     # roll, pitch rate (deg/s)
+    peak, median = rate.max(axis=0), np.median(rate[-120:], axis=0)      # median: the last second
+    for i, name in enumerate(("roll", "pitch")):
+        assert peak[i] < 1.5 * limit, f"{name} tilts at {peak[i]:.2f} deg/s, limit {limit}"
+        assert median[i] < 1.05 * limit, f"{name} tilts at a median {median[i]:.2f} deg/s, limit {limit}"
+    assert median[tilt - 3] > 0.9 * limit               # it does tilt, at the limit
+    assert out[-1, tilt] < -np.deg2rad(1.5)             # nose-up (pitch < 0) / roll < 0 (platform y left)
+
+
 TRACK = {"specific_force_x": 0.5, "specific_force_y": 3.0, "specific_force_z": 0.2, "rate_roll": 1.0,
          "rate_pitch": 0.7, "rate_yaw": 3.0}
 
