@@ -85,6 +85,32 @@ def test_upstream_loss_fades_and_estop_descends_without_the_measurement_flag(par
     assert any("E-STOP" in e for e in d.events)
 
 
+def test_the_estop_stays_latched_until_an_explicit_release(parts, platform):
+    """One e-stop message (estop=True) engages it; periods with no new message (estop=None) keep it:
+    mode ESTOP, the goal the parked lengths, the platform descending to them, however fresh the cue
+    targets and however alive the upstream stages. Only estop=False releases it (RAISING again).
+    Issue 24: a policy that released it after one period passed every test; the oracle here is the
+    platform's own parked lengths and the plant the commands drive."""
+    loop, plant = parts
+    pol = SafetyPolicy(loop)
+    run(pol, plant, 8000, alive=UP)
+    pose = np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0])
+    lengths = platform.joints.lengths((platform.neutral_abs + pose)[None])[0]
+    decs = run(pol, plant, 1000, 8.0, target=(pose, lengths), alive=UP)
+    assert decs[-1].mode == Mode.ENGAGED
+    first = run(pol, plant, 1, 9.0, target=(pose, lengths), alive=UP, estop=True)[0]
+    assert first.mode == Mode.ESTOP and any("E-STOP engaged" in e for e in first.events)
+    latched = run(pol, plant, 3000, 9.0 + T, target=(pose, lengths), alive=UP, estop=None)
+    modes = {d.mode for d in latched}
+    assert modes == {Mode.ESTOP}, f"the e-stop released itself: modes {sorted(m.name for m in modes)}"
+    assert all(d.action == Action.RUN and d.flags == 0 for d in latched)
+    assert all(np.array_equal(d.goal_m, platform.parked_lengths_m) for d in latched)
+    assert not any(e for d in latched for e in d.events)
+    np.testing.assert_allclose(plant.leg_lengths_m, platform.parked_lengths_m, atol=1e-3)   # descended
+    released = run(pol, plant, 1, 12.0 + T, target=(pose, lengths), alive=UP, estop=False)[0]
+    assert released.mode == Mode.RAISING and any("e-stop released" in e for e in released.events)
+
+
 def test_lost_measurements_command_zero_volts_flagged_and_recover(parts, platform):
     loop, plant = parts
     cfg = SafetyConfig(measurement_timeout_s=0.05)
