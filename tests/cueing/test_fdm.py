@@ -39,6 +39,39 @@ def test_takeoff_roll_gives_forward_specific_force():
     assert np.mean(roll) > 1.0 and all(g for _, _, g in fx)
 
 
+def test_every_axis_is_jsbsims_property_in_si_at_the_samples_instant():
+    """Each field of a sample is JSBSim's own property, read here by name from the source's JSBSim
+    after the step: the specific force (all three axes) in ft/s^2 x 0.3048 from this step, the
+    inertial rates, angular accelerations and attitude (rad) and the time from the step before
+    (the a-pilot lag, module docstring). The 737's banked turn in turbulence has a real lateral force
+    (|f_y| up to 1.6 m/s^2 in the first 14 s): issue 24's seeded f_y left in ft/s^2 passed
+    test_fdm, which looked at f_x and f_z only."""
+    ft = 0.3048
+    force = [f"accelerations/a-pilot-{a}-ft_sec2" for a in "xyz"]
+    slow = ([f"velocities/{a}i-rad_sec" for a in "pqr"] + [f"accelerations/{a}dot-rad_sec2" for a in "pqr"]
+            + [f"attitude/{a}-rad" for a in ("phi", "theta", "psi")] + ["simulation/sim-time-sec"])
+    f = FlightDynamics("b737_turn_turbulence")
+    f.reset()
+    try:
+        before = np.array([f.fdm[p] for p in slow])          # the settle's last step
+        got, want = [], []
+        for _ in range(14 * 120):
+            s = f.step()
+            assert s is not None
+            got.append(np.r_[s.f_pilot_body_mps2, s.omega_body_rad_s, s.omega_dot_body_rad_s2, s.euler_rad,
+                             s.t_s + f.settle_s])
+            want.append(np.r_[[f.fdm[p] * ft for p in force], before])
+            before = np.array([f.fdm[p] for p in slow])
+    finally:
+        f.close()
+    got, want = np.array(got), np.array(want)
+    names = ["f_x", "f_y", "f_z", "p", "q", "r", "p_dot", "q_dot", "r_dot", "phi", "theta", "psi", "t"]
+    for j, name in enumerate(names):
+        np.testing.assert_allclose(got[:, j], want[:, j], rtol=1e-12, atol=1e-12, err_msg=name)
+    assert np.max(np.abs(got[:, 1])) > 1.0                    # a lateral force worth the name (m/s^2)
+    assert np.median(got[:, 9]) == pytest.approx(np.deg2rad(30.0), abs=np.deg2rad(2.0))   # the banked turn
+
+
 def test_scenario_errors_are_clear(tmp_path):
     with pytest.raises(ScenarioError, match=r"unknown scenario 'nope': motioncue scenarios are .*c172_takeoff"):
         resolve_scenario("nope")
