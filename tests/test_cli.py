@@ -101,3 +101,31 @@ def test_fly_refuses_options_that_do_not_apply_before_anything_flies(tmp_path):
     res = CliRunner().invoke(main, ["fly", "--transport", "zenoh", "--out", str(tmp_path / "out")])
     assert res.exit_code != 0 and "--transport only applies with --fast" in res.output
     assert not (tmp_path / "out").exists() and not (tmp_path / "logs").exists()
+
+
+_REFUSED = ["737_cruise_steady_turn_simplex", "kml_output", "plotfile", "unitconversions"]
+
+
+def test_scenarios_all_lists_only_scripts_that_fly_with_aircraft_and_duration():
+    res = run("scenarios", "--all", "--json")
+    assert res.exit_code == 0
+    d = {s["name"]: s for s in json.loads(res.stdout)}
+    assert not set(_REFUSED) & set(d)
+    assert (d["c1723"]["aircraft"], d["c1723"]["duration_s"]) == ("c172x", 200.0)
+    assert (d["c172_takeoff"]["aircraft"], d["c172_takeoff"]["duration_s"]) == ("c172x", 60.0)
+    res = run("scenarios", "--all")
+    rows = {l.split()[0]: l.split()[1:4] for l in res.stdout.splitlines()}
+    assert not set(_REFUSED) & set(rows)
+    assert rows["c1723"] == ["c172x", "200", "s"] and rows["b737_turn_turbulence"] == ["737", "60", "s"]
+    assert f"left out 4 script(s) that cannot fly: {', '.join(_REFUSED)}" in res.stderr
+
+
+@pytest.mark.parametrize("name,why", [("737_cruise_steady_turn_simplex", r"event 'Trim' sets simulation/do_simplex_trim"),
+                                      ("kml_output", r"not a flight script: its root element is <output>")])
+def test_fly_refuses_a_script_that_cannot_fly_and_writes_nothing(tmp_path, name, why):
+    import re
+
+    res = run("fly", name, "--fast", "--platform", "paper", "--duration", "5", "--out", str(tmp_path / "o"))
+    assert res.exit_code == 2
+    assert re.search(rf"motioncue: error: scenario '{name}' \(.*{name}\.xml\) cannot fly: {why}", res.stderr)
+    assert not (tmp_path / "o").exists()

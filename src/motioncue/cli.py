@@ -348,21 +348,32 @@ def paper_cmd(out_dir, config, platform, as_json, plant_error, start_parked):
 
 # ---------------------------------------------------------------- flight
 @main.command("scenarios")
-@click.option("--all", "show_all", is_flag=True, help="also list JSBSim's shipped scripts")
+@click.option("--all", "show_all", is_flag=True, help="also list JSBSim's shipped scripts that can fly")
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def scenarios_cmd(show_all, as_json):
-    """List flight scenarios with a one-line description each."""
-    from motioncue.cueing.fdm import DEFAULT_SCENARIO, list_scenarios
+    """List flight scenarios: name, aircraft, duration (s) and a one-line description each.
+
+    Only scripts that can fly are listed; with --all, stderr names JSBSim's scripts that are left
+    out (not flight scripts, or using what this JSBSim lacks; 'motioncue fly NAME' says why).
+    """
+    from motioncue.cueing.fdm import DEFAULT_SCENARIO, list_scenarios, refused_scenarios
 
     sc = list_scenarios(include_jsbsim=show_all)
     if as_json:
         click.echo(json.dumps([{"name": s.name, "description": s.description, "source": s.source,
-                                "script": str(s.script), "default": s.name == DEFAULT_SCENARIO} for s in sc]))
+                                "script": str(s.script), "aircraft": s.aircraft,
+                                "duration_s": None if math.isnan(s.duration_s) else s.duration_s,
+                                "default": s.name == DEFAULT_SCENARIO} for s in sc]))
         return
     w = max(len(s.name) for s in sc)
+    wa = max(len(s.aircraft) for s in sc)
     for s in sc:
         mark = " (default)" if s.name == DEFAULT_SCENARIO else ""
-        click.echo(f"{s.name:<{w}}  {s.description}{mark}")
+        click.echo(f"{s.name:<{w}}  {s.aircraft:<{wa}}  {s.duration_s:6.0f} s  {s.description}{mark}")
+    refused = refused_scenarios(include_jsbsim=show_all)
+    if refused:
+        click.echo(f"left out {len(refused)} script(s) that cannot fly: {', '.join(s.name for s, _ in refused)} "
+                   "('motioncue fly NAME' says why)", err=True)
 
 
 def _washout_cfg(path, sets=()):
@@ -638,9 +649,27 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
         stop.restore()
 
 
+def _probe_scenario(sc, effect_inputs: bool) -> float:
+    """Load and initialise ``sc`` in JSBSim once (refused here if it cannot fly); its FDM step (s).
+
+    What the loaded copy of the script left out (its file output) is printed as a note.
+    """
+    from motioncue.cueing.fdm import FlightDynamics
+
+    probe = FlightDynamics(sc, effect_inputs=effect_inputs)
+    try:
+        probe.reset()
+    finally:
+        probe.close()
+    if probe.ignored:
+        click.echo(f"motioncue: note: {sc.name}: left out of the script (motioncue runs JSBSim without file "
+                   f"output): {'; '.join(probe.ignored)}", err=True)
+    return probe.dt_s
+
+
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
          endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None):
-    from motioncue.cueing.fdm import FlightDynamics, resolve_scenario
+    from motioncue.cueing.fdm import resolve_scenario
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
     from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
@@ -665,10 +694,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 
         check_path(log_control)
     fx_cfg = _effects_cfg(effects_yaml)
-    probe = FlightDynamics(sc, effect_inputs=fx_cfg is not None)
-    probe.reset()
-    dt = probe.dt_s
-    probe.close()
+    dt = _probe_scenario(sc, effect_inputs=fx_cfg is not None)
     fx = None
     if fx_cfg is not None:
         from motioncue.cueing.effects import EffectsGenerator
@@ -1004,14 +1030,14 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         password_file, platform=None):
     import time as _time
 
-    from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.cueing.fdm import check_scenario, resolve_scenario
     from motioncue.service import wire
     from motioncue.service.supervisor import Supervisor
     from motioncue.service.transport import Keys, Ring, open_session
 
     from motioncue.rig import FLIGHT_PROFILE
 
-    sc = resolve_scenario(scenario)
+    sc = check_scenario(resolve_scenario(scenario))     # loaded and checked in JSBSim before anything starts
     platform = platform or FLIGHT_PROFILE
     rg = _rig(None, platform)              # validate the whole profile before anything starts
     washout_yaml = washout_yaml or str(rg.profile.washout_path)

@@ -163,3 +163,130 @@ def test_a_complete_flight_ends_within_the_orchestrators_shortfall():
     f.close()
     short = (f.end_time_s - last) / f.dt_s
     assert 1.0 <= short <= FDM_END_SHORTFALL_FRAMES - 1.0, short
+
+
+# ---------------------------------------------------------------- every JSBSim script flies or is refused (issue 29)
+def test_c1723_flies_past_its_set_of_the_removed_output_rate():
+    """c1723 sets simulation/output/log_rate_hz at ~21.8 s, a property of the c172x <output> the
+    overlay removes: JSBSim raised there. The loaded copy drops that <set> (and the state-file
+    write at 1000 ft), says so in ``ignored``, and flies on."""
+    f = FlightDynamics("c1723")
+    try:
+        f.reset()
+        t = 0.0
+        for _ in range(40 * 120):
+            s = f.step()
+            assert s is not None
+            t = s.t_s
+            if t > 30.0:
+                break
+        assert t > 30.0
+    finally:
+        f.close()
+    assert any("simulation/output/log_rate_hz" in x and "Set autopilot for 6000 ft." in x for x in f.ignored)
+    assert any("simulation/write-state-file" in x for x in f.ignored)
+
+
+def test_simplex_trim_script_is_refused_when_named():
+    """737_cruise_steady_turn_simplex sets simulation/do_simplex_trim, which the jsbsim package lacks
+    (JSBSim raised at 0.1 s): refused by name, before any JSBSim is loaded."""
+    with pytest.raises(ScenarioError, match=r"scenario '737_cruise_steady_turn_simplex' \(.*737_cruise_steady_turn_"
+                                            r"simplex\.xml\) cannot fly: event 'Trim' sets simulation/do_simplex_trim, "
+                                            r"which this JSBSim does not have"):
+        resolve_scenario("737_cruise_steady_turn_simplex")
+
+
+def test_unsupported_properties_are_absent_from_this_jsbsim():
+    """The known-bad list is true of the installed JSBSim (a new JSBSim with the simplex trim fails this)."""
+    import jsbsim
+
+    from motioncue.cueing.fdm import UNSUPPORTED_PROPERTIES
+
+    f = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
+    f.set_debug_level(0)
+    assert f.load_model("737")
+    pm = f.get_property_manager()
+    assert pm.hasNode("simulation/do_simple_trim")          # the check itself sees what exists
+    assert [p for p in UNSUPPORTED_PROPERTIES if pm.hasNode(p)] == []
+
+
+@pytest.mark.parametrize("name,root", [("kml_output", "output"), ("plotfile", "plotset"), ("unitconversions", "output")])
+def test_non_flight_scripts_are_refused_when_named(name, root):
+    with pytest.raises(ScenarioError, match=rf"scenario '{name}' \(.*{name}\.xml\) cannot fly: not a flight script: "
+                                            rf"its root element is <{root}>"):
+        resolve_scenario(name)
+
+
+def _script(tmp_path, events, init="reset00"):
+    p = tmp_path / "s.xml"
+    p.write_text(f'<runscript name="s"><use aircraft="c172x" initialize="{init}"/>'
+                 f'<run start="0" end="2" dt="0.0083333333">{events}</run></runscript>')
+    return p
+
+
+def test_a_script_using_a_property_jsbsim_lacks_is_refused_at_load(tmp_path):
+    """Checked with hasNode on load, before run_ic: JSBSim itself raises only when the event fires."""
+    p = _script(tmp_path, '<event name="Flaps"><condition>simulation/sim-time-sec ge 1</condition>'
+                          '<set name="fcs/no-such-cmd" value="1"/></event>')
+    with pytest.raises(ScenarioError, match=r"scenario 's' \(.*s\.xml\) cannot fly: event 'Flaps' sets "
+                                            r"'fcs/no-such-cmd', a property JSBSim does not have for aircraft 'c172x'"):
+        FlightDynamics(str(p)).reset()
+    p = _script(tmp_path, '<event name="Gate"><condition>velocities/no-such-kts ge 1</condition>'
+                          '<set name="fcs/flap-cmd-norm" value="1"/></event>')
+    with pytest.raises(ScenarioError, match=r"event 'Gate' reads 'velocities/no-such-kts'"):
+        FlightDynamics(str(p)).reset()
+
+
+def test_a_missing_initialisation_file_is_refused_when_named(tmp_path):
+    p = _script(tmp_path, "", init="no_such_init")
+    with pytest.raises(ScenarioError, match=r"cannot fly: initialisation file aircraft/c172x/no_such_init\.xml not found"):
+        resolve_scenario(str(p))
+
+
+def test_a_jsbsim_error_mid_flight_names_the_scenario_and_time(tmp_path):
+    p = _script(tmp_path, '<event name="Trim"><condition>simulation/sim-time-sec ge 0.5</condition>'
+                          '<set name="simulation/do_simple_trim" value="99"/></event>')
+    f = FlightDynamics(str(p))
+    try:
+        f.reset()
+        with pytest.raises(ScenarioError, match=r"JSBSim failed in scenario 's' \(.*s\.xml\) at t = 0\.5\d s: "
+                                                r"Illegal trimming mode"):
+            for _ in range(240):
+                f.step()
+    finally:
+        f.close()
+
+
+def test_every_listed_script_loads_and_has_every_property_it_uses():
+    """What `motioncue scenarios --all` lists (a cheap XML check) passes the full load check too,
+    on every JSBSim script of the installed package; the left-out ones are the four known."""
+    from motioncue.cueing.fdm import check_scenario, refused_scenarios
+
+    listed = list_scenarios()
+    assert len(listed) > 50 and {"c1723", "737_cruise_steady_turn"} <= {s.name for s in listed}
+    for s in listed:
+        check_scenario(s)
+    assert sorted(s.name for s, _ in refused_scenarios()) == [
+        "737_cruise_steady_turn_simplex", "kml_output", "plotfile", "unitconversions"]
+
+
+def test_a_scripts_own_output_file_is_not_written():
+    """c172_cross_wind's <output name="cross_wind.csv"> wrote 1 MB into JSBSim's package folder
+    per flight; the loaded copy has no <output>."""
+    import jsbsim
+    from pathlib import Path
+
+    csv = Path(jsbsim.get_default_root_dir()) / "cross_wind.csv"
+    before = csv.stat().st_mtime_ns if csv.exists() else None
+    f = FlightDynamics("c172_cross_wind")
+    try:
+        f.reset()
+        for _ in range(120):
+            assert f.step() is not None
+    finally:
+        f.close()
+    after = csv.stat().st_mtime_ns if csv.exists() else None
+    if before is None and after is not None:
+        csv.unlink()                                       # what the old code left behind
+    assert after == before
+    assert f.ignored == ["<output name='cross_wind.csv'>"]

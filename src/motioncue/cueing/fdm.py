@@ -20,8 +20,13 @@ so they describe the sample's instant too.
 
 Console output is silenced, and the aircraft definition's own network sockets and output files
 (JSBSim's c172x listens on TCP port 1137 on every interface) are removed from the copy that is
-loaded; unknown aircraft, missing or malformed scripts and unknown
-properties raise :class:`ScenarioError` (never a silent 0.0).
+loaded, and so is the script's file output (its ``<output>`` files, its ``<set>`` of an output's
+rate or of the state file: c1723 sets ``simulation/output/log_rate_hz`` of the c172x output that is
+gone). A script that cannot fly is refused when it is named (:func:`resolve_scenario`: not a
+``<runscript>``, unknown aircraft or initialisation file, a property this JSBSim lacks such as
+``simulation/do_simplex_trim``) or loaded (:meth:`FlightDynamics.load`: every property its events
+set or read exists), before anything moves, with a :class:`ScenarioError` naming the script and
+what it lacks; unknown properties are never read as a silent 0.0.
 """
 
 from __future__ import annotations
@@ -105,23 +110,124 @@ def _import_jsbsim():
 
 @dataclass(frozen=True)
 class Scenario:
-    """A runnable scenario: name, JSBSim script, description, and where it comes from (motioncue or jsbsim)."""
+    """A runnable scenario: name, JSBSim script, description, where it comes from (motioncue, jsbsim,
+    file), and the script's aircraft and duration (s; ``run`` end minus start) when known."""
     name: str
     script: Path
     description: str
-    source: str   # "motioncue" or "jsbsim"
+    source: str   # "motioncue", "jsbsim" or "file"
+    aircraft: str = ""
+    duration_s: float = math.nan
 
 
-def _describe(path: Path) -> str:
+#: properties some of JSBSim's own scripts set that the ``jsbsim`` Python package does not have,
+#: with why: a script using one is refused when it is named (JSBSim would raise mid-flight)
+UNSUPPORTED_PROPERTIES = {
+    "simulation/do_simplex_trim": "the jsbsim Python package is built without the simplex trimmer (its classic "
+                                  "trim is simulation/do_simple_trim; 737_cruise_steady_turn flies this turn with it)",
+}
+
+#: script ``<set>`` targets that only drive JSBSim's file output: an ``<output>``'s rate or switch (the
+#: aircraft's outputs are removed, :func:`_without_io`, and so are the script's), the forced output
+#: and the state file (written to the working folder). The loaded copy of the script has none of them.
+_IO_SET = re.compile(r"simulation/(output(\[\d+\])?/[\w-]+|force-output|write-state-file)")
+#: a property path in a condition (``velocities/vc-kts >= 51``), optionally negated
+_PROP_TOKEN = re.compile(r"-?([A-Za-z_][\w-]*(\[\d+\])?(/[\w-]+(\[\d+\])?)+)")
+
+
+def _parse_script(path: Path) -> ET.Element:
+    """The script's root element; ScenarioError naming the file when it cannot be read or parsed."""
     try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError):
-        return "(unreadable script)"
+        return ET.parse(path).getroot()
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario script {path}: {exc}") from None
+    except ET.ParseError as exc:
+        raise ScenarioError(f"malformed scenario script {path}: {exc}") from None
+
+
+def _describe(root: ET.Element, path: Path) -> str:
     name = root.get("name") or ""
     if not name:
         d = root.find("description")
         name = " ".join((d.text or "").split())[:100] if d is not None else ""
     return name or path.stem
+
+
+def _duration_s(root: ET.Element) -> float:
+    run = root.find("run")
+    try:
+        return float(run.get("end")) - float(run.get("start") or 0.0)
+    except (AttributeError, TypeError, ValueError):
+        return math.nan
+
+
+def _script_refs(root: ET.Element) -> list[tuple[str, str, str]]:
+    """(property, event name, "sets" or "reads") for every property the script's events set or read.
+
+    The ``<run>``'s own ``<property>`` children declare properties (JSBSim creates them) and are not
+    listed, nor are the ``<notify>`` properties (only printed; the loaded copy has none).
+    """
+    out = []
+    for ev in root.iter("event"):
+        name = ev.get("name") or "(unnamed)"
+        notified = {id(p) for n in ev.iter("notify") for p in n.iter("property")}
+        out += [(st.get("name") or "", name, "sets") for st in ev.iter("set")]
+        for c in ev.iter("condition"):
+            out += [(m.group(1), name, "reads") for tok in (c.text or "").split() if (m := _PROP_TOKEN.fullmatch(tok))]
+        out += [((pe.text or "").strip(), name, "reads") for pe in ev.iter("property") if id(pe) not in notified]
+    return out
+
+
+def _aircraft_file(aircraft: str, name: str) -> Path | None:
+    """``aircraft/<aircraft>/<name>`` in the project's overlay or else JSBSim's data folder, if it exists."""
+    for base in (aircraft_dir(), jsbsim_root() / "aircraft"):
+        if (base / aircraft / name).is_file():
+            return base / aircraft / name
+    return None
+
+
+def script_problem(root: ET.Element) -> str | None:
+    """Why a parsed script cannot fly, found without loading JSBSim; None when nothing is found.
+
+    Checks: a ``<runscript>`` (JSBSim's scripts folder also holds output directives and plot sets),
+    an aircraft that JSBSim has, its initialisation file, a ``<run>``, and no
+    :data:`UNSUPPORTED_PROPERTIES`. Loading checks more (:meth:`FlightDynamics.load`: every property
+    the script's events set or read exists); the two agree on JSBSim's own scripts (tests/cueing/test_fdm.py).
+    """
+    if root.tag != "runscript":
+        return (f"not a flight script: its root element is <{root.tag}> (a JSBSim "
+                f"{'output directive' if root.tag == 'output' else 'file of another kind'}), a script's is <runscript>")
+    use = root.find("use")
+    aircraft = use.get("aircraft") if use is not None else None
+    if not aircraft:
+        return "names no aircraft (<use aircraft=...> is missing)"
+    if not (jsbsim_root() / "aircraft" / aircraft / f"{aircraft}.xml").is_file():
+        return f"unknown aircraft {aircraft!r} (JSBSim has no aircraft/{aircraft}/{aircraft}.xml)"
+    init = use.get("initialize")
+    if not init:
+        return "names no initialisation file (<use initialize=...> is missing)"
+    init_file = init if init.endswith(".xml") else f"{init}.xml"
+    if _aircraft_file(aircraft, init_file) is None:
+        return f"initialisation file aircraft/{aircraft}/{init_file} not found (<use initialize={init!r}>)"
+    if root.find("run") is None:
+        return "has no <run> section"
+    for prop, event, how in _script_refs(root):
+        if prop in UNSUPPORTED_PROPERTIES:
+            return f"event {event!r} {how} {prop}, which this JSBSim does not have: {UNSUPPORTED_PROPERTIES[prop]}"
+    return None
+
+
+def _scenario(name: str, path: Path, source: str) -> tuple[Scenario, str | None]:
+    """The scenario of a script file, and why it cannot fly (None: nothing found statically)."""
+    root = _parse_script(path)
+    use = root.find("use")
+    aircraft = (use.get("aircraft") or "") if use is not None else ""
+    sc = Scenario(name, path, _describe(root, path), source, aircraft, _duration_s(root))
+    return sc, script_problem(root)
+
+
+def _refusal(sc: Scenario, problem: str) -> ScenarioError:
+    return ScenarioError(f"scenario {sc.name!r} ({sc.script}) cannot fly: {problem}")
 
 
 def project_scripts_dir() -> Path:
@@ -134,35 +240,84 @@ def jsbsim_root() -> Path:
     return Path(_import_jsbsim().get_default_root_dir())
 
 
-def list_scenarios(include_jsbsim: bool = True) -> list[Scenario]:
-    """The shipped scenarios, and JSBSim's scripts too when ``include_jsbsim``."""
-    out = [Scenario(p.stem, p, _describe(p), "motioncue") for p in sorted(project_scripts_dir().glob("*.xml"))]
+def _all_scenarios(include_jsbsim: bool) -> list[tuple[Scenario, str | None]]:
+    files = [(p, "motioncue") for p in sorted(project_scripts_dir().glob("*.xml"))]
     if include_jsbsim:
-        names = {s.name for s in out}
-        for p in sorted((jsbsim_root() / "scripts").glob("*.xml")):
-            if p.stem not in names:
-                out.append(Scenario(p.stem, p, _describe(p), "jsbsim"))
+        names = {p.stem for p, _ in files}
+        files += [(p, "jsbsim") for p in sorted((jsbsim_root() / "scripts").glob("*.xml")) if p.stem not in names]
+    out = []
+    for p, src in files:
+        try:
+            out.append(_scenario(p.stem, p, src))
+        except ScenarioError as exc:                 # unreadable or malformed
+            out.append((Scenario(p.stem, p, "(unreadable script)", src), str(exc)))
     return out
+
+
+def list_scenarios(include_jsbsim: bool = True) -> list[Scenario]:
+    """The shipped scenarios, and JSBSim's scripts too when ``include_jsbsim``: only those that can fly.
+
+    A script :func:`script_problem` finds fault with is left out (:func:`refused_scenarios` says why).
+    """
+    return [sc for sc, problem in _all_scenarios(include_jsbsim) if problem is None]
+
+
+def refused_scenarios(include_jsbsim: bool = True) -> list[tuple[Scenario, str]]:
+    """The scripts :func:`list_scenarios` leaves out, each with why it cannot fly."""
+    return [(sc, problem) for sc, problem in _all_scenarios(include_jsbsim) if problem is not None]
 
 
 DEFAULT_SCENARIO = "c172_takeoff"
 
 
 def resolve_scenario(name_or_path: str | None) -> Scenario:
-    """A project scenario name, a JSBSim shipped script name, or a path to a script file."""
+    """A project scenario name, a JSBSim shipped script name, or a path to a script file.
+
+    Raises ScenarioError for an unknown name, a missing or malformed file, and a script that
+    cannot fly (:func:`script_problem`), naming the script and what it lacks.
+    """
     name = name_or_path or DEFAULT_SCENARIO
     p = Path(name)
+    found = None
     if p.suffix == ".xml" or os.sep in name:
         if not p.is_file():
             raise ScenarioError(f"scenario script not found: {p}")
-        return Scenario(p.stem, p.resolve(), _describe(p), "file")
+        found = _scenario(p.stem, p.resolve(), "file")
     for base, src in ((project_scripts_dir(), "motioncue"), (jsbsim_root() / "scripts", "jsbsim")):
         cand = base / f"{name}.xml"
-        if cand.is_file():
-            return Scenario(name, cand, _describe(cand), src)
-    known = [s.name for s in list_scenarios(include_jsbsim=False)]
-    raise ScenarioError(f"unknown scenario {name!r}: motioncue scenarios are {', '.join(known)} "
-                        "(JSBSim's shipped scripts and script paths work too; see 'motioncue scenarios')")
+        if found is None and cand.is_file():
+            found = _scenario(name, cand, src)
+    if found is None:
+        known = [s.name for s in list_scenarios(include_jsbsim=False)]
+        raise ScenarioError(f"unknown scenario {name!r}: motioncue scenarios are {', '.join(known)} "
+                            "(JSBSim's shipped scripts and script paths work too; see 'motioncue scenarios')")
+    sc, problem = found
+    if problem is not None:
+        raise _refusal(sc, problem)
+    return sc
+
+
+def _without_script_io(root: ET.Element) -> list[str]:
+    """Remove the script's file output from ``root`` (in place); what changed the script's effect, for a note.
+
+    Gone: its ``<output>`` elements (CSV files in the working folder), every ``<set>`` of an
+    :data:`_IO_SET` property (an output's rate, the state file; the output it sets may be one
+    :func:`_without_io` removed, and JSBSim would raise mid-flight) and the ``<notify>`` properties
+    (console lines, silenced anyway; an unknown one would raise when its event fires).
+    """
+    dropped = []
+    for out in root.findall("output"):
+        root.remove(out)
+        dropped.append(f"<output name={out.get('name')!r}>")
+    for ev in root.iter("event"):
+        for st in ev.findall("set"):
+            if _IO_SET.fullmatch(st.get("name") or ""):
+                ev.remove(st)
+                dropped.append(f"<set name={st.get('name')!r}> in event {ev.get('name')!r}")
+        for n in ev.iter("notify"):
+            for pe in n.findall("property"):
+                n.remove(pe)
+    return dropped
 
 
 # Top-level elements of an aircraft definition that open network sockets or write files: JSBSim's
@@ -222,6 +377,19 @@ def _without_io(overlay_dir: str, aircraft: str) -> None:
             (folder / f.name).symlink_to(f)
     (folder / src.name).unlink()
     tree.write(folder / src.name, encoding="utf-8", xml_declaration=True)
+
+
+def check_scenario(scenario: Scenario | str | None) -> Scenario:
+    """Load ``scenario`` in JSBSim and check it (:meth:`FlightDynamics.load`) without flying; the scenario.
+
+    About 10 ms for JSBSim's scripts: what ``motioncue up`` does before anything starts.
+    """
+    f = FlightDynamics(scenario)
+    try:
+        f.load()
+    finally:
+        f.close()
+    return f.scenario
 
 
 class EffectInputs:
@@ -346,6 +514,7 @@ class FlightDynamics:
         self.dt_override = dt_s
         self.fdm = None
         self._tmp_aircraft: str | None = None
+        self.ignored: list[str] = []
         self.state = AircraftState()
         self.dt_s = FDM_DT_S
         self.end_time_s = float("inf")
@@ -369,39 +538,49 @@ class FlightDynamics:
             raise ScenarioError(f"JSBSim property {prop!r} does not exist for aircraft of scenario {self.scenario.name!r}")
         return pm.get_node(prop)
 
-    def reset(self) -> None:
-        """(Re)load the scenario's script in a fresh, silenced JSBSim and run its initial settle."""
+    def load(self):
+        """Load the scenario's script in a fresh, silenced JSBSim and check it; nothing is run.
+
+        The copy JSBSim loads has no file output (:func:`_without_script_io`; what it dropped is in
+        ``self.ignored``, one line each), and every property the script's events set or read must
+        exist (hasNode), so a script that cannot fly is refused here, not mid-flight. Returns
+        (the FGFDMExec, the script's root element). Raises ScenarioError naming the script.
+        """
         jsbsim = _import_jsbsim()
         self.close()
-        root = str(jsbsim_root())
-        fdm = jsbsim.FGFDMExec(root)
+        sc, script = self.scenario, self.scenario.script
+        root = _parse_script(script)
+        problem = script_problem(root)
+        if problem is not None:
+            raise _refusal(sc, problem)
+        fdm = jsbsim.FGFDMExec(str(jsbsim_root()))
         fdm.set_debug_level(0)
         self._tmp_aircraft = _overlay_aircraft_dir()
         fdm.set_aircraft_path(self._tmp_aircraft)
-        script = self.scenario.script
-        try:
-            text = script.read_text()
-        except OSError as exc:
-            raise ScenarioError(f"cannot read scenario script {script}: {exc}") from None
-        try:
-            ET.fromstring(text)
-        except ET.ParseError as exc:
-            raise ScenarioError(f"malformed scenario script {script}: {exc}") from None
-        m = re.search(r'<use\s+aircraft="([^"]+)"', text)
-        if m and not (Path(self._tmp_aircraft) / m.group(1)).exists():
-            raise ScenarioError(f"scenario {self.scenario.name!r} ({script}): unknown aircraft {m.group(1)!r}")
-        if m:
-            _without_io(self._tmp_aircraft, m.group(1))
+        _without_io(self._tmp_aircraft, root.find("use").get("aircraft"))
+        self.ignored = _without_script_io(root)
+        loaded = Path(self._tmp_aircraft) / f"_script_{script.stem}.xml"   # JSBSim finds aircraft and IC by path, not by the script's folder
+        ET.ElementTree(root).write(loaded, encoding="utf-8", xml_declaration=True)
         try:
             kw = {"delta_t": self.dt_override} if self.dt_override else {}
-            ok = fdm.load_script(str(script), **kw)
-        except FileNotFoundError:
-            raise ScenarioError(f"scenario script not found: {script}") from None
+            ok = fdm.load_script(str(loaded), **kw)
         except jsbsim.BaseError as exc:
-            raise ScenarioError(f"JSBSim refused scenario {self.scenario.name!r} ({script}): {exc}") from None
+            raise ScenarioError(f"JSBSim refused scenario {sc.name!r} ({script}): {exc}") from None
         if not ok:
-            raise ScenarioError(f"JSBSim could not load scenario {self.scenario.name!r} ({script}): bad aircraft or initialisation file")
+            raise ScenarioError(f"JSBSim could not load scenario {sc.name!r} ({script}): bad aircraft or initialisation file")
+        pm = fdm.get_property_manager()
+        for prop, event, how in _script_refs(root):
+            if not pm.hasNode(prop):
+                raise _refusal(sc, f"event {event!r} {how} {prop!r}, a property JSBSim does not have for aircraft "
+                                   f"{root.find('use').get('aircraft')!r}")
+        return fdm, root
+
+    def reset(self) -> None:
+        """(Re)load the scenario (:meth:`load`), run its initial conditions and its initial settle."""
+        jsbsim = _import_jsbsim()
+        fdm, root = self.load()
         self.fdm = fdm
+        self._jsbsim_error = jsbsim.BaseError
         self.nodes = {k: self._node(v) for k, v in PROPS.items()}
         if self.effect_inputs:
             self._setup_effect_nodes()
@@ -410,17 +589,25 @@ class FlightDynamics:
         except jsbsim.BaseError as exc:
             raise ScenarioError(f"JSBSim initial conditions failed for {self.scenario.name!r}: {exc}") from None
         self.dt_s = float(fdm.get_delta_t())
-        root_el = ET.fromstring(text).find("run")
-        self.end_time_s = float(root_el.get("end")) if root_el is not None and root_el.get("end") else float("inf")
+        run = root.find("run")
+        self.end_time_s = float(run.get("end")) if run.get("end") else float("inf")
         self._prev = np.zeros(10)
         self._have_prev = False
         self._done = False
         # settle: run (not emit) the first settle_s, keep the last rates/attitude for pairing
         t0 = fdm.get_sim_time()
         while fdm.get_sim_time() - t0 < self.settle_s - 1e-9:
-            if not fdm.run():
+            if not self._run():
                 raise ScenarioError(f"scenario {self.scenario.name!r} ended during its first {self.settle_s} s")
         self._read_prev()
+
+    def _run(self) -> bool:
+        """One JSBSim step; a JSBSim error (a failed trim, ...) becomes a ScenarioError naming the scenario."""
+        try:
+            return self.fdm.run()
+        except self._jsbsim_error as exc:
+            raise ScenarioError(f"JSBSim failed in scenario {self.scenario.name!r} ({self.scenario.script}) at "
+                                f"t = {self.fdm.get_sim_time():.2f} s: {exc}") from None
 
     def _read_prev(self) -> None:
         n = self.nodes
@@ -502,7 +689,7 @@ class FlightDynamics:
             raise ScenarioError("FlightDynamics.step() before reset()")
         if self._done:
             return None
-        if not self.fdm.run() or self.fdm.get_sim_time() > self.end_time_s + 1e-9:
+        if not self._run() or self.fdm.get_sim_time() > self.end_time_s + 1e-9:
             self._done = True
             return None
         n, s, p = self.nodes, self.state, self._prev
