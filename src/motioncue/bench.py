@@ -8,6 +8,7 @@ throughput. Everything on loopback (a router on a free port), bounded in time.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import subprocess
@@ -357,7 +358,7 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     sc = resolve_scenario(None)
     out: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
                              "processor": _platform.processor() or _platform.machine(), **_idle_settings()},
-                 "scenario": sc.name, "platform": rig.name}
+                 "scenario": sc.name, "platform": rig.name, "quick": bool(quick)}
     t_all = time.perf_counter()
     js = bench_jsbsim(sc)
     pipe, stages, wall, stepwise = bench_pipeline(sc, d, pl, phys, rig.profile.washout_path)
@@ -395,3 +396,121 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
         sup.close()
     out["bench_wall_time_s"] = time.perf_counter() - t_all
     return out
+
+
+# ---------------------------------------------------------------- bench --compare
+#: a figure is flagged when it got more than this much worse than the saved run's (0.20: 20 %)
+REGRESSION_TOLERANCE = 0.20
+#: figures (dotted keys) that describe the run, not its speed: printed, never flagged
+_INFO_KEYS = re.compile(r"(machine|scenario|platform|quick|comparison)(\..*)?|bench_wall_time_s|smoothness_commands"
+                        r"|.*\.(periods|solves|scheduler)|mpc_solve_us\.period_us")
+
+
+def figure_direction(key: str) -> str | None:
+    """Which way a figure of ``motioncue bench --json`` (dotted key) is better: "higher", "lower", or
+    "info" (describes the run: machine, counts of work done, the MPC's period); None: no rule.
+
+    Throughputs (``*_per_s``) and the pipeline's ratios are better higher; times (``*_us`` and what
+    they hold, ``*_time_s``), missed periods, overruns, failures, control bodies longer than a
+    period and voltages (``*_v``: the command stream's steps) lower.
+    """
+    if _INFO_KEYS.fullmatch(key):
+        return "info"
+    last = key.rsplit(".", 1)[-1]
+    if key.endswith(("_per_s", "pipeline_vs_jsbsim", "pipeline_realtime_factor")):
+        return "higher"
+    if (any(part.endswith("_us") for part in key.split(".")) or last in ("missed", "overruns", "failures", "bodies_over_one_period")
+            or key.endswith(("_time_s", "_v", "_vs_half_period"))):
+        return "lower"
+    return None
+
+
+def flatten_figures(r: dict, prefix: str = "") -> dict:
+    """The leaves of a bench result under dotted keys (``chain_latency_us.p50``)."""
+    out = {}
+    for k, v in r.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten_figures(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _number(v) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
+        return None
+    return float(v)
+
+
+def _worse_fraction(old: float, new: float, direction: str) -> float:
+    """How much worse ``new`` is than ``old`` (0.25: 25 %; < 0: better): the drop of a figure better
+    higher, the rise of one better lower, relative to ``old`` (from 0: +-inf, or 0 if equal)."""
+    rise = new - old if direction == "lower" else old - new
+    if old == 0:
+        return 0.0 if rise == 0 else math.copysign(math.inf, rise)
+    return rise / abs(old)
+
+
+def compare_bench(old: dict, new: dict, tolerance: float = REGRESSION_TOLERANCE) -> list[dict]:
+    """Every figure of ``new`` (a ``motioncue bench --json`` result) against a saved run ``old``.
+
+    One row per dotted key of either: {``key``, ``old``, ``new``, ``direction``
+    (:func:`figure_direction`), ``worse`` (the fraction it got worse, < 0 better, None when not
+    compared), ``status``}. ``status`` is "regressed" (more than ``tolerance`` worse), "ok",
+    "info" (describes the run; "differs" when the two differ: another machine, scenario or
+    platform, a --quick run against a full one), "missing" (in the saved run, not in this one),
+    "new" (not in the saved run), "not measured" (None or NaN in either), or "no rule" (a
+    figure :func:`figure_direction` does not know).
+    """
+    fo, fn = (flatten_figures({k: v for k, v in r.items() if k != "comparison"}) for r in (old, new))
+    rows = []
+    for key in list(fn) + [k for k in fo if k not in fn]:
+        a, b = fo.get(key), fn.get(key)
+        d = figure_direction(key)
+        row = {"key": key, "old": a, "new": b, "direction": d, "worse": None}
+        if key not in fn:
+            row["status"] = "missing"
+        elif key not in fo:
+            row["status"] = "new"
+        elif d == "info":
+            row["status"] = "info" if a == b else "differs"
+        elif d is None:
+            row["status"] = "no rule"
+        elif _number(a) is None or _number(b) is None:
+            row["status"] = "not measured"
+        else:
+            row["worse"] = _worse_fraction(_number(a), _number(b), d)
+            row["status"] = "regressed" if row["worse"] > tolerance else "ok"
+        rows.append(row)
+    return rows
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.0f}" if math.isfinite(v) and abs(v) >= 1000 else f"{v:.4g}"
+    return "-" if v is None else str(v)
+
+
+def format_comparison(rows: list[dict], tolerance: float = REGRESSION_TOLERANCE) -> list[str]:
+    """The comparison as text lines: one per figure (saved, now, change; REGRESSED flagged), then a summary."""
+    w = max([len(r["key"]) for r in rows] + [6])
+    lines = [f"{'figure':<{w}}  {'saved':>10}  {'now':>10}  change"]
+    for r in rows:
+        if r["status"] == "info":
+            continue
+        if r["worse"] is None:
+            change = r["status"]
+        else:
+            pct = f"{abs(r['worse']):.0%}" if math.isfinite(r["worse"]) else "from 0"
+            change = ("same" if r["worse"] == 0 else f"{pct} {'worse' if r['worse'] > 0 else 'better'}"
+                      f" ({r['direction']} is better)")
+            if r["status"] == "regressed":
+                change += f"  REGRESSED (> {tolerance:.0%} worse)"
+        lines.append(f"{r['key']:<{w}}  {_fmt(r['old']):>10}  {_fmt(r['new']):>10}  {change}")
+    bad = [r["key"] for r in rows if r["status"] == "regressed"]
+    gone = [r["key"] for r in rows if r["status"] == "missing"]
+    lines.append(f"{len(bad)} figure(s) more than {tolerance:.0%} worse than the saved run"
+                 + (f": {', '.join(bad)}" if bad else "")
+                 + (f"; missing from this run: {', '.join(gone)}" if gone else ""))
+    return lines

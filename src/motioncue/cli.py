@@ -21,10 +21,13 @@ def _fail(msg: str, code: int = 2) -> None:
 
 
 #: exit codes besides 0: 2 bad input or config; 3 no zenoh session (router unreachable, login
-#: refused); 4 no acknowledgement (estop); 1 a flight that ended early (a stage died); 130 / 143
-#: SIGINT / SIGTERM (128 + the signal number)
+#: refused); 4 no acknowledgement (estop); 5 a benchmark figure regressed (bench --compare);
+#: 1 a flight that ended early (a stage died); 130 / 143 SIGINT / SIGTERM (128 + the signal number)
 EXIT_SESSION = 3
 EXIT_NO_ACK = 4
+EXIT_REGRESSED = 5
+#: bench --compare flags a figure more than this many per cent worse (motioncue.bench.REGRESSION_TOLERANCE)
+REGRESSION_TOLERANCE_PCT = 20
 
 
 class _Group(click.Group):
@@ -1233,18 +1236,54 @@ def estop_cmd(release, connect, rig, timeout_s, user, password_file):
 @click.option("--quick", is_flag=True, help="shorter runs (a smoke test, not figures to quote)")
 @_login_options
 @click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
-def bench_cmd(as_json, quick, user, password_file, platform):
+@click.option("--compare", "compare_json", type=click.Path(dir_okay=False), default=None, metavar="OLD.json",
+              help="after the run, print each figure against a saved run (the output of bench --json) and flag "
+                   f"one more than {REGRESSION_TOLERANCE_PCT} % worse; exit code {EXIT_REGRESSED} if any is")
+def bench_cmd(as_json, quick, user, password_file, platform, compare_json):
     """Measure speed in one run: JSBSim, pipeline, stages, zenoh hop, chain latency, 1 kHz loop, IK.
 
     The zenoh figures use a router of its own on a free loopback port; with --user it is
     secured with that login and every session and stage logs in (the secured transport's cost).
-    """
-    from motioncue.bench import run_bench
 
+    --compare OLD.json: every figure against the saved run, the change in the worse direction
+    (steps/s and ratios are better higher, times, missed periods and voltage steps lower), a
+    figure more than 20 % worse flagged REGRESSED, then exit code 5 (0 when none is; a figure
+    missing from this run is reported, not counted). With --json the object also has
+    ``comparison``: {``regressed``, ``rows``}.
+    """
+    from motioncue.bench import compare_bench, format_comparison, run_bench
+
+    old = _load_bench_json(compare_json) if compare_json else None
     r = run_bench(quick=quick, platform=platform, **_login(user, password_file))
+    rows = compare_bench(old, r) if old is not None else None
     if as_json:
+        if rows is not None:
+            r["comparison"] = {"saved": str(compare_json), "rows": rows,
+                               "regressed": [x["key"] for x in rows if x["status"] == "regressed"]}
         click.echo(json.dumps(r))
-        return
+    else:
+        _print_bench(r)
+        if rows is not None:
+            click.echo(f"against {compare_json}:")
+            for line in format_comparison(rows):
+                click.echo(line)
+    if rows is not None and any(x["status"] == "regressed" for x in rows):
+        sys.exit(EXIT_REGRESSED)
+
+
+def _load_bench_json(path: str) -> dict:
+    """A saved ``bench --json`` result; exit 2 naming the file when it is not one."""
+    try:
+        old = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        _fail(f"--compare: cannot read a saved bench run from {path}: {exc}")
+    if not isinstance(old, dict) or "pipeline_steps_per_s" not in old:
+        _fail(f"--compare: {path} is not the output of 'motioncue bench --json' (no pipeline_steps_per_s)")
+    return old
+
+
+def _print_bench(r: dict) -> None:
+    """The readable summary of a bench result."""
     click.echo(f"JSBSim bare            {r['jsbsim_steps_per_s']:10.0f} steps/s")
     click.echo(f"pipeline (in-process)  {r['pipeline_steps_per_s']:10.0f} FDM steps/s "
                f"({r['pipeline_vs_jsbsim']:.3f} of JSBSim, {r['pipeline_realtime_factor']:.1f}x real time)")
