@@ -22,6 +22,9 @@ import numpy as np
 from motioncue.service.rt import realtime_config
 
 
+FT2M = 0.3048
+
+
 def _pct(x) -> dict:
     x = np.asarray(x, float) * 1e6
     if not x.size:
@@ -175,7 +178,7 @@ def bench_hop(ep: str, n: int = 3000, user: str | None = None, password: str | N
 
 
 def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None, user: str | None = None,
-                password: str | None = None, platform: str | None = None) -> tuple[dict, dict, dict, dict]:
+                password: str | None = None, platform: str | None = None) -> tuple[dict, dict, dict, dict, dict]:
     """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival.
 
     Also times each stage's output at the same subscriber (``chain_hops_us``): the first hop
@@ -252,10 +255,11 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
             pub.put(buf)
         time.sleep(0.1)
         fdm.close()
-        for x in subs:
-            x.undeclare()
         fdm_token.undeclare()
         pub.undeclare()
+        source = bench_source(s, keys, sup, seconds)
+        for x in subs:
+            x.undeclare()
         s.close()
         for q, tg in sorted(got.items()):
             lat.append(tg - sent[q])
@@ -280,7 +284,77 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
                     "body_max_us": float(m.group(5)), "bodies_over_one_period": int(m.group(6))}
         if m2:
             loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)), overruns=int(m2.group(3)))
-    return _pct(lat[24:]), loop, hops_pct, smooth
+    return _pct(lat[24:]), loop, hops_pct, smooth, source
+
+
+def bench_source(session, keys, sup, seconds: float, rate_hz: float = 60.0) -> dict:
+    """``source_to_command_us``: a FlightGear packet's send (its arrival on loopback, to ~20 us) to the first
+    leg command whose target came from it, through an fdm stage with ``--source flightgear``.
+
+    Each packet's f_x carries its index (1 mm/s^2 steps); the bench matches the aircraft state that
+    carries it to the first command whose ``target_seq`` is that state's (after the state). The delay
+    includes the source's hold until the next FDM period (up to 8.3 ms, 4.2 ms on average), which a
+    scripted flight does not have. The fdm stage stays up until the supervisor closes.
+    """
+    import socket
+
+    from motioncue.cueing.sources.fgnetfdm import HEAD, SIZE
+    from motioncue.service import wire
+    from motioncue.service.orchestrate import wait_tokens
+
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.bind(("127.0.0.1", 0))
+    port = udp.getsockname()[1]
+    udp.close()
+    state_seq: dict[int, int] = {}     # packet index -> seq of the first aircraft state carrying it
+    state_t: dict[int, float] = {}     # state seq -> its arrival here
+    got_commands: dict[int, float] = {}
+
+    def on_state(smp):
+        t = time.perf_counter()
+        try:
+            h, m = wire.decode(smp.payload.to_bytes(), wire.MsgType.AIRCRAFT_STATE)
+        except wire.WireError:
+            return
+        state_seq.setdefault(int(round(m.f_pilot_body_mps2[0] / 0.001)), h.seq)
+        state_t.setdefault(h.seq, t)
+
+    def on_command(smp):
+        t = time.perf_counter()
+        try:
+            c = wire.decode(smp.payload.to_bytes(), wire.MsgType.LEGS_COMMAND)[1]
+        except wire.WireError:
+            return
+        if c.target_seq in state_t and c.target_seq not in got_commands and t >= state_t[c.target_seq]:
+            got_commands[c.target_seq] = t
+
+    subs = [session.declare_subscriber(keys.aircraft_state, on_state),
+            session.declare_subscriber(keys.legs_command, on_command)]
+    sup.start_stage("fdm", ["--source", f"flightgear:udp://127.0.0.1:{port}?resume_after_s=0.2", "--no-wait-ready"])
+    sent: dict[int, float] = {}
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        if not wait_tokens(session, keys, ("fdm",), 30.0, sup):
+            return {}
+        tail = bytes(SIZE - HEAD.size)
+        t0 = time.perf_counter()
+        for k in range(1, int(seconds * rate_hz) + 1):
+            delay = t0 + k / rate_hz - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            head = HEAD.pack(24, 0, 0.0, 0.6, 300.0, 100.0, *([0.0] * 16), k * 0.001 / FT2M, 0.0,
+                             -9.80665 / FT2M, 0.0, 0.0)
+            sent[k] = time.perf_counter()
+            tx.sendto(head + tail, ("127.0.0.1", port))
+        time.sleep(0.2)
+    finally:
+        tx.close()
+        for x in subs:
+            x.undeclare()
+    warm = int(rate_hz)                # the first second: the source's resume and the re-engagement
+    lat = [got_commands[state_seq[k]] - sent[k] for k in sent
+           if k > warm and k in state_seq and state_seq[k] in got_commands]
+    return _pct(lat) if lat else {}
 
 
 def command_smoothness(commands: list, T: float, f_hz: float = 120.0) -> dict:
@@ -383,9 +457,10 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
         sup.start_router()
         out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000, user, password)
         with tempfile.TemporaryDirectory() as tmp:
-            chain, loop_service, hops, smooth = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp), user,
-                                                            password, platform)
+            chain, loop_service, hops, smooth, source = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp),
+                                                                    user, password, platform)
         out["chain_latency_us"] = chain
+        out["source_to_command_us"] = source
         out["chain_hops_us"] = hops
         out["loop_1khz_in_service"] = loop_service
         # the real-time service's command stream (ENGAGED legs/command at 1 kHz, FDM states at 120 Hz)
