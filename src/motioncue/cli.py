@@ -28,6 +28,8 @@ EXIT_NO_ACK = 4
 EXIT_REGRESSED = 5
 #: bench --compare flags a figure more than this many per cent worse (motioncue.bench.REGRESSION_TOLERANCE)
 REGRESSION_TOLERANCE_PCT = 20
+#: the console's default address (motioncue.service.console.run.DEFAULT_LISTEN)
+CONSOLE_LISTEN = "127.0.0.1:8080"
 
 
 class _Group(click.Group):
@@ -1131,8 +1133,13 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 @click.option("--source", default=None, metavar="SPEC",
               help="the motion source: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, xplane:udp://HOST:PORT, "
                    "replay:FILE, zenoh (motioncue sources)")
+@click.option("--console", "console", is_flag=True, help="also serve the operator's console (motioncue console)")
+@click.option("--console-listen", default=CONSOLE_LISTEN, show_default=True, metavar="HOST:PORT",
+              help="with --console: the console's address")
+@click.option("--operators", type=click.Path(dir_okay=False), default=None,
+              help="with --console: the operators' user:password file (default: one operator, password printed)")
 def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-           password_file, platform, source):
+           password_file, platform, source, console, console_listen, operators):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C.
 
     SIGINT or SIGTERM at any moment parks the platform and stops every stage; exit code
@@ -1143,16 +1150,20 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
     from motioncue.service.supervisor import StopRequest
 
     stop = StopRequest().install()
+    console_argv = None
+    if console:
+        console_argv = ["console", "--listen", console_listen, "--connect", endpoint, "--rig", rig,
+                        "--platform", str(platform or "full-size")] + (["--operators", operators] if operators else [])
     try:
         _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-            password_file, platform, source)
+            password_file, platform, source, console_argv)
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
 
 
 def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-        password_file, platform=None, source=None):
+        password_file, platform=None, source=None, console_argv=None):
     import time as _time
 
     from motioncue.cueing.fdm import check_scenario, resolve_scenario
@@ -1215,6 +1226,8 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
             if stop.is_set():
                 break
             sup.start_stage(name, extra)
+        if console_argv is not None and not stop.is_set():
+            sup.start_process("console", console_argv)
         while not stop.is_set():
             for n, rc in sup.poll():
                 if n == "fdm" and rc == 0:
@@ -1241,6 +1254,34 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         click.echo(f"every stage stopped after {_time.monotonic() - t0:.1f} s"
                    + (f"; controller's last mode {seen['mode'].name}" if seen["mode"] is not None else "")
                    + (f" (killed: {', '.join(killed)})" if killed else ""), err=True)
+
+
+@main.command("console")
+@click.option("--listen", default=CONSOLE_LISTEN, show_default=True, metavar="HOST:PORT",
+              help="the web server's address (loopback unless you name another; then a warning)")
+@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
+@click.option("--rig", default="sim", show_default=True, help="the rig shown first (the page lists every rig)")
+@click.option("--operators", type=click.Path(dir_okay=False), default=None,
+              help="user:password file of the operators who may act (e-stop, washout); default: one operator "
+                   "'operator' with a random password printed on stderr")
+@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: full-size, as up]")
+@click.option("--frame-rate", "frame_hz", type=click.FloatRange(min=1, max=120), default=40.0, show_default=True,
+              help="frames per second pushed to the page")
+@_login_options
+def console_cmd(listen, connect, rig, operators, platform, frame_hz, user, password_file):
+    """Serve the operator's console: a web page of the running rig (docs/console.md).
+
+    The rig in 3D from the measured leg lengths (the commanded pose as a ghost), the mode, each
+    stage's health and rate, clamp counters, cue and voltage traces, e-stop and release buttons
+    (as motioncue estop), live washout tuning. Fed from zenoh as a client session (with --user
+    and --password-file on a secured router); actions need an operator login (--operators).
+    """
+    from motioncue.service.console.run import ConsoleOptions, run_console
+
+    auth = _login(user, password_file)
+    opts = ConsoleOptions(listen=listen, connect=tuple(connect), rig=rig, operators=operators, platform=platform,
+                          frame_hz=frame_hz)
+    sys.exit(run_console(opts, auth))
 
 
 @main.command("listen")
@@ -1308,61 +1349,17 @@ def estop_cmd(release, connect, rig, timeout_s, user, password_file):
     when acknowledged, 4 when no acknowledgement came within --timeout, 3 when no session
     could be opened (no router, or the login refused).
     """
-    import time as _time
-
-    from motioncue.service import wire
-    from motioncue.service.transport import Keys, Ring, open_session
+    from motioncue.service.estop import request_estop
+    from motioncue.service.transport import Keys, open_session
 
     auth = _login(user, password_file)
     keys = Keys(rig)
-    engage = not release
-    last = None
-    lost = False
     with open_session("client", list(connect) or None, **auth) as session:
-        ring = Ring()
-        ring.sub = session.declare_subscriber(keys.legs_command, ring.handler())
-        pub = session.declare_publisher(keys.estop)
-        t0 = _time.monotonic()
-        t_put = -1.0
-        n = 0
-        ack = None
-        while _time.monotonic() - t0 < timeout_s:
-            now = _time.monotonic()
-            if now - t_put >= 0.1:      # repeated: a controller (re)starting meanwhile gets it too
-                n += 1
-                pub.put(wire.encode(wire.Estop(engage), n, 0.0))
-                t_put = now
-            b = ring.take()
-            if b is None:
-                _time.sleep(0.005)
-                continue
-            try:
-                c = wire.decode(b, wire.MsgType.LEGS_COMMAND)[1]
-            except wire.WireError:
-                continue
-            last = c
-            lost = bool(c.flags & wire.FLAG_MEASUREMENT_LOST)
-            if (engage and c.mode == wire.Mode.ESTOP and not lost) or (not engage and c.mode != wire.Mode.ESTOP):
-                ack = _time.monotonic() - t0
-                break
-        ring.sub.undeclare()
-        pub.undeclare()
-    what = "e-stop released" if release else "e-stop engaged"
-    if ack is not None:
-        click.echo(f"{what}: the controller acknowledged (mode {last.mode.name}) after {ack:.2f} s"
-                   + ("" if release else "; the platform descends to parked"), err=True)
+        res = request_estop(session, keys, not release, timeout_s)
+    if res.acknowledged:
+        click.echo(res.message(keys), err=True)
         return
-    key = keys.legs_command
-    if last is None:
-        why = (f"no leg command on {key} at all: is a controller running for rig {rig!r} (with leg measurements: "
-               f"before the first one it publishes nothing)?")
-    elif lost:
-        why = ("the controller commands 0 V because its leg measurements are lost (mode ESTOP with "
-               "FLAG_MEASUREMENT_LOST): that is not an e-stop descent; it cannot act on the e-stop until "
-               "measurements return")
-    else:
-        why = f"the controller keeps publishing mode {last.mode.name} on {key}"
-    _fail(f"{'release' if release else 'e-stop'} NOT acknowledged within {timeout_s:g} s: {why}", EXIT_NO_ACK)
+    _fail(res.message(keys), EXIT_NO_ACK)
 
 
 @main.command("bench")

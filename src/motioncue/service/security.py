@@ -49,12 +49,25 @@ def read_users(credentials_file: str | Path) -> list[str]:
         Unreadable file, a malformed or comment line (with its number), a user given twice,
         or no user at all.
     """
+    return list(read_credentials(credentials_file))
+
+
+def read_credentials(credentials_file: str | Path) -> dict[str, str]:
+    """User -> password of a ``user:password`` file, read and checked as :func:`read_users` does.
+
+    The console's operators file (``motioncue console --operators FILE``) has this format too.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`read_users`.
+    """
     p = Path(credentials_file)
     try:
         lines = p.read_text().splitlines()
     except OSError as exc:
         raise ConfigError(f"cannot read credentials file {p}: {exc}") from None
-    users = []
+    users: dict[str, str] = {}
     for i, line in enumerate(lines, 1):
         line = line.strip()
         if not line:
@@ -68,7 +81,7 @@ def read_users(credentials_file: str | Path) -> list[str]:
             raise ConfigError(f"{p}: line {i}: expected user:password")
         if user in users:
             raise ConfigError(f"{p}: line {i}: user {user!r} given twice")
-        users.append(user)
+        users[user] = pw
     if not users:
         raise ConfigError(f"{p}: no users")
     return users

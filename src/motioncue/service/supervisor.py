@@ -185,8 +185,21 @@ class Supervisor:
         self.reported.discard(name)
         self.procs[name] = self._popen(name, argv)
 
+    def start_process(self, name: str, argv: list[str]) -> None:
+        """Start ``motioncue ARGV...`` as the supervised process ``name`` (the console of ``up --console``).
+
+        It gets the login in its environment like a stage, is reported by :meth:`poll` when it
+        dies, and is stopped by :meth:`shutdown` after the controller, with the plant.
+        """
+        self.args[name] = list(argv)
+        self.reported.discard(name)
+        self.procs[name] = self._popen(name, list(argv))
+
     def restart(self, name: str) -> None:
-        """Start a stage again with the flags it was started with."""
+        """Start a stage (or a process of :meth:`start_process`) again with the flags it was started with."""
+        if self.args[name][:2] != ["stage", name]:
+            self.start_process(name, self.args[name])
+            return
         self.start_stage(name, self.args[name][7:])
 
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:

@@ -69,6 +69,8 @@ class WashoutOptions(StageOptions):
 #: aircraft/state stamps further apart than this (or going back) restart the washout; longer than the
 #: controller's default stale timeout (0.1 s), so the platform is already fading when it happens
 RESTART_GAP_S = 0.25
+#: the queryable answering with the configuration in use (JSON: ``config``, ``retunes``); the console reads it
+CURRENT_SUFFIX = "config/washout/current"
 
 
 class WashoutNode(Node):
@@ -125,6 +127,7 @@ class WashoutNode(Node):
             sub_fx = self.on_each(self.keys.aircraft_effect_inputs, wire.MsgType.EFFECT_INPUTS,
                                   lambda h, m: fx.on_inputs(h, m, process))
         sub_cfg = self.subscribe(self.keys.config_washout, tunes)
+        qry = self.session.declare_queryable(self.keys.key(CURRENT_SUFFIX), lambda q: self._reply_current(q, wo))
         self.wait_matching([pub])
         self.announce()
         watched = [(path, lambda src, text: self._retune(wo, text, src, status, sets))]
@@ -154,10 +157,17 @@ class WashoutNode(Node):
                         retune(p, None)
         sub.undeclare()
         sub_cfg.undeclare()
+        qry.undeclare()
         if fx is not None:
             sub_fx.undeclare()
             fx.close()
         return 0
+
+    def _reply_current(self, query, wo) -> None:
+        """Answer a query on ``config/washout/current``: the configuration in use as JSON."""
+        with self.lock:
+            cfg, n = wo.cfg, wo.retunes
+        query.reply(query.key_expr, json.dumps({"config": cfg.model_dump(mode="json"), "retunes": n}))
 
     def _retune(self, wo, text, source, status, sets=()) -> None:
         """Validate an update and cross-fade to it, or refuse it and keep the configuration in use.
