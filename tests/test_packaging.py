@@ -63,6 +63,11 @@ def test_the_wheel_carries_config_and_aircraft(installed):
                    and "__pycache__" not in p.parts}
         assert shipped and {f"motioncue/_data/{f}" for f in shipped} <= names, folder
     assert "motioncue/py.typed" in names
+    # the console's page: every asset ships in the wheel (no CDN at run time)
+    static = ROOT / "src" / "motioncue" / "service" / "console" / "static"
+    assets = {f"motioncue/service/console/static/{p.name}" for p in static.iterdir()}
+    assert {"motioncue/service/console/static/index.html", "motioncue/service/console/static/console.js"} <= assets
+    assert assets <= names
     # every module of the source tree is in the wheel
     mods = {f"motioncue/{p.relative_to(ROOT / 'src' / 'motioncue')}" for p in (ROOT / "src" / "motioncue").rglob("*.py")}
     assert mods <= names

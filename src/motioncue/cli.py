@@ -1162,6 +1162,21 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
     sys.exit(stop.exit_code)
 
 
+def _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_src, console_argv) -> None:
+    """Start every stage of ``up`` in order (and the console), unless a stop comes first."""
+    starts = ([("plant", prof)] if not no_plant else []) + [
+        ("controller", prof), ("kinematics", prof),
+        ("washout", prof + ["--washout", washout_yaml] + [x for kv in sets for x in ("--set", kv)]
+         + (["--effects", effects_yaml] if effects_yaml else [])),
+        ("fdm", fdm_src + (["--effect-inputs"] if effects_yaml else []))]
+    for name, extra in starts:
+        if stop.is_set():
+            return
+        sup.start_stage(name, extra)
+    if console_argv is not None and not stop.is_set():
+        sup.start_process("console", console_argv)
+
+
 def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
         password_file, platform=None, source=None, console_argv=None):
     import time as _time
@@ -1169,11 +1184,9 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
     from motioncue.cueing.fdm import check_scenario, resolve_scenario
     from motioncue.service import wire
     from motioncue.service.supervisor import Supervisor
-    from motioncue.service.transport import Keys, Ring, open_session
-
-    from motioncue.rig import FLIGHT_PROFILE
-
     from motioncue.cueing.sources import parse_source
+    from motioncue.rig import FLIGHT_PROFILE
+    from motioncue.service.transport import Keys, Ring, open_session
 
     spec = parse_source(source) if source else None
     if spec is not None and scenario:
@@ -1217,17 +1230,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
         session = open_session("client", [endpoint], **auth)       # fails here, clearly, on a refused login
         ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
-        starts = ([("plant", prof)] if not no_plant else []) + [
-            ("controller", prof), ("kinematics", prof),
-            ("washout", prof + ["--washout", washout_yaml] + [x for kv in sets for x in ("--set", kv)]
-             + (["--effects", effects_yaml] if effects_yaml else [])),
-            ("fdm", fdm_src + (["--effect-inputs"] if effects_yaml else []))]
-        for name, extra in starts:
-            if stop.is_set():
-                break
-            sup.start_stage(name, extra)
-        if console_argv is not None and not stop.is_set():
-            sup.start_process("console", console_argv)
+        _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_src, console_argv)
         while not stop.is_set():
             for n, rc in sup.poll():
                 if n == "fdm" and rc == 0:

@@ -232,3 +232,16 @@ def test_web_api_logins_actions_and_frames(platform, tmp_path):
 
     asyncio.run(scenario())
     assert bridge.keys.rig == "other" and len(bridge.puts) == 2
+
+
+def test_the_page_loads_nothing_from_elsewhere():
+    """Every asset ships in the package: no http(s) address, no CDN, in the page's files."""
+    import re
+    from importlib import resources
+
+    static = resources.files("motioncue.service.console").joinpath("static")
+    names = sorted(p.name for p in static.iterdir())
+    assert names == ["console.css", "console.js", "index.html"]
+    for n in names:
+        text = static.joinpath(n).read_text()
+        assert not re.search(r"https?://|//cdn|@import", text), n

@@ -1,0 +1,302 @@
+"""`motioncue console` in a real browser (Debian's chromium, headless, driven by playwright), issue 27.
+
+A secured router of the test's own (two users: ``ctl`` the controller user, ``viewer`` the
+console's own login), ``motioncue up --platform paper`` flying the turbulent 737 turn, and the
+console as a separate client; then the page, as an operator would use it, in file order:
+the load of the console on the controller (missed control periods without and with the page
+open, counted in the same run from the gaps of legs/command), the page loading without console
+errors, the 3D view moving at 30 frames/s or better, a wrong login refused and logged, a washout
+change applied and a bad value refused with the validation error, "save as YAML", the e-stop key
+parking the platform (the acknowledgement shown, the view then still) and the release.
+
+Every process and the browser started here are stopped here. ``MOTIONCUE_CONSOLE_SHOTS=DIR``
+keeps the screenshots (docs/console.md shows two of them).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from motioncue.service.transport import Keys, free_port, open_session
+
+pytestmark = pytest.mark.wallclock
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", "--disable-quic", "--disable-dev-shm-usage"]
+KEYS = Keys("sim")
+T_CTRL = 1e-3
+PHASE_S = 15.0
+
+
+def _wait(pred, timeout_s: float, step_s: float = 0.2):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        v = pred()
+        if v:
+            return v
+        time.sleep(step_s)
+    return pred()
+
+
+def _motioncue(args, log, env=None):
+    return subprocess.Popen([sys.executable, "-m", "motioncue", *args], stdout=log, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, env=env, start_new_session=True)
+
+
+def _stop(p: subprocess.Popen, timeout_s: float) -> None:
+    if p.poll() is None:
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=10)
+
+
+class CommandGaps:
+    """Missed control periods as seen on legs/command: gaps in the controller's clock stamps (1 ms apart)."""
+
+    def __init__(self, session):
+        import zenoh
+
+        self.sub = session.declare_subscriber(KEYS.legs_command, zenoh.handlers.FifoChannel(1 << 16))
+        self.last_t = None
+
+    def measure(self, seconds: float) -> tuple[int, int]:
+        """(commands, missed periods) over the next ``seconds``."""
+        n = missed = 0
+        t0 = time.monotonic()
+        self.drain()
+        while time.monotonic() - t0 < seconds:
+            for t in self.drain():
+                if self.last_t is not None and t > self.last_t:
+                    missed += max(0, round((t - self.last_t) / T_CTRL) - 1)
+                self.last_t = t
+                n += 1
+            time.sleep(0.05)
+        return n, missed
+
+    def drain(self) -> list[float]:
+        out = []
+        while (s := self.sub.try_recv()) is not None:
+            out.append(struct.unpack_from("<d", s.payload.to_bytes(), 16)[0])
+        return out
+
+
+def _cpu_s(pid: int) -> float:
+    f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("console")
+    (tmp / "creds.txt").write_text("ctl:ctl-pw\nviewer:viewer-pw\n")
+    (tmp / "ctl.pw").write_text("ctl-pw\n")
+    (tmp / "viewer.pw").write_text("viewer-pw\n")
+    (tmp / "operators.txt").write_text("alice:alice-pw\n")
+    ep, port = f"tcp/127.0.0.1:{free_port()}", free_port()
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    for k in ("MOTIONCUE_ZENOH_USER", "MOTIONCUE_ZENOH_PASSWORD"):
+        env.pop(k, None)
+    logs = {n: open(tmp / f"{n}.log", "w") for n in ("router", "up", "console")}
+    procs = {}
+    session = None
+    try:
+        procs["router"] = _motioncue(["router", "--listen", ep, "--secure", "--credentials", str(tmp / "creds.txt"),
+                                      "--controller-user", "ctl"], logs["router"], env)
+        from motioncue.service.transport import reachable
+
+        assert _wait(lambda: reachable(ep), 60), "the router did not come up"
+        procs["up"] = _motioncue(["up", "b737_turn_turbulence", "--platform", "paper", "--restart", "--connect", ep, "--user", "ctl",
+                                  "--password-file", str(tmp / "ctl.pw"), "--log-dir", str(tmp / "stages")],
+                                 logs["up"], env)
+        procs["console"] = _motioncue(["console", "--listen", f"127.0.0.1:{port}", "--connect", ep, "--platform",
+                                       "paper", "--operators", str(tmp / "operators.txt"), "--user", "viewer",
+                                       "--password-file", str(tmp / "viewer.pw")], logs["console"], env)
+        session = open_session("client", [ep], user="viewer", password="viewer-pw")
+        gaps = CommandGaps(session)
+        url = f"http://127.0.0.1:{port}/"
+        assert _wait(lambda: _http_ok(url), 90), (tmp / "console.log").read_text()
+        yield {"url": url, "tmp": tmp, "gaps": gaps, "procs": procs}
+        gaps.sub.undeclare()
+    finally:
+        if session is not None:
+            session.close()
+        for name, timeout in (("console", 10), ("up", 60), ("router", 10)):
+            if name in procs:
+                _stop(procs[name], timeout)
+        for f in logs.values():
+            f.close()
+
+
+def _http_ok(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=1) as r:
+            return r.status == 200
+    except OSError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def browser():
+    pw = pytest.importorskip("playwright.sync_api")
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"no chromium at {CHROMIUM}: .ci/run installs Debian's chromium (apt-get install chromium)")
+    with pw.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def _shot(page, tmp: Path, name: str) -> None:
+    page.screenshot(path=str(tmp / name), full_page=True)
+    keep = os.environ.get("MOTIONCUE_CONSOLE_SHOTS")
+    if keep:
+        Path(keep).mkdir(parents=True, exist_ok=True)
+        shutil.copy(tmp / name, Path(keep) / name)
+
+
+def _engaged(gaps: CommandGaps, timeout_s: float) -> bool:
+    from motioncue.service import wire
+
+    def ok():
+        s = None
+        while (x := gaps.sub.try_recv()) is not None:
+            s = x
+        return s is not None and wire.decode(s.payload.to_bytes())[1].mode == wire.Mode.ENGAGED
+    return _wait(ok, timeout_s, 0.5)
+
+
+state: dict = {}
+
+
+def test_console_load_without_and_with_the_page_and_the_page_loads_clean(service, browser):
+    """Missed control periods, without the page, then with it; the page loads with no console errors."""
+    gaps = service["gaps"]
+    assert _engaged(gaps, 240), (service["tmp"] / "up.log").read_text()
+    cpid = service["procs"]["console"].pid
+    c0 = _cpu_s(cpid)
+    without = gaps.measure(PHASE_S)
+    c1 = _cpu_s(cpid)
+    page = browser.new_page(viewport={"width": 1400, "height": 1300})
+    errors = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(f"page error: {e}"))
+    page.goto(service["url"])
+    page.wait_for_function("window.consoleStats && consoleStats.frames > 10", timeout=30000)
+    c2 = _cpu_s(cpid)
+    with_page = gaps.measure(PHASE_S)
+    c3 = _cpu_s(cpid)
+    state.update(page=page, errors=errors)
+    report = (f"console load: without the page {without[1]} missed of {without[0]} commands, console CPU "
+              f"{100 * (c1 - c0) / PHASE_S:.1f} %; with the page {with_page[1]} missed of {with_page[0]}, console CPU "
+              f"{100 * (c3 - c2) / PHASE_S:.1f} %")
+    print(report)
+    (service["tmp"] / "load.txt").write_text(report + "\n")
+    assert without[0] > 0.8 * PHASE_S / T_CTRL and with_page[0] > 0.8 * PHASE_S / T_CTRL, report
+    assert errors == [], errors
+    # a shared 2-core VM loses periods to the host now and then (docs/service.md): the page must not add many
+    assert with_page[1] <= without[1] + max(20, 0.002 * with_page[0]), report
+
+
+def test_the_view_moves_at_30_frames_per_second_or_better(service):
+    page = state["page"]
+    page.wait_for_function("document.getElementById('mode').textContent === 'ENGAGED'", timeout=30000)
+    n0, t0 = page.evaluate("consoleStats.draws"), time.monotonic()
+    shots = [page.locator("#view").screenshot()]
+    changed = _wait(lambda: shots.append(page.locator("#view").screenshot()) or shots[-1] != shots[-2], 10, 0.3)
+    time.sleep(max(0.0, 3.0 - (time.monotonic() - t0)))
+    fps = (page.evaluate("consoleStats.draws") - n0) / (time.monotonic() - t0)
+    _shot(page, service["tmp"], "console-flying.png")
+    assert changed, "the 3D view did not change while the platform flies"
+    assert fps >= 30, f"the view drew {fps:.1f} frames/s"
+    assert "alive" in page.locator("#health").inner_text()
+
+
+def test_a_wrong_login_is_refused_and_an_action_needs_one(service):
+    page = state["page"]
+    page.fill("#user", "alice")
+    page.fill("#password", "not-her-password")
+    page.click("#login-btn")
+    page.wait_for_function("document.getElementById('login-msg').textContent.includes('refused')", timeout=10000)
+    assert "login refused for user 'alice'" in page.inner_text("#login-msg")
+    page.click("#release")
+    page.wait_for_function("document.getElementById('ack').textContent.includes('not sent')", timeout=10000)
+    assert "log in as an operator first" in page.inner_text("#ack")
+    log = (service["tmp"] / "console.log").read_text()
+    assert "refused the operator login of user 'alice' from 127.0.0.1" in log
+    page.fill("#user", "alice")
+    page.fill("#password", "alice-pw")
+    page.click("#login-btn")
+    page.wait_for_function("document.getElementById('who').textContent === 'operator alice'", timeout=10000)
+
+
+def test_a_washout_change_is_applied_and_a_bad_value_shows_the_error(service):
+    import yaml
+
+    from motioncue.cueing.washout import load_washout_config
+
+    page = state["page"]
+    box = page.locator('#washout input[data-key="surge.gain"]')
+    box.wait_for(timeout=30000)
+    box.fill("0.35")
+    box.press("Enter")
+    msg = "document.getElementById('washout-msg').textContent"
+    page.wait_for_function(f"{msg}.includes('applied') || {msg}.includes('refused')", timeout=15000)
+    assert "surge.gain = 0.35 applied" in page.inner_text("#washout-msg")
+    page.wait_for_function("document.querySelector('#washout input[data-key=\"surge.gain\"]').dataset.was === '0.35'",
+                           timeout=10000)
+    box = page.locator('#washout input[data-key="surge.gain"]')
+    box.fill("-1")
+    box.press("Enter")
+    page.wait_for_function(f"{msg}.includes('refused')", timeout=15000)
+    text = page.inner_text("#washout-msg")
+    assert "surge.gain = -1 refused" in text and "washout.surge.gain" in text, text
+    with page.expect_download() as dl:
+        page.click("#save-yaml")
+    saved = Path(dl.value.path()).read_text()
+    cfg = load_washout_config("saved.yaml", data=yaml.safe_load(saved))
+    assert cfg.surge.gain == 0.35
+
+
+def test_the_estop_key_parks_the_platform_and_the_view_stops(service):
+    from motioncue.rig import load_rig
+
+    page = state["page"]
+    page.locator("body").click(position={"x": 5, "y": 5})          # the focus off the inputs
+    page.keyboard.press("Space")
+    page.wait_for_function("document.getElementById('ack').textContent.includes('acknowledged')", timeout=20000)
+    ack = page.inner_text("#ack")
+    assert "e-stop engaged: the controller acknowledged (mode ESTOP)" in ack, ack
+    parked = load_rig(None, "paper").platform.parked_lengths_m
+
+    def still():
+        a = page.locator("#view").screenshot()
+        time.sleep(1.0)
+        return a == page.locator("#view").screenshot()
+    assert _wait(still, 40, 0.5), "the 3D view kept changing after the e-stop"
+    lengths = page.evaluate("consoleStats.frame.measured.lengths_m")
+    assert max(abs(a - b) for a, b in zip(lengths, parked)) < 0.005, (lengths, list(parked))
+    assert page.inner_text("#mode") == "ESTOP"
+    _shot(page, service["tmp"], "console-estop.png")
+    page.click("#release")
+    page.wait_for_function("document.getElementById('ack').textContent.includes('released')", timeout=20000)
+    assert "e-stop released: the controller acknowledged" in page.inner_text("#ack")
+    errors = [e for e in state["errors"] if "status of 401" not in e and "status of 422" not in e]
+    assert errors == [], errors                      # the refused login and update are the only HTTP errors
+    log = (service["tmp"] / "console.log").read_text()
+    assert "operator 'alice': e-stop engaged: the controller acknowledged" in log
+    page.close()
