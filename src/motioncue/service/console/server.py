@@ -95,10 +95,7 @@ class Console:
             self.frames += 1
             if self.pages:
                 frame["rigs"] = self.directory.rigs()
-                text = json.dumps(frame)
-                for ws in list(self.pages):
-                    if not ws.closed:
-                        await ws.send_str(text)
+                await self._broadcast(json.dumps(frame))
             deadline += period
             delay = deadline - loop.time()
             if delay < -period:              # fell behind (a busy machine): no burst to catch up
@@ -108,6 +105,17 @@ class Console:
                 await asyncio.wait_for(stop.wait(), timeout=max(delay, 0.0))
             except asyncio.TimeoutError:
                 pass
+
+    async def _broadcast(self, text: str) -> None:
+        """Send ``text`` to every page; a page gone meanwhile is dropped, never an error of the loop."""
+        for ws in list(self.pages):
+            if ws.closed:
+                self.pages.discard(ws)
+                continue
+            try:
+                await ws.send_str(text)
+            except (ConnectionError, RuntimeError):
+                self.pages.discard(ws)
 
     async def websocket(self, request: web.Request) -> web.WebSocketResponse:
         """A page's websocket: init, then frames; ``{"select_rig": R}`` switches the rig for every page."""
@@ -130,9 +138,7 @@ class Console:
                         await ws.send_str(json.dumps({"type": "error", "error": str(exc)}))
                         continue
                     log(f"rig {want!r} selected")
-                    init = json.dumps({**self.model.init(), "rigs": self.directory.rigs()})
-                    for p in list(self.pages):
-                        await p.send_str(init)
+                    await self._broadcast(json.dumps({**self.model.init(), "rigs": self.directory.rigs()}))
         finally:
             self.pages.discard(ws)
         return ws
