@@ -40,10 +40,15 @@ function onFrame(f) {
     const keep = (state.init ? state.init.window_s : 30) + 1;
     while (state.history.length && f.t_wall - state.history[0].t > keep) state.history.shift();
   }
-  rigList(f.rigs, f.rig);
-  showMode(f);
-  showHealth(f);
-  showStats(f);
+  const now = performance.now();
+  if (!(now - state.lastPanels < 250)) {        // the tables 4 times a second: each rebuild costs a layout
+    state.lastPanels = now;
+    rigList(f.rigs, f.rig);
+    showMode(f);
+    showHealth(f);
+    showStats(f);
+  } else if (!state.lastMode || state.lastMode !== f.mode) showMode(f);
+  state.lastMode = f.mode;
   drawView();
   showLegs();
 }
