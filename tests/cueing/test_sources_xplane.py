@@ -85,3 +85,90 @@ def test_rref_request_layout():
     assert len(r) == 413 and r[:5] == b"RREF\x00" and int.from_bytes(r[5:9], "little") == 60
     assert int.from_bytes(r[9:13], "little") == 3 and r[13:].rstrip(b"\0") == b"sim/flightmodel/forces/g_nrml"
     assert len(xplane.rref_requests(60)) == len(xplane.RREF_DATAREFS)
+
+
+def _capture_from_jsbsim(n: int = 240) -> tuple[list[bytes], object]:
+    """X-Plane 12 DATA datagrams of the 737's turn at 60 Hz (every second JSBSim step), and the last state.
+
+    A capture built in the documented layout from a JSBSim flight: no X-Plane was at hand."""
+    from motioncue.cueing.fdm import FlightDynamics
+
+    fdm = FlightDynamics("b737_turn_turbulence")
+    packets, last = [], None
+    try:
+        fdm.reset()
+        for k in range(2 * n):
+            s = fdm.step()
+            if k % 2:
+                continue
+            f, w, e = s.f_pilot_body_mps2, s.omega_body_rad_s, s.euler_rad
+            packets.append(xp_data(xp_rows(f_mps2=tuple(f), pqr_rad_s=tuple(w), euler_rad=tuple(e), sim_t=s.t_s)))
+            last = s.copy()
+    finally:
+        fdm.close()
+    return packets, last
+
+
+def _udp_bound(port: int) -> bool:
+    from pathlib import Path
+
+    for name in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            lines = Path(name).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        if any(int(ln.split()[1].rsplit(":", 1)[1], 16) == port for ln in lines if len(ln.split()) > 1):
+            return True
+    return False
+
+
+def test_probe_of_a_replayed_capture_reports_the_flight_in_si():
+    import json
+    import socket
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    packets, last = _capture_from_jsbsim()
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    stop = threading.Event()
+
+    def replay():
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            t_wait = time.monotonic()                        # the probe binds first
+            while not _udp_bound(port) and time.monotonic() - t_wait < 30 and not stop.is_set():
+                time.sleep(0.05)
+            t0 = time.monotonic()
+            for i, b in enumerate(packets):
+                if stop.is_set():
+                    break
+                tx.sendto(b, ("127.0.0.1", port))
+                delay = t0 + (i + 1) / 60 - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+        finally:
+            tx.close()
+
+    th = threading.Thread(target=replay, daemon=True)
+    th.start()
+    try:
+        r = subprocess.run([sys.executable, "-m", "motioncue", "source", "probe",
+                            f"xplane:udp://127.0.0.1:{port}?version=12", "--duration", "8", "--json"],
+                           capture_output=True, text=True, timeout=60)
+    finally:
+        stop.set()
+        th.join(timeout=10)
+    assert r.returncode == 0, r.stderr
+    st = json.loads(r.stdout)
+    assert st["accepted"] == len(packets) and st["refused"] == {}
+    assert st["rate_hz"] == pytest.approx(60, rel=0.1)
+    got = st["last"]
+    assert [got["f_x_mps2"], got["f_y_mps2"], got["f_z_mps2"]] == pytest.approx(list(last.f_pilot_body_mps2), abs=1e-5)
+    assert [got["p_rad_s"], got["q_rad_s"], got["r_rad_s"]] == pytest.approx(list(last.omega_body_rad_s), abs=1e-6)
+    assert [got["roll_rad"], got["pitch_rad"]] == pytest.approx(list(last.euler_rad[:2]), abs=1e-6)
+    assert got["roll_rad"] > 0.4 and got["f_z_mps2"] < -9.81       # the 737 in its 30-deg right bank

@@ -219,3 +219,112 @@ def test_probe_counts_byte_swapped_and_short_flightgear_packets():
     assert {"packets", "rate_hz", "jitter_ms", "age_ms", "refused", "last"} <= set(st)
     assert set(st["refused"]) == {"byte_order", "short"} and st["accepted"] > 40
     assert st["last"]["f_z_mps2"] == pytest.approx(-9.80665, abs=1e-4) and st["last"]["p_rad_s"] == 0.0
+
+
+def _sender_with_faults(port: int, stop: threading.Event, log: list) -> None:
+    """A simulator at 60 Hz that turns, goes silent for 1 s, turns again, is reset to another place and
+    attitude, then pauses (frozen packets) for 2 s, then quits."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    phases = [(3.0, "turn"), (1.0, "silent"), (3.0, "turn"), (2.5, "jumped"), (2.0, "paused")]
+    frozen = None
+    try:
+        t0 = time.monotonic()
+        k = 0
+        for dur, name in phases:
+            log.append((name, time.monotonic()))
+            t_end = time.monotonic() + dur
+            while time.monotonic() < t_end and not stop.is_set() and k < 5000:
+                k += 1
+                t = time.monotonic() - t0
+                if name == "turn":
+                    pkt = fg_packet(phi=0.3, psidot=0.05, f_mps2=(0.3, 0.0, -10.2), cur_time=int(t * 1000))
+                elif name == "jumped":
+                    pkt = fg_packet(phi=-0.3, psidot=-0.05, lat=0.61, f_mps2=(-0.3, 0.0, -10.2), cur_time=int(t * 1000))
+                elif name == "paused":
+                    frozen = frozen or pkt
+                    pkt = frozen
+                else:
+                    pkt = None
+                if pkt is not None:
+                    s.sendto(pkt, ("127.0.0.1", port))
+                time.sleep(1 / 60)
+    finally:
+        s.close()
+
+
+def test_silence_jump_and_pause_fade_and_reengage_inside_the_limits(tmp_path):
+    import json
+
+    from motioncue.service import wire
+    from motioncue.service.transport import Fifo, Keys, open_session, reachable
+
+    udp, zport = _free_udp_port(), free_port()
+    ep = f"tcp/127.0.0.1:{zport}"
+    out, logs = tmp_path / "fg", tmp_path / "logs"
+    fly_cmd = _Cmd([sys.executable, "-m", "motioncue", "fly", "--source", f"flightgear:udp://127.0.0.1:{udp}?end_after_s=1",
+                    "--platform", "paper", "--connect", ep, "--out", str(out), "--no-plots", "--stage-logs", str(logs)])
+    stop, phases = threading.Event(), []
+    th = threading.Thread(target=_sender_with_faults, args=(udp, stop, phases), daemon=True)
+    session = sub = None
+    cmds = Fifo()
+    try:
+        assert fly_cmd.wait_line(r"platform raised \(READY\)", 120), "\n".join(fly_cmd.err)
+        t_wait = time.monotonic()
+        while not reachable(ep) and time.monotonic() - t_wait < 10:
+            time.sleep(0.1)
+        session = open_session("client", [ep])
+        sub = session.declare_subscriber(Keys("sim").legs_command, cmds)
+        th.start()
+        assert fly_cmd.wait(90) == 0, "\n".join(fly_cmd.err)
+    finally:
+        stop.set()
+        if th.ident is not None:
+            th.join(timeout=20)
+        if sub is not None:
+            sub.undeclare()
+            session.close()
+        fly_cmd.close()
+    modes = []
+    for b in cmds.drain():
+        m = wire.decode(b)[1].mode
+        if not modes or modes[-1] != m:
+            modes.append(m)
+    names = [m.name for m in modes]
+    # engaged on the turn; faded in the silence and after the reset; engaged again after each
+    seq = "".join("E" if n == "ENGAGED" else "F" if n == "FADING" else "" for n in names)
+    assert "EFEFE" in seq.replace("EE", "E").replace("FF", "F"), names
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["limit_violations"] == 0, summary["limit_violations_by_kind"]
+    st = summary["source_status"]
+    assert st["jumps"] >= 1 and st["restarts"] >= 3 and st["frozen"] >= 60, st
+    washout_log = (logs / "washout.log").read_text()
+    assert washout_log.count("the washout restarts from the new state") >= 2, washout_log
+    fdm_log = (logs / "fdm.log").read_text()
+    assert "jump (position jumped" in fdm_log or "jump (attitude stepped" in fdm_log, fdm_log
+    assert "silent for 1 s after sending: the flight ends" in fdm_log
+
+
+def test_a_replay_over_zenoh_in_lockstep_flies_the_recorded_leg_commands(tmp_path, paper):
+    from _support.net import start_router, stop_process
+    from motioncue.cueing.sources import parse_source
+    from motioncue.cueing.sources.replay import ReplaySource
+    from motioncue.service.orchestrate import fly_zenoh
+
+    rg, _ = paper
+    rec = RecordedFlight.record("c172_takeoff", max_duration_s=3.0)
+    wo = lambda: make_washout(load_washout_config(str(rg.profile.washout_path)), rec.dt_s, rg.platform)  # noqa: E731
+    a = fly(rec, wo(), rg.design, rg.platform)
+    path = tmp_path / "log.csv"
+    path.write_text(log_csv_text(a))
+    src = ReplaySource(path)
+    router, ep, _ = start_router(tmp_path / "router.log")
+    try:
+        b = fly_zenoh(src.scenario, str(rg.profile.washout_path), rg.design, rg.platform, lockstep=True, endpoint=ep,
+                      platform="paper", source=parse_source(f"replay:{path}"), timing=(src.dt_s, src.end_time_s))
+    finally:
+        stop_process(router)
+    assert len(a.t) == len(b.t) and a.u_ctrl.shape == b.u_ctrl.shape
+    for f in ("f_body", "w_body", "leg_target"):          # the replayed motion and the clamp's targets: exact
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    # the voltages as closely as a scripted flight's lockstep run matches in-process (test_zenoh.py)
+    assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-9
