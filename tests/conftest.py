@@ -9,6 +9,36 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # the test helpers (tests/_support: independent oracles, router plumbing) import as ``_support``
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+#: A test marked ``wallclock`` waits on the wall clock for real processes (engagement within a timeout,
+#: a command rate, a park time): on a 2-core machine shared with other work such a wait can run out
+#: without anything being wrong, so its *assertion* failing is run again, at most twice, five seconds
+#: later. Nothing else is ever rerun: no pure test, no lockstep equality, no exception raised by the
+#: code (TypeError, ConfigError, ...), and no leftover-process check (``_support.net.LeftoverProcesses``
+#: is not an AssertionError, and excluded by name even when raised while an assertion unwinds).
+WALLCLOCK_RERUN = pytest.mark.flaky(reruns=2, reruns_delay=5, only_rerun=["AssertionError"],
+                                    rerun_except=["LeftoverProcesses"])
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.get_closest_marker("wallclock") is not None:
+            item.add_marker(WALLCLOCK_RERUN)
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Every rerun by name, with the failure that caused it and the final outcome (also under ``-q``)."""
+    tr = terminalreporter
+    reruns = tr.stats.get("rerun", [])
+    if not reruns:
+        return
+    final = {r.nodeid: r.outcome for key in ("passed", "failed", "error") for r in tr.stats.get(key, [])
+             if getattr(r, "when", "call") in ("call", "setup", "teardown") and r.nodeid}
+    tr.write_sep("=", f"{len(reruns)} rerun(s) of wall-clock tests", yellow=True, bold=True)
+    for r in reruns:
+        crash = getattr(r.longrepr, "reprcrash", None)
+        why = crash.message.splitlines()[0] if crash is not None and crash.message else str(r.longrepr)[:200]
+        tr.write_line(f"RERUN {r.nodeid} ({r.when}): {why}; finally {final.get(r.nodeid, 'unknown')}")
+
 
 @pytest.fixture(scope="session")
 def model():

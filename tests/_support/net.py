@@ -104,8 +104,15 @@ def procs_with(text: str, exclude: set[int] = frozenset()) -> list[int]:
     return out
 
 
+class LeftoverProcesses(Exception):
+    """Processes outlived what started them (killed now). Not an AssertionError: a wall-clock test's
+    rerun (tests/conftest.py) never gets a second try at this, since a stage that outlives its shutdown
+    is a bug however often it happens."""
+
+
 def kill_leftovers(text: str, what: str, exclude: set[int] = frozenset(), wait_s: float = 15.0) -> None:
-    """Wait (bounded) for processes matching ``text`` to end; kill any that remain, then fail naming them."""
+    """Wait (bounded) for processes matching ``text`` to end; kill any that remain, then raise
+    :class:`LeftoverProcesses` naming them."""
     t0 = time.monotonic()
     while procs_with(text, exclude) and time.monotonic() - t0 < wait_s:
         time.sleep(0.1)
@@ -116,7 +123,7 @@ def kill_leftovers(text: str, what: str, exclude: set[int] = frozenset(), wait_s
         except ProcessLookupError:
             pass
     if left:
-        raise AssertionError(f"processes outlived {what} (killed now): {left}")
+        raise LeftoverProcesses(f"processes outlived {what} (killed now): {left}")
 
 
 def wait_for(pred, timeout_s: float, step: float = 0.05):

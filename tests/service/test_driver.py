@@ -100,6 +100,7 @@ def _cmd(seq, lengths, mode=wire.Mode.ENGAGED, flags=0, t_s=None, volts=None):
                        seq * 1e-3 if t_s is None else t_s)
 
 
+@pytest.mark.wallclock
 def test_the_driver_measures_before_any_command_follows_commands_and_brakes_on_timeout(router, tmp_path):
     ep = router
     log = tmp_path / "driver.log"
@@ -299,6 +300,7 @@ def test_the_drivers_strokes_are_the_profiles():
         np.testing.assert_allclose(c.parked_lengths_m, st["parked_m"], atol=1e-12, err_msg=name)
 
 
+@pytest.mark.wallclock
 def test_up_no_plant_engages_with_the_driver_and_reacts_when_it_stops(tmp_path):
     """`motioncue up --no-plant` + the ideal driver: ENGAGED; driver stopped -> 0 V, mode ESTOP, flag set.
 

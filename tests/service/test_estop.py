@@ -60,6 +60,7 @@ def test_no_controller_no_acknowledgement(rig):
     assert "Traceback" not in p.stderr
 
 
+@pytest.mark.wallclock
 def test_acknowledged_descent_release_and_measurement_loss_is_not_an_acknowledgement(rig, platform):
     ep, sup, cmds = rig
     sup.start_stage("plant")

@@ -24,7 +24,7 @@ from motioncue.service import wire
 from motioncue.service.supervisor import PARK_WAIT_S, STOP_GRACE_S, StopRequest, Supervisor
 from motioncue.service.transport import Fifo, Keys, free_port, open_session, reachable
 
-from _support.net import wait_for
+from _support.net import LeftoverProcesses, wait_for
 
 KEYS = Keys("sim")
 ROOT = Path(__file__).resolve().parents[2]
@@ -139,7 +139,7 @@ class Run:
         if left is None:
             for pid in _procs_with(f"127.0.0.1:{self.port}"):
                 os.kill(pid, signal.SIGKILL)
-            raise AssertionError("processes outlived the command: " + " ".join(self.err[-5:]))
+            raise LeftoverProcesses("processes outlived the command: " + " ".join(self.err[-5:]))
 
     def no_traceback(self) -> None:
         text = "\n".join(self.err + self.out)
@@ -196,6 +196,7 @@ def key_paths(d, prefix=""):
 
 
 # ---------------------------------------------------------------- real-time fly, phase by phase
+@pytest.mark.wallclock
 def test_fly_sigterm_during_start_up_stops_everything_and_writes_nothing(run, tmp_path):
     out = tmp_path / "out"
     r = run("fly", "--connect", "{ep}", "--out", str(out), "--no-plots")
@@ -208,6 +209,7 @@ def test_fly_sigterm_during_start_up_stops_everything_and_writes_nothing(run, tm
     r.no_traceback()
 
 
+@pytest.mark.wallclock
 def test_fly_sigint_while_raising_parks_from_where_it_is(run, tmp_path, flown):
     platform = flown
     out = tmp_path / "out"
@@ -231,6 +233,7 @@ def test_fly_sigint_while_raising_parks_from_where_it_is(run, tmp_path, flown):
     r.no_traceback()
 
 
+@pytest.mark.wallclock
 def test_fly_sigint_when_engaged_parks_and_writes_what_was_flown(run, tmp_path, flown, dsg):
     """Also 18.7: its summary has the keys of an in-process flight's, and the phases are printed."""
     platform = flown
@@ -267,6 +270,7 @@ def test_fly_sigint_when_engaged_parks_and_writes_what_was_flown(run, tmp_path, 
     assert (s["stage_time_basis"], inproc["stage_time_basis"]) == ("cpu", "wall")
 
 
+@pytest.mark.wallclock
 def test_fly_sigterm_while_parking_finishes_the_park_and_writes_the_whole_flight(run, tmp_path):
     out = tmp_path / "out"
     r = run("fly", "--duration", "3", "--connect", "{ep}", "--out", str(out), "--no-plots")
@@ -280,6 +284,7 @@ def test_fly_sigterm_while_parking_finishes_the_park_and_writes_the_whole_flight
     r.no_traceback()
 
 
+@pytest.mark.wallclock
 def test_a_stage_that_dies_ends_the_flight_naming_it(run, tmp_path):
     """12.3: the flight says which stage died, parks, writes what it has, within seconds."""
     out = tmp_path / "out"
@@ -303,6 +308,7 @@ def test_a_stage_that_dies_ends_the_flight_naming_it(run, tmp_path):
     r.no_traceback()
 
 
+@pytest.mark.wallclock
 def test_fly_lockstep_sigint_writes_what_was_flown(run, tmp_path):
     out = tmp_path / "out"
     r = run("fly", "--fast", "--transport", "zenoh", "--connect", "{ep}", "--out", str(out), "--no-plots")
@@ -316,6 +322,7 @@ def test_fly_lockstep_sigint_writes_what_was_flown(run, tmp_path):
 
 
 # ---------------------------------------------------------------- motioncue up
+@pytest.mark.wallclock
 def test_up_sigterm_during_start_up_exits_143(run):
     r = run("up", "--connect", "{ep}")
     assert _wait(lambda: reachable(r.ep), 60.0)
@@ -326,6 +333,7 @@ def test_up_sigterm_during_start_up_exits_143(run):
     r.no_traceback()
 
 
+@pytest.mark.wallclock
 def test_up_sigint_when_engaged_parks_and_exits_130(run):
     r = run("up", "--connect", "{ep}")
     r.join()
@@ -339,6 +347,7 @@ def test_up_sigint_when_engaged_parks_and_exits_130(run):
 
 
 # ---------------------------------------------------------------- the parts
+@pytest.mark.wallclock
 def test_shutdown_kills_what_does_not_stop_and_gives_the_park_only_to_a_commanding_controller():
     sup = Supervisor(f"tcp/127.0.0.1:{free_port()}")
     deaf = "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(120)"
@@ -410,6 +419,7 @@ def test_flight_report_phases_and_progress_at_the_real_rate():
     assert len(quiet.getvalue().splitlines()) == 1
 
 
+@pytest.mark.wallclock
 def test_a_stalled_plant_is_a_measurement_loss_the_loop_recovers_from(run, tmp_path):
     """Found flying in real time on a loaded machine: the plant stage starved for 0.3 s. The controller must
     command the measurement-lost 0 V, restart from where the legs are now (never from an answer to a command

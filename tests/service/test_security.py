@@ -375,13 +375,15 @@ def test_a_user_added_to_the_credentials_cannot_command_legs_on_the_shipped_secu
         for key in (KEYS.legs_command, "motioncue/**", "motioncue/*/legs/*", "**"):
             for _ in range(20):
                 intruder.put(key, cmd)
-        intruder.put(KEYS.legs_measured, b"measurements are fine")
-        time.sleep(0.5)
+        intruder.put(KEYS.legs_measured, b"measurements are fine")     # routed after the 80 (one session)
+        fine = []
+        assert _until(lambda: fine.extend(meas.drain()) or fine, 10.0), "the sentinel never arrived"
+        assert fine == [b"measurements are fine"]
         assert got.drain() == []                        # none of the 80 arrived
-        assert meas.drain() == [b"measurements are fine"]
         ctrl.put(KEYS.legs_command, cmd)
-        time.sleep(0.5)
-        assert got.drain() == [cmd]                     # the controller's does
+        ctrl.put(KEYS.legs_measured, b"after the command")              # and after the controller's
+        assert _until(lambda: fine.extend(meas.drain()) or len(fine) > 1, 10.0), "the sentinel never arrived"
+        assert got.drain() == [cmd]                     # the controller's does, exactly once
         sub.undeclare()
         sub2.undeclare()
     finally:

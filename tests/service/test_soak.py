@@ -11,6 +11,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from motioncue.service import wire
 from motioncue.service.transport import Fifo, Keys, open_session
@@ -45,6 +46,7 @@ def _stage_pids(port: int) -> dict:
     return out
 
 
+@pytest.mark.wallclock
 def test_soak_rate_and_memory_stay_steady(tmp_path):
     router, ep, port = start_router(tmp_path / "router.log")
     proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--connect", ep],

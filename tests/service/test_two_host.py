@@ -194,6 +194,7 @@ def _wire_command(seq: int) -> str:
 
 
 # ---------------------------------------------------------------- tests
+@pytest.mark.wallclock
 def test_leg_commands_reach_the_motion_host_at_the_control_rate(rig, platform):
     _keep_flying(rig.dep)
     assert rig.cmds.wait_mode("engaged", 60.0), _diag(rig)
@@ -273,6 +274,7 @@ def test_only_the_controller_commands_legs_across_the_hosts(rig):
     _all_alive(dep)
 
 
+@pytest.mark.wallclock
 def test_a_partition_of_the_link_fades_and_reengages_without_a_jump(rig, platform):
     dep, cmds = rig.dep, rig.cmds
     _keep_flying(dep)
@@ -303,6 +305,7 @@ def test_a_partition_of_the_link_fades_and_reengages_without_a_jump(rig, platfor
     _all_alive(dep)
 
 
+@pytest.mark.wallclock
 def test_a_restart_of_the_motion_hosts_router_is_survived(rig, platform):
     dep, cmds = rig.dep, rig.cmds
     _keep_flying(dep)

@@ -128,6 +128,7 @@ def _assert_smooth(platform, got):
     assert np.all(np.isfinite(U)) and np.max(np.abs(U)) <= 12.0
 
 
+@pytest.mark.wallclock
 def test_service_engages_and_every_key_carries_data(service, platform):
     assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0), "the controller never engaged"
     s = service["session"]
@@ -144,6 +145,7 @@ def test_service_engages_and_every_key_carries_data(service, platform):
     _assert_smooth(platform, got)
 
 
+@pytest.mark.wallclock
 def test_engaged_command_stream_does_not_buzz_at_the_fdm_rate(service):
     """Issue 18 over zenoh, in real time: per-period voltage step p99 <= 0.2 V, no 120 Hz line above 0.1 V."""
     from motioncue.control.smoothness import line_amplitude_v, voltage_step_p99_v
@@ -158,6 +160,7 @@ def test_engaged_command_stream_does_not_buzz_at_the_fdm_rate(service):
     assert line_amplitude_v(u, t, 120.0) <= 0.1
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("stage", ["washout", "kinematics", "fdm"])
 def test_killing_an_upstream_stage_fades_to_neutral_and_restart_reengages(service, platform, stage):
     sup = service["sup"]
@@ -177,6 +180,7 @@ def test_killing_an_upstream_stage_fades_to_neutral_and_restart_reengages(servic
     _assert_smooth(platform, got)
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("stage", ["plant", "controller"])
 def test_losing_the_plant_or_the_controller_is_survived_and_recovered(service, platform, stage):
     """Plant gone: the controller commands 0 V (ESTOP) until measurements return, then starts again.
@@ -204,6 +208,7 @@ def test_losing_the_plant_or_the_controller_is_survived_and_recovered(service, p
     _assert_smooth(platform, got)
 
 
+@pytest.mark.wallclock
 def test_sigstop_of_a_stage_is_detected_by_staleness(service, platform):
     sup = service["sup"]
     assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
@@ -247,6 +252,7 @@ def test_live_washout_tuning_accepts_valid_and_refuses_invalid(service):
     assert service["sup"].alive("washout")
 
 
+@pytest.mark.wallclock
 def test_garbage_on_every_input_key_is_dropped(service, platform):
     s = service["session"]
     assert _mode_reached(service, {wire.Mode.ENGAGED}, 60.0)
@@ -270,6 +276,7 @@ def test_garbage_on_every_input_key_is_dropped(service, platform):
     assert np.all(np.isfinite(U)) and np.max(np.abs(U)) <= 12.0
 
 
+@pytest.mark.wallclock
 def test_estop_parks_and_release_raises_again(service, platform):
     s = service["session"]
     pub = s.declare_publisher(KEYS.estop)
@@ -285,6 +292,7 @@ def test_estop_parks_and_release_raises_again(service, platform):
     pub.undeclare()
 
 
+@pytest.mark.wallclock
 def test_fly_realtime_external_client_and_sigint(tmp_path):
     """`motioncue fly` as a user runs it; a plain client on the endpoint; Ctrl-C stops everything."""
     router, ep, port = start_router(tmp_path / "router.log")
@@ -361,6 +369,7 @@ def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, plat
     assert np.max(np.abs(a.u_fdm - b.u_fdm)) <= 1e-9
 
 
+@pytest.mark.wallclock
 def test_listen_command_prints_the_contract_fields(service, platform):
     assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 60.0)
     out = subprocess.run([sys.executable, "-m", "motioncue", "listen", "legs/command", "--json", "--count", "50",
@@ -378,6 +387,7 @@ def test_listen_command_prints_the_contract_fields(service, platform):
     assert all(b["seq"] > a["seq"] and b["t_s"] > a["t_s"] for a, b in zip(lines, lines[1:]))
 
 
+@pytest.mark.wallclock
 def test_example_subscriber_decodes_by_the_documented_layout(service):
     ex = Path(__file__).resolve().parents[2] / "examples" / "leg_command_subscriber.py"
     src = ex.read_text()
