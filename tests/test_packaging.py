@@ -2,7 +2,7 @@
 
 Builds the wheel from a copy of the files the build needs (pyproject.toml, setup.py,
 MANIFEST.in, README.md, src/, config/, aircraft/), installs it with ``--no-deps`` into a fresh
-virtualenv that sees this interpreter's site-packages (the dependencies are not downloaded
+virtualenv that sees the running interpreter's site-packages (the dependencies are not downloaded
 again), and runs ``motioncue fly --fast`` from an empty folder: the shipped configuration and
 scenarios must come from the installed package (``motioncue/_data``), and the flight must
 equal the recorded in-tree baseline.
@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import site
 import subprocess
 import sys
 import zipfile
@@ -33,6 +34,30 @@ def _run(argv, cwd, timeout_s, env=None):
     return out
 
 
+def _running_site() -> tuple[list[str], list[str]]:
+    """(prefixes, site-packages folders) the running interpreter imports from: a virtualenv's own (and
+    the base interpreter's only when that virtualenv sees them), else the system's (and the user's)."""
+    dirs = list(site.getsitepackages())
+    if site.ENABLE_USER_SITE:
+        dirs.append(site.getusersitepackages())
+    return list(site.PREFIXES), [d for d in dirs if Path(d).is_dir()]
+
+
+def _see_the_running_site_packages(py: Path, base: Path, env: dict) -> None:
+    """Make the venv of ``py`` import what this interpreter imports, after its own site-packages.
+
+    ``venv --system-site-packages`` would show it the *base* interpreter's: run from a virtualenv on a
+    machine whose system Python lacks the dependencies, that is "No module named 'jsbsim'" (issue 24).
+    A .pth line adds each folder as a site folder (its own .pth files processed) and its prefix to
+    ``site.PREFIXES``, as --system-site-packages does for the base's: JSBSim finds its data through
+    ``site.getsitepackages()``."""
+    purelib = _run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], base, 60,
+                   env).stdout.strip()
+    prefixes, dirs = _running_site()
+    line = f"import site; site.PREFIXES.extend({prefixes!r}); list(map(site.addsitedir, {dirs!r}))"
+    (Path(purelib) / "motioncue_test_running_site.pth").write_text(line + "\n")
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     """(venv python, venv bin dir, a clean environment) with the freshly built wheel installed."""
@@ -50,8 +75,9 @@ def installed(tmp_path_factory):
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(src)], base, 300, env)
     (wheel,) = wheels.glob("motioncue-*.whl")
     venv = base / "venv"
-    _run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], base, 120, env)
+    _run([sys.executable, "-m", "venv", str(venv)], base, 120, env)
     py = venv / "bin" / "python"
+    _see_the_running_site_packages(py, base, env)
     _run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(wheel)], base, 120, env)
     return {"python": py, "bin": venv / "bin", "env": env, "wheel": wheel, "venv": venv}
 
