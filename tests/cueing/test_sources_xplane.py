@@ -122,6 +122,7 @@ def _udp_bound(port: int) -> bool:
     return False
 
 
+@pytest.mark.wallclock
 def test_probe_of_a_replayed_capture_reports_the_flight_in_si():
     import json
     import socket

@@ -25,7 +25,6 @@ from motioncue.service.transport import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 FLIGHT_S = 12.0
-pytestmark = pytest.mark.wallclock
 
 
 def _free_udp_port() -> int:
@@ -119,6 +118,7 @@ def paper():
     return rg, load_perception(rg.profile.perception_path)
 
 
+@pytest.mark.wallclock
 def test_flightgear_packets_from_jsbsim_fly_like_the_scripted_flight(tmp_path, paper):
     rg, pcfg = paper
     udp = _free_udp_port()
@@ -167,6 +167,7 @@ def test_flightgear_packets_from_jsbsim_fly_like_the_scripted_flight(tmp_path, p
     assert np.all(nrmse <= 0.05), nrmse
 
 
+@pytest.mark.wallclock
 def test_probe_sees_the_zenoh_example_publisher(tmp_path):
     import json
 
@@ -188,6 +189,7 @@ def test_probe_sees_the_zenoh_example_publisher(tmp_path):
         stop_process(router)
 
 
+@pytest.mark.wallclock
 def test_probe_counts_byte_swapped_and_short_flightgear_packets():
     import json
 
@@ -252,6 +254,7 @@ def _sender_with_faults(port: int, stop: threading.Event, log: list) -> None:
         s.close()
 
 
+@pytest.mark.wallclock
 def test_silence_jump_and_pause_fade_and_reengage_inside_the_limits(tmp_path):
     import json
 
