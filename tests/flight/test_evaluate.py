@@ -194,3 +194,33 @@ def test_cli_json(tmp_path):
     rep = json.loads(r.output)
     assert [x["platform"] for x in rep["results"]] == ["none", "paper"]
     assert rep["results"] == json.loads((tmp_path / "o" / "evaluation.json").read_text())["results"]
+
+
+def test_a_replayed_recording_scores_as_its_scenario(evaluation, tmp_path):
+    """``--scenario replay:log.csv``: the recording of a flight scores as the scenario it recorded."""
+    from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.flight.inprocess import fly, log_csv_text
+    from motioncue.flight.selection import select_platform
+
+    rep, _ = evaluation
+    rig = select_platform(None)
+    res = fly(SCENARIO, make_washout(load_washout_config(None), 1 / 120), rig.design, rig.platform,
+              max_duration_s=CROP_S)
+    log = tmp_path / "rec" / "log.csv"
+    log.parent.mkdir()
+    log.write_text(log_csv_text(res))
+    from motioncue.config import config_dir
+
+    again = run_evaluation([None], [str(config_dir() / "washout" / "classical.yaml")], [f"replay:{log}"],
+                           tmp_path / "out", workers=1, max_duration_s=CROP_S, plots=False)
+    a, b = again["results"][1], rep["results"][1]
+    assert a["scenario"] == "replay-rec" and a["washout"] == b["washout"] == "classical"
+    for ch in CHANNELS:
+        assert a["channels"][ch]["nrmse"] == b["channels"][ch]["nrmse"], ch
+
+
+def test_a_live_source_cannot_be_evaluated(tmp_path):
+    with pytest.raises(ConfigError, match=r"--scenario flightgear:udp://127.0.0.1:5500: a live source cannot be "
+                                          r"evaluated"):
+        run_evaluation(scenarios=["flightgear:udp://127.0.0.1:5500"], out_dir=tmp_path / "never")
+    assert not (tmp_path / "never").exists()

@@ -772,6 +772,25 @@ class RecordedFlight:
         finally:
             fdm.close()
 
+    @classmethod
+    def from_source(cls, source, max_duration_s: float | None = None) -> "RecordedFlight":
+        """Keep the samples of any source with FlightDynamics' interface (e.g. a replay), cropped like :meth:`record`."""
+        states = []
+        stop = math.inf if max_duration_s is None else float(max_duration_s)
+        try:
+            source.reset()
+            while True:
+                s = source.step()
+                if s is None:
+                    break
+                states.append(s.copy())
+                if s.t_s > stop + 1e-9:
+                    break
+        finally:
+            source.close()
+        return cls(source.scenario, states, source.dt_s, source.end_time_s, bool(source.effect_inputs),
+                   None if max_duration_s is None else stop)
+
     def covers(self, max_duration_s: float | None, effect_inputs: bool) -> bool:
         """Whether this recording replays a live flight cropped at ``max_duration_s`` (None: whole) exactly."""
         if effect_inputs and not self.effect_inputs:

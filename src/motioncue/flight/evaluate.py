@@ -64,12 +64,20 @@ class Job:
     plot_dir: str | None
     effects: str | None = None      # motion-effects YAML flown with (None: no effects)
     motion: object = None           # the scenario's RecordedFlight (None: fly JSBSim in the worker)
+    scenario_source: str = "motioncue"   # "replay": scenario_script is a recording (replay:FILE)
 
 
 def _record(job: Job):
-    """Worker: fly a job's scenario in JSBSim once (with the effects' inputs when it has effects)."""
+    """Worker: fly a job's scenario in JSBSim once (with the effects' inputs when it has effects), or read its recording."""
     from motioncue.cueing.fdm import RecordedFlight, Scenario
 
+    if job.scenario_source == "replay":
+        from motioncue.cueing.sources.replay import ReplaySource
+        from motioncue.errors import ScenarioError
+
+        if job.effects is not None:
+            raise ScenarioError(f"replay:{job.scenario_script}: a recording carries no effect inputs (no --effects)")
+        return RecordedFlight.from_source(ReplaySource(job.scenario_script), job.max_duration_s)
     sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
     return RecordedFlight.record(sc, effect_inputs=job.effects is not None, max_duration_s=job.max_duration_s)
 
@@ -263,8 +271,8 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
     rows: list[dict] = []
     series_by_scenario: dict[str, dict] = {}
     with staged_dir(final) as stage:
-        jobs = [Job(p, w, s.name, str(s.script), max_duration_s, str(stage) if plots else None, effects)
-                for s in scs for p in pls for w in wos]
+        jobs = [Job(p, w, s.name, str(s.script), max_duration_s, str(stage) if plots else None, effects,
+                    scenario_source=s.source) for s in scs for p in pls for w in wos]
         bar = None
         if progress:
             from tqdm import tqdm

@@ -243,7 +243,7 @@ def select_washouts(paths, overrides=(), platforms=None) -> list[WashoutChoice]:
 
 
 def select_scenarios(names):
-    """Resolve scenario names or script paths (``None``: every shipped scenario).
+    """Resolve scenario names, script paths or ``replay:FILE`` recordings (``None``: every shipped scenario).
 
     Raises :class:`~motioncue.errors.ScenarioError` naming an unknown scenario, and
     :class:`ConfigError` for an empty selection.
@@ -260,6 +260,14 @@ def select_scenarios(names):
     for n in names:
         if not str(n).strip():
             raise ConfigError("--scenario: empty scenario name")
+        if str(n).startswith("replay:"):       # a recording known in advance (docs/sources.md)
+            from motioncue.cueing.sources.replay import ReplaySource
+
+            out.append(ReplaySource(str(n)[len("replay:"):]).scenario)
+            continue
+        if str(n).split(":", 1)[0] in ("flightgear", "xplane", "zenoh"):
+            raise ConfigError(f"--scenario {n}: a live source cannot be evaluated (its flight is not known in "
+                              f"advance); record it with fly --source and evaluate replay:out/NAME/log.csv")
         out.append(resolve_scenario(n))
     _unique([s.name for s in out], [str(s.script) for s in out], "--scenario")
     return out
