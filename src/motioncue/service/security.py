@@ -79,7 +79,7 @@ def read_users(credentials_file: str | Path) -> list[str]:
 #: list covers every key of :class:`motioncue.transport.Keys`.
 DATA_KEY_SUFFIXES = ("aircraft/state", "aircraft/effect_inputs", "platform/pose_target", "legs/target",
                      "legs/measured", "estop", "config/washout", "config/washout/status", "config/effects",
-                     "config/effects/status", "sync/period_done")
+                     "config/effects/status", "sync/period_done", "source/status")
 _DECLARATIONS = ["declare_subscriber", "declare_queryable", "query", "reply", "liveliness_token",
                  "liveliness_query", "declare_liveliness_subscriber"]
 
