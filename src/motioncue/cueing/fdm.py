@@ -755,22 +755,7 @@ class RecordedFlight:
     def record(cls, scenario: Scenario | str | None = None, *, effect_inputs: bool = False,
                max_duration_s: float | None = None) -> "RecordedFlight":
         """Fly ``scenario`` in JSBSim to its end (or to the first sample after ``max_duration_s``) and keep it."""
-        fdm = FlightDynamics(scenario, effect_inputs=effect_inputs)
-        states = []
-        stop = math.inf if max_duration_s is None else float(max_duration_s)
-        try:
-            fdm.reset()
-            while True:
-                s = fdm.step()
-                if s is None:
-                    break
-                states.append(s.copy())
-                if s.t_s > stop + 1e-9:          # the sample a flight cropped there stops at is kept too
-                    break
-            return cls(fdm.scenario, states, fdm.dt_s, fdm.end_time_s, effect_inputs,
-                       None if max_duration_s is None else stop)
-        finally:
-            fdm.close()
+        return cls.from_source(FlightDynamics(scenario, effect_inputs=effect_inputs), max_duration_s)
 
     @classmethod
     def from_source(cls, source, max_duration_s: float | None = None) -> "RecordedFlight":
@@ -784,7 +769,7 @@ class RecordedFlight:
                 if s is None:
                     break
                 states.append(s.copy())
-                if s.t_s > stop + 1e-9:
+                if s.t_s > stop + 1e-9:          # the sample a flight cropped there stops at is kept too
                     break
         finally:
             source.close()
