@@ -331,3 +331,40 @@ def test_a_replay_over_zenoh_in_lockstep_flies_the_recorded_leg_commands(tmp_pat
         assert np.array_equal(getattr(a, f), getattr(b, f)), f
     # the voltages as closely as a scripted flight's lockstep run matches in-process (test_zenoh.py)
     assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-9
+
+
+@pytest.mark.wallclock
+def test_up_with_a_flightgear_source_engages_fades_when_it_stops_and_parks(tmp_path):
+    from motioncue.service import wire
+    from motioncue.service.transport import Fifo, Keys, open_session, reachable
+
+    udp, zport = _free_udp_port(), free_port()
+    ep = f"tcp/127.0.0.1:{zport}"
+    up = _Cmd([sys.executable, "-m", "motioncue", "up", "--source", f"flightgear:udp://127.0.0.1:{udp}",
+               "--platform", "paper", "--connect", ep])
+    sender = session = sub = None
+    cmds = Fifo()
+    try:
+        assert up.wait_line(r"controller: READY", 120), "\n".join(up.err)
+        t_wait = time.monotonic()
+        while not reachable(ep) and time.monotonic() - t_wait < 10:
+            time.sleep(0.1)
+        session = open_session("client", [ep])
+        sub = session.declare_subscriber(Keys("sim").legs_command, cmds)
+        sender = _Cmd([sys.executable, "examples/jsbsim_flightgear_sender.py", "c172_takeoff", "--port", str(udp),
+                       "--duration", "6"])
+        assert up.wait_line(r"controller: ENGAGED", 30), "\n".join(up.err)
+        assert sender.wait(60) == 0
+        assert up.wait_line(r"controller: FADING", 10), "\n".join(up.err)      # the simulator stopped
+        os.killpg(up.proc.pid, signal.SIGINT)
+        assert up.wait(60) == 130, "\n".join(up.err)
+    finally:
+        if sub is not None:
+            sub.undeclare()
+            session.close()
+        if sender is not None:
+            sender.close()
+        up.close()
+    modes = [wire.decode(b)[1].mode for b in cmds.drain()]
+    assert modes and modes[-1] == wire.Mode.PARKED, [m.name for m in modes[-5:]]
+    assert any("fdm: " in x and "exited" in x for x in up.err) is False      # the source never killed the stage
