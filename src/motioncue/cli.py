@@ -698,9 +698,12 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
 @click.option("--source", "source", default=None, metavar="SPEC",
               help="where the aircraft's motion comes from: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, "
                    "xplane:udp://HOST:PORT, replay:FILE, zenoh (motioncue sources; docs/sources.md)")
+@click.option("--record", "record", type=click.Path(dir_okay=False), default=None, metavar="FILE.mcap",
+              help="over zenoh: also record every key of the rig to this MCAP file (Foxglove, PlotJuggler; "
+                   "docs/recordings.md)")
 @_login_options
 def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint,
-            rig, log_control, effects_yaml, stage_logs, source, user, password_file):
+            rig, log_control, effects_yaml, stage_logs, source, record, user, password_file):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -720,9 +723,20 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
     stop = StopRequest().install()
     try:
         _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform,
-             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs, source)
+             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs, source, record)
     finally:
         stop.restore()
+
+
+def _check_record(record, inprocess: bool) -> None:
+    """Refuse ``--record`` before anything flies: on an in-process flight, or a path that cannot be written."""
+    from motioncue.flight.recording import check_record_path
+
+    if inprocess:
+        _fail("--record records the zenoh keys the stages publish; an in-process --fast flight publishes none "
+              "(its aircraft attitude, altitude, airspeed, controller modes and wall-clock stamps are not kept): "
+              "use --fast --transport zenoh for the same flight (lockstep, deterministic)")
+    check_record_path(record)
 
 
 def _flight_source(scenario, source, fast, effects_yaml):
@@ -739,9 +753,9 @@ def _flight_source(scenario, source, fast, effects_yaml):
     if effects_yaml:
         _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
     if spec.kind == "replay":
-        from motioncue.cueing.sources.replay import ReplaySource
+        from motioncue.cueing.sources import make_replay
 
-        return ReplaySource(spec.target), spec, spec.text
+        return make_replay(spec), spec, spec.text
     if fast:
         _fail(f"--source {spec.text} is live: it runs in real time (--fast needs a flight known in advance: "
               f"jsbsim:SCENARIO or replay:FILE)")
@@ -770,7 +784,7 @@ def _probe_scenario(sc, effect_inputs: bool) -> float:
 
 
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
-         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None, source=None):
+         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None, source=None, record=None):
     from motioncue.cueing.fdm import FlightDynamics
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
@@ -780,6 +794,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
     if stage_logs is not None and fast and transport in (None, "inprocess"):
         _fail("--stage-logs only applies over zenoh (the default run, or --fast --transport zenoh)")
+    if record is not None:
+        _check_record(record, fast and transport in (None, "inprocess"))
     # validate everything before anything moves
     from motioncue.rig import FLIGHT_PROFILE
 
@@ -826,13 +842,15 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
                             log_dir=stage_logs, duration_s=duration, config=config, platform=platform,
                             progress=True, stop=stop, washout_set=sets,
                             effects_yaml=effects_yaml, source=spec, timing=None if spec is None or spec.is_live
-                            else (src.dt_s, src.end_time_s), **auth)
+                            else (src.dt_s, src.end_time_s), record=record, **auth)
         except RecordingError as exc:
             _fail(f"{exc}; nothing written to {final}", stop.exit_code if stop.signum else 1)
         except RuntimeError as exc:
             _fail(str(exc), stop.exit_code if stop.signum else 2)
     if res.interrupted and not len(res.t):
         _fail(f"{res.stop_reason}: nothing was flown; nothing written to {final}", stop.exit_code if stop.signum else 1)
+    if record is not None:
+        click.echo(f"motioncue: recorded every key of rig {rig} to {record} (docs/recordings.md)", err=True)
     ref = singles = None
     if fx_cfg is not None:
         from motioncue.flight.effect_summary import counterfactual_flights
@@ -853,6 +871,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         summary["effects_config"] = str(effects_yaml)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
+    if record is not None:
+        summary["recording"] = str(record)
     if summary["measurement_lost_periods"]:
         click.echo(f"motioncue: warning: the controller lost the leg measurements for "
                    f"{summary['measurement_lost_periods']} control periods (0 V commanded) and restarted "
@@ -1131,8 +1151,10 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 @click.option("--source", default=None, metavar="SPEC",
               help="the motion source: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, xplane:udp://HOST:PORT, "
                    "replay:FILE, zenoh (motioncue sources)")
+@click.option("--record", "record", type=click.Path(dir_okay=False), default=None, metavar="FILE.mcap",
+              help="record every key of the rig to this MCAP file until the service stops (docs/recordings.md)")
 def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-           password_file, platform, source):
+           password_file, platform, source, record):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C.
 
     SIGINT or SIGTERM at any moment parks the platform and stops every stage; exit code
@@ -1145,14 +1167,14 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
     stop = StopRequest().install()
     try:
         _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-            password_file, platform, source)
+            password_file, platform, source, record)
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
 
 
 def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-        password_file, platform=None, source=None):
+        password_file, platform=None, source=None, record=None):
     import time as _time
 
     from motioncue.cueing.fdm import check_scenario, resolve_scenario
@@ -1170,9 +1192,9 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
     if spec is not None and spec.kind != "jsbsim" and effects_yaml:
         _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
     if spec is not None and spec.kind == "replay":
-        from motioncue.cueing.sources.replay import ReplaySource
+        from motioncue.cueing.sources import make_replay
 
-        ReplaySource(spec.target)          # refuse a bad file before anything starts
+        make_replay(spec)                  # refuse a bad file before anything starts
     sc = check_scenario(resolve_scenario(spec.target if spec is not None and spec.kind == "jsbsim" else scenario))
     fdm_src = ["--source", spec.text] if spec is not None and spec.kind != "jsbsim" else ["--scenario", str(sc.script)]
     platform = platform or FLIGHT_PROFILE
@@ -1180,11 +1202,14 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
     washout_yaml = washout_yaml or str(rg.profile.washout_path)
     _washout_cfg(washout_yaml, sets)
     _effects_cfg(effects_yaml)
+    if record is not None:
+        _check_record(record, inprocess=False)
     prof = ["--platform", str(platform)]
     click.echo(f"platform {rg.name} ({rg.plant_kind} plant)", err=True)
     auth = _login(user, password_file)
     sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
     session = None
+    tap = None
     ring = Ring()
     seen = {"commands": 0, "mode": None}
 
@@ -1206,6 +1231,8 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
         session = open_session("client", [endpoint], **auth)       # fails here, clearly, on a refused login
         ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
+        if record is not None:
+            tap = _up_tap(session, rig, record)
         starts = ([("plant", prof)] if not no_plant else []) + [
             ("controller", prof), ("kinematics", prof),
             ("washout", prof + ["--washout", washout_yaml] + [x for kv in sets for x in ("--set", kv)]
@@ -1225,6 +1252,8 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
                     sup.restart(n)
                     click.echo(f"restarted {n}", err=True)
             watch()
+            if tap is not None:
+                tap.drain()
             stop.wait(0.2)
     finally:
         if stop.signum:
@@ -1232,7 +1261,13 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         else:
             click.echo("stopping: parking the platform, then every stage", err=True)
         t0 = _time.monotonic()
-        killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0, on_wait=watch)
+        killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0,
+                              on_wait=lambda: (watch(), tap is not None and tap.drain()))
+        if tap is not None:
+            tap.close()
+            tap.drain()
+            click.echo(f"recorded {tap.writer.n_messages} messages on {len(tap.writer.counts)} keys to "
+                       f"{tap.writer.finish()}", err=True)
         if ring.sub is not None:
             ring.sub.undeclare()
         if session is not None:
@@ -1241,6 +1276,58 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         click.echo(f"every stage stopped after {_time.monotonic() - t0:.1f} s"
                    + (f"; controller's last mode {seen['mode'].name}" if seen["mode"] is not None else "")
                    + (f" (killed: {', '.join(killed)})" if killed else ""), err=True)
+
+
+def _up_tap(session, rig: str, record):
+    """up's MCAP recording: a KeyTap of the rig writing to ``record``."""
+    from motioncue.flight.recording import McapRecordingWriter
+    from motioncue.service.record import KeyTap
+    from motioncue.service.transport import Keys
+
+    writer = McapRecordingWriter(record, {"rig": rig, "command": "up"})
+    try:
+        return KeyTap(session, Keys(rig), writer)
+    except BaseException:
+        writer.abort()
+        raise
+
+
+@main.command("record")
+@click.argument("file", type=click.Path(dir_okay=False), metavar="FILE.mcap")
+@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
+@click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="stop after S wall-clock seconds (default: until Ctrl-C)")
+@_login_options
+def record_cmd(file, connect, rig, duration, user, password_file):
+    """Record every key of a rig (motioncue/RIG/**) to an MCAP file, until Ctrl-C or --duration.
+
+    One channel per zenoh key (the key is the topic), JSON messages with JSON schemas, field
+    names with their units as on the wire; opens in Foxglove and PlotJuggler (docs/recordings.md).
+    The file is written under a temporary name and renamed when complete: Ctrl-C (or SIGTERM)
+    finishes it cleanly (exit code 130 / 143), an error leaves no file.
+    """
+    from motioncue.flight.recording import McapRecordingWriter, check_record_path
+    from motioncue.service.record import record_keys
+    from motioncue.service.supervisor import StopRequest
+    from motioncue.service.transport import Keys, open_session
+
+    keys = Keys(rig)
+    check_record_path(file, "record")
+    auth = _login(user, password_file)
+    stop = StopRequest().install()
+    try:
+        with open_session("client", list(connect) or None, **auth) as session:
+            with McapRecordingWriter(file, {"rig": rig, "command": "record"}) as w:
+                click.echo(f"motioncue: recording {keys.key('**')} to {file}"
+                           + (f" for {duration:g} s" if duration else "; Ctrl-C ends it"), err=True)
+                took = record_keys(session, keys, w, stop, duration)
+        click.echo(f"motioncue: recorded {w.n_messages} messages on {len(w.counts)} keys in {took:.1f} s to {file}",
+                   err=True)
+    finally:
+        stop.restore()
+    if stop.signum:
+        sys.exit(stop.exit_code)
 
 
 @main.command("listen")

@@ -417,7 +417,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
               progress: bool = False, on_running=None, stop: StopRequest | None = None,
               user: str | None = None, password: str | None = None,
               report: FlightReport | None = None, washout_set=(), effects_yaml: str | None = None,
-              source=None, timing: tuple[float, float] | None = None) -> FlightResult:
+              source=None, timing: tuple[float, float] | None = None, record=None) -> FlightResult:
     """Fly ``scenario`` with every stage a zenoh process; the result of what was recorded.
 
     Parameters
@@ -456,6 +456,9 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         is the result's ``source_status``.
     timing : (dt_s, end_time_s), optional
         The FDM period and end of a recorded source (replay), instead of probing JSBSim.
+    record : path, optional
+        Also record every key of the rig to this MCAP file (:mod:`motioncue.service.record`),
+        finished when the result is (an interrupted flight's too); removed when nothing was flown.
 
     Returns
     -------
@@ -498,6 +501,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
     t0 = time.perf_counter()
     session = None
     rec = None
+    tap = None                   # the MCAP recording (record=...)
     reason = None                # why the flight ended before the scenario did
     cpu0: dict = {}
     cpu_flight: dict = {}
@@ -508,6 +512,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         if not stop.is_set():
             session = open_session("client", [endpoint], **auth)
             rec = Recorder(session, keys)
+            tap = _mcap_tap(session, keys, record, scenario, lockstep) if record is not None else None
         needed = [*NEEDED, "router"] if own else list(NEEDED)
         if rec is not None:
             sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
@@ -539,6 +544,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         engaged = False
         while not stop.is_set() and phase != "start-up":
             rec.collect()
+            if tap is not None:
+                tap.drain()
             dead = [(n, rc) for n, rc in sup.poll()]
             for name, rc in dead:
                 if name == "fdm" and rc == 0 and live:
@@ -597,7 +604,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             rep.line(f"flight done ({t_stop:.1f} s)" + ("" if lockstep else "; parking the platform"))
         t_park = time.perf_counter()
         killed = sup.shutdown(controller_commanded=lambda: rec.collect() >= 0 and rec.n_raw_commands > 0,
-                              on_wait=rec.collect)
+                              on_wait=lambda: (rec.collect(), tap is not None and tap.drain()))
         rec.pump()
         if not lockstep and rec.n_raw_commands:
             m = rec.last_mode
@@ -630,14 +637,36 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         res.source_status = rec.source_status
         res.stage_time_s = _stage_times(cpu_flight)
         res.stage_time_basis = "cpu"
+        if tap is not None:
+            tap.close()
+            tap.drain()
+            tap.writer.finish()
         return res
     finally:
+        if tap is not None:
+            tap.close()
+            tap.writer.abort()           # nothing flown, or an error: no file (a no-op once finished)
         if rec is not None:
             rec.close()
         if session is not None:
             session.close()
         sup.close()
         rep.close()
+
+
+def _mcap_tap(session, keys: Keys, path, scenario, lockstep: bool):
+    """The MCAP recording of a flight (fly_zenoh's ``record``): a KeyTap writing to ``path``."""
+    from motioncue.flight.recording import McapRecordingWriter
+    from motioncue.service.record import KeyTap
+
+    meta = {"rig": keys.rig, "command": "fly", "scenario": getattr(scenario, "name", str(scenario)),
+            "mode": "zenoh-lockstep" if lockstep else "zenoh-realtime"}
+    writer = McapRecordingWriter(path, meta)
+    try:
+        return KeyTap(session, keys, writer)
+    except BaseException:
+        writer.abort()
+        raise
 
 
 def _stage_times(cpu: dict) -> dict:

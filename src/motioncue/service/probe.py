@@ -57,9 +57,9 @@ def _probe_zenoh(spec: SourceSpec, duration_s: float, session, keys) -> dict:
 def _probe_recorded(spec: SourceSpec, duration_s: float) -> dict:
     """jsbsim: and replay: are known in advance: their samples over ``duration_s`` of sim time."""
     if spec.kind == "replay":
-        from motioncue.cueing.sources.replay import ReplaySource
+        from motioncue.cueing.sources import make_replay
 
-        src = ReplaySource(spec.target)
+        src = make_replay(spec)
     else:
         from motioncue.cueing.fdm import FlightDynamics
 

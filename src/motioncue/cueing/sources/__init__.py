@@ -5,7 +5,7 @@
 | ``jsbsim:SCENARIO`` (or a bare scenario name) | the scripted JSBSim flight (:mod:`motioncue.cueing.fdm`) |
 | ``flightgear[:udp://HOST:PORT]`` | FlightGear's native FDM packet, v24 (:mod:`.fgnetfdm`); default 127.0.0.1:5500 |
 | ``xplane[:udp://HOST:PORT]`` | X-Plane's UDP output, DATA rows or RREF (:mod:`.xplane`); default 127.0.0.1:49001 |
-| ``replay:FILE`` | recorded aircraft motion, a log.csv or washout input CSV (:mod:`.replay`) |
+| ``replay:FILE`` | recorded aircraft motion, a log.csv or washout input CSV, or an MCAP recording (``replay:X.mcap?rig=R``; :mod:`.replay`) |
 | ``zenoh`` | an external process publishes ``motioncue/{rig}/aircraft/state`` itself |
 
 Options follow a ``?``: ``flightgear:udp://127.0.0.1:5500?silence_timeout_s=0.3&allow=127.0.0.1``
@@ -33,8 +33,8 @@ KINDS = {
                    "output", ("127.0.0.1", 5500)),
     "xplane": ("xplane:udp://HOST:PORT", "X-Plane 11/12 UDP output: DATA rows 4, 16, 17 (format=data, "
                "version=11|12) or RREF subscriptions (format=rref)", ("127.0.0.1", 49001)),
-    "replay": ("replay:FILE", "recorded aircraft motion (fly's log.csv, the washout command's input CSV), "
-               "paced in real time or --fast", None),
+    "replay": ("replay:FILE", "recorded aircraft motion (fly's log.csv, the washout command's input CSV, or an "
+               "MCAP recording's aircraft/state: replay:FILE.mcap[?rig=R]), paced in real time or --fast", None),
     "zenoh": ("zenoh", "an external process publishes motioncue/{rig}/aircraft/state (docs/wire-format.md; "
               "examples/aircraft_state_publisher.py)", None),
 }
@@ -53,6 +53,7 @@ class SourceSpec:
     port: int = 0
     live: LiveConfig = field(default_factory=LiveConfig)
     xplane: dict = field(default_factory=dict)
+    rig: str | None = None             # replay of an .mcap recording: whose aircraft/state (None: the first)
 
     @property
     def is_live(self) -> bool:
@@ -133,9 +134,12 @@ def parse_source(spec: str | None) -> SourceSpec:
             return SourceSpec("jsbsim", f"jsbsim:{text}", text)
         raise ConfigError(f"source {text!r}: unknown kind {kind!r} (known: {', '.join(KINDS)}; motioncue sources)")
     rest, _, query = rest.partition("?")
+    if kind == "replay" and query and rest.lower().endswith(".mcap"):
+        return SourceSpec(kind, text, rest, rig=_replay_rig(text, query))
     if kind in ("jsbsim", "replay"):
         if query:
-            raise ConfigError(f"source {text!r}: {kind} takes no options")
+            raise ConfigError(f"source {text!r}: {kind} takes no options"
+                              + (" (an .mcap recording takes rig=NAME)" if kind == "replay" else ""))
         if kind == "replay" and not rest:
             raise ConfigError(f"source {text!r}: replay needs a file (replay:out/c172_takeoff/log.csv)")
         return SourceSpec(kind, text, rest or None)
@@ -147,6 +151,25 @@ def parse_source(spec: str | None) -> SourceSpec:
     host, port = _endpoint(text, rest, KINDS[kind][2])
     live, xp = _options(text, query, kind)
     return SourceSpec(kind, text, None, host, port, live, xp)
+
+
+def _replay_rig(spec: str, query: str) -> str:
+    """The ``rig=NAME`` option of a replay of an .mcap recording (the only option it takes)."""
+    opts = parse_qsl(query, keep_blank_values=True)
+    bad = [k for k, _ in opts if k != "rig"]
+    if bad:
+        raise ConfigError(f"source {spec!r}: unknown option {bad[0]!r} (an .mcap replay takes rig=NAME)")
+    rig = opts[-1][1]
+    if not rig or any(c in rig for c in "/*$#?"):
+        raise ConfigError(f"source {spec!r}: rig={rig!r} must be a non-empty key chunk without / * $ # ?")
+    return rig
+
+
+def make_replay(spec: SourceSpec, dt_s: float | None = None):
+    """The :class:`~.replay.ReplaySource` of a ``replay:`` spec (its file; an .mcap recording's rig)."""
+    from motioncue.cueing.sources.replay import ReplaySource
+
+    return ReplaySource(spec.target, rig=spec.rig) if dt_s is None else ReplaySource(spec.target, dt_s, spec.rig)
 
 
 def make_live(spec: SourceSpec, name: str | None = None) -> LiveSource:

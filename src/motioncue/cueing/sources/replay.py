@@ -7,11 +7,20 @@ Reads ``fly``'s log.csv or the ``washout`` command's input CSV: ``t_s``, ``f_x_m
 gives the recorded flight's leg commands bit for bit (log.csv keeps these columns at full
 precision); any other steady rate is resampled linearly onto the FDM's grid (documented delay:
 none, the samples are interpolated at their own times).
+
+A ``.mcap`` file is a recording (``motioncue record``, ``--record``; docs/recordings.md): its
+``motioncue/{rig}/aircraft/state`` channel is replayed, JSON messages with the wire's field names
+(``t_s``, ``f_pilot_body_mps2``, ``omega_body_rad_s``, ``omega_dot_body_rad_s2``, ``euler_rad``,
+``h_agl_m``, ``vc_mps``, ``on_ground``), the first rig's or ``rig``'s. The recording keeps the
+published numbers at full precision, so its replay flies the recorded flight's leg commands too.
+This module reads the JSON messages only (cueing does not depend on the service's wire code).
 """
 
 from __future__ import annotations
 
 import csv
+import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +30,79 @@ from motioncue.errors import ScenarioError
 
 REQUIRED = ("t_s", "f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s")
 OPTIONAL = ("on_ground", "roll_rad", "pitch_rad", "yaw_rad", "h_agl_m", "vc_mps")
+
+
+#: the fields of a recording's aircraft/state messages -> the replay's columns
+MCAP_FIELDS = {"f_pilot_body_mps2": ("f_x_mps2", "f_y_mps2", "f_z_mps2"),
+               "omega_body_rad_s": ("p_rad_s", "q_rad_s", "r_rad_s"),
+               "omega_dot_body_rad_s2": ("pdot_rad_s2", "qdot_rad_s2", "rdot_rad_s2"),
+               "euler_rad": ("roll_rad", "pitch_rad", "yaw_rad"),
+               "h_agl_m": ("h_agl_m",), "vc_mps": ("vc_mps",), "on_ground": ("on_ground",)}
+_STATE_TOPIC = re.compile(r"^motioncue/([^/]+)/aircraft/state$")
+
+
+def _mcap_channel(path: Path, reader, rig: str | None) -> str:
+    """The aircraft/state topic to replay: ``rig``'s, else the first recorded."""
+    summary = reader.get_summary()
+    chans = summary.channels.values() if summary is not None else []
+    topics = [c.topic for c in sorted(chans, key=lambda c: c.id) if _STATE_TOPIC.match(c.topic)]
+    if not topics:
+        raise ScenarioError(f"replay: {path} has no motioncue/{{rig}}/aircraft/state channel "
+                            f"(channels: {', '.join(sorted({c.topic for c in chans})) or 'none'})")
+    if rig is None:
+        return topics[0]
+    want = f"motioncue/{rig}/aircraft/state"
+    if want not in topics:
+        rigs = ", ".join(_STATE_TOPIC.match(t).group(1) for t in topics)
+        raise ScenarioError(f"replay: {path} has no {want} channel (rigs recorded: {rigs})")
+    return want
+
+
+def _read_mcap(path: Path, rig: str | None) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
+    """(t, columns, topic) of a recording's aircraft/state channel, in the order they were received."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    rows = []
+    try:
+        with path.open("rb") as f:
+            reader = make_reader(f)
+            topic = _mcap_channel(path, reader, rig)
+            for i, (_, ch, m) in enumerate(reader.iter_messages(topics=[topic])):
+                if ch.message_encoding != "json":
+                    raise ScenarioError(f"replay: {path} {topic}: message encoding {ch.message_encoding!r}, "
+                                        f"expected 'json' (a motioncue recording)")
+                rows.append(_mcap_row(path, topic, i, m.data))
+    except FileNotFoundError:
+        raise ScenarioError(f"replay: file not found: {path}") from None
+    except (OSError, McapError, ValueError) as exc:
+        raise ScenarioError(f"replay: cannot read {path} as an MCAP recording: {exc}") from None
+    if len(rows) < 2:
+        raise ScenarioError(f"replay: {path} {topic} needs at least two samples (has {len(rows)})")
+    data = np.array(rows, float)
+    cols = ["t_s"] + [c for cs in MCAP_FIELDS.values() for c in cs]
+    return data[:, 0], {c: data[:, k] for k, c in enumerate(cols)}, topic
+
+
+def _mcap_row(path: Path, topic: str, i: int, data: bytes) -> list[float]:
+    try:
+        msg = json.loads(data)
+        row = [float(msg["t_s"])]
+        for k, cs in MCAP_FIELDS.items():
+            v = msg[k]
+            if len(cs) == 1:
+                row.append(float(v))
+            elif len(v) != len(cs):
+                raise ValueError(f"{k} has {len(v)} values, expected {len(cs)}")
+            else:
+                row += [float(x) for x in v]
+    except KeyError as exc:
+        raise ScenarioError(f"replay: {path} {topic} message {i + 1}: no field {exc.args[0]!r}") from None
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f"replay: {path} {topic} message {i + 1}: {exc}") from None
+    if not np.all(np.isfinite(row)):
+        raise ScenarioError(f"replay: {path} {topic} message {i + 1}: non-finite value")
+    return row
 
 
 def _read(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -60,13 +142,22 @@ class ReplaySource:
 
     effect_inputs = False
 
-    def __init__(self, path: str | Path, dt_s: float = FDM_DT_S):
+    def __init__(self, path: str | Path, dt_s: float = FDM_DT_S, rig: str | None = None):
         self.path = Path(path)
-        t, c = _read(self.path)
+        self.topic = None           # the replayed channel of a recording (.mcap)
+        if self.path.suffix.lower() == ".mcap":
+            t, c, self.topic = _read_mcap(self.path, rig)
+            where = f"{self.topic} message {{}}"
+        else:
+            if rig is not None:
+                raise ScenarioError(f"replay: {self.path}: rig={rig!r} applies to an .mcap recording only")
+            t, c = _read(self.path)
+            where = "row {}"
         dts = np.diff(t)
         if np.any(dts <= 0):
             i = int(np.argmax(dts <= 0))
-            raise ScenarioError(f"replay: {self.path} row {i + 3}: time does not increase ({t[i]} -> {t[i + 1]})")
+            at = where.format(i + 3 if self.topic is None else i + 2)
+            raise ScenarioError(f"replay: {self.path} {at}: time does not increase ({t[i]} -> {t[i + 1]})")
         self.dt_s = float(dt_s)
         if np.max(np.abs(dts - self.dt_s)) <= 1e-6:
             self.t, self.cols, self.resampled = t, c, False
@@ -84,7 +175,11 @@ class ReplaySource:
         n = len(self.t)
         self._f = np.column_stack([self.cols[k] for k in ("f_x_mps2", "f_y_mps2", "f_z_mps2")])
         self._w = np.column_stack([self.cols[k] for k in ("p_rad_s", "q_rad_s", "r_rad_s")])
-        self._wd = np.vstack([np.zeros((1, 3)), np.diff(self._w, axis=0) / self.dt_s]) if n > 1 else np.zeros((n, 3))
+        if "pdot_rad_s2" in self.cols:        # a recording has the angular acceleration itself
+            self._wd = np.column_stack([self.cols[k] for k in ("pdot_rad_s2", "qdot_rad_s2", "rdot_rad_s2")])
+        else:
+            self._wd = (np.vstack([np.zeros((1, 3)), np.diff(self._w, axis=0) / self.dt_s]) if n > 1
+                        else np.zeros((n, 3)))
         z = np.zeros(n)
         self._e = np.column_stack([self.cols.get(k, z) for k in ("roll_rad", "pitch_rad", "yaw_rad")])
         self._g = np.asarray(self.cols.get("on_ground", z)) >= 0.5

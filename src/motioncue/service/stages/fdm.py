@@ -73,9 +73,9 @@ class FdmNode(Node):
                 return 2
             return self._watch_zenoh(spec) if spec.kind == "zenoh" else self._live(spec)
         if spec is not None and spec.kind == "replay":
-            from motioncue.cueing.sources.replay import ReplaySource
+            from motioncue.cueing.sources import make_replay
 
-            fdm = ReplaySource(spec.target, dt_s=float(x.dt_s))
+            fdm = make_replay(spec, float(x.dt_s))
         else:
             from motioncue.cueing.fdm import FlightDynamics
 

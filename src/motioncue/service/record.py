@@ -1,0 +1,167 @@
+"""Every key of a rig into an MCAP recording: the zenoh side of ``motioncue record`` and ``--record``.
+
+:class:`KeyTap` subscribes to ``motioncue/{rig}/**`` (and the stages' liveliness tokens); its
+callbacks only stamp the receive time and keep the payload. :meth:`KeyTap.drain`, called from
+the owner's loop, turns each sample into a message with :func:`sample_message` and hands it to
+a :class:`~motioncue.flight.recording.McapRecordingWriter` (the file format lives there, free
+of any transport). docs/recordings.md.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import time
+from enum import IntEnum
+
+import numpy as np
+
+from motioncue.flight.recording import McapRecordingWriter
+from motioncue.service import wire
+from motioncue.service.transport import Keys
+
+#: the wire's message types -> the recording's message kinds
+WIRE_KINDS = {
+    wire.MsgType.AIRCRAFT_STATE: "aircraft_state",
+    wire.MsgType.POSE_TARGET: "pose_target",
+    wire.MsgType.LEGS_TARGET: "legs_target",
+    wire.MsgType.LEGS_COMMAND: "legs_command",
+    wire.MsgType.LEGS_MEASURED: "legs_measured",
+    wire.MsgType.ESTOP: "estop",
+    wire.MsgType.EFFECT_INPUTS: "effect_inputs",
+}
+
+
+def wire_message(h: wire.Header, p) -> dict:
+    """The recording's message of a decoded wire sample: the header's seq and times, then the payload's fields.
+
+    Arrays become lists of Python floats (JSON writes them at repr precision); a leg command's
+    mode is kept as its number (``mode``) and its name (``mode_name``); a legs target also
+    lists its limits by name.
+    """
+    d: dict = {"seq": int(h.seq), "t_s": float(h.t_s), "wall_time_s": float(h.wall_time_s)}
+    for k, v in vars(p).items():
+        if isinstance(v, np.ndarray):
+            d[k] = v.tolist()
+        elif isinstance(v, IntEnum):
+            d[k] = int(v)
+            d[f"{k}_name"] = v.name
+        elif isinstance(v, (bool, np.bool_)):
+            d[k] = bool(v)
+        elif isinstance(v, (int, np.integer)):
+            d[k] = int(v)
+        else:
+            d[k] = float(v)
+    if isinstance(p, wire.LegsTarget):
+        d["limits"] = p.limits
+    return d
+
+
+def sample_message(key: str, payload: bytes) -> tuple[str, dict, int | None, int] | None:
+    """(kind, message, publish time in ns or None, sequence) of one sample on ``key``; None: malformed.
+
+    A binary wire message (``MC`` magic) is decoded with :mod:`motioncue.service.wire`
+    (publish time and sequence from its header); ``.../status`` keys hold JSON
+    (``source_status``, ``config_status``); ``config/washout`` and ``config/effects`` hold YAML text
+    (``config_document``); any other JSON object is kept as ``json``, other UTF-8 text as ``text``.
+    """
+    if payload[:2] == wire.MAGIC:
+        try:
+            h, p = wire.decode(payload)
+        except wire.WireError:
+            return None
+        return WIRE_KINDS[h.type], wire_message(h, p), int(round(h.wall_time_s * 1e9)), int(h.seq)
+    try:
+        text = payload.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    tail = key.split("/", 2)[-1] if key.startswith("motioncue/") else key
+    if tail in ("config/washout", "config/effects"):
+        return "config_document", {"yaml": text}, None, 0
+    try:
+        doc = json.loads(text)
+    except ValueError:
+        doc = None
+    if isinstance(doc, dict):
+        if tail == "source/status":
+            return "source_status", doc, None, 0
+        if tail.startswith("config/") and tail.endswith("/status"):
+            return "config_status", doc, None, 0
+        return "json", doc, None, 0
+    return "text", {"text": text}, None, 0
+
+
+class KeyTap:
+    """Every sample of one rig's keys, with its receive time, written to ``writer`` by :meth:`drain`.
+
+    Parameters
+    ----------
+    session : zenoh.Session
+    keys : Keys
+        The rig (``motioncue/{rig}/**``).
+    writer : McapRecordingWriter
+    """
+
+    def __init__(self, session, keys: Keys, writer: McapRecordingWriter):
+        import zenoh
+
+        self.writer = writer
+        self.malformed = 0
+        self._buf: collections.deque = collections.deque()
+        self._put = zenoh.SampleKind.PUT
+        self.subs = [session.declare_subscriber(keys.key("**"), self._on_sample)]
+        self.subs.append(session.liveliness().declare_subscriber(keys.health("*"), self._on_token, history=True))
+
+    def _on_sample(self, sample) -> None:
+        self._buf.append((time.time_ns(), str(sample.key_expr), sample.payload.to_bytes()))
+
+    def _on_token(self, sample) -> None:
+        self._buf.append((time.time_ns(), str(sample.key_expr), sample.kind == self._put))
+
+    def drain(self) -> int:
+        """Write everything received since the last drain; the number of samples taken."""
+        n = 0
+        buf, w = self._buf, self.writer
+        while buf:
+            t_ns, key, payload = buf.popleft()
+            n += 1
+            if isinstance(payload, bool):
+                w.write(key, "health", {"stage": key.rsplit("/", 1)[-1], "alive": payload}, t_ns)
+                continue
+            got = sample_message(key, payload)
+            if got is None:
+                self.malformed += 1
+                continue
+            kind, msg, pub_ns, seq = got
+            w.write(key, kind, msg, t_ns, pub_ns, seq)
+        return n
+
+    def close(self) -> None:
+        """Undeclare the subscribers (what was received stays to be drained)."""
+        for s in self.subs:
+            try:
+                s.undeclare()
+            except Exception:  # noqa: BLE001 - the session may be closing
+                pass
+        self.subs = []
+
+
+def record_keys(session, keys: Keys, writer: McapRecordingWriter, stop, duration_s: float | None = None,
+                poll_s: float = 0.1, on_drain=None) -> float:
+    """Record until ``stop`` is set (a :class:`~motioncue.service.supervisor.StopRequest`) or ``duration_s``
+    (wall s) has passed; the seconds recorded. ``on_drain(tap)`` runs after each drain."""
+    tap = KeyTap(session, keys, writer)
+    t0 = time.monotonic()
+    try:
+        while not stop.is_set():
+            left = None if duration_s is None else duration_s - (time.monotonic() - t0)
+            if left is not None and left <= 0:
+                break
+            stop.wait(poll_s if left is None else min(poll_s, left))
+            tap.drain()
+            if on_drain is not None:
+                on_drain(tap)
+    finally:
+        tap.close()
+        tap.drain()
+    return time.monotonic() - t0
