@@ -698,7 +698,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
 @click.option("--source", "source", default=None, metavar="SPEC",
               help="where the aircraft's motion comes from: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, "
                    "xplane:udp://HOST:PORT, replay:FILE, zenoh (motioncue sources; docs/sources.md)")
-@click.option("--record", "record", type=click.Path(dir_okay=False), default=None, metavar="FILE.mcap",
+@click.option("--record", "record", default=None, metavar="FILE.mcap",
               help="over zenoh: also record every key of the rig to this MCAP file (Foxglove, PlotJuggler; "
                    "docs/recordings.md)")
 @_login_options
@@ -1151,7 +1151,7 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
 @click.option("--source", default=None, metavar="SPEC",
               help="the motion source: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, xplane:udp://HOST:PORT, "
                    "replay:FILE, zenoh (motioncue sources)")
-@click.option("--record", "record", type=click.Path(dir_okay=False), default=None, metavar="FILE.mcap",
+@click.option("--record", "record", default=None, metavar="FILE.mcap",
               help="record every key of the rig to this MCAP file until the service stops (docs/recordings.md)")
 def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
            password_file, platform, source, record):
@@ -1293,7 +1293,7 @@ def _up_tap(session, rig: str, record):
 
 
 @main.command("record")
-@click.argument("file", type=click.Path(dir_okay=False), metavar="FILE.mcap")
+@click.argument("file", metavar="FILE.mcap")
 @click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
 @click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
