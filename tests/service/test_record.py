@@ -238,3 +238,39 @@ def test_record_duration_and_an_unreachable_router(tmp_path):
     r = _motioncue("record", str(tmp_path / "none.mcap"), "--connect", f"tcp/127.0.0.1:{free_port()}", timeout_s=60)
     assert r.returncode == 3 and "no zenoh router reachable" in r.stderr, r.stderr
     assert not list(tmp_path.glob("*none.mcap*"))
+
+
+@pytest.mark.wallclock
+def test_up_record_holds_the_service_from_start_up_to_the_park(tmp_path):
+    import threading
+
+    port = free_port()
+    path = tmp_path / "up.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--platform", "paper", "--connect",
+                             f"tcp/127.0.0.1:{port}", "--record", str(path)], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, cwd=ROOT)
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True)
+    reader.start()
+    try:
+        engaged = wait_for(lambda: any("controller: ENGAGED" in x for x in err) or proc.poll() is not None, 240.0)
+        assert engaged and proc.poll() is None, "".join(err)
+        time.sleep(1.0)                                      # a second of flight
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        reader.join(timeout=10)
+        kill_leftovers(f"127.0.0.1:{port}", "up --record")
+    text = "".join(err)
+    assert rc == 130, text
+    assert re.search(rf"recorded \d+ messages on \d+ keys to {re.escape(str(path))}", text), text
+    msgs = _messages(path)
+    modes = [d["mode_name"] for *_, d in msgs["motioncue/sim/legs/command"]]
+    assert modes[0] in ("PARKED", "RAISING") and "ENGAGED" in modes and modes[-1] == "PARKED", sorted(set(modes))
+    assert len(msgs[AC]) > 60                                # the flight's aircraft states (120 Hz)
+    for stage in ("fdm", "washout", "kinematics", "controller", "plant"):
+        alive = [d["alive"] for *_, d in msgs[f"motioncue/sim/health/{stage}"]]
+        assert alive[0] is True and alive[-1] is False, (stage, alive)    # came up, went at the stop

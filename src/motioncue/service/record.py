@@ -1,16 +1,20 @@
 """Every key of a rig into an MCAP recording: the zenoh side of ``motioncue record`` and ``--record``.
 
-:class:`KeyTap` subscribes to ``motioncue/{rig}/**`` (and the stages' liveliness tokens); its
-callbacks only stamp the receive time and keep the payload. :meth:`KeyTap.drain`, called from
-the owner's loop, turns each sample into a message with :func:`sample_message` and hands it to
-a :class:`~motioncue.flight.recording.McapRecordingWriter` (the file format lives there, free
-of any transport). docs/recordings.md.
+:class:`KeyTap` subscribes to ``motioncue/{rig}/**`` into zenoh's own FIFO channel (no Python
+callback on zenoh's network thread, so a busy recorder never holds up the router's delivery to
+the stages) and a thread stamps each sample's receive time as it takes it from there (within a
+millisecond or so, more when the process is busy); the stages' liveliness tokens come through a
+callback (rare). :meth:`KeyTap.drain`, called from the owner's loop, turns each sample into a
+message with :func:`sample_message` and hands it to a
+:class:`~motioncue.flight.recording.McapRecordingWriter` (the file format lives there, free of
+any transport). docs/recordings.md.
 """
 
 from __future__ import annotations
 
 import collections
 import json
+import threading
 import time
 from enum import IntEnum
 
@@ -100,20 +104,39 @@ class KeyTap:
     keys : Keys
         The rig (``motioncue/{rig}/**``).
     writer : McapRecordingWriter
+    poll_s : float
+        How long the stamping thread sleeps when zenoh's queue is empty (s).
     """
 
-    def __init__(self, session, keys: Keys, writer: McapRecordingWriter):
+    def __init__(self, session, keys: Keys, writer: McapRecordingWriter, poll_s: float = 0.001):
         import zenoh
 
         self.writer = writer
         self.malformed = 0
+        self.poll_s = poll_s
         self._buf: collections.deque = collections.deque()
         self._put = zenoh.SampleKind.PUT
-        self.subs = [session.declare_subscriber(keys.key("**"), self._on_sample)]
-        self.subs.append(session.liveliness().declare_subscriber(keys.health("*"), self._on_token, history=True))
+        # zenoh's FIFO channel blocks its network thread only when full: make that never happen
+        self._fifo = session.declare_subscriber(keys.key("**"), zenoh.handlers.FifoChannel(1 << 20))
+        self._tokens = session.liveliness().declare_subscriber(keys.health("*"), self._on_token, history=True)
+        self._halt = threading.Event()
+        self._thread = threading.Thread(target=self._stamp, name="motioncue-record", daemon=True)
+        self._thread.start()
 
-    def _on_sample(self, sample) -> None:
-        self._buf.append((time.time_ns(), str(sample.key_expr), sample.payload.to_bytes()))
+    def _take(self) -> bool:
+        """Move what zenoh's queue holds into the buffer, stamped now; whether there was any."""
+        got = False
+        while True:
+            s = self._fifo.try_recv()
+            if s is None:
+                return got
+            self._buf.append((time.time_ns(), str(s.key_expr), s.payload.to_bytes()))
+            got = True
+
+    def _stamp(self) -> None:
+        while not self._halt.is_set():
+            if not self._take():
+                self._halt.wait(self.poll_s)
 
     def _on_token(self, sample) -> None:
         self._buf.append((time.time_ns(), str(sample.key_expr), sample.kind == self._put))
@@ -137,13 +160,21 @@ class KeyTap:
         return n
 
     def close(self) -> None:
-        """Undeclare the subscribers (what was received stays to be drained)."""
-        for s in self.subs:
+        """Stop receiving: what was received stays to be drained (idempotent)."""
+        if self._thread is None:
+            return
+        self._halt.set()
+        self._thread.join(timeout=5.0)
+        self._thread = None
+        try:
+            self._take()
+        except Exception:  # noqa: BLE001 - the session may be closing
+            pass
+        for s in (self._fifo, self._tokens):
             try:
                 s.undeclare()
             except Exception:  # noqa: BLE001 - the session may be closing
                 pass
-        self.subs = []
 
 
 def record_keys(session, keys: Keys, writer: McapRecordingWriter, stop, duration_s: float | None = None,
