@@ -129,3 +129,18 @@ def test_bad_paths_are_refused_naming_them(tmp_path):
         with pytest.raises(RecordingPathError, match="^--record .*" + match):
             check_record_path(p)
     assert check_record_path(tmp_path / "new" / "r.mcap").parent.is_dir()      # missing folders are made
+
+
+def test_the_recorders_decoding_equals_wire_decode_for_every_message_type():
+    from motioncue.service.record import _LAYOUT, _fast_wire_message, wire_message
+
+    assert set(_LAYOUT) == set(wire.MsgType) == set(WIRE_KINDS)
+    for trial in range(20):
+        for msg in SAMPLES.values():
+            b = wire.encode(msg, seq=trial + 1, t_s=trial / 120, wall_time_s=1.7e9 + trial / 7)
+            t, fast = _fast_wire_message(b)
+            assert t == wire.decode(b)[0].type and fast == wire_message(*wire.decode(b))
+            assert json.dumps(fast) == json.dumps(wire_message(*wire.decode(b)))     # the same JSON, types too
+    bad = bytearray(wire.encode(SAMPLES["legs/command"], 1, 0.0))
+    bad[32 + 8 * 12 + 8:32 + 8 * 12 + 12] = (9).to_bytes(4, "little")           # an unknown mode
+    assert _fast_wire_message(bytes(bad)) is None and sample_message("motioncue/sim/legs/command", bytes(bad)) is None

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import json
+import math
 import threading
 import time
 from enum import IntEnum
@@ -61,6 +62,62 @@ def wire_message(h: wire.Header, p) -> dict:
     return d
 
 
+#: each wire payload's values in order as (field, count, kind): the layout of wire.decode, without
+#: numpy (the recorder decodes every 1 kHz sample; tests/flight/test_recording.py checks the two agree)
+_LAYOUT = {
+    wire.MsgType.AIRCRAFT_STATE: (("f_pilot_body_mps2", 3, "f"), ("omega_body_rad_s", 3, "f"),
+                                  ("omega_dot_body_rad_s2", 3, "f"), ("euler_rad", 3, "f"), ("h_agl_m", 1, "f"),
+                                  ("vc_mps", 1, "f"), ("on_ground", 1, "b")),
+    wire.MsgType.POSE_TARGET: (("pose_offset", 6, "f"),),
+    wire.MsgType.LEGS_TARGET: (("lengths_m", 6, "f"), ("pose_offset", 6, "f"), ("source_seq", 1, "i"),
+                               ("limits_mask", 1, "i"), ("flags", 1, "i")),
+    wire.MsgType.LEGS_COMMAND: (("lengths_m", 6, "f"), ("voltages_v", 6, "f"), ("target_seq", 1, "i"),
+                                ("mode", 1, "m"), ("flags", 1, "i")),
+    wire.MsgType.LEGS_MEASURED: (("lengths_m", 6, "f"), ("command_seq", 1, "i")),
+    wire.MsgType.ESTOP: (("engage", 1, "e"), ("reason", 1, "i")),
+    wire.MsgType.EFFECT_INPUTS: tuple((n, 1, "f") for n in (
+        "ground_speed_mps", "sink_rate_mps", "vc_mps", "qbar_pa", "alpha_rad", "alpha_stall_rad", "flap_pos_norm",
+        "spoiler_pos_norm", "speedbrake_pos_norm", "gear_pos_norm", "engine_rpm", "engine_n2_pct"))
+    + (("gear_wow", 3, "b"), ("gear_compression_velocity_mps", 3, "f")),
+}
+_MODES = {int(m): m.name for m in wire.Mode}
+
+
+def _fast_wire_message(buf: bytes) -> tuple[wire.MsgType, dict] | None:
+    """The message of a valid wire sample decoded with the wire's structs alone; None: let wire.decode judge it."""
+    if len(buf) < wire.HEADER_SIZE:
+        return None
+    _, ver, typ, size, seq, t_s, wall = wire.HEADER.unpack_from(buf)
+    try:
+        mtype = wire.MsgType(typ)
+    except ValueError:
+        return None
+    st = wire.PAYLOADS[mtype]
+    if ver != wire.VERSION or size != st.size or len(buf) != wire.HEADER_SIZE + st.size:
+        return None
+    vals = st.unpack_from(buf, wire.HEADER_SIZE)
+    if not all(math.isfinite(v) for v in (t_s, wall, *vals) if isinstance(v, float)):
+        return None
+    d: dict = {"seq": seq, "t_s": t_s, "wall_time_s": wall}
+    i = 0
+    for name, n, kind in _LAYOUT[mtype]:
+        v = vals[i:i + n]
+        i += n
+        if kind == "f":
+            d[name] = list(v) if n > 1 else v[0]
+        elif kind == "b":
+            d[name] = [x > 0.5 for x in v] if n > 1 else v[0] > 0.5
+        elif kind == "m":
+            if v[0] not in _MODES:
+                return None
+            d[name], d[f"{name}_name"] = v[0], _MODES[v[0]]
+        else:
+            d[name] = (v[0] != 0) if kind == "e" else v[0]
+    if mtype == wire.MsgType.LEGS_TARGET:
+        d["limits"] = wire.mask_to_limits(d["limits_mask"])
+    return mtype, d
+
+
 def sample_message(key: str, payload: bytes) -> tuple[str, dict, int | None, int] | None:
     """(kind, message, publish time in ns or None, sequence) of one sample on ``key``; None: malformed.
 
@@ -70,7 +127,11 @@ def sample_message(key: str, payload: bytes) -> tuple[str, dict, int | None, int
     (``config_document``); any other JSON object is kept as ``json``, other UTF-8 text as ``text``.
     """
     if payload[:2] == wire.MAGIC:
-        try:
+        fast = _fast_wire_message(payload)
+        if fast is not None:
+            t, d = fast
+            return WIRE_KINDS[t], d, int(round(d["wall_time_s"] * 1e9)), d["seq"]
+        try:                    # not a valid sample: wire.decode says why (or, should the two differ, decodes it)
             h, p = wire.decode(payload)
         except wire.WireError:
             return None
