@@ -1253,7 +1253,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
                     click.echo(f"restarted {n}", err=True)
             watch()
             if tap is not None:
-                tap.drain()
+                tap.drain(max_s=0.1)
             stop.wait(0.2)
     finally:
         if stop.signum:
@@ -1262,10 +1262,11 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
             click.echo("stopping: parking the platform, then every stage", err=True)
         t0 = _time.monotonic()
         killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0,
-                              on_wait=lambda: (watch(), tap is not None and tap.drain()))
+                              on_wait=lambda: (watch(), tap is not None and tap.drain(max_s=0.05)))
         if tap is not None:
-            tap.close()
-            tap.drain()
+            from motioncue.service.record import finish_tap
+
+            finish_tap(tap, lambda m: click.echo(m, err=True))
             click.echo(f"recorded {tap.writer.n_messages} messages on {len(tap.writer.counts)} keys to "
                        f"{tap.writer.finish()}", err=True)
         if ring.sub is not None:
@@ -1321,7 +1322,8 @@ def record_cmd(file, connect, rig, duration, user, password_file):
             with McapRecordingWriter(file, {"rig": rig, "command": "record"}) as w:
                 click.echo(f"motioncue: recording {keys.key('**')} to {file}"
                            + (f" for {duration:g} s" if duration else "; Ctrl-C ends it"), err=True)
-                took = record_keys(session, keys, w, stop, duration)
+                took = record_keys(session, keys, w, stop, duration,
+                                   say=lambda m: click.echo(f"motioncue: {m}", err=True))
         click.echo(f"motioncue: recorded {w.n_messages} messages on {len(w.counts)} keys in {took:.1f} s to {file}",
                    err=True)
     finally:

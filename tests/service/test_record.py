@@ -246,7 +246,7 @@ def test_up_record_holds_the_service_from_start_up_to_the_park(tmp_path):
 
     port = free_port()
     path = tmp_path / "up.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--platform", "paper", "--connect",
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--connect",
                              f"tcp/127.0.0.1:{port}", "--record", str(path)], stderr=subprocess.PIPE, text=True,
                             start_new_session=True, cwd=ROOT)
     err: list[str] = []
@@ -274,3 +274,20 @@ def test_up_record_holds_the_service_from_start_up_to_the_park(tmp_path):
     for stage in ("fdm", "washout", "kinematics", "controller", "plant"):
         alive = [d["alive"] for *_, d in msgs[f"motioncue/sim/health/{stage}"]]
         assert alive[0] is True and alive[-1] is False, (stage, alive)    # came up, went at the stop
+
+
+def test_a_drain_with_a_time_budget_leaves_the_rest_for_the_next(tmp_path):
+    from collections import deque
+
+    from motioncue.flight.recording import McapRecordingWriter
+    from motioncue.service.record import KeyTap
+
+    b = wire.encode(wire.Estop(True, 1), 1, 0.0)
+    with McapRecordingWriter(tmp_path / "b.mcap") as w:
+        tap = KeyTap.__new__(KeyTap)                     # no session: the buffer as the stamping thread fills it
+        tap.writer, tap.malformed = w, 0
+        tap._buf = deque((i, "motioncue/sim/estop", b) for i in range(1000))
+        tap._buf.append((1000, "motioncue/sim/estop", b"MC\x01"))               # malformed: counted, not written
+        assert tap.drain(max_s=0.0) == 63 and tap.backlog == 938 and w.n_messages == 63     # checks every 64
+        assert tap.drain() == 938 and tap.backlog == 0 and w.n_messages == 1000 and tap.malformed == 1
+    assert len(_messages(tmp_path / "b.mcap")["motioncue/sim/estop"]) == 1000

@@ -545,7 +545,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         while not stop.is_set() and phase != "start-up":
             rec.collect()
             if tap is not None:
-                tap.drain()
+                tap.drain(max_s=0.05)
             dead = [(n, rc) for n, rc in sup.poll()]
             for name, rc in dead:
                 if name == "fdm" and rc == 0 and live:
@@ -604,7 +604,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
             rep.line(f"flight done ({t_stop:.1f} s)" + ("" if lockstep else "; parking the platform"))
         t_park = time.perf_counter()
         killed = sup.shutdown(controller_commanded=lambda: rec.collect() >= 0 and rec.n_raw_commands > 0,
-                              on_wait=lambda: (rec.collect(), tap is not None and tap.drain()))
+                              on_wait=lambda: (rec.collect(), tap is not None and tap.drain(max_s=0.05)))
         rec.pump()
         if not lockstep and rec.n_raw_commands:
             m = rec.last_mode
@@ -638,8 +638,9 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         res.stage_time_s = _stage_times(cpu_flight)
         res.stage_time_basis = "cpu"
         if tap is not None:
-            tap.close()
-            tap.drain()
+            from motioncue.service.record import finish_tap
+
+            finish_tap(tap, rep.line)
             tap.writer.finish()
         return res
     finally:

@@ -202,11 +202,20 @@ class KeyTap:
     def _on_token(self, sample) -> None:
         self._buf.append((time.time_ns(), str(sample.key_expr), sample.kind == self._put))
 
-    def drain(self) -> int:
-        """Write everything received since the last drain; the number of samples taken."""
+    @property
+    def backlog(self) -> int:
+        """Samples received and not yet written."""
+        return len(self._buf)
+
+    def drain(self, max_s: float | None = None) -> int:
+        """Write what was received since the last drain (for at most about ``max_s`` s: the rest waits for
+        the next call, so that the owner's loop stays responsive); the number of samples taken."""
         n = 0
         buf, w = self._buf, self.writer
+        t_end = None if max_s is None else time.monotonic() + max_s
         while buf:
+            if t_end is not None and n % 64 == 63 and time.monotonic() > t_end:
+                break
             t_ns, key, payload = buf.popleft()
             n += 1
             if isinstance(payload, bool):
@@ -239,9 +248,10 @@ class KeyTap:
 
 
 def record_keys(session, keys: Keys, writer: McapRecordingWriter, stop, duration_s: float | None = None,
-                poll_s: float = 0.1, on_drain=None) -> float:
+                poll_s: float = 0.1, on_drain=None, say=None) -> float:
     """Record until ``stop`` is set (a :class:`~motioncue.service.supervisor.StopRequest`) or ``duration_s``
-    (wall s) has passed; the seconds recorded. ``on_drain(tap)`` runs after each drain."""
+    (wall s) has passed; the seconds recorded. ``on_drain(tap)`` runs after each drain; ``say(text)``
+    hears of a large backlog at the end (:func:`finish_tap`)."""
     tap = KeyTap(session, keys, writer)
     t0 = time.monotonic()
     try:
@@ -250,10 +260,17 @@ def record_keys(session, keys: Keys, writer: McapRecordingWriter, stop, duration
             if left is not None and left <= 0:
                 break
             stop.wait(poll_s if left is None else min(poll_s, left))
-            tap.drain()
+            tap.drain(max_s=0.5)
             if on_drain is not None:
                 on_drain(tap)
     finally:
-        tap.close()
-        tap.drain()
+        finish_tap(tap, say)
     return time.monotonic() - t0
+
+
+def finish_tap(tap: KeyTap, say=None) -> None:
+    """Stop receiving and write everything still buffered; ``say(text)`` is told first when that is much."""
+    tap.close()
+    if say is not None and tap.backlog > 20000:
+        say(f"writing the {tap.backlog} samples still buffered to {tap.writer.path}")
+    tap.drain()
