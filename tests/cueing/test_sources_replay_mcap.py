@@ -72,7 +72,7 @@ def test_the_rig_is_the_first_recorded_or_the_one_named(flown):
     a = ReplaySource(path)
     assert b.topic == "motioncue/b/aircraft/state"
     assert np.array_equal(b._f, 2.0 * a._f) and np.array_equal(b._w, a._w)
-    with pytest.raises(ScenarioError, match=r"has no motioncue/c/aircraft/state channel \(rigs recorded: a, b\)"):
+    with pytest.raises(ScenarioError, match=r"^replay: \S+flight\.mcap has no motioncue/c/aircraft/state channel \(rigs recorded: a, b\)"):
         ReplaySource(path, rig="c")
 
 
@@ -103,7 +103,7 @@ def test_bad_recordings_are_refused_naming_file_and_cause(tmp_path, flown):
         ReplaySource(tmp_path / "nope.mcap")
     with McapRecordingWriter(tmp_path / "legs.mcap") as w:
         w.write("motioncue/a/legs/measured", "legs_measured", {"seq": 1}, 1)
-    with pytest.raises(ScenarioError, match=r"legs\.mcap has no motioncue/\{rig\}/aircraft/state channel "
+    with pytest.raises(ScenarioError, match=r"^replay: \S+legs\.mcap has no motioncue/\{rig\}/aircraft/state channel "
                                             r"\(channels: motioncue/a/legs/measured\)"):
         ReplaySource(tmp_path / "legs.mcap")
     with McapRecordingWriter(tmp_path / "field.mcap") as w:
@@ -112,10 +112,10 @@ def test_bad_recordings_are_refused_naming_file_and_cause(tmp_path, flown):
             if i == 1:
                 del m["euler_rad"]
             w.write("motioncue/a/aircraft/state", "aircraft_state", m, i + 1)
-    with pytest.raises(ScenarioError, match=r"field\.mcap motioncue/a/aircraft/state message 2: no field 'euler_rad'"):
+    with pytest.raises(ScenarioError, match=r"^replay: \S+field\.mcap motioncue/a/aircraft/state message 2: no field 'euler_rad'"):
         ReplaySource(tmp_path / "field.mcap")
     with McapRecordingWriter(tmp_path / "back.mcap") as w:
         for i, s in enumerate([rec.states[5], rec.states[4], rec.states[6]]):
             w.write("motioncue/a/aircraft/state", "aircraft_state", _state_msg(i, s), i + 1)
-    with pytest.raises(ScenarioError, match=r"back\.mcap motioncue/a/aircraft/state message 2: time does not increase"):
+    with pytest.raises(ScenarioError, match=r"^replay: \S+back\.mcap motioncue/a/aircraft/state message 2: time does not increase"):
         ReplaySource(tmp_path / "back.mcap")

@@ -73,6 +73,8 @@ def _read_mcap(path: Path, rig: str | None) -> tuple[np.ndarray, dict[str, np.nd
                     raise ScenarioError(f"replay: {path} {topic}: message encoding {ch.message_encoding!r}, "
                                         f"expected 'json' (a motioncue recording)")
                 rows.append(_mcap_row(path, topic, i, m.data))
+    except ScenarioError:
+        raise
     except FileNotFoundError:
         raise ScenarioError(f"replay: file not found: {path}") from None
     except (OSError, McapError, ValueError) as exc:
