@@ -291,3 +291,40 @@ def test_a_drain_with_a_time_budget_leaves_the_rest_for_the_next(tmp_path):
         assert tap.drain(max_s=0.0) == 63 and tap.backlog == 938 and w.n_messages == 63     # checks every 64
         assert tap.drain() == 938 and tap.backlog == 0 and w.n_messages == 1000 and tap.malformed == 1
     assert len(_messages(tmp_path / "b.mcap")["motioncue/sim/estop"]) == 1000
+
+
+@pytest.mark.wallclock
+def test_ctrl_c_during_a_real_time_fly_finishes_its_recording(tmp_path):
+    import threading
+
+    port = free_port()
+    path = tmp_path / "rt.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "motioncue", "fly", "--connect", f"tcp/127.0.0.1:{port}",
+                             "--out", str(tmp_path / "out"), "--no-plots", "--record", str(path)],
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, start_new_session=True,
+                            cwd=ROOT)
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True)
+    reader.start()
+    try:
+        assert wait_for(lambda: any("engaged: the platform follows" in x for x in err) or proc.poll() is not None,
+                        240.0) and proc.poll() is None, "".join(err)
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        reader.join(timeout=10)
+        kill_leftovers(f"127.0.0.1:{port}", "fly --record")
+    assert rc == 130, "".join(err)
+    assert not list(tmp_path.glob(".rt.mcap.*")), "a temporary file was left"
+    msgs = _messages(path)
+    modes = {d["mode_name"] for *_, d in msgs["motioncue/sim/legs/command"]}
+    assert {"RAISING", "ENGAGED", "PARKING"} <= modes, modes            # the raise, the flight, the park
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["recording"] == str(path)
+    head, rows = _log(tmp_path / "out" / "log.csv")
+    ac = {d["seq"] for *_, d in msgs[AC]}
+    assert len(ac) >= len(rows) > 0                                     # every row's aircraft state is recorded
