@@ -269,7 +269,12 @@ def test_up_record_holds_the_service_from_start_up_to_the_park(tmp_path):
     assert re.search(rf"recorded \d+ messages on \d+ keys to {re.escape(str(path))}", text), text
     msgs = _messages(path)
     modes = [d["mode_name"] for *_, d in msgs["motioncue/sim/legs/command"]]
-    assert modes[0] in ("PARKED", "RAISING") and "ENGAGED" in modes and modes[-1] == "PARKED", sorted(set(modes))
+    assert modes[0] in ("PARKED", "RAISING") and {"ENGAGED", "PARKING"} <= set(modes), sorted(set(modes))
+    # up's own subscriber saw the controller end in the mode the recording ends with (PARKED; on a
+    # loaded machine a measurement loss during the park can end it in ESTOP: the park is
+    # tests/service/test_interrupt.py's business, the recording's is to hold it to the end)
+    last = re.search(r"controller's last mode (\w+)", text)
+    assert last and modes[-1] == last.group(1), (modes[-5:], text)
     assert len(msgs[AC]) > 60                                # the flight's aircraft states (120 Hz)
     for stage in ("fdm", "washout", "kinematics", "controller", "plant"):
         alive = [d["alive"] for *_, d in msgs[f"motioncue/sim/health/{stage}"]]
