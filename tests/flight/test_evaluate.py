@@ -215,8 +215,9 @@ def test_a_replayed_recording_scores_as_its_scenario(evaluation, tmp_path):
                            tmp_path / "out", workers=1, max_duration_s=CROP_S, plots=False)
     a, b = again["results"][1], rep["results"][1]
     assert a["scenario"] == "replay-rec" and a["washout"] == b["washout"] == "classical"
-    for ch in CHANNELS:
-        assert a["channels"][ch]["nrmse"] == b["channels"][ch]["nrmse"], ch
+    for ch in CHANNELS:     # the same motion (full precision); log.csv's times have 9 digits: dt to 1e-11
+        x, y = a["channels"][ch]["nrmse"], b["channels"][ch]["nrmse"]
+        assert (x is None and y is None) or x == pytest.approx(y, rel=1e-7), ch
 
 
 def test_a_live_source_cannot_be_evaluated(tmp_path):
