@@ -264,7 +264,8 @@ def test_silence_jump_and_pause_fade_and_reengage_inside_the_limits(tmp_path):
     udp, zport = _free_udp_port(), free_port()
     ep = f"tcp/127.0.0.1:{zport}"
     out, logs = tmp_path / "fg", tmp_path / "logs"
-    fly_cmd = _Cmd([sys.executable, "-m", "motioncue", "fly", "--source", f"flightgear:udp://127.0.0.1:{udp}?end_after_s=1",
+    # the flight ends 2 s after the last packet: longer than the 1 s silence it must ride through
+    fly_cmd = _Cmd([sys.executable, "-m", "motioncue", "fly", "--source", f"flightgear:udp://127.0.0.1:{udp}?end_after_s=2",
                     "--platform", "paper", "--connect", ep, "--out", str(out), "--no-plots", "--stage-logs", str(logs)])
     stop, phases = threading.Event(), []
     th = threading.Thread(target=_sender_with_faults, args=(udp, stop, phases), daemon=True)
@@ -304,7 +305,7 @@ def test_silence_jump_and_pause_fade_and_reengage_inside_the_limits(tmp_path):
     assert washout_log.count("the washout restarts from the new state") >= 2, washout_log
     fdm_log = (logs / "fdm.log").read_text()
     assert "jump (position jumped" in fdm_log or "jump (attitude stepped" in fdm_log, fdm_log
-    assert "silent for 1 s after sending: the flight ends" in fdm_log
+    assert "silent for 2 s after sending: the flight ends" in fdm_log
 
 
 def test_a_replay_over_zenoh_in_lockstep_flies_the_recorded_leg_commands(tmp_path, paper):
