@@ -920,11 +920,19 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 @_set_option("washout (of every --washout file)")
 @click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
               help="motion effects YAML added to every flight (default: no effects)")
-def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, sets, effects_yaml):
+@click.option("--source", "sources", multiple=True, metavar="SPEC",
+              help="a flight known in advance, as a scenario: jsbsim:SCENARIO or replay:FILE (.csv, .mcap); repeat")
+def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, sets, effects_yaml,
+                 sources):
     """Score the perceived cues of every platform x washout x scenario (and a no-motion baseline)."""
+    from motioncue.cueing.sources import parse_source
     from motioncue.flight.evaluate import run_evaluation
 
-    rep = run_evaluation(list(platforms) or None, list(washouts) or None, list(scenarios) or None, out_dir,
+    scenarios = list(scenarios)
+    for spec in sources:             # a source known in advance is a scenario; a live one is refused there
+        sp = parse_source(spec)
+        scenarios.append(sp.target if sp.kind == "jsbsim" else sp.text)
+    rep = run_evaluation(list(platforms) or None, list(washouts) or None, scenarios or None, out_dir,
                          workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots,
                          washout_set=sets, effects=effects_yaml)
     if as_json:

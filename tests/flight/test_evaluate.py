@@ -225,3 +225,14 @@ def test_a_live_source_cannot_be_evaluated(tmp_path):
                                           r"evaluated"):
         run_evaluation(scenarios=["flightgear:udp://127.0.0.1:5500"], out_dir=tmp_path / "never")
     assert not (tmp_path / "never").exists()
+
+
+def test_cli_source_of_a_live_simulator_is_refused_naming_it(tmp_path):
+    from click.testing import CliRunner
+
+    from motioncue.cli import main
+
+    res = CliRunner().invoke(main, ["evaluate", "--source", "flightgear:udp://127.0.0.1:5500", "--out",
+                                    str(tmp_path / "never")])
+    assert res.exit_code != 0 and "a live source cannot be evaluated" in (res.output + str(res.exception))
+    assert not (tmp_path / "never").exists()
