@@ -22,8 +22,6 @@ import numpy as np
 from motioncue.service.rt import realtime_config
 
 
-FT2M = 0.3048
-
 
 def _pct(x) -> dict:
     x = np.asarray(x, float) * 1e6
@@ -298,6 +296,7 @@ def bench_source(session, keys, sup, seconds: float, rate_hz: float = 60.0) -> d
     """
     import socket
 
+    from motioncue.cueing.fdm import FT2M
     from motioncue.cueing.sources.fgnetfdm import HEAD, SIZE
     from motioncue.service import wire
     from motioncue.service.orchestrate import wait_tokens

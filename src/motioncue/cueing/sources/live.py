@@ -72,7 +72,6 @@ class LiveSource:
         self.name = name
         self._buf = np.full(SAMPLE_SIZE, np.nan)
         self._new = np.full(SAMPLE_SIZE, np.nan)
-        self._prev = np.full(SAMPLE_SIZE, np.nan)
         self._wdot = np.zeros(3)
         self._state = AircraftState()
         self._lock = threading.Lock()
@@ -90,7 +89,6 @@ class LiveSource:
             self.jumps = 0
             self.restarts = 0           # times the source became live (the first included)
             self.t_new = -math.inf      # arrival of the newest valid sample
-            self.t_prev = -math.inf
             self.t_raw = -math.inf      # arrival of the newest datagram of any kind
             self._tokens = self.cfg.max_rate_hz * 0.1
             self.steady_since = math.inf
@@ -190,8 +188,8 @@ class LiveSource:
         else:
             self._intervals.append(gap)
             self._wdot[:] = (s[W] - self._new[W]) / max(gap, 1e-3)
-        self._prev, self._new, self._buf = self._new, s, self._prev
-        self.t_prev, self.t_new = self.t_new, t
+        self._new, self._buf = s, self._new        # the decode buffer becomes the newest sample
+        self.t_new = t
 
     # ---------------------------------------------------------------- one FDM period
     def step(self, now_s: float) -> AircraftState | None:

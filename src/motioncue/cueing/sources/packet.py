@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import math
 
+from motioncue.cueing.fdm import FT2M, KTS2MPS as KT2MPS  # noqa: F401 - the project's one set of conversions
 from motioncue.errors import MotioncueError
 
-FT2M = 0.3048
-KT2MPS = 0.514444
 G0 = 9.80665
 
 #: slots of a decoded sample

@@ -9,6 +9,7 @@ flight when it stops). A live source's counters go out on ``source/status`` (JSO
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -183,7 +184,7 @@ class FdmNode(Node):
 
         x = self.opts
         live = spec.live if x.end_after_s is None else spec.live.model_copy(update={"end_after_s": x.end_after_s})
-        core = make_live(spec.__class__(spec.kind, spec.text, spec.target, spec.host, spec.port, live, spec.xplane))
+        core = make_live(dataclasses.replace(spec, live=live))
         rx = UdpReceiver(spec, core, warn=lambda m: log(self.name, "warning: " + m)).start()
         log(self.name, f"source {spec.text}: listening on udp {spec.host}:{rx.port}")
         pub = self.publisher(self.keys.aircraft_state)
