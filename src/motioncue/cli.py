@@ -1353,37 +1353,41 @@ def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file)
     import time as _time
 
     from motioncue.service import wire
-    from motioncue.service.transport import Fifo, Keys, open_session
+    from motioncue.service.transport import Keys, Queue, open_session
 
     auth = _login(user, password_file)
     k = Keys(rig).resolve(key)
-    fifo = Fifo()
+    q = Queue()
+    out = click.get_text_stream("stdout")
     n = 0
-    bad = 0
     t0 = _time.monotonic()
+    # samples drained from zenoh's own channel every 20 ms and written in one go: at 1 kHz (leg
+    # commands) a Python callback and a write per sample cost a third of a CPU on the rig it watches
     with open_session("client", list(connect) or None, **auth) as session:
-        sub = session.declare_subscriber(k, fifo)
+        q.sub = session.declare_subscriber(k, q.handler())
         try:
             while (count is None or n < count) and (duration is None or _time.monotonic() - t0 < duration):
-                b = fifo.get(0.1)
-                if b is None:
-                    continue
-                try:
-                    h, p = wire.decode(b)
-                except wire.WireError as exc:
-                    bad += 1
-                    click.echo(f"malformed sample on {k}: {exc}", err=True)
-                    continue
-                n += 1
-                d = wire.to_json(k, h, p)
-                if as_json:
-                    click.echo(json.dumps(d))
+                lines = []
+                for b in q.drain():
+                    if count is not None and n >= count:
+                        break
+                    try:
+                        h, p = wire.decode(b)
+                    except wire.WireError as exc:
+                        click.echo(f"malformed sample on {k}: {exc}", err=True)
+                        continue
+                    n += 1
+                    d = wire.to_json(k, h, p)
+                    lines.append(json.dumps(d) if as_json else " ".join(f"{a}={v}" for a, v in d.items()))
+                if lines:
+                    out.write("\n".join(lines) + "\n")
+                    out.flush()
                 else:
-                    click.echo(" ".join(f"{a}={b}" for a, b in d.items()))
+                    _time.sleep(0.02)
         except KeyboardInterrupt:
             pass
         finally:
-            sub.undeclare()
+            q.sub.undeclare()
 
 
 ESTOP_TIMEOUT_S = 5.0

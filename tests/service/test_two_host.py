@@ -16,6 +16,7 @@ Needs root and `ip netns`; skipped otherwise.
 import json
 import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -35,13 +36,35 @@ NETWORK = "192.0.2.20:7447"
 INTRUDER_SEQ = 4_000_000_000          # header seq of the intruder's commands (the controller's are far below)
 
 
+class Rows(Sequence):
+    """The observer's lines, each parsed as JSON only when a test looks at it: the observer sees 1,000
+    commands a second, and parsing every one in the test process took a third of a CPU from the
+    deployment it observes."""
+
+    def __init__(self):
+        self.raw: list[bytes] = []
+        self.parsed: dict[int, dict] = {}
+
+    def __len__(self) -> int:
+        return len(self.raw)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self.raw)))]
+        i = range(len(self.raw))[i]
+        row = self.parsed.get(i)
+        if row is None:
+            row = self.parsed[i] = json.loads(self.raw[i])
+        return row
+
+
 class Commands:
     """The observer's `listen --json` output, read as it grows."""
 
     def __init__(self, path: Path):
         self.path = path
         self.pos = 0
-        self.rows: list[dict] = []
+        self.rows = Rows()
 
     def poll(self) -> int:
         if self.path.exists():
@@ -50,9 +73,7 @@ class Commands:
                 data = f.read()
             end = data.rfind(b"\n") + 1
             self.pos += end
-            for line in data[:end].splitlines():
-                if line.startswith(b"{"):
-                    self.rows.append(json.loads(line))
+            self.rows.raw += [line for line in data[:end].splitlines() if line.startswith(b"{")]
         return len(self.rows)
 
     def wait(self, pred, timeout_s: float) -> bool:
@@ -65,7 +86,9 @@ class Commands:
         return False
 
     def wait_mode(self, mode: str, timeout_s: float, since: int = 0) -> bool:
-        return self.wait(lambda: any(r["mode"] == mode for r in self.rows[max(since, len(self.rows) - 3000):]),
+        """Whether a command of ``mode`` arrives (among the newest 3,000 from ``since``) within ``timeout_s``."""
+        tag = f'"mode": "{mode}"'.encode()
+        return self.wait(lambda: any(tag in line for line in self.rows.raw[max(since, len(self.rows) - 3000):]),
                          timeout_s)
 
     def collect(self, seconds: float) -> list[dict]:

@@ -111,6 +111,25 @@ def test_rejections_name_the_problem():
         wire.decode("text")  # type: ignore[arg-type]
 
 
+
+@pytest.mark.parametrize("slot", range(12))
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_double_in_any_slot_is_refused(slot, bad):
+    """Every double of a leg command is checked (the decoder's finite-sum shortcut must not hide one)."""
+    v = np.full(12, 0.25)
+    v[slot] = bad
+    buf = wire.encode(wire.LegsCommand(v[:6], v[6:], 3, wire.Mode.ENGAGED), 1, 0.0)
+    with pytest.raises(wire.WireError, match="LEGS_COMMAND: non-finite value in payload"):
+        wire.decode(buf)
+
+
+def test_finite_doubles_whose_sum_overflows_are_not_refused():
+    """1e308 + 1e308 overflows to inf, yet both are finite numbers: decoded as they are (range checks
+    are the stages' business, not the wire's)."""
+    v = np.array([1e308, 1e308, -1e308, 1e308, 0.0, 0.0])
+    _, p = wire.decode(wire.encode(wire.PoseTarget(v), 1, 0.0))
+    assert np.array_equal(p.pose_offset, v)
+
 @settings(max_examples=400, deadline=None)
 @given(st.binary(max_size=200))
 def test_fuzz_decoder_never_raises_anything_but_wire_error(buf):

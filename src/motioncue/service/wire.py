@@ -18,6 +18,7 @@ Non-finite numbers are rejected: a command or target must never carry NaN.
 
 from __future__ import annotations
 
+import math
 import struct
 import time
 from dataclasses import dataclass
@@ -208,53 +209,71 @@ def encode(msg, seq: int, t_s: float, wall_time_s: float | None = None) -> bytes
     return _header(t, seq, t_s, wall_time_s, len(body)) + body
 
 
+def _n_doubles(st: struct.Struct) -> int:
+    """How many doubles lead a payload's format ("<12dQII" -> 12)."""
+    f = st.format.lstrip("<")
+    return int(f[:f.index("d")] or 1) if "d" in f else 0
+
+
+#: per type: (payload struct, how many doubles lead it)
+_LAYOUT = {t: (st, _n_doubles(st)) for t, st in PAYLOADS.items()}
+_TYPES = {int(t): t for t in MsgType}
+_MODES = {int(m): m for m in Mode}
+_F8 = np.dtype("<f8")
+
+
 def decode(buf: bytes, expect: MsgType | None = None):
-    """Parse one sample: returns (Header, payload). Raises WireError naming the problem."""
+    """Parse one sample: returns (Header, payload). Raises WireError naming the problem.
+
+    Runs for every sample of every stage (1 kHz commands and measurements): one struct unpack
+    for the header, one copy of the payload's doubles into a numpy array (the payload's arrays
+    are views of it), one finiteness check, no per-value Python loop.
+    """
     if not isinstance(buf, (bytes, bytearray, memoryview)):
         raise WireError(f"payload must be bytes, got {type(buf).__name__}")
-    buf = bytes(buf)
-    if len(buf) < HEADER_SIZE:
-        raise WireError(f"sample too short: {len(buf)} bytes, the header alone is {HEADER_SIZE}")
+    n_buf = len(buf)
+    if n_buf < HEADER_SIZE:
+        raise WireError(f"sample too short: {n_buf} bytes, the header alone is {HEADER_SIZE}")
     magic, ver, typ, size, seq, t_s, wall = HEADER.unpack_from(buf)
     if magic != MAGIC:
         raise WireError(f"bad magic {magic!r}, expected {MAGIC!r}")
     if ver != VERSION:
         raise WireError(f"unsupported wire version {ver}, this decoder reads version {VERSION}")
-    try:
-        mtype = MsgType(typ)
-    except ValueError:
-        raise WireError(f"unknown message type {typ}") from None
-    if expect is not None and mtype != expect:
+    mtype = _TYPES.get(typ)
+    if mtype is None:
+        raise WireError(f"unknown message type {typ}")
+    if expect is not None and mtype is not expect:
         raise WireError(f"expected a {expect.name} message, got {mtype.name}")
-    st = PAYLOADS[mtype]
-    if size != st.size or len(buf) != HEADER_SIZE + st.size:
-        raise WireError(f"{mtype.name}: payload is {len(buf) - HEADER_SIZE} bytes (header says {size}), expected {st.size}")
-    if not (np.isfinite(t_s) and np.isfinite(wall)):
+    st, nd = _LAYOUT[mtype]
+    if size != st.size or n_buf != HEADER_SIZE + st.size:
+        raise WireError(f"{mtype.name}: payload is {n_buf - HEADER_SIZE} bytes (header says {size}), expected {st.size}")
+    if not (math.isfinite(t_s) and math.isfinite(wall)):
         raise WireError(f"{mtype.name}: non-finite time in header")
     vals = st.unpack_from(buf, HEADER_SIZE)
-    nf = [v for v in vals if isinstance(v, float)]
-    if not np.all(np.isfinite(nf)):
+    # a finite sum means every double is finite; an infinite or NaN one is checked one by one, so
+    # that finite values whose sum overflows are not refused
+    if nd and not math.isfinite(sum(vals[:nd])) and not all(map(math.isfinite, vals[:nd])):
         raise WireError(f"{mtype.name}: non-finite value in payload")
+    v = np.frombuffer(buf, _F8, nd, HEADER_SIZE).copy() if nd else None
+    ints = vals[nd:]
     h = Header(mtype, seq, t_s, wall)
-    a = np.asarray
-    if mtype == MsgType.AIRCRAFT_STATE:
-        p = AircraftState(a(vals[0:3]), a(vals[3:6]), a(vals[6:9]), a(vals[9:12]), vals[12], vals[13], vals[14] > 0.5)
-    elif mtype == MsgType.POSE_TARGET:
-        p = PoseTarget(a(vals[0:6]))
-    elif mtype == MsgType.LEGS_TARGET:
-        p = LegsTarget(a(vals[0:6]), a(vals[6:12]), vals[12], vals[13], vals[14])
-    elif mtype == MsgType.LEGS_COMMAND:
-        try:
-            mode = Mode(vals[13])
-        except ValueError:
-            raise WireError(f"LEGS_COMMAND: unknown mode {vals[13]}") from None
-        p = LegsCommand(a(vals[0:6]), a(vals[6:12]), vals[12], mode, vals[14])
-    elif mtype == MsgType.LEGS_MEASURED:
-        p = LegsMeasured(a(vals[0:6]), vals[6])
-    elif mtype == MsgType.EFFECT_INPUTS:
-        p = EffectInputs(*vals[:12], a(vals[12:15]) > 0.5, a(vals[15:18]))
+    if mtype is MsgType.LEGS_COMMAND:
+        mode = _MODES.get(ints[1])
+        if mode is None:
+            raise WireError(f"LEGS_COMMAND: unknown mode {ints[1]}")
+        p = LegsCommand(v[0:6], v[6:12], ints[0], mode, ints[2])
+    elif mtype is MsgType.LEGS_MEASURED:
+        p = LegsMeasured(v[0:6], ints[0])
+    elif mtype is MsgType.LEGS_TARGET:
+        p = LegsTarget(v[0:6], v[6:12], ints[0], ints[1], ints[2])
+    elif mtype is MsgType.AIRCRAFT_STATE:
+        p = AircraftState(v[0:3], v[3:6], v[6:9], v[9:12], float(v[12]), float(v[13]), bool(v[14] > 0.5))
+    elif mtype is MsgType.POSE_TARGET:
+        p = PoseTarget(v)
+    elif mtype is MsgType.EFFECT_INPUTS:
+        p = EffectInputs(*map(float, v[:12]), v[12:15] > 0.5, v[15:18])
     else:
-        p = Estop(vals[0] != 0, vals[1])
+        p = Estop(ints[0] != 0, ints[1])
     return h, p
 
 

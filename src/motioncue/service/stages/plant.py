@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from motioncue.service import wire
-from motioncue.service.node import Node, StageOptions
+from motioncue.service.node import Node, StageOptions, _zenoh, log
 
 
 @dataclass(frozen=True)
@@ -49,14 +50,55 @@ class PlantNode(Node):
         T = d.T
         pub = self.publisher(self.keys.legs_measured)
         st = {"y": plant.measure().copy(), "last_cmd": 0, "t_s": 0.0, "last_pub": 0.0}
+        key = self.keys.legs_command
 
-        def on_command(h, c):
-            st["y"] = plant.step(np.clip(c.voltages_v, -vmax, vmax)).copy()
-            st["last_cmd"], st["t_s"] = h.seq, h.t_s + T
-            pub.put(wire.encode(wire.LegsMeasured(plant.neutral + st["y"], h.seq), h.seq, st["t_s"]))
+        def publish(seq: int, t_s: float) -> None:
+            pub.put(wire.encode(wire.LegsMeasured(plant.neutral + st["y"], seq), seq, t_s))
             st["last_pub"] = time.monotonic()
 
-        sub = self.on_each(self.keys.legs_command, wire.MsgType.LEGS_COMMAND, on_command)
+        def apply(batch) -> None:
+            """Every command of ``batch`` for one period each, in order; one measurement after the last.
+
+            A plant that fell behind (a starved CPU) catches up in one go: the physics still sees
+            each period's voltage, but only the newest command is answered, so the controller's
+            measurements stay fresh instead of queueing up behind a growing backlog (which its
+            MeasurementGate would refuse as stale, and fall to 0 V)."""
+            last = None
+            for sample in batch:
+                d = self.decode(key, sample.payload.to_bytes(), wire.MsgType.LEGS_COMMAND)
+                if d is not None:
+                    last = d[0]
+                    st["y"] = plant.step(np.clip(d[1].voltages_v, -vmax, vmax))
+            if last is not None:
+                st["y"] = st["y"].copy()
+                st["last_cmd"], st["t_s"] = last.seq, last.t_s + T
+                publish(last.seq, st["t_s"])
+                self.batches += 1
+                self.caught_up += len(batch) - 1
+
+        sub = self.session.declare_subscriber(key, _zenoh().handlers.FifoChannel(4096))
+
+        def commands() -> None:
+            while True:
+                try:
+                    batch = [sub.recv()]
+                except Exception:  # noqa: BLE001 - the session closed: the stage stops
+                    return
+                while len(batch) < 4096 and (more := sub.try_recv()) is not None:
+                    batch.append(more)
+                if self.stop.is_set():
+                    return
+                try:
+                    with self.lock:
+                        apply(batch)
+                except Exception as exc:  # noqa: BLE001 - a running stage never dies of one sample
+                    n = self.errors.get(key, 0) + 1
+                    self.errors[key] = n
+                    if n <= 3 or n % 1000 == 0:
+                        log(self.name, f"error #{n} handling a sample on {key}: {exc.__class__.__name__}: {exc}")
+
+        self.batches = self.caught_up = 0
+        threading.Thread(target=commands, daemon=True, name="plant-commands").start()
         self.wait_matching([pub])
         self.announce()
         while not self.stop.wait(0.02):
@@ -64,8 +106,8 @@ class PlantNode(Node):
             # so that a (re)started controller can close the loop
             with self.lock:
                 if time.monotonic() - st["last_pub"] > 0.02:
-                    n = st["last_cmd"]
-                    pub.put(wire.encode(wire.LegsMeasured(plant.neutral + st["y"], n), n, st["t_s"]))
-                    st["last_pub"] = time.monotonic()
-        sub.undeclare()
-        return 0
+                    publish(st["last_cmd"], st["t_s"])
+        if self.caught_up:
+            log(self.name, f"fell behind and caught up: {self.caught_up} commands applied without an answer "
+                           f"of their own, in {self.batches} batches")
+        return 0   # the session's close ends the command thread (never undeclare under a blocking recv)
