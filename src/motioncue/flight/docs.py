@@ -1,4 +1,5 @@
-"""Numbers in the docs, from the code: the generated blocks of docs/paper.md, model-units.md, controller.md.
+"""Numbers in the docs, from the code: the generated blocks of docs/paper.md, model-units.md, controller.md,
+scenarios.md.
 
 A doc marks each generated part::
 
@@ -27,7 +28,7 @@ from motioncue.control.controller import Design, design
 from motioncue.stewart.geometry import Platform
 
 D2R = math.pi / 180.0
-DOCS = ("docs/paper.md", "docs/model-units.md", "docs/controller.md")
+DOCS = ("docs/paper.md", "docs/model-units.md", "docs/controller.md", "docs/scenarios.md")
 _BLOCK = re.compile(r"(<!-- BEGIN generated:(?P<name>[\w-]+) \(scripts/docs_tables.py\) -->\n)(?P<body>.*?)"
                     r"(<!-- END generated:(?P=name) -->)", re.S)
 
@@ -315,8 +316,14 @@ def controller_safe_refs(c: Context) -> str:
     return "\n".join(rows) + "\n"
 
 
+#: the flights of the hold-guard table: the four shipped before the scenario library (issue 29). Each is
+#: flown twice per check; all 23 shipped ones would make the docs check fly 46 flights (about 4 min here)
+HOLD_GUARD_SCENARIOS = ("b737_approach_stall_config", "b737_turn_turbulence", "c172_approach_touchdown", "c172_takeoff")
+
+
 def controller_hold_guard(c: Context) -> str:
-    """docs/controller.md: what each ``hold_guard`` costs in flight (pitch cue, the references' hold voltage)."""
+    """docs/controller.md: what each ``hold_guard`` costs in flight (pitch cue, the references' hold voltage),
+    on :data:`HOLD_GUARD_SCENARIOS` (each must still be shipped)."""
     from motioncue.cueing.fdm import list_scenarios
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import load_washout_config, make_washout
@@ -325,8 +332,12 @@ def controller_hold_guard(c: Context) -> str:
     wcfg = load_washout_config(None)
     rows = ["| scenario | hold_guard | pitch-rate cue: RMS error (rad/s) | false-cue fraction | largest hold voltage of the "
             "references |", "| --- | --- | --- | --- | --- |"]
-    shipped = sorted(s.name for s in list_scenarios() if s.source == "motioncue")
-    for name in shipped:
+    shipped = {s.name for s in list_scenarios(include_jsbsim=False)}
+    missing = sorted(set(HOLD_GUARD_SCENARIOS) - shipped)
+    if missing:
+        raise ValueError(f"docs/controller.md hold-guard table: scenario(s) {', '.join(missing)} no longer shipped "
+                         "(flight/docs.py HOLD_GUARD_SCENARIOS)")
+    for name in sorted(HOLD_GUARD_SCENARIOS):
         for mode in ("references", "targets"):
             cfg = c.d.config.model_copy(update={"reference_shaping": c.d.config.reference_shaping.model_copy(
                 update={"hold_guard": mode})})
@@ -339,12 +350,23 @@ def controller_hold_guard(c: Context) -> str:
     return "\n".join(rows) + "\n"
 
 
+def scenario_library(c: Context) -> str:
+    """docs/scenarios.md: the shipped scenarios, one line each (name, aircraft, duration, description)."""
+    from motioncue.cueing.fdm import list_scenarios
+
+    rows = ["| scenario | aircraft | duration | what it flies |", "| --- | --- | --- | --- |"]
+    for s in list_scenarios(include_jsbsim=False):
+        rows.append(f"| `{s.name}` | {s.aircraft} | {s.duration_s:.0f} s | {s.description} |")
+    return "\n".join(rows) + "\n"
+
+
 BLOCKS = {
     "docs/paper.md": {"paper-results": paper_results, "paper-exp3": paper_exp3, "paper-mismatch": paper_mismatch},
     "docs/model-units.md": {"model-b": model_b, "model-hold": model_hold, "model-accel": model_accel},
     "docs/controller.md": {"controller-design": controller_design, "controller-poles": controller_poles,
                            "controller-antiwindup": controller_antiwindup, "controller-shaper": controller_shaper,
                            "controller-safe-refs": controller_safe_refs, "controller-hold-guard": controller_hold_guard},
+    "docs/scenarios.md": {"scenario-library": scenario_library},
 }
 
 
