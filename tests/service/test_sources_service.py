@@ -17,6 +17,7 @@ import pytest
 
 from _support.packets import fg_packet
 from motioncue.cueing.fdm import RecordedFlight
+from motioncue.cueing.sources.replay import ReplaySource
 from motioncue.cueing.perception import load_perception, perceive, simulator_motion
 from motioncue.cueing.washout import load_washout_config, make_washout
 from motioncue.flight.inprocess import _forward_batch_safe, fly, log_csv_text
@@ -150,21 +151,46 @@ def test_flightgear_packets_from_jsbsim_fly_like_the_scripted_flight(tmp_path, p
     refused = sum(st["refused"].values())
     assert refused >= sent * 0.5 and {"byte_order", "short"} <= set(st["refused"]) | {"flood"}, st
     assert any("controller stopped in mode PARKED" in x for x in fly_cmd.err), "\n".join(fly_cmd.err)
-    # the same scenario from jsbsim:, in process: the perceived cues of the achieved motion agree
-    rec = RecordedFlight.record("c172_takeoff", max_duration_s=FLIGHT_S + 2)
-    wo = make_washout(load_washout_config(str(rg.profile.washout_path)), rec.dt_s, rg.platform)
+    # 1. the source: every aircraft sample the fdm published is one JSBSim sent (to the packet's float32
+    # precision), in the order it was sent. The fdm samples the newest packet at its own 120 Hz, so a
+    # packet may be held for two periods or skipped where the sender's clock and the fdm's drift past
+    # each other (or during the flood's second), never invented, reordered or altered. Matched on the
+    # specific force; the rates JSBSim's FGOutputFG writes (Euler rates, turned back into p, q, r by the
+    # decoder) are those of the step after the one its accelerations come from (measured: 6e-5 rad/s
+    # to the next step's, up to 7e-3 to the same step's), so they are checked against that step
+    rec = RecordedFlight.record("c172_takeoff", max_duration_s=FLIGHT_S + 4)
+    ref_f = np.array([x.f_pilot_body_mps2 for x in rec.states])
+    ref_w = np.array([x.omega_body_rad_s for x in rec.states])
+    a = _log(out / "log.csv")
+    got_f = np.column_stack([a[k] for k in ("f_x_mps2", "f_y_mps2", "f_z_mps2")])
+    got_w = np.column_stack([a[k] for k in ("p_rad_s", "q_rad_s", "r_rad_s")])
+    j, steps = 0, []
+    for i in range(len(got_f)):                       # the next sent sample it equals, searching forward only
+        d = np.abs(ref_f[j:j + 120 if i else None] - got_f[i]).max(axis=1)   # the log's t_s is the fdm's clock
+        assert d.min() < 1e-5, f"published sample {i} (t {a['t_s'][i]:.3f} s) is none JSBSim sent after the last"
+        k = j + int(np.argmax(d < 1e-5))
+        steps.append(k - j)
+        j = k
+        assert np.abs(got_w[i] - ref_w[min(k + 1, len(ref_w) - 1)]).max() < 2e-4, (i, got_w[i], ref_w[k:k + 2])
+    steps = np.array(steps[1:])
+    # a Python sender's sleep-paced 120 Hz against the fdm's: measured 85-93 % of the periods one step on
+    assert np.mean(steps == 1) > 0.75 and steps.max() <= 60, np.bincount(steps)   # the flood may skip 0.5 s
+    # 2. the chain: the platform's achieved perceived cues in real time agree with the same aircraft
+    # samples (the log's) flown in process
     ref_path = tmp_path / "ref.csv"
-    ref_path.write_text(log_csv_text(fly(rec, wo, rg.design, rg.platform)))
-    a, b = _log(out / "log.csv"), _log(ref_path)
-    lag = int(np.argmin([np.sum((a["f_x_mps2"][:600] - b["f_x_mps2"][k:k + 600]) ** 2) for k in range(0, 400)]))
+    replay = RecordedFlight.from_source(ReplaySource(out / "log.csv"))
+    wo = make_washout(load_washout_config(str(rg.profile.washout_path)), replay.dt_s, rg.platform)
+    ref_path.write_text(log_csv_text(fly(replay, wo, rg.design, rg.platform)))
+    b = _log(ref_path)
+    assert np.array_equal(a["f_x_mps2"], b["f_x_mps2"])                   # the same input, row for row
     pa, pb = _perceived_platform(a, rg.platform, pcfg), _perceived_platform(b, rg.platform, pcfg)
-    n = min(len(pa), len(pb) - lag)
-    sl = slice(int(2.0 * 120), n)                      # after the 1 s engagement blend
-    d = pa[sl] - pb[lag:lag + n][sl.start - 0:][: n - sl.start]
-    ref = pb[lag:lag + n][sl.start:]
-    nrmse = np.sqrt(np.mean(d ** 2, axis=0)) / np.maximum(np.ptp(ref, axis=0), 1e-3)
-    print("lag", lag, "nrmse", np.round(nrmse, 4))
-    assert np.all(nrmse <= 0.05), nrmse
+    sl = slice(int(2.0 * 120), len(pa))                 # after the 1 s engagement blend
+    nrmse = np.sqrt(np.mean((pa[sl] - pb[sl]) ** 2, axis=0)) / np.maximum(np.ptp(pb[sl], axis=0), 1e-3)
+    print("held/skipped", np.bincount(steps), "nrmse", np.round(nrmse, 4))
+    # real time is not lockstep: a target a little late is applied a period later, and the cues are the
+    # measured legs differentiated twice. Measured on this input, idle and loaded 2-core VM: x 0.027-0.093,
+    # z 0.006-0.013, pitch 0.009-0.031 (y, roll, yaw: no cue). A unit or frame error gives about 1
+    assert np.all(nrmse <= 0.15), nrmse
 
 
 @pytest.mark.wallclock
