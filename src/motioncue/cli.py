@@ -797,14 +797,22 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     if record is not None:
         _check_record(record, fast and transport in (None, "inprocess"))
     # validate everything before anything moves
+    from motioncue.flight.selection import WASHOUT_WORDS, profile_word_path
     from motioncue.rig import FLIGHT_PROFILE
 
+    platform = platform or FLIGHT_PROFILE
+    word = washout_yaml if washout_yaml in WASHOUT_WORDS and not Path(washout_yaml).is_file() else None
+    washout_path = profile_word_path(word, platform) if word else washout_yaml
+    if washout_path is not None and _washout_cfg(washout_path, sets).algorithm == "optimal" and source:
+        from motioncue.cueing.sources import parse_source
+        from motioncue.flight.optimal import refuse_live
+
+        refuse_live(parse_source(source))      # before the other refusals: this is the reason
     src, spec, source_text = _flight_source(scenario, source, fast, effects_yaml)
     sc = src if spec is None else src.scenario if spec.kind == "replay" else src
-    platform = platform or FLIGHT_PROFILE
     rg = _rig(config, platform)
     d, pl = rg.design, rg.platform
-    washout_path = washout_yaml or str(rg.profile.washout_path)
+    washout_path = washout_path or str(rg.profile.washout_path)
     wcfg = _washout_cfg(washout_path, sets)
     pcfg = load_perception(rg.profile.perception_path)
     auth = _login(user, password_file)
@@ -826,9 +834,23 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     if stop.is_set():
         _fail(f"interrupted by {stop.name} before the flight started: nothing was flown; nothing written to {final}",
               stop.exit_code)
+    # the offline optimum: the known flight once (JSBSim as fast as it goes, or the recording), solved
+    # or taken from the cache, then flown as a precomputed washout through the normal chain
+    prep = None
+    fly_cfg, fly_path, fly_sets, flown = wcfg, washout_path, sets, (sc if spec is None else src)
+    if wcfg.algorithm == "optimal":
+        from motioncue.flight.optimal import prepare, record_known
+
+        motion = record_known(sc if spec is None else None, None if spec is None else src, max_duration_s=duration,
+                              effect_inputs=fx_cfg is not None, progress=not as_json)
+        prep = prepare(motion, wcfg, rg, progress=not as_json)
+        click.echo(f"motioncue: optimal washout for {sc.name} on {rg.name}: "
+                   + ("from the cache" if prep.cache_hit else f"solved in {prep.solve_s:.1f} s")
+                   + f" ({prep.config.poses})", err=True)
+        fly_cfg, fly_path, fly_sets, flown = prep.config, str(prep.yaml_path), (), motion
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
-        res = fly(sc if spec is None else src, make_washout(wcfg, dt, pl), d, pl, progress=not as_json,
+        res = fly(flown, make_washout(fly_cfg, dt, pl), d, pl, progress=not as_json,
                   max_duration_s=duration, stop=stop.is_set, effects=fx, physical=rg.plant_physics)
         if res.interrupted:
             res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
@@ -838,9 +860,9 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         lockstep = bool(fast)
         mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
         try:
-            res = fly_zenoh(sc, washout_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
+            res = fly_zenoh(sc, fly_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=stage_logs, duration_s=duration, config=config, platform=platform,
-                            progress=True, stop=stop, washout_set=sets,
+                            progress=True, stop=stop, washout_set=fly_sets,
                             effects_yaml=effects_yaml, source=spec, timing=None if spec is None or spec.is_live
                             else (src.dt_s, src.end_time_s), record=record, **auth)
         except RecordingError as exc:
@@ -855,7 +877,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     if fx_cfg is not None:
         from motioncue.flight.effect_summary import counterfactual_flights
 
-        ref, singles = counterfactual_flights(sc, lambda: make_washout(wcfg, dt, pl), d, pl, fx_cfg, res,
+        ref, singles = counterfactual_flights(sc, lambda: make_washout(fly_cfg, dt, pl), d, pl, fx_cfg, res,
                                               max_duration_s=duration, physical=rg.plant_physics)
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["platform"] = rg.name
@@ -864,6 +886,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         summary["source_status"] = res.source_status
     summary["washout_config"] = washout_yaml if washout_yaml else _project_relative(washout_path)
     summary["washout_overrides"] = list(sets)
+    if prep is not None:
+        summary["optimal"] = prep.summary()
     if fx_cfg is not None:
         from motioncue.flight.effect_summary import add_effects_summary
 

@@ -23,6 +23,13 @@ Per combination: ``mean_nrmse`` (mean of the six channels), ``limit_violations``
 commanded quantity against the platform's true limits), workspace use per axis and the
 largest stroke use. A baseline row ``none`` (platform and washout ``none``: the platform
 held at neutral) is scored the same way for every scenario.
+
+``--washout optimal`` (cueing/washout/optimal.py) flies the offline optimum of each known flight
+through the same chain: what the platform can give on that flight, achieved. When a run has a
+classical washout and an optimal one, every row of that platform gets ``gap_closed`` per scenario,
+``(classical - washout) / (classical - optimal)`` of the mean nrmse (1: as good as the optimum,
+0: no better than the classical, negative: worse), and ``gap_closed`` of the report has it per
+platform and washout, with the mean over the scenarios (:func:`gap_closed`).
 """
 
 from __future__ import annotations
@@ -143,11 +150,14 @@ def _fly_one(job: Job) -> tuple[dict, dict]:
         from motioncue.cueing.effects import EffectsGenerator, load_effects_config
 
         fx = EffectsGenerator(load_effects_config(job.effects), dt, job.effects)
-    res = fly(sc, make_washout(wcfg, dt, pl), d, pl, max_duration_s=job.max_duration_s, effects=fx, **rig.fly_kwargs())
+    wo = make_washout(wcfg, dt, pl)
+    if getattr(wo, "needs_future", False):     # the offline optimum: the whole known flight first
+        wo.set_future(sc)
+    res = fly(sc, wo, d, pl, max_duration_s=job.max_duration_s, effects=fx, **rig.fly_kwargs())
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     channels = channel_metrics(summary["perception"])
-    row = {"platform": choice.name, "washout": job.washout.name, "scenario": job.scenario_name,
-           "mean_nrmse": mean_nrmse(channels), "limit_violations": int(summary["limit_violations"]),
+    row = {"platform": choice.name, "washout": job.washout.name, "algorithm": wcfg.algorithm,
+           "scenario": job.scenario_name, "mean_nrmse": mean_nrmse(channels), "limit_violations": int(summary["limit_violations"]),
            "channels": channels,
            "workspace_utilisation": summary["workspace_utilisation"],
            "max_stroke_usage": summary["max_stroke_usage"],
@@ -182,6 +192,56 @@ def baseline_row(scenario: str, series: dict) -> dict:
             "limit_violations": 0, "channels": channels,
             "workspace_utilisation": dict.fromkeys(AXES, 0.0), "max_stroke_usage": 0.0, "clamp_events": 0,
             "duration_s": float(t[-1] - t[0]) if len(t) else 0.0, "wall_time_s": 0.0}
+
+
+#: smallest classical-to-optimal difference of the mean nrmse a gap is measured against: below it the
+#: optimum is no better than the classical on that scenario and the ratio would measure noise (None)
+GAP_MIN = 1e-3
+
+
+def gap_closed(rows: list[dict], washouts: list[str]) -> dict:
+    """``gap_closed`` per platform and washout: (classical - washout) / (classical - optimal) per scenario.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Result rows (``platform``, ``washout``, ``algorithm``, ``scenario``, ``mean_nrmse``); each
+        row of a platform that has a reference gets its ``gap_closed`` (None where the gap is below
+        :data:`GAP_MIN` or a score is missing).
+    washouts : list of str
+        The washout labels in the order selected: the reference classical is the first whose
+        algorithm is classical, the reference optimum the first whose algorithm is optimal.
+
+    Returns
+    -------
+    dict
+        ``{platform: {"classical": label, "optimal": label, "washouts": {label: {"scenarios":
+        {scenario: gap or None}, "mean": mean of the scenarios' gaps or None}}}}``; platforms without
+        both references are left out.
+    """
+    out = {}
+    for pl in sorted({r["platform"] for r in rows if r["platform"] != BASELINE}):
+        mine = [r for r in rows if r["platform"] == pl]
+        algo = {r["washout"]: r.get("algorithm") for r in mine}
+        ref_c = next((w for w in washouts if algo.get(w) == "classical"), None)
+        ref_o = next((w for w in washouts if algo.get(w) == "optimal"), None)
+        if ref_c is None or ref_o is None:
+            continue
+        by = {(r["scenario"], r["washout"]): r for r in mine}
+        scen = list(dict.fromkeys(r["scenario"] for r in mine))
+        per_w = {}
+        for w in washouts:
+            gaps = {}
+            for s in scen:
+                c, o, x = (by.get((s, k), {}).get("mean_nrmse") for k in (ref_c, ref_o, w))
+                g = None if None in (c, o, x) or c - o < GAP_MIN else (c - x) / (c - o)
+                gaps[s] = g
+                if (s, w) in by:
+                    by[(s, w)]["gap_closed"] = g
+            v = [g for g in gaps.values() if g is not None]
+            per_w[w] = {"scenarios": gaps, "mean": float(np.mean(v)) if v else None}
+        out[pl] = {"classical": ref_c, "optimal": ref_o, "washouts": per_w}
+    return out
 
 
 def plan(platforms=None, washouts=None, scenarios=None, washout_set=()):
@@ -311,6 +371,7 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
         for s in scs:
             rows.append(baseline_row(s.name, series_by_scenario[s.name]))
         rows = _order(rows, [s.name for s in scs], [p.name for p in pls], [w.name for w in wos])
+        gaps = gap_closed(rows, [w.name for w in wos])
         files = []
         if plots:
             files.append(str(final / Path(heatmap(stage, rows)).name))
@@ -321,11 +382,11 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
         report = {"platforms": [{"name": p.name, "source": p.source} for p in pls],
                   "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides),
                                 **({"per_platform": {p.name: w.for_platform(p.spec).path for p in pls}}
-                                   if w.profile_default else {})} for w in wos],
+                                   if w.profile_default or w.word else {})} for w in wos],
                   "scenarios": [s.name for s in scs], "channels": list(CHANNELS), "baseline": BASELINE,
                   "workers": n_workers, "max_duration_s": max_duration_s, "effects": effects,
-                  "wall_time_s": time.perf_counter() - t0, "results": rows}
-        atomic_write_text(stage / "evaluation.md", markdown_table(rows))
+                  "wall_time_s": time.perf_counter() - t0, "results": rows, "gap_closed": gaps}
+        atomic_write_text(stage / "evaluation.md", markdown_table(rows, gaps))
         files = [str(final / "evaluation.json"), str(final / "evaluation.md")] + files
         report["files"] = files
         atomic_write_json(stage / "evaluation.json", report)
@@ -336,13 +397,15 @@ def _fmt(x, spec=".2f"):
     return "-" if x is None else format(x, spec)
 
 
-def markdown_table(rows: list[dict]) -> str:
-    """Two markdown tables: nrmse (with correlation) per channel, and false/missed cues.
+def markdown_table(rows: list[dict], gaps: dict | None = None) -> str:
+    """Markdown tables: nrmse (with correlation) per channel, false/missed cues, and the gap closed.
 
     Parameters
     ----------
     rows : list of dict
         ``results`` rows of evaluation.json.
+    gaps : dict, optional
+        :func:`gap_closed` of the rows; a third table when it has a platform.
     """
     short = {"specific_force_x": "f_x", "specific_force_y": "f_y", "specific_force_z": "f_z",
              "rate_roll": "roll", "rate_pitch": "pitch", "rate_yaw": "yaw"}
@@ -363,7 +426,22 @@ def markdown_table(rows: list[dict]) -> str:
         cells = [f"{r['channels'][c]['false_cue_fraction']:.2f} / {r['channels'][c]['missed_cue_fraction']:.2f}"
                  for c in CHANNELS]
         lines.append(f"| {r['scenario']} | {r['platform']} | {r['washout']} | " + " | ".join(cells) + " |")
+    lines += gap_table(gaps or {})
     return "\n".join(lines) + "\n"
+
+
+def gap_table(gaps: dict) -> list[str]:
+    """The ``gap_closed`` table (markdown lines; none without a reference pair), one row per platform and washout."""
+    out = []
+    for pl, g in gaps.items():
+        scen = list(next(iter(g["washouts"].values()))["scenarios"])
+        out += ["", f"## Gap closed on {pl}: (`{g['classical']}` - washout) / (`{g['classical']}` - `{g['optimal']}`) "
+                "of the mean nrmse", "",
+                "| washout | " + " | ".join(scen) + " | mean |", "|" + " --- |" * (len(scen) + 2)]
+        for w, v in g["washouts"].items():
+            out.append(f"| {w} | " + " | ".join(_fmt(v["scenarios"][s], ".0%") for s in scen)
+                       + f" | {_fmt(v['mean'], '.0%')} |")
+    return out
 
 
 def _plt():
@@ -451,9 +529,12 @@ def perceived_plot(out: Path, row: dict, series: dict) -> str:
 __all__ = [
     "BASELINE",
     "CHANNELS",
+    "GAP_MIN",
     "NO_CUE_FRACTION",
     "baseline_row",
     "channel_metrics",
+    "gap_closed",
+    "gap_table",
     "heatmap",
     "markdown_table",
     "mean_nrmse",

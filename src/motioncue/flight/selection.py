@@ -62,11 +62,15 @@ class WashoutChoice:
     name: str
     overrides: tuple[str, ...] = ()
     profile_default: bool = False
+    word: str | None = None          # a bare word (``optimal``): resolved per platform (profile_word_path)
 
     def for_platform(self, spec: str | None) -> "WashoutChoice":
         """The washout flown on platform ``spec``: this file, or, for the default choice (no
         ``--washout`` given: ``profile_default``), the washout the platform's profile names
-        (config/platforms/<name>/profile.yaml ``washout``; a geometry YAML: the default washout)."""
+        (config/platforms/<name>/profile.yaml ``washout``; a geometry YAML: the default washout);
+        for a bare word (``word``: ``--washout optimal``) the file it means there (:func:`profile_word_path`)."""
+        if self.word is not None:
+            return WashoutChoice(profile_word_path(self.word, spec), self.name, self.overrides, word=self.word)
         if not self.profile_default:
             return self
         return WashoutChoice(profile_washout_path(spec), self.name, self.overrides, True)
@@ -201,6 +205,35 @@ def profile_washout_path(spec: str | None) -> str:
     return str(Path(prof.washout_path).resolve())
 
 
+#: washouts named by a bare word (``--washout optimal``), each meaning the platform's own: ``classical``
+#: the washout its profile names, ``mpc`` and ``optimal`` the profile folder's mpc.yaml / optimal.yaml,
+#: else config/washout/mpc.yaml / optimal.yaml (the paper rig's)
+WASHOUT_WORDS = ("classical", "mpc", "optimal")
+
+
+def profile_word_path(word: str, spec: str | None) -> str:
+    """The washout YAML the bare word ``word`` (:data:`WASHOUT_WORDS`) means on platform ``spec`` (absolute path)."""
+    from motioncue.config import config_dir
+    from motioncue.rig import resolve_profile
+
+    if word not in WASHOUT_WORDS:
+        raise ConfigError(f"--washout: unknown washout word {word!r}, expected one of {', '.join(WASHOUT_WORDS)} "
+                          "or a YAML file")
+    if word == "classical":
+        return profile_washout_path(spec)
+    choice = _platform_choice(spec)
+    p = Path(choice.spec)
+    if not (choice.spec == DEFAULT_PLATFORM or (p.suffix in (".yaml", ".yml") and p.name != "profile.yaml")):
+        own = resolve_profile(choice.spec)[0].folder / f"{word}.yaml"
+        if own.is_file():
+            return str(own.resolve())
+    elif choice.spec == DEFAULT_PLATFORM:
+        own = resolve_profile(DEFAULT_PLATFORM)[0].folder / f"{word}.yaml"
+        if own.is_file():
+            return str(own.resolve())
+    return str((config_dir() / "washout" / f"{word}.yaml").resolve())
+
+
 def select_washouts(paths, overrides=(), platforms=None) -> list[WashoutChoice]:
     """Validate washout YAML files (``None``: the default washout); errors name key and file.
 
@@ -233,6 +266,11 @@ def select_washouts(paths, overrides=(), platforms=None) -> list[WashoutChoice]:
             continue
         if not str(p).strip():
             raise ConfigError("--washout: empty file name")
+        if str(p) in WASHOUT_WORDS and not Path(p).is_file():     # the platform's own, per platform
+            for s in specs:
+                load_washout_config(profile_word_path(str(p), s), overrides=overrides)
+            out.append(WashoutChoice(profile_word_path(str(p), specs[0]), str(p), tuple(overrides), word=str(p)))
+            continue
         path = Path(p)
         if not path.is_file():
             raise ConfigError(f"--washout: washout file not found: {path}")
@@ -286,8 +324,10 @@ __all__ = [
     "PLATFORM_NAMES",
     "PlatformChoice",
     "SelectedRig",
+    "WASHOUT_WORDS",
     "WashoutChoice",
     "profile_washout_path",
+    "profile_word_path",
     "select_platform",
     "select_platforms",
     "select_scenarios",

@@ -20,6 +20,8 @@ from motioncue.config import Layer, config_dir, load_yaml, merge_layers, parse_s
 from motioncue.errors import ConfigError
 from motioncue.cueing.washout.classical import ClassicalConfig, ClassicalWashout
 from motioncue.cueing.washout.mpc import MPCConfig, MPCWashout
+from motioncue.cueing.washout.optimal import OptimalConfig, OptimalWashout
+from motioncue.cueing.washout.precomputed import PrecomputedConfig, PrecomputedWashout
 
 
 class Washout(Protocol):
@@ -37,9 +39,12 @@ class Washout(Protocol):
         ...
 
 
-ALGORITHMS = {"classical": (ClassicalConfig, ClassicalWashout), "mpc": (MPCConfig, MPCWashout)}
+ALGORITHMS = {"classical": (ClassicalConfig, ClassicalWashout), "mpc": (MPCConfig, MPCWashout),
+              "optimal": (OptimalConfig, OptimalWashout), "precomputed": (PrecomputedConfig, PrecomputedWashout)}
 #: algorithms whose constraints are the platform's own (make_washout needs the platform)
-NEEDS_PLATFORM = {"mpc"}
+NEEDS_PLATFORM = {"mpc", "optimal"}
+#: algorithms that need the whole flight before the first step (``washout.set_future(recorded flight)``)
+NEEDS_FUTURE = {"optimal"}
 
 
 def default_washout_path() -> Path:
@@ -230,5 +235,7 @@ class _Frozen:
         return self.out
 
 
-__all__ = ["RetunableWashout", "default_config", "ClassicalConfig", "ClassicalWashout", "MPCConfig", "MPCWashout", "Washout",
+__all__ = ["RetunableWashout", "default_config", "ClassicalConfig", "ClassicalWashout", "MPCConfig", "MPCWashout",
+           "NEEDS_FUTURE", "NEEDS_PLATFORM", "OptimalConfig", "OptimalWashout", "PrecomputedConfig",
+           "PrecomputedWashout", "Washout",
            "load_washout_config", "make_washout", "default_washout_path"]

@@ -432,8 +432,6 @@ class MPCWashout:
 
     def __init__(self, cfg: MPCConfig, dt_s: float, platform: Platform | None = None,
                  perception: PerceptionConfig | None = None, realtime: bool = False):
-        import osqp
-
         if platform is None:
             raise ConfigError("washout.algorithm: mpc needs the platform (its limits are constraints)")
         self.cfg, self.dt_s, self.pl = cfg, float(dt_s), platform
@@ -522,13 +520,19 @@ class MPCWashout:
         self.Wt = np.diag(tw.array() / thr ** 2) if tw is not None else None
         # ---------------------------------------------------------------- the QP
         self._build_qp()
+        self._setup_solver()
+        self.solve_times_s: list[float] = []
+        self.reset()
+
+    def _setup_solver(self) -> None:
+        """A new OSQP problem of the QP as built (P, q, A, l, u): at construction, and after a new cost."""
+        import osqp
+
         self.solver = osqp.OSQP()
-        s = cfg.solver
+        s = self.cfg.solver
         self.solver.setup(self.P, self.q, self.Aqp, self.l, self.u, verbose=False, warm_starting=True,
                           polishing=s.polish, max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
                           check_termination=5, adaptive_rho=True, scaling=10)
-        self.solve_times_s: list[float] = []
-        self.reset()
 
     # ------------------------------------------------------------------ QP structure
     def _P_matrix(self, Wy: np.ndarray) -> sp.csc_matrix:

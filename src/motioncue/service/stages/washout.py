@@ -89,6 +89,14 @@ class WashoutNode(Node):
             path = str(resolve_profile(x.platform)[0].washout_path)   # the profile's default washout
         sets = tuple(x.washout_set)
         cfg = load_washout_config(path, overrides=sets)
+        from motioncue.cueing.washout import NEEDS_FUTURE
+
+        if cfg.algorithm in NEEDS_FUTURE:
+            from motioncue.errors import ConfigError
+
+            raise ConfigError(f"washout stage: algorithm {cfg.algorithm} ({path}) needs the whole flight before its "
+                              f"first sample and a stage sees one sample at a time: fly --washout optimal solves "
+                              f"the known flight ahead and runs this stage with the precomputed washout")
         dt = float(x.dt_s)
         _, pl = self.design_and_platform()      # the MPC washout's constraints are the platform's limits
         wo = RetunableWashout(cfg, dt, blend_time_s=float(x.blend_time_s), platform=pl,

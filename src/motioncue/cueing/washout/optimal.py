@@ -1,0 +1,123 @@
+"""The offline optimum of a known flight: the MPC washout given the aircraft's true future.
+
+A scripted or recorded flight is known in advance (motion seats in cinemas are authored that way).
+:class:`OptimalWashout` is :class:`~motioncue.cueing.washout.mpc.MPCWashout` with the same cost,
+weights, perception models and platform constraints, whose prediction of the aircraft over the
+horizon is replaced by the flight itself (per horizon step, the mean input over that step, exactly
+as the plan's zero-order hold sees it). Solves are never time-bounded (it runs offline). Its output
+still goes through the normal chain (clamp, controller, plant): what evaluate scores is achieved,
+not planned.
+
+Before its first step it needs the flight: :meth:`OptimalWashout.set_future` with a recorded flight
+(``states`` with ``f_pilot_body_mps2`` and ``omega_body_rad_s`` per FDM period, starting with the
+sample its first step gets). A live source has no future: ``fly`` and ``evaluate`` refuse it.
+
+Its cost (``score_weights``, on by default): evaluate scores each channel's perceived error
+relative to the aircraft's own perceived RMS over the flight (the nrmse), the MPC relative to the
+channel's perception threshold. On a flight where a channel carries little cue (the c172 takeoff
+roll's heave and pitch), a small error there costs the MPC little and the score much: with the
+MPC's weights the optimum of the cost scored worse than the classical washout on the paper rig
+(docs/cueing.md). Knowing the flight, the optimum weighs each channel by the score's own
+denominator instead: perceived weight ``w_c * mean(m) / m_c``, ``m_c = max(rms_c / thr_c,
+score_floor)^2`` with ``rms_c`` the aircraft's perceived RMS over the whole flight (the MPC's
+vestibular models), so the perceived part of the cost is, up to one factor, the sum over the
+channels of ``w_c nrmse_c^2``.
+
+What it bounds (docs/cueing.md): what knowing the future buys with these costs and constraints.
+docs/cueing.md shows how close to optimal the receding horizon is (a longer horizon and a finer
+step do not score better).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from motioncue.cueing.washout.mpc import MPCConfig, MPCWashout
+from motioncue.errors import ConfigError
+
+
+class OptimalConfig(MPCConfig):
+    """An offline-optimal washout YAML (config/washout/optimal.yaml): the MPC's keys, ``algorithm: optimal``."""
+
+    algorithm: Literal["optimal"] = "optimal"
+    #: weigh each channel's perceived error by the aircraft's perceived mean square over the whole
+    #: flight (evaluate's nrmse denominator) instead of its threshold alone (module docstring)
+    score_weights: bool = True
+    #: smallest aircraft perceived RMS counted by score_weights, in units of the channel's threshold
+    #: (caps the weight of a channel without a cue: the score counts only its false cues)
+    score_floor: float = Field(0.1, gt=0)
+
+
+class OptimalWashout(MPCWashout):
+    """See the module docstring."""
+
+    needs_future = True
+
+    def __init__(self, cfg: OptimalConfig, dt_s: float, platform=None, perception=None, realtime: bool = False):
+        super().__init__(cfg, dt_s, platform, perception, realtime=False)   # offline: every solve kept
+        self._U: np.ndarray | None = None
+
+    def set_future(self, motion) -> None:
+        """Take the whole flight (a RecordedFlight or anything with ``states``) the steps will follow."""
+        states = getattr(motion, "states", None)
+        if not states:
+            raise ConfigError("washout.algorithm: optimal needs the whole flight in advance (a recorded or "
+                              "scripted flight); a live source has no future")
+        self.reset()
+        self._U = np.array([self._inputs(s.f_pilot_body_mps2, s.omega_body_rad_s).copy() for s in states])
+        if self.cfg.score_weights:
+            self._score_weights(self._U)
+        self.reset()
+
+    def _score_weights(self, U: np.ndarray) -> None:
+        """Perceived weights relative to the flight's own perceived cue per channel (module docstring);
+        the QP is set up again with them."""
+        x = np.zeros(self.Aac_fdm.shape[0])
+        ms = np.zeros(6)
+        for u in U:                                   # the aircraft through the MPC's vestibular models
+            x = self.Aac_fdm @ x + self.Bac_fdm @ u
+            ms += (self.Cac @ x) ** 2
+        rms = np.sqrt(ms / max(len(U), 1))
+        m = np.maximum(rms / self.thr, self.cfg.score_floor) ** 2
+        self.score_factors = m.mean() / m
+        self.Wy0 = np.diag(self.cfg.weights.perceived.array() / self.thr ** 2 * self.score_factors)
+        self.Wy = self.Wy0.copy()
+        self.P = self._P_matrix(self.Wy)
+        self._setup_solver()
+
+    def _mean_input(self, t0: float, t1: float) -> np.ndarray:
+        U, dt = self._U, self.dt_s
+        n = len(U)
+        i0 = min(max(int(np.floor(t0 / dt + 1e-9)), 0), n - 1)
+        i1 = min(max(int(np.ceil(t1 / dt - 1e-9)), i0 + 1), n)
+        return U[i0:i1].mean(axis=0)
+
+    def _predict_aircraft(self, u_ac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The aircraft's perceived signals (N, 6) and rates (N, 3) over the horizon, from its true future."""
+        N = self.N
+        y = np.empty((N, 6))
+        rates = np.empty((N, 3))
+        x = self.x_ac.copy()
+        t = (self.k + 1) * self.dt_s             # the samples after the one just read (index k)
+        if self._lead is not None:
+            Al, Bl = self._lead
+            x = Al @ x + Bl @ self._mean_input(t, t + self.cfg.predictor.lead_s)
+            t += self.cfg.predictor.lead_s
+        for k in range(N):
+            uk = self._mean_input(t, t + self.dts[k])
+            self._raw_targets[k] = uk
+            x = self.Aac[k] @ x + self.Bac[k] @ uk
+            t += self.dts[k]
+            y[k] = self.Cac @ x
+            rates[k] = self._mean_input(t - self.dt_s, t)[3:]
+        return y, rates
+
+    def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray:
+        """One FDM period of the known flight (its k-th sample); returns the pose offset (a view, reused)."""
+        if self._U is None:
+            raise ConfigError("washout.algorithm: optimal needs the whole flight in advance: call set_future "
+                              "(fly and evaluate do) before the first step")
+        return super().step(f_pilot_body_mps2, omega_body_rad_s)
