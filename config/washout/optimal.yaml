@@ -1,11 +1,19 @@
 # The offline optimum of a known flight (cueing/washout/optimal.py, docs/cueing.md): the MPC of
 # mpc.yaml next to this file with the flight's true future in place of its prediction.
 # Same cost, weights, perception models and platform constraints, so evaluate's optimal row
-# is the best these costs can give on that flight; keep it equal to mpc.yaml but for algorithm.
+# is the best these costs can give on that flight; keep it equal to mpc.yaml but for algorithm and
+# score_weights (tests/flight/test_optimal.py).
 # Model-predictive washout (cueing/washout/mpc.py, docs/cueing.md): minimises the perceived-cue
 # error (otolith and canal models of config/perception.yaml) within the platform's limits, solved
 # with OSQP. Frames: docs/conventions.md (platform frame x fwd, y left, z up).
 algorithm: optimal
+# The paper rig's optimum weighs each channel by the flight's own perceived cue (evaluate's nrmse
+# denominator; cueing/washout/optimal.py), times mpc.yaml's channel weights: with mpc.yaml's cost
+# (the threshold-normalised weights alone) the 20 s c172_takeoff scored 1.054, worse than the classical
+# 0.945 and the MPC 0.988 (heave 1.65, pitch 1.41: channels with little cue on a takeoff roll, cheap
+# in the cost and dear in the score); with score_weights 0.822 with the weights below, 0.836 with
+# unit weights (docs/cueing.md).
+score_weights: true
 g_mps2: 9.80665
 perception: null                 # vestibular models: null = config/perception.yaml
 specific_force_scale: 1.0        # aircraft specific force (gravity removed) and rates, scaled

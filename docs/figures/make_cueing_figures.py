@@ -10,6 +10,11 @@ OMCT comparison figures docs/figures/omct/compare_<platform>.png (MPC against th
 washout), then docs/figures/cueing_numbers.md: every table the two documents quote, with the
 issue-15 targets computed from evaluation.json. ``--quick`` crops the flights to 10 s and runs
 the OMCT at four frequencies (a smoke test of the script, not figures to commit).
+
+``--optimal`` (issue 26) runs only ``motioncue evaluate --platform <platform> --washout classical
+--washout mpc --washout optimal`` on :data:`OPTIMAL_SCENARIOS` into
+docs/figures/evaluate/<platform>_optimal/ and rewrites cueing_numbers.md; every mode adds the
+tables of those files (the optimum and the gap closed) when they are there.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import time
 from pathlib import Path
 
 from motioncue.config import config_dir
-from motioncue.flight.evaluate import CHANNELS, run_evaluation
+from motioncue.flight.evaluate import CHANNELS, gap_table, run_evaluation
 from motioncue.flight.omct import run_omct
 from motioncue.flight.selection import PLATFORM_NAMES
 
@@ -40,6 +45,9 @@ OMCT_WASHOUTS = {"paper": ["classical", "transport", "mpc"], "full-size": ["clas
 #: whole grid too slow for this round's shared machine)
 _DIRECT = ["pitch", "roll", "yaw", "surge", "sway", "heave"]
 MPC_OMCT = {p: {"tests": _DIRECT, "frequencies": [0.251, 1.0, 3.981, 15.85]} for p in ("full-size", "paper")}
+#: issue 26: the offline optimum against the causal washouts, on the four original scenarios
+OPTIMAL_WASHOUTS = ["classical", "mpc", "optimal"]
+OPTIMAL_SCENARIOS = ["c172_takeoff", "c172_approach_touchdown", "b737_turn_turbulence", "b737_approach_stall_config"]
 #: the held-out scenario of the full-size tuning (config/platforms/full-size/washout_tuned.yaml)
 TUNE_HOLDOUT = "c172_takeoff"
 
@@ -145,6 +153,44 @@ def targets_table(evs: dict) -> list[str]:
     return out
 
 
+def optimal_table(platform: str, ev: dict) -> list[str]:
+    """Issue 26: classical, MPC and the offline optimum per scenario, and the gap each closes."""
+    rows = [r for r in ev["results"] if r["platform"] != "none"]
+    by = {(r["scenario"], r["washout"]): r for r in rows}
+    g = ev.get("gap_closed", {}).get(platform)
+    wl = ", ".join(f"`{w['name']}` ({_rel(w.get('per_platform', {}).get(platform, w['path']))})" for w in ev["washouts"])
+    crop = "" if ev.get("max_duration_s") is None else f", cropped to {ev['max_duration_s']:g} s"
+    out = [f"## The offline optimum on {platform} (issue 26)", "",
+           (f"`motioncue evaluate --platform {platform} " + " ".join(f"--washout {w['name']}" for w in ev["washouts"])
+            + " " + " ".join(f"--scenario {s}" for s in ev["scenarios"]) + f"`{crop}: {wl}. "
+            f"{len(ev['results'])} rows in {ev['wall_time_s']:.1f} s on {ev['workers']} worker(s). Mean nrmse "
+            "(limit violations); gap closed = (classical - washout) / (classical - optimal); false cues: sum over "
+            "the six channels of the false-cue fraction."), "",
+           "| scenario | classical | mpc | optimal | gap closed by mpc | optimal <= min(classical, mpc) "
+           "| false cues classical / mpc / optimal |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
+    for s in ev["scenarios"]:
+        c, m, o = (by.get((s, w)) for w in OPTIMAL_WASHOUTS)
+        if c is None or m is None or o is None:
+            continue
+        gap = None if g is None else g["washouts"]["mpc"]["scenarios"].get(s)
+        ok = "yes" if o["mean_nrmse"] <= min(c["mean_nrmse"], m["mean_nrmse"]) else "no"
+        out.append(f"| {s} | {c['mean_nrmse']:.3f} ({c['limit_violations']}) | {m['mean_nrmse']:.3f} "
+                   f"({m['limit_violations']}) | {o['mean_nrmse']:.3f} ({o['limit_violations']}) | "
+                   f"{_f(gap, '.0%')} | {ok} | {_false(c):.2f} / {_false(m):.2f} / {_false(o):.2f} |")
+    means = {w: [by[(s, w)]["mean_nrmse"] for s in ev["scenarios"] if (s, w) in by] for w in OPTIMAL_WASHOUTS}
+    if all(len(v) == len(ev["scenarios"]) for v in means.values()):
+        gm = None if g is None else g["washouts"]["mpc"]["mean"]
+        out.append(f"| mean of the scenarios | {sum(means['classical']) / len(means['classical']):.3f} | "
+                   f"{sum(means['mpc']) / len(means['mpc']):.3f} | {sum(means['optimal']) / len(means['optimal']):.3f}"
+                   f" | {_f(gm, '.0%')} (mean of the scenarios' gaps) | | |")
+    out.append("")
+    if g is not None:
+        out += ["Gap closed per washout (evaluation.md of that run):", ""]
+        out += [ln for ln in gap_table({platform: g}) if ln and not ln.startswith("## ")] + [""]
+    return out
+
+
 def compare_figure(platform: str, reps: list[dict], out: Path) -> str:
     """Gain and phase of every OMCT test, one curve per washout (MPC against classical)."""
     import matplotlib
@@ -227,6 +273,8 @@ def main() -> None:
     g.add_argument("--omct-only", action="store_true", help="keep docs/figures/evaluate/ as it is")
     g.add_argument("--tables-only", action="store_true",
                    help="rewrite cueing_numbers.md and the comparison figures from the JSON files already there")
+    g.add_argument("--optimal", action="store_true",
+                   help="only the issue-26 evaluations (classical, mpc, optimal on the four original scenarios)")
     g.add_argument("--timing", action="store_true",
                    help="only time 3 scenarios x 2 platforms x 2 washouts into evaluate_timing.md")
     a = ap.parse_args()
@@ -237,9 +285,17 @@ def main() -> None:
     run_platforms = a.platform or list(WASHOUTS)
     freqs = [0.251, 1.0, 3.981, 15.85] if a.quick else None
     evs, omcts = {}, {}
+    opts = {}
+    for p in WASHOUTS:
+        od = HERE / "evaluate" / f"{p}_optimal"
+        if a.optimal and p in run_platforms:
+            opts[p] = run_evaluation([p], OPTIMAL_WASHOUTS, OPTIMAL_SCENARIOS, od, workers=a.workers, plots=False,
+                                     max_duration_s=10.0 if a.quick else None)
+        elif (od / "evaluation.json").is_file():
+            opts[p] = json.loads((od / "evaluation.json").read_text())
     for p in WASHOUTS:
         out = HERE / "evaluate" / p
-        if p in run_platforms and not (a.omct_only or a.tables_only):
+        if p in run_platforms and not (a.omct_only or a.tables_only or a.optimal):
             evs[p] = run_evaluation([p], [None if w is None else str(w) for _, w in WASHOUTS[p]], None, out,
                                     max_duration_s=10.0 if a.quick else None, workers=a.workers)
         elif (out / "evaluation.json").is_file():
@@ -247,7 +303,7 @@ def main() -> None:
         for label in OMCT_WASHOUTS[p]:
             w = dict(WASHOUTS[p])[label]
             od = HERE / "omct" / f"{p}_{label}"
-            if (p in run_platforms and not (a.evaluate_only or a.tables_only)
+            if (p in run_platforms and not (a.evaluate_only or a.tables_only or a.optimal)
                     and (a.omct_washout is None or label in a.omct_washout)):
                 kw = dict(MPC_OMCT[p]) if label == "mpc" and not a.quick else {"frequencies": freqs}
                 omcts[(p, label)] = run_omct(p, w, od, workers=a.workers, **kw)
@@ -263,13 +319,15 @@ def main() -> None:
         lines += [("#" + ln if ln.startswith("## ") else ln)
                   for ln in (HERE / "evaluate" / p / "evaluation.md").read_text().splitlines()[2:]] + [""]
     lines += targets_table(evs)
+    for p, ev in opts.items():
+        lines += optimal_table(p, ev)
     for p in WASHOUTS:
         reps = [omcts[(p, lab)] for lab in OMCT_WASHOUTS[p] if (p, lab) in omcts]
         for rep in reps:
             lines += [(f"`motioncue omct --platform {p} --washout {_rel(rep['washout_config'])}`: "
                        f"{rep['wall_time_s']:.1f} s"), ""] + _omct_table(rep)
         have = [r for r in reps if r["washout"] in ("classical", "mpc")]
-        if len(have) == 2 and not a.quick:
+        if len(have) == 2 and not (a.quick or a.optimal):
             compare_figure(p, have, HERE / "omct")
     (HERE / "cueing_numbers.md").write_text("\n".join(lines) + "\n")
     print(f"done in {time.perf_counter() - t0:.0f} s")

@@ -672,7 +672,8 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
 @main.command("fly")
 @click.argument("scenario", required=False)
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout YAML, only the keys it changes (default: the platform profile's)")
+              help="washout YAML, only the keys it changes, or classical / mpc / optimal: the platform's own; "
+                   "optimal solves the known flight ahead (cached) and replays it (default: the platform profile's)")
 @_set_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="output folder (default: out/SCENARIO)")
@@ -884,7 +885,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     summary["source"] = source_text
     if getattr(res, "source_status", None) is not None:
         summary["source_status"] = res.source_status
-    summary["washout_config"] = washout_yaml if washout_yaml else _project_relative(washout_path)
+    summary["washout_config"] = washout_yaml if washout_yaml and not word else _project_relative(washout_path)
     summary["washout_overrides"] = list(sets)
     if prep is not None:
         summary["optimal"] = prep.summary()
@@ -933,7 +934,9 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 @click.option("--platform", "platforms", multiple=True,
               help="platform: a profile name (paper, full-size), profile folder or a platform geometry YAML; repeat for several (default: paper)")
 @click.option("--washout", "washouts", multiple=True, type=click.Path(dir_okay=False),
-              help="washout YAML; repeat for several (default: each platform profile's own washout, e.g. config/platforms/full-size/washout.yaml)")
+              help="washout YAML, or classical / mpc / optimal: the platform's own (optimal: the offline optimum of "
+                   "each known flight); repeat for several (default: each platform profile's own washout, e.g. "
+                   "config/platforms/full-size/washout.yaml)")
 @click.option("--scenario", "scenarios", multiple=True,
               help="scenario name or script; repeat for several (default: every shipped scenario)")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/evaluate", show_default=True)
@@ -963,8 +966,14 @@ def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, wor
         click.echo(json.dumps(_json_safe(rep)))
         return
     for r in rep["results"]:
+        gap = r.get("gap_closed")
         click.echo(f"{r['scenario']:24s} {r['platform']:10s} {r['washout']:12s} mean nrmse "
-                   f"{r['mean_nrmse']:.3f}  limit violations {r['limit_violations']}")
+                   f"{r['mean_nrmse']:.3f}  limit violations {r['limit_violations']}"
+                   + ("" if "gap_closed" not in r else "  gap closed " + ("-" if gap is None else f"{gap:.0%}")))
+    for pl, g in rep.get("gap_closed", {}).items():
+        for w, v in g["washouts"].items():
+            click.echo(f"gap closed on {pl} by {w} ((classical {g['classical']} - {w}) / ({g['classical']} - "
+                       f"{g['optimal']})), mean of the scenarios: " + ("-" if v["mean"] is None else f"{v['mean']:.0%}"))
     click.echo(f"{len(rep['results'])} rows in {rep['wall_time_s']:.1f} s on {rep['workers']} worker(s); "
                f"outputs in {out_dir}")
 

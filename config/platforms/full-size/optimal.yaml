@@ -1,12 +1,19 @@
 # The offline optimum of a known flight (cueing/washout/optimal.py, docs/cueing.md): the MPC of
 # mpc.yaml next to this file with the flight's true future in place of its prediction.
 # Same cost, weights, perception models and platform constraints, so evaluate's optimal row
-# is the best these costs can give on that flight; keep it equal to mpc.yaml but for algorithm.
+# is the best these costs can give on that flight; keep it equal to mpc.yaml but for algorithm and
+# score_weights (tests/flight/test_optimal.py).
 # Model-predictive washout for the full-size motion base (cueing/washout/mpc.py, docs/cueing.md):
 # config/washout/mpc.yaml with the profile's vestibular models (head 1.1 m above the platform frame)
 # and weights and limits chosen for this rig (docs/cueing.md, "Full-size": what each one changed,
 # measured on every shipped scenario). Frames: docs/conventions.md (platform frame x fwd, y left, z up).
 algorithm: optimal
+# mpc.yaml's own cost (the perceived errors in units of the thresholds): 0.730 / 0.489 / 0.580 / 0.826
+# on the takeoff / c172 approach / 737 turn / 737 approach. Weighing the channels by the flight's own
+# cue instead (score_weights: true) gave 0.786 / 0.420 / 0.900 / 0.842 with these weights and
+# 0.710 / 0.450 / 0.573 / 0.902 with unit ones: the 737 approach's surge traded for its pitch
+# (surge 1.34, pitch 0.37; docs/cueing.md).
+score_weights: false
 g_mps2: 9.80665
 perception: perception.yaml      # next to this file: config/platforms/full-size/perception.yaml
 specific_force_scale: 1.0        # aircraft specific force (gravity removed) and rates, scaled

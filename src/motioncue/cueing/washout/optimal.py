@@ -12,7 +12,8 @@ Before its first step it needs the flight: :meth:`OptimalWashout.set_future` wit
 (``states`` with ``f_pilot_body_mps2`` and ``omega_body_rad_s`` per FDM period, starting with the
 sample its first step gets). A live source has no future: ``fly`` and ``evaluate`` refuse it.
 
-Its cost (``score_weights``, on by default): evaluate scores each channel's perceived error
+Its cost: the MPC's own (``score_weights: false``, the default and config/platforms/full-size/optimal.yaml),
+or (``score_weights: true``, config/washout/optimal.yaml: the paper rig's) evaluate's terms: evaluate scores each channel's perceived error
 relative to the aircraft's own perceived RMS over the flight (the nrmse), the MPC relative to the
 channel's perception threshold. On a flight where a channel carries little cue (the c172 takeoff
 roll's heave and pitch), a small error there costs the MPC little and the score much: with the
@@ -45,7 +46,7 @@ class OptimalConfig(MPCConfig):
     algorithm: Literal["optimal"] = "optimal"
     #: weigh each channel's perceived error by the aircraft's perceived mean square over the whole
     #: flight (evaluate's nrmse denominator) instead of its threshold alone (module docstring)
-    score_weights: bool = True
+    score_weights: bool = False
     #: smallest aircraft perceived RMS counted by score_weights, in units of the channel's threshold
     #: (caps the weight of a channel without a cue: the score counts only its false cues)
     score_floor: float = Field(0.1, gt=0)
