@@ -972,7 +972,7 @@ def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, wor
                    + ("" if "gap_closed" not in r else "  gap closed " + ("-" if gap is None else f"{gap:.0%}")))
     for pl, g in rep.get("gap_closed", {}).items():
         for w, v in g["washouts"].items():
-            click.echo(f"gap closed on {pl} by {w} ((classical {g['classical']} - {w}) / ({g['classical']} - "
+            click.echo(f"gap closed on {pl} by {w} (({g['classical']} - {w}) / ({g['classical']} - "
                        f"{g['optimal']})), mean of the scenarios: " + ("-" if v["mean"] is None else f"{v['mean']:.0%}"))
     click.echo(f"{len(rep['results'])} rows in {rep['wall_time_s']:.1f} s on {rep['workers']} worker(s); "
                f"outputs in {out_dir}")
