@@ -6,7 +6,9 @@ rates are asserted (a shared 2-core machine): the tests wait for events (a mode,
 with generous time bounds; rates and latencies belong to ``motioncue bench``.
 """
 
+import csv
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -18,7 +20,7 @@ import pytest
 
 from motioncue.service import wire
 from motioncue.service.supervisor import Supervisor
-from motioncue.service.transport import Fifo, Keys, open_session
+from motioncue.service.transport import Fifo, Keys, free_port, open_session
 
 from _support.net import kill_leftovers, procs_with, start_router, stop_process, wait_for
 
@@ -334,8 +336,8 @@ def _try_open(ep):
     return open_session("client", [ep])
 
 
-# the take-off roll's first 10 s: its clamp events are at 3.4 to 4.5 s (asserted below)
-LOCKSTEP_S = 10.0
+# the take-off roll's first 5 s: its clamp events are at 3.4 to 4.5 s (asserted below)
+LOCKSTEP_S = 5.0
 
 
 def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform, tmp_path):
@@ -400,3 +402,34 @@ def test_example_subscriber_decodes_by_the_documented_layout(service):
 
 
 # Ctrl-C / SIGTERM in every phase of fly and up, and a stage dying mid-flight: tests/service/test_interrupt.py
+
+
+@pytest.mark.wallclock
+def test_fly_optimal_in_real_time_replays_the_precomputed_targets(tmp_path):
+    """``fly --washout optimal`` over zenoh: the washout stage replays the solved pose targets (the
+    precomputed washout follows its flight by its inputs), so the requested poses in the real-time
+    log are those of the ``--fast`` flight of the same solution, row for row; 0 violations, parked."""
+    env = {**os.environ, "MOTIONCUE_CACHE_DIR": str(tmp_path / "cache")}
+    common = ["c172_takeoff", "--washout", "optimal", "--platform", "paper", "--duration", "4", "--no-plots"]
+    fast = subprocess.run([sys.executable, "-m", "motioncue", "fly", *common, "--fast", "--out", str(tmp_path / "fast")],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert fast.returncode == 0, fast.stderr[-2000:]
+    port = free_port()
+    rt = subprocess.run([sys.executable, "-m", "motioncue", "fly", *common, "--out", str(tmp_path / "rt"),
+                         "--connect", f"tcp/127.0.0.1:{port}"], capture_output=True, text=True, timeout=300, env=env)
+    assert rt.returncode == 0, rt.stderr[-3000:]
+    assert "solved in" not in rt.stderr and "controller stopped in mode PARKED" in rt.stderr, rt.stderr[-3000:]
+    s = json.loads((tmp_path / "rt" / "summary.json").read_text())
+    assert s["limit_violations"] == 0
+
+    def req(path):
+        with open(path) as f:
+            rows = list(csv.reader(f))
+        cols = [rows[0].index(c) for c in ("t_s", "req_x_m", "req_z_m", "req_pitch_rad")]
+        return np.array([[float(r[c]) for c in cols] for r in rows[1:]])
+
+    a, b = req(tmp_path / "fast" / "log.csv"), req(tmp_path / "rt" / "log.csv")
+    n = min(len(a), len(b))
+    assert n > 400 and np.max(np.abs(a[:n, 0] - b[:n, 0])) < 1e-6
+    assert np.max(np.abs(a[:n, 1:] - b[:n, 1:])) < 1e-6, np.max(np.abs(a[:n, 1:] - b[:n, 1:]), axis=0)
+    assert np.ptp(b[:n, 1]) > 1e-3                                         # it moved
