@@ -135,3 +135,26 @@ def wait_for(pred, timeout_s: float, step: float = 0.05):
             return v
         time.sleep(step)
     return None
+
+
+def decode_all(bufs) -> list:
+    """The well-formed samples of ``bufs``, decoded (header, message); malformed ones are skipped."""
+    from motioncue.service import wire
+
+    out = []
+    for b in bufs:
+        try:
+            out.append(wire.decode(b))
+        except wire.WireError:
+            pass
+    return out
+
+
+def collect_n(fifo, n: int, timeout_s: float) -> list:
+    """At least n decoded samples from ``fifo``, waiting at most timeout_s (the event, not a rate)."""
+    got = []
+    t0 = time.monotonic()
+    while len(got) < n and time.monotonic() - t0 < timeout_s:
+        got += decode_all(fifo.drain())
+        time.sleep(0.02)
+    return got
