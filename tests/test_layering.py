@@ -1,7 +1,8 @@
 """The package's import graph obeys the layering of docs/architecture.md (read with ast, not by importing).
 
 Parts, bottom to top: the base modules (config, errors, io, lti, _jit), stewart/, control/ and
-cueing/, then flight/, service/, rig, bench and cli. A module may import its own part and the parts
+cueing/, then service/ (transport only), flight/ (runners and yardsticks, over zenoh too), rig, bench
+and cli. A module may import its own part and the parts
 its part is allowed to; nothing imports cli; there are no import circles.
 """
 
@@ -21,9 +22,9 @@ ALLOWED = {
     "stewart": set(),
     "control": {"stewart"},
     "cueing": {"stewart"},
-    "flight": {"stewart", "control", "cueing", "rig"},
+    "flight": {"stewart", "control", "cueing", "rig", "service"},
     "rig": {"stewart", "control"},
-    "service": {"stewart", "control", "cueing", "flight", "rig"},
+    "service": {"stewart", "control", "cueing", "rig"},
     "bench": {"stewart", "control", "cueing", "flight", "service", "rig"},
     "cli": {"stewart", "control", "cueing", "flight", "service", "rig", "bench"},
     "__main__": {"cli"},
@@ -150,6 +151,7 @@ def test_the_graph_sees_the_packages_real_imports():
     ("stewart/geometry.py", "from motioncue.flight.inprocess import fly\n", "stewart.geometry imports flight.inprocess"),
     ("control/loop.py", "from ..service import wire\n", "control.loop imports service.wire"),
     ("cueing/fdm.py", "import motioncue.cli\n", "cueing.fdm imports cli"),
+    ("service/node.py", "from motioncue.flight.inprocess import FlightResult\n", "service.node imports flight.inprocess"),
 ])
 def test_a_wrong_way_import_is_caught_and_named(tmp_path, where, line, culprit):
     import shutil

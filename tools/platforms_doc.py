@@ -151,7 +151,7 @@ def light_rotor_ratio(rig) -> tuple[float, float]:
 
 def zenoh_flights(rig, scenarios, inproc: dict) -> dict:
     from motioncue.cueing.fdm import resolve_scenario
-    from motioncue.service.orchestrate import fly_zenoh
+    from motioncue.flight.zenoh_runner import fly_zenoh
     from motioncue.service.transport import free_port
 
     out = {}

@@ -185,7 +185,7 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
     """
     from motioncue.service import wire
     from motioncue.cueing.fdm import FlightDynamics
-    from motioncue.service.orchestrate import wait_tokens
+    from motioncue.flight.zenoh_runner import wait_tokens
     from motioncue.service.supervisor import Supervisor
     from motioncue.service.transport import Keys, open_session
     import zenoh
@@ -299,7 +299,7 @@ def bench_source(session, keys, sup, seconds: float, rate_hz: float = 60.0) -> d
     from motioncue.cueing.fdm import FT2M
     from motioncue.cueing.sources.fgnetfdm import HEAD, SIZE
     from motioncue.service import wire
-    from motioncue.service.orchestrate import wait_tokens
+    from motioncue.flight.zenoh_runner import wait_tokens
 
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     udp.bind(("127.0.0.1", 0))

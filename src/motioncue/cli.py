@@ -856,7 +856,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         if res.interrupted:
             res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
     else:
-        from motioncue.service.orchestrate import RecordingError, fly_zenoh
+        from motioncue.flight.zenoh_runner import RecordingError, fly_zenoh
 
         lockstep = bool(fast)
         mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
@@ -1305,7 +1305,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0,
                               on_wait=lambda: (watch(), tap is not None and tap.drain(max_s=0.05)))
         if tap is not None:
-            from motioncue.service.record import finish_tap
+            from motioncue.flight.recorder import finish_tap
 
             finish_tap(tap, lambda m: click.echo(m, err=True))
             click.echo(f"recorded {tap.writer.n_messages} messages on {len(tap.writer.counts)} keys to "
@@ -1323,7 +1323,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
 def _up_tap(session, rig: str, record):
     """up's MCAP recording: a KeyTap of the rig writing to ``record``."""
     from motioncue.flight.recording import McapRecordingWriter
-    from motioncue.service.record import KeyTap
+    from motioncue.flight.recorder import KeyTap
     from motioncue.service.transport import Keys
 
     writer = McapRecordingWriter(record, {"rig": rig, "command": "up"})
@@ -1350,7 +1350,7 @@ def record_cmd(file, connect, rig, duration, user, password_file):
     finishes it cleanly (exit code 130 / 143), an error leaves no file.
     """
     from motioncue.flight.recording import McapRecordingWriter, check_record_path
-    from motioncue.service.record import record_keys
+    from motioncue.flight.recorder import record_keys
     from motioncue.service.supervisor import StopRequest
     from motioncue.service.transport import Keys, open_session
 

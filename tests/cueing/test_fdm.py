@@ -183,7 +183,7 @@ def test_a_complete_flight_ends_within_the_orchestrators_shortfall():
     """`motioncue fly` calls an fdm stage that exits 0 with its last sample more than
     FDM_END_SHORTFALL_FRAMES short of the script's end an early stop (exit 1); the FDM's own last
     sample of the default scenario must lie inside that (it was flagged on every real-time flight)."""
-    from motioncue.service.orchestrate import FDM_END_SHORTFALL_FRAMES
+    from motioncue.flight.zenoh_runner import FDM_END_SHORTFALL_FRAMES
 
     f = FlightDynamics()
     f.reset()

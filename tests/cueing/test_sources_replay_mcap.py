@@ -19,7 +19,7 @@ pytest.importorskip("mcap")
 
 
 def _state_msg(seq: int, s, scale: float = 1.0) -> dict:
-    """An aircraft/state message as service.record writes it (the wire's field names)."""
+    """An aircraft/state message as flight.recorder writes it (the wire's field names)."""
     return {"seq": seq, "t_s": s.t_s, "wall_time_s": 1.7e9 + s.t_s,
             "f_pilot_body_mps2": (s.f_pilot_body_mps2 * scale).tolist(), "omega_body_rad_s": s.omega_body_rad_s.tolist(),
             "omega_dot_body_rad_s2": s.omega_dot_body_rad_s2.tolist(), "euler_rad": s.euler_rad.tolist(),

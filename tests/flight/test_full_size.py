@@ -87,7 +87,7 @@ def test_response_lag_is_judged_after_a_real_time_runs_engagement_blend():
 
 def test_lockstep_over_zenoh_equals_in_process_on_full_size(fs):
     from motioncue.cueing.fdm import resolve_scenario
-    from motioncue.service.orchestrate import fly_zenoh
+    from motioncue.flight.zenoh_runner import fly_zenoh
     from motioncue.service.transport import free_port
 
     sc = resolve_scenario("c172_approach_touchdown")

@@ -18,7 +18,7 @@ from motioncue.cueing.fdm import FlightDynamics
 from motioncue.cueing.perception import load_perception
 from motioncue.cueing.washout import load_washout_config, make_washout
 from motioncue.flight.inprocess import CHUNK, MIN_SAMPLES, STAGE_TIME_KEYS, fly, summarize, write_outputs
-from motioncue.service.orchestrate import Recording, RecordingError, result_from_recording
+from motioncue.flight.zenoh_runner import Recording, RecordingError, result_from_recording
 
 ARRAYS = ("t", "pose_cmd", "pose_req", "leg_target", "leg_meas", "leg_true", "u_fdm", "f_body", "w_body", "on_ground")
 

@@ -1,4 +1,4 @@
-"""The MCAP writer (flight/recording.py) and the wire -> message conversion (service/record.py), without zenoh:
+"""The MCAP writer (flight/recording.py) and the wire -> message conversion (flight/recorder.py), without zenoh:
 every message kind valid against its JSON schema, floats bit for bit, the file atomic."""
 
 import json
@@ -10,7 +10,7 @@ import pytest
 from motioncue.flight.recording import (KINDS, MESSAGE_ENCODING, SCHEMA_ENCODING, McapRecordingWriter,
                                         RecordingPathError, check_record_path, schema_of)
 from motioncue.service import wire
-from motioncue.service.record import WIRE_KINDS, sample_message
+from motioncue.flight.recorder import WIRE_KINDS, sample_message
 
 jsonschema = pytest.importorskip("jsonschema")
 mcap_reader = pytest.importorskip("mcap.reader")
@@ -132,7 +132,7 @@ def test_bad_paths_are_refused_naming_them(tmp_path):
 
 
 def test_the_recorders_decoding_equals_wire_decode_for_every_message_type():
-    from motioncue.service.record import _LAYOUT, _fast_wire_message, wire_message
+    from motioncue.flight.recorder import _LAYOUT, _fast_wire_message, wire_message
 
     assert set(_LAYOUT) == set(wire.MsgType) == set(WIRE_KINDS)
     for trial in range(20):

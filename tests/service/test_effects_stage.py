@@ -122,7 +122,7 @@ def test_lockstep_over_zenoh_with_effects_equals_in_process(dsg, platform):
     stage adds the effects; the leg commands equal the in-process flight's (through the touchdown)."""
     from motioncue.cueing.fdm import resolve_scenario
     from motioncue.flight.inprocess import fly
-    from motioncue.service.orchestrate import fly_zenoh
+    from motioncue.flight.zenoh_runner import fly_zenoh
 
     sc = resolve_scenario("c172_approach_touchdown")
     path = config_dir() / "effects.yaml"

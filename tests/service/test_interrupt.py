@@ -384,7 +384,7 @@ def test_stop_request_turns_signals_into_a_flag_and_an_exit_code():
 
 
 def test_the_park_time_in_the_docs_is_the_controllers(dsg, platform):
-    from motioncue.service.orchestrate import park_time_s
+    from motioncue.flight.zenoh_runner import park_time_s
 
     text = (ROOT / "docs" / "service.md").read_text()
     m = re.search(r"The park itself takes\s+([\d.]+) s from neutral", text)
@@ -396,7 +396,7 @@ def test_the_park_time_in_the_docs_is_the_controllers(dsg, platform):
 def test_flight_report_phases_and_progress_at_the_real_rate():
     import io
 
-    from motioncue.service.orchestrate import FlightReport
+    from motioncue.flight.zenoh_runner import FlightReport
 
     buf = io.StringIO()
     rep = FlightReport(buf, tty=False, every_s=0.0)

@@ -85,7 +85,7 @@ def test_the_recording_reads_back_to_the_values_of_log_csv(flight):
     ac = {d["seq"]: d for *_, d in msgs[AC]}
     tg = {d["seq"]: d for *_, d in msgs["motioncue/sim/legs/target"]}
     po = {d["seq"]: d for *_, d in msgs["motioncue/sim/platform/pose_target"]}
-    # log.csv's rows are the FDM steps through every stage (orchestrate.result_from_recording), in seq order
+    # log.csv's rows are the FDM steps through every stage (zenoh_runner.result_from_recording), in seq order
     seqs = sorted(s for s in ac if s in tg and s in po)
     assert len(seqs) == len(rows) and len(rows) >= FLIGHT_S * 120
     # the voltages of a row: the last command (lockstep: seq > 0) engaged on that step's target
@@ -285,7 +285,7 @@ def test_a_drain_with_a_time_budget_leaves_the_rest_for_the_next(tmp_path):
     from collections import deque
 
     from motioncue.flight.recording import McapRecordingWriter
-    from motioncue.service.record import KeyTap
+    from motioncue.flight.recorder import KeyTap
 
     b = wire.encode(wire.Estop(True, 1), 1, 0.0)
     with McapRecordingWriter(tmp_path / "b.mcap") as w:

@@ -338,7 +338,7 @@ def test_a_replay_over_zenoh_in_lockstep_flies_the_recorded_leg_commands(tmp_pat
     from _support.net import start_router, stop_process
     from motioncue.cueing.sources import parse_source
     from motioncue.cueing.sources.replay import ReplaySource
-    from motioncue.service.orchestrate import fly_zenoh
+    from motioncue.flight.zenoh_runner import fly_zenoh
 
     rg, _ = paper
     rec = RecordedFlight.record("c172_takeoff", max_duration_s=3.0)

@@ -343,7 +343,7 @@ LOCKSTEP_S = 5.0
 def test_lockstep_over_zenoh_equals_in_process_on_the_default_scenario(dsg, platform, tmp_path):
     from motioncue.cueing.fdm import resolve_scenario
     from motioncue.flight.inprocess import fly
-    from motioncue.service.orchestrate import fly_zenoh
+    from motioncue.flight.zenoh_runner import fly_zenoh
     from motioncue.cueing.washout import load_washout_config, make_washout
 
     sc = resolve_scenario(None)

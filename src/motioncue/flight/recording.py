@@ -1,6 +1,6 @@
 """MCAP recordings of a rig's keys: one channel per zenoh key, JSON messages with JSON schemas.
 
-Transport-free: :class:`McapRecordingWriter` takes messages as dicts (``service.record`` turns
+Transport-free: :class:`McapRecordingWriter` takes messages as dicts (``flight.recorder`` turns
 the wire's samples into them) and writes an MCAP file (https://mcap.dev) that Foxglove,
 PlotJuggler and the ``mcap`` Python reader open. Each channel's topic is the zenoh key
 (``motioncue/sim/legs/command``), its schema encoding ``jsonschema``, its message encoding

@@ -457,7 +457,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
     timing : (dt_s, end_time_s), optional
         The FDM period and end of a recorded source (replay), instead of probing JSBSim.
     record : path, optional
-        Also record every key of the rig to this MCAP file (:mod:`motioncue.service.record`),
+        Also record every key of the rig to this MCAP file (:mod:`motioncue.flight.recorder`),
         finished when the result is (an interrupted flight's too); removed when nothing was flown.
 
     Returns
@@ -638,7 +638,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         res.stage_time_s = _stage_times(cpu_flight)
         res.stage_time_basis = "cpu"
         if tap is not None:
-            from motioncue.service.record import finish_tap
+            from motioncue.flight.recorder import finish_tap
 
             finish_tap(tap, rep.line)
             tap.writer.finish()
@@ -658,7 +658,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
 def _mcap_tap(session, keys: Keys, path, scenario, lockstep: bool):
     """The MCAP recording of a flight (fly_zenoh's ``record``): a KeyTap writing to ``path``."""
     from motioncue.flight.recording import McapRecordingWriter
-    from motioncue.service.record import KeyTap
+    from motioncue.flight.recorder import KeyTap
 
     meta = {"rig": keys.rig, "command": "fly", "scenario": getattr(scenario, "name", str(scenario)),
             "mode": "zenoh-lockstep" if lockstep else "zenoh-realtime"}
