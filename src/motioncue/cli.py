@@ -674,7 +674,8 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
 @main.command("fly")
 @click.argument("scenario", required=False)
 @click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout YAML, only the keys it changes (default: the platform profile's)")
+              help="washout YAML, only the keys it changes, or classical / mpc / optimal: the platform's own; "
+                   "optimal solves the known flight ahead (cached) and replays it (default: the platform profile's)")
 @_set_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
               help="output folder (default: out/SCENARIO)")
@@ -700,9 +701,12 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
 @click.option("--source", "source", default=None, metavar="SPEC",
               help="where the aircraft's motion comes from: jsbsim:SCENARIO (default), flightgear:udp://HOST:PORT, "
                    "xplane:udp://HOST:PORT, replay:FILE, zenoh (motioncue sources; docs/sources.md)")
+@click.option("--record", "record", default=None, metavar="FILE.mcap",
+              help="over zenoh: also record every key of the rig to this MCAP file (Foxglove, PlotJuggler; "
+                   "docs/recordings.md)")
 @_login_options
 def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration, endpoint,
-            rig, log_control, effects_yaml, stage_logs, source, user, password_file):
+            rig, log_control, effects_yaml, stage_logs, source, record, user, password_file):
     """Fly a scripted JSBSim scenario through the motion-cueing chain; write logs, plots, summary.
 
     Default: every stage a zenoh node in its own process, in real time, with soft start and
@@ -722,9 +726,20 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
     stop = StopRequest().install()
     try:
         _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform,
-             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs, source)
+             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs, source, record)
     finally:
         stop.restore()
+
+
+def _check_record(record, inprocess: bool) -> None:
+    """Refuse ``--record`` before anything flies: on an in-process flight, or a path that cannot be written."""
+    from motioncue.flight.recording import check_record_path
+
+    if inprocess:
+        _fail("--record records the zenoh keys the stages publish; an in-process --fast flight publishes none "
+              "(its aircraft attitude, altitude, airspeed, controller modes and wall-clock stamps are not kept): "
+              "use --fast --transport zenoh for the same flight (lockstep, deterministic)")
+    check_record_path(record)
 
 
 def _flight_source(scenario, source, fast, effects_yaml):
@@ -741,9 +756,9 @@ def _flight_source(scenario, source, fast, effects_yaml):
     if effects_yaml:
         _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
     if spec.kind == "replay":
-        from motioncue.cueing.sources.replay import ReplaySource
+        from motioncue.cueing.sources import make_replay
 
-        return ReplaySource(spec.target), spec, spec.text
+        return make_replay(spec), spec, spec.text
     if fast:
         _fail(f"--source {spec.text} is live: it runs in real time (--fast needs a flight known in advance: "
               f"jsbsim:SCENARIO or replay:FILE)")
@@ -772,7 +787,7 @@ def _probe_scenario(sc, effect_inputs: bool) -> float:
 
 
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
-         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None, source=None):
+         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None, source=None, record=None):
     from motioncue.cueing.fdm import FlightDynamics
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
@@ -782,15 +797,25 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
     if stage_logs is not None and fast and transport in (None, "inprocess"):
         _fail("--stage-logs only applies over zenoh (the default run, or --fast --transport zenoh)")
+    if record is not None:
+        _check_record(record, fast and transport in (None, "inprocess"))
     # validate everything before anything moves
+    from motioncue.flight.selection import WASHOUT_WORDS, profile_word_path
     from motioncue.rig import FLIGHT_PROFILE
 
+    platform = platform or FLIGHT_PROFILE
+    word = washout_yaml if washout_yaml in WASHOUT_WORDS and not Path(washout_yaml).is_file() else None
+    washout_path = profile_word_path(word, platform) if word else washout_yaml
+    if washout_path is not None and _washout_cfg(washout_path, sets).algorithm == "optimal" and source:
+        from motioncue.cueing.sources import parse_source
+        from motioncue.flight.optimal import refuse_live
+
+        refuse_live(parse_source(source))      # before the other refusals: this is the reason
     src, spec, source_text = _flight_source(scenario, source, fast, effects_yaml)
     sc = src if spec is None else src.scenario if spec.kind == "replay" else src
-    platform = platform or FLIGHT_PROFILE
     rg = _rig(config, platform)
     d, pl = rg.design, rg.platform
-    washout_path = washout_yaml or str(rg.profile.washout_path)
+    washout_path = washout_path or str(rg.profile.washout_path)
     wcfg = _washout_cfg(washout_path, sets)
     pcfg = load_perception(rg.profile.perception_path)
     auth = _login(user, password_file)
@@ -812,42 +837,60 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
     if stop.is_set():
         _fail(f"interrupted by {stop.name} before the flight started: nothing was flown; nothing written to {final}",
               stop.exit_code)
+    # the offline optimum: the known flight once (JSBSim as fast as it goes, or the recording), solved
+    # or taken from the cache, then flown as a precomputed washout through the normal chain
+    prep = None
+    fly_cfg, fly_path, fly_sets, flown = wcfg, washout_path, sets, (sc if spec is None else src)
+    if wcfg.algorithm == "optimal":
+        from motioncue.flight.optimal import prepare, record_known
+
+        motion = record_known(sc if spec is None else None, None if spec is None else src, max_duration_s=duration,
+                              effect_inputs=fx_cfg is not None, progress=not as_json)
+        prep = prepare(motion, wcfg, rg, progress=not as_json)
+        click.echo(f"motioncue: optimal washout for {sc.name} on {rg.name}: "
+                   + ("from the cache" if prep.cache_hit else f"solved in {prep.solve_s:.1f} s")
+                   + f" ({prep.config.poses})", err=True)
+        fly_cfg, fly_path, fly_sets, flown = prep.config, str(prep.yaml_path), (), motion
     if fast and transport in (None, "inprocess"):
         mode = "in-process"
-        res = fly(sc if spec is None else src, make_washout(wcfg, dt, pl), d, pl, progress=not as_json,
+        res = fly(flown, make_washout(fly_cfg, dt, pl), d, pl, progress=not as_json,
                   max_duration_s=duration, stop=stop.is_set, effects=fx, physical=rg.plant_physics)
         if res.interrupted:
             res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
     else:
-        from motioncue.service.orchestrate import RecordingError, fly_zenoh
+        from motioncue.flight.zenoh_runner import RecordingError, fly_zenoh
 
         lockstep = bool(fast)
         mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
         try:
-            res = fly_zenoh(sc, washout_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
+            res = fly_zenoh(sc, fly_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=stage_logs, duration_s=duration, config=config, platform=platform,
-                            progress=True, stop=stop, washout_set=sets,
+                            progress=True, stop=stop, washout_set=fly_sets,
                             effects_yaml=effects_yaml, source=spec, timing=None if spec is None or spec.is_live
-                            else (src.dt_s, src.end_time_s), **auth)
+                            else (src.dt_s, src.end_time_s), record=record, **auth)
         except RecordingError as exc:
             _fail(f"{exc}; nothing written to {final}", stop.exit_code if stop.signum else 1)
         except RuntimeError as exc:
             _fail(str(exc), stop.exit_code if stop.signum else 2)
     if res.interrupted and not len(res.t):
         _fail(f"{res.stop_reason}: nothing was flown; nothing written to {final}", stop.exit_code if stop.signum else 1)
+    if record is not None:
+        click.echo(f"motioncue: recorded every key of rig {rig} to {record} (docs/recordings.md)", err=True)
     ref = singles = None
     if fx_cfg is not None:
         from motioncue.flight.effect_summary import counterfactual_flights
 
-        ref, singles = counterfactual_flights(sc, lambda: make_washout(wcfg, dt, pl), d, pl, fx_cfg, res,
+        ref, singles = counterfactual_flights(sc, lambda: make_washout(fly_cfg, dt, pl), d, pl, fx_cfg, res,
                                               max_duration_s=duration, physical=rg.plant_physics)
     summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
     summary["platform"] = rg.name
     summary["source"] = source_text
     if getattr(res, "source_status", None) is not None:
         summary["source_status"] = res.source_status
-    summary["washout_config"] = washout_yaml if washout_yaml else _project_relative(washout_path)
+    summary["washout_config"] = washout_yaml if washout_yaml and not word else _project_relative(washout_path)
     summary["washout_overrides"] = list(sets)
+    if prep is not None:
+        summary["optimal"] = prep.summary()
     if fx_cfg is not None:
         from motioncue.flight.effect_summary import add_effects_summary
 
@@ -855,6 +898,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         summary["effects_config"] = str(effects_yaml)
     summary["voltage_limit_v"] = d.config.voltage_limit_v
     summary["transport"] = mode
+    if record is not None:
+        summary["recording"] = str(record)
     if summary["measurement_lost_periods"]:
         click.echo(f"motioncue: warning: the controller lost the leg measurements for "
                    f"{summary['measurement_lost_periods']} control periods (0 V commanded) and restarted "
@@ -891,7 +936,9 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 @click.option("--platform", "platforms", multiple=True,
               help="platform: a profile name (paper, full-size), profile folder or a platform geometry YAML; repeat for several (default: paper)")
 @click.option("--washout", "washouts", multiple=True, type=click.Path(dir_okay=False),
-              help="washout YAML; repeat for several (default: each platform profile's own washout, e.g. config/platforms/full-size/washout.yaml)")
+              help="washout YAML, or classical / mpc / optimal: the platform's own (optimal: the offline optimum of "
+                   "each known flight); repeat for several (default: each platform profile's own washout, e.g. "
+                   "config/platforms/full-size/washout.yaml)")
 @click.option("--scenario", "scenarios", multiple=True,
               help="scenario name or script; repeat for several (default: every shipped scenario)")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/evaluate", show_default=True)
@@ -902,19 +949,33 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
 @_set_option("washout (of every --washout file)")
 @click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
               help="motion effects YAML added to every flight (default: no effects)")
-def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, sets, effects_yaml):
+@click.option("--source", "sources", multiple=True, metavar="SPEC",
+              help="a flight known in advance, as a scenario: jsbsim:SCENARIO or replay:FILE (.csv, .mcap); repeat")
+def evaluate_cmd(platforms, washouts, scenarios, out_dir, as_json, duration, workers, no_plots, sets, effects_yaml,
+                 sources):
     """Score the perceived cues of every platform x washout x scenario (and a no-motion baseline)."""
+    from motioncue.cueing.sources import parse_source
     from motioncue.flight.evaluate import run_evaluation
 
-    rep = run_evaluation(list(platforms) or None, list(washouts) or None, list(scenarios) or None, out_dir,
+    scenarios = list(scenarios)
+    for spec in sources:             # a source known in advance is a scenario; a live one is refused there
+        sp = parse_source(spec)
+        scenarios.append(sp.target if sp.kind == "jsbsim" else sp.text)
+    rep = run_evaluation(list(platforms) or None, list(washouts) or None, scenarios or None, out_dir,
                          workers=workers, max_duration_s=duration, progress=not as_json, plots=not no_plots,
                          washout_set=sets, effects=effects_yaml)
     if as_json:
         click.echo(json.dumps(_json_safe(rep)))
         return
     for r in rep["results"]:
+        gap = r.get("gap_closed")
         click.echo(f"{r['scenario']:24s} {r['platform']:10s} {r['washout']:12s} mean nrmse "
-                   f"{r['mean_nrmse']:.3f}  limit violations {r['limit_violations']}")
+                   f"{r['mean_nrmse']:.3f}  limit violations {r['limit_violations']}"
+                   + ("" if "gap_closed" not in r else "  gap closed " + ("-" if gap is None else f"{gap:.0%}")))
+    for pl, g in rep.get("gap_closed", {}).items():
+        for w, v in g["washouts"].items():
+            click.echo(f"gap closed on {pl} by {w} (({g['classical']} - {w}) / ({g['classical']} - "
+                       f"{g['optimal']})), mean of the scenarios: " + ("-" if v["mean"] is None else f"{v['mean']:.0%}"))
     click.echo(f"{len(rep['results'])} rows in {rep['wall_time_s']:.1f} s on {rep['workers']} worker(s); "
                f"outputs in {out_dir}")
 
@@ -1138,8 +1199,10 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
               help="with --console: the console's address")
 @click.option("--operators", type=click.Path(dir_okay=False), default=None,
               help="with --console: the operators' user:password file (default: one operator, password printed)")
+@click.option("--record", "record", default=None, metavar="FILE.mcap",
+              help="record every key of the rig to this MCAP file until the service stops (docs/recordings.md)")
 def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-           password_file, platform, source, console, console_listen, operators):
+           password_file, platform, source, console, console_listen, operators, record):
     """Start the router (unless reachable) and every stage, supervised, until Ctrl-C.
 
     SIGINT or SIGTERM at any moment parks the platform and stops every stage; exit code
@@ -1156,7 +1219,7 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
                         "--platform", str(platform or "full-size")] + (["--operators", operators] if operators else [])
     try:
         _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-            password_file, platform, source, console_argv)
+            password_file, platform, source, console_argv, record)
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
@@ -1178,7 +1241,7 @@ def _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_s
 
 
 def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-        password_file, platform=None, source=None, console_argv=None):
+        password_file, platform=None, source=None, console_argv=None, record=None):
     import time as _time
 
     from motioncue.cueing.fdm import check_scenario, resolve_scenario
@@ -1194,9 +1257,9 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
     if spec is not None and spec.kind != "jsbsim" and effects_yaml:
         _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
     if spec is not None and spec.kind == "replay":
-        from motioncue.cueing.sources.replay import ReplaySource
+        from motioncue.cueing.sources import make_replay
 
-        ReplaySource(spec.target)          # refuse a bad file before anything starts
+        make_replay(spec)                  # refuse a bad file before anything starts
     sc = check_scenario(resolve_scenario(spec.target if spec is not None and spec.kind == "jsbsim" else scenario))
     fdm_src = ["--source", spec.text] if spec is not None and spec.kind != "jsbsim" else ["--scenario", str(sc.script)]
     platform = platform or FLIGHT_PROFILE
@@ -1204,11 +1267,14 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
     washout_yaml = washout_yaml or str(rg.profile.washout_path)
     _washout_cfg(washout_yaml, sets)
     _effects_cfg(effects_yaml)
+    if record is not None:
+        _check_record(record, inprocess=False)
     prof = ["--platform", str(platform)]
     click.echo(f"platform {rg.name} ({rg.plant_kind} plant)", err=True)
     auth = _login(user, password_file)
     sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
     session = None
+    tap = None
     ring = Ring()
     seen = {"commands": 0, "mode": None}
 
@@ -1230,6 +1296,8 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
         session = open_session("client", [endpoint], **auth)       # fails here, clearly, on a refused login
         ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
+        if record is not None:
+            tap = _up_tap(session, rig, record)
         _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_src, console_argv)
         while not stop.is_set():
             for n, rc in sup.poll():
@@ -1241,6 +1309,8 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
                     sup.restart(n)
                     click.echo(f"restarted {n}", err=True)
             watch()
+            if tap is not None:
+                tap.drain(max_s=0.1)
             stop.wait(0.2)
     finally:
         if stop.signum:
@@ -1248,7 +1318,14 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
         else:
             click.echo("stopping: parking the platform, then every stage", err=True)
         t0 = _time.monotonic()
-        killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0, on_wait=watch)
+        killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0,
+                              on_wait=lambda: (watch(), tap is not None and tap.drain(max_s=0.05)))
+        if tap is not None:
+            from motioncue.flight.recorder import finish_tap
+
+            finish_tap(tap, lambda m: click.echo(m, err=True))
+            click.echo(f"recorded {tap.writer.n_messages} messages on {len(tap.writer.counts)} keys to "
+                       f"{tap.writer.finish()}", err=True)
         if ring.sub is not None:
             ring.sub.undeclare()
         if session is not None:
@@ -1287,6 +1364,59 @@ def console_cmd(listen, connect, rig, operators, platform, frame_hz, user, passw
     sys.exit(run_console(opts, auth))
 
 
+def _up_tap(session, rig: str, record):
+    """up's MCAP recording: a KeyTap of the rig writing to ``record``."""
+    from motioncue.flight.recording import McapRecordingWriter
+    from motioncue.flight.recorder import KeyTap
+    from motioncue.service.transport import Keys
+
+    writer = McapRecordingWriter(record, {"rig": rig, "command": "up"})
+    try:
+        return KeyTap(session, Keys(rig), writer)
+    except BaseException:
+        writer.abort()
+        raise
+
+
+@main.command("record")
+@click.argument("file", metavar="FILE.mcap")
+@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
+@click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="stop after S wall-clock seconds (default: until Ctrl-C)")
+@_login_options
+def record_cmd(file, connect, rig, duration, user, password_file):
+    """Record every key of a rig (motioncue/RIG/**) to an MCAP file, until Ctrl-C or --duration.
+
+    One channel per zenoh key (the key is the topic), JSON messages with JSON schemas, field
+    names with their units as on the wire; opens in Foxglove and PlotJuggler (docs/recordings.md).
+    The file is written under a temporary name and renamed when complete: Ctrl-C (or SIGTERM)
+    finishes it cleanly (exit code 130 / 143), an error leaves no file.
+    """
+    from motioncue.flight.recording import McapRecordingWriter, check_record_path
+    from motioncue.flight.recorder import record_keys
+    from motioncue.service.supervisor import StopRequest
+    from motioncue.service.transport import Keys, open_session
+
+    keys = Keys(rig)
+    check_record_path(file, "record")
+    auth = _login(user, password_file)
+    stop = StopRequest().install()
+    try:
+        with open_session("client", list(connect) or None, **auth) as session:
+            with McapRecordingWriter(file, {"rig": rig, "command": "record"}) as w:
+                click.echo(f"motioncue: recording {keys.key('**')} to {file}"
+                           + (f" for {duration:g} s" if duration else "; Ctrl-C ends it"), err=True)
+                took = record_keys(session, keys, w, stop, duration,
+                                   say=lambda m: click.echo(f"motioncue: {m}", err=True))
+        click.echo(f"motioncue: recorded {w.n_messages} messages on {len(w.counts)} keys in {took:.1f} s to {file}",
+                   err=True)
+    finally:
+        stop.restore()
+    if stop.signum:
+        sys.exit(stop.exit_code)
+
+
 @main.command("listen")
 @click.argument("key")
 @click.option("--json", "as_json", is_flag=True, help="one JSON object per line")
@@ -1300,37 +1430,41 @@ def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file)
     import time as _time
 
     from motioncue.service import wire
-    from motioncue.service.transport import Fifo, Keys, open_session
+    from motioncue.service.transport import Keys, Queue, open_session
 
     auth = _login(user, password_file)
     k = Keys(rig).resolve(key)
-    fifo = Fifo()
+    q = Queue()
+    out = click.get_text_stream("stdout")
     n = 0
-    bad = 0
     t0 = _time.monotonic()
+    # samples drained from zenoh's own channel every 20 ms and written in one go: at 1 kHz (leg
+    # commands) a Python callback and a write per sample cost a third of a CPU on the rig it watches
     with open_session("client", list(connect) or None, **auth) as session:
-        sub = session.declare_subscriber(k, fifo)
+        q.sub = session.declare_subscriber(k, q.handler())
         try:
             while (count is None or n < count) and (duration is None or _time.monotonic() - t0 < duration):
-                b = fifo.get(0.1)
-                if b is None:
-                    continue
-                try:
-                    h, p = wire.decode(b)
-                except wire.WireError as exc:
-                    bad += 1
-                    click.echo(f"malformed sample on {k}: {exc}", err=True)
-                    continue
-                n += 1
-                d = wire.to_json(k, h, p)
-                if as_json:
-                    click.echo(json.dumps(d))
+                lines = []
+                for b in q.drain():
+                    if count is not None and n >= count:
+                        break
+                    try:
+                        h, p = wire.decode(b)
+                    except wire.WireError as exc:
+                        click.echo(f"malformed sample on {k}: {exc}", err=True)
+                        continue
+                    n += 1
+                    d = wire.to_json(k, h, p)
+                    lines.append(json.dumps(d) if as_json else " ".join(f"{a}={v}" for a, v in d.items()))
+                if lines:
+                    out.write("\n".join(lines) + "\n")
+                    out.flush()
                 else:
-                    click.echo(" ".join(f"{a}={b}" for a, b in d.items()))
+                    _time.sleep(0.02)
         except KeyboardInterrupt:
             pass
         finally:
-            sub.undeclare()
+            q.sub.undeclare()
 
 
 ESTOP_TIMEOUT_S = 5.0

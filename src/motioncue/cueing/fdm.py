@@ -755,22 +755,26 @@ class RecordedFlight:
     def record(cls, scenario: Scenario | str | None = None, *, effect_inputs: bool = False,
                max_duration_s: float | None = None) -> "RecordedFlight":
         """Fly ``scenario`` in JSBSim to its end (or to the first sample after ``max_duration_s``) and keep it."""
-        fdm = FlightDynamics(scenario, effect_inputs=effect_inputs)
+        return cls.from_source(FlightDynamics(scenario, effect_inputs=effect_inputs), max_duration_s)
+
+    @classmethod
+    def from_source(cls, source, max_duration_s: float | None = None) -> "RecordedFlight":
+        """Keep the samples of any source with FlightDynamics' interface (e.g. a replay), cropped like :meth:`record`."""
         states = []
         stop = math.inf if max_duration_s is None else float(max_duration_s)
         try:
-            fdm.reset()
+            source.reset()
             while True:
-                s = fdm.step()
+                s = source.step()
                 if s is None:
                     break
                 states.append(s.copy())
                 if s.t_s > stop + 1e-9:          # the sample a flight cropped there stops at is kept too
                     break
-            return cls(fdm.scenario, states, fdm.dt_s, fdm.end_time_s, effect_inputs,
-                       None if max_duration_s is None else stop)
         finally:
-            fdm.close()
+            source.close()
+        return cls(source.scenario, states, source.dt_s, source.end_time_s, bool(source.effect_inputs),
+                   None if max_duration_s is None else stop)
 
     def covers(self, max_duration_s: float | None, effect_inputs: bool) -> bool:
         """Whether this recording replays a live flight cropped at ``max_duration_s`` (None: whole) exactly."""
