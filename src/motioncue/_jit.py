@@ -1,13 +1,14 @@
 """Numeric helpers shared by every part's compiled kernels (numba, inlined).
 
 Each exists once: the ZOH model step ``predict`` (also y = C x + D u), ``clip`` / ``clip_sym``
-and the ZYX rotation ``rot_zyx``.
+the ZYX rotation ``rot_zyx`` and the SISO response ``ss_response``.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -47,3 +48,28 @@ def rot_zyx(roll: float, pitch: float, yaw: float):
     return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
             sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
             -sp, cp * sr, cp * cr)
+
+
+@njit(cache=True)
+def ss_response(Phi, Gam, C, D, u, out):
+    """The response of a SISO discrete state space from rest: out[k] = C x[k] + D u[k], x[k+1] = Phi x[k] + Gam u[k].
+
+    ``Gam`` (n,) and ``C`` (n,) vectors, ``D`` a float; ``u`` and ``out`` (N,). Equal to
+    scipy.signal.lfilter of the same system's transfer function (tests/test_lti.py).
+    """
+    n = Phi.shape[0]
+    x = np.zeros(n)
+    xn = np.zeros(n)
+    for k in range(u.shape[0]):
+        uk = u[k]
+        y = D * uk
+        for i in range(n):
+            y += C[i] * x[i]
+        out[k] = y
+        for i in range(n):
+            s = Gam[i] * uk
+            for j in range(n):
+                s += Phi[i, j] * x[j]
+            xn[i] = s
+        for i in range(n):
+            x[i] = xn[i]

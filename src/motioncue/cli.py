@@ -1146,7 +1146,7 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
               exit_with_parent, user, password_file, realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     from motioncue.service.node import NodeArgs
-    from motioncue.service.stages import STAGES
+    from motioncue.service.stages import stage_class
 
     if sets and name != "washout":
         _fail("--set only applies to the washout stage")
@@ -1160,7 +1160,7 @@ def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no
         if scenario:
             _fail("give the fdm stage --scenario or --source, not both")
         parse_source(source)                   # refuse a bad spec before connecting
-    cls = STAGES[name]
+    cls = stage_class(name)
     opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
                                   source=source, end_after_s=end_after_s,
                                   washout=washout_yaml, washout_set=tuple(sets), effects=effects_yaml,

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from motioncue.config import validate
 from motioncue.control.controller import ControllerConfig, TrackingController, design
@@ -74,6 +75,39 @@ def test_observer_leg_rate_beats_finite_differences_5x(model):
     rms_kf = np.sqrt(np.mean(np.square(err_kf)))
     rms_fd = np.sqrt(np.mean(np.square(err_fd)))
     assert rms_fd / rms_kf > 5.0
+
+
+@pytest.mark.parametrize("profile", ["paper", "full-size"])
+def test_steady_state_gain_is_where_filterpys_own_recursion_converges(profile):
+    """Oracle: filterpy's predict/update iterated from P = 1e-2 I until the gain stops changing."""
+    from filterpy.kalman import KalmanFilter
+
+    from motioncue.rig import load_rig
+
+    d = load_rig(platform=profile).design
+    c = d.config.observer
+    obs = KalmanObserver(d.Phi, d.Gam, d.model.H, d.model.A, d.T, c.measurement_noise_m, c.process_noise_accel_mps2)
+    kf = KalmanFilter(dim_x=12, dim_z=6, dim_u=6)
+    kf.F, kf.B, kf.H = d.Phi, d.Gam, d.model.H
+    kf.R = np.eye(6) * c.measurement_noise_m ** 2
+    Bw = np.zeros((12, 6))
+    Bw[0::2] = np.eye(6)                      # an unknown acceleration on every leg (rate rows: even)
+    from motioncue.lti import zoh
+
+    Gw = zoh(d.model.A, Bw, d.T)[1]
+    kf.Q = Gw @ Gw.T * c.process_noise_accel_mps2 ** 2
+    kf.P = np.eye(12) * 1e-2
+    K_prev = np.zeros((12, 6))
+    for _ in range(100_000):
+        kf.predict()
+        kf.update(np.zeros(6))
+        if np.max(np.abs(kf.K - K_prev)) <= 1e-13 * np.max(np.abs(kf.K)):
+            break
+        K_prev = kf.K.copy()
+    scale = np.max(np.abs(kf.K))
+    assert np.max(np.abs(obs.L - kf.K)) <= 1e-6 * scale
+    assert np.max(np.abs(obs.P_ss - kf.P)) <= 1e-6 * np.max(np.abs(kf.P))
+    assert np.all(np.abs(np.linalg.eigvals(d.Phi - obs.L @ d.model.H @ d.Phi)) < 1.0)   # a stable error loop
 
 
 def test_filterpy_mode_matches_steady_state_after_convergence(model):

@@ -1,25 +1,38 @@
 """Kalman observer of the platform's 12 states from noisy leg-length measurements.
 
-Built on filterpy's :class:`filterpy.kalman.KalmanFilter` (F = Phi, B = Gamma,
+The filter of filterpy's :class:`filterpy.kalman.KalmanFilter` (F = Phi, B = Gamma,
 H = measured rows of C). Process noise models an unknown leg acceleration of
 standard deviation ``process_noise_accel_mps2`` entering through the acceleration
 rows; measurement noise is ``measurement_noise_m`` per leg.
 
 Two modes:
 ``filterpy``     the KalmanFilter's own predict()/update() every period;
-``steady_state`` (default) the same filter's covariance recursion is iterated to
-                 convergence once, and its steady-state gain then runs with
-                 preallocated arrays (no per-step allocation; 1 kHz friendly).
-After convergence both give the same estimates (tested).
+``steady_state`` (default) the fixed point of that filter's covariance recursion
+                 (the discrete algebraic Riccati equation, solved once), whose
+                 gain then runs with preallocated arrays (no per-step allocation;
+                 1 kHz friendly).
+The gain equals filterpy's recursion iterated to convergence, and after convergence both
+modes give the same estimates (tests/control/test_controller_runtime.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
+import scipy.linalg
 
 from motioncue.control.model import RATE_STATES
 from motioncue.lti import zoh
+
+
+def steady_state_gain(Phi: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, P): the steady-state Kalman gain and posterior covariance of x+ = Phi x + w, y = H x + v.
+
+    The prior covariance P- solves the filter's DARE; K = P- H^T (H P- H^T + R)^-1 and the
+    posterior P = (I - K H) P-, the values a predict/update recursion converges to.
+    """
+    Pm = scipy.linalg.solve_discrete_are(Phi.T, H.T, Q, R)
+    K = np.linalg.solve(H @ Pm @ H.T + R, H @ Pm).T
+    return K, (np.eye(Phi.shape[0]) - K @ H) @ Pm
 
 
 class KalmanObserver:
@@ -38,30 +51,20 @@ class KalmanObserver:
         Bw = np.zeros((n, n // 2))
         Bw[RATE_STATES] = np.eye(n // 2)
         _, Gw = zoh(A, Bw, T)
-        kf = KalmanFilter(dim_x=n, dim_z=p, dim_u=m)
-        kf.F = Phi.copy()
-        kf.B = Gam.copy()
-        kf.H = H.copy()
-        kf.R = np.eye(p) * measurement_noise_m ** 2
-        kf.Q = Gw @ Gw.T * process_noise_accel_mps2 ** 2
-        kf.P = np.eye(n) * 1e-2
-        self.kf = kf
+        R = np.eye(p) * measurement_noise_m ** 2
+        Q = Gw @ Gw.T * process_noise_accel_mps2 ** 2
         self.mode = mode
         self.Phi, self.Gam, self.H = Phi, Gam, H
-        # steady-state gain from filterpy's own recursion
-        probe = KalmanFilter(dim_x=n, dim_z=p, dim_u=m)
-        probe.F, probe.B, probe.H, probe.R, probe.Q = kf.F, kf.B, kf.H, kf.R, kf.Q
-        probe.P = kf.P.copy()
-        zero_z = np.zeros(p)
-        Kprev = None
-        for _ in range(200000):
-            probe.predict()
-            probe.update(zero_z)
-            if Kprev is not None and np.max(np.abs(probe.K - Kprev)) <= 1e-12 * max(1.0, np.max(np.abs(probe.K))):
-                break
-            Kprev = probe.K.copy()
-        self.L = probe.K.copy()
-        self.P_ss = probe.P.copy()
+        self.L, self.P_ss = steady_state_gain(Phi, H, Q, R)
+        self.kf = None
+        if mode == "filterpy":
+            # imported here: filterpy pulls in scipy.stats, 2 s of a stage's start-up
+            from filterpy.kalman import KalmanFilter
+
+            kf = KalmanFilter(dim_x=n, dim_z=p, dim_u=m)
+            kf.F, kf.B, kf.H, kf.R, kf.Q = Phi.copy(), Gam.copy(), H.copy(), R, Q
+            kf.P = self.P_ss.copy()
+            self.kf = kf
         self.x = np.zeros(n)
         self._xp = np.zeros(n)
         self._innov = np.zeros(p)
@@ -70,8 +73,9 @@ class KalmanObserver:
     def reset(self, x0: np.ndarray) -> None:
         """Set the state estimate to ``x0`` (SI state)."""
         self.x[:] = x0
-        self.kf.x = x0.reshape(-1, 1).copy()
-        self.kf.P = self.P_ss.copy()
+        if self.kf is not None:
+            self.kf.x = x0.reshape(-1, 1).copy()
+            self.kf.P = self.P_ss.copy()
         self._initialised = True
 
     def predict(self, u_prev_v: np.ndarray) -> np.ndarray:

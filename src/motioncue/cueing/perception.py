@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 from pydantic import Field
-from scipy import signal
 
 from motioncue.config import Strict, config_dir, load
+from motioncue.lti import siso_response
 from motioncue.stewart.kinematics import R_platform2base
 
 F_AXES = ("x", "y", "z")
@@ -134,9 +134,7 @@ def canal_tf(c: Canal, axis: str):
 
 
 def _filter(tf, u: np.ndarray, dt: float) -> np.ndarray:
-    num, den = tf
-    b, a, _ = signal.cont2discrete((num, den), dt, method="zoh")
-    return signal.lfilter(np.atleast_1d(np.squeeze(b)), a, u)
+    return siso_response(tf[0], tf[1], u, dt)
 
 
 def perceive(cfg: PerceptionConfig, df_mps2: np.ndarray, omega_rad_s: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

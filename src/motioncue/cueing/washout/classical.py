@@ -20,10 +20,9 @@ from typing import Literal
 
 import numpy as np
 from pydantic import Field
-from scipy import signal
 
 from motioncue.config import Strict
-from motioncue.lti import zoh
+from motioncue.lti import tf2ss, zoh
 from motioncue.stewart.frames import body_to_platform, euler_rate_matrix
 from motioncue.stewart.kinematics import R_platform2base
 
@@ -100,7 +99,7 @@ class LinearBank:
     """Block-diagonal bank of SISO filters, ZOH-discretised: y = step(u) with len(u) == len(filters)."""
 
     def __init__(self, tfs: list[tuple[list[float], list[float]]], dt_s: float):
-        blocks = [signal.tf2ss(n, d) for n, d in tfs]
+        blocks = [tf2ss(n, d) for n, d in tfs]
         ns = [b[0].shape[0] for b in blocks]
         N, m = sum(ns), len(blocks)
         A = np.zeros((N, N))

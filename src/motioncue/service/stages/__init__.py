@@ -1,12 +1,21 @@
-"""The chain's stages as zenoh nodes, one module each; ``STAGES`` maps a stage name to its node class."""
+"""The chain's stages as zenoh nodes, one module each; :func:`stage_class` maps a stage name to its node class.
 
-from motioncue.service.stages.controller import ControllerNode
-from motioncue.service.stages.fdm import FdmNode
-from motioncue.service.stages.kinematics import KinematicsNode
-from motioncue.service.stages.plant import PlantNode
-from motioncue.service.stages.washout import WashoutNode
+A stage process imports only its own module: the controller's (filterpy, the observer, the
+loop's kernels) is seconds of a start-up the other stages need not pay.
+"""
 
-STAGES = {"fdm": FdmNode, "washout": WashoutNode, "kinematics": KinematicsNode, "controller": ControllerNode,
-          "plant": PlantNode}
+from importlib import import_module
 
-__all__ = ["STAGES", "ControllerNode", "FdmNode", "KinematicsNode", "PlantNode", "WashoutNode"]
+#: stage name -> (module, node class)
+STAGES = {"fdm": ("fdm", "FdmNode"), "washout": ("washout", "WashoutNode"),
+          "kinematics": ("kinematics", "KinematicsNode"), "controller": ("controller", "ControllerNode"),
+          "plant": ("plant", "PlantNode")}
+
+
+def stage_class(name: str):
+    """The node class of stage ``name`` (importing its module only)."""
+    mod, cls = STAGES[name]
+    return getattr(import_module(f"motioncue.service.stages.{mod}"), cls)
+
+
+__all__ = ["STAGES", "stage_class"]
