@@ -127,3 +127,23 @@ def test_fused_flight_equals_the_per_stage_flight(dsg, platform):
     for f in ("t", "pose_req", "pose_cmd", "leg_target", "leg_meas", "u_fdm", "r_ctrl", "u_ctrl", "leg_true_ctrl"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     np.testing.assert_allclose(a.leg_true, b.leg_true, rtol=0, atol=1e-12)
+
+
+def test_plot_envelope_keeps_every_bucket_extreme_in_time_order():
+    """The figures draw a min/max envelope of long series: the same picture, a fraction of the points."""
+    from motioncue.flight.plots import envelope
+
+    rng = np.random.default_rng(3)
+    t = np.arange(60_001) * 1e-3
+    y = np.cumsum(rng.normal(size=t.size))
+    y[12_345] = 1e3                                        # a one-sample spike is still drawn
+    te, ye = envelope(t, y, buckets=1500)
+    assert te.size <= 2 * 1500 + 40 and np.all(np.diff(te) > 0)
+    assert ye.max() == 1e3 and ye.min() == y.min()
+    k = t.size // 1500
+    for b in (0, 700, 1499):                               # each bucket's extremes are kept
+        seg = y[b * k:(b + 1) * k]
+        assert seg.max() in ye and seg.min() in ye
+    assert te[-1] == t[-1]                                  # the tail past the last bucket too
+    ts, ys = envelope(t[:5000], y[:5000], buckets=1500)
+    assert np.array_equal(ts, t[:5000]) and np.array_equal(ys, y[:5000])   # short series unchanged

@@ -16,6 +16,39 @@ def _plt():
     return plt
 
 
+#: samples per line kept for drawing: a min/max envelope of this many buckets (the figures are
+#: 1,200 px wide) draws the same picture as the 60,000 control periods of a minute's flight
+ENVELOPE_BUCKETS = 1500
+
+#: fixed margins instead of matplotlib's constrained layout (which lays every figure out twice:
+#: 5 of the 8 s the five figures took); per figure: (left, right, bottom, top, wspace, hspace)
+_MARGINS = {"grid": (0.07, 0.985, 0.07, 0.92, 0.22, 0.12), "wide": (0.06, 0.985, 0.1, 0.92, 0.2, 0.2),
+            "stack": (0.06, 0.985, 0.08, 0.94, 0.2, 0.42), "pose": (0.07, 0.985, 0.09, 0.91, 0.3, 0.12)}
+
+
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) thinned for drawing: each of ``buckets`` equal runs of samples keeps its minimum and
+    maximum (in time order), and the samples past the last whole run; short series unchanged."""
+    n = len(t)
+    if n <= 4 * buckets:
+        return t, y
+    k = n // buckets
+    m = k * buckets
+    yb = y[:m].reshape(buckets, k)
+    base = np.arange(buckets) * k
+    idx = np.unique(np.concatenate([base + np.argmin(yb, axis=1), base + np.argmax(yb, axis=1), np.arange(m, n)]))
+    return t[idx], y[idx]
+
+
+def _line(ax, t, y, **kw):
+    return ax.plot(*envelope(np.asarray(t), np.asarray(y)), **kw)
+
+
+def _layout(fig, kind: str) -> None:
+    left, right, bottom, top, wspace, hspace = _MARGINS[kind]
+    fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace)
+
+
 def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict | None = None) -> list[str]:
     """cues.png, perceived.png, legs.png, voltages.png, pose.png in ``out``.
 
@@ -31,18 +64,18 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     name = res.scenario.name
 
     # 1. cues: aircraft vs platform (achieved) specific force deviation and angular rate
-    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
+    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
     labels_f = ["x (fwd)", "y (left)", "z (up)"]
     labels_w = ["roll", "pitch", "yaw"]
     for i in range(3):
         ax = axs[i, 0]
-        ax.plot(t, series["aircraft_df"][:, i], lw=0.8, label="aircraft")
-        ax.plot(t, series["sim_df"][:, i], lw=0.8, label="platform (achieved)")
+        _line(ax, t, series["aircraft_df"][:, i], lw=0.8, label="aircraft")
+        _line(ax, t, series["sim_df"][:, i], lw=0.8, label="platform (achieved)")
         ax.set_ylabel(f"f {labels_f[i]} - g e_z (m/s²)")
         ax.grid(alpha=0.3)
         ax = axs[i, 1]
-        ax.plot(t, np.rad2deg(series["aircraft_w"][:, i]), lw=0.8, label="aircraft")
-        ax.plot(t, np.rad2deg(series["sim_w"][:, i]), lw=0.8, label="platform (achieved)")
+        _line(ax, t, np.rad2deg(series["aircraft_w"][:, i]), lw=0.8, label="aircraft")
+        _line(ax, t, np.rad2deg(series["sim_w"][:, i]), lw=0.8, label="platform (achieved)")
         ax.set_ylabel(f"{labels_w[i]} rate (deg/s)")
         ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8)
@@ -50,25 +83,26 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     axs[2, 1].set_xlabel("time (s)")
     fig.suptitle(f"{name}: cues at the pilot's head, cabin axes (x fwd, y left, z up)")
     p = out / "cues.png"
+    _layout(fig, "grid")
     fig.savefig(p, dpi=100)
     plt.close(fig)
     files.append(str(p))
 
     # 2. perceived signals
-    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
+    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
     perc = summary["perception"]
     for i, ax_name in enumerate(["x", "y", "z"]):
         ax = axs[i, 0]
-        ax.plot(t, series["perc_ac_f"][:, i], lw=0.8, label="aircraft, perceived")
-        ax.plot(t, series["perc_sim_f"][:, i], lw=0.8, label="simulator, perceived")
+        _line(ax, t, series["perc_ac_f"][:, i], lw=0.8, label="aircraft, perceived")
+        _line(ax, t, series["perc_sim_f"][:, i], lw=0.8, label="simulator, perceived")
         thr = perc[f"specific_force_{ax_name}"]["threshold"]
         ax.axhspan(-thr, thr, color="0.85", zorder=0)
         ax.set_ylabel(f"otolith {labels_f[i]} (m/s²)")
         ax.grid(alpha=0.3)
     for i, ax_name in enumerate(labels_w):
         ax = axs[i, 1]
-        ax.plot(t, np.rad2deg(series["perc_ac_w"][:, i]), lw=0.8, label="aircraft, perceived")
-        ax.plot(t, np.rad2deg(series["perc_sim_w"][:, i]), lw=0.8, label="simulator, perceived")
+        _line(ax, t, np.rad2deg(series["perc_ac_w"][:, i]), lw=0.8, label="aircraft, perceived")
+        _line(ax, t, np.rad2deg(series["perc_sim_w"][:, i]), lw=0.8, label="simulator, perceived")
         thr = np.rad2deg(perc[f"rate_{ax_name}"]["threshold"])
         ax.axhspan(-thr, thr, color="0.85", zorder=0)
         ax.set_ylabel(f"canal {ax_name} (deg/s)")
@@ -78,15 +112,16 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     axs[2, 1].set_xlabel("time (s)")
     fig.suptitle(f"{name}: perceived motion (grey band: perception threshold)")
     p = out / "perceived.png"
+    _layout(fig, "grid")
     fig.savefig(p, dpi=100)
     plt.close(fig)
     files.append(str(p))
 
     # 3. leg lengths vs stroke limits
-    fig, ax = plt.subplots(figsize=(12, 5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(12, 5))
     for i in range(6):
-        line, = ax.plot(t, res.leg_true[:, i] * 1e3, lw=0.9, label=f"leg {i + 1}")
-        ax.plot(t, res.leg_target[:, i] * 1e3, lw=0.6, ls="--", color=line.get_color())
+        line, = _line(ax, t, res.leg_true[:, i] * 1e3, lw=0.9, label=f"leg {i + 1}")
+        _line(ax, t, res.leg_target[:, i] * 1e3, lw=0.6, ls="--", color=line.get_color())
     lo, hi = pl.stroke_bounds(with_margin=False)
     ax.axhline(lo * 1e3, color="r", lw=1.2, label="stroke limits")
     ax.axhline(hi * 1e3, color="r", lw=1.2)
@@ -100,15 +135,16 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     ax.grid(alpha=0.3)
     ax.legend(ncol=7, fontsize=8)
     p = out / "legs.png"
+    _layout(fig, "wide")
     fig.savefig(p, dpi=100)
     plt.close(fig)
     files.append(str(p))
 
     # 4. voltages, every control period (from the control-rate log), and a zoom on the busiest second
-    fig, (ax, az) = plt.subplots(2, 1, figsize=(12, 6.5), constrained_layout=True, height_ratios=(3, 2))
+    fig, (ax, az) = plt.subplots(2, 1, figsize=(12, 6.5), height_ratios=(3, 2))
     tc, uc = control["t_s"], control["u_v"]
     for i in range(6):
-        ax.plot(tc, uc[:, i], lw=0.6, label=f"u{i + 1}")
+        _line(ax, tc, uc[:, i], lw=0.6, label=f"u{i + 1}")
     vmax = summary.get("voltage_limit_v", 12.0)
     ax.axhline(vmax, color="r")
     ax.axhline(-vmax, color="r")
@@ -125,25 +161,26 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
         c = int(np.argmax(np.convolve(step, np.ones(n), "same"))) if len(step) >= n else len(step) // 2
         sl = slice(max(0, c - n // 2), min(len(uc), c + n // 2 + 1))
         for i in range(6):
-            az.plot(tc[sl], uc[sl, i], lw=0.8, marker=".", ms=1.5)
+            _line(az, tc[sl], uc[sl, i], lw=0.8, marker=".", ms=1.5)
         az.set_xlabel("time (s)")
         az.set_ylabel("motor voltage (V)")
         az.set_title("the second with the largest voltage steps, every period", fontsize=9)
         az.grid(alpha=0.3)
     p = out / "voltages.png"
+    _layout(fig, "stack")
     fig.savefig(p, dpi=100)
     plt.close(fig)
     files.append(str(p))
 
     # 5. pose: washout request vs clamped command
-    fig, axs = plt.subplots(2, 3, figsize=(12, 6), sharex=True, constrained_layout=True)
+    fig, axs = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
     names = ["x (mm)", "y (mm)", "z (mm)", "roll (deg)", "pitch (deg)", "yaw (deg)"]
     scale = [1e3, 1e3, 1e3, 180 / np.pi, 180 / np.pi, 180 / np.pi]
     for i in range(6):
         ax = axs.flat[i]
-        ax.plot(t, res.pose_req[:, i] * scale[i], lw=0.8, label="washout request")
-        ax.plot(t, res.pose_cmd[:, i] * scale[i], lw=0.8, label="after clamp")
-        ax.plot(t, (series["sim_poses_abs"][:, i] - pl.neutral_abs[i]) * scale[i], lw=0.8, label="achieved")
+        _line(ax, t, res.pose_req[:, i] * scale[i], lw=0.8, label="washout request")
+        _line(ax, t, res.pose_cmd[:, i] * scale[i], lw=0.8, label="after clamp")
+        _line(ax, t, (series["sim_poses_abs"][:, i] - pl.neutral_abs[i]) * scale[i], lw=0.8, label="achieved")
         ax.set_ylabel(names[i])
         ax.grid(alpha=0.3)
     axs.flat[0].legend(fontsize=8)
@@ -151,6 +188,7 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
         ax.set_xlabel("time (s)")
     fig.suptitle(f"{name}: platform pose offset from neutral (platform frame); clamp events {summary['clamp_events']}")
     p = out / "pose.png"
+    _layout(fig, "pose")
     fig.savefig(p, dpi=100)
     plt.close(fig)
     files.append(str(p))
