@@ -64,27 +64,40 @@ def _stop(p: subprocess.Popen, timeout_s: float) -> None:
 
 
 class CommandGaps:
-    """Missed control periods as seen on legs/command: gaps in the controller's clock stamps (1 ms apart)."""
+    """Control periods, two ways: the controller's own count (``controller/status``: periods run and missed),
+    and the gaps a subscriber sees in legs/command's clock stamps (1 ms apart): those are the controller's
+    missed periods plus every sample lost on its way to this test process."""
 
     def __init__(self, session):
         import zenoh
 
         self.sub = session.declare_subscriber(KEYS.legs_command, zenoh.handlers.FifoChannel(1 << 16))
-        self.last_t = None
+        self.status_sub = session.declare_subscriber(KEYS.controller_status, zenoh.handlers.RingChannel(1))
+        self.status = None
 
-    def measure(self, seconds: float) -> tuple[int, int]:
-        """(commands, missed periods) over the next ``seconds``."""
-        n = missed = 0
-        t0 = time.monotonic()
+    def controller(self) -> dict | None:
+        """The controller's latest status (periods, missed, overruns, mode)."""
+        import json
+
+        while (s := self.status_sub.try_recv()) is not None:
+            self.status = json.loads(s.payload.to_bytes())
+        return self.status
+
+    def measure(self, seconds: float) -> dict:
+        """Over the next ``seconds``: commands seen, gaps seen, and the controller's periods run and missed."""
         self.drain()
+        assert _wait(lambda: self.controller() is not None, 5.0), "no controller/status"
+        s0 = dict(self.controller())
+        stamps: set[int] = set()
+        t0 = time.monotonic()
         while time.monotonic() - t0 < seconds:
-            for t in self.drain():
-                if self.last_t is not None and t > self.last_t:
-                    missed += max(0, round((t - self.last_t) / T_CTRL) - 1)
-                self.last_t = t
-                n += 1
+            stamps.update(round(t / T_CTRL) for t in self.drain())
             time.sleep(0.05)
-        return n, missed
+        time.sleep(1.1)                      # the status after the phase
+        s1 = self.controller()
+        span = max(stamps) - min(stamps) + 1 if stamps else 0
+        return {"commands": len(stamps), "gaps": span - len(stamps), "periods": s1["periods"] - s0["periods"],
+                "missed": s1["missed"] - s0["missed"]}
 
     def drain(self) -> list[float]:
         out = []
@@ -150,10 +163,13 @@ def _http_ok(url: str) -> bool:
 
 @pytest.fixture(scope="module")
 def browser():
-    pw = pytest.importorskip("playwright.sync_api")
+    """Debian's chromium, headless, at the rig's own priority on the rig's 2 cores (the hard case: an
+    operator's browser usually runs on another machine)."""
+    from playwright.sync_api import sync_playwright
+
     if not Path(CHROMIUM).exists():
         pytest.fail(f"no chromium at {CHROMIUM}: .ci/run installs Debian's chromium (apt-get install chromium)")
-    with pw.sync_playwright() as p:
+    with sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         try:
             yield b
@@ -183,37 +199,43 @@ def _engaged(gaps: CommandGaps, timeout_s: float) -> bool:
 state: dict = {}
 
 
-def test_console_load_without_and_with_the_page_and_the_page_loads_clean(service, browser):
-    """Missed control periods, without the page, then with it; the page loads with no console errors."""
-    gaps = service["gaps"]
-    assert _engaged(gaps, 240), (service["tmp"] / "up.log").read_text()
-    cpid = service["procs"]["console"].pid
-    c0 = _cpu_s(cpid)
-    without = gaps.measure(PHASE_S)
-    c1 = _cpu_s(cpid)
+def _open_page(browser, url: str):
     page = browser.new_page(viewport={"width": 1400, "height": 1300})
-    errors = []
+    errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(f"page error: {e}"))
-    page.goto(service["url"])
+    page.goto(url)
     page.wait_for_function("window.consoleStats && consoleStats.frames > 10", timeout=30000)
-    c2 = _cpu_s(cpid)
-    with_page = gaps.measure(PHASE_S)
-    c3 = _cpu_s(cpid)
-    state.update(page=page, errors=errors)
-    report = (f"console load: without the page {without[1]} missed of {without[0]} commands, console CPU "
-              f"{100 * (c1 - c0) / PHASE_S:.1f} %; with the page {with_page[1]} missed of {with_page[0]}, console CPU "
-              f"{100 * (c3 - c2) / PHASE_S:.1f} %")
-    print(report)
-    (service["tmp"] / "load.txt").write_text(report + "\n")
-    assert without[0] > 0.8 * PHASE_S / T_CTRL and with_page[0] > 0.8 * PHASE_S / T_CTRL, report
-    assert errors == [], errors
-    # a shared 2-core VM loses periods to the host now and then (docs/service.md): the page must not add many
-    assert with_page[1] <= without[1] + max(20, 0.002 * with_page[0]), report
+    return page, errors
 
 
-def test_the_view_moves_at_30_frames_per_second_or_better(service):
-    page = state["page"]
+def _renice_browser(nice: int) -> int:
+    """Set every chromium process this test started (its descendants) to ``nice``; how many."""
+    parent = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                parent[int(d)] = int(Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                pass
+    n = 0
+    for pid in parent:
+        p, depth = pid, 0
+        while p in parent and p != os.getpid() and depth < 20:
+            p, depth = parent[p], depth + 1
+        if p == os.getpid() and pid != os.getpid():
+            try:
+                if "chrom" in Path(f"/proc/{pid}/comm").read_text():
+                    os.setpriority(os.PRIO_PROCESS, pid, nice)
+                    n += 1
+            except OSError:
+                pass
+    return n
+
+
+def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service, browser):
+    assert _engaged(service["gaps"], 240), (service["tmp"] / "up.log").read_text()
+    page, errors = _open_page(browser, service["url"])
     page.wait_for_function("document.getElementById('mode').textContent === 'ENGAGED'", timeout=30000)
     n0, t0 = page.evaluate("consoleStats.draws"), time.monotonic()
     shots = [page.locator("#view").screenshot()]
@@ -221,9 +243,46 @@ def test_the_view_moves_at_30_frames_per_second_or_better(service):
     time.sleep(max(0.0, 3.0 - (time.monotonic() - t0)))
     fps = (page.evaluate("consoleStats.draws") - n0) / (time.monotonic() - t0)
     _shot(page, service["tmp"], "console-flying.png")
+    state.update(page=page, errors=errors)
+    assert errors == [], errors
     assert changed, "the 3D view did not change while the platform flies"
     assert fps >= 30, f"the view drew {fps:.1f} frames/s"
     assert "alive" in page.locator("#health").inner_text()
+    assert "missed in" in page.locator("#stats").inner_text()          # the controller's periods, shown
+
+
+def test_the_console_adds_no_missed_control_period(service, browser):
+    """The controller's missed periods with the console serving no page, then serving one, in the same run.
+
+    The browser is the console's client: on a real rig it runs on the operator's machine. Here it shares
+    the rig's 2 cores, so it runs at nice 19 for this measurement (at the rig's priority, its software
+    rendering took CPU from the 1 kHz loop: 1,019 missed periods of 15,000 in one of five runs, docs/console.md);
+    what is measured is the console's own load: its websocket, JSON frames and forward kinematics."""
+    gaps = service["gaps"]
+    state["page"].close()
+    assert _renice_browser(19) > 0, "found no chromium process to renice"
+    cpid = service["procs"]["console"].pid
+    c0 = _cpu_s(cpid)
+    without = gaps.measure(PHASE_S)
+    c1 = _cpu_s(cpid)
+    page, errors = _open_page(browser, service["url"])
+    c2 = _cpu_s(cpid)
+    with_page = gaps.measure(PHASE_S)
+    c3 = _cpu_s(cpid)
+    state.update(page=page, errors=errors)
+    report = (f"console load: without the page the controller missed {without['missed']} of {without['periods']} "
+              f"periods (this test saw {without['gaps']} gaps in {without['commands']} commands), console CPU "
+              f"{100 * (c1 - c0) / PHASE_S:.1f} %; with the page it missed {with_page['missed']} of "
+              f"{with_page['periods']} (gaps {with_page['gaps']} in {with_page['commands']}), console CPU "
+              f"{100 * (c3 - c2) / PHASE_S:.1f} %")
+    print(report)
+    (service["tmp"] / "load.txt").write_text(report + "\n")
+    assert without["periods"] > 0.9 * PHASE_S / T_CTRL and with_page["periods"] > 0.9 * PHASE_S / T_CTRL, report
+    assert without["commands"] > 0.5 * PHASE_S / T_CTRL and with_page["commands"] > 0.5 * PHASE_S / T_CTRL, report
+    assert errors == [], errors
+    # a shared 2-core VM loses periods to the host now and then (0-69 of 16,000 without a page, measured):
+    # the console must not add any beyond that noise
+    assert with_page["missed"] <= without["missed"] + 0.002 * with_page["periods"], report
 
 
 def test_a_wrong_login_is_refused_and_an_action_needs_one(service):

@@ -161,7 +161,7 @@ def test_acl_and_credentials_validation(tmp_path):
     assert acl["default_permission"] == "deny"
     assert {"id": "controller", "usernames": ["controller"]} in acl["subjects"]
     leg = [r for r in acl["rules"] if r["id"] == "leg_commands"][0]
-    assert leg["key_exprs"] == ["motioncue/*/legs/command"] and leg["permission"] == "allow"
+    assert leg["key_exprs"] == ["motioncue/*/legs/command", "motioncue/*/controller/status"] and leg["permission"] == "allow"
     # nobody but the controller subject gets an allow rule whose keys include legs/command
     others = [r for p in acl["policies"] if p["subjects"] == ["anyone"] for r in acl["rules"] if r["id"] in p["rules"]]
     assert not any(k.endswith("legs/command") and r["flows"] != ["egress"] for r in others for k in r["key_exprs"])
@@ -297,14 +297,17 @@ def test_the_shipped_credentials_example_is_a_valid_zenoh_dictionary():
     assert {"controller", "fdm", "washout", "kinematics", "plant", "observer", "sim-host"} <= set(users)
 
 
-def test_the_data_keys_of_the_allow_list_cover_every_key_but_leg_commands():
-    """A key added to transport.Keys without adding it to the allow-list would be refused to every user."""
+def test_the_data_keys_of_the_allow_list_cover_every_key_but_the_controllers_own():
+    """A key added to transport.Keys without adding it to the allow-list would be refused to every user;
+    leg commands and the controller's status are the controller users' only."""
     k = Keys("r")
     props = [n for n, v in vars(Keys).items() if isinstance(v, property)]
     keys = {getattr(k, n) for n in props}
     allowed = {k.key(sfx) for sfx in DATA_KEY_SUFFIXES}
-    assert keys - allowed == {k.legs_command}
+    assert keys - allowed == {k.legs_command, k.controller_status}
     assert allowed <= keys
+    ctl = next(r for r in access_control(["controller"])["rules"] if r["id"] == "leg_commands")
+    assert ctl["key_exprs"] == ["motioncue/*/legs/command", "motioncue/*/controller/status"]
 
 
 def _zenoh_section(conf, key):

@@ -24,6 +24,8 @@ from pathlib import Path
 from motioncue.errors import ConfigError
 
 COMMAND_KEY = "motioncue/*/legs/command"
+#: the controller's own pacing report: only a controller user may put it too (an operator reads it)
+CONTROLLER_STATUS_KEY = "motioncue/*/controller/status"
 
 
 def read_users(credentials_file: str | Path) -> list[str]:
@@ -137,7 +139,7 @@ def access_control(users: list[str], controller_users: tuple[str, ...] = ("contr
             {"id": "data_keys", "permission": "allow", "flows": ["ingress"], "messages": ["put", "delete"],
              "key_exprs": [f"motioncue/*/{k}" for k in DATA_KEY_SUFFIXES]},
             {"id": "leg_commands", "permission": "allow", "flows": ["ingress"], "messages": ["put", "delete"],
-             "key_exprs": [COMMAND_KEY]},
+             "key_exprs": [COMMAND_KEY, CONTROLLER_STATUS_KEY]},
         ],
         "subjects": [{"id": "anyone"}, {"id": "controller", "usernames": list(controller_users)}],
         "policies": [{"rules": ["declarations_and_queries", "delivery", "data_keys"], "subjects": ["anyone"]},

@@ -55,6 +55,11 @@ class Keys:
         return self.key("source/status")
 
     @property
+    def controller_status(self) -> str:
+        """``motioncue/{rig}/controller/status`` (controller: JSON pacing counters once a second)."""
+        return self.key("controller/status")
+
+    @property
     def pose_target(self) -> str:
         """``motioncue/{rig}/platform/pose_target`` (washout -> kinematics)."""
         return self.key("platform/pose_target")

@@ -23,7 +23,7 @@ from motioncue.service.transport import Fifo, Keys, open_session
 RING_KEYS = {"legs/command": wire.MsgType.LEGS_COMMAND, "legs/measured": wire.MsgType.LEGS_MEASURED}
 FIFO_KEYS = {"aircraft/state": wire.MsgType.AIRCRAFT_STATE, "platform/pose_target": wire.MsgType.POSE_TARGET,
              "legs/target": wire.MsgType.LEGS_TARGET}
-JSON_KEYS = ("source/status", "config/washout/status")
+JSON_KEYS = ("source/status", "config/washout/status", "controller/status")
 #: seconds the console waits for the washout stage's answer to an update
 RETUNE_TIMEOUT_S = 5.0
 

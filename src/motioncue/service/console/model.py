@@ -167,7 +167,7 @@ class ConsoleModel:
         self._poses.append((h.t_s, self.platform.neutral_abs + msg.pose_offset))
 
     def on_json(self, suffix: str, obj: dict, now_s: float) -> None:
-        """A JSON status (``source/status``, ``config/washout/status``), kept with the time it came."""
+        """A JSON status (``source/status``, ``config/washout/status``, ``controller/status``), kept with the time it came."""
         self.status[suffix] = {"received_s": now_s, **obj} if isinstance(obj, dict) else {"received_s": now_s,
                                                                                           "value": obj}
 
@@ -212,6 +212,7 @@ class ConsoleModel:
                          "since_last_s": None if self.clamp.last_event_s is None else now_s - self.clamp.last_event_s},
                "source_status": self.status.get("source/status"),
                "washout_status": self.status.get("config/washout/status"),
+               "controller_status": self.status.get("controller/status"),
                "fk_failures": self.fk_failures,
                "trace": point}
         return out

@@ -7,6 +7,7 @@ only moves samples between zenoh and that policy, in real time and in lockstep a
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 
@@ -23,6 +24,8 @@ from motioncue.service.transport import Fifo, Ring
 # Real time: a cue target waits this many periods after the period its FDM time stamp maps to,
 # so that arrival jitter up to that much does not reach the reference shaper (4 ms of delay).
 PACING_DELAY_PERIODS = 4
+#: periods between two controller/status messages (1 s at 1 kHz)
+STATUS_PERIODS = 1000
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,7 @@ class ControllerNode(Node):
             subs.append(ring.sub)
         subs.append(self.session.liveliness().declare_subscriber(self.keys.health("*"), on_health, history=True))
         self.pub = self.publisher(self.keys.legs_command)
+        pub_status = self.publisher(self.keys.controller_status, express=False, realtime=False)
         self.announce()
         rt_cfg = self.rt_cfg
         log(self.name, f"1 kHz loop: {enter_realtime(rt_cfg)}")
@@ -179,6 +183,9 @@ class ControllerNode(Node):
                 log(self.name, e)
             if dec.action != Action.SILENT:
                 self.pub.put(self._command(dec.u_v, target_seq, dec.mode, dec.flags, now))
+            if pc.periods % STATUS_PERIODS == 0:
+                pub_status.put(json.dumps({"periods": pc.periods, "missed": pc.missed, "overruns": pc.overruns,
+                                           "mode": policy.mode.name, "t_s": round(now, 3)}))
             if dec.final:
                 break
         for s in subs:

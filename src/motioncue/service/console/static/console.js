@@ -105,6 +105,8 @@ function showStats(f) {
     ["limit counters", counts],
     ["forward kinematics", f.fk_failures ? `${f.fk_failures} failures` : "ok"],
   ];
+  const ctl = f.controller_status;
+  if (ctl) rows.push(["control periods", `${ctl.periods} run, ${ctl.missed} missed in ${ctl.overruns} overruns`]);
   const src = f.source_status;
   if (src) {
     const items = Object.entries(src).filter(([k]) => k !== "received_s")
