@@ -19,3 +19,14 @@ class KinematicsError(MotioncueError, ValueError):
 
 class ScenarioError(MotioncueError, ValueError):
     """A flight scenario (JSBSim script/aircraft/property) is unknown or broken."""
+
+
+def port_number(port: str, what: str) -> int:
+    """``port`` as a TCP/UDP port number; a ConfigError naming ``what`` (the flag or spec) otherwise."""
+    try:
+        p = int(port)
+    except ValueError:
+        raise ConfigError(f"{what}: port {port!r} is not a number") from None
+    if not 0 <= p <= 65535:
+        raise ConfigError(f"{what}: port {p} out of range 0..65535")
+    return p

@@ -29,6 +29,8 @@ import pytest
 
 from motioncue.service.transport import Keys, free_port, open_session
 
+from _support.net import wait_for
+
 pytestmark = pytest.mark.wallclock
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
@@ -39,13 +41,7 @@ PHASE_S = 15.0
 
 
 def _wait(pred, timeout_s: float, step_s: float = 0.2):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step_s)
-    return pred()
+    return wait_for(pred, timeout_s, step_s)
 
 
 def _motioncue(args, log, env=None):
@@ -237,16 +233,18 @@ def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service
     assert _engaged(service["gaps"], 240), (service["tmp"] / "up.log").read_text()
     page, errors = _open_page(browser, service["url"])
     page.wait_for_function("document.getElementById('mode').textContent === 'ENGAGED'", timeout=30000)
-    n0, t0 = page.evaluate("consoleStats.draws"), time.monotonic()
+    # the frame rate first, over 3 s with nothing else asked of the browser (a screenshot stalls its renderer)
+    n0, f0, t0 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
+    time.sleep(3.0)
+    n1, f1, t1 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
+    fps, received = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
     shots = [page.locator("#view").screenshot()]
     changed = _wait(lambda: shots.append(page.locator("#view").screenshot()) or shots[-1] != shots[-2], 10, 0.3)
-    time.sleep(max(0.0, 3.0 - (time.monotonic() - t0)))
-    fps = (page.evaluate("consoleStats.draws") - n0) / (time.monotonic() - t0)
     _shot(page, service["tmp"], "console-flying.png")
     state.update(page=page, errors=errors)
     assert errors == [], errors
     assert changed, "the 3D view did not change while the platform flies"
-    assert fps >= 30, f"the view drew {fps:.1f} frames/s"
+    assert fps >= 30, f"the view drew {fps:.1f} frames/s ({received:.1f} frames/s received from the console)"
     assert "alive" in page.locator("#health").inner_text()
     assert "missed in" in page.locator("#stats").inner_text()          # the controller's periods, shown
 

@@ -245,3 +245,15 @@ def test_the_page_loads_nothing_from_elsewhere():
     for n in names:
         text = static.joinpath(n).read_text()
         assert not re.search(r"https?://|//cdn|@import", text), n
+
+
+@pytest.mark.parametrize("text, msg", [("127.0.0.1:http", r"--listen '127.0.0.1:http': port 'http' is not a number"),
+                                       ("127.0.0.1:70000", r"--listen '127.0.0.1:70000': port 70000 out of range"),
+                                       ("8080", r"expected HOST:PORT")])
+def test_a_bad_listen_address_is_refused_naming_it(text, msg):
+    from motioncue.errors import ConfigError
+    from motioncue.service.console.run import parse_listen
+
+    with pytest.raises(ConfigError, match=msg):
+        parse_listen(text)
+    assert parse_listen("[::1]:8081") == ("::1", 8081)

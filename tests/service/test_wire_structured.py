@@ -203,7 +203,8 @@ def structured_sample(draw):
                else draw(st.floats(-1e6, 1e6)),
                wall=draw(st.sampled_from([math.nan, math.inf, -math.inf])) if draw(st.integers(0, 29)) == 0
                else draw(st.floats(0, 2e9)))
-    corrupt = draw(st.sampled_from(["none"] * 6 + ["magic", "version", "type", "size", "truncate", "extend"]))
+    corrupt = draw(st.sampled_from(["none"] * 6 + ["magic", "version", "type", "size", "truncate", "shorter than a header",
+                                                   "extend"]))
     if corrupt == "magic":
         hdr["magic"] = draw(st.binary(min_size=2, max_size=2))
     elif corrupt == "version":
@@ -215,6 +216,8 @@ def structured_sample(draw):
     buf = doc_header(**hdr) + struct.pack(fmt, *vals)
     if corrupt == "truncate":
         buf = buf[: draw(st.integers(0, len(buf) - 1))]
+    elif corrupt == "shorter than a header":      # (a plain truncation reaches it in about 1 % of samples)
+        buf = buf[: draw(st.integers(0, 31))]
     elif corrupt == "extend":
         buf = buf + draw(st.binary(min_size=1, max_size=16))
     return buf

@@ -23,7 +23,7 @@ from urllib.parse import parse_qsl
 from pydantic import ValidationError
 
 from motioncue.cueing.sources.live import LiveConfig, LiveSource
-from motioncue.errors import ConfigError
+from motioncue.errors import ConfigError, port_number
 
 #: kind -> (spec form, what it is, default endpoint)
 KINDS = {
@@ -110,13 +110,7 @@ def _endpoint(spec: str, rest: str, default: tuple[str, int]) -> tuple[str, int]
     if not sep:
         host, port = hp, str(default[1])
     host = host.strip("[]") or default[0]
-    try:
-        p = int(port)
-    except ValueError:
-        raise ConfigError(f"source {spec!r}: port {port!r} is not a number") from None
-    if not 0 <= p <= 65535:
-        raise ConfigError(f"source {spec!r}: port {p} out of range 0..65535")
-    return host, p
+    return host, port_number(port, f"source {spec!r}")
 
 
 def parse_source(spec: str | None) -> SourceSpec:

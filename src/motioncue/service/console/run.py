@@ -7,7 +7,7 @@ import ipaddress
 import signal
 from dataclasses import dataclass
 
-from motioncue.errors import ConfigError
+from motioncue.errors import ConfigError, port_number
 from motioncue.service.console.auth import Operators, log
 
 DEFAULT_LISTEN = "127.0.0.1:8080"
@@ -19,13 +19,7 @@ def parse_listen(text: str) -> tuple[str, int]:
     host = host.strip("[]")
     if not sep or not host:
         raise ConfigError(f"--listen {text!r}: expected HOST:PORT, e.g. {DEFAULT_LISTEN}")
-    try:
-        p = int(port)
-    except ValueError:
-        raise ConfigError(f"--listen {text!r}: the port must be a number") from None
-    if not 0 <= p <= 65535:
-        raise ConfigError(f"--listen {text!r}: port {p} out of range")
-    return host, p
+    return host, port_number(port, f"--listen {text!r}")
 
 
 def is_loopback(host: str) -> bool:
