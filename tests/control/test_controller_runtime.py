@@ -131,3 +131,11 @@ def test_loop_with_observer_and_noise_tracks_a_held_target(dsg, platform):
         u = loop.step(target)
         assert np.max(np.abs(u)) <= 12.0
     assert np.max(np.abs(loop.plant.leg_lengths_m - target)) < 2e-4
+
+
+def test_an_observer_without_a_steady_state_gain_is_a_design_error_naming_its_noise(model):
+    from motioncue.errors import DesignError
+
+    d = design(model, _cfg())
+    with pytest.raises(DesignError, match=r"observer: no steady-state Kalman gain for measurement_noise_m = 0\.0"):
+        KalmanObserver(d.Phi, d.Gam, d.model.H, d.model.A, d.T, 0.0, 0.01)

@@ -21,6 +21,7 @@ import numpy as np
 import scipy.linalg
 
 from motioncue.control.model import RATE_STATES
+from motioncue.errors import DesignError
 from motioncue.lti import zoh
 
 
@@ -55,7 +56,12 @@ class KalmanObserver:
         Q = Gw @ Gw.T * process_noise_accel_mps2 ** 2
         self.mode = mode
         self.Phi, self.Gam, self.H = Phi, Gam, H
-        self.L, self.P_ss = steady_state_gain(Phi, H, Q, R)
+        try:
+            self.L, self.P_ss = steady_state_gain(Phi, H, Q, R)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise DesignError(f"observer: no steady-state Kalman gain for measurement_noise_m = "
+                              f"{measurement_noise_m!r}, process_noise_accel_mps2 = {process_noise_accel_mps2!r} "
+                              f"({exc})") from None
         self.kf = None
         if mode == "filterpy":
             # imported here: filterpy pulls in scipy.stats, 2 s of a stage's start-up
