@@ -139,10 +139,12 @@ class Node:
 
             threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
-    def publisher(self, key: str, express: bool = True, realtime: bool = True):
-        """A publisher on ``key``: BLOCK congestion control, REAL_TIME priority unless ``realtime`` is False."""
+    def publisher(self, key: str, express: bool = True, realtime: bool = True, drop: bool = False):
+        """A publisher on ``key``: BLOCK congestion control (DROP with ``drop``: a report that must never
+        hold up its caller), REAL_TIME priority unless ``realtime`` is False."""
         z = _zenoh()
-        return self.session.declare_publisher(key, congestion_control=z.CongestionControl.BLOCK,
+        cc = z.CongestionControl.DROP if drop else z.CongestionControl.BLOCK
+        return self.session.declare_publisher(key, congestion_control=cc,
                                               priority=z.Priority.REAL_TIME if realtime else z.Priority.DATA,
                                               express=express)
 

@@ -131,7 +131,8 @@ class ControllerNode(Node):
             subs.append(ring.sub)
         subs.append(self.session.liveliness().declare_subscriber(self.keys.health("*"), on_health, history=True))
         self.pub = self.publisher(self.keys.legs_command)
-        pub_status = self.publisher(self.keys.controller_status, express=False, realtime=False)
+        # DROP: a congested or partitioned link must never block the 1 kHz loop for a status report
+        pub_status = self.publisher(self.keys.controller_status, express=False, realtime=False, drop=True)
         self.announce()
         rt_cfg = self.rt_cfg
         log(self.name, f"1 kHz loop: {enter_realtime(rt_cfg)}")
