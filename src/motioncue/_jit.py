@@ -54,22 +54,17 @@ def rot_zyx(roll: float, pitch: float, yaw: float):
 def ss_response(Phi, Gam, C, D, u, out):
     """The response of a SISO discrete state space from rest: out[k] = C x[k] + D u[k], x[k+1] = Phi x[k] + Gam u[k].
 
-    ``Gam`` (n,) and ``C`` (n,) vectors, ``D`` a float; ``u`` and ``out`` (N,). Equal to
-    scipy.signal.lfilter of the same system's transfer function (tests/test_lti.py).
+    ``Gam`` (n, 1), ``C`` (1, n), ``D`` (1, 1); ``u`` and ``out`` (N,). Both steps are :func:`predict`.
+    Equal to scipy.signal.lfilter of the same system's transfer function (tests/test_lti.py).
     """
     n = Phi.shape[0]
     x = np.zeros(n)
     xn = np.zeros(n)
+    uk = np.zeros(1)
+    y = np.zeros(1)
     for k in range(u.shape[0]):
-        uk = u[k]
-        y = D * uk
-        for i in range(n):
-            y += C[i] * x[i]
-        out[k] = y
-        for i in range(n):
-            s = Gam[i] * uk
-            for j in range(n):
-                s += Phi[i, j] * x[j]
-            xn[i] = s
-        for i in range(n):
-            x[i] = xn[i]
+        uk[0] = u[k]
+        predict(x, uk, C, D, y)
+        out[k] = y[0]
+        predict(x, uk, Phi, Gam, xn)
+        x[:] = xn

@@ -81,5 +81,5 @@ def siso_response(num, den, u: np.ndarray, dt_s: float) -> np.ndarray:
     Phi, Gam = zoh(A, B, dt_s)
     u = np.ascontiguousarray(u, dtype=float)
     out = np.empty_like(u)
-    ss_response(Phi, Gam[:, 0].copy(), C[0].copy(), float(D[0, 0]), u, out)
+    ss_response(Phi, Gam, C, D, u, out)
     return out
