@@ -80,13 +80,10 @@ def test_a_decoder_that_knows_only_the_old_types_drops_effect_inputs_cleanly():
 
     spec = importlib.util.spec_from_file_location(
         "sub", Path(__file__).resolve().parents[2] / "examples" / "leg_command_subscriber.py")
-    try:
-        sub = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sub)
-    except ImportError:
-        pytest.skip("zenoh not importable")
+    sub = importlib.util.module_from_spec(spec)       # zenoh is a dependency: an import error fails here
+    spec.loader.exec_module(sub)
     b = wire.encode(wire.EffectInputs(*np.zeros(12), np.zeros(3, bool), np.zeros(3)), 1, 0.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"^wrong size 176$"):
         sub.decode(b)
 
 
