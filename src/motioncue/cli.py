@@ -768,8 +768,8 @@ def _flight_source(scenario, source, fast, effects_yaml):
     return Scenario(name, Path(spec.text), f"live source {spec.text}", spec.kind), spec, spec.text
 
 
-def _probe_scenario(sc, effect_inputs: bool) -> float:
-    """Load and initialise ``sc`` in JSBSim once (refused here if it cannot fly); its FDM step (s).
+def _probe_scenario(sc, effect_inputs: bool) -> tuple[float, float]:
+    """Load and initialise ``sc`` in JSBSim once (refused here if it cannot fly); its FDM step and end time (s).
 
     What the loaded copy of the script left out (its file output) is printed as a note.
     """
@@ -783,16 +783,11 @@ def _probe_scenario(sc, effect_inputs: bool) -> float:
     if probe.ignored:
         click.echo(f"motioncue: note: {sc.name}: left out of the script (motioncue runs JSBSim without file "
                    f"output): {'; '.join(probe.ignored)}", err=True)
-    return probe.dt_s
+    return probe.dt_s, probe.end_time_s
 
 
 def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
          endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None, source=None, record=None):
-    from motioncue.cueing.fdm import FlightDynamics
-    from motioncue.cueing.perception import load_perception
-    from motioncue.cueing.washout import make_washout
-    from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
-
     if transport is not None and not fast:
         _fail("--transport only applies with --fast (the default run is real time over zenoh)")
     if stage_logs is not None and fast and transport in (None, "inprocess"):
@@ -813,6 +808,31 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         refuse_live(parse_source(source))      # before the other refusals: this is the reason
     src, spec, source_text = _flight_source(scenario, source, fast, effects_yaml)
     sc = src if spec is None else src.scenario if spec.kind == "replay" else src
+    sup = None
+    if not (fast and transport in (None, "inprocess")):
+        from motioncue.service.supervisor import Supervisor
+
+        # the stages' zygote imports and compiles while this process checks and prepares the flight
+        sup = Supervisor(endpoint, rig, log_dir=stage_logs, quiet=stage_logs is None, **_login(user, password_file))
+        sup.preload(platform=platform, config=config)
+    try:
+        return _fly_prepared(stop, sup, sc, src, spec, source_text, washout_yaml, word, washout_path, sets, out_dir,
+                             fast, as_json, no_plots, config, platform, duration, endpoint, rig, log_control,
+                             effects_yaml, user, password_file, stage_logs, record)
+    except BaseException:
+        if sup is not None:
+            sup.close()
+        raise
+
+
+def _fly_prepared(stop, sup, sc, src, spec, source_text, washout_yaml, word, washout_path, sets, out_dir, fast, as_json,
+                  no_plots, config, platform, duration, endpoint, rig, log_control, effects_yaml, user, password_file,
+                  stage_logs, record):
+    """``_fly`` once the source is known and (over zenoh) the supervisor's zygote is starting."""
+    from motioncue.cueing.perception import load_perception
+    from motioncue.cueing.washout import make_washout
+    from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
+
     rg = _rig(config, platform)
     d, pl = rg.design, rg.platform
     washout_path = washout_path or str(rg.profile.washout_path)
@@ -825,9 +845,11 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
         check_path(log_control)
     fx_cfg = _effects_cfg(effects_yaml)
     if spec is None:
-        dt = _probe_scenario(sc, effect_inputs=fx_cfg is not None)
+        dt, end_time = _probe_scenario(sc, effect_inputs=fx_cfg is not None)
+        timing = (dt, end_time)
     else:
         dt = src.dt_s if spec.kind == "replay" else FDM_DT_S
+        timing = None if spec.is_live else (src.dt_s, src.end_time_s)
     fx = None
     if fx_cfg is not None:
         from motioncue.cueing.effects import EffectsGenerator
@@ -851,7 +873,7 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
                    + ("from the cache" if prep.cache_hit else f"solved in {prep.solve_s:.1f} s")
                    + f" ({prep.config.poses})", err=True)
         fly_cfg, fly_path, fly_sets, flown = prep.config, str(prep.yaml_path), (), motion
-    if fast and transport in (None, "inprocess"):
+    if sup is None:
         mode = "in-process"
         res = fly(flown, make_washout(fly_cfg, dt, pl), d, pl, progress=not as_json,
                   max_duration_s=duration, stop=stop.is_set, effects=fx, physical=rg.plant_physics)
@@ -866,8 +888,8 @@ def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, 
             res = fly_zenoh(sc, fly_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
                             log_dir=stage_logs, duration_s=duration, config=config, platform=platform,
                             progress=True, stop=stop, washout_set=fly_sets,
-                            effects_yaml=effects_yaml, source=spec, timing=None if spec is None or spec.is_live
-                            else (src.dt_s, src.end_time_s), record=record, **auth)
+                            effects_yaml=effects_yaml, source=spec, timing=timing, record=record,
+                            supervisor=sup, **auth)
         except RecordingError as exc:
             _fail(f"{exc}; nothing written to {final}", stop.exit_code if stop.signum else 1)
         except RuntimeError as exc:
@@ -1263,16 +1285,21 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
     sc = check_scenario(resolve_scenario(spec.target if spec is not None and spec.kind == "jsbsim" else scenario))
     fdm_src = ["--source", spec.text] if spec is not None and spec.kind != "jsbsim" else ["--scenario", str(sc.script)]
     platform = platform or FLIGHT_PROFILE
-    rg = _rig(None, platform)              # validate the whole profile before anything starts
-    washout_yaml = washout_yaml or str(rg.profile.washout_path)
-    _washout_cfg(washout_yaml, sets)
-    _effects_cfg(effects_yaml)
-    if record is not None:
-        _check_record(record, inprocess=False)
-    prof = ["--platform", str(platform)]
-    click.echo(f"platform {rg.name} ({rg.plant_kind} plant)", err=True)
     auth = _login(user, password_file)
     sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
+    sup.preload(platform=platform)         # the stages' zygote compiles while the profile is checked here
+    try:
+        rg = _rig(None, platform)          # validate the whole profile before anything starts
+        washout_yaml = washout_yaml or str(rg.profile.washout_path)
+        _washout_cfg(washout_yaml, sets)
+        _effects_cfg(effects_yaml)
+        if record is not None:
+            _check_record(record, inprocess=False)
+    except BaseException:
+        sup.close()
+        raise
+    prof = ["--platform", str(platform)]
+    click.echo(f"platform {rg.name} ({rg.plant_kind} plant)", err=True)
     session = None
     tap = None
     ring = Ring()

@@ -248,6 +248,26 @@ class Rig:
         return plant
 
 
+#: rigs a zygote loaded before forking its stages (:func:`preload_rig`), by load_rig's arguments
+_PRELOADED: dict[tuple, Rig] = {}
+
+
+def _rig_key(config, platform, default_profile: str) -> tuple:
+    return (None if config is None else str(config), None if platform is None else str(platform), default_profile)
+
+
+def preload_rig(config: str | Path | None = None, platform: str | Path | None = None) -> Rig:
+    """:func:`load_rig`, kept for this process's later calls with the same arguments (and its forks').
+
+    Only the stages' zygote (:mod:`motioncue.service.zygote`) uses it: its children, forked
+    within seconds, run the rig as it was when the run started instead of reading and
+    designing it again each.
+    """
+    rig = load_rig(config, platform)
+    _PRELOADED[_rig_key(config, platform, DEFAULT_PROFILE)] = rig
+    return rig
+
+
 def load_rig(config: str | Path | None = None, platform: str | Path | None = None, *,
              default_profile: str = DEFAULT_PROFILE) -> Rig:
     """Design, platform and plant of a profile (``platform``: NAME|PATH, default ``default_profile``).
@@ -263,6 +283,9 @@ def load_rig(config: str | Path | None = None, platform: str | Path | None = Non
     default_profile : str
         The profile when ``platform`` is None.
     """
+    kept = _PRELOADED.get(_rig_key(config, platform, default_profile))
+    if kept is not None:
+        return kept
     prof, geometry = resolve_profile(platform, default_profile)
     cfg_path = Path(config) if config is not None else prof.controller_path
     cfg, _ = load_controller_config(cfg_path)

@@ -264,19 +264,34 @@ def _effects_log(rec: Recording, seqs: list, effects_cfg, dt_fdm: float):
     return EffectsLog(EFFECT_NAMES, off, parts, act, inten, events)
 
 
+#: seconds a zygote may take to compile the stages' kernels (a fresh install: about 20 s on 2 cores)
+ZYGOTE_COMPILE_LIMIT_S = 600.0
+
+
 def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor | None = None,
-                stop: StopRequest | None = None) -> bool:
+                stop: StopRequest | None = None, say=None) -> bool:
     """Wait for the liveliness tokens of ``stages``; False if ``stop`` was set meanwhile.
+
+    ``timeout_s`` counts from the moment the supervisor's zygote is warm (it may compile for
+    up to :data:`ZYGOTE_COMPILE_LIMIT_S` first); ``say(text)`` is told once when it compiles.
 
     Raises
     ------
     RuntimeError
         When a supervised process exits meanwhile, or the tokens do not all appear in time.
     """
-    t0 = time.monotonic()
+    t0 = t_start = time.monotonic()
+    told = False
     while time.monotonic() - t0 < timeout_s:
         if stop is not None and stop.is_set():
             return False
+        z = sup.zygote if sup is not None else None
+        if z is not None and z.warming and time.monotonic() - t_start < ZYGOTE_COMPILE_LIMIT_S:
+            t0 = time.monotonic()            # the stages are not started before it is warm
+            if z.cold and not told and say is not None:
+                say("first run of these kernels: compiling them for the stages once (cached afterwards; "
+                    "about 20 s on 2 cores)")
+                told = True
         have = set()
         for reply in session.liveliness().get(keys.health("*"), timeout=0.5):
             try:
@@ -417,7 +432,8 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
               progress: bool = False, on_running=None, stop: StopRequest | None = None,
               user: str | None = None, password: str | None = None,
               report: FlightReport | None = None, washout_set=(), effects_yaml: str | None = None,
-              source=None, timing: tuple[float, float] | None = None, record=None) -> FlightResult:
+              source=None, timing: tuple[float, float] | None = None, record=None,
+              supervisor: Supervisor | None = None) -> FlightResult:
     """Fly ``scenario`` with every stage a zenoh process; the result of what was recorded.
 
     Parameters
@@ -455,7 +471,10 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         :data:`LIVE_END_AFTER_S` unless the spec sets it) or a stop; its last ``source/status``
         is the result's ``source_status``.
     timing : (dt_s, end_time_s), optional
-        The FDM period and end of a recorded source (replay), instead of probing JSBSim.
+        The FDM period and end of the scenario or recorded source (replay), instead of probing JSBSim.
+    supervisor : Supervisor, optional
+        The supervisor to start the stages with (its zygote already warming: ``preload``);
+        by default one of its own. Closed at the end either way.
     record : path, optional
         Also record every key of the rig to this MCAP file (:mod:`motioncue.flight.recorder`),
         finished when the result is (an interrupted flight's too); removed when nothing was flown.
@@ -478,20 +497,27 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
 
     stop = stop if stop is not None else StopRequest()
     rep = report if report is not None else FlightReport(enabled=progress)
+    sup = supervisor
+    if sup is None:
+        sup = Supervisor(endpoint, rig, log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
+        sup.preload(platform=platform, config=config)    # the stages' zygote compiles while the flight is prepared
     live = source is not None and source.is_live
     if live:
         dt, end_time = FDM_DT_S, math.inf
     elif timing is not None:
         dt, end_time = timing
     else:
-        probe = FlightDynamics(scenario)
-        probe.reset()
-        dt, end_time = probe.dt_s, probe.end_time_s
-        probe.close()
+        try:
+            probe = FlightDynamics(scenario)
+            probe.reset()
+            dt, end_time = probe.dt_s, probe.end_time_s
+            probe.close()
+        except BaseException:
+            sup.close()
+            raise
     end = end_time if duration_s is None else min(duration_s, end_time)
     keys = Keys(rig)
     auth = {"user": user, "password": password} if user is not None else {}
-    sup = Supervisor(endpoint, rig, log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
     common = []
     if config:
         common += ["--config", str(config)]
@@ -523,7 +549,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
                             + [a for kv in washout_set for a in ("--set", kv)]
                             + (["--effects", str(effects_yaml)] if effects_yaml else []))
         if not stop.is_set() and wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0,
-                                             sup, stop):
+                                             sup, stop, say=rep.line):
             if source is not None:
                 fdm_args = [*ls, "--source", source.text]
                 if live and source.live.end_after_s is None:

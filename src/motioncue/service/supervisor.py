@@ -1,7 +1,9 @@
 """Process supervision: the router and every stage as separate, fresh interpreters.
 
-Stages are started with ``python -m motioncue stage NAME`` (never fork() after a
-zenoh session exists). A stage that dies is reported and the others keep running: the
+Stages are started with ``motioncue stage NAME``: forked from a zygote
+(:mod:`motioncue.service.zygote`, a process that has imported every stage and compiled its
+kernels, and never opens a zenoh session) once :meth:`Supervisor.preload` has started one, else
+as fresh ``python -m motioncue`` interpreters (``MOTIONCUE_ZYGOTE=0`` forces those). A stage that dies is reported and the others keep running: the
 controller's watchdog fades the platform to neutral when its inputs stop.
 
 Stopping (:meth:`Supervisor.shutdown`): SIGINT to the sources and the controller at once
@@ -130,16 +132,35 @@ class Supervisor:
         self.reported: set[str] = set()
         self._signalled: dict[str, float] = {}
         self._logs = []
+        self.zygote = None
 
-    def _popen(self, name: str, argv: list[str]) -> subprocess.Popen:
-        out = None
+    def preload(self, platform: str | None = None, config: str | None = None, dt_s: float | None = None) -> None:
+        """Start the router (unless one is reachable) and the zygote the stages are forked from, compiling for that rig.
+
+        Call it first: both start while this process does its own preparation;
+        :meth:`start_router` then waits for the router, and :meth:`start_stage` forks from the
+        zygote once it is warm. ``MOTIONCUE_ZYGOTE=0`` in the environment: no zygote.
+        """
+        if "router" not in self.procs and not reachable(self.endpoint):
+            self._spawn_router()
+        if self.zygote is not None or os.environ.get("MOTIONCUE_ZYGOTE", "1") == "0":
+            return
+        from motioncue.service.zygote import Zygote
+
+        warm = [*(["--platform", str(platform)] if platform else []), *(["--config", str(config)] if config else []),
+                *(["--dt", repr(float(dt_s))] if dt_s else [])]
+        self.zygote = Zygote(warm, self._env(), stderr=self._out("zygote"))
+
+    def _out(self, name: str):
+        """Where process ``name``'s output goes: its log file, /dev/null (quiet) or this process's stderr (None)."""
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             f = open(self.log_dir / f"{name}.log", "ab")
             self._logs.append(f)
-            out = f
-        elif self.quiet:
-            out = subprocess.DEVNULL
+            return f
+        return subprocess.DEVNULL if self.quiet else None
+
+    def _env(self) -> dict:
         env = dict(os.environ)
         env.setdefault("PYTHONUNBUFFERED", "1")
         # one BLAS thread: the stages' matrices are small, and a spinning BLAS worker competes
@@ -149,26 +170,32 @@ class Supervisor:
         if self.user is not None:
             env["MOTIONCUE_ZENOH_USER"] = self.user
             env["MOTIONCUE_ZENOH_PASSWORD"] = self.password
+        return env
+
+    def _popen(self, name: str, argv: list[str]) -> subprocess.Popen:
+        out = self._out(name)
         return subprocess.Popen([sys.executable, "-m", "motioncue", *argv], stdout=out, stderr=out,
-                                stdin=subprocess.DEVNULL, env=env, start_new_session=True)
+                                stdin=subprocess.DEVNULL, env=self._env(), start_new_session=True)
+
+    def _fork(self, name: str, argv: list[str]):
+        """``motioncue ARGV`` forked from the zygote (its log file opened by the child, appended)."""
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            out = self.log_dir / f"{name}.log"
+        else:
+            out = "devnull" if self.quiet else None
+        return self.zygote.spawn(argv, self._env(), out)
 
     def start_router(self, wait_s: float = 60.0, stop: "StopRequest | None" = None) -> bool:
-        """Start a router unless one is reachable; returns True if this supervisor started it.
+        """Start a router unless one is reachable (or :meth:`preload` started it); True if this supervisor started it.
 
         Waits up to ``wait_s`` for it to listen (a loaded machine takes seconds to start an
         interpreter); returns at once, the router still starting, when ``stop`` is set.
         """
-        if reachable(self.endpoint):
-            return False
-        argv = ["router", "--listen", self.endpoint, "--exit-with-parent"]
-        if self.user is not None:
-            self._cred_dir = tempfile.mkdtemp(prefix="motioncue-router-")
-            cred = Path(self._cred_dir) / "credentials.txt"
-            fd = os.open(cred, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-            with os.fdopen(fd, "w") as f:
-                f.write(f"{self.user}:{self.password}\n")
-            argv += ["--secure", "--credentials", str(cred), "--controller-user", self.user]
-        self.procs["router"] = self._popen("router", argv)
+        if "router" not in self.procs:
+            if reachable(self.endpoint):
+                return False
+            self._spawn_router()
         t0 = time.monotonic()
         while time.monotonic() - t0 < wait_s:
             if reachable(self.endpoint) or (stop is not None and stop.is_set()):
@@ -178,12 +205,23 @@ class Supervisor:
             time.sleep(0.05)
         raise RuntimeError(f"the zenoh router did not come up on {self.endpoint}")
 
+    def _spawn_router(self) -> None:
+        argv = ["router", "--listen", self.endpoint, "--exit-with-parent"]
+        if self.user is not None:
+            self._cred_dir = tempfile.mkdtemp(prefix="motioncue-router-")
+            cred = Path(self._cred_dir) / "credentials.txt"
+            fd = os.open(cred, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            with os.fdopen(fd, "w") as f:
+                f.write(f"{self.user}:{self.password}\n")
+            argv += ["--secure", "--credentials", str(cred), "--controller-user", self.user]
+        self.procs["router"] = self._popen("router", argv)
+
     def start_stage(self, name: str, extra: list[str] | None = None) -> None:
         """Start ``motioncue stage NAME`` connected to the router, with extra flags."""
         argv = ["stage", name, "--connect", self.endpoint, "--rig", self.rig, "--exit-with-parent", *(extra or [])]
         self.args[name] = argv
         self.reported.discard(name)
-        self.procs[name] = self._popen(name, argv)
+        self.procs[name] = self._fork(name, argv) if self.zygote is not None else self._popen(name, argv)
 
     def start_process(self, name: str, argv: list[str]) -> None:
         """Start ``motioncue ARGV...`` as the supervised process ``name`` (the console of ``up --console``).
@@ -206,7 +244,7 @@ class Supervisor:
         """Send ``sig`` to a stage's process (default SIGKILL)."""
         p = self.procs.get(name)
         if p is not None and p.poll() is None:
-            os.kill(p.pid, sig)
+            p.send_signal(sig)
 
     def poll(self) -> list[tuple[str, int]]:
         """Newly dead processes: [(name, returncode)]."""
@@ -231,8 +269,8 @@ class Supervisor:
             if p is None or p.poll() is not None:
                 continue
             try:
-                os.kill(p.pid, signal.SIGCONT)
-                os.kill(p.pid, signal.SIGINT)
+                p.send_signal(signal.SIGCONT)
+                p.send_signal(signal.SIGINT)
                 sent.append(n)
                 self._signalled[n] = time.monotonic()
             except ProcessLookupError:
@@ -306,6 +344,9 @@ class Supervisor:
             if p.poll() is None:
                 p.kill()
                 p.wait(timeout=5)
+        if self.zygote is not None:
+            self.zygote.close()
+            self.zygote = None
         for f in self._logs:
             f.close()
         self._logs = []

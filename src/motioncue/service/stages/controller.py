@@ -28,6 +28,17 @@ PACING_DELAY_PERIODS = 4
 STATUS_PERIODS = 1000
 
 
+def warm(rig, dt_s: float) -> ControlLoop:
+    """The rig's control loop with every kernel the loop and the sequencer use compiled (also the zygote's warm-up)."""
+    d, pl = rig.design, rig.platform
+    cl = ControlLoop(d, pl, simulate_plant=False)
+    cl.reset(pl.parked_lengths_m)
+    cl.step(pl.neutral_lengths_m, pl.parked_lengths_m)
+    pl.feasible(pl.neutral_abs[None])
+    pl.joints.lengths(pl.neutral_abs[None])          # the IK of the sequencer's blended poses
+    return cl
+
+
 @dataclass(frozen=True)
 class ControllerOptions(StageOptions):
     """The controller stage's options: the common ones; its safety settings are controller.yaml ``safety:``."""
@@ -44,12 +55,7 @@ class ControllerNode(Node):
         d, pl = self.design_and_platform()
         self.d, self.pl = d, pl
         self.rt_cfg = realtime_config(d)
-        self.cl = ControlLoop(d, pl, simulate_plant=False)
-        # compile every kernel the loop and the sequencer use before the first period
-        self.cl.reset(pl.parked_lengths_m)
-        self.cl.step(pl.neutral_lengths_m, pl.parked_lengths_m)
-        pl.feasible(pl.neutral_abs[None])
-        pl.joints.lengths(pl.neutral_abs[None])          # the IK of the sequencer's blended poses
+        self.cl = warm(self.rig, float(self.opts.dt_s))     # compiled before the first period
         self.cl.reset(pl.parked_lengths_m)     # setpoints published before the first measurement
         self.policy = SafetyPolicy(self.cl, d.config.safety, lockstep=self.args.lockstep)
         self.pub = None

@@ -21,6 +21,12 @@ from motioncue.service.node import Node, StageOptions, log
 from motioncue.service.transport import Fifo, Latest
 
 
+def warm(rig, dt_s: float) -> None:
+    """Import JSBSim and the flight-dynamics wrapper (the zygote's warm-up; a scenario is loaded per flight)."""
+    import motioncue.cueing.fdm  # noqa: F401
+    import motioncue.cueing.sources  # noqa: F401
+
+
 @dataclass(frozen=True)
 class FdmOptions(StageOptions):
     """The fdm stage's options.

@@ -10,6 +10,13 @@ from dataclasses import dataclass
 from motioncue.service.node import Node, StageOptions
 
 
+def warm(rig, dt_s: float) -> None:
+    """Compile the clamp's kernels (static and speed paths) on ``rig`` (before announcing; the zygote's warm-up)."""
+    from motioncue.stewart.workspace import WorkspaceClamp
+
+    WorkspaceClamp(rig.platform, float(dt_s)).step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0]))
+
+
 @dataclass(frozen=True)
 class KinematicsOptions(StageOptions):
     """The kinematics stage's options: the common ones (platform, controller YAML for its limits, FDM step)."""
@@ -26,8 +33,7 @@ class KinematicsNode(Node):
         from motioncue.stewart.workspace import WorkspaceClamp
 
         d, pl = self.design_and_platform()
-        clamp = WorkspaceClamp(pl, float(self.opts.dt_s))
-        clamp.step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0]))    # compile (static and speed paths) before announcing
+        warm(self.rig, float(self.opts.dt_s))
         clamp = WorkspaceClamp(pl, float(self.opts.dt_s))
         clamp.reset()
         pub = self.publisher(self.keys.legs_target)

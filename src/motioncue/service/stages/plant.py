@@ -12,6 +12,19 @@ from motioncue.service import wire
 from motioncue.service.node import Node, StageOptions, _zenoh, log
 
 
+def warm(rig, dt_s: float, noise_m: float | None = None):
+    """The rig's simulated platform with its step compiled (before announcing; also the zygote's warm-up).
+
+    On a fresh install (no numba cache) the first command would otherwise wait seconds for the
+    compiler, and the controller, raising the platform, lose its measurements (found running the
+    README's first command in a fresh venv).
+    """
+    c = rig.design.config.plant
+    plant = rig.make_plant(c.sensor_noise_m if noise_m is None else noise_m, c.seed)   # linear model or physics
+    plant.step(np.zeros(6))
+    return plant
+
+
 @dataclass(frozen=True)
 class PlantOptions(StageOptions):
     """The plant stage's options.
@@ -38,13 +51,8 @@ class PlantNode(Node):
         """Apply every leg command for one period and publish the measurement until stopped."""
         x = self.opts
         d, pl = self.design_and_platform()
-        noise = d.config.plant.sensor_noise_m if x.sensor_noise_m is None else x.sensor_noise_m
-        plant = self.rig.make_plant(noise, d.config.plant.seed)     # linear model or nonlinear physics
+        plant = warm(self.rig, float(x.dt_s), x.sensor_noise_m)
         start = pl.neutral_lengths_m if x.start == "neutral" else pl.parked_lengths_m
-        # compile the plant's step before announcing: on a fresh install (no numba cache) the first
-        # command would otherwise wait seconds for it, and the controller, raising the platform,
-        # lose the measurements (found running the README's first command in a fresh venv)
-        plant.step(np.zeros(6))
         plant.reset(plant.state_for_lengths(start))
         vmax = d.config.voltage_limit_v
         T = d.T

@@ -43,6 +43,24 @@ def _mapping(text: str, source) -> dict:
     return data
 
 
+def warm(rig, dt_s: float, cfg=None, **kw):
+    """A washout of ``cfg`` (default: ``rig``'s profile's own) on ``rig`` with its kernel compiled (the zygote's warm-up).
+
+    ``kw`` go to :class:`~motioncue.cueing.washout.RetunableWashout`; the washout is returned reset.
+    """
+    from motioncue.cueing.washout import NEEDS_FUTURE, RetunableWashout, load_washout_config
+
+    if cfg is None:
+        cfg = load_washout_config(rig.profile.washout_path if rig.profile is not None else None)
+        if cfg.algorithm in NEEDS_FUTURE:
+            return None
+    kw.setdefault("realtime", True)
+    wo = RetunableWashout(cfg, float(dt_s), platform=rig.platform, **kw)
+    wo.step(np.array([0.0, 0.0, -9.80665]), np.zeros(3))
+    wo.reset()
+    return wo
+
+
 @dataclass(frozen=True)
 class WashoutOptions(StageOptions):
     """The washout stage's options.
@@ -81,7 +99,7 @@ class WashoutNode(Node):
 
     def loop(self) -> int:
         """Turn every aircraft state into a pose target; retune on config/washout or a changed YAML file."""
-        from motioncue.cueing.washout import RetunableWashout, load_washout_config
+        from motioncue.cueing.washout import load_washout_config
 
         x = self.opts
         path = x.washout
@@ -100,11 +118,9 @@ class WashoutNode(Node):
                               f"first sample and a stage sees one sample at a time: fly --washout optimal solves "
                               f"the known flight ahead and runs this stage with the precomputed washout")
         dt = float(x.dt_s)
-        _, pl = self.design_and_platform()      # the MPC washout's constraints are the platform's limits
-        wo = RetunableWashout(cfg, dt, blend_time_s=float(x.blend_time_s), platform=pl,
-                              realtime=not self.args.lockstep)
-        wo.step(np.array([0.0, 0.0, -9.80665]), np.zeros(3))    # compile the kernel before announcing
-        wo.reset()
+        self.design_and_platform()      # the rig: the MPC washout's constraints are the platform's limits
+        wo = warm(self.rig, dt, cfg, blend_time_s=float(x.blend_time_s),      # compiled before announcing
+                  realtime=not self.args.lockstep)
         tunes = Fifo()
         pub = self.publisher(self.keys.pose_target)
         status = self.publisher(self.keys.config_washout_status, express=False, realtime=False)
