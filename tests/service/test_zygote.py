@@ -26,11 +26,12 @@ ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONUNBU
 @pytest.fixture(scope="module")
 def z():
     """One zygote for the module, warmed on the paper rig; closed (and checked gone) after."""
-    zy = zg.Zygote(["--platform", "paper"], ENV, stderr=subprocess.DEVNULL)
+    zy = zg.Zygote(ENV, stderr=subprocess.DEVNULL)
+    zy.warm("paper")
     t0 = time.monotonic()
     while zy.warming and time.monotonic() - t0 < 300:
         time.sleep(0.05)
-    assert zy.ready_s is not None, "the zygote never became ready"
+    assert zy.ready_s is not None and zy.imported_s is not None, "the zygote never became ready"
     yield zy
     zy.close()
     assert zy.proc.returncode == 0
@@ -148,3 +149,39 @@ def test_an_empty_numba_cache_is_cold(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                        env=dict(ENV, NUMBA_CACHE_DIR=str(tmp_path / "empty")))
     assert r.stdout.strip() == "True", r.stderr
+
+
+@pytest.mark.parametrize("argv, starts", [
+    (["fly"], True), (["up", "--platform", "paper"], True), (["fly", "--fast", "--transport", "zenoh"], True),
+    (["fly", "--fast"], False), (["evaluate"], False), (["fly", "--help"], False), ([], False)])
+def test_the_entry_point_starts_a_zygote_only_for_commands_that_start_stages(monkeypatch, argv, starts):
+    started = []
+    monkeypatch.setattr(zg, "Zygote", lambda env, stderr=None: started.append(env) or types.SimpleNamespace(
+        proc=types.SimpleNamespace(poll=lambda: None)))
+    monkeypatch.setattr(zg, "_EARLY", None)
+    monkeypatch.delenv("MOTIONCUE_ZYGOTE", raising=False)
+    zg.start_early(argv)
+    assert bool(started) == starts
+    z = zg.adopt_early()
+    assert (z is not None) == starts and zg.adopt_early() is None       # handed over once
+    monkeypatch.setenv("MOTIONCUE_ZYGOTE", "0")
+    zg.start_early(["fly"])
+    assert len(started) == int(starts)
+
+
+def test_a_supervisor_adopts_the_early_zygote_and_closes_it(monkeypatch, tmp_path):
+    from motioncue.service.supervisor import Supervisor
+
+    monkeypatch.setattr(zg, "_EARLY", None)
+    monkeypatch.delenv("MOTIONCUE_ZYGOTE", raising=False)
+    zg.start_early(["up"])
+    early = zg._EARLY
+    sup = Supervisor(f"tcp/127.0.0.1:{free_port()}", log_dir=tmp_path)
+    try:
+        sup.preload(platform="paper")
+        assert sup.zygote is early and early.warmed_for == ("paper", None, None)
+        assert "router" in sup.procs                      # started at once, beside the zygote
+    finally:
+        sup.close()
+    # closed while still warming up: stopped at once (SIGTERM), nothing forked
+    assert early.proc.poll() in (0, -signal.SIGTERM) and sup.procs["router"].poll() is not None

@@ -21,9 +21,10 @@ import numpy as np
 from motioncue.control.controller import Design
 from motioncue.cueing.fdm import FlightDynamics, Scenario
 from motioncue.stewart.geometry import Platform
-from motioncue.control.loop import ControlLoop
 from motioncue.cueing.perception import PerceptionConfig, cue_quality
-from motioncue.stewart.workspace import WorkspaceClamp
+
+# ControlLoop and WorkspaceClamp (compiled kernels: numba) are imported where a flight runs in
+# this process: a flight over zenoh only summarises here, and starts no compiler before it flies
 
 #: log.csv's columns (a run with effects appends EFFECT_COLUMNS)
 LOG_COLUMNS = (
@@ -110,7 +111,7 @@ class FlightResult:
 CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
 
 
-def _fused_parts(washout, clamp: WorkspaceClamp, loop: ControlLoop):
+def _fused_parts(washout, clamp: "WorkspaceClamp", loop: "ControlLoop"):
     """The compiled kernels' arguments when every stage can run fused, else None."""
     io = washout.kernel_io() if hasattr(washout, "kernel_io") else None
     if io is None or not clamp.compiled or not loop.fusable:
@@ -157,6 +158,9 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     duration = min(fdm.end_time_s, max_duration_s or math.inf)
     stop = stop or (lambda: False)
     n_est = int(duration / dt) + 2
+    from motioncue.control.loop import ControlLoop
+    from motioncue.stewart.workspace import WorkspaceClamp
+
     loop = ControlLoop(d, pl, physical=physical)
     loop.reset(pl.neutral_lengths_m)
     clamp = WorkspaceClamp(pl, dt)
@@ -495,6 +499,8 @@ def stroke_usage(L: np.ndarray, pl: Platform) -> float:
 
 def workspace_reach(pl: Platform) -> np.ndarray:
     """Largest static offset along each pose axis alone: (6, 2) [positive, negative] magnitudes."""
+    from motioncue.stewart.workspace import WorkspaceClamp
+
     clamp = WorkspaceClamp(pl, 1.0)
     reach = np.empty((6, 2))
     for i in range(6):

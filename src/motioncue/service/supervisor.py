@@ -145,11 +145,10 @@ class Supervisor:
             self._spawn_router()
         if self.zygote is not None or os.environ.get("MOTIONCUE_ZYGOTE", "1") == "0":
             return
-        from motioncue.service.zygote import Zygote
+        from motioncue.service.zygote import Zygote, adopt_early
 
-        warm = [*(["--platform", str(platform)] if platform else []), *(["--config", str(config)] if config else []),
-                *(["--dt", repr(float(dt_s))] if dt_s else [])]
-        self.zygote = Zygote(warm, self._env(), stderr=self._out("zygote"))
+        self.zygote = adopt_early() or Zygote(self._env(), stderr=self._out("zygote"))
+        self.zygote.warm(platform, config, dt_s)
 
     def _out(self, name: str):
         """Where process ``name``'s output goes: its log file, /dev/null (quiet) or this process's stderr (None)."""

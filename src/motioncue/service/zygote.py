@@ -13,10 +13,16 @@ Fork is safe because the zygote never opens a zenoh session and never starts a t
 checked to be single-threaded before every fork (OpenBLAS is held to one thread by the
 environment the supervisor gives it), and a request it cannot fork safely is refused.
 
-Protocol, one JSON object per line. The supervisor writes ``{"argv": [...], "env": {...},
-"out": PATH | "devnull" | null}`` (null: the zygote's own stderr) to the zygote's stdin; the
-zygote answers ``{"cold": true}`` when it has to compile (a fresh install: the terminal says
-so), ``{"ready": SECONDS}`` once warm (requests wait until then), ``{"pid": N}`` or
+It starts in two steps, so that the part every rig needs begins before the command line is
+even parsed (:func:`start_early`, from the ``motioncue`` entry point of ``fly`` and ``up``):
+imports (the CLI, every stage module, JSBSim, numba's compiler), then, once the supervisor
+knows the rig, the warm-up for that rig.
+
+Protocol, one JSON object per line. The supervisor writes ``{"warm": {"platform": P, "config":
+C, "dt_s": DT}}`` once, then ``{"argv": [...], "env": {...}, "out": PATH | "devnull" | null}``
+(null: the zygote's own stderr) per child, to the zygote's stdin; the zygote answers
+``{"imported": SECONDS}``, ``{"cold": true}`` when it has to compile (a fresh install: the
+terminal says so), ``{"ready": SECONDS}`` once warm (requests wait until then), ``{"pid": N}`` or
 ``{"error": TEXT}`` for each request in order, and ``{"exit": N, "code": RC}`` when a child
 ends (RC as :attr:`subprocess.Popen.returncode`: -N for a signal). It exits when its stdin
 closes: its children then see their parent change and stop as after a SIGINT (``--exit-with-parent``).
@@ -100,10 +106,8 @@ def _compile_in_parallel(rig, dt_s: float) -> None:
 
 
 def _warm(platform: str | None, config: str | None, dt_s: float, send) -> None:
-    """Import every stage module and compile its kernels on the rig the stages will load."""
+    """Compile every stage's kernels on the rig the stages will load (every module imported)."""
     from motioncue.rig import preload_rig
-
-    import motioncue.cli  # noqa: F401 - the children run its commands
 
     rig = preload_rig(config, platform)        # the children take this one (rig.load_rig)
     if cache_is_cold():
@@ -177,15 +181,28 @@ def _child(req: dict, close_fds) -> None:
         os._exit(code)
 
 
-def serve(argv: list[str]) -> int:
-    """The zygote's main: warm up (``--platform``, ``--config``, ``--dt``), then fork on request."""
-    import argparse
+def _import_all() -> None:
+    """What every rig needs: the CLI, every stage module, JSBSim, and numba's compiler set up (one cached kernel)."""
+    import importlib
 
-    ap = argparse.ArgumentParser(prog="motioncue.service.zygote")
-    ap.add_argument("--platform", default=None)
-    ap.add_argument("--config", default=None)
-    ap.add_argument("--dt", type=float, default=1.0 / 120.0)
-    a = ap.parse_args(argv)
+    try:
+        import setproctitle
+
+        setproctitle.getproctitle()           # set up while argv and environ are the interpreter's own
+    except ImportError:
+        pass
+    import motioncue.cli  # noqa: F401 - the children run its commands
+    from motioncue import _jit
+    from motioncue.service.stages import STAGES
+
+    for mod, _ in STAGES.values():
+        importlib.import_module(f"motioncue.service.stages.{mod}")
+    import motioncue.cueing.fdm  # noqa: F401 - JSBSim
+    _jit.clip(0.0, -1.0, 1.0)                # numba's target, once per process (about 1 s)
+
+
+def serve(argv: list[str]) -> int:
+    """The zygote's main: import everything, then warm up for the rig of a ``warm`` request and fork on request."""
     reply = os.dup(1)                      # answers go here; a stray print goes to stderr instead
     os.dup2(2, 1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # the supervisor stops the zygote by closing its stdin
@@ -200,17 +217,10 @@ def serve(argv: list[str]) -> int:
 
     t0 = time.perf_counter()
     try:
-        import setproctitle
-
-        setproctitle.getproctitle()           # set up while argv and environ are the interpreter's own
-    except ImportError:
-        pass
-    try:
-        _warm(a.platform, a.config, a.dt, send)
-    except Exception as exc:  # noqa: BLE001 - a stage reports its own configuration errors properly
-        print(f"motioncue[zygote] warm-up incomplete ({exc.__class__.__name__}: {exc}); "
-              f"the stages compile what is missing themselves", file=sys.stderr, flush=True)
-    send({"ready": round(time.perf_counter() - t0, 3)})
+        _import_all()
+    except Exception as exc:  # noqa: BLE001 - the children import what is missing themselves
+        print(f"motioncue[zygote] import incomplete ({exc.__class__.__name__}: {exc})", file=sys.stderr, flush=True)
+    send({"imported": round(time.perf_counter() - t0, 3)})
     buf = b""
     stdin = sys.stdin.fileno()
     while True:
@@ -233,6 +243,10 @@ def serve(argv: list[str]) -> int:
             line, buf = buf.split(b"\n", 1)
             try:
                 req = json.loads(line)
+                if "warm" in req:
+                    w = dict(req["warm"])
+                    _warm_request(w.get("platform"), w.get("config"), float(w.get("dt_s") or 1.0 / 120.0), send)
+                    continue
                 argv_, env = list(req["argv"]), dict(req["env"])
             except (ValueError, KeyError, TypeError) as exc:
                 send({"error": f"malformed request: {exc}"})
@@ -245,6 +259,16 @@ def serve(argv: list[str]) -> int:
             if pid == 0:
                 _child({"argv": argv_, "env": env, "out": req.get("out")}, (reply, wake_r, wake_w, stdin))
             send({"pid": pid})
+
+
+def _warm_request(platform, config, dt_s: float, send) -> None:
+    t0 = time.perf_counter()
+    try:
+        _warm(platform, config, dt_s, send)
+    except Exception as exc:  # noqa: BLE001 - a stage reports its own configuration errors properly
+        print(f"motioncue[zygote] warm-up incomplete ({exc.__class__.__name__}: {exc}); "
+              f"the stages compile what is missing themselves", file=sys.stderr, flush=True)
+    send({"ready": round(time.perf_counter() - t0, 3)})
 
 
 def _reap(send) -> None:
@@ -319,22 +343,24 @@ class ForkedProcess:
 
 
 class Zygote:
-    """The supervisor's handle on a zygote process (module docstring): :meth:`spawn` stages from it.
+    """The supervisor's handle on a zygote process (module docstring): :meth:`warm`, then :meth:`spawn` stages.
 
     Parameters
     ----------
-    warm : list of str
-        The zygote's own flags (``--platform``, ``--config``, ``--dt``): the rig it compiles for.
     env : dict
-        Its environment (and the default of each child's).
+        Its environment (OpenBLAS held to one thread there: the zygote must stay single-threaded).
     stderr : file or int, optional
         Where the zygote's own messages go.
     """
 
-    def __init__(self, warm: list[str], env: dict, stderr=None):
-        self.proc = subprocess.Popen([sys.executable, "-m", "motioncue.service.zygote", *warm],
+    def __init__(self, env: dict, stderr=None):
+        env = dict(env, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        env.setdefault("PYTHONUNBUFFERED", "1")      # the children's stdio are the zygote's: stage logs unbuffered
+        self.proc = subprocess.Popen([sys.executable, "-m", "motioncue.service.zygote"],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr,
                                      env=env, start_new_session=True)
+        self.warmed_for: tuple | None = None
+        self.imported_s: float | None = None
         self.ready_s: float | None = None
         self.cold = False               # it is compiling the kernels (a cold cache)
         self._waiting: deque[ForkedProcess] = deque()
@@ -342,6 +368,26 @@ class Zygote:
         self._lock = threading.Lock()
         self._reader = threading.Thread(target=self._read, daemon=True, name="zygote-reader")
         self._reader.start()
+
+    def warm(self, platform: str | None = None, config: str | None = None, dt_s: float | None = None) -> None:
+        """Ask for the warm-up on that rig (once; :meth:`spawn` forks after it)."""
+        if self.warmed_for is not None:
+            return
+        self.warmed_for = (platform, config, dt_s)
+        self._write({"warm": {"platform": None if platform is None else str(platform),
+                              "config": None if config is None else str(config), "dt_s": dt_s}})
+
+    def _write(self, msg: dict) -> bool:
+        line = (json.dumps(msg) + "\n").encode()
+        with self._lock:
+            if self.proc.poll() is not None or self.proc.stdin is None:
+                return False
+            try:
+                self.proc.stdin.write(line)
+                self.proc.stdin.flush()
+                return True
+            except (BrokenPipeError, ValueError):
+                return False
 
     def spawn(self, argv: list[str], env: dict, out=None) -> ForkedProcess:
         """Ask for ``motioncue ARGV`` in a child; returns at once (the fork happens once the zygote is warm)."""
@@ -368,7 +414,9 @@ class Zygote:
             except ValueError:
                 continue
             with self._lock:
-                if "ready" in msg:
+                if "imported" in msg:
+                    self.imported_s = float(msg["imported"])
+                elif "ready" in msg:
                     self.ready_s = float(msg["ready"])
                 elif "cold" in msg:
                     self.cold = True
@@ -397,13 +445,19 @@ class Zygote:
         return self.ready_s is None and self.proc.poll() is None
 
     def close(self, timeout_s: float = 2.0) -> None:
-        """Close the zygote's stdin (it exits) and wait for it; SIGKILL after ``timeout_s``."""
+        """Close the zygote's stdin (it exits) and wait for it; SIGKILL after ``timeout_s``.
+
+        One still importing or warming up has forked nothing and reads its stdin only after
+        that: it gets a SIGTERM at once instead.
+        """
         with self._lock:
             try:
                 if self.proc.stdin is not None:
                     self.proc.stdin.close()
             except BrokenPipeError:
                 pass
+            if self.ready_s is None and not self._children and self.proc.poll() is None:
+                self.proc.terminate()
         try:
             self.proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
@@ -420,6 +474,37 @@ def _await_orphan(pid: int, h: ForkedProcess) -> None:
             break
         time.sleep(0.05)
     h._ended(255)             # its real exit code went to the init process that reaped it
+
+
+#: a zygote started by :func:`start_early`, waiting for the supervisor that adopts it
+_EARLY: Zygote | None = None
+
+
+def start_early(argv: list[str]) -> None:
+    """From the ``motioncue`` entry point: start the zygote now if ``argv`` will start stages (``fly``, ``up``).
+
+    Its imports then run while this process imports the CLI and checks the command; the
+    :class:`~motioncue.service.supervisor.Supervisor` adopts it (:func:`adopt_early`). A
+    zygote nobody adopts (the command failed first) exits with this process (its stdin closes).
+    ``MOTIONCUE_ZYGOTE=0`` in the environment: none.
+    """
+    global _EARLY
+    cmd = argv[0] if argv else ""
+    flags = set(argv[1:])
+    if _EARLY is not None or os.environ.get("MOTIONCUE_ZYGOTE", "1") == "0" or flags & {"--help", "-h"}:
+        return
+    over_zenoh = cmd == "up" or (cmd == "fly" and ("--fast" not in flags or "zenoh" in flags))
+    if over_zenoh:
+        _EARLY = Zygote(dict(os.environ), stderr=subprocess.DEVNULL)
+
+
+def adopt_early() -> Zygote | None:
+    """The zygote :func:`start_early` started (still running), handed over once; else None."""
+    global _EARLY
+    z, _EARLY = _EARLY, None
+    if z is not None and z.proc.poll() is not None:
+        return None
+    return z
 
 
 if __name__ == "__main__":

@@ -356,12 +356,12 @@ def build_platform(cfg: GeometryConfig, capability: LegCapability | None, src: s
     F, M = joints(cfg.base_radius_m, cfg.platform_radius_m, np.deg2rad(cfg.lambda_f_deg), np.deg2rad(cfg.lambda_m_deg))
     J = Joints(F, M)
     neutral = np.array(cfg.neutral_pose, float)
-    Ln = J.lengths(neutral[None])[0]
+    V = J.leg_vectors(neutral[None])[0]
+    Ln = np.linalg.norm(V, axis=1)          # eq. (6); numpy: loading a platform starts no compiler
     lo, hi = cfg.leg_min_length_m + cfg.stroke_margin_m, cfg.leg_max_length_m - cfg.stroke_margin_m
     if np.any(Ln < lo) or np.any(Ln > hi):
         raise ConfigError(f"platform.neutral_pose: neutral leg lengths {np.round(Ln, 4).tolist()} m are outside the "
                           f"usable stroke [{lo}, {hi}] m ({src})")
-    V = J.leg_vectors(neutral[None])[0]
     base_axes = V / np.linalg.norm(V, axis=1)[:, None]
     Rn = R_platform2base(*neutral[3:])
     platform_axes = base_axes @ Rn  # R^T n, row-wise

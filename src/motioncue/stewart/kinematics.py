@@ -176,7 +176,9 @@ class Joints:
         p = np.array(guess_abs, dtype=float).reshape(6)
         res = np.inf
         for it in range(1, max_iter + 1):
-            f = self.lengths(p[None])[0] - Lt
+            # |V_i| from eq. (5) in numpy, as the Jacobian's: one pose at a time needs no compiled
+            # kernel (a process that only loads a platform then never starts numba)
+            f = np.linalg.norm(self.leg_vectors(p[None])[0], axis=1) - Lt
             res = float(np.max(np.abs(f)))
             if res <= tol_m:
                 return p, res, it - 1
