@@ -29,7 +29,7 @@ SHIPPED = [s.name for s in list_scenarios(include_jsbsim=False)]
 LIBRARY = {
     "engine failure": ("c172_engine_failure", "b737_engine_failure_v1"),
     "rejected takeoff": ("c172_rejected_takeoff", "b737_rejected_takeoff"),
-    "crosswind landing": ("c172_crosswind_landing", None),
+    "crosswind landing": ("c172_crosswind_landing", "b737_crosswind_landing"),
     "stall": ("c172_stall", "b737_approach_stall_config"),
     "go-around": ("c172_go_around", "b737_go_around"),
     "taxi over rough ground": ("c172_taxi_rough", "b737_taxi_rough"),
@@ -224,6 +224,36 @@ def test_c172_crosswind_landing_decrabs_at_touchdown(flights):
     assert hdg[decrab].max() - hdg[i] > 3.0                                # yawed toward the runway heading
     assert f.w[decrab, 2].min() < -0.04                                    # by a left yaw
     assert abs(hdg[f.t > t0 + 5]).max() < 3.0                              # on the runway heading
+
+
+def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_runway_heading(flights):
+    """Measured: an 18 kt wind from the right (south) of runway 09 (wind-north +30.4 ft/s, in the
+    initialisation file: a wind the script sets is cleared by the trim); crab 7.1 deg right (heading
+    97.1, beta 0, the track on 090); at 15 ft (11.1 s) the rudder yaws it left: r from 0.0004 to
+    -0.113 rad/s (-6.5 deg/s) within 0.6 s, heading 7.2 -> 0.4 deg off the runway at the main-gear
+    touchdown (12.6 s, sink 1.3 m/s, f_z 1.35 g); on the runway heading within 0.72 deg from 3 s
+    after it; braking: 3.4 m/s^2 peak (ground speed over 1 s), 72 -> 2.5 m/s by 35 s."""
+    f = flights("b737_crosswind_landing")
+    hdg = f.heading_deg - 90.0                                             # off the runway heading, + right
+    assert hdg[0] == pytest.approx(7.1, abs=0.5)                           # crabbed into the wind from the right
+    i = _first(f.ground)
+    t0 = f.t[i]
+    assert abs(hdg[f.between(t0 - 6, t0 - 3)] - 7.1).max() < 0.5           # held in the crab to the flare
+    decrab = f.between(t0 - 3, t0)
+    onset = _first(f.w[:, 2] < -0.02)                                      # the yaw onset: left, toward 090
+    assert t0 - 3.0 < f.t[onset] < t0, (f.t[onset], t0)                    # in the 3 s before the mains touch
+    assert abs(f.w[f.t < f.t[onset] - 0.2, 2]).max() < 0.005               # no yaw before it
+    assert f.w[decrab, 2].min() < -0.08                                    # -0.113 rad/s measured
+    assert hdg[decrab].max() - hdg[i] > 5.0                                # 7.2 -> 0.4 deg
+    assert abs(hdg[i]) < 2.0                                               # aligned at touchdown
+    assert 0.3 < f.sink[max(0, i - 30):i + 1].max() < 2.5                  # a firm, not a hard, landing
+    assert f.ground[f.t > t0 + 1].all()                                    # no bounce
+    assert abs(hdg[f.t > t0 + 3]).max() < 1.5                              # on the runway heading after
+    k = 120
+    decel = -(f.vg[k:] - f.vg[:-k]) / (f.t[k:] - f.t[:-k])
+    assert decel[f.t[:-k] > t0].max() > 2.5, decel.max()                   # braking: 3.4 m/s^2 measured
+    assert f.f[f.t > f.t[-1] - 10, 0].mean() < -2.5                        # the sustained surge cue of it
+    assert f.vg[i] > 60.0 and f.vg[-1] < 0.3 * f.vg[i]
 
 
 @pytest.mark.parametrize("name", ["c172_taxi_rough", "b737_taxi_rough"])
