@@ -3,7 +3,10 @@
      wraps through north), 145 KTAS on a 3 deg glide path, in a steady 18 kt crosswind from the south
      (from the right), crabbed 7.1 deg into it (heading 097: the track on the runway heading).
      JSBSim's winddir is the direction the air moves TOWARD (0: north, measured: wind-north-fps
-     +30.4), and the wind is set before the speed so that vt and beta are taken against the air. -->
+     +30.4). The initial conditions apply the wind last and keep the ground velocity, so the velocity
+     is given over the ground (243 ft/s east, 3 deg down) with the heading, and no beta: with beta 0
+     given too, JSBSim set the heading from the ground velocity (090) and the wind then made a 7.9 deg
+     sideslip (measured), which the full trim flew wing-low (7.2 deg) instead of crabbed. -->
 <initialize name="crosswind_approach_init">
   <latitude unit="DEG">   47.0 </latitude>
   <longitude unit="DEG"> 122.0 </longitude>

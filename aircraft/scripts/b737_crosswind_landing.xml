@@ -3,8 +3,8 @@
   <description>
     Crosswind landing for motion cueing: a steady 18 kt wind from the right (south) of runway 09;
     the 737 on the 3 deg glide path at 150 ft and 145 KTAS, flaps 30 and gear down, crabbed 7.1 deg
-    into the wind (heading 097, the track on the runway; the wind is in the initialisation file and
-    the trim is longitudinal only: the full trim removes a crab), wings held level; flare at 35 ft
+    into the wind (heading 097, the track on the runway; the wind is in the initialisation file: a
+    wind set here at t = 0 is cleared by the trim), wings held level; flare at 35 ft
     (thrust to idle, a sink-rate hold on the elevator); at 15 ft the pilot decrabs: left rudder (a
     heading hold on the rudder to the runway heading, positive rudder yaws the 737 left: the yaw
     onset) and right aileron into the wind; main-gear touchdown, ground spoilers, the nose lowered,

@@ -232,10 +232,23 @@ def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     97.1, beta 0, the track on 090); at 15 ft (11.1 s) the rudder yaws it left: r from 0.0004 to
     -0.113 rad/s (-6.5 deg/s) within 0.6 s, heading 7.2 -> 0.4 deg off the runway at the main-gear
     touchdown (12.6 s, sink 1.3 m/s, f_z 1.35 g); on the runway heading within 0.72 deg from 3 s
-    after it; braking: 3.4 m/s^2 peak (ground speed over 1 s), 72 -> 2.5 m/s by 35 s."""
+    after it; braking: 3.4 m/s^2 peak (ground speed over 1 s), 72 -> 2.5 m/s by 35 s. At 2 s JSBSim
+    reads the wind 18.0 kt north-going and the ground track 090.0 (c172_crosswind_landing's wind, set
+    at t = 0, reads 0 there: docs/scenarios.md)."""
+    from motioncue.cueing.fdm import FlightDynamics
+
+    fd = FlightDynamics("b737_crosswind_landing")                          # the wind and the track, from JSBSim
+    fd.reset()
+    while fd.step().t_s < 2.0:
+        pass
+    wind_kt = [fd.fdm[f"atmosphere/wind-{d}-fps"] * 0.3048 / 0.514444 for d in ("north", "east")]
+    track = np.degrees(fd.fdm["flight-path/psi-gt-rad"])
+    fd.close()
+    assert wind_kt[0] == pytest.approx(18.0, abs=0.5) and abs(wind_kt[1]) < 0.5   # from the south: the right
+    assert track == pytest.approx(90.0, abs=0.5)                           # the track on the runway ...
     f = flights("b737_crosswind_landing")
     hdg = f.heading_deg - 90.0                                             # off the runway heading, + right
-    assert hdg[0] == pytest.approx(7.1, abs=0.5)                           # crabbed into the wind from the right
+    assert hdg[0] == pytest.approx(7.1, abs=0.5)                           # ... the nose 7.1 deg right: crabbed
     i = _first(f.ground)
     t0 = f.t[i]
     assert abs(hdg[f.between(t0 - 6, t0 - 3)] - 7.1).max() < 0.5           # held in the crab to the flare
