@@ -153,6 +153,44 @@ def targets_table(evs: dict) -> list[str]:
     return out
 
 
+def library_table(evs: dict) -> list[str]:
+    """Every shipped scenario at once (issue 29): per platform and washout the mean nrmse over the
+    scenarios, the flights worse than no motion (mean nrmse > 1), and one row per scenario."""
+    cols = [(p, w["name"]) for p, ev in evs.items() for w in ev["washouts"]]
+    by = {(r["platform"], r["washout"], r["scenario"]): r for ev in evs.values() for r in ev["results"]}
+    scs = list(dict.fromkeys(s for ev in evs.values() for s in ev["scenarios"]))
+    out = ["## Every shipped scenario: mean nrmse per platform and washout", "",
+           ("Mean over the scenarios of each flight's mean nrmse (six channels, `null` ones left out); "
+            "worse than no motion: a flight's mean nrmse above 1; channels above 1: of all the flights' "
+            "channels with a cue (above 1.05 in brackets)."), "",
+           "| platform | washout | scenarios | mean nrmse | best (scenario) | worst (scenario) | flights worse than no "
+           "motion | channels above 1 | limit violations |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for p, w in cols:
+        rs = [by[(p, w, s)] for s in scs if (p, w, s) in by]
+        if not rs:
+            continue
+        mean = sum(r["mean_nrmse"] for r in rs) / len(rs)
+        lo, hi = min(rs, key=lambda r: r["mean_nrmse"]), max(rs, key=lambda r: r["mean_nrmse"])
+        worse = sorted((r for r in rs if r["mean_nrmse"] > 1.0), key=lambda r: -r["mean_nrmse"])
+        wl = ", ".join(f"{r['scenario']} {r['mean_nrmse']:.3f}" for r in worse) or "none"
+        ch = [r["channels"][c]["nrmse"] for r in rs for c in CHANNELS if r["channels"][c]["nrmse"] is not None]
+        out.append(f"| {p} | {w} | {len(rs)} | {mean:.3f} | {lo['mean_nrmse']:.3f} ({lo['scenario']}) | "
+                   f"{hi['mean_nrmse']:.3f} ({hi['scenario']}) | {len(worse)}: {wl} | "
+                   f"{sum(v > 1.0 for v in ch)} ({sum(v > 1.05 for v in ch)}) of {len(ch)} | "
+                   f"{sum(r['limit_violations'] for r in rs)} |")
+    out += ["", "Mean nrmse per scenario (bold: above 1, worse than no motion):", "",
+            "| scenario | " + " | ".join(f"{p} {w}" for p, w in cols) + " |", "|" + " --- |" * (len(cols) + 1)]
+    for s in scs:
+        cells = []
+        for p, w in cols:
+            r = by.get((p, w, s))
+            v = None if r is None else r["mean_nrmse"]
+            cells.append("-" if v is None else (f"**{v:.3f}**" if v > 1.0 else f"{v:.3f}"))
+        out.append(f"| {s} | " + " | ".join(cells) + " |")
+    return out + [""]
+
+
 def optimal_table(platform: str, ev: dict) -> list[str]:
     """Issue 26: classical, MPC and the offline optimum per scenario, and the gap each closes."""
     rows = [r for r in ev["results"] if r["platform"] != "none"]
@@ -318,6 +356,7 @@ def main() -> None:
                    f"{ev['workers']} worker(s)."), ""]
         lines += [("#" + ln if ln.startswith("## ") else ln)
                   for ln in (HERE / "evaluate" / p / "evaluation.md").read_text().splitlines()[2:]] + [""]
+    lines += library_table(evs)
     lines += targets_table(evs)
     for p, ev in opts.items():
         lines += optimal_table(p, ev)

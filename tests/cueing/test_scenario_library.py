@@ -230,7 +230,7 @@ def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     """Measured: an 18 kt wind from the right (south) of runway 09 (wind-north +30.4 ft/s, in the
     initialisation file: a wind the script sets is cleared by the trim); crab 7.1 deg right (heading
     97.1, beta 0, the track on 090); at 15 ft (11.1 s) the rudder yaws it left: r from 0.0004 to
-    -0.113 rad/s (-6.5 deg/s) within 0.6 s, heading 7.2 -> 0.4 deg off the runway at the main-gear
+    -0.113 rad/s (-6.5 deg/s) at 11.75 s, heading 7.2 -> 0.4 deg off the runway at the main-gear
     touchdown (12.6 s, sink 1.3 m/s, f_z 1.35 g); on the runway heading within 0.72 deg from 3 s
     after it; braking: 3.4 m/s^2 peak (ground speed over 1 s), 72 -> 2.5 m/s by 35 s. At 2 s JSBSim
     reads the wind 18.0 kt north-going and the ground track 090.0 (c172_crosswind_landing's wind, set

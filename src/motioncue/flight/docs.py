@@ -317,7 +317,7 @@ def controller_safe_refs(c: Context) -> str:
 
 
 #: the flights of the hold-guard table: the four shipped before the scenario library (issue 29). Each is
-#: flown twice per check; all 22 shipped ones would make the docs check fly 44 flights (about 4 min here)
+#: flown twice per check; all 23 shipped ones would make the docs check fly 46 flights (about 4 min here)
 HOLD_GUARD_SCENARIOS = ("b737_approach_stall_config", "b737_turn_turbulence", "c172_approach_touchdown", "c172_takeoff")
 
 
