@@ -48,6 +48,8 @@ MPC_OMCT = {p: {"tests": _DIRECT, "frequencies": [0.251, 1.0, 3.981, 15.85]} for
 #: issue 26: the offline optimum against the causal washouts, on the four original scenarios
 OPTIMAL_WASHOUTS = ["classical", "mpc", "optimal"]
 OPTIMAL_SCENARIOS = ["c172_takeoff", "c172_approach_touchdown", "b737_turn_turbulence", "b737_approach_stall_config"]
+#: a channel score listed one by one in the library table (issue 29)
+BIG_NRMSE = 1.5
 #: the held-out scenario of the full-size tuning (config/platforms/full-size/washout_tuned.yaml)
 TUNE_HOLDOUT = "c172_takeoff"
 
@@ -188,6 +190,21 @@ def library_table(evs: dict) -> list[str]:
             v = None if r is None else r["mean_nrmse"]
             cells.append("-" if v is None else (f"**{v:.3f}**" if v > 1.0 else f"{v:.3f}"))
         out.append(f"| {s} | " + " | ".join(cells) + " |")
+    base = {(ev_p, r["scenario"]): r for ev_p, ev in evs.items() for r in ev["results"] if r["platform"] == "none"}
+    big = sorted(((r["channels"][c]["nrmse"], p, w, s, c) for p, w in cols for s in scs if (p, w, s) in by
+                  for r in [by[(p, w, s)]] for c in CHANNELS
+                  if r["channels"][c]["nrmse"] is not None and r["channels"][c]["nrmse"] > BIG_NRMSE), reverse=True)
+    quiet = sum(1 for _, p, _, s, c in big if base[(p, s)]["channels"][c]["missed_cue_fraction"] == 0.0)
+    out += ["", (f"Channels scoring above {BIG_NRMSE}: {len(big)}, of them {quiet} where the aircraft's own cue never "
+                 "reaches the perception threshold (no motion misses none of it: its missed-cue fraction is 0), so the "
+                 "score is the platform's motion against an imperceptible aircraft cue; false cues: where the "
+                 "platform's motion on that channel is perceived, the aircraft's not."), "",
+            "| scenario | platform | washout | channel | nrmse (correlation) | false cues | aircraft perceivable "
+            "(no motion's missed cues) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for v, p, w, s, c in big:
+        ch = by[(p, w, s)]["channels"][c]
+        out.append(f"| {s} | {p} | {w} | {c} | {v:.2f} ({_f(ch['correlation'], '.2f')}) | "
+                   f"{ch['false_cue_fraction']:.3f} | {base[(p, s)]['channels'][c]['missed_cue_fraction']:.3f} |")
     return out + [""]
 
 
