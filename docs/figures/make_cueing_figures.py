@@ -48,6 +48,8 @@ MPC_OMCT = {p: {"tests": _DIRECT, "frequencies": [0.251, 1.0, 3.981, 15.85]} for
 #: issue 26: the offline optimum against the causal washouts, on the four original scenarios
 OPTIMAL_WASHOUTS = ["classical", "mpc", "optimal"]
 OPTIMAL_SCENARIOS = ["c172_takeoff", "c172_approach_touchdown", "b737_turn_turbulence", "b737_approach_stall_config"]
+#: a channel score listed one by one in the library table (issue 29)
+BIG_NRMSE = 1.5
 #: the held-out scenario of the full-size tuning (config/platforms/full-size/washout_tuned.yaml)
 TUNE_HOLDOUT = "c172_takeoff"
 
@@ -151,6 +153,59 @@ def targets_table(evs: dict) -> list[str]:
             out.append(f"| {w} | {worst[0]:.4f} ({worst[1]}, {worst[2]}) | {above} | {shown} | {mean:.4f} |")
         out.append("")
     return out
+
+
+def library_table(evs: dict) -> list[str]:
+    """Every shipped scenario at once (issue 29): per platform and washout the mean nrmse over the
+    scenarios, the flights worse than no motion (mean nrmse > 1), and one row per scenario."""
+    cols = [(p, w["name"]) for p, ev in evs.items() for w in ev["washouts"]]
+    by = {(r["platform"], r["washout"], r["scenario"]): r for ev in evs.values() for r in ev["results"]}
+    scs = list(dict.fromkeys(s for ev in evs.values() for s in ev["scenarios"]))
+    out = ["## Every shipped scenario: mean nrmse per platform and washout", "",
+           ("Mean over the scenarios of each flight's mean nrmse (six channels, `null` ones left out); "
+            "worse than no motion: a flight's mean nrmse above 1; channels above 1: of all the flights' "
+            "channels with a cue (above 1.05 in brackets)."), "",
+           "| platform | washout | scenarios | mean nrmse | best (scenario) | worst (scenario) | flights worse than no "
+           "motion | channels above 1 | limit violations |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for p, w in cols:
+        rs = [by[(p, w, s)] for s in scs if (p, w, s) in by]
+        if not rs:
+            continue
+        mean = sum(r["mean_nrmse"] for r in rs) / len(rs)
+        lo, hi = min(rs, key=lambda r: r["mean_nrmse"]), max(rs, key=lambda r: r["mean_nrmse"])
+        worse = sorted((r for r in rs if r["mean_nrmse"] > 1.0), key=lambda r: -r["mean_nrmse"])
+        wl = ", ".join(f"{r['scenario']} {r['mean_nrmse']:.3f}" for r in worse) or "none"
+        ch = [r["channels"][c]["nrmse"] for r in rs for c in CHANNELS if r["channels"][c]["nrmse"] is not None]
+        out.append(f"| {p} | {w} | {len(rs)} | {mean:.3f} | {lo['mean_nrmse']:.3f} ({lo['scenario']}) | "
+                   f"{hi['mean_nrmse']:.3f} ({hi['scenario']}) | {len(worse)}: {wl} | "
+                   f"{sum(v > 1.0 for v in ch)} ({sum(v > 1.05 for v in ch)}) of {len(ch)} | "
+                   f"{sum(r['limit_violations'] for r in rs)} |")
+    out += ["", "Mean nrmse per scenario (bold: above 1, worse than no motion):", "",
+            "| scenario | " + " | ".join(f"{p} {w}" for p, w in cols) + " |", "|" + " --- |" * (len(cols) + 1)]
+    for s in scs:
+        cells = []
+        for p, w in cols:
+            r = by.get((p, w, s))
+            v = None if r is None else r["mean_nrmse"]
+            cells.append("-" if v is None else (f"**{v:.3f}**" if v > 1.0 else f"{v:.3f}"))
+        out.append(f"| {s} | " + " | ".join(cells) + " |")
+    base = {(ev_p, r["scenario"]): r for ev_p, ev in evs.items() for r in ev["results"] if r["platform"] == "none"}
+    big = sorted(((r["channels"][c]["nrmse"], p, w, s, c) for p, w in cols for s in scs if (p, w, s) in by
+                  for r in [by[(p, w, s)]] for c in CHANNELS
+                  if r["channels"][c]["nrmse"] is not None and r["channels"][c]["nrmse"] > BIG_NRMSE), reverse=True)
+    quiet = sum(1 for _, p, _, s, c in big if base[(p, s)]["channels"][c]["missed_cue_fraction"] == 0.0)
+    out += ["", (f"Channels scoring above {BIG_NRMSE}: {len(big)}, of them {quiet} where the aircraft's own cue never "
+                 "reaches the perception threshold (no motion misses none of it: its missed-cue fraction is 0), so the "
+                 "score is the platform's motion against an imperceptible aircraft cue; false cues: where the "
+                 "platform's motion on that channel is perceived, the aircraft's not."), "",
+            "| scenario | platform | washout | channel | nrmse (correlation) | false cues | aircraft perceivable "
+            "(no motion's missed cues) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for v, p, w, s, c in big:
+        ch = by[(p, w, s)]["channels"][c]
+        out.append(f"| {s} | {p} | {w} | {c} | {v:.2f} ({_f(ch['correlation'], '.2f')}) | "
+                   f"{ch['false_cue_fraction']:.3f} | {base[(p, s)]['channels'][c]['missed_cue_fraction']:.3f} |")
+    return out + [""]
 
 
 def optimal_table(platform: str, ev: dict) -> list[str]:
@@ -318,6 +373,7 @@ def main() -> None:
                    f"{ev['workers']} worker(s)."), ""]
         lines += [("#" + ln if ln.startswith("## ") else ln)
                   for ln in (HERE / "evaluate" / p / "evaluation.md").read_text().splitlines()[2:]] + [""]
+    lines += library_table(evs)
     lines += targets_table(evs)
     for p, ev in opts.items():
         lines += optimal_table(p, ev)

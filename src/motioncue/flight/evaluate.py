@@ -454,39 +454,41 @@ def _plt():
 
 
 def heatmap(out: Path, rows: list[dict]) -> str:
-    """evaluation_heatmap.png: nrmse per channel (rows) and combination (columns), annotated.
+    """evaluation_heatmap.png: nrmse per combination (rows) and channel (columns), annotated.
 
     Green is better than a platform that never moves (nrmse < 1), red worse; each cell
-    shows nrmse and, below it, the correlation.
+    shows nrmse and the correlation. One row per combination: a library of scenarios grows
+    the figure downwards, as a page is read, instead of into a strip too wide to read.
     """
     plt = _plt()
     from matplotlib.colors import TwoSlopeNorm
 
-    labels = [f"{r['scenario']}\n{r['platform']} / {r['washout']}" for r in rows]
-    ylab = ["f_x (surge)", "f_y (sway)", "f_z (heave)", "roll rate", "pitch rate", "yaw rate", "mean"]
-    M = np.full((len(ylab), len(rows)), np.nan)
-    C = np.full((len(ylab), len(rows)), np.nan)
-    for j, r in enumerate(rows):
-        for i, ch in enumerate(CHANNELS):
+    labels = [f"{r['scenario']}  {r['platform']} / {r['washout']}" for r in rows]
+    xlab = ["f_x\n(surge)", "f_y\n(sway)", "f_z\n(heave)", "roll\nrate", "pitch\nrate", "yaw\nrate", "mean"]
+    M = np.full((len(rows), len(xlab)), np.nan)
+    C = np.full((len(rows), len(xlab)), np.nan)
+    for i, r in enumerate(rows):
+        for j, ch in enumerate(CHANNELS):
             v = r["channels"][ch]["nrmse"]
             c = r["channels"][ch]["correlation"]
             M[i, j] = np.nan if v is None else v
             C[i, j] = np.nan if c is None else c
-        M[-1, j] = np.nan if r["mean_nrmse"] is None else r["mean_nrmse"]
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.25 * len(rows) + 2.5), 5.6), constrained_layout=True)
+        M[i, -1] = np.nan if r["mean_nrmse"] is None else r["mean_nrmse"]
+    fig, ax = plt.subplots(figsize=(11.0, max(3.5, 0.3 * len(rows) + 1.8)), constrained_layout=True)
     norm = TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=1.5)
     im = ax.imshow(np.clip(M, 0, 1.5), cmap="RdYlGn_r", norm=norm, aspect="auto")
     for i in range(M.shape[0]):
         for j in range(M.shape[1]):
             txt = "-" if np.isnan(M[i, j]) else f"{M[i, j]:.2f}"
-            if i < len(CHANNELS):
-                txt += "\nr " + ("-" if np.isnan(C[i, j]) else f"{C[i, j]:+.2f}")
-            ax.text(j, i, txt, ha="center", va="center", fontsize=7.5,
-                    fontweight="bold" if i == M.shape[0] - 1 else "normal")
-    ax.axhline(len(CHANNELS) - 0.5, color="k", lw=1.2)
-    ax.set_xticks(range(len(rows)), labels, fontsize=7.5, rotation=45, ha="right", rotation_mode="anchor")
-    ax.set_yticks(range(len(ylab)), ylab)
-    cb = fig.colorbar(im, ax=ax, shrink=0.85)
+            if j < len(CHANNELS):
+                txt += "  r " + ("-" if np.isnan(C[i, j]) else f"{C[i, j]:+.2f}")
+            ax.text(j, i, txt, ha="center", va="center", fontsize=7.0,
+                    fontweight="bold" if j == M.shape[1] - 1 else "normal")
+    ax.axvline(len(CHANNELS) - 0.5, color="k", lw=1.2)
+    ax.set_yticks(range(len(rows)), labels, fontsize=7.0)
+    ax.set_xticks(range(len(xlab)), xlab, fontsize=8.0)
+    ax.xaxis.tick_top()
+    cb = fig.colorbar(im, ax=ax, shrink=0.6, pad=0.01)
     cb.set_label("nrmse of the perceived signal (1.0 = no motion)")
     ax.set_title("Perceived-cue error per channel and combination (lower is better)")
     p = Path(out) / "evaluation_heatmap.png"
