@@ -401,9 +401,11 @@ def test_flight_report_phases_and_progress_at_the_real_rate():
     buf = io.StringIO()
     rep = FlightReport(buf, tty=False, every_s=0.0)
     rep.line("start-up: router")
+    rep.progress(-0.004, 60.0, realtime=True)         # the first sample's stamp, rounded: never "-0.0"
     rep.progress(12.0, 60.0, realtime=True)
     rep.progress(30.0, 60.0, realtime=False, rate=0.5)
     assert buf.getvalue().splitlines() == ["motioncue: start-up: router",
+                                           "motioncue: flight 0.0 / 60.0 s simulated; 60 s to go (real time)",
                                            "motioncue: flight 12.0 / 60.0 s simulated; 48 s to go (real time)",
                                            "motioncue: flight 30.0 / 60.0 s simulated; about 60 s to go (0.50x real time)"]
     tty = io.StringIO()

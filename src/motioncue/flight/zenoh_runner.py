@@ -356,6 +356,7 @@ class FlightReport:
         if now - self._last < (0.2 if self.tty else self.every_s):
             return
         self._last = now
+        t_s = max(t_s, 0.0)           # the first sample's stamp can round to -0.0 (printed "-0.0 / 60.0 s")
         left = max(total_s - t_s, 0.0)
         if realtime:
             togo = f"{left:.0f} s to go (real time)"
