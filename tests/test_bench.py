@@ -38,6 +38,9 @@ def test_bench_quick_reports_every_key():
 
     assert [k for k in flatten_figures(r) if figure_direction(k) is None] == []
     assert r["quick"] is True
+    st = r["startup_time_s"]                  # motioncue up: launch -> ENGAGED, the raise alone, the stop
+    assert 0 < st["raise"] < st["to_engaged"] < 180 and 0 < st["park"] and 0 <= st["after_park"] < 60
+    assert st["runs"] == 1 and st["platform"] == "full-size"
     hp = Path("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
     if hp.exists():                    # how idle vCPUs wait is part of the machine's description
         assert r["machine"]["guest_halt_poll_ns"] == int(hp.read_text())
@@ -120,6 +123,8 @@ def test_compare_reports_missing_new_unmeasured_and_run_descriptions():
                                      ("mpc_solve_us.p99_vs_half_period", "lower"), ("mpc_solve_us.period_us", "info"),
                                      ("loop_1khz_in_service.bodies_over_one_period", "lower"),
                                      ("machine.guest_halt_poll_ns", "info"), ("bench_wall_time_s", "info"),
+                                     ("startup_time_s.to_engaged", "lower"), ("startup_time_s.runs", "info"),
+                                     ("startup_time_s.cold_runs", "info"),
                                      ("something_else", None)])
 def test_figure_direction(key, way):
     assert figure_direction(key) == way

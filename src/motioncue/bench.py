@@ -382,6 +382,63 @@ def _idle_settings() -> dict:
     return out
 
 
+#: seconds a start-up run may take to ENGAGED (a cold numba cache compiles first), and to stop
+STARTUP_LIMIT_S = 180.0
+STOP_LIMIT_S = 60.0
+
+
+def _startup_once(platform: str) -> dict:
+    """One ``motioncue up`` (its own router on a free loopback port): the times of its stderr lines."""
+    import tempfile
+
+    from motioncue.service.transport import free_port
+
+    marks: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.monotonic()
+        proc = subprocess.Popen([sys.executable, "-m", "motioncue", "up", "--platform", platform, "--connect",
+                                 f"tcp/127.0.0.1:{free_port()}", "--log-dir", tmp],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+        def read():
+            for line in proc.stderr:
+                for key, text in (("raising", "controller: RAISING"), ("engaged", "controller: ENGAGED"),
+                                  ("parked", "controller: PARKED"), ("compiling", "compiling them")):
+                    if text in line and key not in marks:
+                        marks[key] = time.monotonic() - t0
+
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+        try:
+            while "engaged" not in marks and proc.poll() is None and time.monotonic() - t0 < STARTUP_LIMIT_S:
+                time.sleep(0.01)
+            t_sig = time.monotonic() - t0
+            proc.send_signal(2)                       # SIGINT: park, then stop every stage
+            proc.wait(timeout=STOP_LIMIT_S)
+            t_exit = time.monotonic() - t0
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+            reader.join(timeout=5)
+    if "engaged" not in marks:
+        raise RuntimeError(f"motioncue up never engaged within {STARTUP_LIMIT_S:.0f} s (exit {proc.returncode})")
+    parked = marks.get("parked", t_exit)
+    return {"to_engaged": marks["engaged"], "raise": marks["engaged"] - marks.get("raising", marks["engaged"]),
+            "park": parked - t_sig, "after_park": t_exit - parked, "cold": "compiling" in marks}
+
+
+def bench_startup(platform: str = "full-size", runs: int = 3) -> dict:
+    """``motioncue up`` from launch to its first ENGAGED command (the physical raise included, and
+    alone), the park after SIGINT and every process stopped after the park: medians of ``runs``.
+
+    The first run after an install or a kernel change compiles (``cold_runs`` counts those).
+    """
+    rs = [_startup_once(platform) for _ in range(runs)]
+    med = {k: float(np.median([r[k] for r in rs])) for k in ("to_engaged", "raise", "park", "after_park")}
+    return {**med, "runs": runs, "cold_runs": sum(r["cold"] for r in rs), "platform": platform}
+
+
 def bench_mpc(scenario, pl, seconds: float) -> dict:
     """The MPC washout's QP solves on the scenario's recorded aircraft motion: p50, p99, max (us), the period (us).
 
@@ -468,6 +525,7 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
         out["smoothness_commands"] = smooth["commands"]
     finally:
         sup.close()
+    out["startup_time_s"] = bench_startup("full-size", 1 if quick else 3)
     out["bench_wall_time_s"] = time.perf_counter() - t_all
     return out
 
@@ -477,7 +535,7 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
 REGRESSION_TOLERANCE = 0.20
 #: figures (dotted keys) that describe the run, not its speed: printed, never flagged
 _INFO_KEYS = re.compile(r"(machine|scenario|platform|quick|comparison)(\..*)?|bench_wall_time_s|smoothness_commands"
-                        r"|.*\.(periods|solves|scheduler)|mpc_solve_us\.period_us")
+                        r"|.*\.(periods|solves|scheduler|runs|cold_runs|platform)|mpc_solve_us\.period_us")
 
 
 def figure_direction(key: str) -> str | None:
@@ -493,7 +551,8 @@ def figure_direction(key: str) -> str | None:
     last = key.rsplit(".", 1)[-1]
     if key.endswith(("_per_s", "pipeline_vs_jsbsim", "pipeline_realtime_factor")):
         return "higher"
-    if (any(part.endswith("_us") for part in key.split(".")) or last in ("missed", "overruns", "failures", "bodies_over_one_period")
+    if (any(part.endswith(("_us", "_time_s")) for part in key.split("."))
+            or last in ("missed", "overruns", "failures", "bodies_over_one_period")
             or key.endswith(("_time_s", "_v", "_vs_half_period"))):
         return "lower"
     return None

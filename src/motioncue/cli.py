@@ -9,10 +9,12 @@ import sys
 from pathlib import Path
 
 import click
-import numpy as np
 
-from motioncue.cueing.fdm import FDM_DT_S
+from motioncue.cueing import FDM_DT_S
 from motioncue.errors import MotioncueError
+
+# numpy, pydantic and JSBSim are imported by the commands that use them: `motioncue router`
+# (started first by every rig) and `--help` need none of them
 
 
 def _fail(msg: str, code: int = 2) -> None:
@@ -162,6 +164,7 @@ def design_cmd(config, platform, as_json):
 def model_cmd(platform, output, as_json):
     """The platform's linear model at neutral: build it from the physical description (or load the
     profile's model file), then report its modes, hold voltages, acceleration authority and reach."""
+    import numpy as np
     import yaml
 
     from motioncue.control.authority import model_report
@@ -214,6 +217,7 @@ POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
 def _read_csv_columns(path: str, columns: tuple[str, ...], what: str) -> np.ndarray:
     """Numeric columns of a CSV with a header row; errors name the file, row and column."""
+    import numpy as np
     p = Path(path)
     try:
         with p.open(newline="") as f:
@@ -249,6 +253,7 @@ def _read_poses_csv(path: str) -> np.ndarray:
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def ik_cmd(pose, poses_file, absolute, platform, as_json):
     """Inverse kinematics (eqs. 1-6): pose -> six leg lengths, with limit checks."""
+    import numpy as np
     if (pose is None) == (poses_file is None):
         _fail("give exactly one of --pose X Y Z ROLL PITCH YAW or --poses FILE.csv")
     r = _rig(None, platform)
@@ -284,6 +289,7 @@ def ik_cmd(pose, poses_file, absolute, platform, as_json):
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def fk_cmd(lengths, platform, as_json):
     """Forward kinematics: six leg lengths (m) -> pose offset from neutral (Newton-Raphson)."""
+    import numpy as np
     r = _rig(None, platform)
     d, pl = r.design, r.platform
     pose_abs, res, it = pl.joints.forward(np.array(lengths), pl.neutral_abs)
@@ -639,6 +645,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
     rest f_z = -9.81); output t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad (platform frame,
     offset from neutral, before clamping). Samples must be evenly spaced.
     """
+    import numpy as np
     from motioncue.io import atomic_write_text
     from motioncue.cueing.washout import make_washout
     from motioncue.rig import resolve_profile
@@ -1338,7 +1345,7 @@ def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, lo
             watch()
             if tap is not None:
                 tap.drain(max_s=0.1)
-            stop.wait(0.2)
+            stop.wait(0.05)          # a mode change is printed within 50 ms (motioncue bench times them)
     finally:
         if stop.signum:
             click.echo(f"{stop.name}: parking the platform, then stopping every stage", err=True)

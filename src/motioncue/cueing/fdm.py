@@ -93,8 +93,8 @@ GEAR_SLOTS = ("nose", "left_main", "right_main")
 KTS2MPS = 0.514444
 PSF2PA = 47.880259
 
-#: the FDM's step (s): JSBSim runs the scenarios at 120 Hz; every stage that needs the rate uses this
-FDM_DT_S = 1.0 / 120.0
+from motioncue.cueing import FDM_DT_S  # noqa: E402 - the FDM's step (s), 120 Hz: defined light, for the CLI
+
 FDM_RATE_HZ = 120.0
 
 
