@@ -439,14 +439,20 @@ def bench_startup(platform: str = "full-size", runs: int = 3) -> dict:
     return {**med, "runs": runs, "cold_runs": sum(r["cold"] for r in rs), "platform": platform}
 
 
-def bench_mpc(scenario, pl, seconds: float) -> dict:
-    """The MPC washout's QP solves on the scenario's recorded aircraft motion: p50, p99, max (us), the period (us).
+def bench_mpc(scenario, rig, seconds: float) -> dict:
+    """The rig's own MPC washout, as the real-time stage runs it (time-bounded solves), on the scenario's
+    aircraft motion: solve p50, p99, max (us), the period (us) and what the bound did.
 
-    ``p99_vs_half_period`` below 1 means the p99 solve fits in half the MPC's solve period.
+    ``p99_vs_half_period`` below 1 means the p99 solve fits in half the MPC's solve period;
+    ``max_vs_period`` below 1 that no solve took a whole period. ``timeouts``: solves OSQP stopped
+    at the time budget; ``failures``: solves the plan braked for instead (any cause);
+    ``unfinished``: stopped solves applied because their constraints held.
     """
-    from motioncue.config import config_dir
     from motioncue.cueing.fdm import FDM_DT_S, FlightDynamics
     from motioncue.cueing.washout import load_washout_config, make_washout
+    from motioncue.flight.selection import profile_word_path
+
+    pl = rig.platform
 
     fdm = FlightDynamics(scenario)
     fdm.reset()
@@ -458,15 +464,17 @@ def bench_mpc(scenario, pl, seconds: float) -> dict:
         f.append(s.f_pilot_body_mps2.copy())
         w.append(s.omega_body_rad_s.copy())
     fdm.close()
-    wo = make_washout(load_washout_config(config_dir() / "washout" / "mpc.yaml"), FDM_DT_S, pl)
+    wo = make_washout(load_washout_config(profile_word_path("mpc", rig.name)), FDM_DT_S, pl, realtime=True)
     for fk, wk in zip(f, w):
         wo.step(fk, wk)
     t = np.array(wo.solve_times_s) * 1e6
     period_us = wo.T_solve * 1e6
     p50, p99 = np.percentile(t, [50, 99]) if len(t) else (float("nan"), float("nan"))
-    return {"p50": float(p50), "p99": float(p99), "max": float(t.max()) if len(t) else float("nan"),
-            "solves": int(len(t)), "failures": wo.failures, "overruns": wo.overruns, "period_us": period_us,
-            "p99_vs_half_period": float(p99 / (0.5 * period_us))}
+    mx = float(t.max()) if len(t) else float("nan")
+    return {"p50": float(p50), "p99": float(p99), "max": mx,
+            "solves": int(len(t)), "failures": wo.failures, "timeouts": wo.timeouts, "unfinished": wo.unfinished,
+            "overruns": wo.overruns, "period_us": period_us,
+            "p99_vs_half_period": float(p99 / (0.5 * period_us)), "max_vs_period": mx / period_us}
 
 
 def run_bench(quick: bool = False, user: str | None = None, password: str | None = None,
@@ -500,7 +508,11 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     out["pipeline_wall_time_s"] = wall
     out["stage_step_us"] = stages
     ik, clamp_t = bench_ik(pl)
-    out["mpc_solve_us"] = bench_mpc(sc, pl, 10.0 if quick else 30.0)
+    by_rig = {}
+    for name in dict.fromkeys((rig.name, "paper", "full-size")):       # the bench's rig first, then both
+        by_rig[name] = bench_mpc(sc, rig if name == rig.name else load_rig(platform=name), 10.0 if quick else 30.0)
+    out["mpc_solve_us"] = by_rig[rig.name]
+    out["mpc_solve_us_by_rig"] = by_rig
     out["ik_poses_per_s"] = ik
     out["ik_clamp_single_us"] = clamp_t
     out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, physical=phys)
@@ -535,7 +547,7 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
 REGRESSION_TOLERANCE = 0.20
 #: figures (dotted keys) that describe the run, not its speed: printed, never flagged
 _INFO_KEYS = re.compile(r"(machine|scenario|platform|quick|comparison)(\..*)?|bench_wall_time_s|smoothness_commands"
-                        r"|.*\.(periods|solves|scheduler|runs|cold_runs|platform)|mpc_solve_us\.period_us")
+                        r"|.*\.(periods|solves|scheduler|runs|cold_runs|platform)|mpc_solve_us(_by_rig\.[^.]+)?\.period_us")
 
 
 def figure_direction(key: str) -> str | None:
@@ -552,8 +564,8 @@ def figure_direction(key: str) -> str | None:
     if key.endswith(("_per_s", "pipeline_vs_jsbsim", "pipeline_realtime_factor")):
         return "higher"
     if (any(part.endswith(("_us", "_time_s")) for part in key.split("."))
-            or last in ("missed", "overruns", "failures", "bodies_over_one_period")
-            or key.endswith(("_time_s", "_v", "_vs_half_period"))):
+            or last in ("missed", "overruns", "failures", "timeouts", "unfinished", "bodies_over_one_period")
+            or key.endswith(("_time_s", "_v", "_vs_half_period", "_vs_period"))):
         return "lower"
     return None
 

@@ -162,19 +162,23 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
     assert over.any(axis=1).sum() <= 2 * (wo.projections - p0)
 
 
-def test_an_overrun_solve_falls_back_in_real_time_only_and_is_counted(platform):
+def test_in_real_time_a_solve_stops_at_its_budget_and_falls_back_counted(platform):
     c = cfg(**{"solver.time_budget_s": 1e-9})
     wo = make_washout(c, DT, platform, realtime=True)
+    assert wo.solver.settings.time_limit == 1e-9          # OSQP itself stops there
     f, w = at_rest(60)
     f[:, 0] = 1.0
     out = run(wo, f, w)
-    # every finished solve is late (an unfinished one is a failure: braked, counted as such)
-    assert wo.overruns + wo.failures == wo.solves > 0 and wo.failures <= 0.1 * wo.solves
-    assert np.max(np.abs(out)) == 0.0      # never left neutral: every plan came too late
-    # offline the late solutions are kept (deterministic results), and still counted
+    # every solve is stopped at the budget before its constraints hold: braked, counted both ways
+    assert wo.timeouts == wo.failures == wo.solves > 0 and wo.unfinished == 0
+    assert np.max(np.abs(out)) == 0.0      # never left neutral: no plan was ever finished in time
+    assert wo.solver_report().startswith(f"MPC: {wo.solves} solves, {wo.solves} braked for (of them {wo.solves} "
+                                         f"stopped at the time budget), 0 unfinished applied")   # the stage logs it
+    # offline the solves run to their end and late solutions are kept (deterministic results), and counted
     wo = make_washout(c, DT, platform)
+    assert wo.solver.settings.time_limit >= 1e9            # OSQP's own default: no limit
     out = run(wo, f, w)
-    assert wo.overruns + wo.failures == wo.solves > 0 and np.max(np.abs(out)) > 0.0
+    assert wo.timeouts == 0 and wo.overruns + wo.failures == wo.solves > 0 and np.max(np.abs(out)) > 0.0
 
 
 def test_leg_jacobian_matches_an_independent_finite_difference(platform):
@@ -421,13 +425,15 @@ def test_the_gravity_residual_is_what_the_linear_model_leaves_out(platform):
     assert out[-1, 4] < 0 and wo.failures == 0          # still tilts nose-up for a forward force
 
 
-@pytest.mark.parametrize("prim_res, applied", [(1e-5, True), (0.5, False)])
-def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monkeypatch, prim_res, applied):
-    """accept_feasible: a solve stopped at max_iter (OSQP status 7) whose constraints hold (primal
+@pytest.mark.parametrize("status, prim_res, applied", [(7, 1e-5, True), (7, 0.5, False), (8, 1e-5, True),
+                                                       (8, 0.5, False)])
+def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monkeypatch, status, prim_res, applied):
+    """accept_feasible: a solve stopped at max_iter (OSQP status 7) or, in real time, at its time budget
+    (status 8: also over the budget, by design, and still applied) whose constraints hold (primal
     residual within eps_abs) is applied and counted in ``unfinished``; one that violates them is a
     failure (the brake)."""
-    c = cfg(**{**FREE, "solver.accept_feasible": True})
-    wo = make_washout(c, DT, platform)
+    c = cfg(**{**FREE, "solver.accept_feasible": True, **({"solver.time_budget_s": 1e-9} if status == 8 else {})})
+    wo = make_washout(c, DT, platform, realtime=status == 8)
     f, w = at_rest(30)
     f[:, 0] = 1.0
     run(wo, f, w)
@@ -436,9 +442,10 @@ def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monke
     x[wo.iu:wo.iu + 6] = 0.01                     # a recognisable first input
 
     class Info:
-        status_val = 7                            # OSQP_MAX_ITER_REACHED
+        status_val = status                       # OSQP_MAX_ITER_REACHED / OSQP_TIME_LIMIT_REACHED
 
     Info.prim_res = prim_res
+    t0 = wo.timeouts
 
     class Stopped:
         info = Info
@@ -446,6 +453,7 @@ def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monke
     Stopped.x = x
     monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Stopped())
     assert wo._solve(wo._in.copy()) is applied
+    assert wo.timeouts == t0 + (status == 8)
     if applied:
         assert wo.unfinished == u0 + 1 and wo.failures == f0
         np.testing.assert_allclose(wo.u_now, 0.01)

@@ -32,10 +32,13 @@ state the linearisation puts just outside).
 
 The QP is solved with OSQP every ``1 / solve_rate_hz`` (fixed P, or new P values with the
 adaptive weights; q, l, u and the Jacobian values updated; warm start; the first solve of a run
-gets ten times the iterations), and its first acceleration is applied until the next solve. If a
-solve fails or overruns its time budget, the washout brakes the platform to neutral (a
-critically damped, limited fade) and counts it (``failures``, ``overruns``); the next good
-solve takes over again. Outputs are always finite and inside the configured excursion (a plan
+gets ten times the iterations), and its first acceleration is applied until the next solve. In
+real time (the zenoh stage) a solve is also bounded in time: OSQP stops at the time budget
+(``solver.time_budget_s``, default half the solve period; counted in ``timeouts``), and the
+stopped plan is applied only under ``solver.accept_feasible`` with its constraints met. If a
+solve fails, times out unaccepted or overruns its budget, the washout brakes the platform to
+neutral (a critically damped, limited fade) and counts it (``failures``, ``overruns``); the next
+good solve takes over again. Outputs are always finite and inside the configured excursion (a plan
 that an extreme input pushed past the softened bounds is projected back onto them, counted in
 ``projections``); the workspace clamp downstream still guarantees every platform limit.
 """
@@ -247,15 +250,17 @@ class Solver(Strict):
     eps_abs, eps_rel : float
         OSQP's absolute and relative tolerances.
     time_budget_s : float or None
-        Largest time one solve may take in real time; null: half the solve period.
+        Largest time one solve may take in real time; null: half the solve period. In real time
+        OSQP stops there (``timeouts``); offline solves run to their end (results do not depend
+        on the machine's load).
     relinearize_s : float
         Linearise the leg rows about the current pose again after this long.
     polish : bool
         OSQP's solution polishing (one more factorisation per solve).
     accept_feasible : bool
-        A solve that stops at ``max_iter`` with its constraints met (primal residual within
-        ``eps_abs``) is applied, suboptimal, and counted in ``unfinished``; false: it is a failure
-        (the fallback brake).
+        A solve that stops at ``max_iter`` or at the time budget with its constraints met (primal
+        residual within ``eps_abs``) is applied, suboptimal, and counted in ``unfinished``; false:
+        it is a failure (the fallback brake).
     """
 
     max_iter: int = Field(200, ge=1)
@@ -532,7 +537,8 @@ class MPCWashout:
         s = self.cfg.solver
         self.solver.setup(self.P, self.q, self.Aqp, self.l, self.u, verbose=False, warm_starting=True,
                           polishing=s.polish, max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
-                          check_termination=5, adaptive_rho=True, scaling=10)
+                          check_termination=5, adaptive_rho=True, scaling=10,
+                          **({"time_limit": self.budget_s} if self.realtime else {}))   # offline: OSQP's 1e10 s
 
     # ------------------------------------------------------------------ QP structure
     def _P_matrix(self, Wy: np.ndarray) -> sp.csc_matrix:
@@ -726,6 +732,7 @@ class MPCWashout:
         self.k = 0
         self.failures = 0
         self.unfinished = 0
+        self.timeouts = 0
         self.overruns = 0
         self.projections = 0
         self.solves = 0
@@ -875,20 +882,33 @@ class MPCWashout:
         dt = time.perf_counter() - t0
         self.solve_times_s.append(dt)
         self.solves += 1
-        ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))
-        if (not ok and self.cfg.solver.accept_feasible and res.info.status_val == 7 and res.x is not None
-                and np.all(np.isfinite(res.x)) and res.info.prim_res <= self.cfg.solver.eps_abs):
-            self.unfinished += 1            # OSQP_MAX_ITER_REACHED, primal feasible: applied, suboptimal
+        status = res.info.status_val
+        finite = res.x is not None and bool(np.all(np.isfinite(res.x)))
+        ok = status in (1, 2) and finite
+        timed_out = status == 8                 # OSQP_TIME_LIMIT_REACHED (real time only)
+        self.timeouts += timed_out
+        if (not ok and self.cfg.solver.accept_feasible and status in (7, 8) and finite
+                and res.info.prim_res <= self.cfg.solver.eps_abs):
+            self.unfinished += 1            # stopped at max_iter or the time budget, primal feasible: applied
             ok = True
         if not ok:
             self.failures += 1
             return False
         if dt > self.budget_s:
             self.overruns += 1
-            if self.realtime:
+            if self.realtime and not timed_out:     # a timed-out solve stopped at the budget by design
                 return False
         self.u_now[:] = np.clip(res.x[self.iu:self.iu + NU], -self.a_max, self.a_max)
         return True
+
+    def solver_report(self) -> str:
+        """The solves since the last reset, one line: counts of every fallback and the solve times."""
+        t = np.asarray(self.solve_times_s, float) * 1e3
+        times = (f"; solve p50 {np.percentile(t, 50):.1f} ms, p99 {np.percentile(t, 99):.1f} ms, max {t.max():.1f} ms "
+                 f"(period {self.T_solve * 1e3:.0f} ms, budget {self.budget_s * 1e3:.1f} ms)") if t.size else ""
+        return (f"MPC: {self.solves} solves, {self.failures} braked for (of them {self.timeouts} stopped at the time "
+                f"budget), {self.unfinished} unfinished applied, {self.overruns} over budget, "
+                f"{self.projections} projections{times}")
 
     def _gravity_residual(self, p: np.ndarray) -> np.ndarray:
         """Cabin gravity deviation at attitude ``p`` (exact) minus the linear model's [-g pitch, g roll, 0]."""

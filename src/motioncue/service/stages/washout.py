@@ -182,6 +182,9 @@ class WashoutNode(Node):
         sub.undeclare()
         sub_cfg.undeclare()
         qry.undeclare()
+        report = getattr(wo.active, "solver_report", None)
+        if report is not None:
+            log(self.name, report())            # the MPC's fallbacks and solve times of this run
         if fx is not None:
             sub_fx.undeclare()
             fx.close()
