@@ -31,6 +31,8 @@ import threading
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # tests/_support/twohost.py: the test rig
+
 
 # ---------------------------------------------------------------- the two probe processes
 def _open(args: dict):
@@ -134,7 +136,7 @@ def _pct(lat_s) -> dict:
 
 def measure(setup: str, seconds: float, workdir: Path) -> dict:
     """Run one setup and return the chain latency statistics (us)."""
-    from motioncue.service.twohost import MOTION, SIM, NetnsPair, TwoHostDeployment
+    from tests._support.twohost import MOTION, SIM, NetnsPair, TwoHostDeployment
 
     ns = NetnsPair(f"l{setup[0]}{os.getpid() % 100000}")
     dep = TwoHostDeployment(ns, workdir / setup, secure=setup == "tls")
@@ -195,7 +197,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=8.0, help="seconds of 120 Hz states per setup")
     ap.add_argument("--json", action="store_true", help="print one JSON object per setup")
     a = ap.parse_args()
-    from motioncue.service.twohost import NetnsPair, netns_unavailable
+    from tests._support.twohost import NetnsPair, netns_unavailable
 
     why = netns_unavailable()
     if why:

@@ -23,7 +23,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from motioncue.service.twohost import MOTION, SIM, NetnsPair, TwoHostDeployment, netns_unavailable
+from tests._support.twohost import MOTION, SIM, NetnsPair, TwoHostDeployment, netns_unavailable
 from motioncue.service.wire import FLAG_MEASUREMENT_LOST
 
 REASON = netns_unavailable()

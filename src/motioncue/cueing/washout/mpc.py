@@ -407,14 +407,9 @@ def platform_axis_limits(pl: Platform) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return exc, pl.leg_max_speed_mps / per, acc
 
 
-def leg_jacobian(pl: Platform, pose_offset: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    """dL/dp (6 x 6): leg lengths (m) per pose-offset coordinate at ``pose_offset`` (central differences)."""
-    P = np.repeat((pl.neutral_abs + pose_offset)[None], 12, axis=0)
-    idx = np.arange(6)
-    P[idx, idx] += h
-    P[6 + idx, idx] -= h
-    L = pl.joints.lengths(P)
-    return ((L[:6] - L[6:]) / (2 * h)).T
+def leg_jacobian(pl: Platform, pose_offset: np.ndarray) -> np.ndarray:
+    """dL/dp (6 x 6): leg lengths (m) per pose-offset coordinate at ``pose_offset`` (the kinematics' analytic one)."""
+    return pl.joints.jacobian(pl.neutral_abs + np.asarray(pose_offset, float))
 
 
 class MPCWashout:
