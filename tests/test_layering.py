@@ -3,7 +3,8 @@
 Parts, bottom to top: the base modules (config, errors, io, lti, _jit), stewart/, control/ and
 cueing/, then service/ (transport only), flight/ (runners and yardsticks, over zenoh too), rig, bench
 and cli. A module may import its own part and the parts
-its part is allowed to; nothing imports cli; there are no import circles.
+its part is allowed to; nothing imports cli but the two entry points (``__main__`` and the stages'
+zygote process, whose children run CLI commands); there are no import circles.
 """
 
 from __future__ import annotations
@@ -27,7 +28,9 @@ ALLOWED = {
     "service": {"stewart", "control", "cueing", "rig"},
     "bench": {"stewart", "control", "cueing", "flight", "service", "rig"},
     "cli": {"stewart", "control", "cueing", "flight", "service", "rig", "bench"},
-    "__main__": {"cli"},
+    "__main__": {"cli", "service"},
+    # the stages' zygote process: an entry point like __main__ (its children run CLI commands)
+    "zygote_process": {"stewart", "control", "cueing", "service", "rig", "cli"},
 }
 
 
@@ -90,7 +93,7 @@ def violations(graph: dict[str, set[str]]) -> list[str]:
         me = part_of(mod)
         for dep in sorted(deps):
             other = part_of(dep)
-            if other == "cli" and me != "__main__":
+            if other == "cli" and me not in ("__main__", "zygote_process"):
                 bad.append(f"{mod} imports {dep}: nothing may import the CLI")
             elif other != me and other != "base" and other not in ALLOWED.get(me, set()):
                 bad.append(f"{mod} imports {dep}: {me} may not import {other}")

@@ -16,6 +16,7 @@ import types
 
 import pytest
 
+from motioncue import zygote_process as zp
 from motioncue.service import zygote as zg
 from motioncue.service.transport import free_port
 from tests._support.net import wait_for
@@ -138,14 +139,14 @@ def test_cold_means_most_kernels_have_no_cache(monkeypatch):
     mod = types.ModuleType("fake_kernels")
     mod.a, mod.b, mod.c, mod.helper, mod.number = kernel(True), kernel(True), kernel(False), inline, 3
     monkeypatch.setitem(sys.modules, "fake_kernels", mod)
-    monkeypatch.setattr(zg, "KERNEL_MODULES", ("fake_kernels",))
-    assert zg.cache_is_cold() is False                 # 2 cached, 1 missing; the inlined helper not counted
+    monkeypatch.setattr(zp, "KERNEL_MODULES", ("fake_kernels",))
+    assert zp.cache_is_cold() is False                 # 2 cached, 1 missing; the inlined helper not counted
     mod.a = kernel(False)
-    assert zg.cache_is_cold() is True
+    assert zp.cache_is_cold() is True
 
 
 def test_an_empty_numba_cache_is_cold(tmp_path):
-    code = "from motioncue.service.zygote import cache_is_cold; print(cache_is_cold())"
+    code = "from motioncue.zygote_process import cache_is_cold; print(cache_is_cold())"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                        env=dict(ENV, NUMBA_CACHE_DIR=str(tmp_path / "empty")))
     assert r.stdout.strip() == "True", r.stderr
