@@ -38,6 +38,12 @@ def test_bench_quick_reports_every_key():
 
     assert [k for k in flatten_figures(r) if figure_direction(k) is None] == []
     assert r["quick"] is True
+    # the chain's deliberate delay is named and taken out of the chain's figure (nothing else is)
+    assert r["pacing_delay_us"] == 4000.0
+    assert r["chain_latency_less_pacing_us"]["p50"] == r["chain_latency_us"]["p50"] - 4000.0
+    assert 0 < r["zenoh_hop_latency_120hz_us"]["p50"] <= r["zenoh_hop_latency_120hz_us"]["p99"]
+    assert r["washout_stage_added_us"]["p50"] == (r["chain_hops_us"]["aircraft_state->pose_target"]["p50"]
+                                                  - 2 * r["zenoh_hop_latency_120hz_us"]["p50"])
     st = r["startup_time_s"]                  # motioncue up: launch -> ENGAGED, the raise alone, the stop
     assert 0 < st["raise"] < st["to_engaged"] < 180 and 0 < st["park"] and 0 <= st["after_park"] < 60
     assert st["runs"] == 1 and st["platform"] == "full-size"

@@ -138,14 +138,19 @@ while not pub.matching_status.matching and time.monotonic() - t0 < 10: time.slee
 time.sleep(0.3)
 for i in range({n}):
     pub.put(repr(time.time()).encode())
-    time.sleep(0.001)
+    time.sleep({gap_s!r})
 time.sleep(0.3)
 s.close()
 """
 
 
-def bench_hop(ep: str, n: int = 3000, user: str | None = None, password: str | None = None) -> dict:
-    """One zenoh hop through the router at ``ep``: ``n`` samples' latency percentiles (ms); ``user``: log in."""
+def bench_hop(ep: str, n: int = 3000, user: str | None = None, password: str | None = None,
+              gap_s: float = 0.001) -> dict:
+    """One zenoh hop through the router at ``ep``: ``n`` samples ``gap_s`` apart, latency percentiles (us).
+
+    ``user``: log in. At the FDM's 120 Hz (``gap_s`` 1/120) the processes sleep between samples and
+    each sample pays the wake-up (measured: about 200 us more per hop than at 1 kHz on the 2-core VM).
+    """
     from motioncue.service.transport import open_session
 
     src = str(Path(__file__).resolve().parents[1])
@@ -165,11 +170,11 @@ def bench_hop(ep: str, n: int = 3000, user: str | None = None, password: str | N
         env.pop(k, None)
     if user is not None:
         env.update(MOTIONCUE_ZENOH_USER=user, MOTIONCUE_ZENOH_PASSWORD=password)
-    child = subprocess.Popen([sys.executable, "-c", _HOP_CHILD.format(src=src, ep=ep, n=n)], env=env)
+    child = subprocess.Popen([sys.executable, "-c", _HOP_CHILD.format(src=src, ep=ep, n=n, gap_s=gap_s)], env=env)
     try:
-        done.wait(30)
+        done.wait(30 + n * gap_s)
     finally:
-        child.wait(timeout=30)
+        child.wait(timeout=30 + n * gap_s)
         sub.undeclare()
         s.close()
     return _pct(lat[100:])
@@ -512,7 +517,7 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     for name in dict.fromkeys((rig.name, "paper", "full-size")):       # the bench's rig first, then both
         by_rig[name] = bench_mpc(sc, rig if name == rig.name else load_rig(platform=name), 10.0 if quick else 30.0)
     out["mpc_solve_us"] = by_rig[rig.name]
-    out["mpc_solve_us_by_rig"] = by_rig
+    out["mpc_solve_by_rig_us"] = by_rig
     out["ik_poses_per_s"] = ik
     out["ik_clamp_single_us"] = clamp_t
     out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, physical=phys)
@@ -524,10 +529,23 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     try:
         sup.start_router()
         out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000, user, password)
+        out["zenoh_hop_latency_120hz_us"] = bench_hop(ep, 300 if quick else 900, user, password, gap_s=1.0 / 120.0)
         with tempfile.TemporaryDirectory() as tmp:
             chain, loop_service, hops, smooth, source = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp),
                                                                     user, password, platform)
         out["chain_latency_us"] = chain
+        # the chain's one deliberate delay, named: the controller holds each target PACING_DELAY_PERIODS
+        # periods after its stamped period (control/pacing.py: arrival jitter would otherwise reach the
+        # reference shaper and the voltages); the chain's latency without it, and the washout stage's
+        # own part of its hop (the hop minus a 120 Hz zenoh hop in and one out)
+        from motioncue.service.stages.controller import PACING_DELAY_PERIODS
+
+        pacing = PACING_DELAY_PERIODS * d.T * 1e6
+        out["pacing_delay_us"] = pacing
+        out["chain_latency_less_pacing_us"] = {k: (v - pacing if v is not None else None) for k, v in chain.items()}
+        hop120 = out["zenoh_hop_latency_120hz_us"]["p50"]
+        wo_hop = hops.get("aircraft_state->pose_target", {}).get("p50")
+        out["washout_stage_added_us"] = {"p50": wo_hop - 2 * hop120 if wo_hop is not None and hop120 else None}
         out["source_to_command_us"] = source
         out["chain_hops_us"] = hops
         out["loop_1khz_in_service"] = loop_service
@@ -547,7 +565,7 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
 REGRESSION_TOLERANCE = 0.20
 #: figures (dotted keys) that describe the run, not its speed: printed, never flagged
 _INFO_KEYS = re.compile(r"(machine|scenario|platform|quick|comparison)(\..*)?|bench_wall_time_s|smoothness_commands"
-                        r"|.*\.(periods|solves|scheduler|runs|cold_runs|platform)|mpc_solve_us(_by_rig\.[^.]+)?\.period_us")
+                        r"|.*\.(periods|solves|scheduler|runs|cold_runs|platform)|mpc_solve_(us|by_rig_us\.[^.]+)\.period_us")
 
 
 def figure_direction(key: str) -> str | None:
