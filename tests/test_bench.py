@@ -195,3 +195,43 @@ def test_bench_help_documents_compare_and_its_exit_code():
     res = CliRunner().invoke(main, ["bench", "--help"])
     text = " ".join(res.output.split())
     assert "--compare OLD.json" in text and "more than 20 % worse" in text and "exit code 5" in text
+
+
+# ---------------------------------------------------------------- bench --runs N, the saved run in the docs
+def test_median_of_runs_takes_each_figure_over_the_runs_that_have_it():
+    from motioncue.bench import median_of_runs
+
+    runs = [{"a": 1.0, "b": {"c": 3, "d": "x"}, "e": None, "f": 7.0},
+            {"a": 5.0, "b": {"c": 5, "d": "y"}, "e": 2.0},
+            {"a": 2.0, "b": {"c": 4}, "e": float("nan"), "f": 9.0}]
+    m = median_of_runs(runs)
+    assert m == {"a": 2.0, "b": {"c": 4, "d": "x"}, "e": 2.0, "f": 8.0, "runs": 3}
+    assert median_of_runs(runs[:1])["a"] == 1.0 and median_of_runs(runs[:1])["runs"] == 1
+
+
+def _saved(tmp_path, **over):
+    r = {"runs": 3, "machine": {"cpus": 2, "python": "3.11.7"}, "platform": "paper", "pipeline_vs_jsbsim": 0.55,
+         "chain_latency_us": {"p50": 5900.0, "p99": 7000.0}, "pacing_delay_us": 4000.0,
+         "chain_latency_less_pacing_us": {"p50": 1900.0, "p99": 3000.0},
+         "mpc_solve_by_rig_us": {"paper": {"p99": 6000.0, "max": 13000.0, "period_us": 25000.0, "solves": 1200,
+                                           "timeouts": 3, "failures": 1}},
+         "startup_time_s": {"to_engaged": 3.9, "raise": 1.06, "after_park": 0.7}}
+    r.update(over)
+    p = tmp_path / "last.json"
+    p.write_text(json.dumps(r))
+    return p
+
+
+def test_the_saved_run_is_rendered_against_its_targets(tmp_path):
+    from motioncue.flight.docs import bench_last
+
+    text = bench_last(None, _saved(tmp_path))
+    assert "the median of 3 run(s)" in text
+    assert "| `pipeline_vs_jsbsim` | 0.55 | >= 0.5 | yes |" in text
+    assert "| `chain_latency_us` p50 / p99 | 5.90 ms / 7.00 ms | <= 2.0 / 4.0 ms | **no** |" in text
+    assert "| `chain_latency_less_pacing_us` p50 / p99 | 1.90 ms / 3.00 ms | <= 2.0 / 4.0 ms | yes |" in text
+    assert "MPC (paper, time-bounded) solve p99 / max, of the 25.00 ms period | 6.00 ms / 13.00 ms | p99 <= 25 %" in text
+    assert "| MPC (full-size) solves / stopped at the budget / braked for | - / - / - | counted | - |" in text
+    slow = bench_last(None, _saved(tmp_path, pipeline_vs_jsbsim=0.49, startup_time_s={"to_engaged": 4.2}))
+    assert "| `pipeline_vs_jsbsim` | 0.49 | >= 0.5 | **no** |" in slow
+    assert "launch to ENGAGED (full-size, the raise included) | 4.20 s | <= 4 s | **no** |" in slow

@@ -560,11 +560,33 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     return out
 
 
+def median_of_runs(results: list[dict]) -> dict:
+    """One result of several ``run_bench`` results: each number the median over the runs (``runs``: how many).
+
+    Text and other values are the first run's; a figure missing from a run is the median of the
+    runs that have it. One run is returned as it is, with ``runs`` 1.
+    """
+    def merge(vals: list):
+        first = vals[0]
+        if isinstance(first, dict):
+            keys = list(dict.fromkeys(k for v in vals if isinstance(v, dict) for k in v))
+            return {k: merge([v[k] for v in vals if isinstance(v, dict) and k in v]) for k in keys}
+        nums = [v for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
+        if nums and all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in vals):
+            m = float(np.median(nums))
+            return int(round(m)) if all(isinstance(v, int) for v in nums) and m.is_integer() else m
+        return first
+
+    out = merge(list(results))
+    out["runs"] = len(results)
+    return out
+
+
 # ---------------------------------------------------------------- bench --compare
 #: a figure is flagged when it got more than this much worse than the saved run's (0.20: 20 %)
 REGRESSION_TOLERANCE = 0.20
 #: figures (dotted keys) that describe the run, not its speed: printed, never flagged
-_INFO_KEYS = re.compile(r"(machine|scenario|platform|quick|comparison)(\..*)?|bench_wall_time_s|smoothness_commands"
+_INFO_KEYS = re.compile(r"(machine|scenario|platform|quick|comparison)(\..*)?|bench_wall_time_s|smoothness_commands|runs"
                         r"|.*\.(periods|solves|scheduler|runs|cold_runs|platform)|mpc_solve_(us|by_rig_us\.[^.]+)\.period_us")
 
 

@@ -1536,16 +1536,21 @@ def estop_cmd(release, connect, rig, timeout_s, user, password_file):
 @main.command("bench")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("--quick", is_flag=True, help="shorter runs (a smoke test, not figures to quote)")
+@click.option("--runs", type=click.IntRange(1, 9), default=1, show_default=True,
+              help="run the whole bench this many times and report each figure's median (the 2-core VM is noisy)")
 @_login_options
 @click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
 @click.option("--compare", "compare_json", type=click.Path(dir_okay=False), default=None, metavar="OLD.json",
               help="after the run, print each figure against a saved run (the output of bench --json) and flag "
                    f"one more than {REGRESSION_TOLERANCE_PCT} % worse; exit code {EXIT_REGRESSED} if any is")
-def bench_cmd(as_json, quick, user, password_file, platform, compare_json):
+def bench_cmd(as_json, quick, runs, user, password_file, platform, compare_json):
     """Measure speed in one run: JSBSim, pipeline, stages, zenoh hop, chain latency, 1 kHz loop, IK.
 
     The zenoh figures use a router of its own on a free loopback port; with --user it is
     secured with that login and every session and stage logs in (the secured transport's cost).
+
+    --runs N: the whole bench N times, each figure the median of the N (``runs`` in the JSON);
+    docs/figures/bench/last.json is such a run, rendered into docs/performance.md.
 
     --compare OLD.json: every figure against the saved run, the change in the worse direction
     (steps/s and ratios are better higher, times, missed periods and voltage steps lower), a
@@ -1553,10 +1558,11 @@ def bench_cmd(as_json, quick, user, password_file, platform, compare_json):
     missing from this run is reported, not counted). With --json the object also has
     ``comparison``: {``regressed``, ``rows``}.
     """
-    from motioncue.bench import compare_bench, format_comparison, run_bench
+    from motioncue.bench import compare_bench, format_comparison, median_of_runs, run_bench
 
     old = _load_bench_json(compare_json) if compare_json else None
-    r = run_bench(quick=quick, platform=platform, **_login(user, password_file))
+    login = _login(user, password_file)
+    r = median_of_runs([run_bench(quick=quick, platform=platform, **login) for _ in range(runs)])
     rows = compare_bench(old, r) if old is not None else None
     if as_json:
         if rows is not None:

@@ -100,9 +100,10 @@ def _redirect(out) -> None:
         fd = null if out == "devnull" else os.open(out, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(fd, 1)
         os.dup2(fd, 2)
-        if fd != null:
+        if fd not in (null, 0, 1, 2):
             os.close(fd)
-    os.close(null)
+    if null > 2:
+        os.close(null)
 
 
 def _retitle(argv: list[str]) -> None:
@@ -231,7 +232,7 @@ def serve(argv: list[str]) -> int:
                 continue
             pid = os.fork()
             if pid == 0:
-                _child({"argv": argv_, "env": env, "out": req.get("out")}, (reply, wake_r, wake_w, stdin))
+                _child({"argv": argv_, "env": env, "out": req.get("out")}, (reply, wake_r, wake_w))   # stdin: /dev/null
             send({"pid": pid})
 
 

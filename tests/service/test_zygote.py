@@ -103,6 +103,8 @@ def test_a_child_runs_with_the_given_environment_in_its_own_session(z, tmp_path)
         assert wait_for(lambda: h.pid is not None, 30.0)
         assert os.getsid(h.pid) == h.pid               # setsid(): a terminal's SIGINT is the supervisor's
         assert _ppid(h.pid) == z.proc.pid              # the zygote reaps it and reports its exit
+        assert os.readlink(f"/proc/{h.pid}/fd/0") == "/dev/null"        # stdin, as a supervised stage's
+        assert os.readlink(f"/proc/{h.pid}/fd/2") == str(tmp_path / "r.log")
         title = f"{sys.executable} -m motioncue router --listen tcp/127.0.0.1:"     # as ps shows it
         assert wait_for(lambda: _cmdline(h.pid).startswith(title), 10.0), _cmdline(h.pid)
     finally:

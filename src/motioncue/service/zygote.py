@@ -254,7 +254,7 @@ def start_early(argv: list[str]) -> None:
         return
     over_zenoh = cmd == "up" or (cmd == "fly" and ("--fast" not in flags or "zenoh" in flags))
     if over_zenoh:
-        _EARLY = Zygote(dict(os.environ), stderr=subprocess.DEVNULL)
+        _EARLY = Zygote(dict(os.environ))       # its stderr is this terminal's, as a stage's without a log
 
 
 def adopt_early() -> Zygote | None:
