@@ -27,9 +27,11 @@ PEAK_SEARCH_FROM_HZ = 0.5
 
 
 def mean_nrmse(perception: dict) -> float | None:
-    """Mean over the channels of RMS(perceived simulator - perceived aircraft) / RMS(perceived aircraft)."""
-    v = [m["rms_error"] / m["aircraft_rms"] for m in perception.values() if m.get("aircraft_rms", 0) > 0]
-    return float(np.mean(v)) if v else None
+    """evaluate's mean NRMSE of a summary's ``perception`` (one definition: channels without a cue left out)."""
+    from motioncue.flight.evaluate import channel_metrics
+    from motioncue.flight.evaluate import mean_nrmse as of_channels
+
+    return of_channels(channel_metrics(perception))
 
 
 def peak_frequency(x: np.ndarray, dt_s: float, f_min_hz: float = PEAK_SEARCH_FROM_HZ,
