@@ -360,6 +360,73 @@ def scenario_library(c: Context) -> str:
     return "\n".join(rows) + "\n"
 
 
+#: the saved bench run docs/performance.md shows (``motioncue bench --runs 3 --json``)
+BENCH_LAST = Path(__file__).resolve().parents[3] / "docs" / "figures" / "bench" / "last.json"
+
+
+def bench_last(c: Context, path: Path | None = None) -> str:
+    """docs/performance.md: issue 28's figures of the saved bench run, each against its target."""
+    import json
+
+    r = json.loads((path or BENCH_LAST).read_text())
+
+    def get(key):
+        v = r
+        for part in key.split("."):
+            if not isinstance(v, dict) or part not in v:
+                return None
+            v = v[part]
+        return v
+
+    def fmt(v, unit):
+        if v is None:
+            return "-"
+        return {"x": f"{v:.2f}", "ms": f"{v / 1000:.2f} ms", "s": f"{v:.2f} s", "%": f"{100 * v:.0f} %",
+                "n": f"{v:.0f}"}[unit]
+
+    rows = [  # (figure, key(s), unit, target text, target test or None)
+        ("`pipeline_vs_jsbsim`", ["pipeline_vs_jsbsim"], "x", ">= 0.5", lambda v: v[0] >= 0.5),
+        ("`chain_latency_us` p50 / p99", ["chain_latency_us.p50", "chain_latency_us.p99"], "ms",
+         "<= 2.0 / 4.0 ms", lambda v: v[0] <= 2000 and v[1] <= 4000),
+        ("`pacing_delay_us` (the one deliberate delay, named)", ["pacing_delay_us"], "ms", "named", None),
+        ("`chain_latency_less_pacing_us` p50 / p99", ["chain_latency_less_pacing_us.p50",
+                                                       "chain_latency_less_pacing_us.p99"], "ms",
+         "<= 2.0 / 4.0 ms", lambda v: v[0] <= 2000 and v[1] <= 4000),
+        ("`zenoh_hop_latency_us` (1 kHz) p50 / p99", ["zenoh_hop_latency_us.p50", "zenoh_hop_latency_us.p99"],
+         "ms", "-", None),
+        ("`zenoh_hop_latency_120hz_us` p50 / p99", ["zenoh_hop_latency_120hz_us.p50",
+                                                     "zenoh_hop_latency_120hz_us.p99"], "ms", "-", None),
+        ("`washout_stage_added_us` p50 (its hop less a 120 Hz hop in and out)", ["washout_stage_added_us.p50"],
+         "ms", "<= its step", None),
+    ]
+    for rig in ("paper", "full-size"):
+        k = f"mpc_solve_by_rig_us.{rig}"
+        period = get(f"{k}.period_us")
+        rows.append((f"MPC ({rig}, time-bounded) solve p99 / max, of the {fmt(period, 'ms')} period",
+                     [f"{k}.p99", f"{k}.max"], "ms", "p99 <= 25 %, max < 100 %",
+                     (lambda v, period=period: v[0] <= 0.25 * period and v[1] < period) if period else None))
+        rows.append((f"MPC ({rig}) solves / stopped at the budget / braked for", [f"{k}.solves", f"{k}.timeouts",
+                                                                                 f"{k}.failures"], "n", "counted",
+                     None))
+    rows += [
+        ("`startup_time_s`: `up` launch to ENGAGED (full-size, the raise included)", ["startup_time_s.to_engaged"],
+         "s", "<= 4 s", lambda v: v[0] <= 4.0),
+        ("... of which the physical raise", ["startup_time_s.raise"], "s", "said", None),
+        ("... every process stopped after the park", ["startup_time_s.after_park"], "s", "<= 2 s",
+         lambda v: v[0] <= 2.0),
+    ]
+    out = [f"Saved run: `{(path or BENCH_LAST).name}`, the median of {r.get('runs', 1)} run(s) of "
+           f"`motioncue bench --runs {r.get('runs', 1)} --json` on {r.get('machine', {}).get('cpus', '?')} CPUs "
+           f"(Python {r.get('machine', {}).get('python', '?')}), platform {r.get('platform')}.", "",
+           "| figure | measured | target | met |", "| --- | --- | --- | --- |"]
+    for name, keys, unit, target, ok in rows:
+        vals = [get(k) for k in keys]
+        shown = " / ".join(fmt(v, unit) for v in vals)
+        met = "-" if ok is None or any(v is None for v in vals) else ("yes" if ok(vals) else "**no**")
+        out.append(f"| {name} | {shown} | {target} | {met} |")
+    return "\n".join(out) + "\n"
+
+
 BLOCKS = {
     "docs/paper.md": {"paper-results": paper_results, "paper-exp3": paper_exp3, "paper-mismatch": paper_mismatch},
     "docs/model-units.md": {"model-b": model_b, "model-hold": model_hold, "model-accel": model_accel},
