@@ -211,19 +211,65 @@ def test_go_around_pitches_up_and_climbs(flights, name, pitch_deg):
     assert not f.ground.any()
 
 
-def test_c172_crosswind_landing_decrabs_at_touchdown(flights):
-    """Measured: crab 7.9 deg into a 9 kt wind from the right; rudder from 10 ft: heading 7.9 ->
-    4.0 deg before the mains touch (r -0.059 rad/s), weathervane to 9 deg, then the runway heading."""
+def _wind_track_crab_at_2s(name: str) -> tuple[float, float, float, float, float]:
+    """JSBSim's own wind, ground track, heading and sideslip 2 s into a scenario: (wind north kt, wind
+    east kt, track deg, heading deg, beta deg); a wind lost to the trim reads 0 here."""
+    from motioncue.cueing.fdm import FlightDynamics
+
+    fd = FlightDynamics(name)
+    fd.reset()
+    while fd.step().t_s < 2.0:
+        pass
+    wind = [fd.fdm[f"atmosphere/wind-{d}-fps"] * 0.3048 / 0.514444 for d in ("north", "east")]
+    track, psi, beta = (np.degrees(fd.fdm[p]) for p in ("flight-path/psi-gt-rad", "attitude/psi-rad", "aero/beta-rad"))
+    fd.close()
+    return wind[0], wind[1], (track + 180) % 360 - 180, (psi + 180) % 360 - 180, beta
+
+
+def test_c172_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_runway_heading(flights):
+    """Measured: a 9 kt wind from the right (east) of the north-facing runway (JSBSim at 2 s: wind-east
+    -9.0 kt, in the initialisation file: a wind the script sets is cleared by the trim), the ground
+    track on the runway (0.03 deg) and the nose 7.85 deg right of it with beta 0.15 deg: a crab, not a
+    sideslip; the crab held (7.8 deg) to the flare; at 8 ft the rudder yaws it left: r from under 0.0034
+    to -0.122 rad/s (-7.0 deg/s) from 19.75 s, 2.1 s before the upwind (right) main wheel touches
+    (21.88 s; the left 0.22 s and the nose 0.39 s later), heading 7.8 -> 0.04 deg off the runway there;
+    the right wing 2.05 deg low (into the wind) at touchdown, 2.4 deg at most; sink 0.53 m/s, f_z 1.23 g;
+    no bounce; on the runway heading within 0.60 deg from 2 s after; braking (and differential braking
+    on the heading) 2.49 m/s^2 peak, 28.5 -> 2.1 m/s by 35 s. The script before this one flew in still
+    air (wind 0, track = heading 008) and fails the first assertion; without its decrab the heading at
+    touchdown stays 7.9 deg off."""
+    wind_n, wind_e, track, psi, beta = _wind_track_crab_at_2s("c172_crosswind_landing")
+    assert wind_e == pytest.approx(-9.0, abs=0.5) and abs(wind_n) < 0.5   # from the east: the right of runway 36
+    assert abs(track) < 0.5                                                # the track on the runway ...
+    assert 7.0 < psi - track < 9.0 and abs(beta) < 1.0                     # ... the nose 7.85 deg right: a crab
     f = flights("c172_crosswind_landing")
     hdg = f.heading_deg
-    hdg -= 360 * np.round(hdg[0] / 360)
-    assert hdg[0] == pytest.approx(8.0, abs=0.5)                           # crabbed into the wind
+    hdg -= 360 * np.round(hdg[0] / 360)                                    # off the runway heading (000), + right
+    assert hdg[0] == pytest.approx(8.0, abs=0.5)
     i = _first(f.ground)
     t0 = f.t[i]
+    assert abs(hdg[f.between(t0 - 6, t0 - 3)] - 7.9).max() < 0.5           # held in the crab to the flare
     decrab = f.between(t0 - 3, t0)
-    assert hdg[decrab].max() - hdg[i] > 3.0                                # yawed toward the runway heading
-    assert f.w[decrab, 2].min() < -0.04                                    # by a left yaw
-    assert abs(hdg[f.t > t0 + 5]).max() < 3.0                              # on the runway heading
+    onset = _first(f.w[:, 2] < -0.02)                                      # the yaw onset: left, toward 000
+    assert t0 - 3.0 < f.t[onset] < t0, (f.t[onset], t0)                    # in the 3 s before the mains touch
+    assert abs(f.w[f.t < f.t[onset] - 0.2, 2]).max() < 0.005               # no yaw before it
+    assert f.w[decrab, 2].min() < -0.08                                    # -0.122 rad/s measured
+    assert hdg[decrab].max() - hdg[i] > 5.0                                # 7.8 -> 0.04 deg
+    assert abs(hdg[i]) < 1.0                                               # aligned at touchdown
+    roll = np.degrees(f.euler[:, 0])
+    assert 0.5 < roll[i] < 4.0                                             # the upwind (right) wing low
+    assert abs(roll[f.between(t0 - 4, t0 + 2)]).max() < 3.5                # 2.4 deg at most: no roll-off
+    wow = np.array([s.effects.gear_wow for s in f.rec.states])             # nose, left main, right main
+    right, left, nose = (f.t[_first(wow[:, j])] for j in (2, 1, 0))
+    assert right == t0 and left > right and nose > left + 0.1              # upwind main first, then the nose
+    assert 0.3 < f.sink[max(0, i - 30):i + 1].max() < 1.5                  # a normal, not a hard, landing
+    assert f.ground[f.t > t0 + 0.5].all()                                  # no bounce
+    assert abs(hdg[f.t > t0 + 2]).max() < 1.0                              # on the runway heading after
+    k = 120
+    decel = -(f.vg[k:] - f.vg[:-k]) / (f.t[k:] - f.t[:-k])
+    assert decel[f.t[:-k] > t0].max() > 2.0, decel.max()                   # braking: 2.49 m/s^2 measured
+    assert f.f[f.t > f.t[-1] - 10, 0].mean() < -2.0                        # the sustained surge cue of it
+    assert f.vg[i] > 25.0 and f.vg[-1] < 0.2 * f.vg[i]
 
 
 def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_runway_heading(flights):
@@ -233,18 +279,10 @@ def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     -0.113 rad/s (-6.5 deg/s) at 11.75 s, heading 7.2 -> 0.4 deg off the runway at the main-gear
     touchdown (12.6 s, sink 1.3 m/s, f_z 1.35 g); on the runway heading within 0.72 deg from 3 s
     after it; braking: 3.4 m/s^2 peak (ground speed over 1 s), 72 -> 2.5 m/s by 35 s. At 2 s JSBSim
-    reads the wind 18.0 kt north-going and the ground track 090.0 (c172_crosswind_landing's wind, set
-    at t = 0, reads 0 there: docs/scenarios.md)."""
-    from motioncue.cueing.fdm import FlightDynamics
-
-    fd = FlightDynamics("b737_crosswind_landing")                          # the wind and the track, from JSBSim
-    fd.reset()
-    while fd.step().t_s < 2.0:
-        pass
-    wind_kt = [fd.fdm[f"atmosphere/wind-{d}-fps"] * 0.3048 / 0.514444 for d in ("north", "east")]
-    track = np.degrees(fd.fdm["flight-path/psi-gt-rad"])
-    fd.close()
-    assert wind_kt[0] == pytest.approx(18.0, abs=0.5) and abs(wind_kt[1]) < 0.5   # from the south: the right
+    reads the wind 18.0 kt north-going and the ground track 090.0 (a wind a script sets at t = 0 reads 0
+    there: docs/scenarios.md)."""
+    wind_n, wind_e, track, _, _ = _wind_track_crab_at_2s("b737_crosswind_landing")   # from JSBSim
+    assert wind_n == pytest.approx(18.0, abs=0.5) and abs(wind_e) < 0.5    # from the south: the right
     assert track == pytest.approx(90.0, abs=0.5)                           # the track on the runway ...
     f = flights("b737_crosswind_landing")
     hdg = f.heading_deg - 90.0                                             # off the runway heading, + right
