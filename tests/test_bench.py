@@ -230,7 +230,8 @@ def test_the_saved_run_is_rendered_against_its_targets(tmp_path):
     assert "| `pipeline_vs_jsbsim` | 0.55 | >= 0.5 | yes |" in text
     assert "| `chain_latency_us` p50 / p99 | 5.90 ms / 7.00 ms | <= 2.0 / 4.0 ms | **no** |" in text
     assert "| `chain_latency_less_pacing_us` p50 / p99 | 1.90 ms / 3.00 ms | <= 2.0 / 4.0 ms | yes |" in text
-    assert "MPC (paper, time-bounded) solve p99 / max, of the 25.00 ms period | 6.00 ms / 13.00 ms | p99 <= 25 %" in text
+    assert "| MPC (paper, time-bounded) solve p99, of the 25.00 ms period | 6.00 ms | <= 25 % of it | yes |" in text
+    assert "| MPC (paper) longest solve | 13.00 ms | < one period | yes |" in text
     assert "| MPC (full-size) solves / stopped at the budget / braked for | - / - / - | counted | - |" in text
     slow = bench_last(None, _saved(tmp_path, pipeline_vs_jsbsim=0.49, startup_time_s={"to_engaged": 4.2}))
     assert "| `pipeline_vs_jsbsim` | 0.49 | >= 0.5 | **no** |" in slow

@@ -260,9 +260,9 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
         fdm.close()
         fdm_token.undeclare()
         pub.undeclare()
+        for x in subs:               # before the source phase: its fdm stage numbers its states from 1 again,
+            x.undeclare()            # and its commands would match this phase's unanswered seqs (a 15 s "p99")
         source = bench_source(s, keys, sup, seconds)
-        for x in subs:
-            x.undeclare()
         s.close()
         for q, tg in sorted(got.items()):
             lat.append(tg - sent[q])

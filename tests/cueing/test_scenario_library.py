@@ -246,16 +246,7 @@ def test_c172_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     hdg = f.heading_deg
     hdg -= 360 * np.round(hdg[0] / 360)                                    # off the runway heading (000), + right
     assert hdg[0] == pytest.approx(8.0, abs=0.5)
-    i = _first(f.ground)
-    t0 = f.t[i]
-    assert abs(hdg[f.between(t0 - 6, t0 - 3)] - 7.9).max() < 0.5           # held in the crab to the flare
-    decrab = f.between(t0 - 3, t0)
-    onset = _first(f.w[:, 2] < -0.02)                                      # the yaw onset: left, toward 000
-    assert t0 - 3.0 < f.t[onset] < t0, (f.t[onset], t0)                    # in the 3 s before the mains touch
-    assert abs(f.w[f.t < f.t[onset] - 0.2, 2]).max() < 0.005               # no yaw before it
-    assert f.w[decrab, 2].min() < -0.08                                    # -0.122 rad/s measured
-    assert hdg[decrab].max() - hdg[i] > 5.0                                # 7.8 -> 0.04 deg
-    assert abs(hdg[i]) < 1.0                                               # aligned at touchdown
+    i, t0 = _crab_then_decrab(f, hdg, crab_deg=7.9, aligned_deg=1.0)     # -0.122 rad/s; 7.8 -> 0.04 deg
     roll = np.degrees(f.euler[:, 0])
     assert 0.5 < roll[i] < 4.0                                             # the upwind (right) wing low
     assert abs(roll[f.between(t0 - 4, t0 + 2)]).max() < 3.5                # 2.4 deg at most: no roll-off
@@ -270,6 +261,23 @@ def test_c172_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     assert decel[f.t[:-k] > t0].max() > 2.0, decel.max()                   # braking: 2.49 m/s^2 measured
     assert f.f[f.t > f.t[-1] - 10, 0].mean() < -2.0                        # the sustained surge cue of it
     assert f.vg[i] > 25.0 and f.vg[-1] < 0.2 * f.vg[i]
+
+
+def _crab_then_decrab(f, hdg, crab_deg: float, aligned_deg: float) -> tuple[int, float]:
+    """A crosswind landing's decrab: the crab held to the flare (``hdg`` off the runway heading, + right),
+    a left yaw onset toward the runway in the 3 s before the mains touch and none before it, and the
+    nose aligned within ``aligned_deg`` at touchdown. Returns the touchdown's index and time."""
+    i = _first(f.ground)
+    t0 = f.t[i]
+    assert abs(hdg[f.between(t0 - 6, t0 - 3)] - crab_deg).max() < 0.5      # held in the crab to the flare
+    decrab = f.between(t0 - 3, t0)
+    onset = _first(f.w[:, 2] < -0.02)                                      # the yaw onset: left
+    assert t0 - 3.0 < f.t[onset] < t0, (f.t[onset], t0)                    # in the 3 s before the mains touch
+    assert abs(f.w[f.t < f.t[onset] - 0.2, 2]).max() < 0.005               # no yaw before it
+    assert f.w[decrab, 2].min() < -0.08
+    assert hdg[decrab].max() - hdg[i] > 5.0
+    assert abs(hdg[i]) < aligned_deg                                       # aligned at touchdown
+    return i, t0
 
 
 def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_runway_heading(flights):
@@ -287,16 +295,7 @@ def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     f = flights("b737_crosswind_landing")
     hdg = f.heading_deg - 90.0                                             # off the runway heading, + right
     assert hdg[0] == pytest.approx(7.1, abs=0.5)                           # ... the nose 7.1 deg right: crabbed
-    i = _first(f.ground)
-    t0 = f.t[i]
-    assert abs(hdg[f.between(t0 - 6, t0 - 3)] - 7.1).max() < 0.5           # held in the crab to the flare
-    decrab = f.between(t0 - 3, t0)
-    onset = _first(f.w[:, 2] < -0.02)                                      # the yaw onset: left, toward 090
-    assert t0 - 3.0 < f.t[onset] < t0, (f.t[onset], t0)                    # in the 3 s before the mains touch
-    assert abs(f.w[f.t < f.t[onset] - 0.2, 2]).max() < 0.005               # no yaw before it
-    assert f.w[decrab, 2].min() < -0.08                                    # -0.113 rad/s measured
-    assert hdg[decrab].max() - hdg[i] > 5.0                                # 7.2 -> 0.4 deg
-    assert abs(hdg[i]) < 2.0                                               # aligned at touchdown
+    i, t0 = _crab_then_decrab(f, hdg, crab_deg=7.1, aligned_deg=2.0)     # -0.113 rad/s; 7.2 -> 0.4 deg
     assert 0.3 < f.sink[max(0, i - 30):i + 1].max() < 2.5                  # a firm, not a hard, landing
     assert f.ground[f.t > t0 + 1].all()                                    # no bounce
     assert abs(hdg[f.t > t0 + 3]).max() < 1.5                              # on the runway heading after

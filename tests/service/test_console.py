@@ -127,7 +127,15 @@ def service(tmp_path_factory):
         from motioncue.service.transport import reachable
 
         assert _wait(lambda: reachable(ep), 60), "the router did not come up"
-        procs["up"] = _motioncue(["up", "b737_turn_turbulence", "--platform", "paper", "--restart", "--connect", ep, "--user", "ctl",
+        # the library's turn in turbulence, 600 s instead of 60: the rig must be flying for the whole module,
+        # however long the page and the console take to come up (the stages now engage within seconds)
+        from motioncue.config import aircraft_dir
+
+        script = tmp / "b737_turn_turbulence_long.xml"
+        text = (aircraft_dir() / "scripts" / "b737_turn_turbulence.xml").read_text()
+        assert 'end="60"' in text
+        script.write_text(text.replace('end="60"', 'end="600"', 1))
+        procs["up"] = _motioncue(["up", str(script), "--platform", "paper", "--restart", "--connect", ep, "--user", "ctl",
                                   "--password-file", str(tmp / "ctl.pw"), "--log-dir", str(tmp / "stages")],
                                  logs["up"], env)
         procs["console"] = _motioncue(["console", "--listen", f"127.0.0.1:{port}", "--connect", ep, "--platform",

@@ -402,9 +402,10 @@ def bench_last(c: Context, path: Path | None = None) -> str:
     for rig in ("paper", "full-size"):
         k = f"mpc_solve_by_rig_us.{rig}"
         period = get(f"{k}.period_us")
-        rows.append((f"MPC ({rig}, time-bounded) solve p99 / max, of the {fmt(period, 'ms')} period",
-                     [f"{k}.p99", f"{k}.max"], "ms", "p99 <= 25 %, max < 100 %",
-                     (lambda v, period=period: v[0] <= 0.25 * period and v[1] < period) if period else None))
+        rows.append((f"MPC ({rig}, time-bounded) solve p99, of the {fmt(period, 'ms')} period", [f"{k}.p99"], "ms",
+                     "<= 25 % of it", (lambda v, period=period: v[0] <= 0.25 * period) if period else None))
+        rows.append((f"MPC ({rig}) longest solve", [f"{k}.max"], "ms", "< one period",
+                     (lambda v, period=period: v[0] < period) if period else None))
         rows.append((f"MPC ({rig}) solves / stopped at the budget / braked for", [f"{k}.solves", f"{k}.timeouts",
                                                                                  f"{k}.failures"], "n", "counted",
                      None))
@@ -434,6 +435,7 @@ BLOCKS = {
                            "controller-antiwindup": controller_antiwindup, "controller-shaper": controller_shaper,
                            "controller-safe-refs": controller_safe_refs, "controller-hold-guard": controller_hold_guard},
     "docs/scenarios.md": {"scenario-library": scenario_library},
+    "docs/performance.md": {"bench-last": bench_last},
 }
 
 
