@@ -209,7 +209,7 @@ def test_median_of_runs_takes_each_figure_over_the_runs_that_have_it():
     assert median_of_runs(runs[:1])["a"] == 1.0 and median_of_runs(runs[:1])["runs"] == 1
 
 
-def _saved(tmp_path, **over):
+def _saved_run(tmp_path, **over):
     r = {"runs": 3, "machine": {"cpus": 2, "python": "3.11.7"}, "platform": "paper", "pipeline_vs_jsbsim": 0.55,
          "chain_latency_us": {"p50": 5900.0, "p99": 7000.0}, "pacing_delay_us": 4000.0,
          "chain_latency_less_pacing_us": {"p50": 1900.0, "p99": 3000.0},
@@ -225,7 +225,7 @@ def _saved(tmp_path, **over):
 def test_the_saved_run_is_rendered_against_its_targets(tmp_path):
     from motioncue.flight.docs import bench_last
 
-    text = bench_last(None, _saved(tmp_path))
+    text = bench_last(None, _saved_run(tmp_path))
     assert "the median of 3 run(s)" in text
     assert "| `pipeline_vs_jsbsim` | 0.55 | >= 0.5 | yes |" in text
     assert "| `chain_latency_us` p50 / p99 | 5.90 ms / 7.00 ms | <= 2.0 / 4.0 ms | **no** |" in text
@@ -233,6 +233,6 @@ def test_the_saved_run_is_rendered_against_its_targets(tmp_path):
     assert "| MPC (paper, time-bounded) solve p99, of the 25.00 ms period | 6.00 ms | <= 25 % of it | yes |" in text
     assert "| MPC (paper) longest solve | 13.00 ms | < one period | yes |" in text
     assert "| MPC (full-size) solves / stopped at the budget / braked for | - / - / - | counted | - |" in text
-    slow = bench_last(None, _saved(tmp_path, pipeline_vs_jsbsim=0.49, startup_time_s={"to_engaged": 4.2}))
+    slow = bench_last(None, _saved_run(tmp_path, pipeline_vs_jsbsim=0.49, startup_time_s={"to_engaged": 4.2}))
     assert "| `pipeline_vs_jsbsim` | 0.49 | >= 0.5 | **no** |" in slow
     assert "launch to ENGAGED (full-size, the raise included) | 4.20 s | <= 4 s | **no** |" in slow

@@ -577,6 +577,9 @@ def median_of_runs(results: list[dict]) -> dict:
             return int(round(m)) if all(isinstance(v, int) for v in nums) and m.is_integer() else m
         return first
 
+    if len(results) == 1:             # as it is (the same object), with ``runs``
+        results[0]["runs"] = 1
+        return results[0]
     out = merge(list(results))
     out["runs"] = len(results)
     return out

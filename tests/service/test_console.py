@@ -127,17 +127,6 @@ def service(tmp_path_factory):
         from motioncue.service.transport import reachable
 
         assert _wait(lambda: reachable(ep), 60), "the router did not come up"
-        # the library's turn in turbulence, 600 s instead of 60: the rig must be flying for the whole module,
-        # however long the page and the console take to come up (the stages now engage within seconds)
-        from motioncue.config import aircraft_dir
-
-        script = tmp / "b737_turn_turbulence_long.xml"
-        text = (aircraft_dir() / "scripts" / "b737_turn_turbulence.xml").read_text()
-        assert 'end="60"' in text
-        script.write_text(text.replace('end="60"', 'end="600"', 1))
-        procs["up"] = _motioncue(["up", str(script), "--platform", "paper", "--restart", "--connect", ep, "--user", "ctl",
-                                  "--password-file", str(tmp / "ctl.pw"), "--log-dir", str(tmp / "stages")],
-                                 logs["up"], env)
         procs["console"] = _motioncue(["console", "--listen", f"127.0.0.1:{port}", "--connect", ep, "--platform",
                                        "paper", "--operators", str(tmp / "operators.txt"), "--user", "viewer",
                                        "--password-file", str(tmp / "viewer.pw")], logs["console"], env)
@@ -145,6 +134,11 @@ def service(tmp_path_factory):
         gaps = CommandGaps(session)
         url = f"http://127.0.0.1:{port}/"
         assert _wait(lambda: _http_ok(url), 90), (tmp / "console.log").read_text()
+        # the rig once the page is served: its 60 s flight (the stages engage within seconds of the launch,
+        # from their zygote) spans the page's tests, and has ended by the e-stop's, which parks from rest
+        procs["up"] = _motioncue(["up", "b737_turn_turbulence", "--platform", "paper", "--restart", "--connect", ep,
+                                  "--user", "ctl", "--password-file", str(tmp / "ctl.pw"), "--log-dir",
+                                  str(tmp / "stages")], logs["up"], env)
         yield {"url": url, "tmp": tmp, "gaps": gaps, "procs": procs}
         gaps.sub.undeclare()
     finally:

@@ -8,6 +8,8 @@ stages will run and steps each stage's core once (each stage module's ``warm``),
 kernel is compiled in its memory. Then it forks one child per stage, which runs
 ``motioncue stage ...`` exactly as a fresh interpreter would (the same command line, also as
 ps shows it, the same environment, the same exit code), its kernels already in memory.
+This module is the supervisor's side (:class:`Zygote`, :class:`ForkedProcess`); the process
+itself is :mod:`motioncue.zygote_process`, an entry point of its own (it runs CLI commands).
 
 Fork is safe because the zygote never opens a zenoh session and never starts a thread: it is
 checked to be single-threaded before every fork (OpenBLAS is held to one thread by the
@@ -38,7 +40,6 @@ import sys
 import threading
 import time
 from collections import deque
-
 
 
 # ----------------------------------------------------------------------------- the supervisor's side
