@@ -264,7 +264,7 @@ def _effects_log(rec: Recording, seqs: list, effects_cfg, dt_fdm: float):
     return EffectsLog(EFFECT_NAMES, off, parts, act, inten, events)
 
 
-#: seconds a zygote may take to compile the stages' kernels (a fresh install: about 20 s on 2 cores)
+#: seconds a zygote may take to compile the stages' kernels (a fresh install: 26-51 s measured on 2 cores)
 ZYGOTE_COMPILE_LIMIT_S = 600.0
 
 
@@ -290,7 +290,7 @@ def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor |
             t0 = time.monotonic()            # the stages are not started before it is warm
             if z.cold and not told and say is not None:
                 say("first run of these kernels: compiling them for the stages once (cached afterwards; "
-                    "about 20 s on 2 cores)")
+                    "up to a minute on a 2-core machine)")
                 told = True
         have = set()
         for reply in session.liveliness().get(keys.health("*"), timeout=0.5):
