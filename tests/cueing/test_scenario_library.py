@@ -256,11 +256,18 @@ def test_c172_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     assert 0.3 < f.sink[max(0, i - 30):i + 1].max() < 1.5                  # a normal, not a hard, landing
     assert f.ground[f.t > t0 + 0.5].all()                                  # no bounce
     assert abs(hdg[f.t > t0 + 2]).max() < 1.0                              # on the runway heading after
+    _brakes_to_a_stop(f, i, t0, decel_min=2.0, v_touch_min=25.0, v_end_fraction=0.2)   # 2.49 m/s^2 measured
+
+
+def _brakes_to_a_stop(f, i: int, t0: float, decel_min: float, v_touch_min: float, v_end_fraction: float) -> None:
+    """The rollout's braking after the touchdown at ``t0`` (index ``i``): a deceleration peak (ground speed
+    over 1 s) above ``decel_min``, felt as a sustained surge cue over the last 10 s, the speed falling to
+    ``v_end_fraction`` of the touchdown's."""
     k = 120
     decel = -(f.vg[k:] - f.vg[:-k]) / (f.t[k:] - f.t[:-k])
-    assert decel[f.t[:-k] > t0].max() > 2.0, decel.max()                   # braking: 2.49 m/s^2 measured
-    assert f.f[f.t > f.t[-1] - 10, 0].mean() < -2.0                        # the sustained surge cue of it
-    assert f.vg[i] > 25.0 and f.vg[-1] < 0.2 * f.vg[i]
+    assert decel[f.t[:-k] > t0].max() > decel_min, decel.max()
+    assert f.f[f.t > f.t[-1] - 10, 0].mean() < -decel_min                 # the sustained surge cue of it
+    assert f.vg[i] > v_touch_min and f.vg[-1] < v_end_fraction * f.vg[i]
 
 
 def _crab_then_decrab(f, hdg, crab_deg: float, aligned_deg: float) -> tuple[int, float]:
@@ -299,11 +306,7 @@ def test_b737_crosswind_landing_crabs_decrabs_touches_down_and_brakes_on_the_run
     assert 0.3 < f.sink[max(0, i - 30):i + 1].max() < 2.5                  # a firm, not a hard, landing
     assert f.ground[f.t > t0 + 1].all()                                    # no bounce
     assert abs(hdg[f.t > t0 + 3]).max() < 1.5                              # on the runway heading after
-    k = 120
-    decel = -(f.vg[k:] - f.vg[:-k]) / (f.t[k:] - f.t[:-k])
-    assert decel[f.t[:-k] > t0].max() > 2.5, decel.max()                   # braking: 3.4 m/s^2 measured
-    assert f.f[f.t > f.t[-1] - 10, 0].mean() < -2.5                        # the sustained surge cue of it
-    assert f.vg[i] > 60.0 and f.vg[-1] < 0.3 * f.vg[i]
+    _brakes_to_a_stop(f, i, t0, decel_min=2.5, v_touch_min=60.0, v_end_fraction=0.3)   # 3.4 m/s^2 measured
 
 
 @pytest.mark.parametrize("name", ["c172_taxi_rough", "b737_taxi_rough"])
