@@ -52,12 +52,10 @@ def cache_is_cold() -> bool:
 
 
 def _warm_stages(rig, names, dt_s: float) -> None:
-    import importlib
-
-    from motioncue.service.stages import STAGES
+    from motioncue.service.stages import stage_module
 
     for name in names:
-        importlib.import_module(f"motioncue.service.stages.{STAGES[name][0]}").warm(rig, dt_s)
+        stage_module(name).warm(rig, dt_s)
 
 
 def _compile_in_parallel(rig, dt_s: float) -> None:
@@ -158,8 +156,6 @@ def _child(req: dict, close_fds) -> None:
 
 def _import_all() -> None:
     """What every rig needs: the CLI, every stage module, JSBSim, and numba's compiler set up (one cached kernel)."""
-    import importlib
-
     try:
         import setproctitle
 
@@ -168,10 +164,10 @@ def _import_all() -> None:
         pass
     import motioncue.cli  # noqa: F401 - the children run its commands
     from motioncue import _jit
-    from motioncue.service.stages import STAGES
+    from motioncue.service.stages import STAGES, stage_module
 
-    for mod, _ in STAGES.values():
-        importlib.import_module(f"motioncue.service.stages.{mod}")
+    for name in STAGES:
+        stage_module(name)
     import motioncue.cueing.fdm  # noqa: F401 - JSBSim
     _jit.clip(0.0, -1.0, 1.0)                # numba's target, once per process (about 1 s)
 

@@ -1,4 +1,4 @@
-"""Process supervision: the router and every stage as separate, fresh interpreters.
+"""Process supervision: the router and every stage as separate processes.
 
 Stages are started with ``motioncue stage NAME``: forked from a zygote
 (:mod:`motioncue.service.zygote`, a process that has imported every stage and compiled its
@@ -143,18 +143,26 @@ class Supervisor:
         """
         if "router" not in self.procs and not reachable(self.endpoint):
             self._spawn_router()
-        if self.zygote is not None or os.environ.get("MOTIONCUE_ZYGOTE", "1") == "0":
+        from motioncue.service.zygote import Zygote, adopt_early, enabled
+
+        if self.zygote is not None or not enabled():
             return
-        from motioncue.service.zygote import Zygote, adopt_early
 
         self.zygote = adopt_early() or Zygote(self._env(), stderr=self._out("zygote"))
         self.zygote.warm(platform, config, dt_s)
 
+    def _log_path(self, name: str) -> Path | None:
+        """Process ``name``'s log file (its folder made), or None without a log folder."""
+        if self.log_dir is None:
+            return None
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        return self.log_dir / f"{name}.log"
+
     def _out(self, name: str):
         """Where process ``name``'s output goes: its log file, /dev/null (quiet) or this process's stderr (None)."""
-        if self.log_dir is not None:
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            f = open(self.log_dir / f"{name}.log", "ab")
+        path = self._log_path(name)
+        if path is not None:
+            f = open(path, "ab")
             self._logs.append(f)
             return f
         return subprocess.DEVNULL if self.quiet else None
@@ -178,11 +186,7 @@ class Supervisor:
 
     def _fork(self, name: str, argv: list[str]):
         """``motioncue ARGV`` forked from the zygote (its log file opened by the child, appended)."""
-        if self.log_dir is not None:
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            out = self.log_dir / f"{name}.log"
-        else:
-            out = "devnull" if self.quiet else None
+        out = self._log_path(name) or ("devnull" if self.quiet else None)
         return self.zygote.spawn(argv, self._env(), out)
 
     def start_router(self, wait_s: float = 60.0, stop: "StopRequest | None" = None) -> bool:

@@ -85,10 +85,6 @@ class ForkedProcess:
         """SIGKILL."""
         self.send_signal(signal.SIGKILL)
 
-    def terminate(self) -> None:
-        """SIGTERM."""
-        self.send_signal(signal.SIGTERM)
-
     def _forked(self, pid: int) -> None:
         with self._cv:
             self.pid = pid
@@ -137,34 +133,28 @@ class Zygote:
         self._write({"warm": {"platform": None if platform is None else str(platform),
                               "config": None if config is None else str(config), "dt_s": dt_s}})
 
-    def _write(self, msg: dict) -> bool:
+    def _write(self, msg: dict, child: ForkedProcess | None = None) -> bool:
+        """Send one request; ``child``: the handle its answer belongs to (queued in the same lock, in order)."""
         line = (json.dumps(msg) + "\n").encode()
         with self._lock:
             if self.proc.poll() is not None or self.proc.stdin is None:
                 return False
+            if child is not None:
+                self._waiting.append(child)
             try:
                 self.proc.stdin.write(line)
                 self.proc.stdin.flush()
                 return True
             except (BrokenPipeError, ValueError):
+                if child is not None:
+                    self._waiting.remove(child)
                 return False
 
     def spawn(self, argv: list[str], env: dict, out=None) -> ForkedProcess:
         """Ask for ``motioncue ARGV`` in a child; returns at once (the fork happens once the zygote is warm)."""
         h = ForkedProcess()
-        line = (json.dumps({"argv": list(argv), "env": dict(env), "out": None if out is None else str(out)})
-                + "\n").encode()
-        with self._lock:
-            if self.proc.poll() is not None or self.proc.stdin is None:
-                h._ended(255)
-                return h
-            self._waiting.append(h)
-            try:
-                self.proc.stdin.write(line)
-                self.proc.stdin.flush()
-            except (BrokenPipeError, ValueError):
-                self._waiting.remove(h)
-                h._ended(255)
+        if not self._write({"argv": list(argv), "env": dict(env), "out": None if out is None else str(out)}, h):
+            h._ended(255)
         return h
 
     def _read(self) -> None:
@@ -240,6 +230,11 @@ def _await_orphan(pid: int, h: ForkedProcess) -> None:
 _EARLY: Zygote | None = None
 
 
+def enabled() -> bool:
+    """Stages fork from a zygote unless ``MOTIONCUE_ZYGOTE=0`` is in the environment."""
+    return os.environ.get("MOTIONCUE_ZYGOTE", "1") != "0"
+
+
 def start_early(argv: list[str]) -> None:
     """From the ``motioncue`` entry point: start the zygote now if ``argv`` will start stages (``fly``, ``up``).
 
@@ -251,7 +246,7 @@ def start_early(argv: list[str]) -> None:
     global _EARLY
     cmd = argv[0] if argv else ""
     flags = set(argv[1:])
-    if _EARLY is not None or os.environ.get("MOTIONCUE_ZYGOTE", "1") == "0" or flags & {"--help", "-h"}:
+    if _EARLY is not None or not enabled() or flags & {"--help", "-h"}:
         return
     over_zenoh = cmd == "up" or (cmd == "fly" and ("--fast" not in flags or "zenoh" in flags))
     if over_zenoh:

@@ -12,10 +12,14 @@ STAGES = {"fdm": ("fdm", "FdmNode"), "washout": ("washout", "WashoutNode"),
           "plant": ("plant", "PlantNode")}
 
 
+def stage_module(name: str):
+    """The module of stage ``name`` (imported: its node class and its ``warm``)."""
+    return import_module(f"motioncue.service.stages.{STAGES[name][0]}")
+
+
 def stage_class(name: str):
     """The node class of stage ``name`` (importing its module only)."""
-    mod, cls = STAGES[name]
-    return getattr(import_module(f"motioncue.service.stages.{mod}"), cls)
+    return getattr(stage_module(name), STAGES[name][1])
 
 
-__all__ = ["STAGES", "stage_class"]
+__all__ = ["STAGES", "stage_class", "stage_module"]
