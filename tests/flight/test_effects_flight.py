@@ -69,8 +69,10 @@ def test_fused_flight_with_effects_equals_the_per_stage_flight(dsg, platform):
             effects=EffectsGenerator(cfg, DT))
     b = fly("c172_approach_touchdown", washout(), dsg, platform, max_duration_s=22.0, effects=EffectsGenerator(cfg, DT))
     assert "fused" in " ".join(b.stage_time_s) and "fused" not in " ".join(a.stage_time_s)
-    for f in FIELDS:
+    for f in FIELDS[:-1]:
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    # the plant's leg lengths: one state, read by numpy (per stage) and by the kernel's own sum (fused)
+    np.testing.assert_allclose(a.leg_true_ctrl, b.leg_true_ctrl, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(a.effects.offset, b.effects.offset)
     np.testing.assert_array_equal(a.effects.parts, b.effects.parts)
     assert a.effects.events == b.effects.events and len(a.effects.events) >= 3

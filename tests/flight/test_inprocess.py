@@ -124,9 +124,11 @@ def test_fused_flight_equals_the_per_stage_flight(dsg, platform):
     assert len(a.t) == len(b.t) > 2 * 256 and len(a.r_ctrl) == len(b.r_ctrl)
     assert sum(a.clamp_counts.values()) > 0            # the clamp acted, so its path is compared too
     assert a.clamp_limits == b.clamp_limits and a.clamp_counts == b.clamp_counts
-    for f in ("t", "pose_req", "pose_cmd", "leg_target", "leg_meas", "u_fdm", "r_ctrl", "u_ctrl", "leg_true_ctrl"):
+    for f in ("t", "pose_req", "pose_cmd", "leg_target", "leg_meas", "u_fdm", "r_ctrl", "u_ctrl"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
-    np.testing.assert_allclose(a.leg_true, b.leg_true, rtol=0, atol=1e-12)
+    # the plant's leg lengths: the same state read by numpy (per stage) and by the kernel's own sum (fused)
+    for f in ("leg_true", "leg_true_ctrl"):
+        np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-12, err_msg=f)
 
 
 def test_plot_envelope_keeps_every_bucket_extreme_in_time_order():

@@ -46,6 +46,18 @@ def make_shaper(platform: Platform, dt_s: float, origin_m: np.ndarray, max_speed
                            hold_guard=hold_guard, speed_voltage_map=platform.speed_voltage_map)
 
 
+def periods_through(t_fdm_s, dt_fdm_s: float, T_s: float):
+    """Control periods done by the end of the FDM period stamped ``t_fdm_s`` (cumulative, from t = 0).
+
+    The one schedule from FDM samples to control periods: the in-process chain and the
+    controller stage in lockstep run ``periods_through(t) - periods done`` periods on each
+    sample's target. An array of stamps gives an int64 array (same half-to-even rounding).
+    """
+    if isinstance(t_fdm_s, np.ndarray):
+        return np.rint((t_fdm_s + dt_fdm_s) / T_s).astype(np.int64)
+    return int(round((t_fdm_s + dt_fdm_s) / T_s))
+
+
 class ControlLoop:
     """Shaper, observer, controller and (optionally) the simulated plant, stepped once per period.
 

@@ -72,13 +72,23 @@ class SafetyPolicy:
         Deterministic batch runs: the platform starts engaged at neutral (no raise, no
         re-engagement blend) and liveliness is not checked, so the commands equal the
         in-process chain's.
+    own_plant : bool
+        The loop's own simulated plant is the sensor (the in-process chain,
+        :class:`motioncue.flight.chain.CueChain`): every period measures it, the loop is not
+        reset from the first measurement (its owner placed it), and a plausible measurement
+        reaches the loop as the plant's own output, so the periods equal
+        :meth:`ControlLoop.run_periods` bit for bit.
     """
 
-    def __init__(self, loop: ControlLoop, cfg: SafetyConfig | None = None, lockstep: bool = False):
+    def __init__(self, loop: ControlLoop, cfg: SafetyConfig | None = None, lockstep: bool = False,
+                 own_plant: bool = False):
         self.cfg = cfg or SafetyConfig()
         self.loop = loop
         self.pl = loop.pl
         self.lockstep = bool(lockstep)
+        self.own_plant = bool(own_plant)
+        if self.own_plant and loop.plant is None:
+            raise ValueError("own_plant: the loop has no simulated plant to measure")
         self.seq = Sequencer(self.pl, self.cfg)
         self._zeros = np.zeros(loop.d.model.m)
         self._P = np.ascontiguousarray(loop.d.model.P)
@@ -102,6 +112,7 @@ class SafetyPolicy:
         self.mode = Mode.PARKED
         self.seq.reset(Mode.PARKED)
         self.bad_measurements = 0
+        self.runs = 0                  # times the loop was closed (restarts after a measurement loss: runs - 1)
 
     def step(self, now_s: float, *, measured: bool, target_pose: np.ndarray | None = None,
              target_lengths_m: np.ndarray | None = None, target_time_s: float = -np.inf,
@@ -135,6 +146,9 @@ class SafetyPolicy:
         """
         ev: list[str] = []
         c = self.cfg
+        lp = self.loop
+        if self.own_plant:
+            measured, legs_now_m, measurement_age = True, lp.measured_lengths_m, 0
         if measured and not self._plausible(legs_now_m):
             # a sensor fault, not a leg: never close the loop on (or restart from) a length outside the
             # stroke; it counts as no measurement, so the loop falls to 0 V after the timeout
@@ -163,9 +177,10 @@ class SafetyPolicy:
                 return Decision(Action.SILENT, self.mode, final=done, events=ev)
             self.mode = Mode.ESTOP
             return Decision(Action.ZERO, Mode.ESTOP, self._zeros, flags=FLAG_MEASUREMENT_LOST, final=done, events=ev)
-        lp = self.loop
         if not self.started:
-            lp.reset(legs_now_m)
+            if not self.own_plant or self.runs:      # the owner placed its own plant's loop for the first run
+                lp.reset(legs_now_m)
+            self.runs += 1
             if self.lockstep:
                 self.seq.engage_now()
             else:
@@ -177,6 +192,24 @@ class SafetyPolicy:
         goal, mode = self.seq.step(now_s, target_pose, target_time_s, estop=self.estop, upstream_ok=ok,
                                    legs_now=legs_now_m, legs_speed=speed, target_lengths=target_lengths_m)
         self.mode = mode
-        u = lp.step(goal, legs_now_m, age=int(measurement_age) if measured else None)
+        y_in = None if self.own_plant and measured else legs_now_m     # None: the loop reads its own plant
+        u = lp.step(goal, y_in, age=int(measurement_age) if measured else None)
         final = self.stop_time is not None and (mode == Mode.PARKED or now_s - self.stop_time > c.park_timeout_s)
         return Decision(Action.RUN, mode, u, goal, final=final, events=ev)
+
+    @property
+    def following(self) -> bool:
+        """Engaged on the cue targets themselves with nothing pending (lockstep): while the targets
+        stay fresh and the measurements plausible, every period's goal is the newest target's
+        lengths. The in-process chain runs such stretches in one compiled call
+        (:meth:`motioncue.flight.chain.CueChain.run`) and tells the policy with :meth:`followed`."""
+        return (self.lockstep and self.started and not self.estop and self.stop_time is None
+                and self.seq.mode == Mode.ENGAGED and self.seq._at_target and self.seq._last_lengths is not None)
+
+    def followed(self, now_s: float, target_pose: np.ndarray, target_lengths_m: np.ndarray, target_time_s: float,
+                 legs_now_m: np.ndarray) -> None:
+        """Bookkeeping after periods up to ``now_s`` followed the targets outside :meth:`step` (see
+        :attr:`following`): the newest target and measurement are what :meth:`step` would hold."""
+        self.seq.follow(target_pose, target_lengths_m, target_time_s)
+        self.y_time = now_s
+        self._last_good = np.array(legs_now_m, float)

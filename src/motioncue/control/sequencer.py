@@ -145,6 +145,16 @@ class Sequencer:
         """End of session: park (PARKING, then PARKED)."""
         self._end = True
 
+    def follow(self, target_pose: np.ndarray, target_lengths: np.ndarray, target_time_s: float) -> None:
+        """ENGAGED on this target, as :meth:`step` leaves it once the blend is complete (the
+        in-process chain's compiled stretches, :meth:`SafetyPolicy.followed`)."""
+        self._last_target = np.asarray(target_pose, float).copy()
+        self._last_target_t = target_time_s
+        self._last_lengths = np.asarray(target_lengths, float).copy()
+        self.out_pose[:] = self._last_target
+        self.lengths = self._last_lengths
+        self._at_target = True
+
     def _ik(self, pose_offset: np.ndarray) -> np.ndarray:
         # cached: while ENGAGED the pose changes at the FDM rate, not every control period
         if self._ik_pose is not None and np.array_equal(pose_offset, self._ik_pose):

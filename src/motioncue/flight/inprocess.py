@@ -13,7 +13,6 @@ import io
 import math
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +21,11 @@ from motioncue.control.controller import Design
 from motioncue.cueing.fdm import FlightDynamics, Scenario
 from motioncue.stewart.geometry import Platform
 from motioncue.cueing.perception import PerceptionConfig, cue_quality
+from motioncue.flight.chain import CHUNK, CueChain
+from motioncue.flight.result import EffectsLog, FlightResult  # noqa: F401 - the result types' old home
 
-# ControlLoop and WorkspaceClamp (compiled kernels: numba) are imported where a flight runs in
-# this process: a flight over zenoh only summarises here, and starts no compiler before it flies
+# the chain's compiled kernels (numba) load where a chain is built: a flight over zenoh only
+# summarises here, and starts no compiler before it flies
 
 #: log.csv's columns (a run with effects appends EFFECT_COLUMNS)
 LOG_COLUMNS = (
@@ -39,117 +40,35 @@ LOG_COLUMNS = (
 EFFECT_COLUMNS = ["effect_x_m", "effect_y_m", "effect_z_m", "effect_roll_rad", "effect_pitch_rad", "effect_yaw_rad"]
 
 
-@dataclass
-class EffectsLog:
-    """What the motion effects did in a flight, per FDM period (rows of FlightResult.t).
-
-    Attributes
-    ----------
-    names : tuple of str
-        The effects (cueing.effects.EFFECT_NAMES).
-    offset : (N, 6) array
-        Their summed pose offset added to the washout's target before the clamp (m, rad).
-    parts : (N, n_effects, 6) array, optional
-        Each effect's share of it.
-    active : (N, n_effects) bool array, optional
-        Whether each effect was active (excited or ringing down).
-    intensity : (N, n_effects) array, optional
-        Each effect's intensity (events: the pulse).
-    events : list
-        (FDM step, effect, detail, intensity) of each touchdown and gear kick.
-    """
-    names: tuple
-    offset: np.ndarray
-    parts: np.ndarray | None = None
-    active: np.ndarray | None = None
-    intensity: np.ndarray | None = None
-    events: list = field(default_factory=list)
-
-
-@dataclass
-class FlightResult:
-    """Everything one flight logged: FDM-rate poses, legs, voltages and aircraft motion, and the 1 kHz logs."""
-    scenario: Scenario
-    dt_fdm: float
-    T_ctrl: float
-    t: np.ndarray                  # (N,) FDM sample times
-    pose_cmd: np.ndarray           # (N, 6) clamped pose offsets
-    pose_req: np.ndarray           # (N, 6) washout output
-    leg_target: np.ndarray         # (N, 6)
-    leg_meas: np.ndarray           # (N, 6) measured leg lengths (sensor)
-    leg_true: np.ndarray           # (N, 6) true plant leg lengths
-    u_fdm: np.ndarray              # (N, 6) voltages applied in the last control period
-    f_body: np.ndarray             # (N, 3)
-    w_body: np.ndarray             # (N, 3)
-    on_ground: np.ndarray          # (N,)
-    clamp_limits: list[str]
-    r_ctrl: np.ndarray             # (M, 6) shaped leg references at the control rate (lengths)
-    leg_true_ctrl: np.ndarray      # (M, 6) true plant leg lengths after each control period
-    u_ctrl: np.ndarray             # (M, 6) voltages at the control rate
-    clamp_counts: dict
-    wall_time_s: float
-    stage_time_s: dict = field(default_factory=dict)
-    t_ctrl: np.ndarray | None = None   # sim time of each control period (None: t[0] + (j + 1) T)
-    loop_time_s: float | None = None   # wall time of the stepping loop alone (no setup)
-    interrupted: bool = False          # the flight ended before the scenario did (stop request, dead stage)
-    stop_reason: str | None = None     # why, in words (None: it ran to the scenario's end)
-    scenario_duration_s: float | None = None   # simulated seconds the flight was to last
-    source_status: dict | None = None  # a live source's last counters (source/status), when it had one
-    stage_time_basis: str = "wall"     # stage_time_s: "wall" time in each stage's step, or "cpu" of each process
-    leg_meas_ctrl: np.ndarray | None = None   # (M, 6) measured lengths at the control rate (None: = leg_true_ctrl)
-    effects: EffectsLog | None = None  # the motion effects of a run that had them (pose_req includes them)
-    # (M,) bool: the command of that period was the measurement-lost 0 V (None: never, in-process)
-    lost_ctrl: np.ndarray | None = None
-    # (M,) bool: that period does not continue the one before (the loop restarted from the measured
-    # legs after a measurement loss, or the recording misses a command); None: one run throughout
-    restart_ctrl: np.ndarray | None = None
-    # sim time (s) from which the response lag is judged: after a real-time run's blend onto the
-    # first cue targets (None: the whole flight; in-process and lockstep start engaged)
-    lag_from_s: float | None = None
-
-
-CHUNK = 256   # FDM periods per compiled call of the fused path (2.1 s of flight at 120 Hz)
-
-
-def _fused_parts(washout, clamp: "WorkspaceClamp", loop: "ControlLoop"):
-    """The compiled kernels' arguments when every stage can run fused, else None."""
-    io = washout.kernel_io() if hasattr(washout, "kernel_io") else None
-    if io is None or not clamp.compiled or not loop.fusable:
-        return None
-    return io, clamp.kernel_state(), loop.fused_args()
-
-
 def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, progress: bool = False,
         max_duration_s: float | None = None, step_times: dict | None = None, fused: bool = True,
         stop=None, effects=None, physical=None) -> FlightResult:
-    """Fly ``scenario`` through every stage in one process, as fast as possible.
+    """Fly ``scenario`` through the cueing chain (:class:`motioncue.flight.chain.CueChain`) in one
+    process, as fast as possible.
 
-    Two paths with the same numbers (tests/test_pipeline.py): per stage and per FDM
-    period through each stage's ``step`` (``fused=False``, and whenever ``step_times``
-    is asked for or a stage has no compiled kernel), or fused: JSBSim is stepped for a
-    chunk of periods (the aircraft does not depend on the platform), then the chunk goes
-    through washout, clamp, controller, observer and plant in one compiled call.
+    JSBSim is stepped for a chunk of :data:`CHUNK` FDM periods (the aircraft does not depend on
+    the platform), then the chunk goes through the chain: washout, effects, clamp, the
+    controller's safety policy and the 1 kHz loop on its simulated plant, compiled into one
+    call where the chain allows it (:meth:`CueChain.run`). ``fused=False``, or ``step_times``
+    (a dict that receives per-period times of each stage), runs every period through each
+    part's ``step``: the same numbers (tests/flight/test_inprocess.py).
 
     ``effects`` (a :class:`motioncue.cueing.effects.EffectsGenerator`, or any object with
     ``reset()`` and ``step(effect_inputs) -> (6,) offset``, optionally ``run(rows)``) adds the
     motion effects to the washout's target before the clamp; the FDM then also reads its
-    effect inputs. Both paths compute the effects with the same code per period (the fused
-    path per chunk before the compiled call), so they stay bit-identical; without effects
-    nothing changes.
+    effect inputs.
 
     ``scenario`` may also be a ready motion source with FlightDynamics' interface
     (``reset``, ``step``, ``close``, ``dt_s``, ``end_time_s``, ``scenario``), e.g. the
     synthetic sinusoids of :mod:`motioncue.flight.omct` and
     :mod:`motioncue.flight.effect_response`.
-    ``stop`` (a callable returning True to stop, e.g. a SIGINT flag) is polled every FDM
-    period (per stage) or every chunk (fused, ``CHUNK`` periods): the flight then ends
-    there and the result, ``interrupted`` True, holds what was flown.
+    ``stop`` (a callable returning True to stop, e.g. a SIGINT flag) is polled before every
+    chunk (per-stage runs: every FDM period): the flight then ends there and the result,
+    ``interrupted`` True, holds what was flown.
     """
     needs = effects is not None and getattr(effects, "needs_inputs", True)
-    if hasattr(scenario, "step") and hasattr(scenario, "reset"):
-        fdm = scenario
-    else:
-        fdm = FlightDynamics(scenario, effect_inputs=needs)
+    fdm = scenario if hasattr(scenario, "step") and hasattr(scenario, "reset") else FlightDynamics(
+        scenario, effect_inputs=needs)
     t0 = time.perf_counter()
     fdm.reset()
     dt = fdm.dt_s
@@ -158,241 +77,65 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     duration = min(fdm.end_time_s, max_duration_s or math.inf)
     stop = stop or (lambda: False)
     n_est = int(duration / dt) + 2
-    from motioncue.control.loop import ControlLoop
-    from motioncue.stewart.workspace import WorkspaceClamp
-
-    loop = ControlLoop(d, pl, physical=physical)
-    loop.reset(pl.neutral_lengths_m)
-    clamp = WorkspaceClamp(pl, dt)
-    clamp.reset()
-    washout.reset()
-    if effects is not None:
-        effects.reset()
-    T = loop.T
-    m_est = int(duration / T) + 10
-    t_arr = np.empty(n_est)
-    cols = {k: np.empty((n_est, 6)) for k in ("pose_cmd", "pose_req", "leg_target", "leg_meas", "leg_true", "u")}
-    f_arr = np.empty((n_est, 3))
-    w_arr = np.empty((n_est, 3))
-    g_arr = np.empty(n_est, bool)
-    r_ctrl = np.empty((m_est, 6))
-    u_ctrl = np.empty((m_est, 6))
-    l_ctrl = np.empty((m_est, 6))
+    per_stage = not fused or step_times is not None
+    chain = CueChain(washout, d, pl, n_est, int(duration / d.T) + 10, effects=effects, physical=physical,
+                     fused=not per_stage)
+    if step_times is not None:
+        for key in ("fdm", "washout", "kinematics", "control_period"):
+            step_times[key] = np.empty(n_est)
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=round(duration, 1), unit="sim s", disable=not sys.stderr.isatty(), leave=False)
-    noisy = loop.plant is not None and loop.plant.noise > 0
-    m_ctrl = np.empty((m_est, 6)) if noisy else None     # noise-free: the measured lengths are the plant's
-    logs = (t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, m_ctrl)
-    elog = _EffectsRecorder(effects, n_est) if effects is not None else None
-    parts = _fused_parts(washout, clamp, loop) if fused and step_times is None else None
     t_loop0 = time.perf_counter()
     try:
-        if parts is None:
-            k, j, tw, limits_log, stopped = _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est,
-                                                          logs, bar, step_times, stop, elog)
-        else:
-            k, j, tw, limits_log, stopped = _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est,
-                                                       logs, bar, stop, elog)
+        t_fdm, stopped = _run_source(fdm, chain, duration, 1 if per_stage else CHUNK, stop, step_times, bar)
     finally:
         if bar is not None:
             bar.close()
         fdm.close()
-    wall = time.perf_counter() - t0
-    loop_time = time.perf_counter() - t_loop0
-    return FlightResult(scenario=fdm.scenario, dt_fdm=dt, T_ctrl=T, t=t_arr[:k], pose_cmd=cols["pose_cmd"][:k],
-                        pose_req=cols["pose_req"][:k], leg_target=cols["leg_target"][:k], leg_meas=cols["leg_meas"][:k],
-                        leg_true=cols["leg_true"][:k], u_fdm=cols["u"][:k], f_body=f_arr[:k], w_body=w_arr[:k],
-                        on_ground=g_arr[:k], clamp_limits=limits_log, r_ctrl=r_ctrl[:j], leg_true_ctrl=l_ctrl[:j], u_ctrl=u_ctrl[:j],
-                        clamp_counts=dict(clamp.counts), wall_time_s=wall, stage_time_s=tw, loop_time_s=loop_time,
-                        interrupted=stopped, scenario_duration_s=float(duration),
-                        stop_reason=(f"stopped at t = {t_arr[k - 1] if k else 0.0:.1f} s" if stopped else None),
-                        leg_meas_ctrl=None if m_ctrl is None else m_ctrl[:j],
-                        effects=None if elog is None else elog.result(k))
-
-
-class _EffectsRecorder:
-    """Runs the effects for the in-process paths and keeps their logs (one row per FDM period)."""
-
-    def __init__(self, effects, n: int):
-        from motioncue.cueing.effects import EFFECT_NAMES
-
-        self.fx = effects
-        self.needs = getattr(effects, "needs_inputs", True)
-        self.detail = hasattr(effects, "parts")
-        names = getattr(effects, "names", EFFECT_NAMES)
-        self.names = tuple(names)
-        ne = len(self.names)
-        self.offset = np.zeros((n, 6))
-        self.parts = np.zeros((n, ne, 6)) if self.detail else None
-        self.active = np.zeros((n, ne), bool) if self.detail else None
-        self.intensity = np.zeros((n, ne)) if self.detail else None
-        self.rows = np.zeros((n, 18))
-        self.req = np.zeros(6)
-
-    def step(self, k: int, s) -> np.ndarray:
-        """The effects' offset of FDM period ``k`` (sample ``s``), logged."""
-        fx = self.fx
-        off = fx.step(s.effects if self.needs else None)
-        self.offset[k] = off
-        if self.detail:
-            self.parts[k], self.active[k] = fx.parts, fx.active
-            self.intensity[k] = fx.intensity
-        return off
-
-    def keep_inputs(self, i: int, s) -> None:
-        """Remember sample ``s``'s effect inputs as row ``i`` (fused path: run per chunk)."""
-        if self.needs:
-            s.effects.to_array(self.rows[i])
-
-    def run(self, k: int, m: int, samples=None) -> np.ndarray:
-        """Offsets of FDM periods k .. k + m - 1 from the kept rows (the fused path's chunk)."""
-        fx = self.fx
-        if hasattr(fx, "run"):
-            offs, parts, act, inten = fx.run(self.rows[k:k + m])
-            self.offset[k:k + m] = offs
-            if self.detail:
-                self.parts[k:k + m], self.active[k:k + m], self.intensity[k:k + m] = parts, act, inten
-        else:
-            from motioncue.cueing.fdm import EffectInputs
-
-            for i in range(m):
-                st = EffectInputs.from_array(self.rows[k + i]) if self.needs else None
-                self.offset[k + i] = fx.step(st)
-        return self.offset[k:k + m]
-
-    def result(self, k: int) -> EffectsLog:
-        """The log of the first ``k`` periods."""
-        cut = (lambda a: None if a is None else a[:k])
-        return EffectsLog(self.names, self.offset[:k], cut(self.parts), cut(self.active), cut(self.intensity),
-                          list(getattr(self.fx, "events", [])))
-
-
-def _fly_stepwise(fdm, washout, clamp, loop, duration, dt, n_est, m_est, logs, bar, step_times, stop, elog=None):
-    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, m_ctrl = logs
-    T = loop.T
-    limits_log: list[str] = []
-    tw = {"fdm": 0.0, "washout": 0.0, "kinematics": 0.0, "controller+plant": 0.0}
-    if step_times is not None:
-        for key in ("fdm", "washout", "kinematics", "control_period"):
-            step_times[key] = np.empty(n_est)
-    k = 0
-    j = 0
-    stopped = False
-    clock = time.perf_counter
-    while True:
-        if stop():
-            stopped = True
-            break
-        c0 = clock()
-        s = fdm.step()
-        c1 = clock()
-        if s is None or s.t_s > duration + 1e-9 or k >= n_est:
-            break
-        pose = washout.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
-        if elog is not None:
-            from motioncue.cueing.effects import add_effect
-
-            pose = add_effect(pose, elog.step(k, s), elog.req)
-        c2 = clock()
-        cr = clamp.step(pose)
-        c3 = clock()
-        # controller periods covering this FDM period
-        n_ctrl = min(max(int(round((s.t_s + dt) / T)) - j, 0), m_est - j)
-        if n_ctrl:
-            loop.run_periods(cr.lengths_m, n_ctrl, r_ctrl, u_ctrl, l_ctrl, j, m_ctrl)
-            j += n_ctrl
-        c4 = clock()
-        tw["fdm"] += c1 - c0
-        tw["washout"] += c2 - c1
-        tw["kinematics"] += c3 - c2
-        tw["controller+plant"] += c4 - c3
-        if step_times is not None:
-            step_times["fdm"][k] = c1 - c0
-            step_times["washout"][k] = c2 - c1
-            step_times["kinematics"][k] = c3 - c2
-            step_times["control_period"][k] = (c4 - c3) / max(n_ctrl, 1)
-        t_arr[k] = s.t_s
-        cols["pose_cmd"][k] = cr.pose_offset
-        cols["pose_req"][k] = pose
-        cols["leg_target"][k] = cr.lengths_m
-        cols["leg_meas"][k] = loop.measured_lengths_m
-        cols["leg_true"][k] = loop.plant.leg_lengths_m
-        cols["u"][k] = loop.u
-        f_arr[k] = s.f_pilot_body_mps2
-        w_arr[k] = s.omega_body_rad_s
-        g_arr[k] = s.on_ground
-        limits_log.append("|".join(cr.limits))
-        k += 1
-        if bar is not None and k % 120 == 0:
-            bar.update(round(120 * dt, 1))
+    chain.finish()
     if step_times is not None:
         for key in list(step_times):
-            step_times[key] = step_times[key][:k]
-    return k, j, tw, limits_log, stopped
+            step_times[key] = step_times[key][:chain.k]
+    res = chain.result(fdm.scenario, {"fdm": t_fdm, **chain.stage_times()})
+    res.wall_time_s, res.loop_time_s = time.perf_counter() - t0, time.perf_counter() - t_loop0
+    res.interrupted, res.scenario_duration_s = stopped, float(duration)
+    if stopped:
+        res.stop_reason = f"stopped at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
+    return res
 
 
-def _fly_fused(fdm, washout, clamp, loop, parts, duration, dt, n_est, m_est, logs, bar, stop, elog=None):
-    from motioncue.flight._fused import FusedLogs, chain_chunk
-
-    t_arr, cols, f_arr, w_arr, g_arr, r_ctrl, u_ctrl, l_ctrl, _ = logs
-    wo, cp, loop_args = parts
-    T = loop.T
-    bits = np.zeros(n_est, np.int64)
-    out = FusedLogs(cols["pose_req"], cols["pose_cmd"], cols["leg_target"], cols["leg_meas"], cols["leg_true"],
-                    cols["u"], bits, r_ctrl, u_ctrl, l_ctrl)
-    t_fdm = t_chain = 0.0
-    k = j = 0
-    bad_total = 0
-    no_eff = np.zeros((1, 6))
-    req_in = np.zeros(6)
+def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict | None, bar) -> tuple[float, bool]:
+    """Step ``fdm`` in chunks of ``chunk`` samples through ``chain`` until the source ends,
+    ``duration`` passes, the log is full or ``stop()``; returns (seconds in the FDM, stopped)."""
+    t_fdm = 0.0
     done = False
-    stopped = False
-    clock = time.perf_counter
-    while not done and k < n_est:
+    cap = chain.log.n
+    while not done and chain.k < cap:
         if stop():
-            stopped = True
-            break
-        c0 = clock()
-        cap = min(CHUNK, n_est - k)
+            return t_fdm, True
+        c0 = time.perf_counter()
         m = 0
-        while m < cap:
+        while m < min(chunk, cap - chain.k):
             s = fdm.step()
             if s is None or s.t_s > duration + 1e-9:
                 done = True
                 break
-            i = k + m
-            t_arr[i] = s.t_s
-            f_arr[i] = s.f_pilot_body_mps2
-            w_arr[i] = s.omega_body_rad_s
-            g_arr[i] = s.on_ground
-            if elog is not None:
-                elog.keep_inputs(i, s)
+            chain.keep(m, s)
             m += 1
-        c1 = clock()
-        if m:
-            # cumulative control-period index at the end of each FDM period (same rounding as round())
-            c_end = np.rint((t_arr[k:k + m] + dt) / T).astype(np.int64)
-            j0 = j
-            eff = no_eff if elog is None else elog.run(k, m)
-            j, bad, sat = chain_chunk(m, k, j, m_est, f_arr[k:k + m], w_arr[k:k + m], c_end, wo, cp, loop_args, out,
-                                      eff, elog is not None, req_in)
-            bad_total += bad
-            loop.after_fused(j - j0, sat)
-            k += m
+        c1 = time.perf_counter()
         t_fdm += c1 - c0
-        t_chain += clock() - c1
+        if step_times is not None and m:
+            step_times["fdm"][chain.k] = c1 - c0
+            chain.step_kept(step_times)
+        elif m:
+            chain.run(m)
         if bar is not None:
-            bar.n = round(min(k * dt, bar.total), 1)
+            bar.n = round(min(chain.k * fdm.dt_s, bar.total), 1)
             bar.refresh()
-    if hasattr(washout, "nonfinite_inputs"):
-        washout.nonfinite_inputs += bad_total
-    clamp.count_bits(bits[:k])
-    names = {int(b): "|".join(clamp.limit_names(int(b))) for b in np.unique(bits[:k])}
-    limits_log = [names[b] for b in bits[:k].tolist()]
-    return k, j, {"fdm": t_fdm, "washout+kinematics+controller+plant (fused)": t_chain}, limits_log, stopped
+    return t_fdm, False
 
 
 def _restarts(res: FlightResult) -> int:
@@ -585,39 +328,9 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
     A flight with effects gets its ``effects`` figures from
     :func:`motioncue.flight.effect_summary.add_effects_summary`.
     """
-    from motioncue.stewart.frames import body_to_platform
-
     notes: list[str] = []
     viol = count_limit_violations(res, pl, d.config.voltage_limit_v)
-    ac_f = body_to_platform(res.f_body) - np.array([0.0, 0.0, g])
-    ac_w = body_to_platform(res.w_body)
-    sim_poses, fk_res = _forward_batch_safe(pl, res.leg_true, pl.neutral_abs + res.pose_cmd)
-    # the simulator's motion from the plant at the control rate (exact sample times), then
-    # resampled at the FDM times: sampling the 1 kHz plant at 120 Hz boundaries would add
-    # timing jitter that double differentiation turns into spurious specific force
-    if res.t_ctrl is not None:
-        tc = res.t_ctrl
-    elif len(res.t):
-        tc = res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
-    else:
-        tc = np.empty(0)
-    series: dict = {}
-    lag_ok = False
-    if len(res.t) >= MIN_SAMPLES and len(res.leg_true_ctrl) >= MIN_SAMPLES:
-        idx = np.clip(np.searchsorted(res.t, tc), 0, len(res.t) - 1)
-        poses_c, fk_res_c = _forward_batch_safe(pl, res.leg_true_ctrl, pl.neutral_abs + res.pose_cmd[idx])
-        fk_res = np.concatenate([fk_res, fk_res_c])
-        if np.all(np.isfinite(poses_c)):
-            lag_ok = True
-            perc, series = cue_quality(perception_cfg, res.t, ac_f, ac_w, poses_c, g, sim_t=tc)
-        else:
-            perc = _empty_perception(perception_cfg)
-            notes.append(f"forward kinematics failed for {int(np.sum(~np.isfinite(poses_c).all(axis=1)))} of "
-                         f"{len(poses_c)} control periods (leg lengths no pose has): no perceived cues")
-    else:
-        perc = _empty_perception(perception_cfg)
-        notes.append(f"too short for the perceived cues ({len(res.t)} FDM samples, {len(res.leg_true_ctrl)} control "
-                     f"periods; {MIN_SAMPLES} of each needed): no cue metrics, no cue plots")
+    perc, series, fk_res, lag = _perceived(res, pl, perception_cfg, g, notes)
     bad_fk = int(np.sum(~np.isfinite(fk_res)))
     if bad_fk:
         notes.append(f"forward kinematics failed for {bad_fk} samples (counted as NaN)")
@@ -645,7 +358,7 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "limit_violations": viol["total"],
         "limit_violations_by_kind": viol,
         # faults, not limits: control periods spent at the measurement-lost 0 V, and restarts of the
-        # loop from the measured legs after one (over zenoh; always 0 in-process)
+        # loop from the measured legs after one (in-process only when the simulated sensor fails)
         "measurement_lost_periods": int(np.sum(res.lost_ctrl)) if res.lost_ctrl is not None else 0,
         "loop_restarts": _restarts(res),
         "tracking_rms_m": _rms(res.leg_true - res.leg_target),
@@ -657,12 +370,45 @@ def summarize(res: FlightResult, pl: Platform, d: Design, perception_cfg: Percep
         "stage_time_basis": res.stage_time_basis,
         "perception": perc,
         "notes": notes,
-        "response_lag_s": (response_lag(res, poses_c - pl.neutral_abs, tc) if lag_ok
-                           else dict.fromkeys(("x", "y", "z", "roll", "pitch", "yaw"))),
+        "response_lag_s": lag,
     }
+    return summary, series
+
+
+def _perceived(res: FlightResult, pl: Platform, perception_cfg: PerceptionConfig, g: float,
+               notes: list) -> tuple[dict, dict, np.ndarray, dict]:
+    """The perceived cues, the plots' series, the forward kinematics' residuals and the response
+    lag of a flight (:func:`summarize`); what cannot be computed is None and said in ``notes``."""
+    from motioncue.stewart.frames import body_to_platform
+
+    ac_f = body_to_platform(res.f_body) - np.array([0.0, 0.0, g])
+    ac_w = body_to_platform(res.w_body)
+    sim_poses, fk_res = _forward_batch_safe(pl, res.leg_true, pl.neutral_abs + res.pose_cmd)
+    # the simulator's motion from the plant at the control rate (exact sample times), then
+    # resampled at the FDM times: sampling the 1 kHz plant at 120 Hz boundaries would add
+    # timing jitter that double differentiation turns into spurious specific force
+    if res.t_ctrl is not None:
+        tc = res.t_ctrl
+    elif len(res.t):
+        tc = res.t[0] + np.arange(1, len(res.leg_true_ctrl) + 1) * res.T_ctrl
+    else:
+        tc = np.empty(0)
+    lag = dict.fromkeys(("x", "y", "z", "roll", "pitch", "yaw"))
+    if len(res.t) < MIN_SAMPLES or len(res.leg_true_ctrl) < MIN_SAMPLES:
+        notes.append(f"too short for the perceived cues ({len(res.t)} FDM samples, {len(res.leg_true_ctrl)} control "
+                     f"periods; {MIN_SAMPLES} of each needed): no cue metrics, no cue plots")
+        return _empty_perception(perception_cfg), {}, fk_res, lag
+    idx = np.clip(np.searchsorted(res.t, tc), 0, len(res.t) - 1)
+    poses_c, fk_res_c = _forward_batch_safe(pl, res.leg_true_ctrl, pl.neutral_abs + res.pose_cmd[idx])
+    fk_res = np.concatenate([fk_res, fk_res_c])
+    if not np.all(np.isfinite(poses_c)):
+        notes.append(f"forward kinematics failed for {int(np.sum(~np.isfinite(poses_c).all(axis=1)))} of "
+                     f"{len(poses_c)} control periods (leg lengths no pose has): no perceived cues")
+        return _empty_perception(perception_cfg), {}, fk_res, lag
+    perc, series = cue_quality(perception_cfg, res.t, ac_f, ac_w, poses_c, g, sim_t=tc)
     if series:
         series["sim_poses_abs"] = sim_poses
-    return summary, series
+    return perc, series, fk_res, response_lag(res, poses_c - pl.neutral_abs, tc)
 
 
 def _rms(x: np.ndarray) -> float | None:

@@ -26,7 +26,7 @@ import numpy as np
 
 from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.errors import MotioncueError
-from motioncue.flight.inprocess import FlightResult
+from motioncue.flight.result import FlightResult
 from motioncue.service import wire
 from motioncue.service.supervisor import StopRequest, Supervisor
 from motioncue.service.transport import DEFAULT_ENDPOINT, Keys, Queue, open_session
@@ -240,7 +240,7 @@ def _effects_log(rec: Recording, seqs: list, effects_cfg, dt_fdm: float):
     """The effects' log of the recorded flight: the generator re-run on the recorded effect inputs, in seq order."""
     from motioncue.cueing.effects import EFFECT_NAMES, EffectsGenerator
     from motioncue.cueing.fdm import EffectInputs
-    from motioncue.flight.inprocess import EffectsLog
+    from motioncue.flight.result import EffectsLog
 
     gen = EffectsGenerator(effects_cfg, dt_fdm)
     ne = len(EFFECT_NAMES)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from motioncue.control.loop import ControlLoop
+from motioncue.control.loop import ControlLoop, periods_through
 from motioncue.control.pacing import MeasurementGate, TargetPacer
 from motioncue.control.safety import Action, SafetyPolicy
 from motioncue.service import wire
@@ -86,7 +86,7 @@ class ControllerNode(Node):
             if dd is None:
                 continue
             h, tg = dd
-            n_ctrl = max(int(round((h.t_s + dt) / T)) - j, 0)
+            n_ctrl = max(periods_through(h.t_s, dt, T) - j, 0)
             t_target = j * T
             for i in range(n_ctrl):
                 new = i == 0
