@@ -1,6 +1,6 @@
 """Two hosts on one machine: network namespaces joined by a veth pair, and the documented split.
 
-For tests/service/test_two_host.py and scripts/two_host_latency.py. Needs root (network
+For tests/service/test_two_host.py and tools/two_host_latency.py. Needs root (network
 namespaces and veth links) and iproute2's ``ip netns``. :class:`NetnsPair` creates two
 namespaces, each with its own loopback, joined by one veth pair whose only addresses are
 the documentation addresses of the shipped configs: 192.0.2.10 (sim host) and 192.0.2.20

@@ -1,6 +1,6 @@
 """The clamp and its limit checks on small inputs, judged by the independent oracle.
 
-Fast enough to run with the kernels as plain Python: scripts/mutation.py mutates
+Fast enough to run with the kernels as plain Python: tools/mutation.py mutates
 stewart/_kernels.py with its ``@njit`` removed and runs this file under ``NUMBA_DISABLE_JIT=1``
 (docs/testing.md), where the other clamp tests (thousands of poses and steps) take minutes per
 mutant. Every verdict is the oracle's (tests/_support/oracle.py: written from the YAML and the

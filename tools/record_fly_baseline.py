@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Re-record tests/data/fly_fast_baseline.json (tests/flight/test_baseline.py) deliberately.
 
-    PYTHONPATH=src python3 scripts/record_fly_baseline.py
+    PYTHONPATH=src python3 tools/record_fly_baseline.py
 
 Flies ``motioncue fly SCENARIO --fast --platform paper`` for every scenario already in the file
 (from the repository root, as the test runs) and stores per-column statistics of each log.csv and every

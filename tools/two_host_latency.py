@@ -1,6 +1,6 @@
 """Chain latency across two hosts (open and TLS) next to one host, in network namespaces.
 
-    sudo PYTHONPATH=src python3 scripts/two_host_latency.py [--setup one-host|open|tls ...] [--seconds 8] [--json]
+    sudo PYTHONPATH=src python3 tools/two_host_latency.py [--setup one-host|open|tls ...] [--seconds 8] [--json]
 
 Measures what ``motioncue bench`` calls the chain latency: from an aircraft state published
 at 120 Hz (a sender standing in for the fdm stage, replaying the default scenario) to the

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Mutation testing of motioncue's safety-relevant parts with mutmut (one command, not in CI: slow).
 
-    python3 scripts/mutation.py [PART ...] [--max-children N] [--out docs/mutation/]
+    python3 tools/mutation.py [PART ...] [--max-children N] [--out docs/mutation/]
 
 PART is one of the names in PARTS (default: all). Each part runs in its own scratch copy of the
 project (``/tmp/motioncue-mutation/PART``) with a ``[tool.mutmut]`` section naming only that part's
