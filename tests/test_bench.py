@@ -223,8 +223,9 @@ def _saved_run(tmp_path, **over):
 
 
 def test_the_saved_run_is_rendered_against_its_targets(tmp_path):
-    from motioncue.flight.docs import bench_last
+    from _support.tools import tool
 
+    bench_last = tool("doc_blocks").bench_last
     text = bench_last(None, _saved_run(tmp_path))
     assert "the median of 3 run(s)" in text
     assert "| `pipeline_vs_jsbsim` | 0.55 | >= 0.5 | yes |" in text

@@ -2,14 +2,12 @@
 
 Issue 18.6: a washout YAML with only the keys it changes, ``--set KEY=VALUE``, partial live
 updates, strict types with errors naming key, value and origin, ``motioncue config explain``
-and ``check``, and the key table of docs/washout.md generated from the schema.
+and ``check`` (the key table of docs/washout.md generated from the schema: tests/test_docs_generated.py).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +19,6 @@ from motioncue.cueing.washout import load_washout_config
 from motioncue.cueing.washout.classical import ClassicalConfig
 from motioncue.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = config_dir() / "washout" / "classical.yaml"
 
 
@@ -381,30 +378,3 @@ def test_config_check_accepts_partial_files_and_refuses_bad_ones(tmp_path):
     assert res.exit_code == 2 and "controller.realtime.priority" in res.output and "c.yaml" in res.output
     res = CliRunner().invoke(main, ["config", "explain", "nonsense"])
     assert res.exit_code == 2 and "neither a config kind" in res.output
-
-
-# ---------------------------------------------------------------- docs generated from the schema
-def _gen():
-    spec = importlib.util.spec_from_file_location("gen_config_docs", ROOT / "tools" / "gen_config_docs.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_docs_washout_key_table_is_the_schema():
-    gen = _gen()
-    for name, (path, body) in gen.blocks().items():
-        text = path.read_text()
-        assert gen.render(text, name, body) == text, f"{path}: run python3 tools/gen_config_docs.py"
-    assert gen.main(["--check"]) == 0
-
-
-def test_the_doc_check_catches_a_changed_range(tmp_path, monkeypatch):
-    gen = _gen()
-    path, body = gen.blocks()["washout keys"]
-    text = path.read_text()
-    assert "| `surge.gain` | - | 0 <= x <= 2 | 0.3 |" in text
-    stale = text.replace("| `surge.gain` | - | 0 <= x <= 2 |", "| `surge.gain` | - | 0 <= x <= 3 |")
-    assert gen.render(stale, "washout keys", body) != stale
-    with pytest.raises(SystemExit, match="markers for 'washout keys' not found"):
-        gen.render("no markers here", "washout keys", body)

@@ -1,15 +1,9 @@
-"""Numbers in the docs, from the code: the generated blocks of docs/paper.md, model-units.md, controller.md,
-scenarios.md.
+"""The cheap generated blocks of the docs: what each computes (tools/docs.py runs them).
 
-A doc marks each generated part::
-
-    <!-- BEGIN generated:NAME (scripts/docs_tables.py) -->
-    ...
-    <!-- END generated:NAME -->
-
-:func:`render` computes every block of a doc with the shipped configuration;
-``scripts/docs_tables.py --write`` puts them in, ``--check`` (and
-``tests/flight/test_docs_tables.py``) fails when a doc differs from what the code computes.
+Each function takes a :class:`Context` and returns one block's Markdown, the text between
+``<!-- BEGIN generated:NAME -->`` and ``<!-- END generated:NAME -->`` of its doc; the registry
+``tools/docs.py: BLOCKS`` says which doc and which name. ``tools/docs.py --write`` puts them in,
+``--check`` (and ``tests/test_docs_generated.py``) fails when a doc differs from what the code computes.
 Figures are printed to a few significant digits; residuals at rounding level are printed
 as bounds (``< 1e-12 m``) so that the text does not depend on the machine's last bits.
 """
@@ -18,19 +12,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
+import sys
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from motioncue.control.controller import Design, design
-from motioncue.stewart.geometry import Platform
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "src") not in sys.path:
+    sys.path.insert(0, str(ROOT / "src"))
+
+from motioncue.control.controller import Design, design  # noqa: E402
+from motioncue.stewart.geometry import Platform  # noqa: E402
 
 D2R = math.pi / 180.0
-DOCS = ("docs/paper.md", "docs/model-units.md", "docs/controller.md", "docs/scenarios.md")
-_BLOCK = re.compile(r"(<!-- BEGIN generated:(?P<name>[\w-]+) \(scripts/docs_tables.py\) -->\n)(?P<body>.*?)"
-                    r"(<!-- END generated:(?P=name) -->)", re.S)
 
 
 def bound(x: float, floor: float = 1e-12, unit: str = "m") -> str:
@@ -48,12 +43,27 @@ class Context:
     """The shipped rig and the computations the blocks share (each computed once)."""
 
     def __init__(self, d: Design | None = None, pl: Platform | None = None):
-        if d is None or pl is None:
+        self._given = (d, pl)
+
+    @cached_property
+    def _rig(self) -> tuple[Design, Platform]:
+        d, pl = self._given
+        if d is None or pl is None:      # loaded only when a block asks (a block of the schema needs no rig)
             from motioncue.rig import load_rig
 
             r = load_rig()
             d, pl = r.design, r.platform
-        self.d, self.pl = d, pl
+        return d, pl
+
+    @property
+    def d(self) -> Design:
+        """The shipped (paper) controller design."""
+        return self._rig[0]
+
+    @property
+    def pl(self) -> Platform:
+        """The shipped (paper) platform."""
+        return self._rig[1]
 
     @cached_property
     def paper_runs(self) -> list[dict]:
@@ -336,7 +346,7 @@ def controller_hold_guard(c: Context) -> str:
     missing = sorted(set(HOLD_GUARD_SCENARIOS) - shipped)
     if missing:
         raise ValueError(f"docs/controller.md hold-guard table: scenario(s) {', '.join(missing)} no longer shipped "
-                         "(flight/docs.py HOLD_GUARD_SCENARIOS)")
+                         "(tools/doc_blocks.py HOLD_GUARD_SCENARIOS)")
     for name in sorted(HOLD_GUARD_SCENARIOS):
         for mode in ("references", "targets"):
             cfg = c.d.config.model_copy(update={"reference_shaping": c.d.config.reference_shaping.model_copy(
@@ -361,7 +371,7 @@ def scenario_library(c: Context) -> str:
 
 
 #: the saved bench run docs/performance.md shows (``motioncue bench --runs 3 --json``)
-BENCH_LAST = Path(__file__).resolve().parents[3] / "docs" / "figures" / "bench" / "last.json"
+BENCH_LAST = ROOT / "docs" / "figures" / "bench" / "last.json"
 
 
 def bench_last(c: Context, path: Path | None = None) -> str:
@@ -428,42 +438,15 @@ def bench_last(c: Context, path: Path | None = None) -> str:
     return "\n".join(out) + "\n"
 
 
-BLOCKS = {
-    "docs/paper.md": {"paper-results": paper_results, "paper-exp3": paper_exp3, "paper-mismatch": paper_mismatch},
-    "docs/model-units.md": {"model-b": model_b, "model-hold": model_hold, "model-accel": model_accel},
-    "docs/controller.md": {"controller-design": controller_design, "controller-poles": controller_poles,
-                           "controller-antiwindup": controller_antiwindup, "controller-shaper": controller_shaper,
-                           "controller-safe-refs": controller_safe_refs, "controller-hold-guard": controller_hold_guard},
-    "docs/scenarios.md": {"scenario-library": scenario_library},
-    "docs/performance.md": {"bench-last": bench_last},
-}
 
 
-def render(doc: str, ctx: Context) -> dict[str, str]:
-    """Every generated block of ``doc`` (a key of :data:`BLOCKS`), computed now."""
-    return {name: fn(ctx) for name, fn in BLOCKS[doc].items()}
+# ---------------------------------------------------------------- docs/washout.md
+def washout_keys(c: Context) -> str:
+    """docs/washout.md: every key of a classical washout file (unit, range, default, meaning), from the schema."""
+    from motioncue.config import describe, markdown_table
+    from motioncue.cueing.washout.classical import ClassicalConfig
 
+    return ("Generated from the schema (`cueing/washout/classical.py`) by `tools/docs.py`; "
+            "`motioncue config explain washout` prints the same. The defaults are those of "
+            "`config/washout/classical.yaml`.\n\n" + markdown_table(describe(ClassicalConfig, ClassicalConfig())))
 
-def blocks_in(text: str) -> dict[str, str]:
-    """The generated blocks marked in ``text``: name -> body."""
-    return {m.group("name"): m.group("body") for m in _BLOCK.finditer(text)}
-
-
-def apply(text: str, blocks: dict[str, str]) -> str:
-    """``text`` with each marked block's body replaced; a block the text does not mark is an error."""
-    missing = sorted(set(blocks) - set(blocks_in(text)))
-    if missing:
-        raise ValueError(f"no marker for block(s) {', '.join(missing)}")
-    return _BLOCK.sub(lambda m: m.group(1) + blocks.get(m.group("name"), m.group("body")) + m.group(4), text)
-
-
-def differences(root: Path, ctx: Context | None = None) -> list[str]:
-    """``doc:block`` for every generated block whose text differs from what the code computes."""
-    ctx = ctx or Context()
-    out = []
-    for doc in BLOCKS:
-        have = blocks_in((root / doc).read_text())
-        for name, body in render(doc, ctx).items():
-            if have.get(name) != body:
-                out.append(f"{doc}:{name}")
-    return out
