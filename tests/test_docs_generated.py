@@ -14,7 +14,8 @@ blocks = tool("doc_blocks")
 
 def test_every_generated_block_in_the_docs_matches_the_code():
     """Fails naming doc:block when a number of a generated block is stale (tools/docs.py BLOCKS: paper.md,
-    model-units.md, controller.md, scenarios.md, performance.md, washout.md).
+    model-units.md, controller.md, scenarios.md, performance.md, washout.md, platforms.md' model section,
+    figures/cueing_numbers.md from the saved evaluation.json and omct.json files).
 
     Fix: python3 tools/docs.py --write [NAME] (and read the diff: a changed number is a changed behaviour).
     """

@@ -450,3 +450,19 @@ def washout_keys(c: Context) -> str:
             "`motioncue config explain washout` prints the same. The defaults are those of "
             "`config/washout/classical.yaml`.\n\n" + markdown_table(describe(ClassicalConfig, ClassicalConfig())))
 
+
+# ---------------------------------------------------------------- the cheap parts of the slow generators
+def platforms_model(c: Context) -> str:
+    """docs/platforms.md: the model section (data sheet, modes, the paper model) of tools/platforms_doc.py."""
+    import platforms_doc
+
+    reps = platforms_doc.model_reports()
+    return "\n".join(platforms_doc.model_section(reps["full-size"], reps["paper"]))
+
+
+def cueing_numbers(c: Context) -> str:
+    """docs/figures/cueing_numbers.md: the tables of tools/cueing_figures.py, from the saved evaluation.json and
+    omct.json files (what ``tools/cueing_figures.py --tables-only`` writes, without redrawing the figures)."""
+    import cueing_figures
+
+    return cueing_figures.numbers_body(*cueing_figures.load_saved())

@@ -15,9 +15,10 @@ generated part, on lines of their own::
 
 :data:`BLOCKS` holds the blocks cheap enough to check on every test run (seconds to a minute and a
 half: tests/test_docs_generated.py runs ``--check``): tools/doc_blocks.py computes them, from the
-code and the shipped config or from saved data files (docs/figures/bench/last.json). :data:`SLOW`
-lists the generators that fly whole evaluations or real-time flights; each has its own command and
-writes its own file (a whole file, naming its generator).
+code and the shipped config or from saved data files (docs/figures/bench/last.json, the
+evaluation.json and omct.json files). :data:`SLOW` lists the generators that fly whole evaluations or
+real-time flights; each has its own command and writes its own file (a whole file, naming its
+generator), with this module's :func:`block` where a cheap part of it is checked here.
 """
 
 from __future__ import annotations
@@ -44,6 +45,8 @@ BLOCKS = {
     "docs/scenarios.md": {"scenario-library": b.scenario_library},
     "docs/performance.md": {"bench-last": b.bench_last},
     "docs/washout.md": {"washout-keys": b.washout_keys},
+    "docs/platforms.md": {"platforms-model": b.platforms_model},
+    "docs/figures/cueing_numbers.md": {"cueing-numbers": b.cueing_numbers},
 }
 
 #: the generators too slow for the check: what each writes, and its command (each takes ``--help``)
@@ -51,8 +54,8 @@ SLOW = {
     "docs/platforms.md": "PYTHONPATH=src python3 tools/platforms_doc.py --zenoh    # minutes: flies every scenario",
     "docs/effects_figures.md": "PYTHONPATH=src python3 tools/effects_docs.py    # flies every scenario with effects",
     "docs/figures/cueing_numbers.md, docs/figures/evaluate/, docs/figures/omct/":
-        "PYTHONPATH=src python3 docs/figures/make_cueing_figures.py    # evaluate and omct of both profiles: hours",
-    "docs/figures/evaluate_timing.md": "PYTHONPATH=src python3 docs/figures/make_cueing_figures.py --timing",
+        "PYTHONPATH=src python3 tools/cueing_figures.py    # evaluate and omct of both profiles: hours",
+    "docs/figures/evaluate_timing.md": "PYTHONPATH=src python3 tools/cueing_figures.py --timing",
     "docs/figures/mpc_bound.md": "PYTHONPATH=src python3 tools/mpc_bound.py    # the MPC with an oracle",
     "docs/figures/realtime_full-size.md": "PYTHONPATH=src python3 tools/realtime_doc.py    # real-time flights",
     "docs/figures/bench/last.json (read by bench-last)": "motioncue bench --runs 3 --json",

@@ -32,6 +32,8 @@ from motioncue.cueing.washout import load_washout_config, make_washout  # noqa: 
 from motioncue.flight.inprocess import fly, summarize  # noqa: E402
 from motioncue.rig import load_rig  # noqa: E402
 
+import docs  # noqa: E402  (tools/docs.py: the marker of the cheap block)
+
 G = 9.80665
 D2R = math.pi / 180
 #: the data sheet of shared/reference/platforms.md (MB-E-6DOF/12/1000, via simph-dev/MOCU)
@@ -180,8 +182,7 @@ def main() -> None:
 
     rigs = {p: load_rig(platform=p) for p in PROFILES}
     fs = rigs["full-size"]
-    reps = {p: model_report(r.design.model, r.platform, r.design.config.voltage_limit_v, r.physical)
-            for p, r in rigs.items()}
+    reps = model_reports(rigs)
     scen = [s.name for s in list_scenarios(include_jsbsim=False)]
     flights = {p: {sc: flight(rigs[p], sc) for sc in scen} for p in PROFILES}
     poles = pole_study(fs, "c172_approach_touchdown")
@@ -191,8 +192,16 @@ def main() -> None:
     print(f"wrote {args.out}")
 
 
+def model_reports(rigs: dict | None = None) -> dict[str, dict]:
+    """Profile -> what its linear model can do (``control.authority.model_report``), for :data:`PROFILES`."""
+    rigs = rigs or {p: load_rig(platform=p) for p in PROFILES}
+    return {p: model_report(r.design.model, r.platform, r.design.config.voltage_limit_v, r.physical)
+            for p, r in rigs.items()}
+
+
 def model_section(rep: dict, paper_rep: dict) -> list[str]:
-    """The data-sheet comparison, modes and the paper model's figures (cheap: tests/test_docs.py checks it)."""
+    """The data-sheet comparison, modes and the paper model's figures: the block ``platforms-model``, cheap
+    enough for ``tools/docs.py --check`` (tests/test_docs_generated.py)."""
     L = []
     w = L.append
     reps = {"paper": paper_rep}
@@ -349,7 +358,7 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
       f"{rep['physics']['neutral_leg_force_n'][0]:.0f} N: {rep['hold_voltage_v']['neutral']:.1f} V of "
       f"{rep['voltage_limit_v']:g} V.\n")
     # ------------------------------------------------------------------ data sheet
-    L.extend(model_section(rep, reps["paper"]))
+    w(docs.block("platforms-model", "\n".join(model_section(rep, reps["paper"]))) + "\n")
     # ------------------------------------------------------------------ poles
     w("## The full-size controller: poles, shaping, voltage budget\n")
     w("The paper's controller unchanged: entire eigenstructure assignment with integral action, the same "
