@@ -1,6 +1,6 @@
 """Physics sign checks of the classical washout (platform frame: x fwd, y left, z up).
 
-Every check runs on the numpy reference (``compiled=False``, the specification) and on the
+Every check runs on the numpy reference (tests/_support/reference.py, the specification) and on the
 compiled kernel: the physics is asserted of each directly, not only through their equality.
 """
 
@@ -12,6 +12,7 @@ from motioncue.stewart.frames import body_to_platform
 from motioncue.stewart.kinematics import R_platform2base
 from motioncue.cueing.washout import load_washout_config, make_washout  # noqa: F401
 from motioncue.cueing.washout.classical import ClassicalWashout
+from _support.reference import ReferenceWashout
 
 G = 9.80665
 DT = 1.0 / 120.0
@@ -31,7 +32,7 @@ def mech_cfg():
 
 @pytest.fixture(params=[False, True], ids=["numpy", "compiled"])
 def wo(request):
-    return ClassicalWashout(mech_cfg(), DT, compiled=request.param)
+    return (ClassicalWashout if request.param else ReferenceWashout)(mech_cfg(), DT)
 
 
 def run(wo, f_body, w_body, seconds):

@@ -23,8 +23,6 @@ from pydantic import Field
 
 from motioncue.config import Strict
 from motioncue.lti import tf2ss, zoh
-from motioncue.stewart.frames import body_to_platform, euler_rate_matrix
-from motioncue.stewart.kinematics import R_platform2base
 
 
 class TransAxis(Strict):
@@ -124,20 +122,6 @@ class LinearBank:
         """Zero the filter states."""
         self.x[:] = 0.0
 
-    def output(self, u: np.ndarray) -> np.ndarray:
-        """y = C x + D u for this period, then advance x (one ZOH step)."""
-        np.dot(self.C, self.x, out=self.y)
-        self.y += self.D @ u
-        return self.y
-
-    def step(self, u: np.ndarray) -> np.ndarray:
-        """Output for this sample, then advance the state with u held over the period."""
-        y = self.output(u)
-        np.dot(self.Ad, self.x, out=self._xn)
-        self._xn += self.Bd @ u
-        self.x, self._xn = self._xn, self.x
-        return y
-
 
 def _poly(*factors):
     p = np.array([1.0])
@@ -149,8 +133,7 @@ def _poly(*factors):
 class ClassicalWashout:
     """Transport-free classical washout: ``pose = step(f_pilot_body_mps2, omega_body_rad_s)``."""
 
-    def __init__(self, cfg: ClassicalConfig, dt_s: float, compiled: bool = True):
-        self.compiled = bool(compiled)
+    def __init__(self, cfg: ClassicalConfig, dt_s: float):
         self.cfg = cfg
         self.dt_s = float(dt_s)
         g = cfg.g_mps2
@@ -179,29 +162,21 @@ class ClassicalWashout:
         self.rot = LinearBank(tfs, dt_s)
         self.pose = np.zeros(6)
         self.tilt = np.zeros(2)       # [roll, pitch]
-        self._f = np.zeros(3)
-        self._w = np.zeros(3)
-        self._df = np.zeros(3)
-        self._a = np.zeros(3)
-        self._gz = np.array([0.0, 0.0, g])
         self._last_f = np.array([0.0, 0.0, -g])   # body axes: at rest
         self._last_w = np.zeros(3)
         self.nonfinite_inputs = 0
         self._work = np.zeros(20)
-        if self.compiled:
-            from motioncue.cueing import _kernels as kernels
+        from motioncue.cueing import _kernels as kernels
 
-            self._kernel = kernels.washout_step
-            t, l, r = self.trans, self.tilt_lp, self.rot
-            self._kargs = (g, self.t_gain, self.t_lim, self.r_gain, self.r_lim, bool(cfg.tilt.enabled),
-                           float(self.tilt_rate), float(self.tilt_lim),
-                           t.x, t._xn, t.Ad, t.Bd, t.C, t.D, l.x, l._xn, l.Ad, l.Bd, l.C, l.D,
-                           r.x, r._xn, r.Ad, r.Bd, r.C, r.D, self._work)
+        self._kernel = kernels.washout_step
+        t, l, r = self.trans, self.tilt_lp, self.rot
+        self._kargs = (g, self.t_gain, self.t_lim, self.r_gain, self.r_lim, bool(cfg.tilt.enabled),
+                       float(self.tilt_rate), float(self.tilt_lim),
+                       t.x, t._xn, t.Ad, t.Bd, t.C, t.D, l.x, l._xn, l.Ad, l.Bd, l.C, l.D,
+                       r.x, r._xn, r.Ad, r.Bd, r.C, r.D, self._work)
 
-    def kernel_io(self) -> tuple | None:
-        """((last_f, last_w, pose, tilt), args) for cueing._kernels.washout_step / flight._fused.chain_chunk; None if not compiled."""
-        if not self.compiled:
-            return None
+    def kernel_io(self) -> tuple:
+        """((last_f, last_w, pose, tilt), args) for cueing._kernels.washout_step / flight._fused.chain_chunk."""
         return (self._last_f, self._last_w, self.pose, self.tilt), self._kargs
 
     def reset(self) -> None:
@@ -221,49 +196,7 @@ class ClassicalWashout:
         A non-finite input sample is replaced by the last finite one (and counted in
         ``nonfinite_inputs``), so NaN never enters the filter states.
         """
-        if self.compiled:
-            fb = np.asarray(f_pilot_body_mps2, float)
-            wb = np.asarray(omega_body_rad_s, float)
-            self.nonfinite_inputs += self._kernel(fb, wb, self._last_f, self._last_w, self.pose, self.tilt,
-                                                  *self._kargs)
-            return self.pose
-        if np.isfinite(f_pilot_body_mps2).all():
-            self._last_f[:] = f_pilot_body_mps2
-        else:
-            self.nonfinite_inputs += 1
-        if np.isfinite(omega_body_rad_s).all():
-            self._last_w[:] = omega_body_rad_s
-        else:
-            self.nonfinite_inputs += 1
-        f = body_to_platform(self._last_f, self._f)
-        w = body_to_platform(self._last_w, self._w)
-        g = self.g
-        # translational: scaled, limited specific force without gravity, to the base frame
-        df = self._df
-        np.subtract(f, self._gz, out=df)
-        df *= self.t_gain
-        np.clip(df, -self.t_lim, self.t_lim, out=df)
-        roll, pitch, yaw = self.pose[3], self.pose[4], self.pose[5]
-        R = R_platform2base(roll, pitch, yaw)
-        a = self._a
-        np.dot(R, df + self._gz, out=a)
-        a -= self._gz
-        xyz = self.trans.step(a)
-        # tilt coordination
-        if self.cfg.tilt.enabled:
-            flp = self.tilt_lp.step(df[:2])
-            s = np.clip(flp / g, -np.sin(self.tilt_lim), np.sin(self.tilt_lim))
-            target_roll, target_pitch = np.arcsin(s[1]), -np.arcsin(s[0])
-            d = np.clip(np.array([target_roll, target_pitch]) - self.tilt, -self.tilt_rate, self.tilt_rate)
-            self.tilt += d
-            np.clip(self.tilt, -self.tilt_lim, self.tilt_lim, out=self.tilt)
-        # rotational: scaled, limited rates -> Euler rates -> high-pass -> angle
-        ws = np.clip(w * self.r_gain, -self.r_lim, self.r_lim)
-        eul_rate = euler_rate_matrix(roll, pitch) @ ws
-        beta_hp = self.rot.step(eul_rate)
-        p = self.pose
-        p[0:3] = xyz
-        p[3] = beta_hp[0] + self.tilt[0]
-        p[4] = beta_hp[1] + self.tilt[1]
-        p[5] = beta_hp[2]
-        return p
+        fb = np.asarray(f_pilot_body_mps2, float)
+        wb = np.asarray(omega_body_rad_s, float)
+        self.nonfinite_inputs += self._kernel(fb, wb, self._last_f, self._last_w, self.pose, self.tilt, *self._kargs)
+        return self.pose
