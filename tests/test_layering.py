@@ -3,8 +3,8 @@
 Parts, bottom to top: the base modules (config, errors, io, lti, _jit), stewart/, control/ and
 cueing/, then service/ (transport only), flight/ (runners and yardsticks, over zenoh too), rig, bench
 and cli. A module may import its own part and the parts
-its part is allowed to; nothing imports cli but the two entry points (``__main__`` and the stages'
-zygote process, whose children run CLI commands); there are no import circles.
+its part is allowed to; nothing imports cli but ``__main__`` (the stages' zygote process runs the
+stage command of the service layer, not the CLI); there are no import circles.
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ ALLOWED = {
     "bench": {"stewart", "control", "cueing", "flight", "service", "rig"},
     "cli": {"stewart", "control", "cueing", "flight", "service", "rig", "bench"},
     "__main__": {"cli", "service"},
-    # the stages' zygote process: an entry point like __main__ (its children run CLI commands)
-    "zygote_process": {"stewart", "control", "cueing", "service", "rig", "cli"},
+    # the stages' zygote process: an entry point of the service (its children run service.stages.command)
+    "zygote_process": {"stewart", "control", "cueing", "service", "rig"},
 }
 
 
@@ -93,7 +93,7 @@ def violations(graph: dict[str, set[str]]) -> list[str]:
         me = part_of(mod)
         for dep in sorted(deps):
             other = part_of(dep)
-            if other == "cli" and me not in ("__main__", "zygote_process"):
+            if other == "cli" and me != "__main__":
                 bad.append(f"{mod} imports {dep}: nothing may import the CLI")
             elif other != me and other != "base" and other not in ALLOWED.get(me, set()):
                 bad.append(f"{mod} imports {dep}: {me} may not import {other}")
@@ -154,6 +154,7 @@ def test_the_graph_sees_the_packages_real_imports():
     ("stewart/geometry.py", "from motioncue.flight.inprocess import fly\n", "stewart.geometry imports flight.inprocess"),
     ("control/loop.py", "from ..service import wire\n", "control.loop imports service.wire"),
     ("cueing/fdm.py", "import motioncue.cli\n", "cueing.fdm imports cli"),
+    ("zygote_process.py", "from motioncue.cli import main\n", "zygote_process imports cli"),
     ("service/node.py", "from motioncue.flight.inprocess import FlightResult\n", "service.node imports flight.inprocess"),
 ])
 def test_a_wrong_way_import_is_caught_and_named(tmp_path, where, line, culprit):

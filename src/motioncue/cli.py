@@ -12,59 +12,25 @@ import click
 
 from motioncue.cueing import FDM_DT_S
 from motioncue.errors import MotioncueError
+from motioncue.service.cmdline import EXIT_NO_ACK, EXIT_REGRESSED, PLATFORM_HELP, ReportErrors
+from motioncue.service.cmdline import fail as _fail
+from motioncue.service.cmdline import login as _login
+from motioncue.service.cmdline import login_options as _login_options
+from motioncue.service.cmdline import set_option as _set_option
+from motioncue.service.stages.command import stage_cmd
 
 # numpy, pydantic and JSBSim are imported by the commands that use them: `motioncue router`
 # (started first by every rig) and `--help` need none of them
 
 
-def _fail(msg: str, code: int = 2) -> None:
-    click.echo(f"motioncue: error: {msg}", err=True)
-    sys.exit(code)
-
-
-#: exit codes besides 0: 2 bad input or config; 3 no zenoh session (router unreachable, login
-#: refused); 4 no acknowledgement (estop); 5 a benchmark figure regressed (bench --compare);
-#: 1 a flight that ended early (a stage died); 130 / 143 SIGINT / SIGTERM (128 + the signal number)
-EXIT_SESSION = 3
-EXIT_NO_ACK = 4
-EXIT_REGRESSED = 5
 #: bench --compare flags a figure more than this many per cent worse (motioncue.bench.REGRESSION_TOLERANCE)
 REGRESSION_TOLERANCE_PCT = 20
 #: the console's default address (motioncue.service.console.run.DEFAULT_LISTEN)
 CONSOLE_LISTEN = "127.0.0.1:8080"
 
 
-class _Group(click.Group):
-    def invoke(self, ctx):
-        from motioncue.service.transport import SessionError
-
-        try:
-            return super().invoke(ctx)
-        except SessionError as exc:
-            _fail(str(exc), EXIT_SESSION)
-        except MotioncueError as exc:
-            _fail(str(exc))
-        except KeyboardInterrupt:        # a SIGINT before a command installed its own handling
-            click.echo("motioncue: interrupted", err=True)
-            sys.exit(130)
-
-
-def _login_options(f):
-    """``--user`` / ``--password-file`` (or MOTIONCUE_ZENOH_USER / MOTIONCUE_ZENOH_PASSWORD): the same on
-    every command that opens a zenoh session."""
-    f = click.option("--password-file", type=click.Path(dir_okay=False), default=None,
-                     help="file holding the zenoh password (secured router); or MOTIONCUE_ZENOH_PASSWORD")(f)
-    f = click.option("--user", default=None,
-                     help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")(f)
-    return f
-
-
-def _login(user: str | None, password_file: str | None) -> dict:
-    """The session ``auth`` of the login options (empty: no login)."""
-    from motioncue.service.security import credentials_from
-
-    u, pw = credentials_from(user, password_file)
-    return {"user": u, "password": pw} if u is not None else {}
+class _Group(ReportErrors, click.Group):
+    pass
 
 
 def _dump(obj) -> str:
@@ -100,10 +66,6 @@ def _load_design(config: str | None):
     d = load_design(config)
     realtime_config(d)
     return d
-
-
-PLATFORM_HELP = ("platform profile: a name (paper, full-size), a profile folder or profile.yaml, or a geometry "
-                 "YAML (the paper's profile with that geometry)")
 
 
 def _rig(config: str | None, platform: str | None, default: str = "paper"):
@@ -460,13 +422,6 @@ def _washout_cfg(path, sets=()):
     from motioncue.cueing.washout import load_washout_config
 
     return load_washout_config(path, overrides=sets)
-
-
-def _set_option(what: str = "washout"):
-    """``--set KEY=VALUE`` (repeatable): override one key of the washout configuration."""
-    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
-                        help=f"override one {what} key over the YAML (repeatable), e.g. --set surge.gain=0.6; "
-                             "see 'motioncue config explain washout'")
 
 
 # ---------------------------------------------------------------- config
@@ -1144,66 +1099,7 @@ def certs_cmd(out_dir, hosts, days, addresses, force):
         click.echo(f"{h}: certificate {cert}, key {key}", err=True)
 
 
-@main.command("stage")
-@click.argument("name", type=click.Choice(["fdm", "washout", "kinematics", "controller", "plant"]))
-@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
-@click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
-@click.option("--zenoh-config", type=click.Path(dir_okay=False), default=None, help="zenoh JSON5 config")
-@click.option("--lockstep", is_flag=True, help="process every sample in order (deterministic batch runs)")
-@click.option("--scenario", default=None, help="fdm: scenario name or script path")
-@click.option("--duration", type=float, default=None, help="fdm: stop after this many simulated seconds")
-@click.option("--no-wait-ready", is_flag=True, help="fdm: do not wait for the controller to report READY")
-@click.option("--source", default=None, metavar="SPEC", help="fdm: the motion source (motioncue sources; default the scenario)")
-@click.option("--end-after", "end_after_s", type=float, default=None,
-              help="fdm, live source: end after the source has been silent this long (s; default: never)")
-@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout: YAML, only the keys it changes")
-@_set_option("washout stage")
-@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout: add the motion effects of this YAML (needs an fdm stage with --effect-inputs)")
-@click.option("--effect-inputs", is_flag=True, help="fdm: also publish aircraft/effect_inputs (for --effects)")
-@click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
-@click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
-@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
-@click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
-@click.option("--sensor-noise-m", type=float, default=None, help="plant: leg sensor noise (1-sigma, m)")
-@click.option("--exit-with-parent", is_flag=True, help="stop (cleanly) when the parent process dies (supervised runs)")
-@_login_options
-@click.option("--realtime/--no-realtime", default=False, show_default=True,
-              help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
-                   "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
-def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, source, end_after_s,
-              washout_yaml, sets, effects_yaml, effect_inputs, dt_s, config, platform, start, sensor_noise_m,
-              exit_with_parent, user, password_file, realtime):
-    """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
-    from motioncue.service.node import NodeArgs
-    from motioncue.service.stages import stage_class
-
-    if sets and name != "washout":
-        _fail("--set only applies to the washout stage")
-    if name == "washout":
-        _washout_cfg(washout_yaml, sets)       # refuse a bad configuration before connecting
-    if source is not None:
-        from motioncue.cueing.sources import parse_source
-
-        if name != "fdm":
-            _fail("--source only applies to the fdm stage")
-        if scenario:
-            _fail("give the fdm stage --scenario or --source, not both")
-        parse_source(source)                   # refuse a bad spec before connecting
-    cls = stage_class(name)
-    opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
-                                  source=source, end_after_s=end_after_s,
-                                  washout=washout_yaml, washout_set=tuple(sets), effects=effects_yaml,
-                                  effect_inputs=effect_inputs, dt_s=dt_s, config=config,
-                                  platform=platform, start=start, sensor_noise_m=sensor_noise_m,
-                                  exit_with_parent=exit_with_parent, realtime=realtime)
-    from motioncue.service.security import credentials_from
-
-    user, password = credentials_from(user, password_file)
-    node = cls(NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
-                        lockstep=lockstep, options=opts, user=user, password=password))
-    sys.exit(node.run())
+main.add_command(stage_cmd)        # its options and its run: motioncue.service.stages (the zygote runs it too)
 
 
 @main.command("up")

@@ -1,8 +1,9 @@
 """The zygote process (``python -m motioncue.zygote``): imports every stage, compiles, then forks them.
 
 What it is for, and its protocol: :mod:`motioncue.service.zygote` (the supervisor's side).
-An entry point like ``motioncue.__main__``: its children run the CLI's commands, so it may
-import the CLI (tests/test_layering.py); nothing imports it.
+An entry point like ``motioncue.__main__``, but of the service only: its children run
+``motioncue stage`` through the stage command of :mod:`motioncue.service.stages.command` (the
+one the CLI registers), never the CLI itself (tests/test_layering.py); nothing imports it.
 """
 
 from __future__ import annotations
@@ -114,7 +115,7 @@ def _retitle(argv: list[str]) -> None:
 
 
 def _child(req: dict, close_fds) -> None:
-    """In the forked child: become ``motioncue ARGV`` in its own session; never returns."""
+    """In the forked child: become ``motioncue stage ...`` (ARGV) in its own session; never returns."""
     code = 1
     try:
         for fd in close_fds:
@@ -129,10 +130,10 @@ def _child(req: dict, close_fds) -> None:
         os.environ.clear()
         os.environ.update(req["env"])
         sys.argv = ["motioncue", *req["argv"]]
-        from motioncue.cli import main
+        from motioncue.service.stages.command import run_argv
 
         try:
-            main.main(args=list(req["argv"]), prog_name="motioncue")
+            run_argv(list(req["argv"]))
             code = 0
         except SystemExit as exc:
             if exc.code is None or isinstance(exc.code, int):
@@ -155,19 +156,22 @@ def _child(req: dict, close_fds) -> None:
 
 
 def _import_all() -> None:
-    """What every rig needs: the CLI, every stage module, JSBSim, and numba's compiler set up (one cached kernel)."""
+    """What every rig needs: the stage command, every stage module, JSBSim, and numba's compiler set up (one cached kernel)."""
     try:
         import setproctitle
 
         setproctitle.getproctitle()           # set up while argv and environ are the interpreter's own
     except ImportError:
         pass
-    import motioncue.cli  # noqa: F401 - the children run its commands
+    import motioncue.service.stages.command  # noqa: F401 - the children run it
     from motioncue import _jit
     from motioncue.service.stages import STAGES, stage_module
 
     for name in STAGES:
         stage_module(name)
+    import motioncue.cueing.sources  # noqa: F401 - what run_stage checks a stage's flags with
+    import motioncue.cueing.washout  # noqa: F401
+    import motioncue.service.security  # noqa: F401
     import motioncue.cueing.fdm  # noqa: F401 - JSBSim
     _jit.clip(0.0, -1.0, 1.0)                # numba's target, once per process (about 1 s)
 
@@ -221,6 +225,9 @@ def serve(argv: list[str]) -> int:
                 argv_, env = list(req["argv"]), dict(req["env"])
             except (ValueError, KeyError, TypeError) as exc:
                 send({"error": f"malformed request: {exc}"})
+                continue
+            if argv_[:1] != ["stage"]:
+                send({"error": f"the zygote forks stages only (motioncue stage NAME ...), not {' '.join(argv_)!r}"})
                 continue
             n = _threads()
             if n != 1:

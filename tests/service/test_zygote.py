@@ -1,14 +1,15 @@
 """The stages' zygote (motioncue.service.zygote): forked children behave as fresh interpreters would.
 
 Oracles: the same command run as a fresh ``python -m motioncue`` (output, exit code), the
-kernel's own signal numbers, and the process table (no child outlives its test).
+kernel's own signal numbers, and the process table (no child outlives its test). The zygote
+forks ``motioncue stage`` only; a stage that runs until stopped connects to a router of this
+module's on loopback.
 """
 
 from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,7 +20,7 @@ import pytest
 from motioncue import zygote_process as zp
 from motioncue.service import zygote as zg
 from motioncue.service.transport import free_port
-from tests._support.net import wait_for
+from tests._support.net import start_router, stop_process, wait_for
 
 ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONUNBUFFERED="1")
 
@@ -42,14 +43,36 @@ def _wait(h, timeout_s=60.0) -> int:
     return h.wait(timeout=timeout_s)
 
 
+@pytest.fixture(scope="module")
+def router(tmp_path_factory):
+    """A router on a loopback port of its own, for stages that run until stopped; stopped after."""
+    proc, ep, _ = start_router(tmp_path_factory.mktemp("router") / "router.log")
+    yield ep
+    stop_process(proc)
+
+
+def _kinematics(ep: str) -> list[str]:
+    """A stage that runs until stopped (on a rig of its own: nothing else is published there)."""
+    return ["stage", "kinematics", "--connect", ep, "--rig", "zygote-test", "--platform", "paper"]
+
+
+def _cli(args: list[str]):
+    """The same command line run by the CLI, as the ``motioncue`` command (a zygote's child names itself so)."""
+    from click.testing import CliRunner
+
+    from motioncue.cli import main
+
+    return CliRunner().invoke(main, args, prog_name="motioncue", terminal_width=78)
+
+
 def test_a_forked_command_prints_and_exits_as_a_fresh_interpreter(z, tmp_path):
-    fresh = subprocess.run([sys.executable, "-m", "motioncue", "scenarios"], capture_output=True, text=True,
-                           env=ENV, timeout=120)
-    log = tmp_path / "scenarios.log"
-    h = z.spawn(["scenarios"], ENV, log)
-    assert _wait(h) == fresh.returncode == 0
+    cli = _cli(["stage", "--help"])
+    log = tmp_path / "help.log"
+    h = z.spawn(["stage", "--help"], dict(ENV, COLUMNS="80"), log)        # help 78 wide, as the runner's
+    assert _wait(h) == cli.exit_code == 0
     assert h.pid is not None and h.pid != z.proc.pid
-    assert log.read_text() == fresh.stdout + fresh.stderr
+    assert log.read_text() == cli.output
+    assert "Usage: motioncue stage [OPTIONS] {fdm|washout|kinematics|controller|plant}" in cli.output
 
 
 def test_exit_codes_and_errors_reach_the_supervisor(z, tmp_path):
@@ -58,35 +81,42 @@ def test_exit_codes_and_errors_reach_the_supervisor(z, tmp_path):
     fresh = subprocess.run([sys.executable, "-m", "motioncue", "stage", "no-such-stage"], capture_output=True,
                            text=True, env=ENV, timeout=120)
     assert _wait(h) == fresh.returncode == 2           # click's usage error
-    assert "no-such-stage" in log.read_text()
+    assert log.read_text() == _cli(["stage", "no-such-stage"]).output and "no-such-stage" in fresh.stderr
+    h = z.spawn(["stage", "kinematics", "--set", "surge.gain=0.5"], ENV, tmp_path / "set.log")
+    assert _wait(h) == 2                               # a motioncue error, reported as the CLI does
+    assert (tmp_path / "set.log").read_text() == "motioncue: error: --set only applies to the washout stage\n"
 
 
-def test_a_signal_before_the_fork_is_delivered_after_it(z, tmp_path):
+def test_only_stages_are_forked(z, tmp_path, capfd):
+    h = z.spawn(["scenarios"], ENV, tmp_path / "scenarios.log")
+    assert _wait(h) == 255 and h.pid is None
+    assert wait_for(lambda: "the zygote forks stages only" in capfd.readouterr().err, 10.0)
+    assert not (tmp_path / "scenarios.log").exists()
+
+
+def test_a_signal_before_the_fork_is_delivered_after_it(z, router, tmp_path):
     h = zg.ForkedProcess()
     h.send_signal(signal.SIGKILL)                      # queued: no pid yet
     assert h.poll() is None and h._pending == [signal.SIGKILL]
-    real = z.spawn(["router", "--listen", f"tcp/127.0.0.1:{free_port()}"], ENV, tmp_path / "r.log")
+    real = z.spawn(_kinematics(router), ENV, tmp_path / "k.log")
     real.kill()                                        # may still be waiting for its pid: delivered then
     assert _wait(real) == -signal.SIGKILL
 
 
-def test_sigint_stops_a_long_running_child_and_the_code_says_so(z, tmp_path):
-    # a router on a free loopback port runs until SIGINT
-    port = free_port()
-    h = z.spawn(["router", "--listen", f"tcp/127.0.0.1:{port}"], ENV, tmp_path / "r.log")
-
-    def listening():
-        with socket.socket() as s:
-            s.settimeout(0.2)
-            return s.connect_ex(("127.0.0.1", port)) == 0
-
-    assert wait_for(listening, 30.0), (tmp_path / "r.log").read_text()
-    h.send_signal(signal.SIGINT)
-    assert _wait(h, 10.0) in (0, 130)
-    assert not listening()
+def test_sigint_stops_a_long_running_child_and_the_code_says_so(z, router, tmp_path):
+    log = tmp_path / "k.log"
+    h = z.spawn(_kinematics(router), ENV, log)
+    up = "up: declared motioncue/zygote-test/health/kinematics"
+    try:
+        assert wait_for(lambda: log.exists() and up in log.read_text(), 60.0), log.read_text()
+        h.send_signal(signal.SIGINT)
+        assert _wait(h, 10.0) in (0, 130)
+    finally:
+        h.kill()
+        _wait(h)
 
 
-def test_a_child_runs_with_the_given_environment_in_its_own_session(z, tmp_path):
+def test_a_child_runs_with_the_given_environment_in_its_own_session(z, router, tmp_path):
     # a login user without a password is refused before any connection: only the request's
     # environment has the user (the zygote's own has none)
     args = ["stage", "kinematics", "--connect", "tcp/127.0.0.1:9"]
@@ -98,14 +128,14 @@ def test_a_child_runs_with_the_given_environment_in_its_own_session(z, tmp_path)
     assert _wait(h) == fresh.returncode != 0
     assert "give both a user and a password" in (tmp_path / "env.log").read_text()
     assert "give both a user and a password" in fresh.stderr
-    h = z.spawn(["router", "--listen", f"tcp/127.0.0.1:{free_port()}"], ENV, tmp_path / "r.log")
+    h = z.spawn(_kinematics(router), ENV, tmp_path / "k.log")
     try:
         assert wait_for(lambda: h.pid is not None, 30.0)
         assert os.getsid(h.pid) == h.pid               # setsid(): a terminal's SIGINT is the supervisor's
         assert _ppid(h.pid) == z.proc.pid              # the zygote reaps it and reports its exit
         assert os.readlink(f"/proc/{h.pid}/fd/0") == "/dev/null"        # stdin, as a supervised stage's
-        assert os.readlink(f"/proc/{h.pid}/fd/2") == str(tmp_path / "r.log")
-        title = f"{sys.executable} -m motioncue router --listen tcp/127.0.0.1:"     # as ps shows it
+        assert os.readlink(f"/proc/{h.pid}/fd/2") == str(tmp_path / "k.log")
+        title = f"{sys.executable} -m motioncue stage kinematics --connect {router}"     # as ps shows it
         assert wait_for(lambda: _cmdline(h.pid).startswith(title), 10.0), _cmdline(h.pid)
     finally:
         h.kill()

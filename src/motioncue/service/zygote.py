@@ -9,7 +9,9 @@ kernel is compiled in its memory. Then it forks one child per stage, which runs
 ``motioncue stage ...`` exactly as a fresh interpreter would (the same command line, also as
 ps shows it, the same environment, the same exit code), its kernels already in memory.
 This module is the supervisor's side (:class:`Zygote`, :class:`ForkedProcess`); the process
-itself is :mod:`motioncue.zygote_process`, an entry point of its own (it runs CLI commands).
+itself is :mod:`motioncue.zygote_process`, an entry point of its own: it forks stages only, each
+running the stage command the CLI registers (:mod:`motioncue.service.stages.command`), and
+refuses any other command line.
 
 Fork is safe because the zygote never opens a zenoh session and never starts a thread: it is
 checked to be single-threaded before every fork (OpenBLAS is held to one thread by the
@@ -17,7 +19,7 @@ environment the supervisor gives it), and a request it cannot fork safely is ref
 
 It starts in two steps, so that the part every rig needs begins before the command line is
 even parsed (:func:`start_early`, from the ``motioncue`` entry point of ``fly`` and ``up``):
-imports (the CLI, every stage module, JSBSim, numba's compiler), then, once the supervisor
+imports (the stage command, every stage module, JSBSim, numba's compiler), then, once the supervisor
 knows the rig, the warm-up for that rig.
 
 Protocol, one JSON object per line. The supervisor writes ``{"warm": {"platform": P, "config":
@@ -151,7 +153,8 @@ class Zygote:
                 return False
 
     def spawn(self, argv: list[str], env: dict, out=None) -> ForkedProcess:
-        """Ask for ``motioncue ARGV`` in a child; returns at once (the fork happens once the zygote is warm)."""
+        """Ask for ``motioncue ARGV`` (``["stage", NAME, ...]``) in a child; returns at once (the fork happens
+        once the zygote is warm). Another command line is refused: the handle ends with code 255."""
         h = ForkedProcess()
         if not self._write({"argv": list(argv), "env": dict(env), "out": None if out is None else str(out)}, h):
             h._ended(255)
