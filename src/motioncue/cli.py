@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import sys
+from functools import partial
 from pathlib import Path
 
 import click
 
 from motioncue.cueing import FDM_DT_S
 from motioncue.errors import MotioncueError
+from motioncue.io import json_clean, read_csv_columns
 from motioncue.service.cmdline import EXIT_NO_ACK, EXIT_REGRESSED, PLATFORM_HELP, ReportErrors
 from motioncue.service.cmdline import fail as _fail
 from motioncue.service.cmdline import login as _login
@@ -33,18 +34,8 @@ class _Group(ReportErrors, click.Group):
     pass
 
 
-def _dump(obj) -> str:
-    return json.dumps(obj, indent=2, allow_nan=True)
-
-
-def _json_safe(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items() if not k.startswith("_")}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    return x
+#: what the commands print as JSON: strict (non-finite numbers null), without a result's private ``_`` keys
+_json_safe = partial(json_clean, drop_private=True)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -177,34 +168,6 @@ from motioncue.stewart.limits import KINEMATIC_LIMITS  # noqa: E402 - reachabili
 POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
 
-def _read_csv_columns(path: str, columns: tuple[str, ...], what: str) -> np.ndarray:
-    """Numeric columns of a CSV with a header row; errors name the file, row and column."""
-    import numpy as np
-    p = Path(path)
-    try:
-        with p.open(newline="") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise MotioncueError(f"{what} file not found: {p}") from None
-    if not rows:
-        raise MotioncueError(f"{p}: no data rows (expected header {','.join(columns)})")
-    missing = [c for c in columns if c not in rows[0]]
-    if missing:
-        raise MotioncueError(f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(columns)})")
-    out = np.empty((len(rows), len(columns)))
-    for i, row in enumerate(rows):
-        for j, c in enumerate(columns):
-            try:
-                out[i, j] = float(row[c])
-            except (TypeError, ValueError):
-                raise MotioncueError(f"{p}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
-    return out
-
-
-def _read_poses_csv(path: str) -> np.ndarray:
-    return _read_csv_columns(path, POSE_COLUMNS, "poses")
-
-
 @main.command("ik")
 @click.option("--pose", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
               help="pose offset from neutral (m, rad); with --absolute, pose of frame M in frame F")
@@ -220,7 +183,7 @@ def ik_cmd(pose, poses_file, absolute, platform, as_json):
         _fail("give exactly one of --pose X Y Z ROLL PITCH YAW or --poses FILE.csv")
     r = _rig(None, platform)
     d, pl = r.design, r.platform
-    P = np.array([pose], float) if pose is not None else _read_poses_csv(poses_file)
+    P = np.array([pose], float) if pose is not None else read_csv_columns(poses_file, POSE_COLUMNS, "poses")
     P_abs = P if absolute else P + pl.neutral_abs
     L = pl.joints.lengths(P_abs)
     checks = pl.check(P_abs, with_margin=False)
@@ -609,7 +572,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
         washout_yaml = str(resolve_profile(platform)[0].washout_path)
     cfg = _washout_cfg(washout_yaml, sets)
     p = Path(input_csv)
-    data = _read_csv_columns(input_csv, WASHOUT_IN, "input")
+    data = read_csv_columns(input_csv, WASHOUT_IN, "input")
     if not np.all(np.isfinite(data)):
         i, j = np.argwhere(~np.isfinite(data))[0]
         raise MotioncueError(f"{p}: row {i + 2}, column {WASHOUT_IN[j]}: non-finite value")

@@ -17,12 +17,12 @@ half-written (:meth:`~McapRecordingWriter.abort` removes the temporary file). do
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 from pathlib import Path
 
 from motioncue.errors import MotioncueError
+from motioncue.io import json_clean
 
 SCHEMA_ENCODING = "jsonschema"
 MESSAGE_ENCODING = "json"
@@ -144,22 +144,12 @@ def schema_of(kind: str) -> tuple[str, dict]:
     return name, schema
 
 
-def _finite(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x
-
-
 def encode_message(msg: dict) -> bytes:
     """A message as compact JSON (floats at repr precision; a non-finite number becomes null)."""
     try:
         return json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
     except ValueError:
-        return json.dumps(_finite(msg), separators=(",", ":"), allow_nan=False).encode()
+        return json.dumps(json_clean(msg), separators=(",", ":"), allow_nan=False).encode()
 
 
 def check_record_path(path: str | Path, what: str = "--record") -> Path:
