@@ -13,6 +13,7 @@ import click
 from motioncue.cueing import FDM_DT_S
 from motioncue.errors import MotioncueError
 from motioncue.io import json_clean, read_csv_columns
+from motioncue.service import config_kinds
 from motioncue.service.cmdline import EXIT_NO_ACK, EXIT_REGRESSED, PLATFORM_HELP, ReportErrors
 from motioncue.service.cmdline import fail as _fail
 from motioncue.service.cmdline import login as _login
@@ -49,16 +50,6 @@ def main() -> None:
 
 
 # ---------------------------------------------------------------- design
-def _load_design(config: str | None):
-    """The design of a controller YAML; its service section ``realtime`` is validated too (fail before running)."""
-    from motioncue.rig import load_design
-    from motioncue.service.rt import realtime_config
-
-    d = load_design(config)
-    realtime_config(d)
-    return d
-
-
 def _rig(config: str | None, platform: str | None, default: str = "paper"):
     """The rig of a profile (``--platform NAME|PATH``, default ``default``), validated before anything runs."""
     from motioncue.rig import load_rig
@@ -388,75 +379,6 @@ def _washout_cfg(path, sets=()):
 
 
 # ---------------------------------------------------------------- config
-CONFIG_KINDS = ("washout", "mpc", "controller", "platform", "perception", "platform_model")
-
-
-def _config_kinds() -> dict:
-    """KIND -> (schema, its default instance or None, sections held as mappings, shipped default file)."""
-    from motioncue.config import config_dir
-    from motioncue.control.controller import ControllerConfig
-    from motioncue.control.model import ModelFile
-    from motioncue.cueing.perception import PerceptionConfig
-    from motioncue.cueing.washout import default_config
-    from motioncue.cueing.washout.classical import ClassicalConfig
-    from motioncue.cueing.washout.mpc import MPCConfig
-    from motioncue.service.rt import RealtimeCfg
-    from motioncue.stewart.geometry import GeometryConfig
-
-    c = config_dir()
-    ctrl_sections = {"realtime": RealtimeCfg}          # held as a mapping, validated by the service
-    return {
-        "washout": (ClassicalConfig, ClassicalConfig(), {}, c / "washout" / "classical.yaml"),
-        "mpc": (MPCConfig, default_config("mpc"), {}, c / "washout" / "mpc.yaml"),
-        "controller": (ControllerConfig, None, ctrl_sections, c / "controller.yaml"),
-        "platform": (GeometryConfig, None, {}, c / "platform.yaml"),
-        "perception": (PerceptionConfig, None, {}, c / "perception.yaml"),
-        "platform_model": (ModelFile, None, {}, c / "platform_model.yaml"),
-    }
-
-
-def _kind_of(path: Path, kinds: dict) -> str:
-    """The kind of a config file, from its top-level keys (the schema holding most of them)."""
-    from motioncue.config import load_yaml
-
-    data = load_yaml(path)
-    keys = set(data)
-    if not keys:
-        raise MotioncueError(f"{path}: an empty file; say which kind it is with --kind ({', '.join(kinds)})")
-    if data.get("algorithm") == "mpc":
-        return "mpc"
-    score = {k: len(keys & set(v[0].model_fields)) for k, v in kinds.items()}
-    best = max(score.values())
-    winners = [k for k, n in score.items() if n == best]
-    if best == 0 or len(winners) > 1:
-        raise MotioncueError(f"{path}: cannot tell which kind of config this is from its keys {sorted(keys)}; "
-                             f"give --kind ({', '.join(kinds)})")
-    return winners[0]
-
-
-def _load_kind(kind: str, path: Path, sets=()):
-    """Load and validate a config file of ``kind`` as the commands do; returns the model instance."""
-    if sets and kind not in ("washout", "mpc"):
-        raise MotioncueError("--set applies to washout configurations only")
-    if kind in ("washout", "mpc"):
-        return _washout_cfg(path, sets)
-    if kind == "controller":
-        return _load_design(str(path)).config      # also designs the controller and checks realtime:
-    if kind == "platform":
-        from motioncue.rig import load_design, platform_for
-
-        return platform_for(load_design(None), path).cfg
-    if kind == "perception":
-        from motioncue.cueing.perception import load_perception
-
-        return load_perception(path)
-    from motioncue.config import load
-    from motioncue.control.model import ModelFile, load_model
-
-    load_model(path)
-    return load(ModelFile, path, prefix="model")
-
-
 @main.group("config", cls=_Group)
 def config_grp() -> None:
     """Explain and check configuration files (every key's unit, range, default and meaning)."""
@@ -464,7 +386,7 @@ def config_grp() -> None:
 
 @config_grp.command("explain")
 @click.argument("target")
-@click.option("--kind", type=click.Choice(CONFIG_KINDS), default=None,
+@click.option("--kind", type=click.Choice(config_kinds.CONFIG_KINDS), default=None,
               help="the kind of FILE (guessed from its keys otherwise)")
 @_set_option()
 @click.option("--json", "as_json", is_flag=True, help="print a JSON list, one object per key")
@@ -475,26 +397,9 @@ def config_explain_cmd(target, kind, sets, as_json, markdown):
     For each key: its unit, admissible range, default and what it does; for a FILE also the
     value in use (a washout file holds only the keys it changes: the rest are defaults).
     """
-    from motioncue.config import describe, markdown_table
+    from motioncue.config import markdown_table
 
-    kinds = _config_kinds()
-    value = None
-    if target in kinds and not Path(target).is_file():
-        kind = target
-        if sets:
-            value = _load_kind(kind, kinds[kind][3], sets)
-    else:
-        p = Path(target)
-        if not p.is_file():
-            raise MotioncueError(f"{target}: neither a config kind ({', '.join(kinds)}) nor a file")
-        kind = kind or _kind_of(p, kinds)
-        value = _load_kind(kind, p, sets)
-    model, default, sections, _ = kinds[kind]
-    if value is not None and kind in ("washout", "mpc") and not isinstance(value, model):
-        # --set algorithm=... (or --kind) chose the other washout: explain the one in use
-        kind = value.algorithm if value.algorithm != "classical" else "washout"
-        model, default, sections, _ = kinds[kind]
-    docs = describe(model, default, value, sections=sections)
+    kind, docs, value = config_kinds.explain(target, kind, sets)
     if as_json:
         click.echo(json.dumps([_json_safe(d.as_dict()) for d in docs], default=str))
         return
@@ -520,18 +425,13 @@ def config_explain_cmd(target, kind, sets, as_json, markdown):
 
 @config_grp.command("check")
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("--kind", type=click.Choice(CONFIG_KINDS), default=None,
+@click.option("--kind", type=click.Choice(config_kinds.CONFIG_KINDS), default=None,
               help="the kind of FILE (guessed from its keys otherwise)")
 @_set_option()
 def config_check_cmd(file, kind, sets):
     """Validate FILE as the commands would load it; exit 0 and say so, or exit 2 naming key, value and file."""
-    from motioncue.config import load_yaml
-
-    kinds = _config_kinds()
     p = Path(file)
-    kind = kind or _kind_of(p, kinds)
-    _load_kind(kind, p, sets)
-    n = len(load_yaml(p))
+    kind, n = config_kinds.check(p, kind, sets)
     extra = "; the keys it leaves out take their defaults" if kind in ("washout", "mpc") else ""
     click.echo(f"{p}: ok ({kind}, {n} top-level key{'s' if n != 1 else ''}{extra})")
 
