@@ -153,7 +153,7 @@ def test_bench_compare_cli_prints_flags_and_exits_5_on_a_regression(tmp_path, mo
     cur = _current()
     calls = _fake_bench(monkeypatch, cur)
     printed = []
-    monkeypatch.setattr("motioncue.cli._print_bench", printed.append)     # the summary needs every figure
+    monkeypatch.setattr("motioncue.bench.format_bench", lambda r: printed.append(r) or [])   # it needs every figure
     res = CliRunner().invoke(main, ["bench", "--quick", "--compare", str(old)], catch_exceptions=False)
     assert res.exit_code == 5, res.output
     assert calls == [{"quick": True, "platform": None}] and len(printed) == 1 and printed[0] is cur

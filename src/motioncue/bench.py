@@ -8,6 +8,7 @@ throughput. Everything on loopback (a router on a free port), bounded in time.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motioncue.errors import MotioncueError
 from motioncue.service.rt import realtime_config
 
 
@@ -701,4 +703,43 @@ def format_comparison(rows: list[dict], tolerance: float = REGRESSION_TOLERANCE)
     lines.append(f"{len(bad)} figure(s) more than {tolerance:.0%} worse than the saved run"
                  + (f": {', '.join(bad)}" if bad else "")
                  + (f"; missing from this run: {', '.join(gone)}" if gone else ""))
+    return lines
+
+
+def load_bench_json(path: str | Path) -> dict:
+    """A saved ``bench --json`` result (``--compare``); a :class:`MotioncueError` naming the file when it is not one."""
+    try:
+        old = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise MotioncueError(f"--compare: cannot read a saved bench run from {path}: {exc}") from None
+    if not isinstance(old, dict) or "pipeline_steps_per_s" not in old:
+        raise MotioncueError(f"--compare: {path} is not the output of 'motioncue bench --json' (no pipeline_steps_per_s)")
+    return old
+
+
+def format_bench(r: dict) -> list[str]:
+    """The readable summary of a bench result, as text lines."""
+    lines = [f"JSBSim bare            {r['jsbsim_steps_per_s']:10.0f} steps/s",
+             f"pipeline (in-process)  {r['pipeline_steps_per_s']:10.0f} FDM steps/s "
+             f"({r['pipeline_vs_jsbsim']:.3f} of JSBSim, {r['pipeline_realtime_factor']:.1f}x real time)"]
+    for k, v in r["stage_step_us"].items():
+        lines.append(f"  {k:20s} p50 {v['p50']:8.1f} us  p99 {v['p99']:8.1f} us")
+    lines.append(f"IK                     {r['ik_poses_per_s']:10.3g} poses/s; IK + clamp one pose p50 "
+                 f"{r['ik_clamp_single_us']['p50']:.0f} us")
+    for name, key in (("1 kHz loop alone", "loop_1khz"), ("same, empty body", "loop_1khz_empty_body"),
+                      ("same, idle-polled CPU", "loop_1khz_idle_poll")):
+        l = r[key]
+        lines.append(f"{name:22s} missed {l['missed']} of {l['periods']} in {l['overruns']} overruns, lateness p99 "
+                     f"{l['lateness_p99_us']:.0f} us, max {l['lateness_max_us']:.0f} us ({l['scheduler']})")
+    h, c = r["zenoh_hop_latency_us"], r["chain_latency_us"]
+    lines.append(f"zenoh hop              p50 {h['p50']:.0f} us  p99 {h['p99']:.0f} us")
+    lines.append(f"chain state->command   p50 {c['p50']:.0f} us  p99 {c['p99']:.0f} us")
+    for k, v in r["chain_hops_us"].items():
+        if isinstance(v, dict):
+            lines.append(f"  {k:32s} p50 {v['p50']:6.0f} us  p99 {v['p99']:6.0f} us")
+    lines.append(f"1 kHz loop in service  {r['loop_1khz_in_service']}")
+    if r.get("voltage_step_p99_v") is not None:
+        lines.append(f"command stream         voltage step p99 {r['voltage_step_p99_v']:.3f} V, line at 120 Hz "
+                     f"{r['fdm_rate_line_v']:.3g} V ({r['smoothness_commands']} ENGAGED commands)")
+    lines.append(f"bench took {r['bench_wall_time_s']:.0f} s")
     return lines

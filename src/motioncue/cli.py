@@ -1317,9 +1317,9 @@ def bench_cmd(as_json, quick, runs, user, password_file, platform, compare_json)
     missing from this run is reported, not counted). With --json the object also has
     ``comparison``: {``regressed``, ``rows``}.
     """
-    from motioncue.bench import compare_bench, format_comparison, median_of_runs, run_bench
+    from motioncue.bench import compare_bench, format_bench, format_comparison, load_bench_json, median_of_runs, run_bench
 
-    old = _load_bench_json(compare_json) if compare_json else None
+    old = load_bench_json(compare_json) if compare_json else None
     login = _login(user, password_file)
     r = median_of_runs([run_bench(quick=quick, platform=platform, **login) for _ in range(runs)])
     rows = compare_bench(old, r) if old is not None else None
@@ -1329,51 +1329,13 @@ def bench_cmd(as_json, quick, runs, user, password_file, platform, compare_json)
                                "regressed": [x["key"] for x in rows if x["status"] == "regressed"]}
         click.echo(json.dumps(r))
     else:
-        _print_bench(r)
+        lines = format_bench(r)
         if rows is not None:
-            click.echo(f"against {compare_json}:")
-            for line in format_comparison(rows):
-                click.echo(line)
+            lines += [f"against {compare_json}:", *format_comparison(rows)]
+        for line in lines:
+            click.echo(line)
     if rows is not None and any(x["status"] == "regressed" for x in rows):
         sys.exit(EXIT_REGRESSED)
-
-
-def _load_bench_json(path: str) -> dict:
-    """A saved ``bench --json`` result; exit 2 naming the file when it is not one."""
-    try:
-        old = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        _fail(f"--compare: cannot read a saved bench run from {path}: {exc}")
-    if not isinstance(old, dict) or "pipeline_steps_per_s" not in old:
-        _fail(f"--compare: {path} is not the output of 'motioncue bench --json' (no pipeline_steps_per_s)")
-    return old
-
-
-def _print_bench(r: dict) -> None:
-    """The readable summary of a bench result."""
-    click.echo(f"JSBSim bare            {r['jsbsim_steps_per_s']:10.0f} steps/s")
-    click.echo(f"pipeline (in-process)  {r['pipeline_steps_per_s']:10.0f} FDM steps/s "
-               f"({r['pipeline_vs_jsbsim']:.3f} of JSBSim, {r['pipeline_realtime_factor']:.1f}x real time)")
-    for k, v in r["stage_step_us"].items():
-        click.echo(f"  {k:20s} p50 {v['p50']:8.1f} us  p99 {v['p99']:8.1f} us")
-    click.echo(f"IK                     {r['ik_poses_per_s']:10.3g} poses/s; IK + clamp one pose p50 "
-               f"{r['ik_clamp_single_us']['p50']:.0f} us")
-    for name, key in (("1 kHz loop alone", "loop_1khz"), ("same, empty body", "loop_1khz_empty_body"),
-                      ("same, idle-polled CPU", "loop_1khz_idle_poll")):
-        l = r[key]
-        click.echo(f"{name:22s} missed {l['missed']} of {l['periods']} in {l['overruns']} overruns, lateness p99 "
-                   f"{l['lateness_p99_us']:.0f} us, max {l['lateness_max_us']:.0f} us ({l['scheduler']})")
-    h, c = r["zenoh_hop_latency_us"], r["chain_latency_us"]
-    click.echo(f"zenoh hop              p50 {h['p50']:.0f} us  p99 {h['p99']:.0f} us")
-    click.echo(f"chain state->command   p50 {c['p50']:.0f} us  p99 {c['p99']:.0f} us")
-    for k, v in r["chain_hops_us"].items():
-        if isinstance(v, dict):
-            click.echo(f"  {k:32s} p50 {v['p50']:6.0f} us  p99 {v['p99']:6.0f} us")
-    click.echo(f"1 kHz loop in service  {r['loop_1khz_in_service']}")
-    if r.get("voltage_step_p99_v") is not None:
-        click.echo(f"command stream         voltage step p99 {r['voltage_step_p99_v']:.3f} V, line at 120 Hz "
-                   f"{r['fdm_rate_line_v']:.3g} V ({r['smoothness_commands']} ENGAGED commands)")
-    click.echo(f"bench took {r['bench_wall_time_s']:.0f} s")
 
 
 if __name__ == "__main__":  # pragma: no cover
