@@ -16,9 +16,9 @@ from motioncue.io import json_clean, read_csv_columns
 from motioncue.service import config_kinds
 from motioncue.service.cmdline import EXIT_NO_ACK, EXIT_REGRESSED, PLATFORM_HELP, ReportErrors
 from motioncue.service.cmdline import fail as _fail
-from motioncue.service.cmdline import login as _login
 from motioncue.service.cmdline import login_options as _login_options
 from motioncue.service.cmdline import set_option as _set_option
+from motioncue.service.security import session_auth as _login
 from motioncue.service.stages.command import stage_cmd
 
 # numpy, pydantic and JSBSim are imported by the commands that use them: `motioncue router`
@@ -1006,127 +1006,16 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
         console_argv = ["console", "--listen", console_listen, "--connect", endpoint, "--rig", rig,
                         "--platform", str(platform or "full-size")] + (["--operators", operators] if operators else [])
     try:
-        _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-            password_file, platform, source, console_argv, record)
+        from motioncue.flight.up import UpOptions, run_up
+
+        opts = UpOptions(scenario=scenario, washout_yaml=washout_yaml, sets=sets, endpoint=endpoint, rig=rig,
+                         no_plant=no_plant, restart=restart, log_dir=log_dir, effects_yaml=effects_yaml,
+                         platform=platform, source=source, console_argv=console_argv, record=record, user=user,
+                         password_file=password_file)
+        run_up(stop, opts, say=lambda m: click.echo(m, err=True))
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
-
-
-def _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_src, console_argv) -> None:
-    """Start every stage of ``up`` in order (and the console), unless a stop comes first."""
-    starts = ([("plant", prof)] if not no_plant else []) + [
-        ("controller", prof), ("kinematics", prof),
-        ("washout", prof + ["--washout", washout_yaml] + [x for kv in sets for x in ("--set", kv)]
-         + (["--effects", effects_yaml] if effects_yaml else [])),
-        ("fdm", fdm_src + (["--effect-inputs"] if effects_yaml else []))]
-    for name, extra in starts:
-        if stop.is_set():
-            return
-        sup.start_stage(name, extra)
-    if console_argv is not None and not stop.is_set():
-        sup.start_process("console", console_argv)
-
-
-def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-        password_file, platform=None, source=None, console_argv=None, record=None):
-    import time as _time
-
-    from motioncue.cueing.fdm import check_scenario, resolve_scenario
-    from motioncue.service import wire
-    from motioncue.service.supervisor import Supervisor
-    from motioncue.cueing.sources import parse_source
-    from motioncue.rig import FLIGHT_PROFILE
-    from motioncue.service.transport import Keys, Ring, open_session
-
-    spec = parse_source(source) if source else None
-    if spec is not None and scenario:
-        _fail(f"give a scenario or --source, not both (got {scenario!r} and --source {source!r})")
-    if spec is not None and spec.kind != "jsbsim" and effects_yaml:
-        _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
-    if spec is not None and spec.kind == "replay":
-        from motioncue.cueing.sources import make_replay
-
-        make_replay(spec)                  # refuse a bad file before anything starts
-    sc = check_scenario(resolve_scenario(spec.target if spec is not None and spec.kind == "jsbsim" else scenario))
-    fdm_src = ["--source", spec.text] if spec is not None and spec.kind != "jsbsim" else ["--scenario", str(sc.script)]
-    platform = platform or FLIGHT_PROFILE
-    auth = _login(user, password_file)
-    sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
-    sup.preload(platform=platform)         # the stages' zygote compiles while the profile is checked here
-    try:
-        rg = _rig(None, platform)          # validate the whole profile before anything starts
-        washout_yaml = washout_yaml or str(rg.profile.washout_path)
-        _washout_cfg(washout_yaml, sets)
-        _effects_cfg(effects_yaml)
-        if record is not None:
-            _check_record(record, inprocess=False)
-    except BaseException:
-        sup.close()
-        raise
-    prof = ["--platform", str(platform)]
-    click.echo(f"platform {rg.name} ({rg.plant_kind} plant)", err=True)
-    session = None
-    tap = None
-    ring = Ring()
-    seen = {"commands": 0, "mode": None}
-
-    def watch():
-        b = ring.take() if ring.sub is not None else None
-        if b is None:
-            return
-        try:
-            m = wire.decode(b, wire.MsgType.LEGS_COMMAND)[1].mode
-        except wire.WireError:
-            return
-        seen["commands"] += 1
-        if m != seen["mode"]:
-            seen["mode"] = m
-            click.echo(f"controller: {m.name}", err=True)
-
-    try:
-        own = sup.start_router()
-        click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
-        session = open_session("client", [endpoint], **auth)       # fails here, clearly, on a refused login
-        ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
-        if record is not None:
-            tap = _up_tap(session, rig, record)
-        _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_src, console_argv)
-        while not stop.is_set():
-            for n, rc in sup.poll():
-                if n == "fdm" and rc == 0:
-                    click.echo("fdm: the source ended; the platform fades to neutral (Ctrl-C parks and stops)", err=True)
-                    continue
-                click.echo(f"stage {n} exited with code {rc}; the controller keeps the platform safe", err=True)
-                if restart and n != "router":
-                    sup.restart(n)
-                    click.echo(f"restarted {n}", err=True)
-            watch()
-            if tap is not None:
-                tap.drain(max_s=0.1)
-            stop.wait(0.05)          # a mode change is printed within 50 ms (motioncue bench times them)
-    finally:
-        if stop.signum:
-            click.echo(f"{stop.name}: parking the platform, then stopping every stage", err=True)
-        else:
-            click.echo("stopping: parking the platform, then every stage", err=True)
-        t0 = _time.monotonic()
-        killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0,
-                              on_wait=lambda: (watch(), tap is not None and tap.drain(max_s=0.05)))
-        if tap is not None:
-            from motioncue.flight.recorder import finish_tap
-
-            finish_tap(tap, lambda m: click.echo(m, err=True))
-            click.echo(f"recorded {tap.writer.n_messages} messages on {len(tap.writer.counts)} keys to "
-                       f"{tap.writer.finish()}", err=True)
-        if ring.sub is not None:
-            ring.sub.undeclare()
-        if session is not None:
-            session.close()
-        sup.close()
-        click.echo(f"every stage stopped after {_time.monotonic() - t0:.1f} s"
-                   + (f"; controller's last mode {seen['mode'].name}" if seen["mode"] is not None else "")
-                   + (f" (killed: {', '.join(killed)})" if killed else ""), err=True)
 
 
 @main.command("console")
@@ -1155,20 +1044,6 @@ def console_cmd(listen, connect, rig, operators, platform, frame_hz, user, passw
     opts = ConsoleOptions(listen=listen, connect=tuple(connect), rig=rig, operators=operators, platform=platform,
                           frame_hz=frame_hz)
     sys.exit(run_console(opts, auth))
-
-
-def _up_tap(session, rig: str, record):
-    """up's MCAP recording: a KeyTap of the rig writing to ``record``."""
-    from motioncue.flight.recording import McapRecordingWriter
-    from motioncue.flight.recorder import KeyTap
-    from motioncue.service.transport import Keys
-
-    writer = McapRecordingWriter(record, {"rig": rig, "command": "up"})
-    try:
-        return KeyTap(session, Keys(rig), writer)
-    except BaseException:
-        writer.abort()
-        raise
 
 
 @main.command("record")

@@ -1,7 +1,8 @@
 """The command-line pieces the CLI and ``motioncue stage`` share (the stage command runs in the zygote too).
 
-Exit codes, the error report (``motioncue: error: ...`` and the code), the login options and
-``--set``. Only click is imported here: ``motioncue router`` and ``--help`` start fast.
+Exit codes, the error report (``motioncue: error: ...`` and the code), the login options (their
+session login: :func:`motioncue.service.security.session_auth`) and ``--set``. Only click is
+imported here: ``motioncue router`` and ``--help`` start fast.
 """
 
 from __future__ import annotations
@@ -56,14 +57,6 @@ def login_options(f):
     f = click.option("--user", default=None,
                      help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")(f)
     return f
-
-
-def login(user: str | None, password_file: str | None) -> dict:
-    """The session ``auth`` of the login options (empty: no login)."""
-    from motioncue.service.security import credentials_from
-
-    u, pw = credentials_from(user, password_file)
-    return {"user": u, "password": pw} if u is not None else {}
 
 
 def set_option(what: str = "washout"):

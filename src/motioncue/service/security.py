@@ -160,3 +160,9 @@ def credentials_from(user: str | None, password_file: str | None) -> tuple[str |
     if (user is None) != (password is None):
         raise ConfigError("give both a user and a password (or neither)")
     return user, password
+
+
+def session_auth(user: str | None, password_file: str | None) -> dict:
+    """The ``auth`` keywords of :func:`~motioncue.service.transport.open_session` for these options (empty: no login)."""
+    u, pw = credentials_from(user, password_file)
+    return {"user": u, "password": pw} if u is not None else {}
