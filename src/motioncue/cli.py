@@ -307,17 +307,8 @@ def source_probe_cmd(spec, duration, as_json, endpoint, rig, user, password_file
     sp = parse_source(spec)
     if not duration > 0:
         _fail(f"--duration {duration}: must be > 0")
-    session = keys = None
-    if sp.kind == "zenoh":
-        from motioncue.service.transport import Keys, open_session
-
-        session, keys = open_session("client", [endpoint], **_login(user, password_file)), Keys(rig)
-    try:
-        st = probe(sp, duration, warn=lambda m: click.echo(f"motioncue: warning: {m}", err=True),
-                   session=session, keys=keys)
-    finally:
-        if session is not None:
-            session.close()
+    st = probe(sp, duration, warn=lambda m: click.echo(f"motioncue: warning: {m}", err=True), endpoint=endpoint,
+               rig=rig, user=user, password_file=password_file)
     if as_json:
         click.echo(json.dumps(_json_safe(st)))
     else:
@@ -1095,44 +1086,18 @@ def record_cmd(file, connect, rig, duration, user, password_file):
 @_login_options
 def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file):
     """Decode and print samples of KEY (full key, or a suffix such as legs/command)."""
-    import time as _time
-
-    from motioncue.service import wire
-    from motioncue.service.transport import Keys, Queue, open_session
+    from motioncue.service.listen import listen
 
     auth = _login(user, password_file)
-    k = Keys(rig).resolve(key)
-    q = Queue()
     out = click.get_text_stream("stdout")
-    n = 0
-    t0 = _time.monotonic()
-    # samples drained from zenoh's own channel every 20 ms and written in one go: at 1 kHz (leg
-    # commands) a Python callback and a write per sample cost a third of a CPU on the rig it watches
-    with open_session("client", list(connect) or None, **auth) as session:
-        q.sub = session.declare_subscriber(k, q.handler())
-        try:
-            while (count is None or n < count) and (duration is None or _time.monotonic() - t0 < duration):
-                lines = []
-                for b in q.drain():
-                    if count is not None and n >= count:
-                        break
-                    try:
-                        h, p = wire.decode(b)
-                    except wire.WireError as exc:
-                        click.echo(f"malformed sample on {k}: {exc}", err=True)
-                        continue
-                    n += 1
-                    d = wire.to_json(k, h, p)
-                    lines.append(json.dumps(d) if as_json else " ".join(f"{a}={v}" for a, v in d.items()))
-                if lines:
-                    out.write("\n".join(lines) + "\n")
-                    out.flush()
-                else:
-                    _time.sleep(0.02)
-        except KeyboardInterrupt:
-            pass
-        finally:
-            q.sub.undeclare()
+
+    def emit(batch: list[dict]) -> None:
+        out.write("\n".join(json.dumps(d) if as_json else " ".join(f"{a}={v}" for a, v in d.items()) for d in batch)
+                  + "\n")
+        out.flush()
+
+    listen(key, emit, rig=rig, connect=list(connect) or None, auth=auth, count=count, duration_s=duration,
+           warn=lambda m: click.echo(m, err=True))
 
 
 ESTOP_TIMEOUT_S = 5.0

@@ -88,10 +88,21 @@ def _probe_recorded(spec: SourceSpec, duration_s: float) -> dict:
     return out
 
 
-def probe(spec: SourceSpec, duration_s: float, *, warn=None, session=None, keys=None) -> dict:
-    """What ``spec`` delivers over ``duration_s`` (live: wall-clock seconds; recorded: simulated)."""
+def probe(spec: SourceSpec, duration_s: float, *, warn=None, session=None, keys=None, endpoint: str | None = None,
+          rig: str = "sim", user: str | None = None, password_file: str | None = None) -> dict:
+    """What ``spec`` delivers over ``duration_s`` (live: wall-clock seconds; recorded: simulated).
+
+    The zenoh source is read on ``session`` and ``keys``, or, without a session, on one opened
+    here as a client of ``endpoint`` (``user`` / ``password_file``: its login) on rig ``rig``'s keys.
+    """
     if spec.kind in ("flightgear", "xplane"):
         st = _probe_udp(spec, duration_s, warn)
+    elif spec.kind == "zenoh" and session is None:
+        from motioncue.service.security import session_auth
+        from motioncue.service.transport import Keys, open_session
+
+        with open_session("client", [endpoint], **session_auth(user, password_file)) as own:
+            st = _probe_zenoh(spec, duration_s, own, Keys(rig))
     elif spec.kind == "zenoh":
         st = _probe_zenoh(spec, duration_s, session, keys)
     else:
