@@ -2,83 +2,41 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import sys
+from functools import partial
 from pathlib import Path
 
 import click
 
 from motioncue.cueing import FDM_DT_S
 from motioncue.errors import MotioncueError
+from motioncue.io import json_clean, read_csv_columns
+from motioncue.service import config_kinds
+from motioncue.service.cmdline import EXIT_NO_ACK, EXIT_REGRESSED, PLATFORM_HELP, ReportErrors
+from motioncue.service.cmdline import fail as _fail
+from motioncue.service.cmdline import login_options as _login_options
+from motioncue.service.cmdline import set_option as _set_option
+from motioncue.service.security import session_auth as _login
+from motioncue.service.stages.command import stage_cmd
 
 # numpy, pydantic and JSBSim are imported by the commands that use them: `motioncue router`
 # (started first by every rig) and `--help` need none of them
 
 
-def _fail(msg: str, code: int = 2) -> None:
-    click.echo(f"motioncue: error: {msg}", err=True)
-    sys.exit(code)
-
-
-#: exit codes besides 0: 2 bad input or config; 3 no zenoh session (router unreachable, login
-#: refused); 4 no acknowledgement (estop); 5 a benchmark figure regressed (bench --compare);
-#: 1 a flight that ended early (a stage died); 130 / 143 SIGINT / SIGTERM (128 + the signal number)
-EXIT_SESSION = 3
-EXIT_NO_ACK = 4
-EXIT_REGRESSED = 5
 #: bench --compare flags a figure more than this many per cent worse (motioncue.bench.REGRESSION_TOLERANCE)
 REGRESSION_TOLERANCE_PCT = 20
 #: the console's default address (motioncue.service.console.run.DEFAULT_LISTEN)
 CONSOLE_LISTEN = "127.0.0.1:8080"
 
 
-class _Group(click.Group):
-    def invoke(self, ctx):
-        from motioncue.service.transport import SessionError
-
-        try:
-            return super().invoke(ctx)
-        except SessionError as exc:
-            _fail(str(exc), EXIT_SESSION)
-        except MotioncueError as exc:
-            _fail(str(exc))
-        except KeyboardInterrupt:        # a SIGINT before a command installed its own handling
-            click.echo("motioncue: interrupted", err=True)
-            sys.exit(130)
+class _Group(ReportErrors, click.Group):
+    pass
 
 
-def _login_options(f):
-    """``--user`` / ``--password-file`` (or MOTIONCUE_ZENOH_USER / MOTIONCUE_ZENOH_PASSWORD): the same on
-    every command that opens a zenoh session."""
-    f = click.option("--password-file", type=click.Path(dir_okay=False), default=None,
-                     help="file holding the zenoh password (secured router); or MOTIONCUE_ZENOH_PASSWORD")(f)
-    f = click.option("--user", default=None,
-                     help="zenoh user (secured router); or MOTIONCUE_ZENOH_USER")(f)
-    return f
-
-
-def _login(user: str | None, password_file: str | None) -> dict:
-    """The session ``auth`` of the login options (empty: no login)."""
-    from motioncue.service.security import credentials_from
-
-    u, pw = credentials_from(user, password_file)
-    return {"user": u, "password": pw} if u is not None else {}
-
-
-def _dump(obj) -> str:
-    return json.dumps(obj, indent=2, allow_nan=True)
-
-
-def _json_safe(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items() if not k.startswith("_")}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    return x
+#: what the commands print as JSON: strict (non-finite numbers null), without a result's private ``_`` keys
+_json_safe = partial(json_clean, drop_private=True)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -92,20 +50,6 @@ def main() -> None:
 
 
 # ---------------------------------------------------------------- design
-def _load_design(config: str | None):
-    """The design of a controller YAML; its service section ``realtime`` is validated too (fail before running)."""
-    from motioncue.rig import load_design
-    from motioncue.service.rt import realtime_config
-
-    d = load_design(config)
-    realtime_config(d)
-    return d
-
-
-PLATFORM_HELP = ("platform profile: a name (paper, full-size), a profile folder or profile.yaml, or a geometry "
-                 "YAML (the paper's profile with that geometry)")
-
-
 def _rig(config: str | None, platform: str | None, default: str = "paper"):
     """The rig of a profile (``--platform NAME|PATH``, default ``default``), validated before anything runs."""
     from motioncue.rig import load_rig
@@ -215,34 +159,6 @@ from motioncue.stewart.limits import KINEMATIC_LIMITS  # noqa: E402 - reachabili
 POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
 
-def _read_csv_columns(path: str, columns: tuple[str, ...], what: str) -> np.ndarray:
-    """Numeric columns of a CSV with a header row; errors name the file, row and column."""
-    import numpy as np
-    p = Path(path)
-    try:
-        with p.open(newline="") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise MotioncueError(f"{what} file not found: {p}") from None
-    if not rows:
-        raise MotioncueError(f"{p}: no data rows (expected header {','.join(columns)})")
-    missing = [c for c in columns if c not in rows[0]]
-    if missing:
-        raise MotioncueError(f"{p}: missing column(s) {', '.join(missing)} (expected {','.join(columns)})")
-    out = np.empty((len(rows), len(columns)))
-    for i, row in enumerate(rows):
-        for j, c in enumerate(columns):
-            try:
-                out[i, j] = float(row[c])
-            except (TypeError, ValueError):
-                raise MotioncueError(f"{p}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
-    return out
-
-
-def _read_poses_csv(path: str) -> np.ndarray:
-    return _read_csv_columns(path, POSE_COLUMNS, "poses")
-
-
 @main.command("ik")
 @click.option("--pose", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
               help="pose offset from neutral (m, rad); with --absolute, pose of frame M in frame F")
@@ -258,7 +174,7 @@ def ik_cmd(pose, poses_file, absolute, platform, as_json):
         _fail("give exactly one of --pose X Y Z ROLL PITCH YAW or --poses FILE.csv")
     r = _rig(None, platform)
     d, pl = r.design, r.platform
-    P = np.array([pose], float) if pose is not None else _read_poses_csv(poses_file)
+    P = np.array([pose], float) if pose is not None else read_csv_columns(poses_file, POSE_COLUMNS, "poses")
     P_abs = P if absolute else P + pl.neutral_abs
     L = pl.joints.lengths(P_abs)
     checks = pl.check(P_abs, with_margin=False)
@@ -391,17 +307,8 @@ def source_probe_cmd(spec, duration, as_json, endpoint, rig, user, password_file
     sp = parse_source(spec)
     if not duration > 0:
         _fail(f"--duration {duration}: must be > 0")
-    session = keys = None
-    if sp.kind == "zenoh":
-        from motioncue.service.transport import Keys, open_session
-
-        session, keys = open_session("client", [endpoint], **_login(user, password_file)), Keys(rig)
-    try:
-        st = probe(sp, duration, warn=lambda m: click.echo(f"motioncue: warning: {m}", err=True),
-                   session=session, keys=keys)
-    finally:
-        if session is not None:
-            session.close()
+    st = probe(sp, duration, warn=lambda m: click.echo(f"motioncue: warning: {m}", err=True), endpoint=endpoint,
+               rig=rig, user=user, password_file=password_file)
     if as_json:
         click.echo(json.dumps(_json_safe(st)))
     else:
@@ -462,83 +369,7 @@ def _washout_cfg(path, sets=()):
     return load_washout_config(path, overrides=sets)
 
 
-def _set_option(what: str = "washout"):
-    """``--set KEY=VALUE`` (repeatable): override one key of the washout configuration."""
-    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
-                        help=f"override one {what} key over the YAML (repeatable), e.g. --set surge.gain=0.6; "
-                             "see 'motioncue config explain washout'")
-
-
 # ---------------------------------------------------------------- config
-CONFIG_KINDS = ("washout", "mpc", "controller", "platform", "perception", "platform_model")
-
-
-def _config_kinds() -> dict:
-    """KIND -> (schema, its default instance or None, sections held as mappings, shipped default file)."""
-    from motioncue.config import config_dir
-    from motioncue.control.controller import ControllerConfig
-    from motioncue.control.model import ModelFile
-    from motioncue.cueing.perception import PerceptionConfig
-    from motioncue.cueing.washout import default_config
-    from motioncue.cueing.washout.classical import ClassicalConfig
-    from motioncue.cueing.washout.mpc import MPCConfig
-    from motioncue.service.rt import RealtimeCfg
-    from motioncue.stewart.geometry import GeometryConfig
-
-    c = config_dir()
-    ctrl_sections = {"realtime": RealtimeCfg}          # held as a mapping, validated by the service
-    return {
-        "washout": (ClassicalConfig, ClassicalConfig(), {}, c / "washout" / "classical.yaml"),
-        "mpc": (MPCConfig, default_config("mpc"), {}, c / "washout" / "mpc.yaml"),
-        "controller": (ControllerConfig, None, ctrl_sections, c / "controller.yaml"),
-        "platform": (GeometryConfig, None, {}, c / "platform.yaml"),
-        "perception": (PerceptionConfig, None, {}, c / "perception.yaml"),
-        "platform_model": (ModelFile, None, {}, c / "platform_model.yaml"),
-    }
-
-
-def _kind_of(path: Path, kinds: dict) -> str:
-    """The kind of a config file, from its top-level keys (the schema holding most of them)."""
-    from motioncue.config import load_yaml
-
-    data = load_yaml(path)
-    keys = set(data)
-    if not keys:
-        raise MotioncueError(f"{path}: an empty file; say which kind it is with --kind ({', '.join(kinds)})")
-    if data.get("algorithm") == "mpc":
-        return "mpc"
-    score = {k: len(keys & set(v[0].model_fields)) for k, v in kinds.items()}
-    best = max(score.values())
-    winners = [k for k, n in score.items() if n == best]
-    if best == 0 or len(winners) > 1:
-        raise MotioncueError(f"{path}: cannot tell which kind of config this is from its keys {sorted(keys)}; "
-                             f"give --kind ({', '.join(kinds)})")
-    return winners[0]
-
-
-def _load_kind(kind: str, path: Path, sets=()):
-    """Load and validate a config file of ``kind`` as the commands do; returns the model instance."""
-    if sets and kind not in ("washout", "mpc"):
-        raise MotioncueError("--set applies to washout configurations only")
-    if kind in ("washout", "mpc"):
-        return _washout_cfg(path, sets)
-    if kind == "controller":
-        return _load_design(str(path)).config      # also designs the controller and checks realtime:
-    if kind == "platform":
-        from motioncue.rig import load_design, platform_for
-
-        return platform_for(load_design(None), path).cfg
-    if kind == "perception":
-        from motioncue.cueing.perception import load_perception
-
-        return load_perception(path)
-    from motioncue.config import load
-    from motioncue.control.model import ModelFile, load_model
-
-    load_model(path)
-    return load(ModelFile, path, prefix="model")
-
-
 @main.group("config", cls=_Group)
 def config_grp() -> None:
     """Explain and check configuration files (every key's unit, range, default and meaning)."""
@@ -546,7 +377,7 @@ def config_grp() -> None:
 
 @config_grp.command("explain")
 @click.argument("target")
-@click.option("--kind", type=click.Choice(CONFIG_KINDS), default=None,
+@click.option("--kind", type=click.Choice(config_kinds.CONFIG_KINDS), default=None,
               help="the kind of FILE (guessed from its keys otherwise)")
 @_set_option()
 @click.option("--json", "as_json", is_flag=True, help="print a JSON list, one object per key")
@@ -557,26 +388,9 @@ def config_explain_cmd(target, kind, sets, as_json, markdown):
     For each key: its unit, admissible range, default and what it does; for a FILE also the
     value in use (a washout file holds only the keys it changes: the rest are defaults).
     """
-    from motioncue.config import describe, markdown_table
+    from motioncue.config import markdown_table
 
-    kinds = _config_kinds()
-    value = None
-    if target in kinds and not Path(target).is_file():
-        kind = target
-        if sets:
-            value = _load_kind(kind, kinds[kind][3], sets)
-    else:
-        p = Path(target)
-        if not p.is_file():
-            raise MotioncueError(f"{target}: neither a config kind ({', '.join(kinds)}) nor a file")
-        kind = kind or _kind_of(p, kinds)
-        value = _load_kind(kind, p, sets)
-    model, default, sections, _ = kinds[kind]
-    if value is not None and kind in ("washout", "mpc") and not isinstance(value, model):
-        # --set algorithm=... (or --kind) chose the other washout: explain the one in use
-        kind = value.algorithm if value.algorithm != "classical" else "washout"
-        model, default, sections, _ = kinds[kind]
-    docs = describe(model, default, value, sections=sections)
+    kind, docs, value = config_kinds.explain(target, kind, sets)
     if as_json:
         click.echo(json.dumps([_json_safe(d.as_dict()) for d in docs], default=str))
         return
@@ -602,18 +416,13 @@ def config_explain_cmd(target, kind, sets, as_json, markdown):
 
 @config_grp.command("check")
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("--kind", type=click.Choice(CONFIG_KINDS), default=None,
+@click.option("--kind", type=click.Choice(config_kinds.CONFIG_KINDS), default=None,
               help="the kind of FILE (guessed from its keys otherwise)")
 @_set_option()
 def config_check_cmd(file, kind, sets):
     """Validate FILE as the commands would load it; exit 0 and say so, or exit 2 naming key, value and file."""
-    from motioncue.config import load_yaml
-
-    kinds = _config_kinds()
     p = Path(file)
-    kind = kind or _kind_of(p, kinds)
-    _load_kind(kind, p, sets)
-    n = len(load_yaml(p))
+    kind, n = config_kinds.check(p, kind, sets)
     extra = "; the keys it leaves out take their defaults" if kind in ("washout", "mpc") else ""
     click.echo(f"{p}: ok ({kind}, {n} top-level key{'s' if n != 1 else ''}{extra})")
 
@@ -654,7 +463,7 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
         washout_yaml = str(resolve_profile(platform)[0].washout_path)
     cfg = _washout_cfg(washout_yaml, sets)
     p = Path(input_csv)
-    data = _read_csv_columns(input_csv, WASHOUT_IN, "input")
+    data = read_csv_columns(input_csv, WASHOUT_IN, "input")
     if not np.all(np.isfinite(data)):
         i, j = np.argwhere(~np.isfinite(data))[0]
         raise MotioncueError(f"{p}: row {i + 2}, column {WASHOUT_IN[j]}: non-finite value")
@@ -1144,66 +953,7 @@ def certs_cmd(out_dir, hosts, days, addresses, force):
         click.echo(f"{h}: certificate {cert}, key {key}", err=True)
 
 
-@main.command("stage")
-@click.argument("name", type=click.Choice(["fdm", "washout", "kinematics", "controller", "plant"]))
-@click.option("--connect", "connect", multiple=True, help="router endpoint(s) (default tcp/127.0.0.1:7447)")
-@click.option("--rig", default="sim", show_default=True, help="rig name in the zenoh keys")
-@click.option("--zenoh-config", type=click.Path(dir_okay=False), default=None, help="zenoh JSON5 config")
-@click.option("--lockstep", is_flag=True, help="process every sample in order (deterministic batch runs)")
-@click.option("--scenario", default=None, help="fdm: scenario name or script path")
-@click.option("--duration", type=float, default=None, help="fdm: stop after this many simulated seconds")
-@click.option("--no-wait-ready", is_flag=True, help="fdm: do not wait for the controller to report READY")
-@click.option("--source", default=None, metavar="SPEC", help="fdm: the motion source (motioncue sources; default the scenario)")
-@click.option("--end-after", "end_after_s", type=float, default=None,
-              help="fdm, live source: end after the source has been silent this long (s; default: never)")
-@click.option("--washout", "washout_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout: YAML, only the keys it changes")
-@_set_option("washout stage")
-@click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
-              help="washout: add the motion effects of this YAML (needs an fdm stage with --effect-inputs)")
-@click.option("--effect-inputs", is_flag=True, help="fdm: also publish aircraft/effect_inputs (for --effects)")
-@click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
-@click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
-@click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
-@click.option("--start", type=click.Choice(["parked", "neutral"]), default="parked", help="plant: initial pose")
-@click.option("--sensor-noise-m", type=float, default=None, help="plant: leg sensor noise (1-sigma, m)")
-@click.option("--exit-with-parent", is_flag=True, help="stop (cleanly) when the parent process dies (supervised runs)")
-@_login_options
-@click.option("--realtime/--no-realtime", default=False, show_default=True,
-              help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
-                   "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
-def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, source, end_after_s,
-              washout_yaml, sets, effects_yaml, effect_inputs, dt_s, config, platform, start, sensor_noise_m,
-              exit_with_parent, user, password_file, realtime):
-    """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
-    from motioncue.service.node import NodeArgs
-    from motioncue.service.stages import stage_class
-
-    if sets and name != "washout":
-        _fail("--set only applies to the washout stage")
-    if name == "washout":
-        _washout_cfg(washout_yaml, sets)       # refuse a bad configuration before connecting
-    if source is not None:
-        from motioncue.cueing.sources import parse_source
-
-        if name != "fdm":
-            _fail("--source only applies to the fdm stage")
-        if scenario:
-            _fail("give the fdm stage --scenario or --source, not both")
-        parse_source(source)                   # refuse a bad spec before connecting
-    cls = stage_class(name)
-    opts = cls.Options.from_flags(scenario=scenario, duration=duration, wait_ready=not no_wait_ready,
-                                  source=source, end_after_s=end_after_s,
-                                  washout=washout_yaml, washout_set=tuple(sets), effects=effects_yaml,
-                                  effect_inputs=effect_inputs, dt_s=dt_s, config=config,
-                                  platform=platform, start=start, sensor_noise_m=sensor_noise_m,
-                                  exit_with_parent=exit_with_parent, realtime=realtime)
-    from motioncue.service.security import credentials_from
-
-    user, password = credentials_from(user, password_file)
-    node = cls(NodeArgs(rig=rig, connect=list(connect) or None, config_file=zenoh_config,
-                        lockstep=lockstep, options=opts, user=user, password=password))
-    sys.exit(node.run())
+main.add_command(stage_cmd)        # its options and its run: motioncue.service.stages (the zygote runs it too)
 
 
 @main.command("up")
@@ -1247,127 +997,16 @@ def up_cmd(scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_d
         console_argv = ["console", "--listen", console_listen, "--connect", endpoint, "--rig", rig,
                         "--platform", str(platform or "full-size")] + (["--operators", operators] if operators else [])
     try:
-        _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-            password_file, platform, source, console_argv, record)
+        from motioncue.flight.up import UpOptions, run_up
+
+        opts = UpOptions(scenario=scenario, washout_yaml=washout_yaml, sets=sets, endpoint=endpoint, rig=rig,
+                         no_plant=no_plant, restart=restart, log_dir=log_dir, effects_yaml=effects_yaml,
+                         platform=platform, source=source, console_argv=console_argv, record=record, user=user,
+                         password_file=password_file)
+        run_up(stop, opts, say=lambda m: click.echo(m, err=True))
     finally:
         stop.restore()
     sys.exit(stop.exit_code)
-
-
-def _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_src, console_argv) -> None:
-    """Start every stage of ``up`` in order (and the console), unless a stop comes first."""
-    starts = ([("plant", prof)] if not no_plant else []) + [
-        ("controller", prof), ("kinematics", prof),
-        ("washout", prof + ["--washout", washout_yaml] + [x for kv in sets for x in ("--set", kv)]
-         + (["--effects", effects_yaml] if effects_yaml else [])),
-        ("fdm", fdm_src + (["--effect-inputs"] if effects_yaml else []))]
-    for name, extra in starts:
-        if stop.is_set():
-            return
-        sup.start_stage(name, extra)
-    if console_argv is not None and not stop.is_set():
-        sup.start_process("console", console_argv)
-
-
-def _up(stop, scenario, washout_yaml, sets, endpoint, rig, no_plant, restart, log_dir, effects_yaml, user,
-        password_file, platform=None, source=None, console_argv=None, record=None):
-    import time as _time
-
-    from motioncue.cueing.fdm import check_scenario, resolve_scenario
-    from motioncue.service import wire
-    from motioncue.service.supervisor import Supervisor
-    from motioncue.cueing.sources import parse_source
-    from motioncue.rig import FLIGHT_PROFILE
-    from motioncue.service.transport import Keys, Ring, open_session
-
-    spec = parse_source(source) if source else None
-    if spec is not None and scenario:
-        _fail(f"give a scenario or --source, not both (got {scenario!r} and --source {source!r})")
-    if spec is not None and spec.kind != "jsbsim" and effects_yaml:
-        _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
-    if spec is not None and spec.kind == "replay":
-        from motioncue.cueing.sources import make_replay
-
-        make_replay(spec)                  # refuse a bad file before anything starts
-    sc = check_scenario(resolve_scenario(spec.target if spec is not None and spec.kind == "jsbsim" else scenario))
-    fdm_src = ["--source", spec.text] if spec is not None and spec.kind != "jsbsim" else ["--scenario", str(sc.script)]
-    platform = platform or FLIGHT_PROFILE
-    auth = _login(user, password_file)
-    sup = Supervisor(endpoint, rig, log_dir=log_dir, **auth)
-    sup.preload(platform=platform)         # the stages' zygote compiles while the profile is checked here
-    try:
-        rg = _rig(None, platform)          # validate the whole profile before anything starts
-        washout_yaml = washout_yaml or str(rg.profile.washout_path)
-        _washout_cfg(washout_yaml, sets)
-        _effects_cfg(effects_yaml)
-        if record is not None:
-            _check_record(record, inprocess=False)
-    except BaseException:
-        sup.close()
-        raise
-    prof = ["--platform", str(platform)]
-    click.echo(f"platform {rg.name} ({rg.plant_kind} plant)", err=True)
-    session = None
-    tap = None
-    ring = Ring()
-    seen = {"commands": 0, "mode": None}
-
-    def watch():
-        b = ring.take() if ring.sub is not None else None
-        if b is None:
-            return
-        try:
-            m = wire.decode(b, wire.MsgType.LEGS_COMMAND)[1].mode
-        except wire.WireError:
-            return
-        seen["commands"] += 1
-        if m != seen["mode"]:
-            seen["mode"] = m
-            click.echo(f"controller: {m.name}", err=True)
-
-    try:
-        own = sup.start_router()
-        click.echo(f"router {'started' if own else 'reachable'} at {endpoint}", err=True)
-        session = open_session("client", [endpoint], **auth)       # fails here, clearly, on a refused login
-        ring.sub = session.declare_subscriber(Keys(rig).legs_command, ring.handler())
-        if record is not None:
-            tap = _up_tap(session, rig, record)
-        _up_start(sup, stop, prof, washout_yaml, sets, effects_yaml, no_plant, fdm_src, console_argv)
-        while not stop.is_set():
-            for n, rc in sup.poll():
-                if n == "fdm" and rc == 0:
-                    click.echo("fdm: the source ended; the platform fades to neutral (Ctrl-C parks and stops)", err=True)
-                    continue
-                click.echo(f"stage {n} exited with code {rc}; the controller keeps the platform safe", err=True)
-                if restart and n != "router":
-                    sup.restart(n)
-                    click.echo(f"restarted {n}", err=True)
-            watch()
-            if tap is not None:
-                tap.drain(max_s=0.1)
-            stop.wait(0.05)          # a mode change is printed within 50 ms (motioncue bench times them)
-    finally:
-        if stop.signum:
-            click.echo(f"{stop.name}: parking the platform, then stopping every stage", err=True)
-        else:
-            click.echo("stopping: parking the platform, then every stage", err=True)
-        t0 = _time.monotonic()
-        killed = sup.shutdown(controller_commanded=lambda: watch() or seen["commands"] > 0,
-                              on_wait=lambda: (watch(), tap is not None and tap.drain(max_s=0.05)))
-        if tap is not None:
-            from motioncue.flight.recorder import finish_tap
-
-            finish_tap(tap, lambda m: click.echo(m, err=True))
-            click.echo(f"recorded {tap.writer.n_messages} messages on {len(tap.writer.counts)} keys to "
-                       f"{tap.writer.finish()}", err=True)
-        if ring.sub is not None:
-            ring.sub.undeclare()
-        if session is not None:
-            session.close()
-        sup.close()
-        click.echo(f"every stage stopped after {_time.monotonic() - t0:.1f} s"
-                   + (f"; controller's last mode {seen['mode'].name}" if seen["mode"] is not None else "")
-                   + (f" (killed: {', '.join(killed)})" if killed else ""), err=True)
 
 
 @main.command("console")
@@ -1396,20 +1035,6 @@ def console_cmd(listen, connect, rig, operators, platform, frame_hz, user, passw
     opts = ConsoleOptions(listen=listen, connect=tuple(connect), rig=rig, operators=operators, platform=platform,
                           frame_hz=frame_hz)
     sys.exit(run_console(opts, auth))
-
-
-def _up_tap(session, rig: str, record):
-    """up's MCAP recording: a KeyTap of the rig writing to ``record``."""
-    from motioncue.flight.recording import McapRecordingWriter
-    from motioncue.flight.recorder import KeyTap
-    from motioncue.service.transport import Keys
-
-    writer = McapRecordingWriter(record, {"rig": rig, "command": "up"})
-    try:
-        return KeyTap(session, Keys(rig), writer)
-    except BaseException:
-        writer.abort()
-        raise
 
 
 @main.command("record")
@@ -1461,44 +1086,18 @@ def record_cmd(file, connect, rig, duration, user, password_file):
 @_login_options
 def listen_cmd(key, as_json, count, duration, connect, rig, user, password_file):
     """Decode and print samples of KEY (full key, or a suffix such as legs/command)."""
-    import time as _time
-
-    from motioncue.service import wire
-    from motioncue.service.transport import Keys, Queue, open_session
+    from motioncue.service.listen import listen
 
     auth = _login(user, password_file)
-    k = Keys(rig).resolve(key)
-    q = Queue()
     out = click.get_text_stream("stdout")
-    n = 0
-    t0 = _time.monotonic()
-    # samples drained from zenoh's own channel every 20 ms and written in one go: at 1 kHz (leg
-    # commands) a Python callback and a write per sample cost a third of a CPU on the rig it watches
-    with open_session("client", list(connect) or None, **auth) as session:
-        q.sub = session.declare_subscriber(k, q.handler())
-        try:
-            while (count is None or n < count) and (duration is None or _time.monotonic() - t0 < duration):
-                lines = []
-                for b in q.drain():
-                    if count is not None and n >= count:
-                        break
-                    try:
-                        h, p = wire.decode(b)
-                    except wire.WireError as exc:
-                        click.echo(f"malformed sample on {k}: {exc}", err=True)
-                        continue
-                    n += 1
-                    d = wire.to_json(k, h, p)
-                    lines.append(json.dumps(d) if as_json else " ".join(f"{a}={v}" for a, v in d.items()))
-                if lines:
-                    out.write("\n".join(lines) + "\n")
-                    out.flush()
-                else:
-                    _time.sleep(0.02)
-        except KeyboardInterrupt:
-            pass
-        finally:
-            q.sub.undeclare()
+
+    def emit(batch: list[dict]) -> None:
+        out.write("\n".join(json.dumps(d) if as_json else " ".join(f"{a}={v}" for a, v in d.items()) for d in batch)
+                  + "\n")
+        out.flush()
+
+    listen(key, emit, rig=rig, connect=list(connect) or None, auth=auth, count=count, duration_s=duration,
+           warn=lambda m: click.echo(m, err=True))
 
 
 ESTOP_TIMEOUT_S = 5.0
@@ -1558,9 +1157,9 @@ def bench_cmd(as_json, quick, runs, user, password_file, platform, compare_json)
     missing from this run is reported, not counted). With --json the object also has
     ``comparison``: {``regressed``, ``rows``}.
     """
-    from motioncue.bench import compare_bench, format_comparison, median_of_runs, run_bench
+    from motioncue.bench import compare_bench, format_bench, format_comparison, load_bench_json, median_of_runs, run_bench
 
-    old = _load_bench_json(compare_json) if compare_json else None
+    old = load_bench_json(compare_json) if compare_json else None
     login = _login(user, password_file)
     r = median_of_runs([run_bench(quick=quick, platform=platform, **login) for _ in range(runs)])
     rows = compare_bench(old, r) if old is not None else None
@@ -1570,51 +1169,13 @@ def bench_cmd(as_json, quick, runs, user, password_file, platform, compare_json)
                                "regressed": [x["key"] for x in rows if x["status"] == "regressed"]}
         click.echo(json.dumps(r))
     else:
-        _print_bench(r)
+        lines = format_bench(r)
         if rows is not None:
-            click.echo(f"against {compare_json}:")
-            for line in format_comparison(rows):
-                click.echo(line)
+            lines += [f"against {compare_json}:", *format_comparison(rows)]
+        for line in lines:
+            click.echo(line)
     if rows is not None and any(x["status"] == "regressed" for x in rows):
         sys.exit(EXIT_REGRESSED)
-
-
-def _load_bench_json(path: str) -> dict:
-    """A saved ``bench --json`` result; exit 2 naming the file when it is not one."""
-    try:
-        old = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        _fail(f"--compare: cannot read a saved bench run from {path}: {exc}")
-    if not isinstance(old, dict) or "pipeline_steps_per_s" not in old:
-        _fail(f"--compare: {path} is not the output of 'motioncue bench --json' (no pipeline_steps_per_s)")
-    return old
-
-
-def _print_bench(r: dict) -> None:
-    """The readable summary of a bench result."""
-    click.echo(f"JSBSim bare            {r['jsbsim_steps_per_s']:10.0f} steps/s")
-    click.echo(f"pipeline (in-process)  {r['pipeline_steps_per_s']:10.0f} FDM steps/s "
-               f"({r['pipeline_vs_jsbsim']:.3f} of JSBSim, {r['pipeline_realtime_factor']:.1f}x real time)")
-    for k, v in r["stage_step_us"].items():
-        click.echo(f"  {k:20s} p50 {v['p50']:8.1f} us  p99 {v['p99']:8.1f} us")
-    click.echo(f"IK                     {r['ik_poses_per_s']:10.3g} poses/s; IK + clamp one pose p50 "
-               f"{r['ik_clamp_single_us']['p50']:.0f} us")
-    for name, key in (("1 kHz loop alone", "loop_1khz"), ("same, empty body", "loop_1khz_empty_body"),
-                      ("same, idle-polled CPU", "loop_1khz_idle_poll")):
-        l = r[key]
-        click.echo(f"{name:22s} missed {l['missed']} of {l['periods']} in {l['overruns']} overruns, lateness p99 "
-                   f"{l['lateness_p99_us']:.0f} us, max {l['lateness_max_us']:.0f} us ({l['scheduler']})")
-    h, c = r["zenoh_hop_latency_us"], r["chain_latency_us"]
-    click.echo(f"zenoh hop              p50 {h['p50']:.0f} us  p99 {h['p99']:.0f} us")
-    click.echo(f"chain state->command   p50 {c['p50']:.0f} us  p99 {c['p99']:.0f} us")
-    for k, v in r["chain_hops_us"].items():
-        if isinstance(v, dict):
-            click.echo(f"  {k:32s} p50 {v['p50']:6.0f} us  p99 {v['p99']:6.0f} us")
-    click.echo(f"1 kHz loop in service  {r['loop_1khz_in_service']}")
-    if r.get("voltage_step_p99_v") is not None:
-        click.echo(f"command stream         voltage step p99 {r['voltage_step_p99_v']:.3f} V, line at 120 Hz "
-                   f"{r['fdm_rate_line_v']:.3g} V ({r['smoothness_commands']} ENGAGED commands)")
-    click.echo(f"bench took {r['bench_wall_time_s']:.0f} s")
 
 
 if __name__ == "__main__":  # pragma: no cover
