@@ -647,7 +647,7 @@ def _fly_prepared(stop, sup, sc, src, spec, source_text, washout_yaml, word, was
     """``_fly`` once the source is known and (over zenoh) the supervisor's zygote is starting."""
     from motioncue.cueing.perception import load_perception
     from motioncue.cueing.washout import make_washout
-    from motioncue.flight.inprocess import _json_clean, fly, summarize, write_outputs
+    from motioncue.flight.inprocess import fly, summarize, write_outputs
 
     rg = _rig(config, platform)
     d, pl = rg.design, rg.platform
@@ -747,7 +747,7 @@ def _fly_prepared(stop, sup, sc, src, spec, source_text, washout_yaml, word, was
     files = write_outputs(final, res, summary, series, pl, plots=not no_plots, control_log=log_control)
     if as_json:
         summary["plots"] = files[2:]
-        click.echo(json.dumps(_json_clean(summary)))
+        click.echo(json.dumps(json_clean(summary)))
     else:
         click.echo(f"{sc.name} on {rg.name} ({mode}): {summary['duration_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
                    f"({summary['realtime_factor']:.1f}x real time); limit violations {summary['limit_violations']}; "

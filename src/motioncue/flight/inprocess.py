@@ -22,6 +22,7 @@ from motioncue.cueing.fdm import FlightDynamics, Scenario
 from motioncue.stewart.geometry import Platform
 from motioncue.cueing.perception import PerceptionConfig, cue_quality
 from motioncue.flight.chain import CHUNK, CueChain
+from motioncue.io import json_clean
 from motioncue.flight.result import EffectsLog, FlightResult  # noqa: F401 - the result types' old home
 
 # the chain's compiled kernels (numba) load where a chain is built: a flight over zenoh only
@@ -553,20 +554,6 @@ def log_csv_text(res: FlightResult) -> str:
     return buf.getvalue()
 
 
-def _json_clean(x):
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _json_clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_clean(v) for v in x]
-    if isinstance(x, (np.floating,)):
-        return _json_clean(float(x))
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    return x
-
-
 def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict, pl: Platform, plots: bool = True,
                   control_log: str | Path | None = None) -> list[str]:
     """Write log.csv, summary.json and the plots atomically into ``out_dir``.
@@ -590,5 +577,5 @@ def write_outputs(out_dir: Path, res: FlightResult, summary: dict, series: dict,
             files = flight_plots(stage, res, series, pl, summary, control)
         summary = dict(summary)
         summary["plots"] = [str(Path(out_dir) / Path(f).name) for f in files]
-        atomic_write_json(stage / "summary.json", _json_clean(summary))
+        atomic_write_json(stage / "summary.json", json_clean(summary))
     return [str(Path(out_dir) / n) for n in ("log.csv", "summary.json")] + summary["plots"]
