@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from motioncue.cueing.washout.classical import ClassicalWashout
+from motioncue.stewart.workspace import _GRID, ClampResult, WorkspaceClamp
 from motioncue.stewart.frames import body_to_platform, euler_rate_matrix
 from motioncue.stewart.kinematics import R_platform2base
 
@@ -70,3 +71,62 @@ class ReferenceWashout(ClassicalWashout):
         p[4] = beta_hp[1] + self.tilt[1]
         p[5] = beta_hp[2]
         return p
+
+
+class ReferenceClamp(WorkspaceClamp):
+    """The workspace clamp in numpy: the same search (three refinements of a 17-point grid from the
+    previous output towards the request), with the platform's own limit checks as the predicate."""
+
+    def _largest_feasible(self, start: np.ndarray, end: np.ndarray, ok) -> tuple[float, np.ndarray]:
+        """Largest t in [0, 1] with ok(start + t (end - start)) (start assumed ok); 3 grid refinements."""
+        lo, hi = 0.0, 1.0
+        d = end - start
+        for _ in range(3):
+            ts = lo + (hi - lo) * _GRID
+            good = ok(np.ascontiguousarray(start[None] + ts[:, None] * d[None]))
+            if good[-1]:
+                return ts[-1], start + ts[-1] * d
+            bad = np.flatnonzero(~good)
+            first_bad = bad[0] if bad.size else len(ts) - 1
+            k = max(first_bad - 1, 0)
+            if not good[k]:
+                return lo, start + lo * d
+            lo, hi = ts[k], ts[k + 1]
+        return lo, start + lo * d
+
+    def _largest_reachable(self, start: np.ndarray, end: np.ndarray, speed: bool) -> tuple[float, np.ndarray]:
+        """The static search of clamp_static in numpy: the platform's own feasibility as the predicate."""
+        assert not speed
+        pl = self.pl
+        return self._largest_feasible(start, end, lambda P: pl.feasible(pl.neutral_abs + P))
+
+    def step(self, request: np.ndarray) -> ClampResult:
+        """The clamp of stewart/workspace.py's module docstring in numpy: static search, then the leg speed."""
+        pl = self.pl
+        neutral = pl.neutral_abs
+        req, acted, scale = self.clamp_static(request)
+        # leg speed: shrink the step from the previous output
+        vstep = pl.leg_max_speed_mps * self.dt
+        prev = self.prev
+        prev_L = self.prev_L
+
+        def speed_ok(P):
+            L = np.empty((len(P), 6))
+            ok = pl.limit_mask(np.ascontiguousarray(neutral + P), lengths_out=L) == 0
+            return np.all(np.abs(L - prev_L) <= vstep, axis=1) & ok
+
+        L = pl.joints.lengths((neutral + req)[None])[0]
+        if np.any(np.abs(L - prev_L) > vstep):
+            acted.append("leg_speed")
+            _, req = self._largest_feasible(prev, req, speed_ok)
+            L = pl.joints.lengths((neutral + req)[None])[0]
+        for k in acted:
+            self.counts[k] += 1
+        self.prev = req.copy()
+        self.prev_L = L.copy()
+        return ClampResult(pose_offset=req, lengths_m=L, limits=tuple(acted), scale=scale)
+
+
+def make_clamp(platform, dt_s: float, compiled: bool = True, **kw) -> WorkspaceClamp:
+    """The product's clamp (compiled) or its numpy reference, with the same arguments."""
+    return (WorkspaceClamp if compiled else ReferenceClamp)(platform, dt_s, **kw)

@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from motioncue.stewart.workspace import WorkspaceClamp
+from _support.reference import make_clamp
 
 from _support.rigs import RIGS, clamp_rig
 
@@ -127,7 +128,7 @@ def _ramp_case(rig, r, compiled):
     reqs, t_edge = _requests(platform, oracle, r)
     if reqs is None:
         return
-    clamp = WorkspaceClamp(platform, FDM_DT, box_rad=box, compiled=compiled)
+    clamp = make_clamp(platform, FDM_DT, box_rad=box, compiled=compiled)
     start = None
     # start where the request starts (the clamp already there), if the oracle finds it feasible
     # (reset refuses an infeasible start; with a ray that leaves and re-enters the feasible set the

@@ -22,6 +22,7 @@ from motioncue.stewart import _kernels as K
 from motioncue.stewart import limits as LM
 from motioncue.stewart.geometry import _segment_distances
 from motioncue.stewart.workspace import WorkspaceClamp
+from _support.reference import make_clamp
 
 from _support.rigs import clamp_rig
 from _support.oracle import rot, segment_distance
@@ -269,7 +270,7 @@ def test_clamp_steps_judged_by_the_oracle_and_both_paths_equal(platform, oracle,
     platform, oracle, box = _rig(which, platform, oracle)
     reqs = _requests(platform, oracle, box, np.random.default_rng({"shipped": 1, "no_hold": 2, "wide_cones": 3}[which]), 4)
     for compiled in (True, False):
-        clamp = WorkspaceClamp(platform, FDM_DT, box_rad=box, compiled=compiled)
+        clamp = make_clamp(platform, FDM_DT, box_rad=box, compiled=compiled)
         clamp.reset()
         prev, prev_L = np.zeros(6), oracle.L_neutral.copy()
         hist, counts = [], {k: 0 for k in LM.CLAMP_LIMITS}
@@ -322,7 +323,7 @@ def test_static_clamp_keeps_the_largest_feasible_fraction(platform, oracle, whic
     for q in reqs:
         got = []
         for compiled in (True, False):
-            clamp = WorkspaceClamp(platform, FDM_DT, box_rad=box, compiled=compiled)
+            clamp = make_clamp(platform, FDM_DT, box_rad=box, compiled=compiled)
             off, limits, scale = clamp.clamp_static(q)
             s = oracle.slacks(platform.neutral_abs + q, True)
             assert set(limits) == {k for k, v in s.items() if v[0] < 0}
@@ -374,13 +375,13 @@ def test_counts_add_up_and_odd_inputs(platform, oracle):
     assert clamp.counts["stroke"] == 3 and clamp.counts["leg_speed"] == 1 and clamp.counts["nonfinite"] == 1
     # restarted outside the pose box (reset takes any pose): a NaN request holds it, and both limits are named
     for compiled in (True, False):
-        c = WorkspaceClamp(platform, FDM_DT, box_m=0.001, compiled=compiled)
+        c = make_clamp(platform, FDM_DT, box_m=0.001, compiled=compiled)
         c.reset(np.array([0.002, 0, 0, 0, 0, 0]))
         res = c.step(np.array([np.nan, 0, 0, 0, 0, 0]))
         assert res.limits[:2] == ("nonfinite", "box") and 0.001 <= res.pose_offset[0] < 0.002
     # a request given as a (1, 6) list is the same request on both paths
     q = [[1e-5, 0.0, 2e-5, 0.0, 1e-4, 0.0]]
-    a, b = WorkspaceClamp(platform, FDM_DT), WorkspaceClamp(platform, FDM_DT, compiled=False)
+    a, b = WorkspaceClamp(platform, FDM_DT), make_clamp(platform, FDM_DT, compiled=False)
     ra, rb = a.step(q), b.step(q)
     assert np.array_equal(ra.pose_offset, np.array(q[0])) and np.array_equal(rb.pose_offset, ra.pose_offset)
     # the numpy check's result: exactly its five limits, boolean, with the margins by default
@@ -407,21 +408,20 @@ def test_a_feasible_end_is_returned_whole_by_both_searches(platform, oracle):
     t = K._largest(start, end, platform.neutral_abs, np.linspace(0.0, 1.0, 17), platform.kernel_args(True),
                    oracle.lengths(platform.neutral_abs + start)[0], 1.0, True, res, np.empty((1, 6)), np.empty((1, 6)))
     assert t == 1.0 and np.max(np.abs(res - end)) < 1e-15
-    clamp = WorkspaceClamp(platform, FDM_DT, compiled=False)
+    clamp = make_clamp(platform, FDM_DT, compiled=False)
     t2, r2 = clamp._largest_feasible(start, end, lambda P: np.ones(len(P), bool))
     assert t2 == 1.0 and np.max(np.abs(r2 - end)) < 1e-15
 
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_a_fresh_clamp_starts_at_neutral(platform, oracle, compiled):
-    """Without reset(): the previous pose is neutral (a NaN request holds it) and the compiled kernel is the default."""
-    assert WorkspaceClamp(platform, FDM_DT).compiled is True
-    clamp = WorkspaceClamp(platform, FDM_DT, compiled=compiled)
+    """Without reset(): the previous pose is neutral (a NaN request holds it)."""
+    clamp = make_clamp(platform, FDM_DT, compiled=compiled)
     res = clamp.step(np.array([np.nan] * 6))
     assert res.limits == ("nonfinite",) and np.array_equal(res.pose_offset, np.zeros(6))
     assert np.max(np.abs(res.lengths_m - oracle.L_neutral)) < 1e-12
     small = np.array([0.0, 0.0, 0.0001, 0.0, 0.0, 0.0])
-    res = WorkspaceClamp(platform, FDM_DT, compiled=compiled).step(small)
+    res = make_clamp(platform, FDM_DT, compiled=compiled).step(small)
     assert res.limits == () and np.array_equal(res.pose_offset, small)
 
 
@@ -431,7 +431,7 @@ def test_reset_refuses_a_start_outside_the_limits(platform, oracle):
     yaw = np.array([0, 0, 0, 0, 0, 0.6])
     assert not all(v[0] >= 0 for v in oracle.slacks((platform.neutral_abs + yaw)[None], True).values())
     for compiled in (True, False):
-        c = WorkspaceClamp(platform, FDM_DT, compiled=compiled)
+        c = make_clamp(platform, FDM_DT, compiled=compiled)
         inside = np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.02])
         c.reset(inside)
         with pytest.raises(ValueError, match=r"outside the platform's limits \(.*hold_voltage.*\)"):

@@ -3,11 +3,10 @@
 import numpy as np
 
 
-
 def test_compiled_clamp_equals_numpy_clamp(platform):
-    from motioncue.stewart.workspace import WorkspaceClamp
+    from _support.reference import make_clamp
 
-    a, b = WorkspaceClamp(platform, 1 / 120, compiled=False), WorkspaceClamp(platform, 1 / 120, compiled=True)
+    a, b = make_clamp(platform, 1 / 120, compiled=False), make_clamp(platform, 1 / 120, compiled=True)
     a.reset()
     b.reset()
     rng = np.random.default_rng(4)

@@ -181,7 +181,7 @@ class CueChain:
 
     def _parts(self):
         io = self.washout.kernel_io() if hasattr(self.washout, "kernel_io") else None
-        if io is None or not self.clamp.compiled or not self.loop.fusable:
+        if io is None or not self.loop.fusable:
             return None
         return io, self.clamp.kernel_state(), self.loop.fused_args()
 

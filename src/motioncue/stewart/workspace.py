@@ -44,9 +44,7 @@ class WorkspaceClamp:
     box_m, box_rad : requests are first clipped into this box (offsets from neutral).
     """
 
-    def __init__(self, platform: Platform, dt_s: float, box_m: float = 0.5, box_rad: float = 1.0,
-                 compiled: bool = True):
-        self.compiled = bool(compiled)
+    def __init__(self, platform: Platform, dt_s: float, box_m: float = 0.5, box_rad: float = 1.0):
         self.pl = platform
         self.dt = float(dt_s)
         self.box = np.array([box_m] * 3 + [box_rad] * 3)
@@ -75,7 +73,7 @@ class WorkspaceClamp:
         self.prev = pose
         self.prev_L = self.pl.joints.lengths((self.pl.neutral_abs + self.prev)[None])[0]
 
-    def _largest_compiled(self, start: np.ndarray, end: np.ndarray, speed: bool) -> tuple[float, np.ndarray]:
+    def _largest_reachable(self, start: np.ndarray, end: np.ndarray, speed: bool) -> tuple[float, np.ndarray]:
         pl = self.pl
         chk = pl.kernel_args(True)
         res = np.empty(6)
@@ -83,23 +81,6 @@ class WorkspaceClamp:
                        chk, self.prev_L, pl.leg_max_speed_mps * self.dt, speed, res, np.empty((1, 6)),
                        np.empty((1, 6)))
         return float(t), res
-
-    def _largest_feasible(self, start: np.ndarray, end: np.ndarray, ok) -> tuple[float, np.ndarray]:
-        """Largest t in [0, 1] with ok(start + t (end - start)) (start assumed ok); 3 grid refinements."""
-        lo, hi = 0.0, 1.0
-        d = end - start
-        for _ in range(3):
-            ts = lo + (hi - lo) * _GRID
-            good = ok(np.ascontiguousarray(start[None] + ts[:, None] * d[None]))
-            if good[-1]:
-                return ts[-1], start + ts[-1] * d
-            bad = np.flatnonzero(~good)
-            first_bad = bad[0] if bad.size else len(ts) - 1
-            k = max(first_bad - 1, 0)
-            if not good[k]:
-                return lo, start + lo * d
-            lo, hi = ts[k], ts[k + 1]
-        return lo, start + lo * d
 
     def clamp_static(self, request: np.ndarray) -> tuple[np.ndarray, list[str], float]:
         """Static part only: (reachable offset, limits that acted, kept fraction of the offset)."""
@@ -118,10 +99,7 @@ class WorkspaceClamp:
         scale = 1.0
         if mask:
             acted += [name for bit, name in CHECK_BITS if mask & bit]
-            if self.compiled:
-                scale, req = self._largest_compiled(np.zeros(6), req, False)
-            else:
-                scale, req = self._largest_feasible(np.zeros(6), req, lambda P: pl.feasible(neutral + P))
+            scale, req = self._largest_reachable(np.zeros(6), req, False)
         return req, acted, float(scale)
 
     def _step_compiled(self, request: np.ndarray) -> ClampResult:
@@ -166,28 +144,4 @@ class WorkspaceClamp:
 
     def step(self, request: np.ndarray) -> ClampResult:
         """Clamp a requested pose offset (m, rad; platform frame) into every limit; see the module docstring."""
-        if self.compiled:
-            return self._step_compiled(request)
-        pl = self.pl
-        neutral = pl.neutral_abs
-        req, acted, scale = self.clamp_static(request)
-        # leg speed: shrink the step from the previous output
-        vstep = pl.leg_max_speed_mps * self.dt
-        prev = self.prev
-        prev_L = self.prev_L
-
-        def speed_ok(P):
-            L = np.empty((len(P), 6))
-            ok = pl.limit_mask(np.ascontiguousarray(neutral + P), lengths_out=L) == 0
-            return np.all(np.abs(L - prev_L) <= vstep, axis=1) & ok
-
-        L = pl.joints.lengths((neutral + req)[None])[0]
-        if np.any(np.abs(L - prev_L) > vstep):
-            acted.append("leg_speed")
-            _, req = self._largest_feasible(prev, req, speed_ok)
-            L = pl.joints.lengths((neutral + req)[None])[0]
-        for k in acted:
-            self.counts[k] += 1
-        self.prev = req.copy()
-        self.prev_L = L.copy()
-        return ClampResult(pose_offset=req, lengths_m=L, limits=tuple(acted), scale=scale)
+        return self._step_compiled(request)
