@@ -8,8 +8,12 @@ agree number for number.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from motioncue.cueing.effects import EFFECT_NAMES, EffectsGenerator
+from motioncue.cueing.fdm import EffectInputs
 from motioncue.cueing.washout.classical import ClassicalWashout
 from motioncue.stewart.workspace import _GRID, ClampResult, WorkspaceClamp
 from motioncue.stewart.frames import body_to_platform, euler_rate_matrix
@@ -130,3 +134,94 @@ class ReferenceClamp(WorkspaceClamp):
 def make_clamp(platform, dt_s: float, compiled: bool = True, **kw) -> WorkspaceClamp:
     """The product's clamp (compiled) or its numpy reference, with the same arguments."""
     return (WorkspaceClamp if compiled else ReferenceClamp)(platform, dt_s, **kw)
+
+
+class ReferenceEffects(EffectsGenerator):
+    """The motion effects in numpy, one period at a time: the specification cueing._kernels.effects_run mirrors."""
+
+    def run(self, rows: np.ndarray, acc_out: np.ndarray | None = None):
+        """``step`` per row (EffectInputs.to_array rows), logged as the product's ``run`` returns them."""
+        rows = np.ascontiguousarray(rows, float)
+        m, ne = rows.shape[0], len(EFFECT_NAMES)
+        offs, parts = np.zeros((m, 6)), np.zeros((m, ne, 6))
+        act, inten = np.zeros((m, ne), bool), np.zeros((m, ne))
+        for i in range(m):
+            offs[i] = self.step(EffectInputs.from_array(rows[i]))
+            parts[i], act[i], inten[i] = self.parts, self.active, self.intensity
+            if acc_out is not None:
+                acc_out[i] = self.acceleration()
+        return offs, parts, act, inten
+
+    def step(self, e) -> np.ndarray:
+        """The specification of one period (the compiled kernel mirrors it)."""
+        ne = len(EFFECT_NAMES)
+        cfg, p, det = self.cfg, self.params, self.det
+        I = np.zeros(ne)
+        pulses = np.zeros(5)
+        wow = np.asarray(e.gear_wow, bool)
+        if det[0] == 0.0:
+            det[1:4] = wow
+            det[0] = 1.0
+        fresh = wow & (det[1:4] == 0.0) & (det[4:7] >= p[3]) & bool(self.enabled[1])
+        cv = np.maximum(np.asarray(e.gear_compression_velocity_mps, float), 0.0)
+        pulses[:3] = np.where(fresh, np.minimum(cv / p[2], 1.0), 0.0)
+        det[4:7] = np.where(wow, 0.0, det[4:7] + 1.0)
+        det[1:4] = wow
+        pos = float(e.gear_pos_norm)
+        if det[7] == 0.0:
+            det[8], det[7] = pos, 1.0
+        d = pos - det[8]
+        moving = abs(d) > 1e-9
+        if self.enabled[5]:
+            if moving and det[9] == 0.0:
+                det[10] = 1.0 if d > 0 else -1.0
+                pulses[3], pulses[4] = det[10] * cfg.gear_kick.unlock_fraction, 1.0
+            elif det[9] != 0.0 and not moving and (pos >= 1.0 - 1e-6 or pos <= 1e-6):
+                pulses[3], pulses[4] = det[10], 2.0
+        det[9], det[8] = float(moving), pos
+        if self.enabled[0]:
+            v = min(max(float(e.ground_speed_mps), 0.0) / p[1], 1.0)
+            I[0] = cfg.runway.roughness * math.sqrt(v) * (float(np.count_nonzero(wow)) / 3.0)
+        if self.enabled[2]:
+            a_stall = p[4] if p[4] > 0 else (e.alpha_stall_rad if e.alpha_stall_rad > 0 else p[5])
+            if e.vc_mps >= p[7]:
+                I[2] = min(max((e.alpha_rad - (a_stall - p[6])) / p[6], 0.0), 1.0)
+        q = max(float(e.qbar_pa), 0.0)
+        if self.enabled[3]:
+            I[3] = min(max(e.flap_pos_norm, 0.0) * q / p[8], 1.0)
+        if self.enabled[4]:
+            I[4] = min((max(e.spoiler_pos_norm, 0.0) + max(e.speedbrake_pos_norm, 0.0)) * q / p[9], 1.0)
+        if self.enabled[6]:
+            I[6] = min(max(e.engine_rpm / p[11], e.engine_n2_pct / p[12], 0.0), 1.0)
+        if not self.excite:
+            I[:] = 0.0
+            pulses[:] = 0.0
+        noise = self._noise_tape(1)[:, 0]
+        u = np.zeros(self.n_channels)
+        for k in (0, 2, 3, 4, 6):
+            ch = self._noise_ch[k]
+            if len(ch) and I[k] > 0.0:
+                u[ch] = I[k] * noise[k, self.ch_axis[ch]]
+        ch = self._noise_ch[1]
+        if len(ch):
+            u[ch] = self.gear_sign[ch] @ pulses[:3]
+        ch = self._noise_ch[5]
+        if len(ch):
+            u[ch] = pulses[3]
+        u *= self.ch_amp
+        if self.n_channels:
+            self.x = np.matmul(self.Ad, self.x[:, :, None])[:, :, 0] + self.Bd * u[:, None]
+        y = np.einsum("ij,ij->i", self.c_disp, self.x)
+        flat = np.zeros(ne * 6)
+        np.add.at(flat, self.ch_effect * 6 + self.ch_axis, y)
+        self.parts[:] = flat.reshape(ne, 6)
+        np.sum(self.parts, axis=0, out=self.offset)
+        self.intensity[:] = I
+        self.intensity[1] = float(np.max(pulses[:3]))
+        self.intensity[5] = abs(float(pulses[3]))
+        excited = (self.intensity > 0.0) & self.enabled
+        self.last_excited[excited] = self.k
+        self.active[:] = self.enabled & (self.k - self.last_excited < self.ring_steps)
+        self._record_events(pulses[None], e.to_array()[None], self.k)
+        self.k += 1
+        return self.offset

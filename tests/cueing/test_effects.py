@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from motioncue.config import config_dir
+from _support.reference import ReferenceEffects
 from motioncue.cueing.effects import (AXES, EFFECT_NAMES, EffectsGenerator, RetunableEffects, add_effect, band_filter,
                                       load_effects_config)
 from motioncue.cueing.fdm import EffectInputs
@@ -322,7 +323,7 @@ def all_on(seed=0):
 
 def test_compiled_kernel_equals_the_numpy_step():
     rows = random_inputs(1500)
-    a, b = EffectsGenerator(all_on(), DT), EffectsGenerator(all_on(), DT, compiled=False)
+    a, b = EffectsGenerator(all_on(), DT), ReferenceEffects(all_on(), DT)
     oa, pa, aa, ia = a.run(rows)
     ob, pb, ab, ib = b.run(rows)
     assert np.max(np.abs(ob)) > 1e-4
@@ -361,7 +362,7 @@ def test_run_reports_the_exact_acceleration_of_each_step():
     a = EffectsGenerator(all_on(), DT)
     acc = np.zeros((600, 6))
     a.run(rows, acc_out=acc)
-    b = EffectsGenerator(all_on(), DT, compiled=False)
+    b = ReferenceEffects(all_on(), DT)
     want = []
     for r in rows:
         b.step(EffectInputs.from_array(r))

@@ -292,9 +292,6 @@ class EffectsGenerator:
         FDM period (s); every effect's frequency must be at most a quarter of the rate.
     source : str
         Where ``cfg`` came from, named in errors.
-    compiled : bool
-        Run the compiled kernel (cueing._kernels.effects_run, the default); False runs the
-        numpy step, the specification the kernel is tested against.
 
     Attributes
     ----------
@@ -312,10 +309,9 @@ class EffectsGenerator:
 
     needs_inputs = True
 
-    def __init__(self, cfg: EffectsConfig, dt_s: float, source: str = "config/effects.yaml", compiled: bool = True):
+    def __init__(self, cfg: EffectsConfig, dt_s: float, source: str = "config/effects.yaml"):
         self.cfg = cfg
         self.dt_s = float(dt_s)
-        self.compiled = bool(compiled)
         rate = 1.0 / self.dt_s
         ne = len(EFFECT_NAMES)
         ch_eff, ch_axis, ch_amp, filters = [], [], [], []
@@ -346,7 +342,6 @@ class EffectsGenerator:
         self.Bd = np.ascontiguousarray(np.array([f.Bd for f in filters]).reshape(-1, 6))
         self.c_disp = np.ascontiguousarray(np.array([f.c_disp for f in filters]).reshape(-1, 6))
         self.c_acc = np.ascontiguousarray(np.array([f.c_acc for f in filters]).reshape(-1, 6))
-        self._flat = self.ch_effect * 6 + self.ch_axis
         self.gear_sign = np.ascontiguousarray(np.array([GEAR_SIGNS[AXES[a]] for a in ch_axis], float).reshape(-1, 3))
         self._noise_ch = [np.flatnonzero(self.ch_effect == e) for e in range(ne)]
         self.params = self._params()
@@ -485,13 +480,6 @@ class EffectsGenerator:
         ne = len(EFFECT_NAMES)
         offs, parts = np.zeros((m, 6)), np.zeros((m, ne, 6))
         act, inten = np.zeros((m, ne), bool), np.zeros((m, ne))
-        if not self.compiled:
-            for i in range(m):
-                offs[i] = self.step(EffectInputs.from_array(rows[i]))
-                parts[i], act[i], inten[i] = self.parts, self.active, self.intensity
-                if acc_out is not None:
-                    acc_out[i] = self.acceleration()
-            return offs, parts, act, inten
         from motioncue.cueing._kernels import effects_run
 
         pulses = np.zeros((m, 5))
@@ -514,8 +502,6 @@ class EffectsGenerator:
         inputs : EffectInputs
             This sample's FDM inputs (SI).
         """
-        if not self.compiled:
-            return self._step_numpy(inputs)
         from motioncue.cueing._kernels import effects_run
 
         inputs.to_array(self._row[0])
@@ -535,80 +521,6 @@ class EffectsGenerator:
         if pl[0] or pl[1] or pl[2] or pl[3]:
             self._record_events(pulses, self._row, k0)
         self.offset[:], self.parts[:], self.active[:], self.intensity[:] = offs[0], parts[0], act[0], inten[0]
-        return self.offset
-
-    def _step_numpy(self, e: EffectInputs) -> np.ndarray:
-        """The specification of one period (the compiled kernel mirrors it)."""
-        ne = len(EFFECT_NAMES)
-        cfg, p, det = self.cfg, self.params, self.det
-        I = np.zeros(ne)
-        pulses = np.zeros(5)
-        wow = np.asarray(e.gear_wow, bool)
-        if det[0] == 0.0:
-            det[1:4] = wow
-            det[0] = 1.0
-        fresh = wow & (det[1:4] == 0.0) & (det[4:7] >= p[3]) & bool(self.enabled[1])
-        cv = np.maximum(np.asarray(e.gear_compression_velocity_mps, float), 0.0)
-        pulses[:3] = np.where(fresh, np.minimum(cv / p[2], 1.0), 0.0)
-        det[4:7] = np.where(wow, 0.0, det[4:7] + 1.0)
-        det[1:4] = wow
-        pos = float(e.gear_pos_norm)
-        if det[7] == 0.0:
-            det[8], det[7] = pos, 1.0
-        d = pos - det[8]
-        moving = abs(d) > 1e-9
-        if self.enabled[5]:
-            if moving and det[9] == 0.0:
-                det[10] = 1.0 if d > 0 else -1.0
-                pulses[3], pulses[4] = det[10] * cfg.gear_kick.unlock_fraction, 1.0
-            elif det[9] != 0.0 and not moving and (pos >= 1.0 - 1e-6 or pos <= 1e-6):
-                pulses[3], pulses[4] = det[10], 2.0
-        det[9], det[8] = float(moving), pos
-        if self.enabled[0]:
-            v = min(max(float(e.ground_speed_mps), 0.0) / p[1], 1.0)
-            I[0] = cfg.runway.roughness * math.sqrt(v) * (float(np.count_nonzero(wow)) / 3.0)
-        if self.enabled[2]:
-            a_stall = p[4] if p[4] > 0 else (e.alpha_stall_rad if e.alpha_stall_rad > 0 else p[5])
-            if e.vc_mps >= p[7]:
-                I[2] = min(max((e.alpha_rad - (a_stall - p[6])) / p[6], 0.0), 1.0)
-        q = max(float(e.qbar_pa), 0.0)
-        if self.enabled[3]:
-            I[3] = min(max(e.flap_pos_norm, 0.0) * q / p[8], 1.0)
-        if self.enabled[4]:
-            I[4] = min((max(e.spoiler_pos_norm, 0.0) + max(e.speedbrake_pos_norm, 0.0)) * q / p[9], 1.0)
-        if self.enabled[6]:
-            I[6] = min(max(e.engine_rpm / p[11], e.engine_n2_pct / p[12], 0.0), 1.0)
-        if not self.excite:
-            I[:] = 0.0
-            pulses[:] = 0.0
-        noise = self._noise_tape(1)[:, 0]
-        u = np.zeros(self.n_channels)
-        for k in (0, 2, 3, 4, 6):
-            ch = self._noise_ch[k]
-            if len(ch) and I[k] > 0.0:
-                u[ch] = I[k] * noise[k, self.ch_axis[ch]]
-        ch = self._noise_ch[1]
-        if len(ch):
-            u[ch] = self.gear_sign[ch] @ pulses[:3]
-        ch = self._noise_ch[5]
-        if len(ch):
-            u[ch] = pulses[3]
-        u *= self.ch_amp
-        if self.n_channels:
-            self.x = np.matmul(self.Ad, self.x[:, :, None])[:, :, 0] + self.Bd * u[:, None]
-        y = np.einsum("ij,ij->i", self.c_disp, self.x)
-        flat = np.zeros(ne * 6)
-        np.add.at(flat, self._flat, y)
-        self.parts[:] = flat.reshape(ne, 6)
-        np.sum(self.parts, axis=0, out=self.offset)
-        self.intensity[:] = I
-        self.intensity[1] = float(np.max(pulses[:3]))
-        self.intensity[5] = abs(float(pulses[3]))
-        excited = (self.intensity > 0.0) & self.enabled
-        self.last_excited[excited] = self.k
-        self.active[:] = self.enabled & (self.k - self.last_excited < self.ring_steps)
-        self._record_events(pulses[None], e.to_array()[None], self.k)
-        self.k += 1
         return self.offset
 
 
