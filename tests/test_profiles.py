@@ -31,9 +31,27 @@ def run(*args):
 
 
 # ----------------------------------------------------------------------------- the paper profile
-@pytest.mark.parametrize("name", ["platform.yaml", "platform_model.yaml", "controller.yaml", "perception.yaml"])
-def test_paper_profile_files_are_the_legacy_files(name):
-    assert (PROFILES / "paper" / name).read_bytes() == (config_dir() / name).read_bytes()
+def test_paper_profile_is_config_s_own_files_and_holds_no_copies():
+    from motioncue.rig import load_profile
+
+    prof = load_profile(PROFILES / "paper")
+    for key, name in (("platform", "platform.yaml"), ("model", "platform_model.yaml"),
+                      ("controller", "controller.yaml"), ("perception", "perception.yaml")):
+        assert getattr(prof, f"{key}_path").resolve() == (config_dir() / name).resolve(), key
+    assert sorted(p.name for p in (PROFILES / "paper").iterdir()) == ["profile.yaml"]
+
+
+def test_a_profile_s_perception_holds_only_what_differs(tmp_path):
+    """full-size/perception.yaml sets the head position; every other key is config/perception.yaml's."""
+    from motioncue.cueing.perception import load_perception
+
+    base, fs = load_perception(), load_perception(PROFILES / "full-size" / "perception.yaml")
+    assert tuple(fs.head_position_m) == (0.0, 0.0, 1.1) != tuple(base.head_position_m)
+    assert fs.model_dump(exclude={"head_position_m"}) == base.model_dump(exclude={"head_position_m"})
+    bad = tmp_path / "p.yaml"
+    bad.write_text("canal: {tau_a_s: -1.0}\n")
+    with pytest.raises(Exception, match=r"canal\.tau_a_s.*p\.yaml"):
+        load_perception(bad)
 
 
 def test_paper_profile_is_the_legacy_assembly(dsg, platform):

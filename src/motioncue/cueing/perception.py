@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import Field
 
-from motioncue.config import Strict, config_dir, load
+from motioncue.config import Strict, config_dir, merge_layers, read_layer, validate
 from motioncue.lti import siso_response
 from motioncue.stewart.kinematics import R_platform2base
 
@@ -118,8 +118,14 @@ class PerceptionConfig(Strict):
 
 
 def load_perception(path: str | Path | None = None) -> PerceptionConfig:
-    """Load and validate a perception YAML (default: the shipped config/perception.yaml)."""
-    return load(PerceptionConfig, Path(path) if path else config_dir() / "perception.yaml", prefix="perception")
+    """Load and validate a perception YAML: the shipped config/perception.yaml, with ``path``'s keys
+    over it (a profile's file holds only what differs); errors name the key and the file that set it."""
+    default = config_dir() / "perception.yaml"
+    layers = [read_layer(default)]
+    if path is not None and Path(path).resolve() != default.resolve():
+        layers.append(read_layer(path))
+    data, origins = merge_layers(layers)
+    return validate(PerceptionConfig, data, path or default, prefix="perception", origins=origins)
 
 
 def otolith_tf(c: Otolith):
