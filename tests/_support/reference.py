@@ -12,6 +12,10 @@ import math
 
 import numpy as np
 
+from motioncue.control.loop import ControlLoop
+from motioncue.control.model import COORD_STATES, RATE_STATES
+from motioncue.control.shaping import stop_distance, stop_speed
+from motioncue.control.tolerances import TOL as _TOL
 from motioncue.cueing.effects import EFFECT_NAMES, EffectsGenerator
 from motioncue.cueing.fdm import EffectInputs
 from motioncue.cueing.washout.classical import ClassicalWashout
@@ -225,3 +229,211 @@ class ReferenceEffects(EffectsGenerator):
         self._record_events(pulses[None], e.to_array()[None], self.k)
         self.k += 1
         return self.offset
+
+
+# ----------------------------------------------------------------------------- the control loop
+def _stop_point(sh, w: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Where braking along ``v`` (applied from ``w`` this period) at a(v) stops (m)."""
+    s = float(np.abs(v).max())
+    if s <= 0.0:
+        return w.copy()
+    a = sh.accel_along(v)
+    return w + v * (stop_distance(s, a, sh.dt) / s)
+
+def _brake(sh, v: np.ndarray) -> np.ndarray:
+    """The braking step from velocity ``v``: the same direction, a(v) T slower (keeps the stop point)."""
+    s = float(np.abs(v).max())
+    if s <= 0.0:
+        return np.zeros_like(v)
+    a = sh.accel_along(v)
+    return v * (max(s - a * sh.dt, 0.0) / s)
+
+def _interpolate(sh, target: np.ndarray) -> np.ndarray:
+    """Stage 1: the interpolated target of this period (ramps between samples)."""
+    st = sh.istate
+    if np.any(target != sh.last_in):              # a new sample
+        if st[4] >= 1 and st[2] <= sh.n_interval_max:
+            st[3] = st[2] if st[3] == 0 else 0.5 * (st[3] + st[2])
+        st[4] = min(st[4] + 1, 2)
+        st[2] = 0.0
+        st[1] = 0.0
+        sh.g_from[:] = sh.g
+        sh.last_in[:] = target
+    st[2] += 1.0
+    if not sh.interpolate or st[3] <= 1.0:
+        sh.g[:] = sh.last_in
+    else:
+        st[1] = min(st[1] + 1.0, st[3])
+        f = st[1] / st[3]
+        sh.g[:] = sh.g_from + (sh.last_in - sh.g_from) * f
+    return sh.g
+
+
+def shaper_step(sh, target_m: np.ndarray) -> np.ndarray:
+    """One period of control.shaping.ReferenceShaper in numpy (its module docstring's stages 1-3)."""
+    T = sh.dt
+    g = sh.project(_interpolate(sh, np.asarray(target_m, float)), np.empty_like(sh.w))
+    w, wd = sh.w, sh.wd
+    e = g - w
+    emax = float(np.abs(e).max())
+    if emax > 0.0:
+        a_dir = sh.accel_along(e)
+        sp = min(stop_speed(emax, a_dir, T), sh.vmax)
+        vdes = e * (sp / emax)
+    else:
+        vdes = np.zeros_like(w)
+    dv = vdes - wd
+    c = 1.0
+    dmax = float(np.abs(dv).max())
+    if dmax > 0.0:
+        c = min(c, sh.amax * T * (1 + _TOL) / dmax)
+        if sh.Macc is not None and sh.S is None:
+            mv = float(np.abs(sh.Macc @ dv).max())
+            if mv > 0.0:
+                c = min(c, sh.vbudget * T * (1 + _TOL) / mv)
+        elif sh.Macc is not None:
+            # each leg's voltage after the step, alpha + beta c: acceleration and back-EMF
+            alpha = sh.S @ wd
+            beta = sh.Macc @ dv / T + sh.S @ dv
+            B = sh.vbudget
+            for a_i, b_i in zip(alpha, beta):
+                cm = (B - a_i) / b_i if b_i > 0 else ((B + a_i) / -b_i if b_i < 0 else c)
+                c = min(c, max(cm, 0.0))
+    v = wd + dv * c
+    gh = sh.guard_hold
+    if sh.in_safe_set(w, gh) and not sh.in_safe_set(_stop_point(sh, w, v), gh):
+        vb = _brake(sh, wd)
+        lo, hi = 0.0, 1.0
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            if sh.in_safe_set(_stop_point(sh, w, vb + (v - vb) * mid), gh):
+                lo = mid
+            else:
+                hi = mid
+        v = vb + (v - vb) * lo
+    k = int(sh.istate[0])
+    sh.Wdd[k] = (v - wd) / T
+    wd[:] = v
+    w += v * T
+    sh.W[k] = w
+    sh.Wd[k] = v
+    sh.istate[0] = (k + 1) % sh.n_jerk
+    sh.r[:] = sh.W.mean(axis=0)
+    sh.rd[:] = sh.Wd.mean(axis=0)
+    sh.rdd[:] = sh.Wdd.mean(axis=0)
+    return sh.r
+
+
+def _saturate_about(out: np.ndarray, du: np.ndarray, u0: np.ndarray, vmax: float, keep_direction: bool) -> bool:
+    """out <- u0 + f du inside +-vmax (f = 1 if it fits, else the largest f keeping every leg inside when
+    ``keep_direction``, else each leg clipped alone); True when saturated."""
+    x = u0 + du
+    over = ((x > vmax) & (du > 0)) | ((x < -vmax) & (du < 0))
+    f = 1.0
+    if np.any(over):
+        lim = np.where(du > 0, vmax - u0, -vmax - u0)
+        f = max(0.0, float(np.min(lim[over] / du[over])))
+    np.clip(u0 + (du * f if keep_direction else du), -vmax, vmax, out=out)
+    return f < 1.0
+
+
+
+def controller_step(c, r_m: np.ndarray, x_hat: np.ndarray, rd_mps: np.ndarray | None = None,
+                rdd_mps2: np.ndarray | None = None, y_m: np.ndarray | None = None) -> np.ndarray:
+    """One period of control.controller.TrackingController in numpy (its docstring's law).
+
+    Parameters
+    ----------
+    r_m : (q,) array
+        Shaped reference of the tracked outputs (m, deviations from neutral).
+    x_hat : (n,) array
+        State estimate (SI).
+    rd_mps, rdd_mps2 : (q,) arrays, optional
+        Reference rate (m/s) and acceleration (m/s^2): with both, the feedforward form.
+    y_m : (p,) array, optional
+        The measured outputs (m, deviations; rows of ``model.measured``). Without it the
+        integral runs on ``E x_hat`` (the paper's simulation with the true state).
+    """
+    u = c.u_raw
+    if c.feedforward and rd_mps is not None and rdd_mps2 is not None:
+        xr = c.x_ref
+        q = c.Pinv @ r_m
+        v = c.Pinv @ rd_mps
+        xr[COORD_STATES] = q
+        xr[RATE_STATES] = v
+        c.u_ff[:] = c.B6inv @ (c.Pinv @ rdd_mps2 - c.Mq @ q - c.Mv @ v)
+        np.subtract(x_hat, xr, out=c._dx)
+        np.dot(c.K1, c._dx, out=u)
+        u += c.u_ff
+    else:
+        np.dot(c.K1, x_hat, out=u)
+    u += c.K2 @ c.z
+    vmax = c.vmax
+    peak = float(np.max(np.abs(u)))
+    c.saturated = peak > vmax
+    if c.u0 is not None:
+        c.saturated = _saturate_about(c.u, u, c.u0, vmax, c.method == "direction_backcalc")
+        np.subtract(c.u, c.u0, out=c.u_dev)
+        u += c.u0
+    elif c.method == "direction_backcalc":
+        c.u[:] = u * (vmax / peak) if c.saturated else u
+        np.clip(c.u, -vmax, vmax, out=c.u)    # u * (vmax / peak) can exceed vmax by 1 ulp
+    else:
+        np.clip(u, -vmax, vmax, out=c.u)
+    e = c._e
+    np.dot(c.E, x_hat, out=e)
+    if y_m is not None:
+        ti = c.track_in_y
+        meas = ti >= 0
+        e[meas] = y_m[ti[meas]]
+    np.subtract(r_m, e, out=e)
+    if c.method == "clamp":
+        if not c.saturated:
+            c.z += c.T * e
+    elif c.method == "none":
+        c.z += c.T * e
+    else:
+        c.z += c.T * e
+        if c.saturated:
+            c.z += c.aw_gain * (c.K2inv @ (c.u - u))
+    return c.u
+
+
+class ReferenceLoop(ControlLoop):
+    """The 1 kHz loop in numpy: the shaper, the controller and the loop's own sequence of
+    control.loop.ControlLoop.step written out (observer and plant are the product's)."""
+
+    @property
+    def fusable(self) -> bool:
+        return False                      # run_periods steps it period by period
+
+    def step(self, target_lengths_m, y_measured_m=None, age=0):
+        """One control period (see ControlLoop.step), every part in numpy."""
+        np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
+        if self.shaping:
+            r = shaper_step(self.shaper, self._target_dev)
+            rd, rdd = self.shaper.rd, self.shaper.rdd
+        else:
+            r, rd, rdd = self._target_dev, None, None
+        self.r[:] = r
+        if y_measured_m is not None:
+            y = np.asarray(y_measured_m, float) - self.neutral
+        elif self.plant is not None:
+            y = self.plant.y          # measured after the last period (or at reset)
+        else:
+            y = self._y_last          # none new (age None): only predicted
+        self._y_last = y
+        xh = self.state_estimate(y, age)
+        if age != 0 and self.observer is not None:
+            y = self._y_pred                  # the estimate's leg lengths (none or a late measurement)
+            np.dot(self.observer.H, xh, out=y)
+        u = controller_step(self.ctrl, self.r, xh, rd, rdd, y)
+        self.u[:] = u
+        if self.plant is not None:
+            self.plant.step(self.u)
+        self.k += 1
+        return self.u
+
+def make_loop(d, pl, compiled: bool = True, **kw) -> ControlLoop:
+    """The product's loop (compiled) or its numpy reference, with the same arguments."""
+    return (ControlLoop if compiled else ReferenceLoop)(d, pl, **kw)

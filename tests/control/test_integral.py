@@ -16,6 +16,7 @@ from motioncue.control.plant import PlantError, SimulatedPlant
 from motioncue.errors import MotioncueError
 from motioncue.flight.paper import EXPERIMENTS, run_experiment
 from motioncue.lti import zoh
+from _support.reference import make_loop
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +82,7 @@ def test_the_analysed_map_is_what_the_loop_runs(dsg, platform, L, err, compiled)
     r = np.array([2e-3, -1e-3, 0.5e-3, 0.0, 1e-3, -2e-3])
     Phi_p, Gam_p = an.plant_matrices(dsg, err.b_scale, err.stiffness_scale)
     M, b = an.loop_map(dsg, L, Phi_p, Gam_p, r, np.array(err.bias_v), feedforward=False)
-    loop = ControlLoop(dsg, platform, shaping=False, compiled=compiled, plant_error=err)
+    loop = make_loop(dsg, platform, shaping=False, compiled=compiled, plant_error=err)
     loop.reset(platform.neutral_lengths_m)
     loop.plant.x[:] = np.random.default_rng(1).normal(0, 1e-4, 12)
     loop.plant.measure()

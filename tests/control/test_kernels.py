@@ -7,12 +7,14 @@ import pytest
 
 from motioncue.control import _kernels as K
 from motioncue.control.loop import ControlLoop, make_shaper
+from _support.reference import make_loop
+from _support.reference import shaper_step as reference_shaper_step
 
 
 @pytest.mark.parametrize("kw", [{}, {"shaping": False, "use_observer": False}, {"sensor_noise_m": 1e-4}])
 def test_compiled_loop_equals_numpy_loop(dsg, platform, kw):
-    a = ControlLoop(dsg, platform, compiled=False, **kw)
-    b = ControlLoop(dsg, platform, compiled=True, **kw)
+    a = make_loop(dsg, platform, compiled=False, **kw)
+    b = ControlLoop(dsg, platform, **kw)
     for lp in (a, b):
         lp.reset(platform.parked_lengths_m)
     rng = np.random.default_rng(5)
@@ -28,8 +30,8 @@ def test_compiled_loop_equals_numpy_loop(dsg, platform, kw):
 
 
 def test_fused_periods_equal_single_steps(dsg, platform):
-    a = ControlLoop(dsg, platform, compiled=False)
-    b = ControlLoop(dsg, platform, compiled=True)
+    a = make_loop(dsg, platform, compiled=False)
+    b = ControlLoop(dsg, platform)
     for lp in (a, b):
         lp.reset(platform.neutral_lengths_m)
     rng = np.random.default_rng(2)
@@ -51,7 +53,7 @@ def test_saturated_voltages_never_exceed_the_limit_by_even_one_ulp(dsg, platform
     """u * (vmax / peak) lands above vmax in ~6 % of cases by rounding: both paths must clamp exactly."""
     rng = np.random.default_rng(3)
     for compiled in (True, False):
-        loop = ControlLoop(dsg, platform, compiled=compiled)
+        loop = make_loop(dsg, platform, compiled=compiled)
         loop.reset(platform.neutral_lengths_m)
         worst = 0.0
         for k in range(400):
@@ -68,7 +70,7 @@ def test_compiled_shaper_equals_numpy_shaper_with_interpolation_and_guard(dsg, p
     a = make_shaper(platform, dsg.T, platform.neutral_lengths_m, hold_guard=hold_guard)
     cfg = dsg.config.model_copy(update={"reference_shaping": dsg.config.reference_shaping.model_copy(
         update={"hold_guard": hold_guard})})
-    loop = ControlLoop(dataclasses.replace(dsg, config=cfg), platform, compiled=True)
+    loop = ControlLoop(dataclasses.replace(dsg, config=cfg), platform)
     b = loop.shaper
     for sh in (a, b):
         sh.reset(np.zeros(6))
@@ -83,7 +85,7 @@ def test_compiled_shaper_equals_numpy_shaper_with_interpolation_and_guard(dsg, p
         tgt = base + 0.02 * np.sin(0.05 * i + np.arange(6))
         n = int(round((i + 1) / 120 / dsg.T)) - j
         for _ in range(n):
-            ra = a.step(tgt)
+            ra = reference_shaper_step(a, tgt)       # the numpy specification
             K.shaper_step(*loop._sh_state, tgt, *loop._sh_args)
             for x, y in ((ra, b.r), (a.rd, b.rd), (a.rdd, b.rdd), (a.w, b.w)):
                 worst = max(worst, float(np.max(np.abs(x - y))))

@@ -4,10 +4,12 @@ model runs the nonlinear plant as it runs the linear one."""
 import numpy as np
 import pytest
 
-from motioncue.control.controller import _saturate_about
+from _support.reference import _saturate_about as reference_saturate_about
+from motioncue.control._kernels import _saturate_about
 from motioncue.control.loop import ControlLoop
 from motioncue.control.plant import NonlinearPlant, SimulatedPlant
 from motioncue.rig import load_rig
+from _support.reference import make_loop
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +33,8 @@ def test_full_size_loop_uses_the_nonlinear_plant(fs):
 @pytest.mark.parametrize("kw", [{}, {"shaping": False, "use_observer": False}, {"sensor_noise_m": 1e-5}])
 def test_compiled_loop_equals_numpy_loop_on_the_nonlinear_plant(fs, kw):
     pl = fs.platform
-    a = fs.control_loop(compiled=False, **kw)
-    b = fs.control_loop(compiled=True, **kw)
+    a = make_loop(fs.design, fs.platform, physical=fs.plant_physics, compiled=False, **kw)
+    b = make_loop(fs.design, fs.platform, physical=fs.plant_physics, compiled=True, **kw)
     for lp in (a, b):
         lp.reset(pl.neutral_lengths_m)
     rng = np.random.default_rng(5)
@@ -49,8 +51,8 @@ def test_compiled_loop_equals_numpy_loop_on_the_nonlinear_plant(fs, kw):
 
 def test_fused_periods_equal_single_steps_on_the_nonlinear_plant(fs):
     pl = fs.platform
-    a = fs.control_loop(compiled=False)
-    b = fs.control_loop(compiled=True)
+    a = make_loop(fs.design, fs.platform, physical=fs.plant_physics, compiled=False)
+    b = make_loop(fs.design, fs.platform, physical=fs.plant_physics, compiled=True)
     for lp in (a, b):
         lp.reset(pl.neutral_lengths_m)
     rng = np.random.default_rng(2)
@@ -99,12 +101,13 @@ def test_designed_on_the_linear_model_the_nonlinear_plant_tracks_like_the_linear
     assert np.max(np.abs(Ln - Ll)) <= 0.01 * 0.002           # within 1 % of the step, every leg, all along
 
 
-def test_saturation_about_the_operating_point_keeps_the_direction():
+@pytest.mark.parametrize("saturate", [_saturate_about, reference_saturate_about], ids=["kernel", "numpy"])
+def test_saturation_about_the_operating_point_keeps_the_direction(saturate):
     u0 = np.array([70.0, 70.0, 70.0, 70.0, 70.0, 70.0])
     du = np.array([400.0, -100.0, 50.0, 0.0, -500.0, 10.0])
     out = np.zeros(6)
-    assert _saturate_about(out, du, u0, 320.0, True)
+    assert saturate(out, du, u0, 320.0, True)
     f = (out - u0) / np.where(du != 0, du, 1)
     assert np.allclose(f[du != 0], f[0]) and np.max(np.abs(out)) <= 320.0
     assert max(out[0], -out[4]) == pytest.approx(320.0)      # the binding leg is at the limit
-    assert not _saturate_about(out, du * 0.1, u0, 320.0, True) and np.allclose(out, u0 + du * 0.1)
+    assert not saturate(out, du * 0.1, u0, 320.0, True) and np.allclose(out, u0 + du * 0.1)

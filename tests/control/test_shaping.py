@@ -11,6 +11,7 @@ from motioncue.control.loop import ControlLoop, make_shaper
 from motioncue.control.shaping import stop_distance, stop_speed
 from motioncue.flight.paper import EXPERIMENTS
 from motioncue.stewart.workspace import WorkspaceClamp
+from _support.reference import make_loop
 
 T = 1e-3
 
@@ -34,7 +35,7 @@ def test_stop_speed_is_the_inverse_of_the_discrete_stop_distance(d, a):
 
 def _run(platform, dsg, L0, target, seconds, compiled=True):
     """Shaped references of the real loop (saturated-mode ControlLoop) at every period."""
-    loop = ControlLoop(dsg, platform, sensor_noise_m=0.0, compiled=compiled)
+    loop = make_loop(dsg, platform, sensor_noise_m=0.0, compiled=compiled)
     loop.reset(L0)
     n = int(seconds / dsg.T)
     R, Rd, Rdd = (np.empty((n, 6)) for _ in range(3))

@@ -15,7 +15,9 @@ from numba import njit
 
 from motioncue._jit import clip_sym
 from motioncue._jit import predict as _predict
-from motioncue.control.shaping import _TOL, _TOL_M, _TOL_V
+from motioncue.control.tolerances import TOL as _TOL
+from motioncue.control.tolerances import TOL_M as _TOL_M
+from motioncue.control.tolerances import TOL_V as _TOL_V
 from motioncue.stewart._plant_kernels import nl_plant_step
 
 AW_NONE, AW_CLAMP, AW_BACKCALC, AW_DIRECTION = 0, 1, 2, 3

@@ -302,19 +302,6 @@ class Design:
         }
 
 
-def _saturate_about(out: np.ndarray, du: np.ndarray, u0: np.ndarray, vmax: float, keep_direction: bool) -> bool:
-    """out <- u0 + f du inside +-vmax (f = 1 if it fits, else the largest f keeping every leg inside when
-    ``keep_direction``, else each leg clipped alone); True when saturated."""
-    x = u0 + du
-    over = ((x > vmax) & (du > 0)) | ((x < -vmax) & (du < 0))
-    f = 1.0
-    if np.any(over):
-        lim = np.where(du > 0, vmax - u0, -vmax - u0)
-        f = max(0.0, float(np.min(lim[over] / du[over])))
-    np.clip(u0 + (du * f if keep_direction else du), -vmax, vmax, out=out)
-    return f < 1.0
-
-
 def _sort(l: np.ndarray) -> np.ndarray:
     return l[np.lexsort((l.imag, l.real))]
 
@@ -427,6 +414,8 @@ class TrackingController:
         # linear model (observer, linear plant) sees
         self.u0 = None if m.u0_v is None else np.asarray(m.u0_v, float).copy()
         self.u_dev = self.u if self.u0 is None else np.zeros(m.m)
+        self._u0_args = (self.u0 is not None, self.u0 if self.u0 is not None else np.zeros(m.m), self.u_dev)
+        self._args = None                 # the kernel's arguments, bound at the first step
 
     def reset(self, x_hat: np.ndarray | None = None, u0: np.ndarray | None = None) -> None:
         """Zero the integrator, or (bumpless) set it so that K1 x_hat + K2 z = u0."""
@@ -455,46 +444,31 @@ class TrackingController:
             The measured outputs (m, deviations; rows of ``model.measured``). Without it the
             integral runs on ``E x_hat`` (the paper's simulation with the true state).
         """
-        u = self.u_raw
-        if self.feedforward and rd_mps is not None and rdd_mps2 is not None:
-            xr = self.x_ref
-            q = self.Pinv @ r_m
-            v = self.Pinv @ rd_mps
-            xr[COORD_STATES] = q
-            xr[RATE_STATES] = v
-            self.u_ff[:] = self.B6inv @ (self.Pinv @ rdd_mps2 - self.Mq @ q - self.Mv @ v)
-            np.subtract(x_hat, xr, out=self._dx)
-            np.dot(self.K1, self._dx, out=u)
-            u += self.u_ff
-        else:
-            np.dot(self.K1, x_hat, out=u)
-        u += self.K2 @ self.z
-        vmax = self.vmax
-        peak = float(np.max(np.abs(u)))
-        self.saturated = peak > vmax
-        if self.u0 is not None:
-            self.saturated = _saturate_about(self.u, u, self.u0, vmax, self.method == "direction_backcalc")
-            np.subtract(self.u, self.u0, out=self.u_dev)
-            u += self.u0
-        elif self.method == "direction_backcalc":
-            self.u[:] = u * (vmax / peak) if self.saturated else u
-            np.clip(self.u, -vmax, vmax, out=self.u)    # u * (vmax / peak) can exceed vmax by 1 ulp
-        else:
-            np.clip(u, -vmax, vmax, out=self.u)
-        e = self._e
-        np.dot(self.E, x_hat, out=e)
-        if y_m is not None:
-            ti = self.track_in_y
-            meas = ti >= 0
-            e[meas] = y_m[ti[meas]]
-        np.subtract(r_m, e, out=e)
-        if self.method == "clamp":
-            if not self.saturated:
-                self.z += self.T * e
-        elif self.method == "none":
-            self.z += self.T * e
-        else:
-            self.z += self.T * e
-            if self.saturated:
-                self.z += self.aw_gain * (self.K2inv @ (self.u - u))
+        K = self._kernel()
+        ff = self.feedforward and rd_mps is not None and rdd_mps2 is not None
+        z = self._zq
+        a = self._args[y_m is not None]
+        self.saturated = K.controller_step(self.u, self.u_raw, self.z, x_hat, r_m, z if rd_mps is None else rd_mps,
+                                           z if rdd_mps2 is None else rdd_mps2, z if y_m is None else y_m, ff, *a,
+                                           *self._work, *self._u0_args)
         return self.u
+
+    def _kernel(self):
+        """control._kernels, with this controller's arguments bound (at the first step)."""
+        from motioncue.control import _kernels as K
+
+        if self._args is None:
+            self._args = (self.kernel_args(K, measured=False), self.kernel_args(K))
+            self._work = (np.zeros(self.K1.shape[1]), np.zeros(6), np.zeros(6))
+            self._zq = np.zeros(self.z.shape[0])
+        return K
+
+    def kernel_args(self, K, measured: bool = True) -> tuple:
+        """Gains and limits in :func:`motioncue.control._kernels.controller_step`'s order (after ``use_ff``);
+        ``measured`` False: no output is measured (the integral runs on ``E x_hat``)."""
+        z6 = np.zeros((6, 6))
+        ff = self.feedforward
+        track = self.track_in_y if measured else np.full_like(self.track_in_y, -1)
+        return (self.Pinv if ff else z6, self.B6inv if ff else z6, self.Mq if ff else z6, self.Mv if ff else z6,
+                self.K1, self.K2, np.ascontiguousarray(self.K2inv), self.E, track, self.vmax, self.T,
+                K.AW_CODES[self.method], self.aw_gain)

@@ -74,8 +74,6 @@ class ControlLoop:
         Override the simulated plant's sensor noise (m, 1-sigma).
     simulate_plant : bool
         False: hardware (or the plant stage) supplies the measurements to :meth:`step`.
-    compiled : bool
-        Run the numba kernels (else the numpy reference implementation; the same numbers).
     plant_error : PlantError, optional
         Make the simulated plant differ from the design model (issue 12).
     physical : motioncue.stewart.physics.PhysicalPlatform, optional
@@ -87,7 +85,7 @@ class ControlLoop:
 
     def __init__(self, d: Design, platform: Platform, *, use_observer: bool | None = None,
                  shaping: bool | None = None, sensor_noise_m: float | None = None, simulate_plant: bool = True,
-                 compiled: bool = True, plant_error: PlantError | None = None, physical=None):
+                 plant_error: PlantError | None = None, physical=None):
         cfg = d.config
         self.d = d
         self.pl = platform
@@ -128,28 +126,16 @@ class ControlLoop:
             self._inn_late, self._dx_late = np.zeros(6), np.zeros(n_x)
             self._ring_dx = np.zeros((self.MAX_MEASUREMENT_AGE + 1, n_x))
         self.k = 0
-        self.compiled = bool(compiled)
-        if self.compiled:
-            self._setup_kernels()
+        self._setup_kernels()
 
     def _setup_kernels(self) -> None:
         from motioncue.control import _kernels as K
 
         self.K = K
-        sh = self.shaper
-        z6 = np.zeros((6, 6))
-        lo, hi = sh.bounds if sh.bounds is not None else (0.0, 0.0)
-        self._sh_state = (sh.r, sh.rd, sh.rdd, sh.w, sh.wd, sh.W, sh.Wd, sh.Wdd, sh.g, sh.g_from, sh.last_in,
-                          sh.istate, np.zeros((4, 6)))
-        self._sh_args = (sh.vmax, sh.amax, sh.dt, sh.Macc is not None, sh.Macc if sh.Macc is not None else z6,
-                         sh.vbudget, sh.bounds is not None, lo, hi, sh.G is not None, sh.G if sh.G is not None else z6,
-                         sh.hold_v, sh.interpolate, sh.n_interval_max, sh.guard_hold, sh.S is not None,
-                         sh.S if sh.S is not None else z6)
         c = self.ctrl
-        ff = c.feedforward
-        self._ctrl_args = (ff, c.Pinv if ff else z6, c.B6inv if ff else z6, c.Mq if ff else z6, c.Mv if ff else z6,
-                           c.K1, c.K2, np.ascontiguousarray(c.K2inv), c.E, c.track_in_y, c.vmax, c.T,
-                           K.AW_CODES[c.method], c.aw_gain)
+        self._sh_state = self.shaper.kernel_state()
+        self._sh_args = self.shaper.kernel_args()
+        self._ctrl_args = (c.feedforward,) + c.kernel_args(K)
         self._xr = np.zeros(self.d.n)
         self._qv = np.zeros(6)
         self._t6 = np.zeros(6)
@@ -187,10 +173,10 @@ class ControlLoop:
     def fusable(self) -> bool:
         """Can whole runs of periods go through one compiled call (control._kernels.run_periods / flight._fused.chain_chunk)?
 
-        Yes with the compiled path, shaping, the steady-state observer and a simulated noise-free plant.
+        Yes with shaping, the steady-state observer and a simulated noise-free plant.
         """
         p = self.plant
-        return self.compiled and self.shaping and self._fast_obs and p is not None and p.noise == 0.0
+        return self.shaping and self._fast_obs and p is not None and p.noise == 0.0
 
     def fused_args(self) -> tuple:
         """The loop's state and matrices in the order control._kernels.run_periods / flight._fused.chain_chunk take them."""
@@ -358,29 +344,4 @@ class ControlLoop:
         period old as if it were new reads, on a leg at 0.15 m/s, a 0.15 mm error as a velocity
         error of 0.15 m/s (the voltage jumps that real time showed on the full-size platform).
         """
-        if self.compiled:
-            return self._step_compiled(target_lengths_m, y_measured_m, age)
-        np.subtract(target_lengths_m, self.neutral, out=self._target_dev)
-        if self.shaping:
-            r = self.shaper.step(self._target_dev)
-            rd, rdd = self.shaper.rd, self.shaper.rdd
-        else:
-            r, rd, rdd = self._target_dev, None, None
-        self.r[:] = r
-        if y_measured_m is not None:
-            y = np.asarray(y_measured_m, float) - self.neutral
-        elif self.plant is not None:
-            y = self.plant.y          # measured after the last period (or at reset)
-        else:
-            y = self._y_last          # none new (age None): only predicted
-        self._y_last = y
-        xh = self.state_estimate(y, age)
-        if age != 0 and self.observer is not None:
-            y = self._y_pred                  # the estimate's leg lengths (none or a late measurement)
-            np.dot(self.observer.H, xh, out=y)
-        u = self.ctrl.step(self.r, xh, rd, rdd, y)
-        self.u[:] = u
-        if self.plant is not None:
-            self.plant.step(self.u)
-        self.k += 1
-        return self.u
+        return self._step_compiled(target_lengths_m, y_measured_m, age)

@@ -44,8 +44,8 @@ references r, r', r'' in three stages, every period T:
 evaluated for stage 2 and is used as the tests' time-optimality oracle, not here: see
 docs/controller.md ("Why not ruckig").
 
-Fixed-size numpy operations on preallocated arrays; the compiled mirror is
-:func:`motioncue.control._kernels.shaper_step` (tests/control/test_kernels.py).
+One period is :func:`motioncue.control._kernels.shaper_step` on this object's arrays; its
+numpy specification is tests/_support/reference.py (tests/control/test_kernels.py).
 """
 
 from __future__ import annotations
@@ -54,10 +54,8 @@ import math
 
 import numpy as np
 
-#: relative tolerance of the acceleration caps (rounding of equal limits) and of the safe set
-_TOL = 1e-12
-_TOL_M = 1e-12      # m, stroke box
-_TOL_V = 1e-9       # V, hold voltage
+from motioncue.control.tolerances import TOL_M as _TOL_M
+from motioncue.control.tolerances import TOL_V as _TOL_V
 
 
 def stop_speed(d: float, a: float, T: float) -> float:
@@ -176,6 +174,8 @@ class ReferenceShaper:
         # [ring index, ramp position (periods), periods since the last sample, sample interval
         #  estimate (periods, 0: unknown), samples seen (0, 1, 2+)]
         self.istate = np.zeros(5)
+        self._work = None                 # the kernel's scratch rows
+        self._kernel = None               # (kernel, state, args), bound at the first step
         self.reset(initial_m)
 
     # ------------------------------------------------------------------ state
@@ -223,92 +223,29 @@ class ReferenceShaper:
                 out *= self.hold_v / hv
         return out
 
-    def _stop_point(self, w: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Where braking along ``v`` (applied from ``w`` this period) at a(v) stops (m)."""
-        s = float(np.abs(v).max())
-        if s <= 0.0:
-            return w.copy()
-        a = self.accel_along(v)
-        return w + v * (stop_distance(s, a, self.dt) / s)
-
-    def _brake(self, v: np.ndarray) -> np.ndarray:
-        """The braking step from velocity ``v``: the same direction, a(v) T slower (keeps the stop point)."""
-        s = float(np.abs(v).max())
-        if s <= 0.0:
-            return np.zeros_like(v)
-        a = self.accel_along(v)
-        return v * (max(s - a * self.dt, 0.0) / s)
-
-    def _interpolate(self, target: np.ndarray) -> np.ndarray:
-        st = self.istate
-        if np.any(target != self.last_in):              # a new sample
-            if st[4] >= 1 and st[2] <= self.n_interval_max:
-                st[3] = st[2] if st[3] == 0 else 0.5 * (st[3] + st[2])
-            st[4] = min(st[4] + 1, 2)
-            st[2] = 0.0
-            st[1] = 0.0
-            self.g_from[:] = self.g
-            self.last_in[:] = target
-        st[2] += 1.0
-        if not self.interpolate or st[3] <= 1.0:
-            self.g[:] = self.last_in
-        else:
-            st[1] = min(st[1] + 1.0, st[3])
-            f = st[1] / st[3]
-            self.g[:] = self.g_from + (self.last_in - self.g_from) * f
-        return self.g
-
     # ------------------------------------------------------------------ step
+    def kernel_state(self) -> tuple:
+        """The state arrays in :func:`motioncue.control._kernels.shaper_step`'s order (updated in place)."""
+        if self._work is None:
+            self._work = np.zeros((4, self.r.shape[0]))
+        return (self.r, self.rd, self.rdd, self.w, self.wd, self.W, self.Wd, self.Wdd, self.g, self.g_from,
+                self.last_in, self.istate, self._work)
+
+    def kernel_args(self) -> tuple:
+        """The limits in :func:`motioncue.control._kernels.shaper_step`'s order."""
+        z6 = np.zeros((6, 6))
+        lo, hi = self.bounds if self.bounds is not None else (0.0, 0.0)
+        return (self.vmax, self.amax, self.dt, self.Macc is not None, self.Macc if self.Macc is not None else z6,
+                self.vbudget, self.bounds is not None, lo, hi, self.G is not None, self.G if self.G is not None else z6,
+                self.hold_v, self.interpolate, self.n_interval_max, self.guard_hold, self.S is not None,
+                self.S if self.S is not None else z6)
+
     def step(self, target_m: np.ndarray) -> np.ndarray:
         """Advance one period towards ``target_m`` (m); returns the shaped reference (reused array)."""
-        T = self.dt
-        g = self.project(self._interpolate(np.asarray(target_m, float)), np.empty_like(self.w))
-        w, wd = self.w, self.wd
-        e = g - w
-        emax = float(np.abs(e).max())
-        if emax > 0.0:
-            a_dir = self.accel_along(e)
-            sp = min(stop_speed(emax, a_dir, T), self.vmax)
-            vdes = e * (sp / emax)
-        else:
-            vdes = np.zeros_like(w)
-        dv = vdes - wd
-        c = 1.0
-        dmax = float(np.abs(dv).max())
-        if dmax > 0.0:
-            c = min(c, self.amax * T * (1 + _TOL) / dmax)
-            if self.Macc is not None and self.S is None:
-                mv = float(np.abs(self.Macc @ dv).max())
-                if mv > 0.0:
-                    c = min(c, self.vbudget * T * (1 + _TOL) / mv)
-            elif self.Macc is not None:
-                # each leg's voltage after the step, alpha + beta c: acceleration and back-EMF
-                alpha = self.S @ wd
-                beta = self.Macc @ dv / T + self.S @ dv
-                B = self.vbudget
-                for a_i, b_i in zip(alpha, beta):
-                    cm = (B - a_i) / b_i if b_i > 0 else ((B + a_i) / -b_i if b_i < 0 else c)
-                    c = min(c, max(cm, 0.0))
-        v = wd + dv * c
-        gh = self.guard_hold
-        if self.in_safe_set(w, gh) and not self.in_safe_set(self._stop_point(w, v), gh):
-            vb = self._brake(wd)
-            lo, hi = 0.0, 1.0
-            for _ in range(12):
-                mid = 0.5 * (lo + hi)
-                if self.in_safe_set(self._stop_point(w, vb + (v - vb) * mid), gh):
-                    lo = mid
-                else:
-                    hi = mid
-            v = vb + (v - vb) * lo
-        k = int(self.istate[0])
-        self.Wdd[k] = (v - wd) / T
-        wd[:] = v
-        w += v * T
-        self.W[k] = w
-        self.Wd[k] = v
-        self.istate[0] = (k + 1) % self.n_jerk
-        self.r[:] = self.W.mean(axis=0)
-        self.rd[:] = self.Wd.mean(axis=0)
-        self.rdd[:] = self.Wdd.mean(axis=0)
+        if self._kernel is None:
+            from motioncue.control._kernels import shaper_step
+
+            self._kernel = (shaper_step, self.kernel_state(), self.kernel_args())
+        k, st, args = self._kernel
+        k(*st, np.ascontiguousarray(target_m, float), *args)
         return self.r
