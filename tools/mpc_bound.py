@@ -1,6 +1,6 @@
 """How far could the MPC washout get if it knew the aircraft's future?  A non-causal bound.
 
-The shipped MPC (cueing/washout/mpc.py) is causal: over its horizon it predicts the aircraft
+The shipped MPC (cueing/washout/mpc/) is causal: over its horizon it predicts the aircraft
 from the past only (``predictor``). This tool replaces that prediction by the scenario's true
 future (the recorded JSBSim flight, averaged over each horizon step exactly as the plan's
 zero-order hold sees it) and flies the same chain (clamp, 1 kHz controller, plant) and the same
@@ -56,22 +56,17 @@ def _oracle(w, motion) -> None:
         return U[i0:i1].mean(axis=0)
 
     def predict(u_ac):
-        y = np.empty((w.N, 6))
         rates = np.empty((w.N, 3))
-        x = w.x_ac.copy()
         t = (w.k + 1) * dt               # the samples after the one just read (index w.k)
-        if w._lead is not None:
-            Al, Bl = w._lead
-            x = Al @ x + Bl @ mean_input(t, t + w.cfg.predictor.lead_s)
+        lead = None
+        if w.model.lead is not None:
+            lead = mean_input(t, t + w.cfg.predictor.lead_s)
             t += w.cfg.predictor.lead_s
         for k in range(w.N):
-            uk = mean_input(t, t + w.dts[k])
-            w._raw_targets[k] = uk
-            x = w.Aac[k] @ x + w.Bac[k] @ uk
+            w._raw_targets[k] = mean_input(t, t + w.dts[k])
             t += w.dts[k]
-            y[k] = w.Cac @ x
             rates[k] = mean_input(t - dt, t)[3:]
-        return y, rates
+        return w.model.aircraft_ahead(w.x_ac, w._raw_targets, lead), rates
 
     w._predict_aircraft = predict        # an instance attribute: survives fly()'s reset()
 

@@ -1,4 +1,4 @@
-"""The model-predictive washout (cueing/washout/mpc.py): signs, limits, causality, fallback, config errors."""
+"""The model-predictive washout (cueing/washout/mpc/): signs, limits, causality, fallback, config errors."""
 
 import numpy as np
 import pytest
@@ -151,7 +151,7 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
             status_val = -2     # OSQP_MAX_ITER_REACHED
         x = None
 
-    monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Failed())
+    monkeypatch.setattr(wo.solver.osqp, "solve", lambda raise_error=False: Failed())
     out = run(wo, f[120:], w[120:])
     assert wo.failures - f0 == 480 // wo.solve_every and wo.fallback
     assert np.all(np.isfinite(out))
@@ -165,7 +165,7 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
 def test_in_real_time_a_solve_stops_at_its_budget_and_falls_back_counted(platform):
     c = cfg(**{"solver.time_budget_s": 1e-9})
     wo = make_washout(c, DT, platform, realtime=True)
-    assert wo.solver.settings.time_limit == 1e-9          # OSQP itself stops there
+    assert wo.solver.osqp.settings.time_limit == 1e-9     # OSQP itself stops there
     f, w = at_rest(60)
     f[:, 0] = 1.0
     out = run(wo, f, w)
@@ -176,7 +176,7 @@ def test_in_real_time_a_solve_stops_at_its_budget_and_falls_back_counted(platfor
                                          f"stopped at the time budget), 0 unfinished applied")   # the stage logs it
     # offline the solves run to their end and late solutions are kept (deterministic results), and counted
     wo = make_washout(c, DT, platform)
-    assert wo.solver.settings.time_limit >= 1e9            # OSQP's own default: no limit
+    assert wo.solver.osqp.settings.time_limit >= 1e9       # OSQP's own default: no limit
     out = run(wo, f, w)
     assert wo.timeouts == 0 and wo.overruns + wo.failures == wo.solves > 0 and np.max(np.abs(out)) > 0.0
 
@@ -332,9 +332,9 @@ def test_the_terminal_position_weight_enters_the_last_horizon_step_only(platform
                                              "yaw": 0.0}})
     wo = make_washout(c, DT, platform)
     base = make_washout(cfg(), DT, platform)
-    d = (wo.P - base.P).tocoo()
+    d = (wo.qp.P - base.qp.P).tocoo()
     nz = np.abs(d.data) > 0
-    assert set(zip(d.row[nz], d.col[nz])) == {(wo.ix(wo.N - 1), wo.ix(wo.N - 1))}
+    assert set(zip(d.row[nz], d.col[nz])) == {(wo.qp.ix(wo.N - 1), wo.qp.ix(wo.N - 1))}
     np.testing.assert_allclose(d.data[nz], 2 * 500.0)
 
 
@@ -386,27 +386,27 @@ def test_the_tracking_cost_is_the_cabins_own_force_and_rate_error(platform):
             x = None
 
         def grab(raise_error=False, wo=wo, captured=captured):
-            captured["q"] = wo.q.copy()
+            captured["q"] = wo.qp.q.copy()
             return Failed()
-        wo.solver.solve = grab
+        wo.solver.osqp.solve = grab
         wo._solve(wo._in.copy())
         wo.captured = captured
-    z = rng.normal(0, 0.1, on.P.shape[0])
+    z = rng.normal(0, 0.1, on.qp.P.shape[0])
     def obj(wo):
-        P = wo.P + sp.triu(wo.P, 1).T                       # the full symmetric matrix
+        P = wo.qp.P + sp.triu(wo.qp.P, 1).T                 # the full symmetric matrix
         return 0.5 * z @ P @ z + wo.captured["q"] @ z
     np.testing.assert_allclose(on.x, off.x)
     N = on.N
-    Wt = on.Wt
+    Wt = on.qp.Wt
     tgt = on._raw_targets
     total = 0.0
     const = 0.0
     for k in range(N):
-        xk = on.x if k == 0 else z[on.ix(k - 1):on.ix(k - 1) + NX]
-        uk = z[on.iu + k * NU:on.iu + (k + 1) * NU]
-        e = on.Fx @ xk + on.Fu @ uk - tgt[k]
+        xk = on.x if k == 0 else z[on.qp.ix(k - 1):on.qp.ix(k - 1) + NX]
+        uk = z[on.qp.iu + k * NU:on.qp.iu + (k + 1) * NU]
+        e = on.model.Fx @ xk + on.model.Fu @ uk - tgt[k]
         total += e @ Wt @ e
-        e0 = (on.Fx @ on.x - tgt[0]) if k == 0 else -tgt[k]
+        e0 = (on.model.Fx @ on.x - tgt[0]) if k == 0 else -tgt[k]
         const += e0 @ Wt @ e0
     np.testing.assert_allclose(obj(on) - obj(off), total - const, rtol=1e-9, atol=1e-9)
 
@@ -415,9 +415,9 @@ def test_the_gravity_residual_is_what_the_linear_model_leaves_out(platform):
     """Closed form at a nose-up tilt theta (pitch -theta): the cabin's gravity deviation is
     [g sin theta, 0, -g (1 - cos theta)], the linear model's [g theta, 0, 0]; the plan stays causal."""
     wo = make_washout(cfg(gravity_exact=True), DT, platform)
-    np.testing.assert_allclose(wo._gravity_residual(np.zeros(6)), 0.0, atol=1e-12)
+    np.testing.assert_allclose(wo.model.gravity_residual(np.zeros(6)), 0.0, atol=1e-12)
     th = np.deg2rad(10.0)
-    r = wo._gravity_residual(np.array([0.0, 0.0, 0.0, 0.0, -th, np.deg2rad(30.0)]))
+    r = wo.model.gravity_residual(np.array([0.0, 0.0, 0.0, 0.0, -th, np.deg2rad(30.0)]))
     np.testing.assert_allclose(r, [G * np.sin(th) - G * th, 0.0, -G * (1 - np.cos(th))], atol=1e-12)
     f, w = at_rest(360)
     f[:, 0] = 1.5
@@ -438,8 +438,8 @@ def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monke
     f[:, 0] = 1.0
     run(wo, f, w)
     f0, u0 = wo.failures, wo.unfinished
-    x = np.zeros(wo.P.shape[0])
-    x[wo.iu:wo.iu + 6] = 0.01                     # a recognisable first input
+    x = np.zeros(wo.qp.P.shape[0])
+    x[wo.qp.iu:wo.qp.iu + 6] = 0.01               # a recognisable first input
 
     class Info:
         status_val = status                       # OSQP_MAX_ITER_REACHED / OSQP_TIME_LIMIT_REACHED
@@ -451,7 +451,7 @@ def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monke
         info = Info
 
     Stopped.x = x
-    monkeypatch.setattr(wo.solver, "solve", lambda raise_error=False: Stopped())
+    monkeypatch.setattr(wo.solver.osqp, "solve", lambda raise_error=False: Stopped())
     assert wo._solve(wo._in.copy()) is applied
     assert wo.timeouts == t0 + (status == 8)
     if applied:

@@ -76,18 +76,19 @@ class OptimalWashout(MPCWashout):
     def _score_weights(self, U: np.ndarray) -> None:
         """Perceived weights relative to the flight's own perceived cue per channel (module docstring);
         the QP is set up again with them."""
-        x = np.zeros(self.Aac_fdm.shape[0])
+        model = self.model
+        x = np.zeros(model.Aac_fdm.shape[0])
         ms = np.zeros(6)
         for u in U:                                   # the aircraft through the MPC's vestibular models
-            x = self.Aac_fdm @ x + self.Bac_fdm @ u
-            ms += (self.Cac @ x) ** 2
+            x = model.Aac_fdm @ x + model.Bac_fdm @ u
+            ms += (model.Cac @ x) ** 2
         rms = np.sqrt(ms / max(len(U), 1))
         m = np.maximum(rms / self.thr, self.cfg.score_floor) ** 2
         self.score_factors = m.mean() / m
         self.Wy0 = np.diag(self.cfg.weights.perceived.array() / self.thr ** 2 * self.score_factors)
         self.Wy = self.Wy0.copy()
-        self.P = self._P_matrix(self.Wy)
-        self._setup_solver()
+        self.qp.P = self.qp.cost_matrix(self.Wy)
+        self.solver.setup(self.qp)
 
     def _mean_input(self, t0: float, t1: float) -> np.ndarray:
         U, dt = self._U, self.dt_s
@@ -98,23 +99,17 @@ class OptimalWashout(MPCWashout):
 
     def _predict_aircraft(self, u_ac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The aircraft's perceived signals (N, 6) and rates (N, 3) over the horizon, from its true future."""
-        N = self.N
-        y = np.empty((N, 6))
-        rates = np.empty((N, 3))
-        x = self.x_ac.copy()
+        rates = np.empty((self.N, 3))
         t = (self.k + 1) * self.dt_s             # the samples after the one just read (index k)
-        if self._lead is not None:
-            Al, Bl = self._lead
-            x = Al @ x + Bl @ self._mean_input(t, t + self.cfg.predictor.lead_s)
+        lead = None
+        if self.model.lead is not None:
+            lead = self._mean_input(t, t + self.cfg.predictor.lead_s)
             t += self.cfg.predictor.lead_s
-        for k in range(N):
-            uk = self._mean_input(t, t + self.dts[k])
-            self._raw_targets[k] = uk
-            x = self.Aac[k] @ x + self.Bac[k] @ uk
+        for k in range(self.N):
+            self._raw_targets[k] = self._mean_input(t, t + self.dts[k])
             t += self.dts[k]
-            y[k] = self.Cac @ x
             rates[k] = self._mean_input(t - self.dt_s, t)[3:]
-        return y, rates
+        return self.model.aircraft_ahead(self.x_ac, self._raw_targets, lead), rates
 
     def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray:
         """One FDM period of the known flight (its k-th sample); returns the pose offset (a view, reused)."""
