@@ -1,4 +1,4 @@
-# Model-predictive washout (cueing/washout/mpc.py, docs/cueing.md): minimises the perceived-cue
+# Model-predictive washout (cueing/washout/mpc/, docs/cueing.md): minimises the perceived-cue
 # error (otolith and canal models of config/perception.yaml) within the platform's limits, solved
 # with OSQP. Frames: docs/conventions.md (platform frame x fwd, y left, z up).
 algorithm: mpc

@@ -3,7 +3,7 @@
 # Same cost, weights, perception models and platform constraints, so evaluate's optimal row
 # is the best these costs can give on that flight; keep it equal to mpc.yaml but for algorithm and
 # score_weights (tests/flight/test_optimal.py).
-# Model-predictive washout (cueing/washout/mpc.py, docs/cueing.md): minimises the perceived-cue
+# Model-predictive washout (cueing/washout/mpc/, docs/cueing.md): minimises the perceived-cue
 # error (otolith and canal models of config/perception.yaml) within the platform's limits, solved
 # with OSQP. Frames: docs/conventions.md (platform frame x fwd, y left, z up).
 algorithm: optimal

@@ -3,7 +3,7 @@
 # Same cost, weights, perception models and platform constraints, so evaluate's optimal row
 # is the best these costs can give on that flight; keep it equal to mpc.yaml but for algorithm and
 # score_weights (tests/flight/test_optimal.py).
-# Model-predictive washout for the full-size motion base (cueing/washout/mpc.py, docs/cueing.md):
+# Model-predictive washout for the full-size motion base (cueing/washout/mpc/, docs/cueing.md):
 # config/washout/mpc.yaml with the profile's vestibular models (head 1.1 m above the platform frame)
 # and weights and limits chosen for this rig (docs/cueing.md, "Full-size": what each one changed,
 # measured on every shipped scenario). Frames: docs/conventions.md (platform frame x fwd, y left, z up).
