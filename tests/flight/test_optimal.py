@@ -219,3 +219,24 @@ def test_score_weights_are_the_flights_own_perceived_cue(motion):
                        load_rig(platform="full-size").platform)
     off.set_future(motion)
     assert not off.cfg.score_weights and not hasattr(off, "score_factors")
+
+
+def test_the_cache_key_covers_every_part_of_the_mpc_and_the_layered_perception(monkeypatch):
+    """A change in any module of the MPC package, or in config/perception.yaml (which a profile's
+    partial perception file is layered over), must invalidate the cached optimum."""
+    from pathlib import Path
+
+    import motioncue.cueing.washout.mpc as mpc
+    import motioncue.flight.optimal as opt
+    from motioncue.cueing.washout import load_washout_config
+    from motioncue.rig import load_rig
+
+    seen = []
+    real = opt._file_bytes
+    monkeypatch.setattr(opt, "_file_bytes", lambda paths: seen.extend(Path(p) for p in paths if p) or real(paths))
+    rig = load_rig(platform="full-size")
+    cfg = load_washout_config(profile_word_path("optimal", "full-size"))
+    opt.cache_key(np.zeros((3, 6)), 1 / 120, rig, cfg)
+    parts = sorted(Path(mpc.__file__).parent.glob("*.py"))
+    assert len(parts) >= 5 and all(p in seen for p in parts)
+    assert (config_dir() / "perception.yaml") in seen and rig.profile.perception_path in seen

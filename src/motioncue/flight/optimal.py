@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motioncue.config import config_dir
 from motioncue.errors import ConfigError
 
 #: the source kinds whose flight is known before it is flown
@@ -112,8 +113,9 @@ def cache_key(inputs: np.ndarray, dt_s: float, rig, cfg) -> str:
     import motioncue.cueing.washout.optimal as optimal
 
     prof = getattr(rig, "profile", None)
+    # a profile's perception file holds only what differs from config/perception.yaml: both count
     files = [] if prof is None else [prof.platform_path, prof.model_path, prof.physics_path, prof.controller_path,
-                                     prof.perception_path]
+                                     config_dir() / "perception.yaml", prof.perception_path]
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(inputs, dtype="<f8").tobytes())
     h.update(repr(float(dt_s)).encode())
@@ -122,7 +124,8 @@ def cache_key(inputs: np.ndarray, dt_s: float, rig, cfg) -> str:
     h.update(cfg.model_dump_json().encode())
     if getattr(cfg, "perception", None):
         h.update(_file_bytes([cfg.perception]))
-    h.update(_file_bytes([optimal.__file__, mpc.__file__, perception.__file__]))
+    mpc_files = sorted(Path(mpc.__file__).parent.glob("*.py"))          # the package: every part of the MPC
+    h.update(_file_bytes([optimal.__file__, *mpc_files, perception.__file__]))
     return h.hexdigest()[:16]
 
 
