@@ -337,23 +337,10 @@ def _saturate_about(out: np.ndarray, du: np.ndarray, u0: np.ndarray, vmax: float
     return f < 1.0
 
 
-
 def controller_step(c, r_m: np.ndarray, x_hat: np.ndarray, rd_mps: np.ndarray | None = None,
                 rdd_mps2: np.ndarray | None = None, y_m: np.ndarray | None = None) -> np.ndarray:
-    """One period of control.controller.TrackingController in numpy (its docstring's law).
-
-    Parameters
-    ----------
-    r_m : (q,) array
-        Shaped reference of the tracked outputs (m, deviations from neutral).
-    x_hat : (n,) array
-        State estimate (SI).
-    rd_mps, rdd_mps2 : (q,) arrays, optional
-        Reference rate (m/s) and acceleration (m/s^2): with both, the feedforward form.
-    y_m : (p,) array, optional
-        The measured outputs (m, deviations; rows of ``model.measured``). Without it the
-        integral runs on ``E x_hat`` (the paper's simulation with the true state).
-    """
+    """One period of control.controller.TrackingController in numpy: its docstring's law, with the
+    arguments of TrackingController.step."""
     u = c.u_raw
     if c.feedforward and rd_mps is not None and rdd_mps2 is not None:
         xr = c.x_ref
