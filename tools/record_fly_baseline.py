@@ -1,19 +1,20 @@
 #!/usr/bin/env python3
 """Re-record tests/data/fly_fast_baseline.json (tests/flight/test_baseline.py) deliberately.
 
-    PYTHONPATH=src python3 tools/record_fly_baseline.py
+    PYTHONPATH=src python3 tools/record_fly_baseline.py [--new]
 
-Flies ``motioncue fly SCENARIO --fast --platform paper`` for every scenario already in the file
-(from the repository root, as the test runs) and stores per-column statistics of each log.csv and every
-summary.json value except the volatile ones and the keys the test checks for presence only
+Flies every golden flight (tests/_support/fingerprint.py GOLDEN: ``motioncue fly ... --fast``,
+from the repository root, as the test runs; ``--new``: only those not in the file yet) and
+stores per-column statistics of each log.csv and every summary.json value except the volatile ones and the keys the test checks for presence only
 (tests/_support/fingerprint.py). Before writing it prints what changed against the file as it
 was (keys and columns beyond the tests' tolerances): nothing, when only the format or the
-machine changed. Run it only when a change of the paper rig's default flight is intended (or
-of the file's format), and say why in the commit message.
+machine changed. Run it only when a change of a golden flight is intended (or of the file's
+format), and say why in the commit message.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
@@ -22,36 +23,33 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
-
 sys.path.insert(0, str(ROOT / "tests"))
 
-from _support.fingerprint import log_differences, log_fingerprint, summary_differences  # noqa: E402
+from _support.fingerprint import GOLDEN, fly_fingerprint, log_differences, summary_differences  # noqa: E402
 from motioncue.cli import main as cli  # noqa: E402
 
 FILE = ROOT / "tests" / "data" / "fly_fast_baseline.json"
-VOLATILE = {"wall_time_s", "realtime_factor", "stage_time_s", "scenario_script", "plots"}
-ADDED = {"platform", "response_lag_s"}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--new", action="store_true", help="record only the golden flights the file lacks")
+    args = ap.parse_args(argv)
     os.chdir(ROOT)
     old = json.loads(FILE.read_text())
-    new = {}
-    for sc in sorted(old):
+    new = {k: v for k, v in old.items() if k in GOLDEN}
+    for key in sorted(GOLDEN):
+        if args.new and key in old:
+            continue
         with tempfile.TemporaryDirectory() as d:
-            try:
-                cli(["fly", sc, "--fast", "--platform", "paper", "--out", d, "--no-plots"], standalone_mode=True)
-            except SystemExit as ex:
-                if ex.code not in (0, None):
-                    raise
-            log = (Path(d) / "log.csv").read_bytes()
-            summary = json.loads((Path(d) / "summary.json").read_text())
-        new[sc] = {"log_csv": log_fingerprint(log),
-                   "summary": {k: v for k, v in summary.items() if k not in VOLATILE | ADDED}}
-        was = old[sc]
-        print(sc, "summary keys changed:", summary_differences(new[sc]["summary"], was["summary"]),
-              "log.csv columns changed:", log_differences(new[sc]["log_csv"], was["log_csv"]) if "log_csv" in was
-              else "(no column statistics recorded before)")
+            new[key], _ = fly_fingerprint(cli, key, d)
+        was = old.get(key)
+        if was is None:
+            print(key, "recorded (new)")
+            continue
+        scale = GOLDEN[key][1]
+        print(key, "summary keys changed:", summary_differences(new[key]["summary"], was["summary"], scale),
+              "log.csv columns changed:", log_differences(new[key]["log_csv"], was["log_csv"], scale))
     FILE.write_text(json.dumps(new, indent=1, sort_keys=True) + "\n")
 
 

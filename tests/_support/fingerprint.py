@@ -28,6 +28,23 @@ NOISE_FRACTION = 1e-6
 #: tolerance of a log.csv column statistic, relative to the column's largest magnitude (the CSV
 #: holds 9 significant digits: one rounding flip moves a statistic by at most 1e-9 of it)
 LOG_RTOL = 1e-7
+#: an MPC flight's tolerances are this many times wider: OSQP stops at its own tolerance (1e-5 of a
+#: pose), so an input moved by another CPU's rounding can end a solve one iteration earlier or later;
+#: a change of behaviour (a constraint on the wrong axis, a wrong unit) moves the numbers by order 1
+MPC_SCALE = 1000.0
+
+#: the golden flights: baseline key -> (``motioncue fly`` arguments before ``--fast --out DIR
+#: --no-plots``, tolerance scale). The paper rig's three flights since the layout move; the
+#: full-size rig's classical washout (sway and its nonlinear plant) and its MPC
+GOLDEN = {
+    "b737_turn_turbulence": (["b737_turn_turbulence", "--platform", "paper"], 1.0),
+    "c172_approach_touchdown": (["c172_approach_touchdown", "--platform", "paper"], 1.0),
+    "c172_takeoff": (["c172_takeoff", "--platform", "paper"], 1.0),
+    "full-size/classical/c172_crosswind_landing": (
+        ["c172_crosswind_landing", "--platform", "full-size", "--duration", "20"], 1.0),
+    "full-size/mpc/c172_takeoff": (
+        ["c172_takeoff", "--platform", "full-size", "--washout", "mpc", "--duration", "15"], MPC_SCALE),
+}
 
 
 def log_fingerprint(csv_bytes: bytes) -> dict:
@@ -48,21 +65,22 @@ def log_fingerprint(csv_bytes: bytes) -> dict:
     return out
 
 
-def log_differences(got: dict, want: dict) -> list[str]:
-    """Columns (or ``rows``) whose statistics differ beyond :data:`LOG_RTOL`, or that appear on one side only."""
+def log_differences(got: dict, want: dict, scale: float = 1.0) -> list[str]:
+    """Columns (or ``rows``) whose statistics differ beyond :data:`LOG_RTOL` (times ``scale``), or that
+    appear on one side only."""
     bad = sorted(set(got) ^ set(want))
     for k in sorted(set(got) & set(want)):
         if k == "rows" or isinstance(want[k], dict):
             if got[k] != want[k]:
                 bad.append(k)
             continue
-        scale = max(1e-12, *(abs(v) for v in want[k]))
-        if any(abs(a - b) > LOG_RTOL * scale for a, b in zip(got[k], want[k])):
+        mag = max(1e-12, *(abs(v) for v in want[k]))
+        if any(abs(a - b) > LOG_RTOL * scale * mag for a, b in zip(got[k], want[k])):
             bad.append(k)
     return bad
 
 
-def _close(a, b) -> bool:
+def _close(a, b, scale: float = 1.0) -> bool:
     if isinstance(a, bool) or isinstance(b, bool) or a is None or b is None or isinstance(a, str):
         return a == b
     if isinstance(a, (int, float)) and isinstance(b, (int, float)):
@@ -70,11 +88,11 @@ def _close(a, b) -> bool:
             return a == b
         if not (math.isfinite(a) and math.isfinite(b)):
             return a == b or (math.isnan(a) and math.isnan(b))
-        return abs(a - b) <= SUMMARY_RTOL * max(abs(a), abs(b)) + SUMMARY_ATOL
+        return abs(a - b) <= scale * (SUMMARY_RTOL * max(abs(a), abs(b)) + SUMMARY_ATOL)
     if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+        return a.keys() == b.keys() and all(_close(a[k], b[k], scale) for k in a)
     if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
+        return len(a) == len(b) and all(_close(x, y, scale) for x, y in zip(a, b))
     return a == b
 
 
@@ -92,7 +110,32 @@ def _without_noise_correlations(summary: dict, other: dict) -> dict:
     return out
 
 
-def summary_differences(got: dict, want: dict) -> list[str]:
-    """Keys of ``want`` whose value in ``got`` is missing or differs beyond the tolerances (recursively)."""
+def summary_differences(got: dict, want: dict, scale: float = 1.0) -> list[str]:
+    """Keys of ``want`` whose value in ``got`` is missing or differs beyond the tolerances (times
+    ``scale``, recursively)."""
     got, want = _without_noise_correlations(got, want), _without_noise_correlations(want, got)
-    return sorted(k for k in want if k not in got or not _close(got[k], want[k]))
+    return sorted(k for k in want if k not in got or not _close(got[k], want[k], scale))
+
+
+#: summary.json keys that are not compared: wall-clock timings and paths (they differ run to run)
+VOLATILE = {"wall_time_s", "realtime_factor", "stage_time_s", "scenario_script", "plots"}
+#: summary keys added after the recording (issue 13 and later), checked for presence only
+ADDED = {"platform", "response_lag_s", "source"}
+
+
+def fly_fingerprint(cli, key: str, out_dir) -> tuple[dict, dict]:
+    """Fly golden flight ``key`` (:data:`GOLDEN`) with ``cli`` (motioncue.cli.main) into ``out_dir``:
+    (log.csv fingerprint, summary.json without :data:`VOLATILE` and :data:`ADDED`), and the whole summary."""
+    import json
+    from pathlib import Path
+
+    args, _ = GOLDEN[key]
+    try:
+        cli(["fly", *args, "--fast", "--out", str(out_dir), "--no-plots"], standalone_mode=True)
+    except SystemExit as ex:
+        if ex.code not in (0, None):
+            raise
+    summary = json.loads((Path(out_dir) / "summary.json").read_text())
+    got = {"log_csv": log_fingerprint((Path(out_dir) / "log.csv").read_bytes()),
+           "summary": {k: v for k, v in summary.items() if k not in VOLATILE | ADDED}}
+    return got, summary

@@ -1,4 +1,10 @@
-"""``motioncue fly --fast`` on the three shipped scenarios equals numbers recorded before the layout move.
+"""``motioncue fly --fast`` on the golden flights equals numbers recorded before.
+
+The golden flights (tests/_support/fingerprint.py GOLDEN): the paper rig's three scenarios, recorded
+before the layout move, and two on the full-size rig (issue 24): its classical washout on the c172
+crosswind landing (sway, its nonlinear plant) and its MPC on the take-off roll (a sustained surge:
+the MPC's tilt-rate rows; seeded on roll and yaw instead of roll and pitch they change six summary
+figures). Every in-process flight runs the controller's safety policy (flight/chain.py).
 
 tests/data/fly_fast_baseline.json was written from the flat-layout code (commit fd07fb5) with
 ``motioncue fly SCENARIO --fast`` (the paper's rig, today ``--platform paper``), re-recorded on
@@ -14,36 +20,33 @@ from pathlib import Path
 
 import pytest
 
-from _support.fingerprint import log_differences, log_fingerprint, summary_differences
+from _support.fingerprint import GOLDEN, VOLATILE, fly_fingerprint, log_differences, summary_differences
 from motioncue.cli import main
 
 BASELINE = json.loads((Path(__file__).resolve().parents[1] / "data" / "fly_fast_baseline.json").read_text())
-#: wall-clock timings and paths differ run to run; everything else is compared exactly
-VOLATILE = {"wall_time_s", "realtime_factor", "stage_time_s", "scenario_script", "plots"}
-#: summary keys added after the recording (issue 13), not in the baseline
-ADDED = {"platform", "response_lag_s", "source"}
 
 
-@pytest.mark.parametrize("scenario", sorted(BASELINE))
-def test_fly_fast_equals_the_recorded_baseline(tmp_path, scenario):
-    with pytest.raises(SystemExit) as ex:
-        main(["fly", scenario, "--fast", "--platform", "paper", "--out", str(tmp_path), "--no-plots"],
-             standalone_mode=True)
-    assert ex.value.code in (0, None)
-    want = BASELINE[scenario]
-    log = (tmp_path / "log.csv").read_bytes()
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    # keys added since (issue 13: the profile's name, the response lag) are checked for presence only
-    assert summary["platform"] == "paper"
+@pytest.mark.parametrize("key", sorted(GOLDEN))
+def test_fly_fast_equals_the_recorded_baseline(tmp_path, key):
+    assert key in BASELINE, f"golden flight {key} not recorded: python3 tools/record_fly_baseline.py --new"
+    args, scale = GOLDEN[key]
+    got, summary = fly_fingerprint(main, key, tmp_path)
+    want = BASELINE[key]
+    # keys added since the recording (issue 13: the profile's name, the response lag) are checked for presence only
+    assert summary["platform"] == args[args.index("--platform") + 1]
     assert set(summary["response_lag_s"]) == {"x", "y", "z", "roll", "pitch", "yaw"}
-    got = {k: v for k, v in summary.items() if k not in VOLATILE | ADDED}
+    assert summary["limit_violations"] == 0 and summary["measurement_lost_periods"] == 0
     exp = {k: v for k, v in want["summary"].items() if k not in VOLATILE}
     # every recorded key must be unchanged; keys added since the recording (interrupted, notes, ...) are not
     # in it and are not compared
-    diff = summary_differences(got, exp)
+    diff = summary_differences(got["summary"], exp, scale)
     assert not diff, f"summary keys that changed: {diff}"
-    cols = log_differences(log_fingerprint(log), want["log_csv"])
+    cols = log_differences(got["log_csv"], want["log_csv"], scale)
     assert not cols, f"log.csv columns that differ from the recorded run: {cols}"
+
+
+def test_every_recorded_flight_is_a_golden_flight():
+    assert set(BASELINE) == set(GOLDEN)
 
 
 def test_the_comparison_sees_a_change_of_behaviour_and_not_last_bit_rounding():
