@@ -32,7 +32,8 @@ def fail(msg: str, code: int = 2) -> None:
 
 class ReportErrors:
     """A click command (mixed in before ``click.Command`` or ``click.Group``) whose errors end the
-    process as one line on stderr: no session exit 3, a motioncue error exit 2, SIGINT exit 130."""
+    process as one line on stderr: no session exit 3, a motioncue error its ``exit_code`` (default 2),
+    SIGINT exit 130."""
 
     def invoke(self, ctx):
         """Run the command; report its error (as one line) and exit with the error's code."""
@@ -43,7 +44,7 @@ class ReportErrors:
         except SessionError as exc:
             fail(str(exc), EXIT_SESSION)
         except MotioncueError as exc:
-            fail(str(exc))
+            fail(str(exc), getattr(exc, "exit_code", 2))
         except KeyboardInterrupt:        # a SIGINT before a command installed its own handling
             click.echo("motioncue: interrupted", err=True)
             sys.exit(130)
