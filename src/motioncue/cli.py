@@ -10,7 +10,6 @@ from pathlib import Path
 
 import click
 
-from motioncue.cueing import FDM_DT_S
 from motioncue.errors import MotioncueError
 from motioncue.io import json_clean, read_csv_columns
 from motioncue.service import config_kinds
@@ -58,17 +57,6 @@ def _rig(config: str | None, platform: str | None, default: str = "paper"):
     r = load_rig(config, platform, default_profile=default)
     realtime_config(r.design)
     return r
-
-
-def _project_relative(p) -> str:
-    """A config path as the summaries name it: relative to the project folder when inside it."""
-    from motioncue.config import project_dir
-
-    q = Path(p).resolve()
-    try:
-        return str(q.relative_to(project_dir().resolve()))
-    except ValueError:
-        return str(p)
 
 
 @main.command("design")
@@ -427,15 +415,6 @@ def config_check_cmd(file, kind, sets):
     click.echo(f"{p}: ok ({kind}, {n} top-level key{'s' if n != 1 else ''}{extra})")
 
 
-def _effects_cfg(path):
-    """The validated effects YAML, or None without one (no effects)."""
-    if path is None:
-        return None
-    from motioncue.cueing.effects import load_effects_config
-
-    return load_effects_config(path)
-
-
 WASHOUT_IN = ("t_s", "f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s")
 WASHOUT_OUT = ("t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 
@@ -537,236 +516,21 @@ def fly_cmd(scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_
     summary.json then also has ``effects`` (from in-process reference flights without them and
     with each one alone).
     """
+    from motioncue.flight.fly import FlyOptions, run_fly
     from motioncue.service.supervisor import StopRequest
 
+    opts = FlyOptions(scenario=scenario, washout_yaml=washout_yaml, sets=sets, out_dir=out_dir, fast=fast,
+                      transport=transport, as_json=as_json, no_plots=no_plots, config=config, platform=platform,
+                      duration=duration, endpoint=endpoint, rig=rig, log_control=log_control,
+                      effects_yaml=effects_yaml, stage_logs=stage_logs, source=source, record=record, user=user,
+                      password_file=password_file)
     stop = StopRequest().install()
     try:
-        _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform,
-             duration, endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs, source, record)
+        code = run_fly(stop, opts, say=lambda m: click.echo(m, err=True), out=click.echo)
     finally:
         stop.restore()
-
-
-def _check_record(record, inprocess: bool) -> None:
-    """Refuse ``--record`` before anything flies: on an in-process flight, or a path that cannot be written."""
-    from motioncue.flight.recording import check_record_path
-
-    if inprocess:
-        _fail("--record records the zenoh keys the stages publish; an in-process --fast flight publishes none "
-              "(its aircraft attitude, altitude, airspeed, controller modes and wall-clock stamps are not kept): "
-              "use --fast --transport zenoh for the same flight (lockstep, deterministic)")
-    check_record_path(record)
-
-
-def _flight_source(scenario, source, fast, effects_yaml):
-    """(scenario or motion source, live SourceSpec or None, spec text) of fly's arguments; refusals name why."""
-    from motioncue.cueing.fdm import resolve_scenario
-    from motioncue.cueing.sources import parse_source
-
-    spec = parse_source(source) if source else None
-    if spec is not None and scenario:
-        _fail(f"give a scenario or --source, not both (got {scenario!r} and --source {source!r})")
-    if spec is None or spec.kind == "jsbsim":
-        sc = resolve_scenario(spec.target if spec is not None else scenario)
-        return sc, None, f"jsbsim:{sc.name}"
-    if effects_yaml:
-        _fail(f"--effects needs a JSBSim scenario (its effect inputs); --source {spec.text} has none")
-    if spec.kind == "replay":
-        from motioncue.cueing.sources import make_replay
-
-        return make_replay(spec), spec, spec.text
-    if fast:
-        _fail(f"--source {spec.text} is live: it runs in real time (--fast needs a flight known in advance: "
-              f"jsbsim:SCENARIO or replay:FILE)")
-    from motioncue.cueing.fdm import Scenario
-
-    name = spec.kind if spec.kind == "zenoh" else f"{spec.kind}-{spec.port}"
-    return Scenario(name, Path(spec.text), f"live source {spec.text}", spec.kind), spec, spec.text
-
-
-def _probe_scenario(sc, effect_inputs: bool) -> tuple[float, float]:
-    """Load and initialise ``sc`` in JSBSim once (refused here if it cannot fly); its FDM step and end time (s).
-
-    What the loaded copy of the script left out (its file output) is printed as a note.
-    """
-    from motioncue.cueing.fdm import FlightDynamics
-
-    probe = FlightDynamics(sc, effect_inputs=effect_inputs)
-    try:
-        probe.reset()
-    finally:
-        probe.close()
-    if probe.ignored:
-        click.echo(f"motioncue: note: {sc.name}: left out of the script (motioncue runs JSBSim without file "
-                   f"output): {'; '.join(probe.ignored)}", err=True)
-    return probe.dt_s, probe.end_time_s
-
-
-def _fly(stop, scenario, washout_yaml, sets, out_dir, fast, transport, as_json, no_plots, config, platform, duration,
-         endpoint, rig, log_control, effects_yaml, user, password_file, stage_logs=None, source=None, record=None):
-    if transport is not None and not fast:
-        _fail("--transport only applies with --fast (the default run is real time over zenoh)")
-    if stage_logs is not None and fast and transport in (None, "inprocess"):
-        _fail("--stage-logs only applies over zenoh (the default run, or --fast --transport zenoh)")
-    if record is not None:
-        _check_record(record, fast and transport in (None, "inprocess"))
-    # validate everything before anything moves
-    from motioncue.flight.selection import WASHOUT_WORDS, profile_word_path
-    from motioncue.rig import FLIGHT_PROFILE
-
-    platform = platform or FLIGHT_PROFILE
-    word = washout_yaml if washout_yaml in WASHOUT_WORDS and not Path(washout_yaml).is_file() else None
-    washout_path = profile_word_path(word, platform) if word else washout_yaml
-    if washout_path is not None and _washout_cfg(washout_path, sets).algorithm == "optimal" and source:
-        from motioncue.cueing.sources import parse_source
-        from motioncue.flight.optimal import refuse_live
-
-        refuse_live(parse_source(source))      # before the other refusals: this is the reason
-    src, spec, source_text = _flight_source(scenario, source, fast, effects_yaml)
-    sc = src if spec is None else src.scenario if spec.kind == "replay" else src
-    sup = None
-    if not (fast and transport in (None, "inprocess")):
-        from motioncue.service.supervisor import Supervisor
-
-        # the stages' zygote imports and compiles while this process checks and prepares the flight
-        sup = Supervisor(endpoint, rig, log_dir=stage_logs, quiet=stage_logs is None, **_login(user, password_file))
-        sup.preload(platform=platform, config=config)
-    try:
-        return _fly_prepared(stop, sup, sc, src, spec, source_text, washout_yaml, word, washout_path, sets, out_dir,
-                             fast, as_json, no_plots, config, platform, duration, endpoint, rig, log_control,
-                             effects_yaml, user, password_file, stage_logs, record)
-    except BaseException:
-        if sup is not None:
-            sup.close()
-        raise
-
-
-def _fly_prepared(stop, sup, sc, src, spec, source_text, washout_yaml, word, washout_path, sets, out_dir, fast, as_json,
-                  no_plots, config, platform, duration, endpoint, rig, log_control, effects_yaml, user, password_file,
-                  stage_logs, record):
-    """``_fly`` once the source is known and (over zenoh) the supervisor's zygote is starting."""
-    from motioncue.cueing.perception import load_perception
-    from motioncue.cueing.washout import make_washout
-    from motioncue.flight.inprocess import fly, summarize, write_outputs
-
-    rg = _rig(config, platform)
-    d, pl = rg.design, rg.platform
-    washout_path = washout_path or str(rg.profile.washout_path)
-    wcfg = _washout_cfg(washout_path, sets)
-    pcfg = load_perception(rg.profile.perception_path)
-    auth = _login(user, password_file)
-    if log_control is not None:
-        from motioncue.flight.controllog import check_path
-
-        check_path(log_control)
-    fx_cfg = _effects_cfg(effects_yaml)
-    if spec is None:
-        dt, end_time = _probe_scenario(sc, effect_inputs=fx_cfg is not None)
-        timing = (dt, end_time)
-    else:
-        dt = src.dt_s if spec.kind == "replay" else FDM_DT_S
-        timing = None if spec.is_live else (src.dt_s, src.end_time_s)
-    fx = None
-    if fx_cfg is not None:
-        from motioncue.cueing.effects import EffectsGenerator
-
-        fx = EffectsGenerator(fx_cfg, dt, str(effects_yaml))
-    final = Path(out_dir) if out_dir else Path("out") / sc.name
-    if stop.is_set():
-        _fail(f"interrupted by {stop.name} before the flight started: nothing was flown; nothing written to {final}",
-              stop.exit_code)
-    # the offline optimum: the known flight once (JSBSim as fast as it goes, or the recording), solved
-    # or taken from the cache, then flown as a precomputed washout through the normal chain
-    prep = None
-    fly_cfg, fly_path, fly_sets, flown = wcfg, washout_path, sets, (sc if spec is None else src)
-    if wcfg.algorithm == "optimal":
-        from motioncue.flight.optimal import prepare, record_known
-
-        motion = record_known(sc if spec is None else None, None if spec is None else src, max_duration_s=duration,
-                              effect_inputs=fx_cfg is not None, progress=not as_json)
-        prep = prepare(motion, wcfg, rg, progress=not as_json)
-        click.echo(f"motioncue: optimal washout for {sc.name} on {rg.name}: "
-                   + ("from the cache" if prep.cache_hit else f"solved in {prep.solve_s:.1f} s")
-                   + f" ({prep.config.poses})", err=True)
-        fly_cfg, fly_path, fly_sets, flown = prep.config, str(prep.yaml_path), (), motion
-    if sup is None:
-        mode = "in-process"
-        res = fly(flown, make_washout(fly_cfg, dt, pl), d, pl, progress=not as_json,
-                  max_duration_s=duration, stop=stop.is_set, effects=fx, physical=rg.plant_physics)
-        if res.interrupted:
-            res.stop_reason = f"interrupted by {stop.name} at t = {res.t[-1] if len(res.t) else 0.0:.1f} s"
-    else:
-        from motioncue.flight.zenoh_runner import RecordingError, fly_zenoh
-
-        lockstep = bool(fast)
-        mode = "zenoh-lockstep" if lockstep else "zenoh-realtime"
-        try:
-            res = fly_zenoh(sc, fly_path, d, pl, lockstep=lockstep, endpoint=endpoint, rig=rig,
-                            log_dir=stage_logs, duration_s=duration, config=config, platform=platform,
-                            progress=True, stop=stop, washout_set=fly_sets,
-                            effects_yaml=effects_yaml, source=spec, timing=timing, record=record,
-                            supervisor=sup, **auth)
-        except RecordingError as exc:
-            _fail(f"{exc}; nothing written to {final}", stop.exit_code if stop.signum else 1)
-        except RuntimeError as exc:
-            _fail(str(exc), stop.exit_code if stop.signum else 2)
-    if res.interrupted and not len(res.t):
-        _fail(f"{res.stop_reason}: nothing was flown; nothing written to {final}", stop.exit_code if stop.signum else 1)
-    if record is not None:
-        click.echo(f"motioncue: recorded every key of rig {rig} to {record} (docs/recordings.md)", err=True)
-    ref = singles = None
-    if fx_cfg is not None:
-        from motioncue.flight.effect_summary import counterfactual_flights
-
-        ref, singles = counterfactual_flights(sc, lambda: make_washout(fly_cfg, dt, pl), d, pl, fx_cfg, res,
-                                              max_duration_s=duration, physical=rg.plant_physics)
-    summary, series = summarize(res, pl, d, pcfg, wcfg.g_mps2)
-    summary["platform"] = rg.name
-    summary["source"] = source_text
-    if getattr(res, "source_status", None) is not None:
-        summary["source_status"] = res.source_status
-    summary["washout_config"] = washout_yaml if washout_yaml and not word else _project_relative(washout_path)
-    summary["washout_overrides"] = list(sets)
-    if prep is not None:
-        summary["optimal"] = prep.summary()
-    if fx_cfg is not None:
-        from motioncue.flight.effect_summary import add_effects_summary
-
-        add_effects_summary(summary, res, ref, singles, pl, d, pcfg, wcfg.g_mps2)
-        summary["effects_config"] = str(effects_yaml)
-    summary["voltage_limit_v"] = d.config.voltage_limit_v
-    summary["transport"] = mode
-    if record is not None:
-        summary["recording"] = str(record)
-    if summary["measurement_lost_periods"]:
-        click.echo(f"motioncue: warning: the controller lost the leg measurements for "
-                   f"{summary['measurement_lost_periods']} control periods (0 V commanded) and restarted "
-                   f"{summary['loop_restarts']} time(s): see the controller's log (--stage-logs DIR)", err=True)
-    if log_control is not None:
-        summary["control_log"] = str(log_control)
-    files = write_outputs(final, res, summary, series, pl, plots=not no_plots, control_log=log_control)
-    if as_json:
-        summary["plots"] = files[2:]
-        click.echo(json.dumps(json_clean(summary)))
-    else:
-        click.echo(f"{sc.name} on {rg.name} ({mode}): {summary['duration_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
-                   f"({summary['realtime_factor']:.1f}x real time); limit violations {summary['limit_violations']}; "
-                   f"clamp events {summary['clamp_events']}; max stroke usage {summary['max_stroke_usage']:.1%}; "
-                   f"max |u| {summary['max_abs_voltage_v']:.2f} V")
-        for name, e in (summary.get("effects") or {}).items():
-            if e["active_s"] > 0:
-                pk = e["peak_frequency_hz"]
-                click.echo(f"effect {name:16s} active {e['active_s']:6.1f} s  rms {e['rms_accel_mps2']:.3f} m/s^2 at the "
-                           f"pilot  peak {'-' if pk is None else f'{pk:.1f} Hz'}")
-        click.echo(f"outputs in {final}: " + ", ".join(Path(f).name for f in files))
-    for note in summary["notes"]:
-        click.echo(f"motioncue: note: {note}", err=True)
-    if res.interrupted:
-        click.echo(f"motioncue: {res.stop_reason}: wrote the {summary['duration_s']:.1f} s flown (of "
-                   f"{summary['scenario_duration_s']:.1f} s) to {final}", err=True)
-        sys.exit(stop.exit_code if stop.signum else 1)
-    if stop.signum:          # the signal came after the flight: it was written whole
-        sys.exit(stop.exit_code)
+    if code:
+        sys.exit(code)
 
 
 # ---------------------------------------------------------------- yardsticks
