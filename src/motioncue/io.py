@@ -95,3 +95,20 @@ def staged_dir(final: str | Path) -> Iterator[Path]:
             os.replace(f, final / f.name)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def check_writable(path: str | Path, what: str, error: type[MotioncueError] = MotioncueError) -> Path:
+    """A file path the run will write at its end, checked before anything runs: not a folder, its folder
+    created if missing and tried with a temporary file. Raises ``error`` naming ``what`` and the path."""
+    p = Path(path)
+    if p.is_dir():
+        raise error(f"{what} {p}: is a folder")
+    folder = p.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".check")
+    except OSError as exc:
+        raise error(f"{what} {p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return p

@@ -85,3 +85,20 @@ def test_bad_control_log_paths_are_refused_before_flying(tmp_path, capsys, monke
     with pytest.raises(MotioncueError, match="header is not"):
         (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
         controllog.read(tmp_path / "bad.csv")
+
+
+def test_a_control_log_that_cannot_be_written_is_refused_before_the_flight(tmp_path, capsys):
+    """Under a file, or in a folder that cannot be made: exit 2 naming the path, nothing flown or written."""
+    from motioncue.cli import main
+
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(SystemExit) as ex:
+        main(["fly", "--fast", "--duration", "1", "--out", str(tmp_path / "o"),
+              "--log-control", str(tmp_path / "afile" / "c.csv")])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err
+    assert f"--log-control {tmp_path / 'afile' / 'c.csv'}: cannot write in folder" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+    (tmp_path / "d.csv").mkdir()
+    with pytest.raises(MotioncueError, match=r"d\.csv: is a directory"):
+        controllog.check_path(tmp_path / "d.csv")

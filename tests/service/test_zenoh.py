@@ -296,3 +296,20 @@ def test_example_subscriber_decodes_by_the_documented_layout(service):
 
 
 # Ctrl-C / SIGTERM in every phase of fly and up, and a stage dying mid-flight: tests/service/test_interrupt.py
+
+
+@pytest.mark.parametrize("cmd", [["fly", "c172_takeoff", "--duration", "3"], ["up"]], ids=["fly", "up"])
+def test_a_second_service_on_a_running_rig_is_refused(service, cmd, tmp_path):
+    """Two services on one rig would be two controllers commanding one platform: the second is refused
+    before it starts a stage, naming the rig and the stages alive, and the first runs on untouched."""
+    from motioncue.service.supervisor import ORDER
+
+    assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 60.0)
+    out = subprocess.run([sys.executable, "-m", "motioncue", *cmd, "--connect", service["ep"], "--rig", "sim"],
+                         capture_output=True, text=True, timeout=180, cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert "rig 'sim' is already running on " + service["ep"] in out.stderr, out.stderr
+    assert "stages plant, controller, kinematics, washout, fdm alive" in out.stderr
+    assert not (tmp_path / "out").exists()                    # nothing flown, nothing written
+    assert all(service["sup"].alive(n) for n in ORDER)
+    assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 30.0)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from motioncue.errors import MotioncueError
-from motioncue.io import atomic_write_text
+from motioncue.io import atomic_write_text, check_writable
 
 COLUMNS = (["t_s"] + [f"u{i}_v" for i in range(1, 7)] + [f"leg{i}_ref_m" for i in range(1, 7)]
            + [f"leg{i}_measured_m" for i in range(1, 7)])
@@ -43,7 +43,7 @@ def check_path(path: str | Path) -> Path:
                                  "or give a .csv file") from None
     if p.exists() and p.is_dir():
         raise MotioncueError(f"--log-control {p}: is a directory")
-    return p
+    return check_writable(p, "--log-control")
 
 
 def control_times(res) -> np.ndarray:

@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path
 
 from motioncue.errors import MotioncueError
-from motioncue.io import json_clean
+from motioncue.io import check_writable, json_clean
 
 SCHEMA_ENCODING = "jsonschema"
 MESSAGE_ENCODING = "json"
@@ -164,15 +164,7 @@ def check_record_path(path: str | Path, what: str = "--record") -> Path:
         raise RecordingPathError(f"{what} {p}: not an .mcap file name (give FILE.mcap)")
     if p.is_dir():
         raise RecordingPathError(f"{what} {p}: is a folder (give FILE.mcap)")
-    folder = p.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".check")
-    except OSError as exc:
-        raise RecordingPathError(f"{what} {p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
-    os.close(fd)
-    os.unlink(tmp)
-    return p
+    return check_writable(p, what, RecordingPathError)
 
 
 class McapRecordingWriter:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from motioncue.errors import MotioncueError
 from motioncue.service import wire
-from motioncue.service.supervisor import Supervisor
+from motioncue.service.supervisor import Supervisor, refuse_busy_rig
 from motioncue.service.transport import Keys, Ring, open_session
 
 
@@ -204,6 +204,7 @@ def run_up(stop, opts: UpOptions, say) -> None:
         own = sup.start_router()
         say(f"router {'started' if own else 'reachable'} at {opts.endpoint}")
         session = open_session("client", [opts.endpoint], **auth)       # fails here, clearly, on a refused login
+        refuse_busy_rig(session, Keys(opts.rig), opts.endpoint)        # a second service on this rig: refused
         watch.subscribe(session, Keys(opts.rig))
         if opts.record is not None:
             tap = _tap(session, opts.rig, opts.record)

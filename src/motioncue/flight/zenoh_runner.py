@@ -28,7 +28,7 @@ from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.errors import MotioncueError
 from motioncue.flight.result import FlightResult
 from motioncue.service import wire
-from motioncue.service.supervisor import StopRequest, Supervisor
+from motioncue.service.supervisor import StopRequest, Supervisor, refuse_busy_rig
 from motioncue.service.transport import DEFAULT_ENDPOINT, Keys, Queue, open_session
 from motioncue.stewart.limits import CLAMP_LIMITS
 
@@ -538,6 +538,7 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         own = sup.start_router(stop=stop)
         if not stop.is_set():
             session = open_session("client", [endpoint], **auth)
+            refuse_busy_rig(session, keys, endpoint)          # before anything of ours publishes on the rig
             rec = Recorder(session, keys)
             tap = _mcap_tap(session, keys, record, scenario, lockstep) if record is not None else None
         needed = [*NEEDED, "router"] if own else list(NEEDED)

@@ -30,6 +30,7 @@ import threading
 import time
 from pathlib import Path
 
+from motioncue.errors import MotioncueError
 from motioncue.service.transport import DEFAULT_ENDPOINT, reachable
 
 ORDER = ("plant", "controller", "kinematics", "washout", "fdm")
@@ -39,6 +40,27 @@ SOURCES = ("fdm", "washout", "kinematics")
 STOP_GRACE_S = 2.5
 #: seconds the controller gets to park after SIGINT (its safety.park_timeout_s is 30 s) before SIGKILL
 PARK_WAIT_S = 35.0
+
+
+class RigBusy(MotioncueError, RuntimeError):
+    """Another service already runs stages of this rig on this router (two controllers on one platform)."""
+
+
+def refuse_busy_rig(session, keys, endpoint: str, timeout_s: float = 0.5) -> None:
+    """Raise :class:`RigBusy` when stages of ``keys``' rig are alive on the router (their liveliness
+    tokens answer within ``timeout_s``): a second ``fly`` or ``up`` would publish on the same keys as
+    the first, and two controllers would command one platform. A console, recorder or listener
+    (no stage) does not count."""
+    alive = set()
+    for reply in session.liveliness().get(keys.health("*"), timeout=timeout_s):
+        try:
+            alive.add(str(reply.ok.key_expr).rsplit("/", 1)[-1])
+        except Exception:  # noqa: BLE001 - an error reply
+            pass
+    busy = [n for n in ORDER if n in alive]
+    if busy:
+        raise RigBusy(f"rig {keys.rig!r} is already running on {endpoint} (stages {', '.join(busy)} alive: another "
+                      f"motioncue fly or up?): stop it first, or give this one another --rig NAME")
 
 
 class StopRequest:
