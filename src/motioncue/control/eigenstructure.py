@@ -153,6 +153,171 @@ def allowable_subspace(Abar: np.ndarray, Bbar: np.ndarray, lam: complex, rank_b:
     return ker[:N], ker[N:]
 
 
+def _check_eigenvalues(lams: np.ndarray, Bbar: np.ndarray, N: int, discrete: bool) -> int:
+    """Refuse a wrong count, non-finite or unstable eigenvalues, multiplicity above rank(B); return rank(B)."""
+    if lams.shape != (N,):
+        raise DesignError(f"need exactly {N} eigenvalues for the {N}-state augmented plant, got {lams.size}")
+    if not np.all(np.isfinite(lams)):
+        raise DesignError("requested eigenvalues must be finite")
+    unstable = lams[np.abs(lams) >= 1.0] if discrete else lams[lams.real >= 0.0]
+    if unstable.size:
+        where = "on or outside the unit circle" if discrete else "in the closed right half-plane"
+        raise DesignError(f"requested eigenvalues {[complex(u) for u in unstable]} are {where}: the closed loop would be unstable")
+    rank_b = int(np.linalg.matrix_rank(Bbar))
+    for lam in lams:
+        mult = int(np.sum(np.abs(lams - lam) <= 1e-9 * max(1.0, abs(lam))))
+        if mult > rank_b:
+            raise DesignError(f"eigenvalue {lam.real:.6g}{lam.imag:+.6g}j is requested {mult} times but rank(B) = {rank_b} allows at most {rank_b}")
+    return rank_b
+
+
+def _check_strategy(strategy: str, lams: np.ndarray, output_of: Sequence[int] | None,
+                    E_track: np.ndarray | None, desired: np.ndarray | None) -> np.ndarray | None:
+    """Refuse a strategy whose inputs are missing or inconsistent; return ``desired`` as complex."""
+    N = lams.shape[0]
+    if strategy not in ("decoupled", "desired", "robust"):
+        raise DesignError(f"unknown eigenvector strategy {strategy!r}: expected decoupled, desired or robust")
+    if strategy == "desired":
+        if desired is None or np.shape(desired) != (N, N):
+            raise DesignError(f"strategy 'desired' needs an ({N}, {N}) matrix of desired eigenvectors, got {None if desired is None else np.shape(desired)}")
+        desired = np.asarray(desired, dtype=complex)
+    if strategy in ("decoupled", "robust") and output_of is not None:
+        _check_output_of(lams, output_of, E_track)
+    elif strategy == "decoupled":
+        raise DesignError("strategy 'decoupled' needs output_of (the tracked output of every eigenvalue)")
+    return desired
+
+
+def _check_output_of(lams: np.ndarray, output_of: Sequence[int], E_track: np.ndarray | None) -> None:
+    """Refuse an ``output_of`` that misses an output, names a wrong one or repeats a mode on one."""
+    N = lams.shape[0]
+    if E_track is None:
+        raise DesignError("strategy 'decoupled' needs E_track (tracked-output map)")
+    if len(output_of) != N:
+        raise DesignError(f"output_of must give one tracked output per eigenvalue ({N}), got {len(output_of)}")
+    q = E_track.shape[0]
+    for k in output_of:
+        if not 0 <= int(k) < q:
+            raise DesignError(f"output_of entry {k} is not a tracked output index in [0, {q - 1}]")
+    for k in range(q):
+        if k not in set(int(o) for o in output_of):
+            raise DesignError(f"tracked output {k} has no eigenvalue attached: every tracked output needs at least one mode")
+    seen: set[tuple[int, complex]] = set()
+    for lam, k in zip(lams, output_of):
+        key = (int(k), complex(round(lam.real, 9), round(lam.imag, 9)))
+        if key in seen:
+            raise DesignError(f"eigenvalue {lam:.6g} is attached twice to tracked output {k}: the decoupled strategy needs distinct eigenvalues per output")
+        seen.add(key)
+
+
+@dataclass
+class _Eigenvectors:
+    """The complex eigenvectors being chosen: V and G columns, allowable bases, conjugate partners."""
+
+    Vc: np.ndarray
+    Gc: np.ndarray
+    bases: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    partner: dict[int, int] = field(default_factory=dict)
+
+    def set(self, i: int, v: np.ndarray, g: np.ndarray) -> None:
+        """Store the normalised column i (and its conjugate in the partner's column)."""
+        nv = np.linalg.norm(v)
+        self.Vc[:, i], self.Gc[:, i] = v / nv, g / nv
+        if i in self.partner:
+            j = self.partner[i]
+            self.Vc[:, j], self.Gc[:, j] = self.Vc[:, i].conj(), self.Gc[:, i].conj()
+
+
+def _pair_conjugate(ev: _Eigenvectors, lams: np.ndarray, i: int, output_of: Sequence[int] | None) -> None:
+    """Record the conjugate partner of complex eigenvalue i (on the same output, if attached)."""
+    lam = lams[i]
+    js = [j for j in range(lams.shape[0]) if j != i and j not in ev.partner and abs(lams[j] - lam.conjugate()) <= 1e-9 * max(1.0, abs(lam))
+          and (output_of is None or output_of[j] == output_of[i])]
+    if not js:
+        raise DesignError(f"complex eigenvalue {lam} has no conjugate partner" + ("" if output_of is None else " attached to the same output"))
+    j = js[0]
+    ev.partner[i], ev.partner[j] = j, i
+
+
+def _first_eigenvectors(Abar: np.ndarray, Bbar: np.ndarray, lams: np.ndarray, rank_b: int, strategy: str,
+                        output_of: Sequence[int] | None, E_track: np.ndarray | None,
+                        desired: np.ndarray | None) -> tuple[_Eigenvectors, float]:
+    """One eigenvector per eigenvalue from its allowable subspace, and the decoupling residual."""
+    N, m = Abar.shape[0], Bbar.shape[1]
+    ev = _Eigenvectors(np.zeros((N, N), dtype=complex), np.zeros((m, N), dtype=complex))
+    resid = 0.0
+    for i, lam in enumerate(lams):
+        if i in ev.partner:
+            continue
+        if abs(lam.imag) > 0:
+            _pair_conjugate(ev, lams, i, output_of)
+        Nv, Ng = allowable_subspace(Abar, Bbar, lam, rank_b)
+        ev.bases[i] = (Nv, Ng)
+        if strategy == "desired":
+            c, *_ = np.linalg.lstsq(Nv, desired[:, i], rcond=None)
+        elif output_of is not None:
+            target = np.zeros(E_track.shape[0], dtype=complex)
+            target[int(output_of[i])] = 1.0
+            EN = E_track @ Nv
+            c, *_ = np.linalg.lstsq(EN, target, rcond=None)
+            resid = max(resid, float(np.linalg.norm(EN @ c - target)))
+        else:
+            c = np.zeros(Nv.shape[1], dtype=complex)
+            c[i % Nv.shape[1]] = 1.0
+        v, g = Nv @ c, Ng @ c
+        if np.linalg.norm(v) < 1e-14:
+            raise DesignError(f"no usable eigenvector for eigenvalue {lam:.6g}: the projection onto its allowable subspace vanishes")
+        ev.set(i, v, g)
+    return ev, resid
+
+
+def _robust_sweeps(ev: _Eigenvectors, max_sweeps: int) -> int:
+    """Turn each eigenvector towards the others' orthogonal complement while cond(V) falls; the sweeps run."""
+    N = ev.Vc.shape[0]
+    sweeps = 0
+    best = np.linalg.cond(ev.Vc)
+    best_V, best_G = ev.Vc.copy(), ev.Gc.copy()      # a sweep that worsens cond(V) is undone
+    for sweeps in range(1, max_sweeps + 1):
+        for i in range(N):
+            if i in ev.partner and ev.partner[i] < i:
+                continue
+            others = [j for j in range(N) if j != i]
+            Qo, _ = np.linalg.qr(ev.Vc[:, others], mode="complete")
+            y = Qo[:, -1]
+            Nv, Ng = ev.bases[i]
+            c, *_ = np.linalg.lstsq(Nv, y, rcond=None)
+            v, g = Nv @ c, Ng @ c
+            if np.linalg.norm(v) < 1e-14:
+                continue
+            ev.set(i, v, g)
+        c_now = np.linalg.cond(ev.Vc)
+        if c_now < best:
+            best_V, best_G = ev.Vc.copy(), ev.Gc.copy()
+        if c_now > best * (1 - 1e-6):
+            break
+        best = c_now
+    ev.Vc, ev.Gc = best_V, best_G
+    return sweeps
+
+
+def _real_gain(ev: _Eigenvectors) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K, V, Q in real arithmetic (pairs as [Re, Im] columns), K = Q V^-1 (eq. 26)."""
+    N, m = ev.Vc.shape[0], ev.Gc.shape[0]
+    V = np.zeros((N, N))
+    Q = np.zeros((m, N))
+    for i in range(N):
+        if i in ev.partner and ev.partner[i] < i:
+            j = ev.partner[i]
+            V[:, i], Q[:, i] = ev.Vc[:, j].imag, ev.Gc[:, j].imag
+        else:
+            V[:, i], Q[:, i] = ev.Vc[:, i].real, ev.Gc[:, i].real
+    condV = np.linalg.cond(V)
+    if not np.isfinite(condV) or condV > 1e12:
+        raise DesignError(f"eigenvectors are (nearly) linearly dependent, cond(V) = {condV:.3g}: V^-1 of eq. (26) does not exist")
+    K = np.linalg.solve(V.T, Q.T).T
+    return K, V, Q
+
+
 def assign(Abar: np.ndarray, Bbar: np.ndarray, eigenvalues: Sequence[complex], *,
            strategy: Strategy = "decoupled", output_of: Sequence[int] | None = None,
            E_track: np.ndarray | None = None, desired: np.ndarray | None = None,
@@ -176,126 +341,14 @@ def assign(Abar: np.ndarray, Bbar: np.ndarray, eigenvalues: Sequence[complex], *
         multiplicity above rank(B), uncontrollable modes, singular V.
     """
     N = Abar.shape[0]
-    m = Bbar.shape[1]
     lams = np.asarray(list(eigenvalues), dtype=complex)
-    if lams.shape != (N,):
-        raise DesignError(f"need exactly {N} eigenvalues for the {N}-state augmented plant, got {lams.size}")
-    if not np.all(np.isfinite(lams)):
-        raise DesignError("requested eigenvalues must be finite")
-    unstable = lams[np.abs(lams) >= 1.0] if discrete else lams[lams.real >= 0.0]
-    if unstable.size:
-        where = "on or outside the unit circle" if discrete else "in the closed right half-plane"
-        raise DesignError(f"requested eigenvalues {[complex(u) for u in unstable]} are {where}: the closed loop would be unstable")
-    rank_b = int(np.linalg.matrix_rank(Bbar))
-    for lam in lams:
-        mult = int(np.sum(np.abs(lams - lam) <= 1e-9 * max(1.0, abs(lam))))
-        if mult > rank_b:
-            raise DesignError(f"eigenvalue {lam.real:.6g}{lam.imag:+.6g}j is requested {mult} times but rank(B) = {rank_b} allows at most {rank_b}")
-    if strategy not in ("decoupled", "desired", "robust"):
-        raise DesignError(f"unknown eigenvector strategy {strategy!r}: expected decoupled, desired or robust")
-    if strategy == "desired":
-        if desired is None or np.shape(desired) != (N, N):
-            raise DesignError(f"strategy 'desired' needs an ({N}, {N}) matrix of desired eigenvectors, got {None if desired is None else np.shape(desired)}")
-        desired = np.asarray(desired, dtype=complex)
-    if strategy in ("decoupled", "robust") and output_of is not None:
-        if E_track is None:
-            raise DesignError("strategy 'decoupled' needs E_track (tracked-output map)")
-        if len(output_of) != N:
-            raise DesignError(f"output_of must give one tracked output per eigenvalue ({N}), got {len(output_of)}")
-        q = E_track.shape[0]
-        for k in output_of:
-            if not 0 <= int(k) < q:
-                raise DesignError(f"output_of entry {k} is not a tracked output index in [0, {q - 1}]")
-        for k in range(q):
-            if k not in set(int(o) for o in output_of):
-                raise DesignError(f"tracked output {k} has no eigenvalue attached: every tracked output needs at least one mode")
-        seen: set[tuple[int, complex]] = set()
-        for lam, k in zip(lams, output_of):
-            key = (int(k), complex(round(lam.real, 9), round(lam.imag, 9)))
-            if key in seen:
-                raise DesignError(f"eigenvalue {lam:.6g} is attached twice to tracked output {k}: the decoupled strategy needs distinct eigenvalues per output")
-            seen.add(key)
-    elif strategy == "decoupled":
-        raise DesignError("strategy 'decoupled' needs output_of (the tracked output of every eigenvalue)")
-
-    Vc = np.zeros((N, N), dtype=complex)
-    Gc = np.zeros((m, N), dtype=complex)
-    bases: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    partner: dict[int, int] = {}
-    resid = 0.0
-    for i, lam in enumerate(lams):
-        if i in partner:
-            continue
-        if abs(lam.imag) > 0:
-            js = [j for j in range(N) if j != i and j not in partner and abs(lams[j] - lam.conjugate()) <= 1e-9 * max(1.0, abs(lam))
-                  and (output_of is None or output_of[j] == output_of[i])]
-            if not js:
-                raise DesignError(f"complex eigenvalue {lam} has no conjugate partner" + ("" if output_of is None else " attached to the same output"))
-            j = js[0]
-            partner[i], partner[j] = j, i
-        Nv, Ng = allowable_subspace(Abar, Bbar, lam, rank_b)
-        bases[i] = (Nv, Ng)
-        if strategy == "desired":
-            c, *_ = np.linalg.lstsq(Nv, desired[:, i], rcond=None)
-        elif output_of is not None:
-            target = np.zeros(E_track.shape[0], dtype=complex)
-            target[int(output_of[i])] = 1.0
-            EN = E_track @ Nv
-            c, *_ = np.linalg.lstsq(EN, target, rcond=None)
-            resid = max(resid, float(np.linalg.norm(EN @ c - target)))
-        else:
-            c = np.zeros(Nv.shape[1], dtype=complex)
-            c[i % Nv.shape[1]] = 1.0
-        v, g = Nv @ c, Ng @ c
-        nv = np.linalg.norm(v)
-        if nv < 1e-14:
-            raise DesignError(f"no usable eigenvector for eigenvalue {lam:.6g}: the projection onto its allowable subspace vanishes")
-        Vc[:, i], Gc[:, i] = v / nv, g / nv
-        if i in partner:
-            j = partner[i]
-            Vc[:, j], Gc[:, j] = Vc[:, i].conj(), Gc[:, i].conj()
-
+    rank_b = _check_eigenvalues(lams, Bbar, N, discrete)
+    desired = _check_strategy(strategy, lams, output_of, E_track, desired)
+    ev, resid = _first_eigenvectors(Abar, Bbar, lams, rank_b, strategy, output_of, E_track, desired)
     sweeps = 0
     if strategy == "robust":
-        best = np.linalg.cond(Vc)
-        best_V, best_G = Vc.copy(), Gc.copy()      # a sweep that worsens cond(V) is undone
-        for sweeps in range(1, max_sweeps + 1):
-            for i in range(N):
-                if i in partner and partner[i] < i:
-                    continue
-                others = [j for j in range(N) if j != i]
-                Qo, _ = np.linalg.qr(Vc[:, others], mode="complete")
-                y = Qo[:, -1]
-                Nv, Ng = bases[i]
-                c, *_ = np.linalg.lstsq(Nv, y, rcond=None)
-                v, g = Nv @ c, Ng @ c
-                nv = np.linalg.norm(v)
-                if nv < 1e-14:
-                    continue
-                Vc[:, i], Gc[:, i] = v / nv, g / nv
-                if i in partner:
-                    Vc[:, partner[i]], Gc[:, partner[i]] = Vc[:, i].conj(), Gc[:, i].conj()
-            c_now = np.linalg.cond(Vc)
-            if c_now < best:
-                best_V, best_G = Vc.copy(), Gc.copy()
-            if c_now > best * (1 - 1e-6):
-                break
-            best = c_now
-        Vc, Gc = best_V, best_G
+        sweeps = _robust_sweeps(ev, max_sweeps)
         resid = float("nan")
-
-    # Real arithmetic: pairs -> [Re, Im] columns.
-    V = np.zeros((N, N))
-    Q = np.zeros((m, N))
-    for i in range(N):
-        if i in partner and partner[i] < i:
-            j = partner[i]
-            V[:, i], Q[:, i] = Vc[:, j].imag, Gc[:, j].imag
-        else:
-            V[:, i], Q[:, i] = Vc[:, i].real, Gc[:, i].real
-    condV = np.linalg.cond(V)
-    if not np.isfinite(condV) or condV > 1e12:
-        raise DesignError(f"eigenvectors are (nearly) linearly dependent, cond(V) = {condV:.3g}: V^-1 of eq. (26) does not exist")
-    K = np.linalg.solve(V.T, Q.T).T
-    return Assignment(K=K, V=V, Q=Q, V_complex=Vc, eigenvalues=lams, strategy=strategy,
+    K, V, Q = _real_gain(ev)
+    return Assignment(K=K, V=V, Q=Q, V_complex=ev.Vc, eigenvalues=lams, strategy=strategy,
                       decoupling_residual=resid, sweeps=sweeps)
