@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -49,57 +50,77 @@ def _layout(fig, kind: str) -> None:
     fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace)
 
 
-def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict | None = None) -> list[str]:
-    """cues.png, perceived.png, legs.png, voltages.png, pose.png in ``out``.
+_FORCE_AXES = ["x (fwd)", "y (left)", "z (up)"]
+_RATE_AXES = ["roll", "pitch", "yaw"]
 
-    ``control``: the control-rate log (flight.controllog: ``t_s``, ``u_v``, ...) the voltage
-    plot is drawn from; default: the flight's own 1 kHz arrays.
-    """
-    from motioncue.flight import controllog
 
-    plt = _plt()
-    control = controllog.data_of(res) if control is None else control
-    t = res.t
-    files = []
-    name = res.scenario.name
+@dataclass
+class _Figures:
+    """What every flight figure is drawn from, and where it goes."""
 
-    # 1. cues: aircraft vs platform (achieved) specific force deviation and angular rate
-    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
-    labels_f = ["x (fwd)", "y (left)", "z (up)"]
-    labels_w = ["roll", "pitch", "yaw"]
+    plt: object
+    out: Path
+    res: object
+    series: dict
+    pl: object
+    summary: dict
+    control: dict
+
+    @property
+    def t(self) -> np.ndarray:
+        """The flight's FDM-rate time axis (s)."""
+        return self.res.t
+
+    @property
+    def name(self) -> str:
+        """The scenario's name, for the titles."""
+        return self.res.scenario.name
+
+    def save(self, fig, filename: str, kind: str) -> str:
+        """Lay the figure out, write it to ``out/filename``, close it; the path written."""
+        p = self.out / filename
+        _layout(fig, kind)
+        fig.savefig(p, dpi=100)
+        self.plt.close(fig)
+        return str(p)
+
+
+def _cues_figure(f: _Figures) -> str:
+    """cues.png: aircraft vs platform (achieved) specific force deviation and angular rate."""
+    t, series = f.t, f.series
+    fig, axs = f.plt.subplots(3, 2, figsize=(12, 8), sharex=True)
     for i in range(3):
         ax = axs[i, 0]
         _line(ax, t, series["aircraft_df"][:, i], lw=0.8, label="aircraft")
         _line(ax, t, series["sim_df"][:, i], lw=0.8, label="platform (achieved)")
-        ax.set_ylabel(f"f {labels_f[i]} - g e_z (m/s²)")
+        ax.set_ylabel(f"f {_FORCE_AXES[i]} - g e_z (m/s²)")
         ax.grid(alpha=0.3)
         ax = axs[i, 1]
         _line(ax, t, np.rad2deg(series["aircraft_w"][:, i]), lw=0.8, label="aircraft")
         _line(ax, t, np.rad2deg(series["sim_w"][:, i]), lw=0.8, label="platform (achieved)")
-        ax.set_ylabel(f"{labels_w[i]} rate (deg/s)")
+        ax.set_ylabel(f"{_RATE_AXES[i]} rate (deg/s)")
         ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8)
     axs[2, 0].set_xlabel("time (s)")
     axs[2, 1].set_xlabel("time (s)")
-    fig.suptitle(f"{name}: cues at the pilot's head, cabin axes (x fwd, y left, z up)")
-    p = out / "cues.png"
-    _layout(fig, "grid")
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    files.append(str(p))
+    fig.suptitle(f"{f.name}: cues at the pilot's head, cabin axes (x fwd, y left, z up)")
+    return f.save(fig, "cues.png", "grid")
 
-    # 2. perceived signals
-    fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
-    perc = summary["perception"]
+
+def _perceived_figure(f: _Figures) -> str:
+    """perceived.png: the perceived signals, aircraft and simulator, with the thresholds."""
+    t, series = f.t, f.series
+    fig, axs = f.plt.subplots(3, 2, figsize=(12, 8), sharex=True)
+    perc = f.summary["perception"]
     for i, ax_name in enumerate(["x", "y", "z"]):
         ax = axs[i, 0]
         _line(ax, t, series["perc_ac_f"][:, i], lw=0.8, label="aircraft, perceived")
         _line(ax, t, series["perc_sim_f"][:, i], lw=0.8, label="simulator, perceived")
         thr = perc[f"specific_force_{ax_name}"]["threshold"]
         ax.axhspan(-thr, thr, color="0.85", zorder=0)
-        ax.set_ylabel(f"otolith {labels_f[i]} (m/s²)")
+        ax.set_ylabel(f"otolith {_FORCE_AXES[i]} (m/s²)")
         ax.grid(alpha=0.3)
-    for i, ax_name in enumerate(labels_w):
+    for i, ax_name in enumerate(_RATE_AXES):
         ax = axs[i, 1]
         _line(ax, t, np.rad2deg(series["perc_ac_w"][:, i]), lw=0.8, label="aircraft, perceived")
         _line(ax, t, np.rad2deg(series["perc_sim_w"][:, i]), lw=0.8, label="simulator, perceived")
@@ -110,15 +131,14 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     axs[0, 0].legend(fontsize=8)
     axs[2, 0].set_xlabel("time (s)")
     axs[2, 1].set_xlabel("time (s)")
-    fig.suptitle(f"{name}: perceived motion (grey band: perception threshold)")
-    p = out / "perceived.png"
-    _layout(fig, "grid")
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    files.append(str(p))
+    fig.suptitle(f"{f.name}: perceived motion (grey band: perception threshold)")
+    return f.save(fig, "perceived.png", "grid")
 
-    # 3. leg lengths vs stroke limits
-    fig, ax = plt.subplots(figsize=(12, 5))
+
+def _legs_figure(f: _Figures) -> str:
+    """legs.png: leg lengths (plant and target) against the stroke limits."""
+    t, res, pl = f.t, f.res, f.pl
+    fig, ax = f.plt.subplots(figsize=(12, 5))
     for i in range(6):
         line, = _line(ax, t, res.leg_true[:, i] * 1e3, lw=0.9, label=f"leg {i + 1}")
         _line(ax, t, res.leg_target[:, i] * 1e3, lw=0.6, ls="--", color=line.get_color())
@@ -130,19 +150,18 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     ax.axhspan(hi2 * 1e3, hi * 1e3, color="r", alpha=0.1)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("leg length (mm)")
-    ax.set_title(f"{name}: leg lengths (solid: plant, dashed: target) against the stroke; "
-                 f"max stroke usage {summary['max_stroke_usage']:.1%}")
+    ax.set_title(f"{f.name}: leg lengths (solid: plant, dashed: target) against the stroke; "
+                 f"max stroke usage {f.summary['max_stroke_usage']:.1%}")
     ax.grid(alpha=0.3)
     ax.legend(ncol=7, fontsize=8)
-    p = out / "legs.png"
-    _layout(fig, "wide")
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    files.append(str(p))
+    return f.save(fig, "legs.png", "wide")
 
-    # 4. voltages, every control period (from the control-rate log), and a zoom on the busiest second
-    fig, (ax, az) = plt.subplots(2, 1, figsize=(12, 6.5), height_ratios=(3, 2))
-    tc, uc = control["t_s"], control["u_v"]
+
+def _voltages_figure(f: _Figures) -> str:
+    """voltages.png: every control period's voltages (the control-rate log), and the busiest second."""
+    summary = f.summary
+    fig, (ax, az) = f.plt.subplots(2, 1, figsize=(12, 6.5), height_ratios=(3, 2))
+    tc, uc = f.control["t_s"], f.control["u_v"]
     for i in range(6):
         _line(ax, tc, uc[:, i], lw=0.6, label=f"u{i + 1}")
     vmax = summary.get("voltage_limit_v", 12.0)
@@ -150,14 +169,14 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     ax.axhline(-vmax, color="r")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("motor voltage (V)")
-    ax.set_title(f"{name}: motor voltages at 1 kHz (limits ±{vmax:g} V); per-period step p99 "
+    ax.set_title(f"{f.name}: motor voltages at 1 kHz (limits ±{vmax:g} V); per-period step p99 "
                  f"{summary.get('voltage_step_p99_v', float('nan')):.3f} V, line at the FDM rate "
                  f"{summary.get('fdm_rate_line_v', float('nan')):.2g} V")
     ax.grid(alpha=0.3)
     ax.legend(ncol=6, fontsize=8)
     if len(uc) > 2:
         step = np.abs(np.diff(uc, axis=0)).max(axis=1)
-        n = max(1, int(round(1.0 / res.T_ctrl)))
+        n = max(1, int(round(1.0 / f.res.T_ctrl)))
         c = int(np.argmax(np.convolve(step, np.ones(n), "same"))) if len(step) >= n else len(step) // 2
         sl = slice(max(0, c - n // 2), min(len(uc), c + n // 2 + 1))
         for i in range(6):
@@ -166,30 +185,38 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
         az.set_ylabel("motor voltage (V)")
         az.set_title("the second with the largest voltage steps, every period", fontsize=9)
         az.grid(alpha=0.3)
-    p = out / "voltages.png"
-    _layout(fig, "stack")
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    files.append(str(p))
+    return f.save(fig, "voltages.png", "stack")
 
-    # 5. pose: washout request vs clamped command
-    fig, axs = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+
+def _pose_figure(f: _Figures) -> str:
+    """pose.png: the washout's pose request against the clamped command and the achieved pose."""
+    t, res = f.t, f.res
+    fig, axs = f.plt.subplots(2, 3, figsize=(12, 6), sharex=True)
     names = ["x (mm)", "y (mm)", "z (mm)", "roll (deg)", "pitch (deg)", "yaw (deg)"]
     scale = [1e3, 1e3, 1e3, 180 / np.pi, 180 / np.pi, 180 / np.pi]
     for i in range(6):
         ax = axs.flat[i]
         _line(ax, t, res.pose_req[:, i] * scale[i], lw=0.8, label="washout request")
         _line(ax, t, res.pose_cmd[:, i] * scale[i], lw=0.8, label="after clamp")
-        _line(ax, t, (series["sim_poses_abs"][:, i] - pl.neutral_abs[i]) * scale[i], lw=0.8, label="achieved")
+        _line(ax, t, (f.series["sim_poses_abs"][:, i] - f.pl.neutral_abs[i]) * scale[i], lw=0.8, label="achieved")
         ax.set_ylabel(names[i])
         ax.grid(alpha=0.3)
     axs.flat[0].legend(fontsize=8)
     for ax in axs[1]:
         ax.set_xlabel("time (s)")
-    fig.suptitle(f"{name}: platform pose offset from neutral (platform frame); clamp events {summary['clamp_events']}")
-    p = out / "pose.png"
-    _layout(fig, "pose")
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    files.append(str(p))
-    return files
+    fig.suptitle(f"{f.name}: platform pose offset from neutral (platform frame); clamp events {f.summary['clamp_events']}")
+    return f.save(fig, "pose.png", "pose")
+
+
+def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict | None = None) -> list[str]:
+    """cues.png, perceived.png, legs.png, voltages.png, pose.png in ``out``.
+
+    ``control``: the control-rate log (flight.controllog: ``t_s``, ``u_v``, ...) the voltage
+    plot is drawn from; default: the flight's own 1 kHz arrays.
+    """
+    from motioncue.flight import controllog
+
+    plt = _plt()
+    control = controllog.data_of(res) if control is None else control
+    f = _Figures(plt, out, res, series, pl, summary, control)
+    return [draw(f) for draw in (_cues_figure, _perceived_figure, _legs_figure, _voltages_figure, _pose_figure)]
