@@ -133,6 +133,155 @@ def _from_unit(u, lo, hi, log):
     return lo * (hi / lo) ** u if log else lo + u * (hi - lo)
 
 
+@dataclass(frozen=True)
+class _Request:
+    """A checked tuning request: the washout, the training and held-out scenarios, the parameters."""
+
+    wo: object
+    train: list[str]
+    held: list[str]
+    params: tuple
+
+
+def _request(washout_yaml: str | Path, platform: str | None, scenarios, holdout: list[str] | None, parameters) -> _Request:
+    """Check what a tuning run is asked to do; ConfigError naming what is wrong."""
+    from motioncue.cueing.washout import load_washout_config
+
+    wo = select_washouts([washout_yaml])[0]
+    cfg = load_washout_config(wo.path)
+    if cfg.algorithm != "classical":
+        raise ConfigError(f"tune: only the classical washout is tuned, {wo.path} is {cfg.algorithm!r}")
+    select_platform(platform)
+    scs = [s.name for s in select_scenarios(scenarios)]
+    if len(scs) < 2:
+        raise ConfigError("tune: give at least two scenarios (one is held out to show over-fitting)")
+    held = list(holdout) if holdout else [scs[-1]]
+    unknown = [h for h in held if h not in scs]
+    if unknown:
+        raise ConfigError(f"--holdout: {unknown} not among the scenarios {scs}")
+    train = [s for s in scs if s not in held]
+    if not train:
+        raise ConfigError("--holdout: every scenario is held out; nothing is left to tune on")
+    return _Request(wo, train, held, _chosen_parameters(parameters))
+
+
+def _chosen_parameters(parameters) -> tuple:
+    """The rows of :data:`PARAMETERS` named by ``parameters`` (all of them by default)."""
+    names = [f"{s}.{k}" for s, k, *_ in PARAMETERS]
+    if not parameters:
+        return PARAMETERS
+    bad = [p for p in parameters if p not in names]
+    if bad:
+        raise ConfigError(f"--parameters: unknown {bad}; tunable: {', '.join(names)}")
+    return tuple(p for p in PARAMETERS if f"{p[0]}.{p[1]}" in parameters)
+
+
+class _Search:
+    """The objective's flights: a worker pool (or this process), the objective's history, the progress bar."""
+
+    def __init__(self, platform: str | None, data: dict, params: tuple, max_duration_s: float | None,
+                 n_workers: int, progress_total: int | None):
+        self.platform, self.data, self.params, self.max_duration_s = platform, data, params, max_duration_s
+        self.pool = ProcessPoolExecutor(max_workers=n_workers) if n_workers > 1 else None
+        self.history: list[float] = []
+        self.t0 = time.perf_counter()
+        self.bar = None
+        if progress_total is not None:
+            import sys
+
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=progress_total, unit="eval", disable=not sys.stderr.isatty(), leave=False)
+
+    def run(self, values: dict, names: list[str]) -> list[dict]:
+        """Fly the named scenarios with ``values`` substituted; their evaluation rows."""
+        jobs = [_Job(self.platform, n, with_values(self.data, values), self.max_duration_s) for n in names]
+        return list(self.pool.map(_score, jobs)) if self.pool is not None else [_score(j) for j in jobs]
+
+    def values_of(self, u) -> dict:
+        """The parameters' values at the optimiser's unit-cube point ``u``."""
+        return {(s, k): _from_unit(ui, lo, hi, lg) for ui, (s, k, lo, hi, lg) in zip(u, self.params)}
+
+    def objective(self, u, train: list[str]) -> float:
+        """The training objective at ``u``, recorded in the history and on the bar."""
+        val = objective_of(self.run(self.values_of(u), train))
+        self.history.append(val)
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(best=f"{min(self.history):.4f}")
+        return val
+
+    def close(self) -> None:
+        """Shut the pool down and close the bar."""
+        if self.pool is not None:
+            self.pool.shutdown()
+        if self.bar is not None:
+            self.bar.close()
+
+
+@dataclass
+class _Outcome:
+    """The tuned values and the flights' rows before and after, training and held out."""
+
+    best: dict
+    before_train: list[dict]
+    before_held: list[dict]
+    after_train: list[dict]
+    after_held: list[dict]
+
+
+def _minimise(search: _Search, x0_vals: dict, req: _Request, max_evaluations: int) -> _Outcome:
+    """Score the start, run Powell, keep a result no worse than the start, score it on every scenario."""
+    from scipy.optimize import minimize
+
+    train, held, params = req.train, req.held, req.params
+    before_train = search.run(x0_vals, train)
+    before_held = search.run(x0_vals, held)
+    u0 = np.array([_to_unit(x0_vals[(s, k)], lo, hi, lg) for s, k, lo, hi, lg in params])
+    res = minimize(search.objective, u0, args=(train,), method="Powell", bounds=[(0.0, 1.0)] * len(params),
+                   options={"maxfev": max_evaluations, "xtol": 1e-3, "ftol": 1e-4})
+    best = search.values_of(res.x)
+    if objective_of(before_train) <= min(search.history, default=np.inf):
+        best = x0_vals                       # never return something worse than the start
+    after_train = search.run(best, train)
+    if best is not x0_vals and objective_of(after_train) > objective_of(before_train):
+        # re-run through the YAML, Powell's best can come out (by rounding) no better than the start
+        best, after_train = x0_vals, before_train
+    after_held = search.run(best, held)
+    return _Outcome(best, before_train, before_held, after_train, after_held)
+
+
+def _report(req: _Request, platform: str | None, x0_vals: dict, out: _Outcome, search: _Search,
+            max_duration_s: float | None, out_yaml: str | Path) -> dict:
+    """The tuning report: parameters and objectives before and after, per scenario too."""
+    return {
+        "washout": req.wo.path, "platform": select_platform(platform).choice.name, "train": req.train, "holdout": req.held,
+        "evaluations": len(search.history), "wall_time_s": time.perf_counter() - search.t0, "max_duration_s": max_duration_s,
+        "parameters": {f"{s}.{k}": {"before": x0_vals[(s, k)], "after": out.best[(s, k)], "bounds": [lo, hi]}
+                       for s, k, lo, hi, _ in req.params},
+        "objective": {"train_before": objective_of(out.before_train), "train_after": objective_of(out.after_train),
+                      "holdout_before": objective_of(out.before_held), "holdout_after": objective_of(out.after_held)},
+        "scenarios": {r0["scenario"]: {"before": _brief(r0), "after": _brief(r1)}
+                      for r0, r1 in zip(out.before_train + out.before_held, out.after_train + out.after_held)},
+        "output": str(out_yaml),
+    }
+
+
+def _write_tuned(report: dict, text: str, best: dict, out_yaml: str | Path) -> None:
+    """Write the input YAML with the tuned values and a header of what was tuned, validated first."""
+    from motioncue.cueing.washout import load_washout_config
+    from motioncue.io import atomic_write_text
+
+    ob = report["objective"]
+    header = (f"# Tuned by `motioncue tune` from {Path(report['washout']).name} on platform {report['platform']}:\n"
+              f"# trained on {', '.join(report['train'])}; held out {', '.join(report['holdout'])}.\n"
+              f"# mean NRMSE (train) {ob['train_before']:.4f} -> {ob['train_after']:.4f}; "
+              f"(held out) {ob['holdout_before']:.4f} -> {ob['holdout_after']:.4f}; {report['evaluations']} evaluations.\n")
+    tuned = header + substitute(text, best)
+    load_washout_config(out_yaml, data=yaml.safe_load(tuned))      # valid before it is written
+    atomic_write_text(out_yaml, tuned)
+
+
 def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, holdout: list[str] | None = None,
          out_yaml: str | Path = "tuned.yaml", *, max_evaluations: int = 60, max_duration_s: float | None = None,
          workers: int | None = None, progress: bool = False, parameters=None) -> dict:
@@ -157,105 +306,22 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
         Powell's first sweep visits one parameter after the other, so on a slow platform a
         physically chosen subset gets further within ``max_evaluations``.
     """
-    from scipy.optimize import minimize
-
     from motioncue.config import load_yaml
-    from motioncue.cueing.washout import load_washout_config
-    from motioncue.io import atomic_write_text
 
-    wo = select_washouts([washout_yaml])[0]
-    cfg = load_washout_config(wo.path)
-    if cfg.algorithm != "classical":
-        raise ConfigError(f"tune: only the classical washout is tuned, {wo.path} is {cfg.algorithm!r}")
-    select_platform(platform)
-    scs = [s.name for s in select_scenarios(scenarios)]
-    if len(scs) < 2:
-        raise ConfigError("tune: give at least two scenarios (one is held out to show over-fitting)")
-    held = list(holdout) if holdout else [scs[-1]]
-    unknown = [h for h in held if h not in scs]
-    if unknown:
-        raise ConfigError(f"--holdout: {unknown} not among the scenarios {scs}")
-    train = [s for s in scs if s not in held]
-    if not train:
-        raise ConfigError("--holdout: every scenario is held out; nothing is left to tune on")
-    names = [f"{s}.{k}" for s, k, *_ in PARAMETERS]
-    if parameters:
-        bad = [p for p in parameters if p not in names]
-        if bad:
-            raise ConfigError(f"--parameters: unknown {bad}; tunable: {', '.join(names)}")
-        params = tuple(p for p in PARAMETERS if f"{p[0]}.{p[1]}" in parameters)
-    else:
-        params = PARAMETERS
-    text = Path(wo.path).read_text()
-    data = load_yaml(wo.path)
-    x0_vals = {(s, k): get_value(data, s, k) for s, k, *_ in params}
-    for (s, k, lo, hi, _) in params:
+    req = _request(washout_yaml, platform, scenarios, holdout, parameters)
+    text = Path(req.wo.path).read_text()
+    data = load_yaml(req.wo.path)
+    x0_vals = {(s, k): get_value(data, s, k) for s, k, *_ in req.params}
+    for (s, k, lo, hi, _) in req.params:
         x0_vals[(s, k)] = min(max(x0_vals[(s, k)], lo), hi)
-    n_workers = max(1, min(workers or 2, len(train)))
-    pool = ProcessPoolExecutor(max_workers=n_workers) if n_workers > 1 else None
-    history: list[float] = []
-    t0 = time.perf_counter()
-    bar = None
-    if progress:
-        import sys
-
-        from tqdm import tqdm
-
-        bar = tqdm(total=max_evaluations, unit="eval", disable=not sys.stderr.isatty(), leave=False)
-
-    def run(values: dict, names: list[str]) -> list[dict]:
-        jobs = [_Job(platform, n, with_values(data, values), max_duration_s) for n in names]
-        return list(pool.map(_score, jobs)) if pool is not None else [_score(j) for j in jobs]
-
-    def values_of(u) -> dict:
-        return {(s, k): _from_unit(ui, lo, hi, lg) for ui, (s, k, lo, hi, lg) in zip(u, params)}
-
-    def f(u) -> float:
-        val = objective_of(run(values_of(u), train))
-        history.append(val)
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(best=f"{min(history):.4f}")
-        return val
-
+    n_workers = max(1, min(workers or 2, len(req.train)))
+    search = _Search(platform, data, req.params, max_duration_s, n_workers, max_evaluations if progress else None)
     try:
-        before_train = run(x0_vals, train)
-        before_held = run(x0_vals, held)
-        u0 = np.array([_to_unit(x0_vals[(s, k)], lo, hi, lg) for s, k, lo, hi, lg in params])
-        res = minimize(f, u0, method="Powell", bounds=[(0.0, 1.0)] * len(params),
-                       options={"maxfev": max_evaluations, "xtol": 1e-3, "ftol": 1e-4})
-        best = values_of(res.x)
-        if objective_of(before_train) <= min(history, default=np.inf):
-            best = x0_vals                       # never return something worse than the start
-        after_train = run(best, train)
-        if best is not x0_vals and objective_of(after_train) > objective_of(before_train):
-            # re-run through the YAML, Powell's best can come out (by rounding) no better than the start
-            best, after_train = x0_vals, before_train
-        after_held = run(best, held)
+        outcome = _minimise(search, x0_vals, req, max_evaluations)
     finally:
-        if pool is not None:
-            pool.shutdown()
-        if bar is not None:
-            bar.close()
-    report = {
-        "washout": wo.path, "platform": select_platform(platform).choice.name, "train": train, "holdout": held,
-        "evaluations": len(history), "wall_time_s": time.perf_counter() - t0, "max_duration_s": max_duration_s,
-        "parameters": {f"{s}.{k}": {"before": x0_vals[(s, k)], "after": best[(s, k)], "bounds": [lo, hi]}
-                       for s, k, lo, hi, _ in params},
-        "objective": {"train_before": objective_of(before_train), "train_after": objective_of(after_train),
-                      "holdout_before": objective_of(before_held), "holdout_after": objective_of(after_held)},
-        "scenarios": {r0["scenario"]: {"before": _brief(r0), "after": _brief(r1)}
-                      for r0, r1 in zip(before_train + before_held, after_train + after_held)},
-        "output": str(out_yaml),
-    }
-    ob = report["objective"]
-    header = (f"# Tuned by `motioncue tune` from {Path(wo.path).name} on platform {report['platform']}:\n"
-              f"# trained on {', '.join(train)}; held out {', '.join(held)}.\n"
-              f"# mean NRMSE (train) {ob['train_before']:.4f} -> {ob['train_after']:.4f}; "
-              f"(held out) {ob['holdout_before']:.4f} -> {ob['holdout_after']:.4f}; {len(history)} evaluations.\n")
-    tuned = header + substitute(text, best)
-    load_washout_config(out_yaml, data=yaml.safe_load(tuned))      # valid before it is written
-    atomic_write_text(out_yaml, tuned)
+        search.close()
+    report = _report(req, platform, x0_vals, outcome, search, max_duration_s, out_yaml)
+    _write_tuned(report, text, outcome.best, out_yaml)
     return report
 
 
