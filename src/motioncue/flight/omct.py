@@ -32,9 +32,7 @@ from __future__ import annotations
 import math
 import os
 import re
-import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +40,7 @@ import numpy as np
 
 from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.flight.selection import select_platform, select_washouts
+from motioncue.flight.workers import completed, progress_bar
 
 FREQUENCIES_RAD_S = tuple(10.0 ** (k / 5.0 - 1.0) for k in range(12))
 DT_FDM_S = FDM_DT_S             # the shipped scenarios' FDM step (1/120 s)
@@ -347,6 +346,80 @@ def controller_bandwidth_rad_s(d) -> float:
     return float(min(abs(p) for p in d.config.poles_per_output_rad_s))
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """A checked OMCT run: the tests, the rig and washout chosen, one job per test and frequency."""
+
+    names: list[str]
+    rig: object
+    wo: object
+    jobs: list[_Job]
+
+
+def _plan(platform: str | None, washout: str | Path | None, tests, frequencies, settle_min_s: float,
+          measure_min_s: float, amplitude_scale: float) -> _Plan:
+    """Check the selection (ConfigError naming what is wrong); the jobs, longest first."""
+    from motioncue.errors import ConfigError
+
+    names = list(TEST_NAMES) if tests is None else list(tests)
+    if not names:
+        raise ConfigError("--test: empty selection (give at least one test, or none for all ten)")
+    for nm in names:
+        if nm not in TEST_NAMES:
+            raise ConfigError(f"--test: unknown OMCT test {nm!r}: tests are {', '.join(TEST_NAMES)}")
+    freqs = list(FREQUENCIES_RAD_S if frequencies is None else frequencies)
+    if not freqs or any(not (f > 0 and math.isfinite(f)) for f in freqs):
+        raise ConfigError(f"frequencies must be a non-empty list of positive rad/s, got {freqs}")
+    rig = select_platform(platform)
+    choice = rig.choice
+    wo = select_washouts(None if washout is None else [washout], platforms=[choice.spec])[0].for_platform(choice.spec)
+    if not (amplitude_scale > 0 and math.isfinite(amplitude_scale)):
+        raise ConfigError(f"amplitude scale must be a positive number, got {amplitude_scale}")
+    jobs = [_Job(nm, k, float(w), choice.spec, wo.path, settle_min_s, measure_min_s, float(amplitude_scale))
+            for nm in names for k, w in enumerate(freqs)]
+    jobs.sort(key=lambda j: -j.w ** -1)       # longest (lowest frequency) first
+    return _Plan(names, rig, wo, jobs)
+
+
+def _test_result(nm: str, out: list[dict]) -> dict:
+    """One test's entry of omct.json from its runs at every frequency."""
+    test = TESTS[TEST_NAMES.index(nm)]
+    rs = sorted((r for r in out if r["test"] == nm), key=lambda r: r["k"])
+    H = np.array([r["H"] for r in rs])
+    Hc = np.array([r["H_cmd"] for r in rs])
+    ratio = H / np.where(Hc == 0, np.nan, Hc)
+    lag = -_unwrap_deg(np.angle(ratio))
+    return {
+        "name": nm, "input": test.input, "output": test.output, "gain_unit": test.gain_unit,
+        "input_amplitude": rs[0]["amplitude"],
+        "input_amplitude_unit": "rad/s (angular rate)" if test.input_kind == "rotation" else "m/s^2",
+        "frequencies_rad_s": [r["w"] for r in rs],
+        "gain": np.abs(H).tolist(), "phase_deg": _unwrap_deg(np.angle(H)).tolist(),
+        "limits_hit": [bool(r["limits"]) for r in rs], "limits": [r["limits"] for r in rs],
+        "commanded_gain": np.abs(Hc).tolist(), "commanded_phase_deg": _unwrap_deg(np.angle(Hc)).tolist(),
+        "platform_gain": np.abs(ratio).tolist(), "extra_phase_lag_deg": lag.tolist(),
+        "distortion": [r["distortion"] for r in rs], "uncertainty": [r["uncertainty"] for r in rs],
+        "limit_violations": [r["limit_violations"] for r in rs],
+        "fk_max_residual_m": max(r["fk_max_residual_m"] for r in rs),
+    }
+
+
+def _write(final: Path, report: dict, plots: bool, t0: float) -> dict:
+    """Write omct.json (and the Bode figures) into ``final`` atomically; the report, cleaned."""
+    from motioncue.io import atomic_write_json, staged_dir
+
+    results = report["tests"]
+    with staged_dir(final) as stage:
+        files = [str(final / "omct.json")]
+        if plots:
+            figs = [bode_figure(stage, r, report) for r in results] + [overview_figure(stage, results, report)]
+            files += [str(final / Path(p).name) for p in figs]
+        report["wall_time_s"] = time.perf_counter() - t0
+        report["files"] = files
+        atomic_write_json(stage / "omct.json", _clean(report))
+    return _clean(report)
+
+
 def run_omct(platform: str | None = None, washout: str | Path | None = None, out_dir: str | Path = "out/omct", *,
              tests=None, frequencies=None, workers: int | None = None, progress: bool = False, plots: bool = True,
              settle_min_s: float = SETTLE_MIN_S, measure_min_s: float = MEASURE_MIN_S,
@@ -382,71 +455,18 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
         omct.json: ``tests`` (each {name, input, output, frequencies_rad_s, gain,
         phase_deg, limits_hit, ...}), the platform, washout and settings.
     """
-    from motioncue.errors import ConfigError
-    from motioncue.io import atomic_write_json, staged_dir
-
     t0 = time.perf_counter()
-    names = list(TEST_NAMES) if tests is None else list(tests)
-    if not names:
-        raise ConfigError("--test: empty selection (give at least one test, or none for all ten)")
-    for nm in names:
-        if nm not in TEST_NAMES:
-            raise ConfigError(f"--test: unknown OMCT test {nm!r}: tests are {', '.join(TEST_NAMES)}")
-    freqs = list(FREQUENCIES_RAD_S if frequencies is None else frequencies)
-    if not freqs or any(not (f > 0 and math.isfinite(f)) for f in freqs):
-        raise ConfigError(f"frequencies must be a non-empty list of positive rad/s, got {freqs}")
-    rig = select_platform(platform)
+    plan = _plan(platform, washout, tests, frequencies, settle_min_s, measure_min_s, amplitude_scale)
+    rig, wo, jobs = plan.rig, plan.wo, plan.jobs
     choice, d = rig.choice, rig.design
-    wo = select_washouts(None if washout is None else [washout], platforms=[choice.spec])[0].for_platform(choice.spec)
-    if not (amplitude_scale > 0 and math.isfinite(amplitude_scale)):
-        raise ConfigError(f"amplitude scale must be a positive number, got {amplitude_scale}")
-    jobs = [_Job(nm, k, float(w), choice.spec, wo.path, settle_min_s, measure_min_s, float(amplitude_scale))
-            for nm in names for k, w in enumerate(freqs)]
-    jobs.sort(key=lambda j: -j.w ** -1)       # longest (lowest frequency) first
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    out: list[dict] = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), unit="run", disable=not sys.stderr.isatty(), leave=False)
+    bar = progress_bar(progress, len(jobs), "run")
     try:
-        if n_workers == 1:
-            for j in jobs:
-                out.append(_run_one(j))
-                if bar is not None:
-                    bar.update(1)
-        else:
-            with ProcessPoolExecutor(max_workers=n_workers) as pool:
-                for fut in as_completed([pool.submit(_run_one, j) for j in jobs]):
-                    out.append(fut.result())
-                    if bar is not None:
-                        bar.update(1)
+        out = [r for _, r in completed(_run_one, jobs, n_workers, bar)]
     finally:
         if bar is not None:
             bar.close()
-    results = []
-    for nm in names:
-        test = TESTS[TEST_NAMES.index(nm)]
-        rs = sorted((r for r in out if r["test"] == nm), key=lambda r: r["k"])
-        H = np.array([r["H"] for r in rs])
-        Hc = np.array([r["H_cmd"] for r in rs])
-        ratio = H / np.where(Hc == 0, np.nan, Hc)
-        lag = -_unwrap_deg(np.angle(ratio))
-        results.append({
-            "name": nm, "input": test.input, "output": test.output, "gain_unit": test.gain_unit,
-            "input_amplitude": rs[0]["amplitude"],
-            "input_amplitude_unit": "rad/s (angular rate)" if test.input_kind == "rotation" else "m/s^2",
-            "frequencies_rad_s": [r["w"] for r in rs],
-            "gain": np.abs(H).tolist(), "phase_deg": _unwrap_deg(np.angle(H)).tolist(),
-            "limits_hit": [bool(r["limits"]) for r in rs], "limits": [r["limits"] for r in rs],
-            "commanded_gain": np.abs(Hc).tolist(), "commanded_phase_deg": _unwrap_deg(np.angle(Hc)).tolist(),
-            "platform_gain": np.abs(ratio).tolist(), "extra_phase_lag_deg": lag.tolist(),
-            "distortion": [r["distortion"] for r in rs], "uncertainty": [r["uncertainty"] for r in rs],
-            "limit_violations": [r["limit_violations"] for r in rs],
-            "fk_max_residual_m": max(r["fk_max_residual_m"] for r in rs),
-        })
-    final = Path(out_dir)
+    results = [_test_result(nm, out) for nm in plan.names]
     report = {"platform": choice.name, "platform_source": choice.source, "washout": wo.name, "washout_config": wo.path,
               "fdm_rate_hz": 1.0 / DT_FDM_S, "control_rate_hz": 1.0 / d.T,
               "controller_bandwidth_rad_s": controller_bandwidth_rad_s(d),
@@ -454,15 +474,7 @@ def run_omct(platform: str | None = None, washout: str | Path | None = None, out
                                 "(config/perception.yaml): angular rate for rotations, specific force for translations",
               "amplitude_scale": amplitude_scale, "head_position_m": list(load_perception_head(rig.perception_path)),
               "settle_min_s": settle_min_s, "measure_min_s": measure_min_s, "workers": n_workers, "tests": results}
-    with staged_dir(final) as stage:
-        files = [str(final / "omct.json")]
-        if plots:
-            figs = [bode_figure(stage, r, report) for r in results] + [overview_figure(stage, results, report)]
-            files += [str(final / Path(p).name) for p in figs]
-        report["wall_time_s"] = time.perf_counter() - t0
-        report["files"] = files
-        atomic_write_json(stage / "omct.json", _clean(report))
-    return _clean(report)
+    return _write(Path(out_dir), report, plots, t0)
 
 
 def load_perception_head(path: str | None = None) -> np.ndarray:
