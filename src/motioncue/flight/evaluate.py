@@ -37,9 +37,8 @@ from __future__ import annotations
 import math
 import os
 import re
-import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -53,6 +52,7 @@ from motioncue.flight.selection import (
     select_scenarios,
     select_washouts,
 )
+from motioncue.flight.workers import completed, progress_bar
 
 CHANNELS = ("specific_force_x", "specific_force_y", "specific_force_z", "rate_roll", "rate_pitch", "rate_yaw")
 BASELINE = "none"
@@ -285,6 +285,81 @@ def _order(rows: list[dict], scenarios: list[str], platforms: list[str], washout
     return sorted(rows, key=key)
 
 
+@dataclass(frozen=True)
+class _Run:
+    """A checked evaluation: the selections and the settings its flights and its report share."""
+
+    pls: list
+    wos: list
+    scs: list
+    n_workers: int
+    max_duration_s: float | None
+    effects: str | None
+    t0: float
+
+
+def _checked_effects(effects: str | Path | None) -> str | None:
+    """The effects YAML's absolute path, validated before anything flies (None: no effects)."""
+    if effects is None:
+        return None
+    from motioncue.cueing.effects import load_effects_config
+
+    load_effects_config(effects)
+    return str(Path(effects).resolve())
+
+
+def _with_motions(jobs: list[Job], scs: list, n_workers: int) -> list[Job]:
+    """The jobs with their scenario's one recorded flight (JSBSim flies each scenario once)."""
+    # the aircraft does not depend on the platform or the washout: JSBSim flies each scenario
+    # once, and every combination replays that flight (cueing/fdm.py RecordedFlight)
+    firsts = [next(j for j in jobs if j.scenario_name == s.name) for s in scs]
+    if n_workers == 1 or len(firsts) == 1:
+        motions = [_record(j) for j in firsts]
+    else:
+        with ProcessPoolExecutor(max_workers=min(n_workers, len(firsts))) as pool:
+            motions = list(pool.map(_record, firsts))
+    by_name = {s.name: m for s, m in zip(scs, motions)}
+    return [replace(j, motion=by_name[j.scenario_name]) for j in jobs]
+
+
+def _fly_all(jobs: list[Job], run: _Run, progress: bool) -> tuple[list[dict], dict[str, dict]]:
+    """Fly every combination; the rows, and the first perceived series of each scenario."""
+    rows: list[dict] = []
+    series_by_scenario: dict[str, dict] = {}
+    bar = progress_bar(progress, len(jobs), "flight")
+    try:
+        jobs = _with_motions(jobs, run.scs, run.n_workers)
+        for j, (row, ser) in completed(_fly_one, jobs, run.n_workers, bar):
+            rows.append(row)
+            series_by_scenario.setdefault(j.scenario_name, ser)
+    finally:
+        if bar is not None:
+            bar.close()
+    return rows, series_by_scenario
+
+
+def _plot_files(stage: Path, final: Path, rows: list[dict]) -> list[str]:
+    """Draw the heat map; the figures' final paths (the rows' ``plot`` made final too)."""
+    files = [str(final / Path(heatmap(stage, rows)).name)]
+    files += [str(final / Path(r["plot"]).name) for r in rows if r.get("plot")]
+    for r in rows:
+        if r.get("plot"):
+            r["plot"] = str(final / Path(r["plot"]).name)
+    return files
+
+
+def _report(run: _Run, rows: list[dict], gaps: dict) -> dict:
+    """evaluation.json without its ``files``: the selections, the settings, the results."""
+    pls, wos = run.pls, run.wos
+    return {"platforms": [{"name": p.name, "source": p.source} for p in pls],
+            "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides),
+                          **({"per_platform": {p.name: w.for_platform(p.spec).path for p in pls}}
+                             if w.profile_default or w.word else {})} for w in wos],
+            "scenarios": [s.name for s in run.scs], "channels": list(CHANNELS), "baseline": BASELINE,
+            "workers": run.n_workers, "max_duration_s": run.max_duration_s, "effects": run.effects,
+            "wall_time_s": time.perf_counter() - run.t0, "results": rows, "gap_closed": gaps}
+
+
 def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str | Path = "out/evaluate", *,
                    workers: int | None = None, max_duration_s: float | None = None, progress: bool = False,
                    plots: bool = True, washout_set=(), effects: str | Path | None = None) -> dict:
@@ -320,72 +395,20 @@ def run_evaluation(platforms=None, washouts=None, scenarios=None, out_dir: str |
 
     t0 = time.perf_counter()
     pls, wos, scs = plan(platforms, washouts, scenarios, washout_set)
-    if effects is not None:
-        from motioncue.cueing.effects import load_effects_config
-
-        load_effects_config(effects)
-        effects = str(Path(effects).resolve())
+    effects = _checked_effects(effects)
     final = Path(out_dir)
     jobs_n = len(pls) * len(wos) * len(scs)
-    n_workers = max(1, min(workers or os.cpu_count() or 1, jobs_n))
-    rows: list[dict] = []
-    series_by_scenario: dict[str, dict] = {}
+    run = _Run(pls, wos, scs, max(1, min(workers or os.cpu_count() or 1, jobs_n)), max_duration_s, effects, t0)
     with staged_dir(final) as stage:
         jobs = [Job(p, w, s.name, str(s.script), max_duration_s, str(stage) if plots else None, effects,
                     scenario_source=s.source) for s in scs for p in pls for w in wos]
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(jobs), unit="flight", disable=not sys.stderr.isatty(), leave=False)
-        try:
-            # the aircraft does not depend on the platform or the washout: JSBSim flies each scenario
-            # once, and every combination replays that flight (cueing/fdm.py RecordedFlight)
-            firsts = [next(j for j in jobs if j.scenario_name == s.name) for s in scs]
-            if n_workers == 1 or len(firsts) == 1:
-                motions = [_record(j) for j in firsts]
-            else:
-                with ProcessPoolExecutor(max_workers=min(n_workers, len(firsts))) as pool:
-                    motions = list(pool.map(_record, firsts))
-            by_name = {s.name: m for s, m in zip(scs, motions)}
-            jobs = [replace(j, motion=by_name[j.scenario_name]) for j in jobs]
-            if n_workers == 1:
-                done = ((j, _fly_one(j)) for j in jobs)
-                for j, (row, ser) in done:
-                    rows.append(row)
-                    series_by_scenario.setdefault(j.scenario_name, ser)
-                    if bar is not None:
-                        bar.update(1)
-            else:
-                with ProcessPoolExecutor(max_workers=n_workers) as pool:
-                    futs = {pool.submit(_fly_one, j): j for j in jobs}
-                    for f in as_completed(futs):
-                        row, ser = f.result()
-                        rows.append(row)
-                        series_by_scenario.setdefault(futs[f].scenario_name, ser)
-                        if bar is not None:
-                            bar.update(1)
-        finally:
-            if bar is not None:
-                bar.close()
+        rows, series_by_scenario = _fly_all(jobs, run, progress)
         for s in scs:
             rows.append(baseline_row(s.name, series_by_scenario[s.name]))
         rows = _order(rows, [s.name for s in scs], [p.name for p in pls], [w.name for w in wos])
         gaps = gap_closed(rows, [w.name for w in wos])
-        files = []
-        if plots:
-            files.append(str(final / Path(heatmap(stage, rows)).name))
-            files += [str(final / Path(r["plot"]).name) for r in rows if r.get("plot")]
-            for r in rows:
-                if r.get("plot"):
-                    r["plot"] = str(final / Path(r["plot"]).name)
-        report = {"platforms": [{"name": p.name, "source": p.source} for p in pls],
-                  "washouts": [{"name": w.name, "path": w.path, "overrides": list(w.overrides),
-                                **({"per_platform": {p.name: w.for_platform(p.spec).path for p in pls}}
-                                   if w.profile_default or w.word else {})} for w in wos],
-                  "scenarios": [s.name for s in scs], "channels": list(CHANNELS), "baseline": BASELINE,
-                  "workers": n_workers, "max_duration_s": max_duration_s, "effects": effects,
-                  "wall_time_s": time.perf_counter() - t0, "results": rows, "gap_closed": gaps}
+        files = _plot_files(stage, final, rows) if plots else []
+        report = _report(run, rows, gaps)
         atomic_write_text(stage / "evaluation.md", markdown_table(rows, gaps))
         files = [str(final / "evaluation.json"), str(final / "evaluation.md")] + files
         report["files"] = files
