@@ -25,6 +25,7 @@ import yaml
 from motioncue.errors import ConfigError
 from motioncue.flight.evaluate import CHANNELS, channel_metrics, mean_nrmse
 from motioncue.flight.selection import select_platform, select_scenarios, select_washouts
+from motioncue.flight.workers import progress_bar
 
 #: (section, key, low, high, log-scaled): the classical washout's tunable numbers and their bounds
 PARAMETERS = (
@@ -180,18 +181,12 @@ class _Search:
     """The objective's flights: a worker pool (or this process), the objective's history, the progress bar."""
 
     def __init__(self, platform: str | None, data: dict, params: tuple, max_duration_s: float | None,
-                 n_workers: int, progress_total: int | None):
+                 n_workers: int, progress: bool, max_evaluations: int):
         self.platform, self.data, self.params, self.max_duration_s = platform, data, params, max_duration_s
         self.pool = ProcessPoolExecutor(max_workers=n_workers) if n_workers > 1 else None
         self.history: list[float] = []
         self.t0 = time.perf_counter()
-        self.bar = None
-        if progress_total is not None:
-            import sys
-
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=progress_total, unit="eval", disable=not sys.stderr.isatty(), leave=False)
+        self.bar = progress_bar(progress, max_evaluations, "eval")
 
     def run(self, values: dict, names: list[str]) -> list[dict]:
         """Fly the named scenarios with ``values`` substituted; their evaluation rows."""
@@ -315,7 +310,7 @@ def tune(washout_yaml: str | Path, platform: str | None = None, scenarios=None, 
     for (s, k, lo, hi, _) in req.params:
         x0_vals[(s, k)] = min(max(x0_vals[(s, k)], lo), hi)
     n_workers = max(1, min(workers or 2, len(req.train)))
-    search = _Search(platform, data, req.params, max_duration_s, n_workers, max_evaluations if progress else None)
+    search = _Search(platform, data, req.params, max_duration_s, n_workers, progress, max_evaluations)
     try:
         outcome = _minimise(search, x0_vals, req, max_evaluations)
     finally:
