@@ -62,6 +62,69 @@ EXPERIMENTS = (
 DURATION_S = {"paper": 8.0, "saturated": 25.0}
 
 
+def _loop_and_target(exp: Experiment, mode: str, d: Design, pl: Platform, plant_error: PlantError | None,
+                     physical) -> tuple[ControlLoop, np.ndarray, list[str], float]:
+    """The mode's control loop and commanded pose offset, with the limits and fraction that governed it."""
+    if mode == "paper":
+        cfg = d.config.model_copy(update={"voltage_limit_v": float("inf")})
+        dd = design(d.model, cfg)
+        loop = ControlLoop(dd, pl, use_observer=False, shaping=False, sensor_noise_m=0.0, plant_error=plant_error,
+                           physical=physical)
+        return loop, np.asarray(exp.pose_abs) - pl.neutral_abs, [], 1.0
+    if mode == "saturated":
+        loop = ControlLoop(d, pl, sensor_noise_m=0.0, plant_error=plant_error, physical=physical)
+        clamp = WorkspaceClamp(pl, d.T)
+        target_off, limits, governed_scale = clamp.clamp_static(np.asarray(exp.pose_abs) - pl.neutral_abs)
+        return loop, target_off, limits, governed_scale
+    raise ValueError(f"unknown mode {mode!r}: expected 'paper' or 'saturated'")
+
+
+@dataclass
+class _Log:
+    """What a run logged: every ``log_every`` periods' time, lengths, references and voltages, and the peak."""
+
+    t: np.ndarray
+    L: np.ndarray
+    R: np.ndarray
+    U: np.ndarray
+    peak_u: float = 0.0
+    R_full: np.ndarray | None = None
+    U_full: np.ndarray | None = None
+
+
+def _simulate(loop: ControlLoop, L_cmd: np.ndarray, N: int, log_every: int, keep_full_rate: bool) -> _Log:
+    """Step the loop N periods towards ``L_cmd``, logging every ``log_every`` (and every period if asked)."""
+    nlog = N // log_every + 1
+    log = _Log(np.empty(nlog), np.empty((nlog, 6)), np.empty((nlog, 6)), np.empty((nlog, 6)))
+    if keep_full_rate:
+        log.R_full = np.empty((N, 6))
+        log.U_full = np.empty((N, 6))
+    j = 0
+    for k in range(N + 1):
+        if k % log_every == 0:
+            log.t[j] = k * loop.T
+            log.L[j] = loop.plant.leg_lengths_m
+            log.R[j] = loop.r + loop.neutral
+            log.U[j] = loop.u
+            j += 1
+        if k == N:
+            break
+        u = loop.step(L_cmd)
+        if keep_full_rate:
+            log.R_full[k] = loop.r + loop.neutral
+            log.U_full[k] = u
+        log.peak_u = max(log.peak_u, float(np.max(np.abs(u))))
+    return log
+
+
+def _settling_time(t_log: np.ndarray, err: np.ndarray) -> float:
+    """When the length errors last enter the 2 % band of the first error (1e-4 m at least); NaN if never."""
+    e0 = np.max(np.abs(err[0]))
+    band = max(0.02 * e0, 1e-4)
+    outside = np.flatnonzero(np.max(np.abs(err), axis=1) > band)
+    return float(t_log[outside[-1] + 1]) if outside.size and outside[-1] + 1 < len(t_log) else (0.0 if not outside.size else float("nan"))
+
+
 def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration_s: float | None = None,
                    log_every: int = 10, plant_error: PlantError | None = None, start_parked: bool = False,
                    keep_full_rate: bool = False, physical=None) -> dict:
@@ -87,59 +150,18 @@ def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration
     physical : PhysicalPlatform, optional
         Simulate the nonlinear plant of this physical description (``plant: nonlinear`` profiles).
     """
-    if mode == "paper":
-        cfg = d.config.model_copy(update={"voltage_limit_v": float("inf")})
-        dd = design(d.model, cfg)
-        loop = ControlLoop(dd, pl, use_observer=False, shaping=False, sensor_noise_m=0.0, plant_error=plant_error,
-                           physical=physical)
-        target_off = np.asarray(exp.pose_abs) - pl.neutral_abs
-        governed_scale = 1.0
-        limits: list[str] = []
-    elif mode == "saturated":
-        loop = ControlLoop(d, pl, sensor_noise_m=0.0, plant_error=plant_error, physical=physical)
-        clamp = WorkspaceClamp(pl, d.T)
-        target_off, limits, governed_scale = clamp.clamp_static(np.asarray(exp.pose_abs) - pl.neutral_abs)
-    else:
-        raise ValueError(f"unknown mode {mode!r}: expected 'paper' or 'saturated'")
+    loop, target_off, limits, governed_scale = _loop_and_target(exp, mode, d, pl, plant_error, physical)
     duration_s = duration_s or DURATION_S[mode]
     start = "parked" if start_parked else exp.start
     L0 = pl.parked_lengths_m if start == "parked" else pl.neutral_lengths_m
     L_ik = pl.joints.lengths(np.asarray(exp.pose_abs)[None])[0]
     L_cmd = pl.joints.lengths((pl.neutral_abs + target_off)[None])[0]
     loop.reset(L0)
-    N = int(round(duration_s / loop.T))
-    nlog = N // log_every + 1
-    t_log = np.empty(nlog)
-    L_log = np.empty((nlog, 6))
-    R_log = np.empty((nlog, 6))
-    U_log = np.empty((nlog, 6))
+    log = _simulate(loop, L_cmd, int(round(duration_s / loop.T)), log_every, keep_full_rate)
+    err = log.L - L_ik
+    series = {"t_s": log.t, "L_m": log.L, "r_m": log.R, "u_v": log.U, "L_ik_m": L_ik, "L_cmd_m": L_cmd}
     if keep_full_rate:
-        R_full = np.empty((N, 6))
-        U_full = np.empty((N, 6))
-    peak_u = 0.0
-    j = 0
-    for k in range(N + 1):
-        if k % log_every == 0:
-            t_log[j] = k * loop.T
-            L_log[j] = loop.plant.leg_lengths_m
-            R_log[j] = loop.r + loop.neutral
-            U_log[j] = loop.u
-            j += 1
-        if k == N:
-            break
-        u = loop.step(L_cmd)
-        if keep_full_rate:
-            R_full[k] = loop.r + loop.neutral
-            U_full[k] = u
-        peak_u = max(peak_u, float(np.max(np.abs(u))))
-    err = L_log - L_ik
-    e0 = np.max(np.abs(err[0]))
-    band = max(0.02 * e0, 1e-4)
-    outside = np.flatnonzero(np.max(np.abs(err), axis=1) > band)
-    settling = float(t_log[outside[-1] + 1]) if outside.size and outside[-1] + 1 < len(t_log) else (0.0 if not outside.size else float("nan"))
-    series = {"t_s": t_log, "L_m": L_log, "r_m": R_log, "u_v": U_log, "L_ik_m": L_ik, "L_cmd_m": L_cmd}
-    if keep_full_rate:
-        series.update(r_full_m=R_full, u_full_v=U_full, L0_m=L0)
+        series.update(r_full_m=log.R_full, u_full_v=log.U_full, L0_m=L0)
     return {
         "name": exp.name,
         "title": exp.title,
@@ -150,11 +172,11 @@ def run_experiment(exp: Experiment, mode: str, d: Design, pl: Platform, duration
         "governed_fraction": float(governed_scale),
         "governing_limits": list(limits),
         "ik_lengths_m": L_ik.tolist(),
-        "final_lengths_m": L_log[-1].tolist(),
+        "final_lengths_m": log.L[-1].tolist(),
         "max_abs_final_error_m": float(np.max(np.abs(err[-1]))),
-        "max_abs_final_error_vs_commanded_m": float(np.max(np.abs(L_log[-1] - L_cmd))),
-        "settling_time_s": settling,
-        "peak_voltage_v": peak_u,
+        "max_abs_final_error_vs_commanded_m": float(np.max(np.abs(log.L[-1] - L_cmd))),
+        "settling_time_s": _settling_time(log.t, err),
+        "peak_voltage_v": log.peak_u,
         "duration_s": float(duration_s),
         "plant_error": (plant_error or PlantError()).as_dict(),
         "_series": series,
