@@ -182,101 +182,99 @@ def bench_hop(ep: str, n: int = 3000, user: str | None = None, password: str | N
     return _pct(lat[100:])
 
 
-def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None, user: str | None = None,
-                password: str | None = None, platform: str | None = None) -> tuple[dict, dict, dict, dict, dict]:
-    """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival.
+class _ChainProbe:
+    """The bench's subscriber on the chain: when each state was sent, and when its pose target, legs
+    target and leg command arrived (timestamped on zenoh's thread, no polling delay)."""
 
-    Also times each stage's output at the same subscriber (``chain_hops_us``): the first hop
-    includes two router traversals and the washout, the others one traversal and one stage
-    (the controller's includes the wait for its next 1 kHz period, up to 1 ms).
-    """
-    from motioncue.service import wire
-    from motioncue.cueing.fdm import FlightDynamics
-    from motioncue.flight.zenoh_runner import wait_tokens
-    from motioncue.service.supervisor import Supervisor
-    from motioncue.service.transport import Keys, open_session
-    import zenoh
+    def __init__(self):
+        from motioncue.service import wire
 
-    keys = Keys("bench")
-    sup = Supervisor(ep, "bench", log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
-    auth = {"user": user, "password": password} if user is not None else {}
-    lat = []
-    hops_pct: dict = {}
-    try:
-        for st in ("plant", "controller", "kinematics", "washout"):
-            sup.start_stage(st, ["--platform", str(platform)] if platform else [])
-        s = open_session("client", [ep], **auth)
-        wait_tokens(s, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
-        sent: dict[int, float] = {}
-        got: dict[int, float] = {}
-        commands: list = []           # (t_s, voltages) of every ENGAGED leg command, for the smoothness figures
-        seen: dict[str, dict[int, float]] = {"pose_target": {}, "legs_target": {}}
-        ready = threading.Event()
+        self._wire = wire
+        self.sent: dict[int, float] = {}
+        self.got: dict[int, float] = {}
+        self.commands: list = []      # (t_s, voltages) of every ENGAGED leg command, for the smoothness figures
+        self.seen: dict[str, dict[int, float]] = {"pose_target": {}, "legs_target": {}}
+        self.ready = threading.Event()
 
-        def on_command(smp):          # timestamp on arrival, on zenoh's thread (no polling delay)
+    def on_command(self, smp) -> None:
+        """A leg command: READY noted, ENGAGED voltages kept, the first answer to a sent state timed."""
+        t = time.perf_counter()
+        wire = self._wire
+        try:
+            h, c = wire.decode(smp.payload.to_bytes())
+        except wire.WireError:
+            return
+        if c.mode == wire.Mode.READY:
+            self.ready.set()
+        if c.mode == wire.Mode.ENGAGED:
+            self.commands.append((h.t_s, np.array(c.voltages_v, float)))
+        if c.target_seq in self.sent and c.target_seq not in self.got:
+            self.got[c.target_seq] = t
+
+    def on_stage(self, name: str):
+        """The callback that times the first arrival of each seq of a stage's output ``name``."""
+        def cb(smp):
             t = time.perf_counter()
             try:
-                h, c = wire.decode(smp.payload.to_bytes())
-            except wire.WireError:
+                h = self._wire.decode(smp.payload.to_bytes())[0]
+            except self._wire.WireError:
                 return
-            if c.mode == wire.Mode.READY:
-                ready.set()
-            if c.mode == wire.Mode.ENGAGED:
-                commands.append((h.t_s, np.array(c.voltages_v, float)))
-            if c.target_seq in sent and c.target_seq not in got:
-                got[c.target_seq] = t
+            self.seen[name].setdefault(h.seq, t)
+        return cb
 
-        def on_stage(name):
-            def cb(smp):
-                t = time.perf_counter()
-                try:
-                    h = wire.decode(smp.payload.to_bytes())[0]
-                except wire.WireError:
-                    return
-                seen[name].setdefault(h.seq, t)
-            return cb
+    def subscribe(self, s, keys) -> list:
+        """Declare the three subscribers on session ``s``; they are the caller's to undeclare."""
+        return [s.declare_subscriber(keys.legs_command, self.on_command),
+                s.declare_subscriber(keys.pose_target, self.on_stage("pose_target")),
+                s.declare_subscriber(keys.legs_target, self.on_stage("legs_target"))]
 
-        subs = [s.declare_subscriber(keys.legs_command, on_command),
-                s.declare_subscriber(keys.pose_target, on_stage("pose_target")),
-                s.declare_subscriber(keys.legs_target, on_stage("legs_target"))]
-        pub = s.declare_publisher(keys.aircraft_state, congestion_control=zenoh.CongestionControl.BLOCK,
-                                  express=True, priority=zenoh.Priority.REAL_TIME)
-        # the bench plays the FDM stage: its liveliness token lets the controller engage on the cues
-        fdm_token = s.liveliness().declare_token(keys.health("fdm"))
-        ready.wait(60)
-        fdm = FlightDynamics(None)
-        fdm.reset()
-        n = int(seconds * 120)
-        t_start = time.perf_counter()
-        for k in range(1, n + 1):
-            st = fdm.step()
-            msg = wire.AircraftState(st.f_pilot_body_mps2, st.omega_body_rad_s, st.omega_dot_body_rad_s2,
-                                     st.euler_rad, st.h_agl_m, st.vc_mps, st.on_ground)
-            buf = wire.encode(msg, k, st.t_s)
-            delay = t_start + k / 120.0 - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
-            sent[k] = time.perf_counter()
-            pub.put(buf)
-        time.sleep(0.1)
-        fdm.close()
-        fdm_token.undeclare()
-        pub.undeclare()
-        for x in subs:               # before the source phase: its fdm stage numbers its states from 1 again,
-            x.undeclare()            # and its commands would match this phase's unanswered seqs (a 15 s "p99")
-        source = bench_source(s, keys, sup, seconds)
-        s.close()
-        for q, tg in sorted(got.items()):
-            lat.append(tg - sent[q])
+    def latencies(self) -> list[float]:
+        """Sent state to its first leg command (s), in seq order."""
+        return [tg - self.sent[q] for q, tg in sorted(self.got.items())]
+
+    def hops(self) -> dict:
+        """Each stage's hop (s) for the states after the first 24 (warm-up)."""
+        sent, got = self.sent, self.got
         warm = {q for q in sent if q > 24}
-        pose, legs = seen["pose_target"], seen["legs_target"]
-        hops = {"aircraft_state->pose_target": [pose[q] - sent[q] for q in warm if q in pose],
+        pose, legs = self.seen["pose_target"], self.seen["legs_target"]
+        return {"aircraft_state->pose_target": [pose[q] - sent[q] for q in warm if q in pose],
                 "pose_target->legs_target": [legs[q] - pose[q] for q in warm if q in legs and q in pose],
                 "legs_target->legs_command": [got[q] - legs[q] for q in warm if q in got and q in legs]}
-        hops_pct = {k: _pct(v) for k, v in hops.items()}
-        smooth = command_smoothness(commands, d.T)
-    finally:
-        sup.close()
+
+
+def _play_fdm(s, keys, probe: _ChainProbe, seconds: float) -> None:
+    """Play the FDM stage: its token, then once the controller is READY ``seconds`` of states at 120 Hz."""
+    from motioncue.service import wire
+    from motioncue.cueing.fdm import FlightDynamics
+    import zenoh
+
+    pub = s.declare_publisher(keys.aircraft_state, congestion_control=zenoh.CongestionControl.BLOCK,
+                              express=True, priority=zenoh.Priority.REAL_TIME)
+    # the bench plays the FDM stage: its liveliness token lets the controller engage on the cues
+    fdm_token = s.liveliness().declare_token(keys.health("fdm"))
+    probe.ready.wait(60)
+    fdm = FlightDynamics(None)
+    fdm.reset()
+    n = int(seconds * 120)
+    t_start = time.perf_counter()
+    for k in range(1, n + 1):
+        st = fdm.step()
+        msg = wire.AircraftState(st.f_pilot_body_mps2, st.omega_body_rad_s, st.omega_dot_body_rad_s2,
+                                 st.euler_rad, st.h_agl_m, st.vc_mps, st.on_ground)
+        buf = wire.encode(msg, k, st.t_s)
+        delay = t_start + k / 120.0 - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        probe.sent[k] = time.perf_counter()
+        pub.put(buf)
+    time.sleep(0.1)
+    fdm.close()
+    fdm_token.undeclare()
+    pub.undeclare()
+
+
+def _loop_from_log(log_dir: Path | None) -> dict:
+    """The controller stage's 1 kHz loop figures, read from its log's closing lines (empty without a log)."""
     loop = {}
     if log_dir is not None:
         txt = (Path(log_dir) / "controller.log").read_text(errors="replace")
@@ -289,7 +287,42 @@ def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = No
                     "body_max_us": float(m.group(5)), "bodies_over_one_period": int(m.group(6))}
         if m2:
             loop.update(periods=int(m2.group(1)), missed=int(m2.group(2)), overruns=int(m2.group(3)))
-    return _pct(lat[24:]), loop, hops_pct, smooth, source
+    return loop
+
+
+def bench_chain(ep: str, d, pl, seconds: float = 12.0, log_dir: Path | None = None, user: str | None = None,
+                password: str | None = None, platform: str | None = None) -> tuple[dict, dict, dict, dict, dict]:
+    """Publish aircraft states at 120 Hz as the FDM would; time the matching leg command's arrival.
+
+    Also times each stage's output at the same subscriber (``chain_hops_us``): the first hop
+    includes two router traversals and the washout, the others one traversal and one stage
+    (the controller's includes the wait for its next 1 kHz period, up to 1 ms).
+    """
+    from motioncue.flight.zenoh_runner import wait_tokens
+    from motioncue.service.supervisor import Supervisor
+    from motioncue.service.transport import Keys, open_session
+
+    keys = Keys("bench")
+    sup = Supervisor(ep, "bench", log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
+    auth = {"user": user, "password": password} if user is not None else {}
+    try:
+        for st in ("plant", "controller", "kinematics", "washout"):
+            sup.start_stage(st, ["--platform", str(platform)] if platform else [])
+        s = open_session("client", [ep], **auth)
+        wait_tokens(s, keys, ("plant", "controller", "kinematics", "washout"), 60.0, sup)
+        probe = _ChainProbe()
+        subs = probe.subscribe(s, keys)
+        _play_fdm(s, keys, probe, seconds)
+        for x in subs:               # before the source phase: its fdm stage numbers its states from 1 again,
+            x.undeclare()            # and its commands would match this phase's unanswered seqs (a 15 s "p99")
+        source = bench_source(s, keys, sup, seconds)
+        s.close()
+        lat = probe.latencies()
+        hops_pct = {k: _pct(v) for k, v in probe.hops().items()}
+        smooth = command_smoothness(probe.commands, d.T)
+    finally:
+        sup.close()
+    return _pct(lat[24:]), _loop_from_log(log_dir), hops_pct, smooth, source
 
 
 def bench_source(session, keys, sup, seconds: float, rate_hz: float = 60.0) -> dict:
