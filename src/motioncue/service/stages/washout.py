@@ -91,14 +91,65 @@ RESTART_GAP_S = 0.25
 CURRENT_SUFFIX = "config/washout/current"
 
 
+class _PoseTargets:
+    """Turns each aircraft state (with its effect inputs) into a published pose target; restarts after a gap."""
+
+    def __init__(self, name: str, wo, fx, pub, dt: float):
+        self.name, self.wo, self.fx, self.pub, self.dt = name, wo, fx, pub, dt
+        self.last_t = None
+
+    def __call__(self, h, s, inputs) -> None:
+        """One aircraft state ``s`` of header ``h``: the washout (and effects) stepped, its pose target put."""
+        wo, dt, last_t = self.wo, self.dt, self.last_t
+        if last_t is not None and (h.t_s - last_t > RESTART_GAP_S or h.t_s < last_t - 1e-9):
+            # a live source that was silent or jumped (or a restarted fdm stage): the controller has
+            # faded meanwhile; start from the new state instead of filtering across the gap
+            log(self.name, f"aircraft/state resumed after a gap ({last_t:.3f} -> {h.t_s:.3f} s): the washout "
+                           f"restarts from the new state")
+            wo.reset()
+        elif last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
+            log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
+        self.last_t = h.t_s
+        pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
+        if self.fx is not None:
+            pose = self.fx.add(pose, inputs)
+        self.pub.put(wire.encode(wire.PoseTarget(pose), h.seq, h.t_s))
+
+
+@dataclass
+class _Live:
+    """What the washout stage's main loop tunes live: the washout, its updates and status, the effects."""
+
+    wo: object
+    tunes: Fifo
+    status: object
+    sets: tuple
+    fx: "_StageEffects | None"
+    process: _PoseTargets
+
+
+def _changed_files(watched: list, mtimes: dict) -> None:
+    """Call each watched file's retune whose modification time changed (a file gone keeps its old time)."""
+    for p, retune in watched:
+        if not p:
+            continue
+        try:
+            mt = Path(p).stat().st_mtime
+        except OSError:
+            mt = mtimes[p]
+        if mt != mtimes[p]:
+            mtimes[p] = mt
+            retune(p, None)
+
+
 class WashoutNode(Node):
     """``aircraft/state`` -> washout -> ``platform/pose_target``; live-tunable."""
 
     name = "washout"
     Options = WashoutOptions
 
-    def loop(self) -> int:
-        """Turn every aircraft state into a pose target; retune on config/washout or a changed YAML file."""
+    def _config(self):
+        """The washout file (the profile's by default), the ``--set`` overrides, and the configuration they make."""
         from motioncue.cueing.washout import load_washout_config
 
         x = self.opts
@@ -117,6 +168,12 @@ class WashoutNode(Node):
             raise ConfigError(f"washout stage: algorithm {cfg.algorithm} ({path}) needs the whole flight before its "
                               f"first sample and a stage sees one sample at a time: fly --washout optimal solves "
                               f"the known flight ahead and runs this stage with the precomputed washout")
+        return path, sets, cfg
+
+    def loop(self) -> int:
+        """Turn every aircraft state into a pose target; retune on config/washout or a changed YAML file."""
+        x = self.opts
+        path, sets, cfg = self._config()
         dt = float(x.dt_s)
         self.design_and_platform()      # the rig: the MPC washout's constraints are the platform's limits
         wo = warm(self.rig, dt, cfg, blend_time_s=float(x.blend_time_s),      # compiled before announcing
@@ -125,24 +182,7 @@ class WashoutNode(Node):
         pub = self.publisher(self.keys.pose_target)
         status = self.publisher(self.keys.config_washout_status, express=False, realtime=False)
         fx = _StageEffects(self, dt, x.effects) if x.effects else None
-        last_t = None
-
-        def process(h, s, inputs):
-            nonlocal last_t
-            if last_t is not None and (h.t_s - last_t > RESTART_GAP_S or h.t_s < last_t - 1e-9):
-                # a live source that was silent or jumped (or a restarted fdm stage): the controller has
-                # faded meanwhile; start from the new state instead of filtering across the gap
-                log(self.name, f"aircraft/state resumed after a gap ({last_t:.3f} -> {h.t_s:.3f} s): the washout "
-                               f"restarts from the new state")
-                wo.reset()
-            elif last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
-                log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
-            last_t = h.t_s
-            pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
-            if fx is not None:
-                pose = fx.add(pose, inputs)
-            pub.put(wire.encode(wire.PoseTarget(pose), h.seq, h.t_s))
-
+        process = _PoseTargets(self.name, wo, fx, pub, dt)
         if fx is None:
             sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, lambda h, s: process(h, s, None))
             sub_fx = None
@@ -157,28 +197,7 @@ class WashoutNode(Node):
         watched = [(path, lambda src, text: self._retune(wo, text, src, status, sets))]
         if fx is not None:
             watched.append((x.effects, fx.retune))
-        mtimes = {p: Path(p).stat().st_mtime for p, _ in watched if p}
-        last_check = time.monotonic()
-        while not self.stop.wait(0.05):
-            # live tuning: a put on config/washout (config/effects), or a YAML file changing on disk
-            for text in tunes.drain():
-                self._retune(wo, text.decode("utf-8", "replace"), self.keys.config_washout, status, sets)
-            if fx is not None:
-                fx.tick(process)
-                for text in fx.tunes.drain():
-                    fx.retune(self.keys.config_effects, text.decode("utf-8", "replace"))
-            if time.monotonic() - last_check > 0.5:
-                last_check = time.monotonic()
-                for p, retune in watched:
-                    if not p:
-                        continue
-                    try:
-                        mt = Path(p).stat().st_mtime
-                    except OSError:
-                        mt = mtimes[p]
-                    if mt != mtimes[p]:
-                        mtimes[p] = mt
-                        retune(p, None)
+        self._serve(_Live(wo, tunes, status, sets, fx, process), watched)
         sub.undeclare()
         sub_cfg.undeclare()
         qry.undeclare()
@@ -189,6 +208,23 @@ class WashoutNode(Node):
             sub_fx.undeclare()
             fx.close()
         return 0
+
+    def _serve(self, live: _Live, watched: list) -> None:
+        """Until stopped: apply live updates (config/washout, config/effects) and watch the YAML files."""
+        fx = live.fx
+        mtimes = {p: Path(p).stat().st_mtime for p, _ in watched if p}
+        last_check = time.monotonic()
+        while not self.stop.wait(0.05):
+            # live tuning: a put on config/washout (config/effects), or a YAML file changing on disk
+            for text in live.tunes.drain():
+                self._retune(live.wo, text.decode("utf-8", "replace"), self.keys.config_washout, live.status, live.sets)
+            if fx is not None:
+                fx.tick(live.process)
+                for text in fx.tunes.drain():
+                    fx.retune(self.keys.config_effects, text.decode("utf-8", "replace"))
+            if time.monotonic() - last_check > 0.5:
+                last_check = time.monotonic()
+                _changed_files(watched, mtimes)
 
     def _reply_current(self, query, wo) -> None:
         """Answer a query on ``config/washout/current``: the configuration in use as JSON."""
