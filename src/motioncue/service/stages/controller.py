@@ -118,8 +118,8 @@ class ControllerNode(Node):
             log(self.name, f"no measurement for command {cmd_seq} within {timeout_s} s")
         return None
 
-    def _realtime(self) -> int:
-        policy = self.policy
+    def _realtime_inputs(self) -> tuple[Ring, Ring, Ring, set[str], list]:
+        """Subscribe the loop's inputs: targets, measurements and e-stop into rings, the stages' liveliness into a set."""
         targets, meas, estop = Ring(), Ring(), Ring()
         alive: set[str] = set()
 
@@ -136,6 +136,12 @@ class ControllerNode(Node):
             ring.sub = self.subscribe(key, ring.handler())
             subs.append(ring.sub)
         subs.append(self.session.liveliness().declare_subscriber(self.keys.health("*"), on_health, history=True))
+        return targets, meas, estop, alive, subs
+
+    def _realtime(self) -> int:
+        """Run the 1 kHz loop on its own clock: the latest inputs through the safety policy each period, until final."""
+        policy = self.policy
+        targets, meas, estop, alive, subs = self._realtime_inputs()
         self.pub = self.publisher(self.keys.legs_command)
         # DROP: a congested or partitioned link must never block the 1 kHz loop for a status report
         pub_status = self.publisher(self.keys.controller_status, express=False, realtime=False, drop=True)
@@ -197,12 +203,16 @@ class ControllerNode(Node):
                 break
         for s in subs:
             s.undeclare()
-        late, bt = pc.lateness, body[:nb]
+        self._log_timing(pc, body[:nb], T)
+        return 0
+
+    def _log_timing(self, pc: PeriodicClock, bt: np.ndarray, T: float) -> None:
+        """The run's closing lines: lateness and body-time percentiles, then periods, misses and overruns."""
+        late = pc.lateness
         if len(late) and len(bt):
             pl_, pb = np.percentile(late * 1e6, [50, 99]), np.percentile(bt * 1e6, [50, 99])
             log(self.name, f"period lateness p50 {pl_[0]:.0f} us p99 {pl_[1]:.0f} us; "
                            f"body p50 {pb[0]:.0f} us p99 {pb[1]:.0f} us max {1e6 * bt.max():.0f} us, "
                            f"{int(np.sum(bt > T))} bodies over one period")
-        log(self.name, f"stopped in mode {policy.mode.name}; {pc.periods} periods, {pc.missed} missed deadlines "
+        log(self.name, f"stopped in mode {self.policy.mode.name}; {pc.periods} periods, {pc.missed} missed deadlines "
                        f"in {pc.overruns} overruns")
-        return 0
