@@ -145,6 +145,88 @@ LIVE_END_AFTER_S = 3.0
 # frames (and one more) by which a complete flight's last FDM sample falls short of the script's end
 FDM_END_SHORTFALL_FRAMES = 8.5
 
+@dataclass
+class _ControlLog:
+    """The recorded leg commands in seq order and their 1 kHz arrays (references, voltages, measured legs)."""
+
+    cmds: list
+    r: np.ndarray
+    u: np.ndarray
+    lengths: np.ndarray
+    lost: np.ndarray
+    restart: np.ndarray
+
+
+def _control_log(rec: Recording, lockstep: bool, pl) -> _ControlLog:
+    """Every recorded command's period: references, voltages, 0 V runs, restarts, the plant's measured legs."""
+    cmds = sorted(rec.commands, key=lambda c: c[0].seq)
+    if lockstep:
+        cmds = [c for c in cmds if c[0].seq > 0]
+    r_ctrl = np.array([c[1].lengths_m for c in cmds]) if cmds else np.empty((0, 6))
+    u_ctrl = np.array([c[1].voltages_v for c in cmds]) if cmds else np.empty((0, 6))
+    # the measurement-lost 0 V periods, and where the loop does not continue the period before:
+    # the first period after such a run (the loop restarts from the measured legs), or a command
+    # missing from the recording
+    lost = np.array([bool(c[1].flags & wire.FLAG_MEASUREMENT_LOST) for c in cmds], bool)
+    hseq = np.array([c[0].seq for c in cmds], np.int64)
+    restart = np.zeros(len(cmds), bool)
+    if len(cmds) > 1:
+        restart[1:] = (lost[:-1] & ~lost[1:]) | (np.diff(hseq) != 1)
+    meas = [rec.measured.get(c[0].seq) for c in cmds]
+    last = pl.neutral_lengths_m
+    l_ctrl = np.empty((len(cmds), 6))
+    for i, m in enumerate(meas):
+        if m is not None:
+            last = m[1].lengths_m
+        l_ctrl[i] = last
+    return _ControlLog(cmds, r_ctrl, u_ctrl, l_ctrl, lost, restart)
+
+
+def _at_fdm_rate(seqs: list, c: _ControlLog, pl) -> tuple[np.ndarray, np.ndarray]:
+    """(voltages, plant legs) in force at each FDM sample: its target's last command while flying."""
+    cmds = c.cmds
+    # the last command of each FDM period, and the plant's answer to it
+    last_of = {}
+    flying = (wire.Mode.ENGAGED, wire.Mode.FADING)
+    for i, cm in enumerate(cmds):
+        if cm[1].mode in flying:       # not the soft start or the park after the flight
+            last_of[cm[1].target_seq] = i
+    # an FDM sample whose target the 1 kHz loop never used (it reads the latest one) takes
+    # the command in force at that time: the one for the previous sample
+    idx_list, cur = [], -1
+    for s in seqs:
+        cur = last_of.get(s, cur)
+        idx_list.append(cur)
+    idx = np.array(idx_list, dtype=int)
+    have = idx >= 0
+    idx_c = np.where(have, idx, 0)
+    u_fdm = np.where(have[:, None], c.u[idx_c] if len(cmds) else 0.0, 0.0)
+    leg_true = np.where(have[:, None], c.lengths[idx_c] if len(cmds) else pl.neutral_lengths_m, pl.neutral_lengths_m)
+    return u_fdm, leg_true
+
+
+def _control_times(rec: Recording, seqs: list, t: np.ndarray, cmds: list, lockstep: bool) -> np.ndarray:
+    """Sim time of every control period (real time: the controller's clock shifted onto the FDM's)."""
+    if lockstep:
+        return np.array([c[0].t_s for c in cmds]) + (t[0] if len(t) else 0.0)
+    tmap = {s: rec.aircraft[s][0].t_s for s in seqs}
+    offs = [tmap[c[1].target_seq] - c[0].t_s for c in cmds if c[1].target_seq in tmap and c[1].mode == wire.Mode.ENGAGED]
+    off = float(np.median(offs)) if offs else 0.0
+    return np.array([c[0].t_s for c in cmds]) + off
+
+
+def _clamp_limits(tg: list) -> tuple[list[str], dict]:
+    """Each target's clamp limits ("a|b"), and how often each limit acted (every limit named, as in-process)."""
+    counts: dict = {k: 0 for k in CLAMP_LIMITS}      # every limit, as in-process: the same summary keys
+    limits = []
+    for g in tg:
+        names = g.limits
+        limits.append("|".join(names))
+        for n in names:
+            counts[n] = counts.get(n, 0) + 1
+    return limits, counts
+
+
 def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl, wall: float,
                           lockstep: bool, effects_cfg=None, engage_blend_s: float = 0.0) -> FlightResult:
     """The :class:`FlightResult` of a recording: the FDM samples that went through every stage.
@@ -170,60 +252,12 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
     t = np.array([rec.aircraft[s][0].t_s for s in seqs])
     ac = [rec.aircraft[s][1] for s in seqs]
     tg = [rec.targets[s][1] for s in seqs]
-    cmds = sorted(rec.commands, key=lambda c: c[0].seq)
-    if lockstep:
-        cmds = [c for c in cmds if c[0].seq > 0]
-    r_ctrl = np.array([c[1].lengths_m for c in cmds]) if cmds else np.empty((0, 6))
-    u_ctrl = np.array([c[1].voltages_v for c in cmds]) if cmds else np.empty((0, 6))
-    # the measurement-lost 0 V periods, and where the loop does not continue the period before:
-    # the first period after such a run (the loop restarts from the measured legs), or a command
-    # missing from the recording
-    lost = np.array([bool(c[1].flags & wire.FLAG_MEASUREMENT_LOST) for c in cmds], bool)
-    hseq = np.array([c[0].seq for c in cmds], np.int64)
-    restart = np.zeros(len(cmds), bool)
-    if len(cmds) > 1:
-        restart[1:] = (lost[:-1] & ~lost[1:]) | (np.diff(hseq) != 1)
-    meas = [rec.measured.get(c[0].seq) for c in cmds]
-    last = pl.neutral_lengths_m
-    l_ctrl = np.empty((len(cmds), 6))
-    for i, m in enumerate(meas):
-        if m is not None:
-            last = m[1].lengths_m
-        l_ctrl[i] = last
-    # the last command of each FDM period, and the plant's answer to it
-    last_of = {}
-    flying = (wire.Mode.ENGAGED, wire.Mode.FADING)
-    for i, c in enumerate(cmds):
-        if c[1].mode in flying:       # not the soft start or the park after the flight
-            last_of[c[1].target_seq] = i
-    # an FDM sample whose target the 1 kHz loop never used (it reads the latest one) takes
-    # the command in force at that time: the one for the previous sample
-    idx_list, cur = [], -1
-    for s in seqs:
-        cur = last_of.get(s, cur)
-        idx_list.append(cur)
-    idx = np.array(idx_list, dtype=int)
-    have = idx >= 0
-    idx_c = np.where(have, idx, 0)
-    u_fdm = np.where(have[:, None], u_ctrl[idx_c] if len(cmds) else 0.0, 0.0)
-    leg_true = np.where(have[:, None], l_ctrl[idx_c] if len(cmds) else pl.neutral_lengths_m, pl.neutral_lengths_m)
-    # sim time of every control period
-    if lockstep:
-        t_ctrl = np.array([c[0].t_s for c in cmds]) + (t[0] if len(t) else 0.0)
-    else:
-        tmap = {s: rec.aircraft[s][0].t_s for s in seqs}
-        offs = [tmap[c[1].target_seq] - c[0].t_s for c in cmds if c[1].target_seq in tmap and c[1].mode == wire.Mode.ENGAGED]
-        off = float(np.median(offs)) if offs else 0.0
-        t_ctrl = np.array([c[0].t_s for c in cmds]) + off
-    first = next((i for i, c in enumerate(cmds) if c[1].mode == wire.Mode.ENGAGED), None)
+    c = _control_log(rec, lockstep, pl)
+    u_fdm, leg_true = _at_fdm_rate(seqs, c, pl)
+    t_ctrl = _control_times(rec, seqs, t, c.cmds, lockstep)
+    first = next((i for i, cm in enumerate(c.cmds) if cm[1].mode == wire.Mode.ENGAGED), None)
     lag_from = float(t_ctrl[first]) + float(engage_blend_s) if first is not None and engage_blend_s > 0 else None
-    counts: dict = {k: 0 for k in CLAMP_LIMITS}      # every limit, as in-process: the same summary keys
-    limits = []
-    for g in tg:
-        names = g.limits
-        limits.append("|".join(names))
-        for n in names:
-            counts[n] = counts.get(n, 0) + 1
+    limits, counts = _clamp_limits(tg)
     effects = _effects_log(rec, seqs, effects_cfg, dt_fdm) if effects_cfg is not None else None
     return FlightResult(
         effects=effects,
@@ -231,9 +265,9 @@ def result_from_recording(rec: Recording, scenario, dt_fdm: float, T: float, pl,
         pose_cmd=np.array([g.pose_offset for g in tg]), pose_req=np.array([rec.poses[s][1].pose_offset for s in seqs]),
         leg_target=np.array([g.lengths_m for g in tg]), leg_meas=leg_true.copy(), leg_true=leg_true, u_fdm=u_fdm,
         f_body=np.array([a.f_pilot_body_mps2 for a in ac]), w_body=np.array([a.omega_body_rad_s for a in ac]),
-        on_ground=np.array([a.on_ground for a in ac]), clamp_limits=limits, r_ctrl=r_ctrl, leg_true_ctrl=l_ctrl,
-        u_ctrl=u_ctrl, clamp_counts=counts, wall_time_s=wall, t_ctrl=t_ctrl, lost_ctrl=lost,
-        restart_ctrl=restart, lag_from_s=lag_from)
+        on_ground=np.array([a.on_ground for a in ac]), clamp_limits=limits, r_ctrl=c.r, leg_true_ctrl=c.lengths,
+        u_ctrl=c.u, clamp_counts=counts, wall_time_s=wall, t_ctrl=t_ctrl, lost_ctrl=c.lost,
+        restart_ctrl=c.restart, lag_from_s=lag_from)
 
 
 def _effects_log(rec: Recording, seqs: list, effects_cfg, dt_fdm: float):
@@ -428,6 +462,268 @@ def _cpu_s(pid: int) -> float | None:
     return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
 
 
+@dataclass(frozen=True)
+class _FlightSpec:
+    """What a zenoh flight flies and how: the scenario or source, the stages' options, the FDM's timing."""
+
+    scenario: object
+    washout_yaml: object
+    lockstep: bool
+    endpoint: str
+    config: str | None
+    platform: str | None
+    duration_s: float | None
+    washout_set: tuple
+    effects_yaml: str | None
+    source: object
+    live: bool
+    record: object
+    on_running: object
+    dt: float
+    end: float
+
+    def common(self) -> list[str]:
+        """The options every stage but the fdm gets: ``--config``, ``--platform``."""
+        common = []
+        if self.config:
+            common += ["--config", str(self.config)]
+        if self.platform:
+            common += ["--platform", str(self.platform)]
+        return common
+
+    def ls(self) -> list[str]:
+        """``--lockstep`` for a lockstep flight, else nothing."""
+        return ["--lockstep"] if self.lockstep else []
+
+    def fdm_args(self) -> list[str]:
+        """The fdm stage's options: its source or scenario, effect inputs, duration."""
+        ls, source = self.ls(), self.source
+        if source is not None:
+            fdm_args = [*ls, "--source", source.text]
+            if self.live and source.live.end_after_s is None:
+                fdm_args += ["--end-after", repr(LIVE_END_AFTER_S)]
+        else:
+            fdm_args = [*ls, "--scenario", str(getattr(self.scenario, "script", self.scenario))]
+        if self.effects_yaml:
+            fdm_args.append("--effect-inputs")
+        if self.duration_s is not None:
+            fdm_args += ["--duration", repr(float(self.duration_s))]
+        return fdm_args
+
+
+def _fdm_timing(scenario, live: bool, timing, duration_s: float | None, sup: Supervisor) -> tuple[float, float]:
+    """The FDM period and the flight's end (s): a live source's, the given ones or JSBSim's, cut at ``duration_s``."""
+    from motioncue.cueing.fdm import FlightDynamics
+
+    if live:
+        dt, end_time = FDM_DT_S, math.inf
+    elif timing is not None:
+        dt, end_time = timing
+    else:
+        try:
+            probe = FlightDynamics(scenario)
+            probe.reset()
+            dt, end_time = probe.dt_s, probe.end_time_s
+            probe.close()
+        except BaseException:
+            sup.close()
+            raise
+    return dt, (end_time if duration_s is None else min(duration_s, end_time))
+
+
+class _ZenohFlight:
+    """One zenoh flight under way: its processes and recording, its phase, and why it ended early (if it did)."""
+
+    def __init__(self, spec: _FlightSpec, d, pl, sup: Supervisor, rep: FlightReport, stop: StopRequest,
+                 keys: Keys, auth: dict):
+        self.spec, self.d, self.pl, self.sup, self.rep, self.stop = spec, d, pl, sup, rep, stop
+        self.keys, self.auth = keys, auth
+        self.t0 = time.perf_counter()
+        self.session = None
+        self.rec = None
+        self.tap = None                   # the MCAP recording (record=...)
+        self.reason = None                # why the flight ended before the scenario did
+        self.cpu0: dict = {}
+        self.cpu_flight: dict = {}
+        self.phase = "start-up"
+        self.needed = list(NEEDED)
+        self.t_flight0 = None
+        self.engaged = False
+
+    def fly(self) -> FlightResult:
+        """Start up, fly, park: the result of what was flown; every process stopped, whatever happens."""
+        try:
+            self.start_up()
+            self.watch()
+            self.park()
+            return self.result()
+        finally:
+            self.close()
+
+    def start_up(self) -> None:
+        """Start the router (unless reachable), the recording and the stages; the fdm stage once the others are up."""
+        sp, sup, stop, rep = self.spec, self.sup, self.stop, self.rep
+        rep.line(f"start-up: router at {sp.endpoint}, then the stages")
+        own = sup.start_router(stop=stop)
+        if not stop.is_set():
+            self.session = open_session("client", [sp.endpoint], **self.auth)
+            self.rec = Recorder(self.session, self.keys)
+            self.tap = _mcap_tap(self.session, self.keys, sp.record, sp.scenario, sp.lockstep) if sp.record is not None else None
+        self.needed = [*NEEDED, "router"] if own else list(NEEDED)
+        if self.rec is not None:
+            common, ls, dt = sp.common(), sp.ls(), sp.dt
+            sup.start_stage("plant", [*common, *ls, "--start", "neutral" if sp.lockstep else "parked"])
+            sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
+            sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
+            sup.start_stage("washout", [*common, *ls, "--dt", repr(dt)]
+                            + (["--washout", str(sp.washout_yaml)] if sp.washout_yaml else [])
+                            + [a for kv in sp.washout_set for a in ("--set", kv)]
+                            + (["--effects", str(sp.effects_yaml)] if sp.effects_yaml else []))
+        if not stop.is_set() and wait_tokens(self.session, self.keys, ("plant", "controller", "kinematics", "washout"),
+                                             60.0, sup, stop, say=rep.line):
+            sup.start_stage("fdm", sp.fdm_args())
+            rep.line(f"stages up in {time.perf_counter() - self.t0:.1f} s"
+                     + ("" if sp.lockstep else "; raising the platform"))
+            self.phase = "raising" if not sp.lockstep else "flight"
+            if sp.on_running is not None:
+                sp.on_running(sup)
+
+    def watch(self) -> None:
+        """Until the flight ends, a stop or a needed process's exit: record, and tell the phases and progress."""
+        while not self.stop.is_set() and self.phase != "start-up":
+            self.rec.collect()
+            if self.tap is not None:
+                self.tap.drain(max_s=0.05)
+            self._note_exits()
+            if self.reason is not None or not self.sup.alive("fdm"):
+                break
+            self._tell_progress()
+            self.stop.wait(0.05)
+        self.rep.close()
+
+    def _note_exits(self) -> None:
+        """The reason to end early, if a needed process exited (the fdm stage ending short of the scenario too)."""
+        sp = self.spec
+        dead = [(n, rc) for n, rc in self.sup.poll()]
+        for name, rc in dead:
+            if name == "fdm" and rc == 0 and sp.live:
+                continue                     # a live source ends when it falls silent
+            if name == "fdm" and rc == 0:
+                # the FDM's last sample is not at the script's end: JSBSim's last step, the pairing
+                # and the settle leave it 7 frames short (59.942 s of a 60 s script at 120 Hz)
+                tt = self.rec.latest_t()
+                if tt is None or tt < sp.end - FDM_END_SHORTFALL_FRAMES * sp.dt:
+                    self.reason = (f"the fdm stage stopped at t = {tt if tt is not None else 0.0:.1f} s, before the "
+                                   f"scenario's end ({sp.end:.1f} s)")
+                continue
+            if name in self.needed:
+                what = "the router" if name == "router" else f"stage {name}"
+                self.reason = f"{what} exited with code {rc}"
+
+    def _tell_progress(self) -> None:
+        """The phase lines (raised, engaged) and the progress line; the flight's start noted (time, CPU)."""
+        sp, rep, rec, end = self.spec, self.rep, self.rec, self.spec.end
+        mode = rec.latest_mode()
+        if self.phase == "raising" and mode in (wire.Mode.READY, wire.Mode.ENGAGED):
+            rep.line(f"platform raised (READY); flying {getattr(sp.scenario, 'name', sp.scenario)}, "
+                     + (f"{end:.1f} s in real time" if math.isfinite(end) else
+                        f"live from {sp.source.text} until it stops (or Ctrl-C)"))
+            self.phase = "flight"
+        tt = rec.latest_t()
+        if tt is not None and self.t_flight0 is None:
+            self.t_flight0 = time.perf_counter()
+            self.cpu0 = {n: _cpu_s(p.pid) for n, p in self.sup.procs.items()}
+            self.phase = "flight"
+        if not self.engaged and mode == wire.Mode.ENGAGED and not sp.lockstep:
+            rep.line("engaged: the platform follows the flight")
+            self.engaged = True
+        if tt is not None:
+            el = time.perf_counter() - self.t_flight0
+            rep.progress(tt, end if math.isfinite(end) else tt, realtime=not sp.lockstep,
+                         rate=(tt / el if el > 1.0 else None))
+
+    def park(self) -> None:
+        """Stop every stage (the controller parks the platform first), saying why the flight ended and how the park went."""
+        sp, sup, rep, rec, stop = self.spec, self.sup, self.rep, self.rec, self.stop
+        if rec is None:                   # stopped while the router was starting
+            rep.line(f"{stop.name}: stopping during start-up")
+            sup.shutdown(controller_commanded=False)
+            raise RecordingError(f"interrupted by {stop.name} during start-up: nothing was flown")
+        # end of the flight: the CPU each stage used while flying, then stop everything
+        if self.t_flight0 is not None:
+            for n, p in sup.procs.items():
+                c1 = _cpu_s(p.pid)
+                if c1 is not None and self.cpu0.get(n) is not None:
+                    self.cpu_flight[n] = c1 - self.cpu0[n]
+        t_stop = rec.latest_t() or 0.0
+        if stop.is_set():
+            self.reason = f"interrupted by {stop.name} at t = {t_stop:.1f} s ({self.phase})"
+            rep.line(f"{stop.name}: stopping during {self.phase}"
+                     + ("" if sp.lockstep or rec.n_raw_commands == 0 else ": parking the platform, then every stage"))
+        elif self.reason is not None:
+            rep.line(f"{self.reason}: ending the flight; parking the platform, then every stage")
+        else:
+            rep.line(f"flight done ({t_stop:.1f} s)" + ("" if sp.lockstep else "; parking the platform"))
+        t_park = time.perf_counter()
+        tap = self.tap
+        killed = sup.shutdown(controller_commanded=lambda: rec.collect() >= 0 and rec.n_raw_commands > 0,
+                              on_wait=lambda: (rec.collect(), tap is not None and tap.drain(max_s=0.05)))
+        rec.pump()
+        if not sp.lockstep and rec.n_raw_commands:
+            m = rec.last_mode
+            park = park_duration_s(rec.rec.commands)
+            rep.line(f"controller stopped in mode {m.name if m is not None else '?'}"
+                     + (f" (the park took {park:.1f} s)" if park is not None else "")
+                     + f"; every stage stopped {time.perf_counter() - t_park:.1f} s after the stop"
+                     + (f" (killed: {', '.join(killed)})" if killed else ""))
+        elif killed:
+            rep.line(f"every stage stopped (killed: {', '.join(killed)})")
+        fdm_rc = sup.procs["fdm"].returncode if "fdm" in sup.procs else None
+        if self.reason is None and fdm_rc not in (0, None):
+            self.reason = f"the fdm stage failed with code {fdm_rc}"
+
+    def result(self) -> FlightResult:
+        """The result of what was recorded, with why it ended early and the stages' CPU; the MCAP file finished."""
+        sp, d, reason = self.spec, self.d, self.reason
+        wall = time.perf_counter() - self.t0
+        try:
+            fx_cfg = None
+            if sp.effects_yaml:
+                from motioncue.cueing.effects import load_effects_config
+
+                fx_cfg = load_effects_config(sp.effects_yaml)
+            res = result_from_recording(self.rec.rec, sp.scenario, sp.dt, d.T, self.pl, wall, sp.lockstep, fx_cfg,
+                                        0.0 if sp.lockstep else d.config.safety.reengage_time_s)
+        except RecordingError as exc:
+            if reason is not None:
+                raise RecordingError(f"{reason}: {exc}") from None
+            raise
+        res.interrupted = reason is not None
+        res.stop_reason = reason
+        res.scenario_duration_s = float(sp.end) if math.isfinite(sp.end) else res.scenario_duration_s
+        res.source_status = self.rec.source_status
+        res.stage_time_s = _stage_times(self.cpu_flight)
+        res.stage_time_basis = "cpu"
+        if self.tap is not None:
+            from motioncue.flight.recorder import finish_tap
+
+            finish_tap(self.tap, self.rep.line)
+            self.tap.writer.finish()
+        return res
+
+    def close(self) -> None:
+        """Drop an unfinished MCAP file, undeclare the recording, close the session and every process."""
+        if self.tap is not None:
+            self.tap.close()
+            self.tap.writer.abort()           # nothing flown, or an error: no file (a no-op once finished)
+        if self.rec is not None:
+            self.rec.close()
+        if self.session is not None:
+            self.session.close()
+        self.sup.close()
+        self.rep.close()
+
+
 def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = DEFAULT_ENDPOINT, rig: str = "sim",
               log_dir=None, duration_s: float | None = None, config: str | None = None, platform: str | None = None,
               progress: bool = False, on_running=None, stop: StopRequest | None = None,
@@ -494,8 +790,6 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
     RuntimeError
         When the router or a stage fails to start.
     """
-    from motioncue.cueing.fdm import FlightDynamics
-
     stop = stop if stop is not None else StopRequest()
     rep = report if report is not None else FlightReport(enabled=progress)
     sup = supervisor
@@ -503,183 +797,11 @@ def fly_zenoh(scenario, washout_yaml, d, pl, *, lockstep: bool, endpoint: str = 
         sup = Supervisor(endpoint, rig, log_dir=log_dir, quiet=log_dir is None, user=user, password=password)
         sup.preload(platform=platform, config=config)    # the stages' zygote compiles while the flight is prepared
     live = source is not None and source.is_live
-    if live:
-        dt, end_time = FDM_DT_S, math.inf
-    elif timing is not None:
-        dt, end_time = timing
-    else:
-        try:
-            probe = FlightDynamics(scenario)
-            probe.reset()
-            dt, end_time = probe.dt_s, probe.end_time_s
-            probe.close()
-        except BaseException:
-            sup.close()
-            raise
-    end = end_time if duration_s is None else min(duration_s, end_time)
-    keys = Keys(rig)
+    dt, end = _fdm_timing(scenario, live, timing, duration_s, sup)
+    spec = _FlightSpec(scenario, washout_yaml, lockstep, endpoint, config, platform, duration_s, washout_set,
+                       effects_yaml, source, live, record, on_running, dt, end)
     auth = {"user": user, "password": password} if user is not None else {}
-    common = []
-    if config:
-        common += ["--config", str(config)]
-    if platform:
-        common += ["--platform", str(platform)]
-    ls = ["--lockstep"] if lockstep else []
-    t0 = time.perf_counter()
-    session = None
-    rec = None
-    tap = None                   # the MCAP recording (record=...)
-    reason = None                # why the flight ended before the scenario did
-    cpu0: dict = {}
-    cpu_flight: dict = {}
-    phase = "start-up"
-    try:
-        rep.line(f"start-up: router at {endpoint}, then the stages")
-        own = sup.start_router(stop=stop)
-        if not stop.is_set():
-            session = open_session("client", [endpoint], **auth)
-            rec = Recorder(session, keys)
-            tap = _mcap_tap(session, keys, record, scenario, lockstep) if record is not None else None
-        needed = [*NEEDED, "router"] if own else list(NEEDED)
-        if rec is not None:
-            sup.start_stage("plant", [*common, *ls, "--start", "neutral" if lockstep else "parked"])
-            sup.start_stage("controller", [*common, *ls, "--dt", repr(dt)])
-            sup.start_stage("kinematics", [*common, *ls, "--dt", repr(dt)])
-            sup.start_stage("washout", [*common, *ls, "--dt", repr(dt)]
-                            + (["--washout", str(washout_yaml)] if washout_yaml else [])
-                            + [a for kv in washout_set for a in ("--set", kv)]
-                            + (["--effects", str(effects_yaml)] if effects_yaml else []))
-        if not stop.is_set() and wait_tokens(session, keys, ("plant", "controller", "kinematics", "washout"), 60.0,
-                                             sup, stop, say=rep.line):
-            if source is not None:
-                fdm_args = [*ls, "--source", source.text]
-                if live and source.live.end_after_s is None:
-                    fdm_args += ["--end-after", repr(LIVE_END_AFTER_S)]
-            else:
-                fdm_args = [*ls, "--scenario", str(getattr(scenario, "script", scenario))]
-            if effects_yaml:
-                fdm_args.append("--effect-inputs")
-            if duration_s is not None:
-                fdm_args += ["--duration", repr(float(duration_s))]
-            sup.start_stage("fdm", fdm_args)
-            rep.line(f"stages up in {time.perf_counter() - t0:.1f} s"
-                     + ("" if lockstep else "; raising the platform"))
-            phase = "raising" if not lockstep else "flight"
-            if on_running is not None:
-                on_running(sup)
-        t_flight0 = None
-        engaged = False
-        while not stop.is_set() and phase != "start-up":
-            rec.collect()
-            if tap is not None:
-                tap.drain(max_s=0.05)
-            dead = [(n, rc) for n, rc in sup.poll()]
-            for name, rc in dead:
-                if name == "fdm" and rc == 0 and live:
-                    continue                     # a live source ends when it falls silent
-                if name == "fdm" and rc == 0:
-                    # the FDM's last sample is not at the script's end: JSBSim's last step, the pairing
-                    # and the settle leave it 7 frames short (59.942 s of a 60 s script at 120 Hz)
-                    tt = rec.latest_t()
-                    if tt is None or tt < end - FDM_END_SHORTFALL_FRAMES * dt:
-                        reason = (f"the fdm stage stopped at t = {tt if tt is not None else 0.0:.1f} s, before the "
-                                  f"scenario's end ({end:.1f} s)")
-                    continue
-                if name in needed:
-                    what = "the router" if name == "router" else f"stage {name}"
-                    reason = f"{what} exited with code {rc}"
-            if reason is not None or not sup.alive("fdm"):
-                break
-            mode = rec.latest_mode()
-            if phase == "raising" and mode in (wire.Mode.READY, wire.Mode.ENGAGED):
-                rep.line(f"platform raised (READY); flying {getattr(scenario, 'name', scenario)}, "
-                         + (f"{end:.1f} s in real time" if math.isfinite(end) else
-                            f"live from {source.text} until it stops (or Ctrl-C)"))
-                phase = "flight"
-            tt = rec.latest_t()
-            if tt is not None and t_flight0 is None:
-                t_flight0 = time.perf_counter()
-                cpu0 = {n: _cpu_s(p.pid) for n, p in sup.procs.items()}
-                phase = "flight"
-            if not engaged and mode == wire.Mode.ENGAGED and not lockstep:
-                rep.line("engaged: the platform follows the flight")
-                engaged = True
-            if tt is not None:
-                el = time.perf_counter() - t_flight0
-                rep.progress(tt, end if math.isfinite(end) else tt, realtime=not lockstep,
-                             rate=(tt / el if el > 1.0 else None))
-            stop.wait(0.05)
-        rep.close()
-        if rec is None:                   # stopped while the router was starting
-            rep.line(f"{stop.name}: stopping during start-up")
-            sup.shutdown(controller_commanded=False)
-            raise RecordingError(f"interrupted by {stop.name} during start-up: nothing was flown")
-        # end of the flight: the CPU each stage used while flying, then stop everything
-        if t_flight0 is not None:
-            for n, p in sup.procs.items():
-                c1 = _cpu_s(p.pid)
-                if c1 is not None and cpu0.get(n) is not None:
-                    cpu_flight[n] = c1 - cpu0[n]
-        t_stop = rec.latest_t() or 0.0
-        if stop.is_set():
-            reason = f"interrupted by {stop.name} at t = {t_stop:.1f} s ({phase})"
-            rep.line(f"{stop.name}: stopping during {phase}"
-                     + ("" if lockstep or rec.n_raw_commands == 0 else ": parking the platform, then every stage"))
-        elif reason is not None:
-            rep.line(f"{reason}: ending the flight; parking the platform, then every stage")
-        else:
-            rep.line(f"flight done ({t_stop:.1f} s)" + ("" if lockstep else "; parking the platform"))
-        t_park = time.perf_counter()
-        killed = sup.shutdown(controller_commanded=lambda: rec.collect() >= 0 and rec.n_raw_commands > 0,
-                              on_wait=lambda: (rec.collect(), tap is not None and tap.drain(max_s=0.05)))
-        rec.pump()
-        if not lockstep and rec.n_raw_commands:
-            m = rec.last_mode
-            park = park_duration_s(rec.rec.commands)
-            rep.line(f"controller stopped in mode {m.name if m is not None else '?'}"
-                     + (f" (the park took {park:.1f} s)" if park is not None else "")
-                     + f"; every stage stopped {time.perf_counter() - t_park:.1f} s after the stop"
-                     + (f" (killed: {', '.join(killed)})" if killed else ""))
-        elif killed:
-            rep.line(f"every stage stopped (killed: {', '.join(killed)})")
-        fdm_rc = sup.procs["fdm"].returncode if "fdm" in sup.procs else None
-        if reason is None and fdm_rc not in (0, None):
-            reason = f"the fdm stage failed with code {fdm_rc}"
-        wall = time.perf_counter() - t0
-        try:
-            fx_cfg = None
-            if effects_yaml:
-                from motioncue.cueing.effects import load_effects_config
-
-                fx_cfg = load_effects_config(effects_yaml)
-            res = result_from_recording(rec.rec, scenario, dt, d.T, pl, wall, lockstep, fx_cfg,
-                                        0.0 if lockstep else d.config.safety.reengage_time_s)
-        except RecordingError as exc:
-            if reason is not None:
-                raise RecordingError(f"{reason}: {exc}") from None
-            raise
-        res.interrupted = reason is not None
-        res.stop_reason = reason
-        res.scenario_duration_s = float(end) if math.isfinite(end) else res.scenario_duration_s
-        res.source_status = rec.source_status
-        res.stage_time_s = _stage_times(cpu_flight)
-        res.stage_time_basis = "cpu"
-        if tap is not None:
-            from motioncue.flight.recorder import finish_tap
-
-            finish_tap(tap, rep.line)
-            tap.writer.finish()
-        return res
-    finally:
-        if tap is not None:
-            tap.close()
-            tap.writer.abort()           # nothing flown, or an error: no file (a no-op once finished)
-        if rec is not None:
-            rec.close()
-        if session is not None:
-            session.close()
-        sup.close()
-        rep.close()
+    return _ZenohFlight(spec, d, pl, sup, rep, stop, Keys(rig), auth).fly()
 
 
 def _mcap_tap(session, keys: Keys, path, scenario, lockstep: bool):
