@@ -187,6 +187,7 @@ class _ChainProbe:
     target and leg command arrived (timestamped on zenoh's thread, no polling delay)."""
 
     def __init__(self):
+        """Nothing sent or seen yet; READY not yet commanded."""
         from motioncue.service import wire
 
         self._wire = wire

@@ -182,6 +182,7 @@ class _Search:
 
     def __init__(self, platform: str | None, data: dict, params: tuple, max_duration_s: float | None,
                  n_workers: int, progress: bool, max_evaluations: int):
+        """The pool (for more than one worker) and the bar (with ``progress``) of a search on ``data``."""
         self.platform, self.data, self.params, self.max_duration_s = platform, data, params, max_duration_s
         self.pool = ProcessPoolExecutor(max_workers=n_workers) if n_workers > 1 else None
         self.history: list[float] = []

@@ -536,6 +536,7 @@ class _ZenohFlight:
 
     def __init__(self, spec: _FlightSpec, d, pl, sup: Supervisor, rep: FlightReport, stop: StopRequest,
                  keys: Keys, auth: dict):
+        """A flight of ``spec`` not yet started: nothing recorded, phase start-up."""
         self.spec, self.d, self.pl, self.sup, self.rep, self.stop = spec, d, pl, sup, rep, stop
         self.keys, self.auth = keys, auth
         self.t0 = time.perf_counter()

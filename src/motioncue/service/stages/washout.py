@@ -95,6 +95,7 @@ class _PoseTargets:
     """Turns each aircraft state (with its effect inputs) into a published pose target; restarts after a gap."""
 
     def __init__(self, name: str, wo, fx, pub, dt: float):
+        """Targets of washout ``wo`` (and effects ``fx``) put on ``pub``; no state seen yet."""
         self.name, self.wo, self.fx, self.pub, self.dt = name, wo, fx, pub, dt
         self.last_t = None
 
