@@ -102,6 +102,21 @@ class SafetyPolicy:
         L = np.asarray(legs_m, float)
         return bool(L.shape == (6,) and np.all(np.isfinite(L)) and np.all(L >= self._lo) and np.all(L <= self._hi))
 
+    def _screen(self, now_s: float, measured: bool, legs_now_m, ev: list) -> tuple[bool, np.ndarray | None]:
+        """(measured, legs) after the plausibility check: a sensor fault, not a leg, is never closed on
+        (or restarted from): a length outside the stroke or non-finite counts as no measurement, so the
+        loop falls to 0 V after the timeout; a good one is remembered."""
+        if measured and not self._plausible(legs_now_m):
+            self.bad_measurements += 1
+            if self.bad_measurements <= 3 or self.bad_measurements % 1000 == 0:
+                ev.append(f"leg measurement outside the stroke or non-finite (#{self.bad_measurements}): ignored")
+            return False, self._last_good
+        if measured:
+            self.y_time = now_s
+            self.has_measurement = True
+            self._last_good = np.array(legs_now_m, float)
+        return measured, legs_now_m
+
     def reset(self) -> None:
         """Forget everything: no measurement yet, parked (or, in lockstep, engaged at neutral)."""
         self.started = False
@@ -149,18 +164,7 @@ class SafetyPolicy:
         lp = self.loop
         if self.own_plant:
             measured, legs_now_m, measurement_age = True, lp.measured_lengths_m, 0
-        if measured and not self._plausible(legs_now_m):
-            # a sensor fault, not a leg: never close the loop on (or restart from) a length outside the
-            # stroke; it counts as no measurement, so the loop falls to 0 V after the timeout
-            self.bad_measurements += 1
-            if self.bad_measurements <= 3 or self.bad_measurements % 1000 == 0:
-                ev.append(f"leg measurement outside the stroke or non-finite (#{self.bad_measurements}): ignored")
-            measured = False
-            legs_now_m = self._last_good
-        if measured:
-            self.y_time = now_s
-            self.has_measurement = True
-            self._last_good = np.array(legs_now_m, float)
+        measured, legs_now_m = self._screen(now_s, measured, legs_now_m, ev)
         if estop is not None and estop != self.estop:
             self.estop = bool(estop)
             ev.append("E-STOP engaged: parking" if estop else "e-stop released")
