@@ -188,7 +188,10 @@ def serve(argv: list[str]) -> int:
     signal.signal(signal.SIGCHLD, lambda *_: None)
 
     def send(msg: dict) -> None:
-        os.write(reply, (json.dumps(msg) + "\n").encode())
+        try:
+            os.write(reply, (json.dumps(msg) + "\n").encode())
+        except BrokenPipeError:            # the supervisor is gone (e.g. fly refused its arguments): end quietly
+            raise SystemExit(0) from None
 
     t0 = time.perf_counter()
     try:

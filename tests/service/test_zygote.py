@@ -218,3 +218,13 @@ def test_a_supervisor_adopts_the_early_zygote_and_closes_it(monkeypatch, tmp_pat
         sup.close()
     # closed while still warming up: stopped at once (SIGTERM), nothing forked
     assert early.proc.poll() in (0, -signal.SIGTERM) and sup.procs["router"].poll() is not None
+
+
+def test_a_fly_refused_before_it_starts_leaves_no_traceback_from_the_zygote(tmp_path):
+    """fly starts the zygote before it parses its arguments; refused, it exits at once, and the zygote
+    (still importing) must end quietly when it finds its supervisor gone. The captured stderr closes
+    only when the zygote, which holds it too, has exited."""
+    out = subprocess.run([sys.executable, "-m", "motioncue", "fly", "--transport", "zenoh"], capture_output=True,
+                         text=True, timeout=180, cwd=tmp_path)
+    assert out.returncode == 2 and "--transport only applies with --fast" in out.stderr
+    assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr, out.stderr
