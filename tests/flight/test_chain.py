@@ -71,6 +71,7 @@ def test_when_the_sensor_returns_the_loop_restarts_from_the_measured_legs(dsg, p
     j_back = ch.j
     assert ch.log.lost[j_back - 100:j_back].all()
     p.H = H
+    p.reset = lambda *a: pytest.fail("the loop's restart must not move the simulated platform")
     _feed(ch, _samples(120, 168))
     lost = ch.log.lost[:ch.j]
     assert not lost[j_back + 1:].any() and ch.policy.runs == 2      # one restart

@@ -143,12 +143,13 @@ class ControlLoop:
         self._u0_args = (c.u0 is not None, c.u0 if c.u0 is not None else np.zeros(self.d.model.m), self._u_obs)
         self._fast_obs = self.observer is not None and self.observer.mode == "steady_state"
 
-    def reset(self, lengths_m: np.ndarray | None = None) -> None:
-        """Start at rest with the given true leg lengths (default: parked)."""
+    def reset(self, lengths_m: np.ndarray | None = None, keep_plant: bool = False) -> None:
+        """Start at rest with the given true leg lengths (default: parked); ``keep_plant``: the estimator,
+        controller and shaper only, the simulated plant moves on as it is (a restart on measured legs)."""
         L = self.pl.parked_lengths_m if lengths_m is None else np.asarray(lengths_m, float)
         x0 = np.zeros(self.d.n)
         x0[COORD_STATES] = np.linalg.solve(self.d.model.P, L - self.neutral)
-        if self.plant is not None:
+        if self.plant is not None and not keep_plant:
             self.plant.reset(x0)
             self.plant.measure()
         if self.observer is not None:

@@ -183,7 +183,7 @@ class SafetyPolicy:
             return Decision(Action.ZERO, Mode.ESTOP, self._zeros, flags=FLAG_MEASUREMENT_LOST, final=done, events=ev)
         if not self.started:
             if not self.own_plant or self.runs:      # the owner placed its own plant's loop for the first run
-                lp.reset(legs_now_m)
+                lp.reset(legs_now_m, keep_plant=self.own_plant)     # a restart never moves the platform
             self.runs += 1
             if self.lockstep:
                 self.seq.engage_now()
