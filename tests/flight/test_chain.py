@@ -86,7 +86,8 @@ def test_a_fault_in_a_compiled_stretch_hands_every_period_to_the_policy(dsg, pla
     _break_sensor(ch)
     _feed(ch, _samples(120, 120))                     # this chunk runs compiled: its check finds the fault
     assert not ch.compiled_ok
-    assert any("in a compiled stretch" in e for e in ch.events)
+    # the first FDM period of the chunk already reads the broken sensor: it is named
+    assert any("non-finite at t = 1.000 s in a compiled stretch" in e for e in ch.events), ch.events
     t_policy = ch.times["controller+plant"]
     _feed(ch, _samples(60, 240))                      # from here every period goes through the policy
     assert ch.times["controller+plant"] > t_policy

@@ -203,7 +203,7 @@ class CueChain:
         if self._compilable(n) and lp.fusable:
             lp.run_periods(legs_m, n, lg.r, lg.u, lg.l_true, j0, lg.l_meas)
             self.j += n
-            self._followed(pose, legs_m, t_target, lp.measured_lengths_m[None])
+            self._followed(pose, legs_m, t_target, lp.measured_lengths_m[None], k)
             return
         plant = lp.plant
         for i in range(n):
@@ -222,16 +222,17 @@ class CueChain:
                 lg.l_meas[j0 + i] = lp.measured_lengths_m
         self.j += n
 
-    def _followed(self, pose, legs_m, t_target: float, meas: np.ndarray) -> None:
+    def _followed(self, pose, legs_m, t_target: float, meas: np.ndarray, k0: int) -> None:
         """Tell the policy a compiled stretch followed the targets up to now, and check the stretch's
-        measurements (``meas``: one row per FDM period, m) as the policy checks each one."""
+        measurements (``meas``: one row per FDM period from log row ``k0``, m) as the policy checks each one."""
         pol = self.policy
         pol.followed((self.j - 1) * self.T, pose, legs_m, t_target, meas[-1])
         bad = ~(np.all(np.isfinite(meas), axis=1) & np.all((meas >= pol._lo) & (meas <= pol._hi), axis=1))
         if bad.any():
             self.compiled_ok = False
-            self._events.append(f"leg measurement outside the stroke or non-finite at t = {self.log.t[self.k - len(meas) + int(np.argmax(bad))]:.3f} s "
-                                "in a compiled stretch: every period through the safety policy from here on")
+            t_bad = self.log.t[k0 + int(np.argmax(bad))]
+            self._events.append(f"leg measurement outside the stroke or non-finite at t = {t_bad:.3f} s in a "
+                                "compiled stretch: every period through the safety policy from here on")
 
     # ------------------------------------------------------------------ FDM periods
     def keep(self, i: int, s) -> None:
@@ -321,7 +322,7 @@ class CueChain:
         self.k = k + m
         if self.j > j0:
             self._followed(c["pose_cmd"][k + m - 1].copy(), c["leg_target"][k + m - 1].copy(),
-                           (int(c_end[m - 2]) if m > 1 else j0) * self.T, c["leg_meas"][k:k + m])
+                           (int(c_end[m - 2]) if m > 1 else j0) * self.T, c["leg_meas"][k:k + m], k)
         self.times[FUSED_TIME_KEY] += time.perf_counter() - c0
 
     def stage_times(self) -> dict:
