@@ -7,6 +7,7 @@ with generous time bounds; rates and latencies belong to ``motioncue bench``.
 """
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -309,7 +310,8 @@ def test_a_second_service_on_a_running_rig_is_refused(service, cmd, tmp_path):
                          capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert out.returncode == 2, out.stderr
     assert "rig 'sim' is already running on " + service["ep"] in out.stderr, out.stderr
-    assert "stages plant, controller, kinematics, washout, fdm alive" in out.stderr
+    # the stages alive, named in start order (the fdm's scenario may have ended by now: it stops then)
+    assert re.search(r"\(stages plant, controller, kinematics, washout(, fdm)? alive", out.stderr), out.stderr
     assert not (tmp_path / "out").exists()                    # nothing flown, nothing written
     assert all(service["sup"].alive(n) for n in ORDER)
     assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 30.0)
