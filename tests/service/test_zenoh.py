@@ -306,6 +306,8 @@ def test_a_second_service_on_a_running_rig_is_refused(service, cmd, tmp_path):
     from motioncue.service.supervisor import ORDER
 
     assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 60.0)
+    before = [n for n in ORDER if service["sup"].alive(n)]       # the fdm ends with its 60 s scenario
+    assert {"plant", "controller", "kinematics", "washout"} <= set(before)
     out = subprocess.run([sys.executable, "-m", "motioncue", *cmd, "--connect", service["ep"], "--rig", "sim"],
                          capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert out.returncode == 2, out.stderr
@@ -313,5 +315,5 @@ def test_a_second_service_on_a_running_rig_is_refused(service, cmd, tmp_path):
     # the stages alive, named in start order (the fdm's scenario may have ended by now: it stops then)
     assert re.search(r"\(stages plant, controller, kinematics, washout(, fdm)? alive", out.stderr), out.stderr
     assert not (tmp_path / "out").exists()                    # nothing flown, nothing written
-    assert all(service["sup"].alive(n) for n in ORDER)
+    assert all(service["sup"].alive(n) for n in before)       # the running service untouched
     assert _mode_reached(service, {wire.Mode.ENGAGED, wire.Mode.READY, wire.Mode.FADING}, 30.0)
