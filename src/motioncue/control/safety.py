@@ -100,7 +100,13 @@ class SafetyPolicy:
     def _plausible(self, legs_m) -> bool:
         """A measurement the loop may use: six finite lengths inside the stroke (plus the tolerance)."""
         L = np.asarray(legs_m, float)
-        return bool(L.shape == (6,) and np.all(np.isfinite(L)) and np.all(L >= self._lo) and np.all(L <= self._hi))
+        return bool(L.shape == (6,) and not self.refused(L[None])[0])
+
+    def refused(self, legs_rows_m: np.ndarray) -> np.ndarray:
+        """Per row of leg lengths (N, 6; m): would :meth:`step` refuse it (non-finite, or outside the
+        stroke plus the tolerance)? The in-process chain checks its compiled stretches with it."""
+        L = np.asarray(legs_rows_m, float)
+        return ~(np.all(np.isfinite(L), axis=1) & np.all((L >= self._lo) & (L <= self._hi), axis=1))
 
     def _screen(self, now_s: float, measured: bool, legs_now_m, ev: list) -> tuple[bool, np.ndarray | None]:
         """(measured, legs) after the plausibility check: a sensor fault, not a leg, is never closed on

@@ -227,7 +227,7 @@ class CueChain:
         measurements (``meas``: one row per FDM period from log row ``k0``, m) as the policy checks each one."""
         pol = self.policy
         pol.followed((self.j - 1) * self.T, pose, legs_m, t_target, meas[-1])
-        bad = ~(np.all(np.isfinite(meas), axis=1) & np.all((meas >= pol._lo) & (meas <= pol._hi), axis=1))
+        bad = pol.refused(meas)
         if bad.any():
             self.compiled_ok = False
             t_bad = self.log.t[k0 + int(np.argmax(bad))]
@@ -285,8 +285,9 @@ class CueChain:
     def run(self, m: int) -> None:
         """The ``m`` FDM periods kept in log rows ``self.k`` on (:meth:`keep`): one compiled call
         while the policy follows the targets and every part is compiled, else per period."""
-        end = self.k + m
-        while self.k < end and not self._compilable(self._longest(self.k, end)):
+        k0, end = self.k, self.k + m
+        longest = self._longest_from(k0, end)
+        while self.k < end and not self._compilable(int(longest[self.k - k0])):
             self.step_kept()
         parts = self._parts() if self.k < end else None
         if parts is None:
@@ -295,10 +296,10 @@ class CueChain:
             return
         self._run_compiled(end - self.k, parts)
 
-    def _longest(self, k: int, end: int) -> int:
-        """The most control periods one FDM period of rows k .. end - 1 covers."""
-        c_end = periods_through(self.log.t[k:end], self.dt_s, self.T)
-        return int(np.max(np.diff(c_end, prepend=self.j))) if end > k else 0
+    def _longest_from(self, k: int, end: int) -> np.ndarray:
+        """For each row i of k .. end - 1: the most control periods one FDM period of rows i .. end - 1 covers."""
+        n = np.diff(periods_through(self.log.t[k:end], self.dt_s, self.T), prepend=self.j)
+        return np.maximum.accumulate(n[::-1])[::-1]
 
     def _run_compiled(self, m: int, parts) -> None:
         from motioncue.flight._fused import FusedLogs, chain_chunk

@@ -28,7 +28,7 @@ from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.errors import MotioncueError
 from motioncue.flight.result import FlightResult
 from motioncue.service import wire
-from motioncue.service.supervisor import StopRequest, Supervisor, refuse_busy_rig
+from motioncue.service.supervisor import StopRequest, Supervisor, alive_tokens, refuse_busy_rig
 from motioncue.service.transport import DEFAULT_ENDPOINT, Keys, Queue, open_session
 from motioncue.stewart.limits import CLAMP_LIMITS
 
@@ -326,12 +326,7 @@ def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor |
                 say("first run of these kernels: compiling them for the stages once (cached afterwards; "
                     "up to a minute on a 2-core machine)")
                 told = True
-        have = set()
-        for reply in session.liveliness().get(keys.health("*"), timeout=0.5):
-            try:
-                have.add(str(reply.ok.key_expr).rsplit("/", 1)[-1])
-            except Exception:  # noqa: BLE001 - an error reply
-                pass
+        have = alive_tokens(session, keys, 0.5)
         if all(s in have for s in stages):
             return True
         if sup is not None:

@@ -46,17 +46,23 @@ class RigBusy(MotioncueError, RuntimeError):
     """Another service already runs stages of this rig on this router (two controllers on one platform)."""
 
 
-def refuse_busy_rig(session, keys, endpoint: str, timeout_s: float = 0.5) -> None:
-    """Raise :class:`RigBusy` when stages of ``keys``' rig are alive on the router (their liveliness
-    tokens answer within ``timeout_s``): a second ``fly`` or ``up`` would publish on the same keys as
-    the first, and two controllers would command one platform. A console, recorder or listener
-    (no stage) does not count."""
+def alive_tokens(session, keys, timeout_s: float = 0.5) -> set[str]:
+    """The names whose liveliness tokens ``motioncue/{rig}/health/NAME`` answer within ``timeout_s``."""
     alive = set()
     for reply in session.liveliness().get(keys.health("*"), timeout=timeout_s):
         try:
             alive.add(str(reply.ok.key_expr).rsplit("/", 1)[-1])
         except Exception:  # noqa: BLE001 - an error reply
             pass
+    return alive
+
+
+def refuse_busy_rig(session, keys, endpoint: str, timeout_s: float = 0.5) -> None:
+    """Raise :class:`RigBusy` when stages of ``keys``' rig are alive on the router (their liveliness
+    tokens answer within ``timeout_s``): a second ``fly`` or ``up`` would publish on the same keys as
+    the first, and two controllers would command one platform. A console, recorder or listener
+    (no stage) does not count."""
+    alive = alive_tokens(session, keys, timeout_s)
     busy = [n for n in ORDER if n in alive]
     if busy:
         raise RigBusy(f"rig {keys.rig!r} is already running on {endpoint} (stages {', '.join(busy)} alive: another "
