@@ -197,6 +197,13 @@ def _engaged(gaps: CommandGaps, timeout_s: float) -> bool:
 state: dict = {}
 
 
+def _view(page) -> str:
+    """The 3D view's pixels as the browser drew them (the canvas as a PNG data URL). Not an element
+    screenshot: playwright waits for an element to be "stable" first, and on a loaded 2-core machine the
+    page's 30 frames/s reflow kept it waiting past its 30 s timeout (CI, stop 33)."""
+    return page.evaluate("document.getElementById('view').toDataURL('image/png')")
+
+
 def _open_page(browser, url: str):
     page = browser.new_page(viewport={"width": 1400, "height": 1300})
     errors: list[str] = []
@@ -205,6 +212,13 @@ def _open_page(browser, url: str):
     page.goto(url)
     page.wait_for_function("window.consoleStats && consoleStats.frames > 10", timeout=30000)
     return page, errors
+
+
+def _page():
+    """The page the tests before opened (they run in file order, one operator session)."""
+    if "page" not in state:
+        pytest.fail("no console page: the test that opens it failed before it did (see above)")
+    return state["page"]
 
 
 def _renice_browser(nice: int) -> int:
@@ -234,16 +248,16 @@ def _renice_browser(nice: int) -> int:
 def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service, browser):
     assert _engaged(service["gaps"], 240), (service["tmp"] / "up.log").read_text()
     page, errors = _open_page(browser, service["url"])
+    state.update(page=page, errors=errors)
     page.wait_for_function("document.getElementById('mode').textContent === 'ENGAGED'", timeout=30000)
     # the frame rate first, over 3 s with nothing else asked of the browser (a screenshot stalls its renderer)
     n0, f0, t0 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
     time.sleep(3.0)
     n1, f1, t1 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
     fps, received = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
-    shots = [page.locator("#view").screenshot()]
-    changed = _wait(lambda: shots.append(page.locator("#view").screenshot()) or shots[-1] != shots[-2], 10, 0.3)
+    shots = [_view(page)]
+    changed = _wait(lambda: shots.append(_view(page)) or shots[-1] != shots[-2], 10, 0.3)
     _shot(page, service["tmp"], "console-flying.png")
-    state.update(page=page, errors=errors)
     assert errors == [], errors
     assert changed, "the 3D view did not change while the platform flies"
     assert fps >= 30, f"the view drew {fps:.1f} frames/s ({received:.1f} frames/s received from the console)"
@@ -259,17 +273,17 @@ def test_the_console_adds_no_missed_control_period(service, browser):
     rendering took CPU from the 1 kHz loop: 1,019 missed periods of 15,000 in one of five runs, docs/console.md);
     what is measured is the console's own load: its websocket, JSON frames and forward kinematics."""
     gaps = service["gaps"]
-    state["page"].close()
+    _page().close()
     assert _renice_browser(19) > 0, "found no chromium process to renice"
     cpid = service["procs"]["console"].pid
     c0 = _cpu_s(cpid)
     without = gaps.measure(PHASE_S)
     c1 = _cpu_s(cpid)
     page, errors = _open_page(browser, service["url"])
+    state.update(page=page, errors=errors)
     c2 = _cpu_s(cpid)
     with_page = gaps.measure(PHASE_S)
     c3 = _cpu_s(cpid)
-    state.update(page=page, errors=errors)
     report = (f"console load: without the page the controller missed {without['missed']} of {without['periods']} "
               f"periods (this test saw {without['gaps']} gaps in {without['commands']} commands), console CPU "
               f"{100 * (c1 - c0) / PHASE_S:.1f} %; with the page it missed {with_page['missed']} of "
@@ -286,7 +300,7 @@ def test_the_console_adds_no_missed_control_period(service, browser):
 
 
 def test_a_wrong_login_is_refused_and_an_action_needs_one(service):
-    page = state["page"]
+    page = _page()
     page.fill("#user", "alice")
     page.fill("#password", "not-her-password")
     page.click("#login-btn")
@@ -308,7 +322,7 @@ def test_a_washout_change_is_applied_and_a_bad_value_shows_the_error(service):
 
     from motioncue.cueing.washout import load_washout_config
 
-    page = state["page"]
+    page = _page()
     box = page.locator('#washout input[data-key="surge.gain"]')
     box.wait_for(timeout=30000)
     box.fill("0.35")
@@ -334,7 +348,7 @@ def test_a_washout_change_is_applied_and_a_bad_value_shows_the_error(service):
 def test_the_estop_key_parks_the_platform_and_the_view_stops(service):
     from motioncue.rig import load_rig
 
-    page = state["page"]
+    page = _page()
     page.locator("body").click(position={"x": 5, "y": 5})          # the focus off the inputs
     page.keyboard.press("Space")
     page.wait_for_function("document.getElementById('ack').textContent.includes('acknowledged')", timeout=20000)
@@ -343,9 +357,9 @@ def test_the_estop_key_parks_the_platform_and_the_view_stops(service):
     parked = load_rig(None, "paper").platform.parked_lengths_m
 
     def still():
-        a = page.locator("#view").screenshot()
+        a = _view(page)
         time.sleep(1.0)
-        return a == page.locator("#view").screenshot()
+        return a == _view(page)
     assert _wait(still, 40, 0.5), "the 3D view kept changing after the e-stop"
     lengths = page.evaluate("consoleStats.frame.measured.lengths_m")
     assert max(abs(a - b) for a, b in zip(lengths, parked)) < 0.005, (lengths, list(parked))
