@@ -86,6 +86,13 @@ def test_ik_csv_and_unreachable(tmp_path, oracle):
     bad.write_text("x_m,y_m\n0,0\n")
     res = CliRunner().invoke(main, ["ik", "--json", "--poses", str(bad)])
     assert res.exit_code == 2 and "missing column(s) z_m" in res.output
+    nan = tmp_path / "n.csv"
+    nan.write_text("x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad\n0,0,0,0,0,0\n0,0,0,nan,0,0\n")
+    res = CliRunner().invoke(main, ["ik", "--poses", str(nan)])     # the text form too: no traceback
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    assert "UNREACHABLE" not in lines[0] and "nan nan nan nan nan nan" in lines[1]
+    assert "not a pose: a value is not finite" in lines[1]
 
 
 def test_console_script_installed():

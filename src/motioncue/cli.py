@@ -180,11 +180,13 @@ def ik_cmd(pose, poses_file, absolute, platform, as_json):
     if as_json:
         click.echo(json.dumps(_json_safe(out)))
     else:
-        for r in results:
-            click.echo("pose " + " ".join(f"{x:+.4f}" for x in r["pose"]) + " -> lengths (m) "
-                       + " ".join("nan" if x is None else f"{x:.6f}" for x in r["lengths_m"])
-                       + ("" if r["reachable"] else "  UNREACHABLE: " + ", ".join(r["violations"]))
-                       + ("" if r["holdable"] else f"  (holding it needs {r['hold_voltage_v']:.1f} V)"))
+        for row in results:
+            v = row["hold_voltage_v"]
+            click.echo("pose " + " ".join(f"{x:+.4f}" for x in row["pose"]) + " -> lengths (m) "
+                       + " ".join("nan" if x is None else f"{x:.6f}" for x in row["lengths_m"])
+                       + ("" if row["reachable"] else "  UNREACHABLE: " + ", ".join(row["violations"]))
+                       + ("" if row["holdable"] else "  (not a pose: a value is not finite)" if v is None
+                          else f"  (holding it needs {v:.1f} V)"))
 
 
 @main.command("fk")
