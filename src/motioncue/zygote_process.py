@@ -16,6 +16,8 @@ import sys
 import threading
 import time
 
+from motioncue.service.zygote import STOP_SIGNALS
+
 #: the stage modules warmed, in the order the supervisor starts them
 WARM_STAGES = ("plant", "controller", "kinematics", "washout", "fdm")
 #: with a cold numba cache (a fresh install) the stages compile in two processes at once, in
@@ -236,9 +238,13 @@ def serve(argv: list[str]) -> int:
             if n != 1:
                 send({"error": f"the zygote has {n} threads: forking it is unsafe"})
                 continue
+            # the child starts with SIGINT/SIGTERM blocked until its stage handles them (Node): a stop sent as
+            # soon as the supervisor learns the pid would otherwise meet this process's SIG_IGN and be lost
+            signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
             pid = os.fork()
             if pid == 0:
                 _child({"argv": argv_, "env": env, "out": req.get("out")}, (reply, wake_r, wake_w))   # stdin: /dev/null
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
             send({"pid": pid})
 
 

@@ -329,7 +329,10 @@ def test_up_sigterm_during_start_up_exits_143(run):
     r.signal(signal.SIGTERM)
     assert r.finish() == 143
     r.line("SIGTERM: parking the platform, then stopping every stage", 1.0)
-    r.line("every stage stopped after", 1.0)
+    stopped = r.line("every stage stopped after", 1.0)
+    # each stage stopped on its SIGINT, none killed at the deadline: a stage forked after the stop
+    # was asked for used to lose its SIGINT and run on until killed (35 s; test_zygote has the oracle)
+    assert "killed" not in stopped, stopped
     r.no_traceback()
 
 

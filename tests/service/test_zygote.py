@@ -103,6 +103,24 @@ def test_a_signal_before_the_fork_is_delivered_after_it(z, router, tmp_path):
     assert _wait(real) == -signal.SIGKILL
 
 
+def test_a_stop_sent_as_the_stage_is_forked_is_not_lost(z, router, tmp_path):
+    """The supervisor's SIGINT to a stage whose fork is pending reaches it the moment the pid is known;
+    the child used to hold the zygote's SIG_IGN for a while after the fork, so that SIGINT could be
+    lost and the stage ran on until killed (a SIGTERM during `up`'s start-up took 35 s to stop)."""
+    for i in range(6):
+        log = tmp_path / f"k{i}.log"
+        h = z.spawn(_kinematics(router), ENV, log)
+        h.send_signal(signal.SIGINT)                    # queued: delivered as soon as the zygote answers the pid
+        try:
+            code = _wait(h, 15.0)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"try {i}: the stage ignored the SIGINT sent at its fork; its log:\n{log.read_text()}")
+        finally:
+            h.kill()
+        assert code in (0, 130), (code, log.read_text())
+        assert "Traceback" not in log.read_text() and "Aborted" not in log.read_text(), log.read_text()
+
+
 def test_sigint_stops_a_long_running_child_and_the_code_says_so(z, router, tmp_path):
     log = tmp_path / "k.log"
     h = z.spawn(_kinematics(router), ENV, log)

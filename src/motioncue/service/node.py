@@ -27,6 +27,7 @@ from motioncue.cueing.fdm import FDM_DT_S
 from motioncue.errors import MotioncueError
 from motioncue.service.rt import STAGE_PRIORITY, process_realtime
 from motioncue.service.transport import Keys, open_session
+from motioncue.service.zygote import STOP_SIGNALS
 
 def _zenoh():
     import zenoh
@@ -124,8 +125,11 @@ class Node:
     # ---------------------------------------------------------------- plumbing
     def _install_signals(self) -> None:
         if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
+            for sig in STOP_SIGNALS:
                 signal.signal(sig, lambda *_: self.stop.set())
+            # a stage forked by the zygote starts with these blocked (motioncue.zygote_process): one sent
+            # before this point is pending, and is delivered to the handler now: the stop is not lost
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         if self.opts.exit_with_parent:
             import os
 

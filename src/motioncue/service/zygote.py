@@ -43,6 +43,10 @@ import threading
 import time
 from collections import deque
 
+#: the stop signals a forked stage holds blocked from the fork until its node handles them
+#: (:meth:`motioncue.service.node.Node.run`): a stop sent before then is pending, not lost
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
 
 # ----------------------------------------------------------------------------- the supervisor's side
 class ForkedProcess:
