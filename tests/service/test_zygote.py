@@ -45,10 +45,19 @@ def _wait(h, timeout_s=60.0) -> int:
 
 @pytest.fixture(scope="module")
 def router(tmp_path_factory):
-    """A router on a loopback port of its own, for stages that run until stopped; stopped after."""
+    """A router on a loopback port of its own, for stages that run until stopped, with a subscriber to the
+    kinematics stage's output (the stage waits up to 20 s for one before it declares itself up); stopped after."""
+    from motioncue.service.transport import Keys, open_session
+
     proc, ep, _ = start_router(tmp_path_factory.mktemp("router") / "router.log")
-    yield ep
-    stop_process(proc)
+    session = open_session("client", [ep])
+    try:
+        sub = session.declare_subscriber(Keys("zygote-test").legs_target, lambda _s: None)
+        yield ep
+        sub.undeclare()
+    finally:
+        session.close()
+        stop_process(proc)
 
 
 def _kinematics(ep: str) -> list[str]:
