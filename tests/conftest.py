@@ -19,10 +19,24 @@ WALLCLOCK_RERUN = pytest.mark.flaky(reruns=2, reruns_delay=5, only_rerun=["Asser
                                     rerun_except=["LeftoverProcesses"])
 
 
+#: Tests that start a rig's processes (routers, stages, `motioncue fly/up`) or measure real-time
+#: behaviour run one after the other, on one pytest-xdist worker (group ``rig``): two rigs at once on
+#: a 2-core machine would measure each other. Every other test runs on either worker.
+RIG_GROUP = pytest.mark.xdist_group("rig")
+
+
+def _starts_a_rig(item) -> bool:
+    return item.get_closest_marker("wallclock") is not None or item.get_closest_marker("rig") is not None
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.get_closest_marker("wallclock") is not None:
+        if item.get_closest_marker("wallclock") is not None and item.get_closest_marker("sequence") is None:
             item.add_marker(WALLCLOCK_RERUN)
+        if _starts_a_rig(item):
+            item.add_marker(RIG_GROUP)
+    # the rig group first: it is the longest serial chain, so it starts at once on one worker
+    items.sort(key=lambda it: not _starts_a_rig(it))
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -3,11 +3,13 @@
 import json
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from motioncue.cli import main
 
 
+@pytest.mark.rig                       # it starts rigs and times the 1 kHz loop: one at a time with the others
 def test_bench_quick_reports_every_key():
     res = CliRunner().invoke(main, ["bench", "--quick", "--json"], catch_exceptions=False)
     assert res.exit_code == 0, res.output

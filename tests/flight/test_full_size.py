@@ -85,6 +85,7 @@ def test_response_lag_is_judged_after_a_real_time_runs_engagement_blend():
     assert after == pytest.approx(0.037, abs=0.0015)
 
 
+@pytest.mark.rig
 def test_lockstep_over_zenoh_equals_in_process_on_full_size(fs):
     from motioncue.cueing.fdm import resolve_scenario
     from motioncue.flight.zenoh_runner import fly_zenoh

@@ -13,6 +13,8 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 from motioncue.errors import ConfigError
 from motioncue.service.certs import MAX_DAYS, build, generate
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 
 def _load(path):
     return x509.load_pem_x509_certificate(path.read_bytes())

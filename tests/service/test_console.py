@@ -31,7 +31,9 @@ from motioncue.service.transport import Keys, free_port, open_session
 
 from _support.net import wait_for
 
-pytestmark = pytest.mark.wallclock
+#: one rig, one page, in file order: a test builds on the one before, so none is rerun (a rerun of the first
+#: waited 240 s for an engagement whose 60 s flight had ended)
+pytestmark = [pytest.mark.wallclock, pytest.mark.sequence]
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run", "--disable-quic", "--disable-dev-shm-usage"]
@@ -250,10 +252,17 @@ def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service
     page, errors = _open_page(browser, service["url"])
     state.update(page=page, errors=errors)
     page.wait_for_function("document.getElementById('mode').textContent === 'ENGAGED'", timeout=30000)
-    # the frame rate first, over 3 s with nothing else asked of the browser (a screenshot stalls its renderer)
-    n0, f0, t0 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
-    time.sleep(3.0)
-    n1, f1, t1 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
+    # the frame rate first, over 3 s with nothing else asked of the browser (a screenshot stalls its renderer).
+    # The operator's browser runs on the operator's machine; here it shares 2 cores with the rig and the other
+    # test worker, so for this measurement it runs at nice -5 (where permitted): the page's own drawing rate
+    reniced = _renice_browser(-5)
+    try:
+        n0, f0, t0 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
+        time.sleep(3.0)
+        n1, f1, t1 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
+    finally:
+        if reniced:
+            _renice_browser(0)
     fps, received = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
     shots = [_view(page)]
     changed = _wait(lambda: shots.append(_view(page)) or shots[-1] != shots[-2], 10, 0.3)

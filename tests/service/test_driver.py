@@ -27,6 +27,8 @@ from motioncue.service.transport import Fifo, Keys, free_port, open_session, rea
 
 from _support.net import wait_for
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 ROOT = Path(__file__).resolve().parents[2]
 DRIVER = ROOT / "examples" / "ideal_actuator_driver.py"
 KEYS = Keys("sim")

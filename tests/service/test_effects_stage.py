@@ -18,6 +18,8 @@ from motioncue.service.transport import Fifo, Keys, free_port, open_session
 
 from _support.net import wait_for
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 KEYS = Keys("sim")
 DT = 1 / 120
 

@@ -16,6 +16,8 @@ from motioncue.service import wire
 from motioncue.service.supervisor import Supervisor
 from motioncue.service.transport import Fifo, Keys, free_port, open_session
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 KEYS = Keys("sim")
 
 

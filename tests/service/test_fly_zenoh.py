@@ -20,6 +20,8 @@ from motioncue.service.transport import Fifo, Keys, free_port, open_session
 
 from _support.net import collect_n, decode_all, kill_leftovers, start_router, stop_process, wait_for
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 KEYS = Keys("sim")
 
 

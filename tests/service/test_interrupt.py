@@ -26,6 +26,8 @@ from motioncue.service.transport import Fifo, Keys, free_port, open_session, rea
 
 from _support.net import LeftoverProcesses, wait_for
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 KEYS = Keys("sim")
 ROOT = Path(__file__).resolve().parents[2]
 #: a bound for a whole stop (park, stages, writing the outputs) on a loaded 2-core machine; the

@@ -22,6 +22,8 @@ from motioncue.cli import main
 from motioncue.service import wire
 from motioncue.service.transport import free_port, open_session
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 mcap_reader = pytest.importorskip("mcap.reader")
 jsonschema = pytest.importorskip("jsonschema")
 

@@ -8,6 +8,8 @@ import pytest
 from motioncue.errors import ConfigError
 from motioncue.service.rt import PeriodicClock, RealtimeCfg, enter_realtime, leave_realtime, wait_until
 
+pytestmark = pytest.mark.rig          # times real-time loops: one such test at a time (tests/conftest.py)
+
 
 class FakeClock:
     """A clock that advances ``step`` per reading (and can jump)."""

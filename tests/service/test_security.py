@@ -18,6 +18,8 @@ from motioncue.service.transport import Fifo, Keys, free_port, open_session, rea
 
 from _support.net import start_router, stop_process
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 KEYS = Keys("sim")
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
 USERS = {"controller": "c-secret", "washout": "w-secret", "plant": "p-secret", "observer": "o-secret"}

@@ -18,6 +18,8 @@ from motioncue.service.transport import Fifo, Keys, open_session
 
 from _support.net import kill_leftovers, start_router, stop_process
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 KEYS = Keys("sim")
 # 30 s in the suite (three 10 s windows); a long soak: MOTIONCUE_SOAK_S=3600 pytest tests/service/test_soak.py
 SOAK_S = float(os.environ.get("MOTIONCUE_SOAK_S", "30"))

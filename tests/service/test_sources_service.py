@@ -24,6 +24,8 @@ from motioncue.flight.inprocess import _forward_batch_safe, fly, log_csv_text
 from motioncue.rig import load_rig
 from motioncue.service.transport import free_port
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 ROOT = Path(__file__).resolve().parents[2]
 FLIGHT_S = 12.0
 

@@ -23,6 +23,8 @@ from motioncue.service.transport import Fifo, Keys, open_session
 
 from _support.net import collect_n, decode_all, kill_leftovers, procs_with, start_router, stop_process, wait_for
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 KEYS = Keys("sim")
 
 

@@ -22,6 +22,8 @@ from motioncue.service import zygote as zg
 from motioncue.service.transport import free_port
 from tests._support.net import start_router, stop_process, wait_for
 
+pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+
 ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONUNBUFFERED="1")
 
 
