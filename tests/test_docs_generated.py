@@ -12,17 +12,17 @@ docs = tool("docs")
 blocks = tool("doc_blocks")
 
 
-def test_every_generated_block_in_the_docs_matches_the_code():
+@pytest.mark.parametrize("doc", list(docs.BLOCKS))       # one test per doc: the two slow ones run on two workers
+def test_every_generated_block_in_the_docs_matches_the_code(doc):
     """Fails naming doc:block when a number of a generated block is stale (tools/docs.py BLOCKS: paper.md,
     model-units.md, controller.md, scenarios.md, performance.md, washout.md, platforms.md' model section,
     figures/cueing_numbers.md from the saved evaluation.json and omct.json files).
 
     Fix: python3 tools/docs.py --write [NAME] (and read the diff: a changed number is a changed behaviour).
     """
-    for doc in docs.BLOCKS:
-        text = (ROOT / doc).read_text()
-        assert set(docs.blocks_in(text)) == set(docs.BLOCKS[doc]), doc     # every block is marked, once
-    assert docs.differences(ROOT) == []
+    text = (ROOT / doc).read_text()
+    assert set(docs.blocks_in(text)) == set(docs.BLOCKS[doc]), doc         # every block is marked, once
+    assert docs.differences(ROOT, names=list(docs.BLOCKS[doc])) == []
 
 
 def test_every_marker_in_the_docs_has_the_one_format_and_a_generator():
