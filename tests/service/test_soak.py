@@ -1,4 +1,4 @@
-"""A bounded soak: two minutes of the real-time service with steady command flow and memory.
+"""A bounded soak (30 s in the suite, MOTIONCUE_SOAK_S to change) of the real-time service: steady command flow and memory.
 
 No wall-clock rate is asserted at its nominal value (the machine is shared): every 10 s window
 must carry commands at no less than 50 Hz (1 kHz nominal), i.e. the loop never stalls; the
