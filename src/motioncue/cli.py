@@ -143,10 +143,6 @@ def model_cmd(platform, output, as_json):
 
 
 # ---------------------------------------------------------------- kinematics
-from motioncue.stewart.limits import KINEMATIC_LIMITS  # noqa: E402 - reachability limits (one registry)
-POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
-
-
 @main.command("ik")
 @click.option("--pose", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
               help="pose offset from neutral (m, rad); with --absolute, pose of frame M in frame F")
@@ -158,35 +154,26 @@ POSE_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
 def ik_cmd(pose, poses_file, absolute, platform, as_json):
     """Inverse kinematics (eqs. 1-6): pose -> six leg lengths, with limit checks."""
     import numpy as np
+
+    from motioncue.stewart.reports import POSE_COLUMNS, ik_results
+
     if (pose is None) == (poses_file is None):
         _fail("give exactly one of --pose X Y Z ROLL PITCH YAW or --poses FILE.csv")
-    r = _rig(None, platform)
-    d, pl = r.design, r.platform
+    rg = _rig(None, platform)
     P = np.array([pose], float) if pose is not None else read_csv_columns(poses_file, POSE_COLUMNS, "poses")
-    P_abs = P if absolute else P + pl.neutral_abs
-    L = pl.joints.lengths(P_abs)
-    checks = pl.check(P_abs, with_margin=False)
-    hold = pl.hold_voltages(P_abs)
-    results = []
-    for i in range(len(P)):
-        viol = [k for k, v in checks.items() if v[i] and k in KINEMATIC_LIMITS]
-        finite = bool(np.all(np.isfinite(P[i])))
-        results.append({"pose": [float(x) for x in P[i]], "pose_abs": [float(x) for x in P_abs[i]],
-                        "lengths_m": [float(x) for x in L[i]] if finite else [None] * 6,
-                        "reachable": not viol, "violations": viol,
-                        "hold_voltage_v": float(hold[i]) if finite else None,
-                        "holdable": bool(finite and not checks["hold_voltage"][i])})
-    out = {"platform": r.name, "geometry": pl.geometry_json(), "absolute": bool(absolute), "results": results}
+    results = ik_results(rg.platform, P, absolute)
+    out = {"platform": rg.name, "geometry": rg.platform.geometry_json(), "absolute": bool(absolute),
+           "results": results}
     if as_json:
         click.echo(json.dumps(_json_safe(out)))
-    else:
-        for row in results:
-            v = row["hold_voltage_v"]
-            click.echo("pose " + " ".join(f"{x:+.4f}" for x in row["pose"]) + " -> lengths (m) "
-                       + " ".join("nan" if x is None else f"{x:.6f}" for x in row["lengths_m"])
-                       + ("" if row["reachable"] else "  UNREACHABLE: " + ", ".join(row["violations"]))
-                       + ("" if row["holdable"] else "  (not a pose: a value is not finite)" if v is None
-                          else f"  (holding it needs {v:.1f} V)"))
+        return
+    for row in results:
+        v = row["hold_voltage_v"]
+        click.echo("pose " + " ".join(f"{x:+.4f}" for x in row["pose"]) + " -> lengths (m) "
+                   + " ".join("nan" if x is None else f"{x:.6f}" for x in row["lengths_m"])
+                   + ("" if row["reachable"] else "  UNREACHABLE: " + ", ".join(row["violations"]))
+                   + ("" if row["holdable"] else "  (not a pose: a value is not finite)" if v is None
+                      else f"  (holding it needs {v:.1f} V)"))
 
 
 @main.command("fk")
@@ -195,24 +182,16 @@ def ik_cmd(pose, poses_file, absolute, platform, as_json):
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def fk_cmd(lengths, platform, as_json):
     """Forward kinematics: six leg lengths (m) -> pose offset from neutral (Newton-Raphson)."""
-    import numpy as np
-    r = _rig(None, platform)
-    d, pl = r.design, r.platform
-    pose_abs, res, it = pl.joints.forward(np.array(lengths), pl.neutral_abs)
-    Js = pl.joints.twist_jacobian(pose_abs, pl.cfg.platform_radius_m)
-    sv = np.linalg.svd(Js, compute_uv=False)
-    checks = pl.check(pose_abs[None], with_margin=False)
-    viol = [k for k, v in checks.items() if v[0] and k in KINEMATIC_LIMITS]
-    out = {"platform": r.name, "lengths_m": list(lengths), "pose": (pose_abs - pl.neutral_abs).tolist(), "pose_abs": pose_abs.tolist(),
-           "residual_m": res, "iterations": it, "jacobian_cond": float(sv[0] / sv[-1]),
-           "jacobian_sigma_min": float(sv[-1]), "near_singular": bool(sv[-1] / sv[0] < 1e-3),
-           "reachable": not viol, "violations": viol, "hold_voltage_v": float(pl.hold_voltages(pose_abs[None])[0]),
-           "holdable": not bool(checks["hold_voltage"][0])}
+    from motioncue.stewart.reports import fk_report
+
+    rg = _rig(None, platform)
+    out = {"platform": rg.name, **fk_report(rg.platform, lengths)}
     if as_json:
         click.echo(json.dumps(out))
     else:
         click.echo("pose offset (m, rad) " + " ".join(f"{x:+.6f}" for x in out["pose"]))
-        click.echo(f"residual {res:.3g} m after {it} iterations; cond(J) {out['jacobian_cond']:.3g}")
+        click.echo(f"residual {out['residual_m']:.3g} m after {out['iterations']} iterations; "
+                   f"cond(J) {out['jacobian_cond']:.3g}")
 
 
 # ---------------------------------------------------------------- paper
