@@ -576,6 +576,10 @@ class _ZenohFlight:
                             + (["--washout", str(sp.washout_yaml)] if sp.washout_yaml else [])
                             + [a for kv in sp.washout_set for a in ("--set", kv)]
                             + (["--effects", str(sp.effects_yaml)] if sp.effects_yaml else []))
+        if self.rec is not None:
+            # the summary's forward kinematics loads its compiled kernels now, while the stages start (about
+            # 1 s here), not after the park, when the user waits for the result
+            self.pl.joints.forward_batch(self.pl.neutral_lengths_m[None], self.pl.neutral_abs)
         if not stop.is_set() and wait_tokens(self.session, self.keys, ("plant", "controller", "kinematics", "washout"),
                                              60.0, sup, stop, say=rep.line):
             sup.start_stage("fdm", sp.fdm_args())
