@@ -52,7 +52,16 @@ def service(tmp_path_factory):
         sub = session.declare_subscriber(KEYS.legs_command, cmds)
         for st in ("plant", "controller", "kinematics", "washout"):
             sup.start_stage(st)
-        sup.start_stage("fdm", ["--scenario", "c172_takeoff"])
+        # the default scenario, 600 s instead of 60: the rig must fly for the whole module however slow the
+        # machine (on a loaded fresh install the 60 s flight had ended before the module's last tests); a
+        # restarted fdm stage (test_killing_...[fdm]) flies it from the start again
+        from motioncue.config import aircraft_dir
+
+        text = (aircraft_dir() / "scripts" / "c172_takeoff.xml").read_text()
+        assert text.count('end="60"') == 1, "the default scenario's run element changed"
+        script = logs / "c172_takeoff_600s.xml"
+        script.write_text(text.replace('end="60"', 'end="600"'))
+        sup.start_stage("fdm", ["--scenario", str(script)])
         yield {"sup": sup, "session": session, "cmds": cmds, "ep": ep, "logs": logs}
         sub.undeclare()
     finally:
