@@ -39,20 +39,6 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda it: not _starts_a_rig(it))
 
 
-def pytest_runtest_setup(item):
-    """On a pytest-xdist worker, a test outside the rig group runs at nice 10 (and so does what it starts):
-    a cold numba compile or a JSBSim sweep beside a rig must not take the cores from its 1 kHz loop and
-    stages, which the rig tests time. Raising the nice value needs no privilege; a worker never lowers it
-    again, and needs not: the rig group is one unit, run first on one worker, before it takes other tests."""
-    if os.environ.get("PYTEST_XDIST_WORKER") and not _starts_a_rig(item) \
-            and os.getpriority(os.PRIO_PROCESS, 0) < BESIDE_THE_RIG_NICE:
-        os.setpriority(os.PRIO_PROCESS, 0, BESIDE_THE_RIG_NICE)
-
-
-#: the nice value of the tests that run beside the rig group (pytest_runtest_setup)
-BESIDE_THE_RIG_NICE = 10
-
-
 def pytest_terminal_summary(terminalreporter):
     """Every rerun by name, with the failure that caused it and the final outcome (also under ``-q``)."""
     tr = terminalreporter
