@@ -1,5 +1,7 @@
+import fcntl
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +29,72 @@ RIG_GROUP = pytest.mark.xdist_group("rig")
 
 def _starts_a_rig(item) -> bool:
     return item.get_closest_marker("wallclock") is not None or item.get_closest_marker("rig") is not None
+
+
+#: The rig group runs alone: while one worker runs it, the other worker's tests wait (an flock on a
+#: file the controller names: exclusive across the rig group, shared around every other test). On the
+#: 2-core CI machine a CPU-bound test beside the rig's processes starved them (a controller missing
+#: READY for 60 s, a console drawing 16 frames/s, a starved plant at its end stops), and the run on
+#: two workers took longer than one process. Once the rig group is done both workers share the rest.
+_RIG_LOCK_KEY = "motioncue_rig_lock"
+
+
+class _RigPhase:
+    """This process's hold on the rig lock: exclusive from the first rig test to the next other one."""
+
+    def __init__(self, path: str):
+        self.fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+        self.exclusive = False
+
+    def before(self, starts_a_rig: bool) -> None:
+        if starts_a_rig and not self.exclusive:
+            fcntl.flock(self.fd, fcntl.LOCK_EX)
+            self.exclusive = True
+        elif not starts_a_rig:
+            if self.exclusive:
+                fcntl.flock(self.fd, fcntl.LOCK_UN)
+                self.exclusive = False
+            fcntl.flock(self.fd, fcntl.LOCK_SH)
+
+    def after(self) -> None:
+        if not self.exclusive:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+
+
+def pytest_configure(config):
+    if hasattr(config, "workerinput"):              # an xdist worker: the controller named the lock
+        path = config.workerinput.get(_RIG_LOCK_KEY)
+        config._rig_phase = _RigPhase(path) if path else None
+    else:
+        config._rig_phase = None
+        if config.pluginmanager.hasplugin("xdist") and config.getoption("numprocesses", None):
+            fd, config._rig_lock_path = tempfile.mkstemp(prefix="motioncue-rig-", suffix=".lock")
+            os.close(fd)
+
+
+def pytest_unconfigure(config):
+    path = getattr(config, "_rig_lock_path", None)
+    if path:
+        Path(path).unlink(missing_ok=True)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    path = getattr(node.config, "_rig_lock_path", None)
+    if path:
+        node.workerinput[_RIG_LOCK_KEY] = path
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    phase = item.config._rig_phase
+    if phase is not None:
+        phase.before(_starts_a_rig(item))
+    try:
+        yield
+    finally:
+        if phase is not None:
+            phase.after()
 
 
 def pytest_collection_modifyitems(config, items):
