@@ -641,7 +641,8 @@ def omct_cmd(platform, washout_yaml, out_dir, as_json, tests, frequencies, worke
               help="with --secure: the user(s) allowed to put on motioncue/*/legs/command")
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
-                   "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
+                   "the controller's 1 kHz loop thread (controller.yaml realtime:) and the simulated plant's "
+                   "command thread are real time either way")
 @click.option("--user", default=None,
               help="user this router logs in as where it connects (e.g. the sim host's router to the motion "
                    "host's); or MOTIONCUE_ZENOH_USER")

@@ -284,6 +284,13 @@ def test_the_console_adds_no_missed_control_period(service, browser):
     gaps = service["gaps"]
     _page().close()
     assert _renice_browser(19) > 0, "found no chromium process to renice"
+    try:
+        _measure_the_console_load(service, browser, gaps)
+    finally:
+        _renice_browser(0)          # the operator's later actions at the rig's priority again (at 19: 34 s a login)
+
+
+def _measure_the_console_load(service, browser, gaps) -> None:
     cpid = service["procs"]["console"].pid
     c0 = _cpu_s(cpid)
     without = gaps.measure(PHASE_S)

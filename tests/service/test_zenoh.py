@@ -310,6 +310,7 @@ def test_example_subscriber_decodes_by_the_documented_layout(service):
 # Ctrl-C / SIGTERM in every phase of fly and up, and a stage dying mid-flight: tests/service/test_interrupt.py
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("cmd", [["fly", "c172_takeoff", "--duration", "3"], ["up"]], ids=["fly", "up"])
 def test_a_second_service_on_a_running_rig_is_refused(service, cmd, tmp_path):
     """Two services on one rig would be two controllers commanding one platform: the second is refused

@@ -122,6 +122,18 @@ def enter_realtime(cfg: RealtimeCfg | None = None) -> str:
 # SCHED_FIFO priorities of the stage processes' zenoh and main threads (the controller's loop
 # thread runs above them all, at controller.yaml realtime.priority, default 50)
 STAGE_PRIORITY = {"router": 45, "controller": 45, "washout": 40, "kinematics": 40, "fdm": 35, "plant": 30}
+#: the simulated plant's command thread (the other 1 kHz loop: it answers every leg command), real
+#: time by default like the controller's loop and below it, so that it never preempts the controller
+PLANT_LOOP_PRIORITY = 48
+
+
+def thread_realtime(priority: int) -> str:
+    """SCHED_FIFO at ``priority`` for the calling thread when permitted; what was obtained. Never raises."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return f"SCHED_FIFO priority {priority}"
+    except (OSError, AttributeError) as exc:
+        return f"SCHED_OTHER (SCHED_FIFO refused: {exc.__class__.__name__}: {exc})"
 
 
 def process_realtime(priority: int) -> str:

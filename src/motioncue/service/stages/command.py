@@ -47,7 +47,8 @@ class _StageCommand(ReportErrors, click.Command):
 @login_options
 @click.option("--realtime/--no-realtime", default=False, show_default=True,
               help="run the process's zenoh and main threads SCHED_FIFO when permitted (docs/performance.md); "
-                   "the controller's 1 kHz loop thread is real time either way (controller.yaml realtime:)")
+                   "the controller's 1 kHz loop thread (controller.yaml realtime:) and the simulated plant's "
+                   "command thread are real time either way")
 def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, source, end_after_s,
               washout_yaml, sets, effects_yaml, effect_inputs, dt_s, config, platform, start, sensor_noise_m,
               exit_with_parent, user, password_file, realtime):

@@ -10,6 +10,7 @@ import numpy as np
 
 from motioncue.service import wire
 from motioncue.service.node import Node, StageOptions, _zenoh, log
+from motioncue.service.rt import PLANT_LOOP_PRIORITY, thread_realtime
 
 
 def warm(rig, dt_s: float, noise_m: float | None = None):
@@ -87,6 +88,10 @@ class PlantNode(Node):
         sub = self.session.declare_subscriber(key, _zenoh().handlers.FifoChannel(4096))
 
         def commands() -> None:
+            # the simulated platform answers every 1 ms command: real time like the controller's loop
+            # (below it). At the normal policy, on 2 cores shared with a browser or another test, it went
+            # silent for the controller's 250 ms measurement timeout, which fell to 0 V and raised again.
+            log(self.name, f"1 kHz command thread: {thread_realtime(PLANT_LOOP_PRIORITY)}")
             while True:
                 try:
                     batch = [sub.recv()]
