@@ -16,7 +16,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "motioncue"
 
-BASE = {"config", "errors", "io", "lti", "_jit"}
+BASE = {"config", "errors", "io", "lti", "_jit", "profiles"}
 #: part -> the parts it may import (besides itself and the base)
 ALLOWED = {
     "base": set(),

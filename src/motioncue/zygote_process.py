@@ -80,11 +80,28 @@ def _compile_in_parallel(rig, dt_s: float) -> None:
         os.waitpid(pid, 0)
 
 
+class _RigRefused(Exception):
+    """The rig did not load: the supervisor was told (``rig_error``) and reports it itself."""
+
+
+def _load_rig(platform: str | None, config: str | None, send):
+    """The rig the stages will run, checked as ``up`` checks it; its facts or its error sent as soon as known."""
+    from motioncue.rig import preload_rig, rig_facts
+    from motioncue.service.rt import realtime_config
+
+    try:
+        rig = preload_rig(config, platform)        # the children take this one (rig.load_rig)
+        realtime_config(rig.design)
+    except Exception as exc:  # noqa: BLE001 - reported whole to the supervisor, which raises it
+        send({"rig_error": {"type": exc.__class__.__name__, "message": str(exc)}})
+        raise _RigRefused from exc
+    send({"rig": rig_facts(rig)})
+    return rig
+
+
 def _warm(platform: str | None, config: str | None, dt_s: float, send) -> None:
     """Compile every stage's kernels on the rig the stages will load (every module imported)."""
-    from motioncue.rig import preload_rig
-
-    rig = preload_rig(config, platform)        # the children take this one (rig.load_rig)
+    rig = _load_rig(platform, config, send)
     if cache_is_cold():
         send({"cold": True})
         _compile_in_parallel(rig, dt_s)
@@ -252,6 +269,8 @@ def _warm_request(platform, config, dt_s: float, send) -> None:
     t0 = time.perf_counter()
     try:
         _warm(platform, config, dt_s, send)
+    except _RigRefused:
+        pass                                     # the supervisor says why (and refuses to start the stages)
     except Exception as exc:  # noqa: BLE001 - a stage reports its own configuration errors properly
         print(f"motioncue[zygote] warm-up incomplete ({exc.__class__.__name__}: {exc}); "
               f"the stages compile what is missing themselves", file=sys.stderr, flush=True)

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 import types
+from pathlib import Path
 
 import pytest
 
@@ -257,3 +258,83 @@ def test_a_fly_refused_before_it_starts_leaves_no_traceback_from_the_zygote(tmp_
                          text=True, timeout=180, cwd=tmp_path)
     assert out.returncode == 2 and "--transport only applies with --fast" in out.stderr
     assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr, out.stderr
+
+
+def _broken_profile(tmp_path, edit) -> Path:
+    """A copy of the paper profile whose controller.yaml is ``edit(text)``."""
+    from motioncue.profiles import profiles_dir
+
+    import yaml
+
+    src = profiles_dir() / "paper"
+    prof = yaml.safe_load((src / "profile.yaml").read_text())
+    d = tmp_path / "broken"
+    d.mkdir()
+    for key in ("platform", "model", "washout", "perception"):
+        prof[key] = str((src / prof[key]).resolve())
+    ctrl = (src / prof["controller"]).resolve()
+    (d / "controller.yaml").write_text(edit(ctrl.read_text().replace("model: platform_model.yaml",
+                                                                      f"model: {ctrl.parent / 'platform_model.yaml'}")))
+    prof["controller"] = "controller.yaml"
+    (d / "profile.yaml").write_text(yaml.safe_dump(prof))
+    return d
+
+
+@pytest.mark.parametrize("edit", [
+    lambda t: t.replace("  priority: 50 ", "  priority: 200 "),          # the service's realtime section
+    lambda t: t + "\nno_such_key: 1\n",                                    # the controller design's file
+], ids=["realtime", "design"])
+def test_up_refuses_a_rig_the_zygote_cannot_load_with_the_error_a_load_here_raises(tmp_path, edit):
+    """``up`` leaves the rig's load to the zygote (issue 28): its refusal must be the very error a load in
+    this process raises (the oracle), exit 2, no traceback, and no stage started."""
+    from motioncue.errors import MotioncueError
+    from motioncue.rig import load_rig
+    from motioncue.service.rt import realtime_config
+
+    prof = _broken_profile(tmp_path, edit)
+    with pytest.raises(MotioncueError) as expected:
+        realtime_config(load_rig(None, prof).design)
+    logs = tmp_path / "logs"
+    out = subprocess.run([sys.executable, "-m", "motioncue", "up", "--platform", str(prof), "--connect",
+                          f"tcp/127.0.0.1:{free_port()}", "--log-dir", str(logs)],
+                         capture_output=True, text=True, timeout=180, cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert f"motioncue: error: {expected.value}" in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr and "warm-up incomplete" not in out.stderr, out.stderr
+    assert sorted(p.name for p in logs.iterdir()) == ["router.log"]       # no stage was started
+
+
+def test_the_zygote_reports_its_rig_as_a_load_here_sees_it(z, tmp_path):
+    """The facts ``up`` takes from the zygote instead of loading the rig itself, and a broken rig's error:
+    the same class and message as a load in this process (the oracle)."""
+    from motioncue.errors import MotioncueError
+    from motioncue.rig import load_rig, rig_facts
+
+    assert z.rig_verdict(5.0) == rig_facts(load_rig(None, "paper"))
+    prof = _broken_profile(tmp_path, lambda t: t + "\nno_such_key: 1\n")
+    with pytest.raises(MotioncueError) as expected:
+        load_rig(None, prof)
+    broken = zg.Zygote(ENV, stderr=subprocess.DEVNULL)
+    try:
+        broken.warm(str(prof))
+        with pytest.raises(type(expected.value)) as got:
+            broken.rig_verdict(120.0)
+        assert str(got.value) == str(expected.value)
+    finally:
+        broken.close()
+    assert zg.Zygote.rig_verdict(types.SimpleNamespace(warmed_for=None), 0.1) is None     # never asked: unknown
+
+
+def test_up_leaves_the_rig_to_the_zygote(monkeypatch):
+    """With the zygote's facts, ``up`` loads no rig of its own (the load it no longer does)."""
+    import motioncue.rig
+    from motioncue.flight import up
+
+    def no_load(*a, **k):
+        raise AssertionError("up loaded the rig itself")
+
+    monkeypatch.setattr(motioncue.rig, "load_rig", no_load)
+    facts = {"name": "paper", "plant_kind": "linear", "washout_path": "w.yaml"}
+    assert up._check_rig(types.SimpleNamespace(preloaded_rig=lambda: facts), "paper") == facts
+    with pytest.raises(AssertionError, match="up loaded the rig itself"):
+        up._check_rig(types.SimpleNamespace(preloaded_rig=lambda: None), "paper")

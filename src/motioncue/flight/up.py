@@ -1,8 +1,9 @@
 """``motioncue up``: the whole service, supervised until stopped.
 
 Everything is checked before anything starts (the source or scenario, the platform profile,
-the washout and effects files, the recording path); then the router (unless reachable), the
-stages in order (plant, controller, kinematics, washout, fdm; forked from the zygote) and the
+the washout and effects files, the recording path); then the router (unless reachable) and the
+zygote's warm-up on the rig, whose load of the rig (design, platform, plant) is the rig's check:
+its error refuses the run before any stage starts; then the stages in order (plant, controller, kinematics, washout, fdm; forked from the zygote) and the
 console; then a loop that reports the controller's mode changes and dead stages (restarted
 with ``restart``) and drains the recording, until ``stop``; then the park and the shutdown.
 What it has to say goes to ``say(text)`` (the CLI: stderr).
@@ -92,15 +93,13 @@ def _fdm_source(opts: UpOptions) -> list[str]:
     return ["--source", spec.text] if spec is not None and spec.kind != "jsbsim" else ["--scenario", str(sc.script)]
 
 
-def _check_profile(opts: UpOptions, platform: str):
-    """The rig of ``platform`` and the washout file the stages get, every file validated: (rig, washout path)."""
+def _check_files(opts: UpOptions, platform: str) -> str:
+    """The profile, washout, effects and recording path checked (before anything starts): the washout file."""
     from motioncue.cueing.washout import load_washout_config
-    from motioncue.rig import load_rig
-    from motioncue.service.rt import realtime_config
+    from motioncue.profiles import resolve_profile
 
-    rg = load_rig(None, platform)
-    realtime_config(rg.design)
-    washout_yaml = opts.washout_yaml or str(rg.profile.washout_path)
+    prof, _ = resolve_profile(platform)
+    washout_yaml = opts.washout_yaml or str(prof.washout_path)
     load_washout_config(washout_yaml, overrides=opts.sets)
     if opts.effects_yaml is not None:
         from motioncue.cueing.effects import load_effects_config
@@ -110,7 +109,25 @@ def _check_profile(opts: UpOptions, platform: str):
         from motioncue.flight.recording import check_record_path
 
         check_record_path(opts.record)
-    return rg, washout_yaml
+    return washout_yaml
+
+
+def _check_rig(sup, platform: str) -> dict:
+    """The rig (controller design, platform, plant) checked before any stage starts: its facts.
+
+    It is the one the stages' zygote loads for them (its error raised here as if loaded here);
+    only without a zygote does this process load it. Loading it here as well kept both cores
+    busy while the zygote imported: the first ENGAGED came that much later (issue 28).
+    """
+    rg = sup.preloaded_rig()
+    if rg is None:
+        from motioncue.rig import load_rig, rig_facts
+        from motioncue.service.rt import realtime_config
+
+        loaded = load_rig(None, platform)
+        realtime_config(loaded.design)
+        rg = rig_facts(loaded)
+    return rg
 
 
 def _tap(session, rig: str, record):
@@ -185,20 +202,21 @@ def run_up(stop, opts: UpOptions, say) -> None:
     A bad scenario, source, login or file is refused (:class:`~motioncue.errors.MotioncueError`)
     before anything starts.
     """
-    from motioncue.rig import FLIGHT_PROFILE
+    from motioncue.profiles import FLIGHT_PROFILE
     from motioncue.service.security import session_auth
 
     fdm_src = _fdm_source(opts)
     platform = opts.platform or FLIGHT_PROFILE
     auth = session_auth(opts.user, opts.password_file)
+    washout_yaml = _check_files(opts, platform)        # the files, before anything starts
     sup = Supervisor(opts.endpoint, opts.rig, log_dir=opts.log_dir, **auth)
-    sup.preload(platform=platform)         # the stages' zygote compiles while the profile is checked here
+    sup.preload(platform=platform)         # the router, and the zygote's warm-up on this rig
     try:
-        rg, washout_yaml = _check_profile(opts, platform)    # the whole profile, before anything starts
+        rg = _check_rig(sup, platform)     # the rig, as the zygote loaded it, before any stage starts
     except BaseException:
         sup.close()
         raise
-    say(f"platform {rg.name} ({rg.plant_kind} plant)")
+    say(f"platform {rg['name']} ({rg['plant_kind']} plant)")
     watch, session, tap = ModeWatch(say), None, None
     try:
         own = sup.start_router()

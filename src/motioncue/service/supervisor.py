@@ -179,6 +179,11 @@ class Supervisor:
         self.zygote = adopt_early() or Zygote(self._env(), stderr=self._out("zygote"))
         self.zygote.warm(platform, config, dt_s)
 
+    def preloaded_rig(self, timeout_s: float = 60.0) -> dict | None:
+        """The facts of the rig :meth:`preload` asked the zygote for, once it has loaded and checked it
+        (:meth:`motioncue.service.zygote.Zygote.rig_verdict`: raises its error); None without a zygote."""
+        return None if self.zygote is None else self.zygote.rig_verdict(timeout_s)
+
     def _log_path(self, name: str) -> Path | None:
         """Process ``name``'s log file (its folder made), or None without a log folder."""
         if self.log_dir is None:

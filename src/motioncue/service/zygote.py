@@ -25,8 +25,10 @@ knows the rig, the warm-up for that rig.
 Protocol, one JSON object per line. The supervisor writes ``{"warm": {"platform": P, "config":
 C, "dt_s": DT}}`` once, then ``{"argv": [...], "env": {...}, "out": PATH | "devnull" | null}``
 (null: the zygote's own stderr) per child, to the zygote's stdin; the zygote answers
-``{"imported": SECONDS}``, ``{"cold": true}`` when it has to compile (a fresh install: the
-terminal says so), ``{"ready": SECONDS}`` once warm (requests wait until then), ``{"pid": N}`` or
+``{"imported": SECONDS}``, ``{"rig": FACTS}`` once the rig of the warm request has loaded and
+passed ``up``'s checks (its name, plant kind and washout file: ``up`` needs no rig of its own) or
+``{"rig_error": {"type": NAME, "message": TEXT}}`` when it did not, ``{"cold": true}`` when it has
+to compile (a fresh install: the terminal says so), ``{"ready": SECONDS}`` once warm (requests wait until then), ``{"pid": N}`` or
 ``{"error": TEXT}`` for each request in order, and ``{"exit": N, "code": RC}`` when a child
 ends (RC as :attr:`subprocess.Popen.returncode`: -N for a signal). It exits when its stdin
 closes: its children then see their parent change and stop as after a SIGINT (``--exit-with-parent``).
@@ -125,6 +127,8 @@ class Zygote:
         self.imported_s: float | None = None
         self.ready_s: float | None = None
         self.cold = False               # it is compiling the kernels (a cold cache)
+        self.rig: dict | None = None    # the warm request's rig: its facts, or {"error": {...}}
+        self._rig_known = threading.Event()
         self._waiting: deque[ForkedProcess] = deque()
         self._children: dict[int, ForkedProcess] = {}
         self._lock = threading.Lock()
@@ -177,6 +181,9 @@ class Zygote:
                     self.ready_s = float(msg["ready"])
                 elif "cold" in msg:
                     self.cold = True
+                elif "rig" in msg or "rig_error" in msg:
+                    self.rig = dict(msg["rig"]) if "rig" in msg else {"error": dict(msg["rig_error"])}
+                    self._rig_known.set()
                 elif "pid" in msg and self._waiting:
                     h = self._waiting.popleft()
                     self._children[int(msg["pid"])] = h
@@ -188,6 +195,7 @@ class Zygote:
                     h = self._children.pop(int(msg["exit"]), None)
                     if h is not None:
                         h._ended(int(msg["code"]))
+        self._rig_known.set()     # the zygote is gone: its rig stays unknown (None)
         with self._lock:          # the zygote is gone: nothing more will be forked or reported
             for h in self._waiting:
                 h._ended(255)
@@ -195,6 +203,24 @@ class Zygote:
             orphans = list(self._children.items())
         for pid, h in orphans:    # its children stop as their parent changed; wait for them here
             threading.Thread(target=_await_orphan, args=(pid, h), daemon=True).start()
+
+    def rig_verdict(self, timeout_s: float) -> dict | None:
+        """The warm request's rig as the zygote loaded it: its facts (:func:`motioncue.rig.rig_facts`).
+
+        Raises the :class:`~motioncue.errors.MotioncueError` it met loading it (the same class and
+        message as a load here would); None when it is not known within ``timeout_s`` (no warm
+        request, the zygote gone) or its error is not one of motioncue's (load it here to see it).
+        """
+        from motioncue import errors
+
+        if self.warmed_for is None or not self._rig_known.wait(timeout_s) or self.rig is None:
+            return None
+        if "error" not in self.rig:
+            return dict(self.rig)
+        cls = getattr(errors, str(self.rig["error"].get("type")), None)
+        if isinstance(cls, type) and issubclass(cls, errors.MotioncueError):
+            raise cls(str(self.rig["error"].get("message")))
+        return None
 
     @property
     def warming(self) -> bool:
