@@ -84,3 +84,29 @@ def test_upstream_death_fades_even_with_fresh_looking_targets(rig):
     assert m[-1] == Mode.ENGAGED
     _, m = run(seq, loop, 3000, lambda t: cue, ok_fn=lambda t: False, t0=3.0)
     assert Mode.FADING in m and m[-1] == Mode.READY
+
+
+def test_a_stop_during_an_estop_ends_once_parked_not_at_the_park_timeout(rig, platform):
+    """An e-stop's descent with a stop asked for ends PARKED when the legs are parked and still (it waited
+    out the 30 s park timeout in ESTOP before); without a stop the e-stop holds, parked or not."""
+    loop, seq = rig
+    seq.start()
+    run(seq, loop, 8000, lambda t: None)                                   # raised: READY at neutral
+    _, held = run(seq, loop, 8000, lambda t: None, estop_fn=lambda t: True, t0=8.0)
+    assert set(held[1:]) == {Mode.ESTOP}                                   # parked, still ESTOP: no stop asked
+    assert np.max(np.abs(loop.plant.leg_lengths_m - platform.parked_lengths_m)) < 1e-3
+    seq.request_park()
+    _, stopping = run(seq, loop, 10, lambda t: None, estop_fn=lambda t: True, t0=16.0)
+    assert stopping[-1] == Mode.PARKED
+    # mid-descent, a stop does not cut the descent short: ESTOP until the legs arrive
+    loop2 = ControlLoop(loop.d, platform)
+    loop2.reset(platform.neutral_lengths_m)
+    seq2 = Sequencer(platform, SafetyConfig())
+    seq2.reset(Mode.PARKED)
+    seq2.start()
+    run(seq2, loop2, 100, lambda t: None)
+    seq2.request_park()
+    _, m = run(seq2, loop2, 8000, lambda t: None, estop_fn=lambda t: True, t0=0.1)
+    first_parked = m.index(Mode.PARKED)
+    assert set(m[:first_parked]) == {Mode.ESTOP} and first_parked > 100
+    assert np.max(np.abs(loop2.plant.leg_lengths_m - platform.parked_lengths_m)) < 1e-3

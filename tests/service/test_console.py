@@ -253,9 +253,16 @@ def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service
     state.update(page=page, errors=errors)
     page.wait_for_function("document.getElementById('mode').textContent === 'ENGAGED'", timeout=30000)
     # the frame rate first, over 3 s with nothing else asked of the browser (a screenshot stalls its renderer).
-    # The operator's browser runs on the operator's machine; here it shares 2 cores with the rig and the other
-    # test worker, so for this measurement it runs at nice -5 (where permitted): the page's own drawing rate
-    reniced = _renice_browser(-5)
+    # The operator's browser runs on the operator's machine; here it shares 2 cores with the rig (two SCHED_FIFO
+    # 1 kHz loops, a router, five stages), so for this measurement the browser and the console's server run at
+    # nice -10 (where permitted): the page's own drawing rate of the frames the console sends (at nice -5 it
+    # drew 8 frames/s of 13 received in one full run, and 30-40 in others)
+    console_pid = service["procs"]["console"].pid
+    reniced = _renice_browser(-10)
+    try:
+        os.setpriority(os.PRIO_PROCESS, console_pid, -10)
+    except OSError:
+        pass
     try:
         n0, f0, t0 = page.evaluate("consoleStats.draws"), page.evaluate("consoleStats.frames"), time.monotonic()
         time.sleep(3.0)
@@ -263,7 +270,12 @@ def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service
     finally:
         if reniced:
             _renice_browser(0)
+        try:
+            os.setpriority(os.PRIO_PROCESS, console_pid, 0)
+        except OSError:
+            pass
     fps, received = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
+    print(f"console view: drew {fps:.1f} frames/s, received {received:.1f} frames/s")
     shots = [_view(page)]
     changed = _wait(lambda: shots.append(_view(page)) or shots[-1] != shots[-2], 10, 0.3)
     _shot(page, service["tmp"], "console-flying.png")

@@ -8,7 +8,8 @@ voltage, stroke), so every transition is smooth by construction; the sequencer a
 time-based blends so that fades and re-engagements also take a predictable time.
 
 Modes (wire.Mode): PARKED -> RAISING -> READY -> ENGAGED <-> FADING -> READY;
-any -> ESTOP (controlled descent to parked; RAISING again when released);
+any -> ESTOP (controlled descent to parked; RAISING again when released; PARKED once parked if a
+stop was asked for);
 any -> PARKING -> PARKED at the end.
 Blends interpolate the pose offset (the clamp's own direction: towards neutral) and
 fall back to the previous output if a blended pose were infeasible.
@@ -214,7 +215,9 @@ class Sequencer:
         m = self.mode
         if m in (Mode.ESTOP, Mode.PARKING, Mode.PARKED):
             goal = self.pl.parked_lengths_m
-            if m == Mode.PARKING and self._arrived(legs_now, legs_speed, goal):
+            # parking ends once parked; so does an e-stop's descent when a stop was asked for (the process
+            # ends: before, it waited out the park timeout, 30 s, with the platform parked)
+            if (m == Mode.PARKING or m == Mode.ESTOP and self._end) and self._arrived(legs_now, legs_speed, goal):
                 self.mode = Mode.PARKED
             self.lengths = goal.copy()
             self.out_pose[:] = 0.0
