@@ -3,9 +3,10 @@
 Everything is checked before anything starts (the source or scenario, the platform profile,
 the washout and effects files, the recording path); then the router (unless reachable) and the
 zygote's warm-up on the rig, whose load of the rig (design, platform, plant) is the rig's check:
-its error refuses the run before any stage starts; then the stages in order (plant, controller, kinematics, washout, fdm; forked from the zygote) and the
-console; then a loop that reports the controller's mode changes and dead stages (restarted
-with ``restart``) and drains the recording, until ``stop``; then the park and the shutdown.
+its error refuses the run before any stage starts; then the stages in order (plant, controller,
+kinematics, washout, fdm; forked from the zygote) and the console; then a loop that reports
+the controller's mode changes and dead stages (restarted with ``restart``) and drains the
+recording, until ``stop``; then the park and the shutdown.
 What it has to say goes to ``say(text)`` (the CLI: stderr).
 """
 

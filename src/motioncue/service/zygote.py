@@ -28,10 +28,10 @@ C, "dt_s": DT}}`` once, then ``{"argv": [...], "env": {...}, "out": PATH | "devn
 ``{"imported": SECONDS}``, ``{"rig": FACTS}`` once the rig of the warm request has loaded and
 passed ``up``'s checks (its name, plant kind and washout file: ``up`` needs no rig of its own) or
 ``{"rig_error": {"type": NAME, "message": TEXT}}`` when it did not, ``{"cold": true}`` when it has
-to compile (a fresh install: the terminal says so), ``{"ready": SECONDS}`` once warm (requests wait until then), ``{"pid": N}`` or
-``{"error": TEXT}`` for each request in order, and ``{"exit": N, "code": RC}`` when a child
-ends (RC as :attr:`subprocess.Popen.returncode`: -N for a signal). It exits when its stdin
-closes: its children then see their parent change and stop as after a SIGINT (``--exit-with-parent``).
+to compile (a fresh install: the terminal says so), ``{"ready": SECONDS}`` once warm (requests
+wait until then), ``{"pid": N}`` or ``{"error": TEXT}`` for each request in order, and
+``{"exit": N, "code": RC}`` when a child ends (RC as :attr:`subprocess.Popen.returncode`: -N for
+a signal). It exits when its stdin closes: its children then see their parent change and stop as after a SIGINT (``--exit-with-parent``).
 """
 
 from __future__ import annotations
