@@ -86,12 +86,11 @@ class _RigRefused(Exception):
 
 def _load_rig(platform: str | None, config: str | None, send):
     """The rig the stages will run, checked as ``up`` checks it; its facts or its error sent as soon as known."""
-    from motioncue.rig import preload_rig, rig_facts
-    from motioncue.service.rt import realtime_config
+    from motioncue.rig import rig_facts
+    from motioncue.service.rt import checked_rig
 
     try:
-        rig = preload_rig(config, platform)        # the children take this one (rig.load_rig)
-        realtime_config(rig.design)
+        rig = checked_rig(config, platform, keep=True)     # the children take this one (rig.load_rig)
     except Exception as exc:  # noqa: BLE001 - reported whole to the supervisor, which raises it
         send({"rig_error": {"type": exc.__class__.__name__, "message": str(exc)}})
         raise _RigRefused from exc

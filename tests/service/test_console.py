@@ -223,6 +223,15 @@ def _page():
     return state["page"]
 
 
+def _renice(pid: int, nice: int) -> bool:
+    """Set process ``pid`` to ``nice`` where permitted; whether it was."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, nice)
+        return True
+    except OSError:
+        return False
+
+
 def _renice_browser(nice: int) -> int:
     """Set every chromium process this test started (its descendants) to ``nice``; how many."""
     parent = {}
@@ -240,8 +249,7 @@ def _renice_browser(nice: int) -> int:
         if p == os.getpid() and pid != os.getpid():
             try:
                 if "chrom" in Path(f"/proc/{pid}/comm").read_text():
-                    os.setpriority(os.PRIO_PROCESS, pid, nice)
-                    n += 1
+                    n += _renice(pid, nice)
             except OSError:
                 pass
     return n
@@ -261,10 +269,7 @@ def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service
     # controller re-raising) or a burst of other work stalls a window now and then, not the page's rate.
     console_pid = service["procs"]["console"].pid
     reniced = _renice_browser(-10)
-    try:
-        os.setpriority(os.PRIO_PROCESS, console_pid, -10)
-    except OSError:
-        pass
+    _renice(console_pid, -10)
     windows = []
     try:
         for _ in range(3):
@@ -277,10 +282,7 @@ def test_the_page_loads_clean_and_the_view_moves_at_30_frames_per_second(service
     finally:
         if reniced:
             _renice_browser(0)
-        try:
-            os.setpriority(os.PRIO_PROCESS, console_pid, 0)
-        except OSError:
-            pass
+        _renice(console_pid, 0)
     fps, received = max(windows)
     said = "; ".join(f"drew {a:.1f} frames/s, received {b:.1f}" for a, b in windows)
     print(f"console view: {said}")

@@ -122,12 +122,10 @@ def _check_rig(sup, platform: str) -> dict:
     """
     rg = sup.preloaded_rig()
     if rg is None:
-        from motioncue.rig import load_rig, rig_facts
-        from motioncue.service.rt import realtime_config
+        from motioncue.rig import rig_facts
+        from motioncue.service.rt import checked_rig
 
-        loaded = load_rig(None, platform)
-        realtime_config(loaded.design)
-        rg = rig_facts(loaded)
+        rg = rig_facts(checked_rig(None, platform))
     return rg
 
 

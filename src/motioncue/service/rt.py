@@ -127,6 +127,17 @@ STAGE_PRIORITY = {"router": 45, "controller": 45, "washout": 40, "kinematics": 4
 PLANT_LOOP_PRIORITY = 48
 
 
+def checked_rig(config, platform, *, keep: bool = False):
+    """The rig of ``config``/``platform`` with everything ``up`` checks of it before a stage starts: the
+    design, platform and plant (:func:`motioncue.rig.load_rig`) and the service's ``realtime`` section.
+    ``keep``: loaded with :func:`motioncue.rig.preload_rig` (the zygote, whose children take it)."""
+    from motioncue.rig import load_rig, preload_rig
+
+    rig = (preload_rig if keep else load_rig)(config, platform)
+    realtime_config(rig.design)
+    return rig
+
+
 def thread_realtime(priority: int) -> str:
     """SCHED_FIFO at ``priority`` for the calling thread when permitted; what was obtained. Never raises."""
     try:
