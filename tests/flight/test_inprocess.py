@@ -131,6 +131,54 @@ def test_fused_flight_equals_the_per_stage_flight(dsg, platform):
         np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-12, err_msg=f)
 
 
+def test_the_chain_runs_its_chunks_beside_the_source(dsg, platform, monkeypatch):
+    """The compiled chunks run in a second thread while the source is stepped for the next one:
+    each chunk only after its rows were kept and the chunk before it ended, in order."""
+    import threading
+    import time
+
+    from motioncue.flight.chain import CueChain
+
+    seen, overlapped, kept, run, keep_at = [], [], [0], CueChain.run, CueChain.keep_at
+
+    def spy(self, m):
+        seen.append((threading.current_thread() is threading.main_thread(), self.k, m, kept[0]))
+        t_end = time.monotonic() + 2.0          # the source goes on meanwhile: the next chunk's rows are kept
+        while kept[0] <= self.k + m and time.monotonic() < t_end:
+            time.sleep(0.001)
+        overlapped.append(kept[0] > self.k + m)
+        run(self, m)
+
+    def keep_spy(self, row, s):
+        keep_at(self, row, s)
+        kept[0] = max(kept[0], row + 1)
+
+    monkeypatch.setattr(CueChain, "run", spy)
+    monkeypatch.setattr(CueChain, "keep_at", keep_spy)
+    res = fly("c172_takeoff", make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=6.0)
+    assert len(seen) >= 3 and not any(main for main, *_ in seen)       # never on the source's thread
+    ks = [k for _, k, _, _ in seen]
+    assert ks == sorted(ks) and all(k1 == k0 + m0 for (_, k0, m0, _), (_, k1, _, _) in zip(seen, seen[1:]))
+    assert seen[-1][1] + seen[-1][2] == len(res.t)
+    assert all(n_kept >= k + m for _, k, m, n_kept in seen)            # a chunk runs on rows already kept
+    assert all(overlapped[:-1]) and not overlapped[-1]                # ... while the next ones are kept
+
+
+def test_an_error_in_the_chains_thread_ends_the_flight_with_it(dsg, platform, monkeypatch):
+    from motioncue.flight.chain import CueChain
+
+    calls = []
+
+    def broken(self, m):
+        calls.append(m)
+        raise RuntimeError("chain chunk failed")
+
+    monkeypatch.setattr(CueChain, "run", broken)
+    with pytest.raises(RuntimeError, match="chain chunk failed"):
+        fly("c172_takeoff", make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=6.0)
+    assert len(calls) == 1                           # the source stops at the next chunk: no chunk after the failed one
+
+
 def test_plot_envelope_keeps_every_bucket_extreme_in_time_order():
     """The figures draw a min/max envelope of long series: the same picture, a fraction of the points."""
     from motioncue.flight.plots import envelope

@@ -307,7 +307,7 @@ def test_reset_count_bits_and_limit_names(platform, oracle):
     (state, args, work) = clamp.kernel_state()
     assert state[0] is clamp.prev and state[1] is clamp.prev_L
     assert np.array_equal(args[0], [0.5] * 3 + [1.0] * 3) and args[2] == pytest.approx(platform.leg_max_speed_mps * FDM_DT)
-    assert len(work) == 9 and all(w.shape in ((6,), (1, 6)) for w in work)
+    assert len(work) == 10 and all(w.shape in ((6,), (1, 6), (6, 3)) for w in work)
 
 
 @pytest.mark.parametrize("which", ["shipped", "no_hold", "wide_cones"])
@@ -350,12 +350,12 @@ def test_the_fused_chains_kernel_state_clamps_like_step(platform, oracle):
     assert prev.dtype == float and np.array_equal(prev, start)
     assert np.max(np.abs(prev_L - oracle.lengths(platform.neutral_abs + start)[0])) < 1e-12
     assert (chk.lo, chk.hi) == platform.stroke_bounds(True) and chk.hold_lim == platform.hold_voltage_limit_v
-    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, _ = work
+    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, top, _ = work
     last_L = prev_L.copy()
     for q in reqs:
         q_in = np.ascontiguousarray(q, float)
         bits, scale = K.clamp_step(q_in, prev, prev_L, box, neutral_abs, vstep, grid, chk, out_pose, out_L, P, L_row, req,
-                                   res, zeros6, Pabs)
+                                   res, zeros6, Pabs, top)
         r = ref.step(q)
         assert LM.mask_to_limits(int(bits)) == list(r.limits) and scale == r.scale
         assert np.array_equal(out_pose, r.pose_offset) and np.array_equal(out_L, r.lengths_m)
@@ -406,7 +406,8 @@ def test_a_feasible_end_is_returned_whole_by_both_searches(platform, oracle):
     assert all(v[0] > 0 for v in oracle.slacks(platform.neutral_abs + np.vstack([start, end]), True).values())
     res = np.empty(6)
     t = K._largest(start, end, platform.neutral_abs, np.linspace(0.0, 1.0, 17), platform.kernel_args(True),
-                   oracle.lengths(platform.neutral_abs + start)[0], 1.0, True, res, np.empty((1, 6)), np.empty((1, 6)))
+                   oracle.lengths(platform.neutral_abs + start)[0], 1.0, True, res, np.empty((1, 6)), np.empty((1, 6)),
+                   np.empty((6, 3)))
     assert t == 1.0 and np.max(np.abs(res - end)) < 1e-15
     clamp = make_clamp(platform, FDM_DT, compiled=False)
     t2, r2 = clamp._largest_feasible(start, end, lambda P: np.ones(len(P), bool))

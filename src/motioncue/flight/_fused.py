@@ -16,7 +16,7 @@ from motioncue.stewart._kernels import clamp_step
 FusedLogs = namedtuple("FusedLogs", "pose_req pose_cmd leg_target leg_meas leg_true u_fdm bits_out r_log u_log l_log")
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs, eff_in, use_eff, req_in):
     """``n`` FDM periods of the whole in-process chain in one call (the offline pipeline's hot loop).
 
@@ -41,7 +41,7 @@ def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs,
     last_f, last_w, pose, tilt = wo_io
     prev, prev_L = cp_state
     box, neutral_abs, vstep, grid, chk = cp_args
-    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, target_dev = cp_work
+    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, top, target_dev = cp_work
     px, pxn, py = plant_state
     j = j0
     bad = 0
@@ -58,7 +58,7 @@ def chain_chunk(n, k0, j0, m_max, f_in, w_in, c_end, washout, clamp, loop, logs,
             for q in range(6):
                 req_in[q] = pose[q]
         bits, _ = clamp_step(req_in, prev, prev_L, box, neutral_abs, vstep, grid, chk, out_pose, out_L, P, L_row, req,
-                             res, zeros6, Pabs)
+                             res, zeros6, Pabs, top)
         bits_out[k] = bits
         for q in range(6):
             pose_req[k, q] = req_in[q]

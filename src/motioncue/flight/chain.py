@@ -179,6 +179,11 @@ class CueChain:
         """The policy's events so far (the log's text)."""
         return self._events
 
+    @property
+    def compiled(self) -> bool:
+        """Can :meth:`run` take whole chunks as one compiled call (washout and loop compiled, fused)?"""
+        return self.fused and self._parts() is not None
+
     def _parts(self):
         io = self.washout.kernel_io() if hasattr(self.washout, "kernel_io") else None
         if io is None or not self.loop.fusable:
@@ -237,9 +242,14 @@ class CueChain:
     # ------------------------------------------------------------------ FDM periods
     def keep(self, i: int, s) -> None:
         """Copy FDM sample ``s`` into log row ``self.k + i`` (a source may reuse its sample object)."""
-        self.log.keep_sample(self.k + i, s)
+        self.keep_at(self.k + i, s)
+
+    def keep_at(self, row: int, s) -> None:
+        """Copy FDM sample ``s`` into log row ``row``: a row :meth:`run` has not reached yet may be
+        kept while it runs in another thread (the rows it reads and writes are its own)."""
+        self.log.keep_sample(row, s)
         if self.elog is not None:
-            self.elog.keep_inputs(self.k + i, s)
+            self.elog.keep_inputs(row, s)
 
     def step(self, s, timed: dict | None = None) -> None:
         """FDM sample ``s`` through every part (log row ``self.k``); ``timed`` (optional) receives

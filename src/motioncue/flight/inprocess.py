@@ -110,33 +110,61 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
 
 def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict | None, bar) -> tuple[float, bool]:
     """Step ``fdm`` in chunks of ``chunk`` samples through ``chain`` until the source ends,
-    ``duration`` passes, the log is full or ``stop()``; returns (seconds in the FDM, stopped)."""
+    ``duration`` passes, the log is full or ``stop()``; returns (seconds in the FDM, stopped).
+
+    Where the chain takes a chunk as one compiled call (:attr:`CueChain.compiled`), that call
+    releases the GIL and runs in a second thread while this one steps the source for the next
+    chunk (the aircraft does not depend on the platform): the same calls in the same order on
+    the same rows, so the same numbers, in about the time of the slower of the two on two cores.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
     t_fdm = 0.0
-    done = False
     cap = chain.log.n
-    while not done and chain.k < cap:
-        if stop():
-            return t_fdm, True
-        c0 = time.perf_counter()
-        m = 0
-        while m < min(chunk, cap - chain.k):
-            s = fdm.step()
-            if s is None or s.t_s > duration + 1e-9:
-                done = True
+    row = chain.k                   # the next row to keep: the chain's own ``k`` moves in its thread
+    pool = ThreadPoolExecutor(1, thread_name_prefix="motioncue-chain") if (
+        step_times is None and chunk > 1 and chain.compiled) else None
+    pending = None
+    stopped = done = False
+    try:
+        while not done and row < cap:
+            if stop():
+                stopped = True
                 break
-            chain.keep(m, s)
-            m += 1
-        c1 = time.perf_counter()
-        t_fdm += c1 - c0
-        if step_times is not None and m:
-            step_times["fdm"][chain.k] = c1 - c0
-            chain.step_kept(step_times)
-        elif m:
-            chain.run(m)
-        if bar is not None:
-            bar.n = round(min(chain.k * fdm.dt_s, bar.total), 1)
-            bar.refresh()
-    return t_fdm, False
+            c0 = time.perf_counter()
+            m = 0
+            while m < min(chunk, cap - row):
+                s = fdm.step()
+                if s is None or s.t_s > duration + 1e-9:
+                    done = True
+                    break
+                chain.keep_at(row + m, s)
+                m += 1
+            c1 = time.perf_counter()
+            t_fdm += c1 - c0
+            if pending is not None:
+                pending.result()            # the chunk before through the chain first (its error raised here)
+                pending = None
+            if not m:
+                break
+            if step_times is not None:
+                step_times["fdm"][row] = c1 - c0
+                chain.step_kept(step_times)
+            elif pool is not None:
+                pending = pool.submit(chain.run, m)
+            else:
+                chain.run(m)
+            row += m
+            if bar is not None:
+                bar.n = round(min(row * fdm.dt_s, bar.total), 1)
+                bar.refresh()
+        if pending is not None:
+            pending.result()
+            pending = None
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True)        # an error of this thread's: the chain's chunk still ends first
+    return t_fdm, stopped
 
 
 def _restarts(res: FlightResult) -> int:

@@ -23,13 +23,6 @@ PoseChecks = namedtuple("PoseChecks", "F Mj base_axes platform_axes lo hi cos_b 
 
 
 @njit(cache=True, inline="always")
-def _check(P, c, out, L):
-    """check_poses with the platform's PoseChecks ``c``."""
-    check_poses(P, c.F, c.Mj, c.base_axes, c.platform_axes, c.lo, c.hi, c.cos_b, c.cos_p, c.need, c.Ln, c.use_hold,
-                c.G, c.hold_lim, out, L)
-
-
-@njit(cache=True)
 def _seg_dist(p0, p1, q0, q1) -> float:
     d1x, d1y, d1z = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
     d2x, d2y, d2z = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
@@ -59,61 +52,68 @@ def _seg_dist(p0, p1, q0, q1) -> float:
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+@njit(cache=True, inline="always")
+def _pose_mask(P, n, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, Ln, use_hold, G, hold_lim, L, top):
+    """Bitmask of the static limits pose row ``n`` of P violates; its leg lengths into L[n] (``top``: (6, 3) scratch)."""
+    for k in range(6):
+        if not math.isfinite(P[n, k]):
+            for i in range(6):
+                L[n, i] = np.nan
+            return LIM_NONFINITE
+    mask = 0
+    x, y, z, r, p, w = P[n, 0], P[n, 1], P[n, 2], P[n, 3], P[n, 4], P[n, 5]
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rot_zyx(r, p, w)
+    for i in range(6):
+        mx, my, mz = Mj[i, 0], Mj[i, 1], Mj[i, 2]
+        top[i, 0] = x + R00 * mx + R01 * my + R02 * mz
+        top[i, 1] = y + R10 * mx + R11 * my + R12 * mz
+        top[i, 2] = z + R20 * mx + R21 * my + R22 * mz
+        vx, vy, vz = top[i, 0] - F[i, 0], top[i, 1] - F[i, 1], top[i, 2] - F[i, 2]
+        l = math.sqrt(vx * vx + vy * vy + vz * vz)
+        L[n, i] = l
+        if l < lo or l > hi:
+            mask |= LIM_STROKE
+        nx, ny, nz = vx / l, vy / l, vz / l
+        if nx * base_axes[i, 0] + ny * base_axes[i, 1] + nz * base_axes[i, 2] < cos_b:
+            mask |= LIM_JOINT
+        ax = R00 * platform_axes[i, 0] + R01 * platform_axes[i, 1] + R02 * platform_axes[i, 2]
+        ay = R10 * platform_axes[i, 0] + R11 * platform_axes[i, 1] + R12 * platform_axes[i, 2]
+        az = R20 * platform_axes[i, 0] + R21 * platform_axes[i, 1] + R22 * platform_axes[i, 2]
+        if nx * ax + ny * ay + nz * az < cos_p:
+            mask |= LIM_JOINT
+    for i in range(6):
+        for j in range(i + 1, 6):
+            if _seg_dist(F[i], top[i], F[j], top[j]) < need:
+                mask |= LIM_CLEARANCE
+    if use_hold:
+        for i in range(6):
+            s = 0.0
+            for j in range(6):
+                s += G[i, j] * (L[n, j] - Ln[j])
+            if abs(s) > hold_lim:
+                mask |= LIM_HOLD
+    return mask
+
+
 @njit(cache=True)
 def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, Ln, use_hold, G, hold_lim, out, L):
     """Bitmask of violated static limits for absolute poses P (N, 6); leg lengths into L (N, 6)."""
-    N = P.shape[0]
     top = np.empty((6, 3))
-    for n in range(N):
-        mask = 0
-        ok = True
-        for k in range(6):
-            if not math.isfinite(P[n, k]):
-                ok = False
-        if not ok:
-            out[n] = LIM_NONFINITE
-            for i in range(6):
-                L[n, i] = np.nan
-            continue
-        x, y, z, r, p, w = P[n, 0], P[n, 1], P[n, 2], P[n, 3], P[n, 4], P[n, 5]
-        R00, R01, R02, R10, R11, R12, R20, R21, R22 = rot_zyx(r, p, w)
-        for i in range(6):
-            mx, my, mz = Mj[i, 0], Mj[i, 1], Mj[i, 2]
-            top[i, 0] = x + R00 * mx + R01 * my + R02 * mz
-            top[i, 1] = y + R10 * mx + R11 * my + R12 * mz
-            top[i, 2] = z + R20 * mx + R21 * my + R22 * mz
-            vx, vy, vz = top[i, 0] - F[i, 0], top[i, 1] - F[i, 1], top[i, 2] - F[i, 2]
-            l = math.sqrt(vx * vx + vy * vy + vz * vz)
-            L[n, i] = l
-            if l < lo or l > hi:
-                mask |= LIM_STROKE
-            nx, ny, nz = vx / l, vy / l, vz / l
-            if nx * base_axes[i, 0] + ny * base_axes[i, 1] + nz * base_axes[i, 2] < cos_b:
-                mask |= LIM_JOINT
-            ax = R00 * platform_axes[i, 0] + R01 * platform_axes[i, 1] + R02 * platform_axes[i, 2]
-            ay = R10 * platform_axes[i, 0] + R11 * platform_axes[i, 1] + R12 * platform_axes[i, 2]
-            az = R20 * platform_axes[i, 0] + R21 * platform_axes[i, 1] + R22 * platform_axes[i, 2]
-            if nx * ax + ny * ay + nz * az < cos_p:
-                mask |= LIM_JOINT
-        for i in range(6):
-            for j in range(i + 1, 6):
-                if _seg_dist(F[i], top[i], F[j], top[j]) < need:
-                    mask |= LIM_CLEARANCE
-        if use_hold:
-            for i in range(6):
-                s = 0.0
-                for j in range(6):
-                    s += G[i, j] * (L[n, j] - Ln[j])
-                if abs(s) > hold_lim:
-                    mask |= LIM_HOLD
-        out[n] = mask
+    for n in range(P.shape[0]):
+        out[n] = _pose_mask(P, n, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, Ln, use_hold, G,
+                            hold_lim, L, top)
+
+
+@njit(cache=True, inline="always")
+def _mask_one(P, c, L, top):
+    """The static-limit mask of the one pose P[0] with the platform's PoseChecks ``c``."""
+    return _pose_mask(P, 0, c.F, c.Mj, c.base_axes, c.platform_axes, c.lo, c.hi, c.cos_b, c.cos_p, c.need, c.Ln,
+                      c.use_hold, c.G, c.hold_lim, L, top)
 
 
 @njit(cache=True)
-def _ok_one(P, chk, L_row, prev_L, vstep, speed):
-    out = np.empty(1, np.int64)
-    _check(P, chk, out, L_row)
-    if out[0] != 0:
+def _ok_one(P, chk, L_row, prev_L, vstep, speed, top):
+    if _mask_one(P, chk, L_row, top) != 0:
         return False
     if speed:
         for i in range(6):
@@ -122,35 +122,41 @@ def _ok_one(P, chk, L_row, prev_L, vstep, speed):
     return True
 
 
+@njit(cache=True, inline="always")
+def _ok_at(t, start, end, neutral, chk, prev_L, vstep, speed, P, L_row, top):
+    """Is the candidate start + t (end - start) feasible?"""
+    for i in range(6):
+        P[0, i] = neutral[i] + (start[i] + t * (end[i] - start[i]))
+    return _ok_one(P, chk, L_row, prev_L, vstep, speed, top)
+
+
 @njit(cache=True)
-def _largest(start, end, neutral, grid, chk, prev_L, vstep, speed, result, P, L_row):
-    """Mirror of WorkspaceClamp._largest_feasible: 3 grid refinements; result <- start + t (end - start)."""
+def _largest(start, end, neutral, grid, chk, prev_L, vstep, speed, result, P, L_row, top):
+    """Mirror of WorkspaceClamp._largest_feasible: 3 grid refinements; result <- start + t (end - start).
+
+    The grid's candidates are checked lazily, with the result of checking every one: the last
+    first (feasible: the search ends there), then from the first up to the first infeasible
+    one; a refinement's first candidate is the previous round's last feasible one, not checked again.
+    """
     lo, hi = 0.0, 1.0
     ng = grid.shape[0]
-    good = np.empty(ng, np.bool_)
-    for _ in range(3):
-        for g in range(ng):
-            t = lo + (hi - lo) * grid[g]
-            for i in range(6):
-                P[0, i] = neutral[i] + (start[i] + t * (end[i] - start[i]))
-            good[g] = _ok_one(P, chk, L_row, prev_L, vstep, speed)
-        if good[ng - 1]:
-            t = lo + (hi - lo) * grid[ng - 1]
+    for rnd in range(3):
+        t = lo + (hi - lo) * grid[ng - 1]
+        if _ok_at(t, start, end, neutral, chk, prev_L, vstep, speed, P, L_row, top):
             for i in range(6):
                 result[i] = start[i] + t * (end[i] - start[i])
             return t
         first_bad = ng - 1
-        for g in range(ng):
-            if not good[g]:
+        for g in range(1 if rnd > 0 else 0, ng - 1):
+            if not _ok_at(lo + (hi - lo) * grid[g], start, end, neutral, chk, prev_L, vstep, speed, P, L_row, top):
                 first_bad = g
                 break
-        k = first_bad - 1 if first_bad > 0 else 0
-        if not good[k]:
+        if first_bad == 0:
             for i in range(6):
                 result[i] = start[i] + lo * (end[i] - start[i])
             return lo
-        t_k = lo + (hi - lo) * grid[k]
-        t_k1 = lo + (hi - lo) * grid[k + 1]
+        t_k = lo + (hi - lo) * grid[first_bad - 1]
+        t_k1 = lo + (hi - lo) * grid[first_bad]
         lo, hi = t_k, t_k1
     for i in range(6):
         result[i] = start[i] + lo * (end[i] - start[i])
@@ -179,7 +185,7 @@ def lengths_batch(P, F, Mj, out):
 
 @njit(cache=True)
 def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, out_L, P, L_row, req, res, zeros6,
-               Pabs):
+               Pabs, top):
     """WorkspaceClamp.step in one call: returns (limit bits in limits.CLAMP_LIMITS order, static scale)."""
     bits = 0
     finite = True
@@ -200,13 +206,11 @@ def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, o
         bits |= CLAMP_BOX
     for i in range(6):
         P[0, i] = neutral[i] + req[i]
-    out = np.empty(1, np.int64)
-    _check(P, chk, out, L_row)
-    mask = out[0]
+    mask = _mask_one(P, chk, L_row, top)
     scale = 1.0
     if mask:
         bits |= (mask & CLAMP_STATIC_MASK) << CLAMP_STATIC_SHIFT
-        scale = _largest(zeros6, req, neutral, grid, chk, prev_L, vstep, False, res, P, L_row)
+        scale = _largest(zeros6, req, neutral, grid, chk, prev_L, vstep, False, res, P, L_row, top)
         for i in range(6):
             req[i] = res[i]
     for i in range(6):
@@ -218,7 +222,7 @@ def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, o
             fast = True
     if fast:
         bits |= CLAMP_SPEED
-        _largest(prev, req, neutral, grid, chk, prev_L, vstep, True, res, P, L_row)
+        _largest(prev, req, neutral, grid, chk, prev_L, vstep, True, res, P, L_row, top)
         for i in range(6):
             req[i] = res[i]
             Pabs[i] = neutral[i] + req[i]

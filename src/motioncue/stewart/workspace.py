@@ -79,7 +79,7 @@ class WorkspaceClamp:
         res = np.empty(6)
         t = K._largest(np.ascontiguousarray(start, float), np.ascontiguousarray(end, float), pl.neutral_abs, _GRID,
                        chk, self.prev_L, pl.leg_max_speed_mps * self.dt, speed, res, np.empty((1, 6)),
-                       np.empty((1, 6)))
+                       np.empty((1, 6)), np.empty((6, 3)))
         return float(t), res
 
     def clamp_static(self, request: np.ndarray) -> tuple[np.ndarray, list[str], float]:
@@ -116,9 +116,10 @@ class WorkspaceClamp:
         return ClampResult(pose_offset=pose.copy(), lengths_m=L.copy(), limits=names, scale=float(scale))
 
     def _buffers(self) -> tuple:
-        """Scratch arrays of stewart._kernels.clamp_step (P, L_row, req, res, zeros6, Pabs), allocated once."""
+        """Scratch arrays of stewart._kernels.clamp_step (P, L_row, req, res, zeros6, Pabs, top), allocated once."""
         if self._kbuf is None:
-            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6))
+            self._kbuf = (np.empty((1, 6)), np.empty((1, 6)), np.empty(6), np.empty(6), np.zeros(6), np.empty(6),
+                          np.empty((6, 3)))
         return self._kbuf
 
     def kernel_state(self) -> tuple:
