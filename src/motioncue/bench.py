@@ -48,24 +48,34 @@ def bench_jsbsim(scenario) -> float:
     return n / dt
 
 
-def bench_pipeline(scenario, d, pl, physical=None, washout_path=None) -> tuple[float, dict, float, float]:
-    """The offline pipeline's FDM steps per second (fused path), and per-stage step times.
+def bench_pipeline(scenario, d, pl, physical=None, washout_path=None, rounds: int = 3) -> dict:
+    """The offline pipeline's FDM steps per second (fused path) against JSBSim's, and per-stage step times.
 
-    Stage times come from a second flight through each stage's own ``step`` (what the
-    zenoh nodes run), timed around every call; the throughput from the fused flight
-    (``motioncue fly --fast``), timed over its stepping loop alone, as JSBSim is.
+    ``rounds`` times JSBSim alone (:func:`bench_jsbsim`) and then the fused flight (``motioncue fly
+    --fast``, timed over its stepping loop alone, as JSBSim is), one right after the other: the
+    ratio is the median of the rounds' ratios, each of two runs seconds apart (the VM's speed
+    drifts by half over minutes). Stage times come from one more flight through each stage's own
+    ``step`` (what the zenoh nodes run), timed around every call. Returns ``jsbsim`` and
+    ``pipeline`` (steps/s, medians), ``ratio``, ``wall`` (s, the last fused flight), ``stages``
+    and ``stepwise`` (steps/s).
     """
+    import statistics
+
     from motioncue.flight.inprocess import fly
     from motioncue.cueing.washout import load_washout_config, make_washout
 
     cfg = load_washout_config(washout_path)
     fly(scenario, make_washout(cfg, 1 / 120), d, pl, max_duration_s=1.0, physical=physical)   # load compiled kernels
-    res = fly(scenario, make_washout(cfg, 1 / 120), d, pl, physical=physical)
+    js, pipe = [], []
+    for _ in range(max(int(rounds), 1)):
+        js.append(bench_jsbsim(scenario))
+        res = fly(scenario, make_washout(cfg, 1 / 120), d, pl, physical=physical)
+        pipe.append(len(res.t) / res.loop_time_s)
     times: dict = {}
     res_steps = fly(scenario, make_washout(cfg, 1 / 120), d, pl, step_times=times, physical=physical)
-    n = len(res.t)
-    stepwise = len(res_steps.t) / res_steps.loop_time_s
-    return n / res.loop_time_s, {k: _pct(v) for k, v in times.items()}, res.wall_time_s, stepwise
+    return {"jsbsim": statistics.median(js), "pipeline": statistics.median(pipe),
+            "ratio": statistics.median(p / j for p, j in zip(pipe, js)), "wall": res.wall_time_s,
+            "stages": {k: _pct(v) for k, v in times.items()}, "stepwise": len(res_steps.t) / res_steps.loop_time_s}
 
 
 def bench_ik(pl) -> tuple[float, dict]:
@@ -539,15 +549,14 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
                              "processor": _platform.processor() or _platform.machine(), **_idle_settings()},
                  "scenario": sc.name, "platform": rig.name, "quick": bool(quick)}
     t_all = time.perf_counter()
-    js = bench_jsbsim(sc)
-    pipe, stages, wall, stepwise = bench_pipeline(sc, d, pl, phys, rig.profile.washout_path)
-    out["jsbsim_steps_per_s"] = js
-    out["pipeline_steps_per_s"] = pipe
-    out["pipeline_vs_jsbsim"] = pipe / js
-    out["pipeline_stepwise_steps_per_s"] = stepwise
-    out["pipeline_realtime_factor"] = pipe / 120.0
-    out["pipeline_wall_time_s"] = wall
-    out["stage_step_us"] = stages
+    pb = bench_pipeline(sc, d, pl, phys, rig.profile.washout_path, rounds=1 if quick else 3)
+    out["jsbsim_steps_per_s"] = pb["jsbsim"]
+    out["pipeline_steps_per_s"] = pb["pipeline"]
+    out["pipeline_vs_jsbsim"] = pb["ratio"]
+    out["pipeline_stepwise_steps_per_s"] = pb["stepwise"]
+    out["pipeline_realtime_factor"] = pb["pipeline"] / 120.0
+    out["pipeline_wall_time_s"] = pb["wall"]
+    out["stage_step_us"] = pb["stages"]
     ik, clamp_t = bench_ik(pl)
     by_rig = {}
     for name in dict.fromkeys((rig.name, "paper", "full-size")):       # the bench's rig first, then both

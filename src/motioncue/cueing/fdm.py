@@ -66,6 +66,10 @@ PROPS = {
     "vc": "velocities/vc-kts",
 }
 
+#: the properties a sample takes from the step before its specific force (the rates, accelerations, attitude and
+#: time JSBSim reports at the start of the step whose end the force is measured at), in FlightDynamics._prev order
+_PREV_PROPS = ("p", "q", "r", "pd", "qd", "rd", "phi", "theta", "psi", "t", "wow", "h_agl", "vc")
+
 #: what the motion effects read (SI after conversion), every one checked with hasNode on load.
 #: c172x and 737 (the shipped scenarios' aircraft) have all of them (tests/cueing/test_fdm.py),
 #: except the engine speed: a piston engine has engine-rpm, a turbine n2; the FDM reads the one
@@ -589,6 +593,8 @@ class FlightDynamics:
         if self.output_directive is not None and not fdm.set_output_directive(self.output_directive):
             raise ScenarioError(f"JSBSim refused the output directive {self.output_directive}")
         self.nodes = {k: self._node(v) for k, v in PROPS.items()}
+        self._get_f = tuple(self.nodes[k].get_double_value for k in ("fx", "fy", "fz"))
+        self._get_prev = tuple(self.nodes[k].get_double_value for k in _PREV_PROPS)
         if self.effect_inputs:
             self._setup_effect_nodes()
         try:
@@ -598,7 +604,7 @@ class FlightDynamics:
         self.dt_s = float(fdm.get_delta_t())
         run = root.find("run")
         self.end_time_s = float(run.get("end")) if run.get("end") else float("inf")
-        self._prev = np.zeros(10)
+        self._prev = [0.0] * len(_PREV_PROPS)
         self._have_prev = False
         self._done = False
         # settle: run (not emit) the first settle_s, keep the last rates/attitude for pairing
@@ -617,15 +623,8 @@ class FlightDynamics:
                                 f"t = {self.fdm.get_sim_time():.2f} s: {exc}") from None
 
     def _read_prev(self) -> None:
-        n = self.nodes
-        p = self._prev
-        p[0], p[1], p[2] = n["p"].get_double_value(), n["q"].get_double_value(), n["r"].get_double_value()
-        p[3], p[4], p[5] = n["pd"].get_double_value(), n["qd"].get_double_value(), n["rd"].get_double_value()
-        p[6], p[7], p[8] = n["phi"].get_double_value(), n["theta"].get_double_value(), n["psi"].get_double_value()
-        p[9] = n["t"].get_double_value()
-        self._wow_prev = n["wow"].get_double_value() > 0.5
-        self._h_prev = n["h_agl"].get_double_value() * FT2M
-        self._vc_prev = n["vc"].get_double_value() * 0.514444
+        """The properties a sample takes from the step before (:data:`_PREV_PROPS`, as read), kept in a list."""
+        self._prev = [g() for g in self._get_prev]
         if self.effect_inputs:
             self._read_effects(self._eff_prev)
 
@@ -699,18 +698,20 @@ class FlightDynamics:
         if not self._run() or self.fdm.get_sim_time() > self.end_time_s + 1e-9:
             self._done = True
             return None
-        n, s, p = self.nodes, self.state, self._prev
+        s, p = self.state, self._prev
+        gx, gy, gz = self._get_f
         f = s.f_pilot_body_mps2
-        f[0] = n["fx"].get_double_value() * FT2M
-        f[1] = n["fy"].get_double_value() * FT2M
-        f[2] = n["fz"].get_double_value() * FT2M
-        s.omega_body_rad_s[:] = p[0:3]
-        s.omega_dot_body_rad_s2[:] = p[3:6]
-        s.euler_rad[:] = p[6:9]
+        f[0] = gx() * FT2M
+        f[1] = gy() * FT2M
+        f[2] = gz() * FT2M
+        w, wd, e = s.omega_body_rad_s, s.omega_dot_body_rad_s2, s.euler_rad    # element stores: no slice objects
+        w[0], w[1], w[2] = p[0], p[1], p[2]
+        wd[0], wd[1], wd[2] = p[3], p[4], p[5]
+        e[0], e[1], e[2] = p[6], p[7], p[8]
         s.t_s = p[9] - self.settle_s
-        s.on_ground = self._wow_prev
-        s.h_agl_m = self._h_prev
-        s.vc_mps = self._vc_prev
+        s.on_ground = p[10] > 0.5
+        s.h_agl_m = p[11] * FT2M
+        s.vc_mps = p[12] * 0.514444
         if self.effect_inputs:
             # the inputs of the previous read describe this sample's instant; swap the buffers
             s.effects, self._eff_prev = self._eff_prev, s.effects
