@@ -399,6 +399,23 @@ def test_counts_add_up_and_odd_inputs(platform, oracle):
     assert platform.stroke_bounds() == platform.stroke_bounds(True)
 
 
+def test_an_infeasible_start_is_where_both_searches_stop(platform, oracle):
+    """The lazy compiled search checks the segment's start too: on a segment from above the stroke to
+    below it (feasible in between, infeasible at both ends) both searches give t = 0, the start (the
+    numpy reference's contract), not a feasible point further on."""
+    start = np.array([0.0, 0.0, 0.265, 0.0, 0.0, 0.0])               # just above the stroke's top
+    end = np.array([0.0, 0.0, -0.2, 0.0, 0.0, 0.0])                  # below its bottom
+    feasible = platform.feasible(platform.neutral_abs + np.linspace(start, end, 17))
+    assert not feasible[0] and feasible[1] and not feasible[-1]      # the segment as the test needs it
+    clamp = make_clamp(platform, FDM_DT, compiled=False)
+    t_ref, r_ref = clamp._largest_feasible(start, end, lambda P: platform.feasible(platform.neutral_abs + P))
+    assert t_ref == 0.0 and np.array_equal(r_ref, start)
+    res = np.empty(6)
+    t = K._largest(start, end, platform.neutral_abs, np.linspace(0.0, 1.0, 17), platform.kernel_args(True),
+                   platform.neutral_lengths_m, 1.0, False, res, np.empty((1, 6)), np.empty((1, 6)), np.empty((6, 3)))
+    assert t == 0.0 and np.array_equal(res, start)
+
+
 def test_a_feasible_end_is_returned_whole_by_both_searches(platform, oracle):
     """The search's contract where nothing needs cutting: the largest t with ok(start + t (end - start)) is 1."""
     start = np.array([0.002, 0.0, 0.0, 0.0, 0.0, 0.01])
