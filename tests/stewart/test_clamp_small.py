@@ -142,7 +142,7 @@ def test_segment_distance_kernel_and_numpy_equal_the_oracle():
     q1[k:2 * k] = p0[k:2 * k] + (p1[k:2 * k] - p0[k:2 * k]) * rng.uniform(-1, 2, (k, 1))
     q0[2 * k:3 * k] = p0[2 * k:3 * k] + 0.5 * (p1[2 * k:3 * k] - p0[2 * k:3 * k])            # touching
     ref = segment_distance(p0, p1, q0, q1)
-    ker = np.array([K._seg_dist(a, b, c, d) for a, b, c, d in zip(p0, p1, q0, q1)])
+    ker = np.array([K._seg_dist(*a, *b, *c, *d) for a, b, c, d in zip(p0, p1, q0, q1)])
     assert np.max(np.abs(ker - ref)) < 1e-9
     assert np.max(np.abs(_segment_distances(p0, p1, q0, q1) - ref)) < 1e-9
     # closed forms: crossing skew segments (common perpendicular), end to end, end to side
@@ -157,7 +157,7 @@ def test_segment_distance_kernel_and_numpy_equal_the_oracle():
     for a, b, c, d, want in cases:
         a, b, c, d = (np.array(v, float) for v in (a, b, c, d))
         for args in ((a, b, c, d), (c, d, a, b), (b, a, d, c)):
-            assert K._seg_dist(*args) == pytest.approx(want, abs=1e-12), (args, want)
+            assert K._seg_dist(*np.concatenate(args)) == pytest.approx(want, abs=1e-12), (args, want)
             assert float(_segment_distances(*args)) == pytest.approx(want, abs=1e-12), (args, want)
 
 

@@ -154,7 +154,7 @@ def test_segment_distance_numpy_and_kernel_equal_the_oracle():
         brute = np.sqrt(np.min(np.sum((P[:, None] - Q[None]) ** 2, -1)))
         assert ref[n] <= brute + 1e-12 and brute - ref[n] < 0.02 * max(1.0, np.linalg.norm(p1[n] - p0[n]) + np.linalg.norm(q1[n] - q0[n]))
     got = _segment_distances(p0, p1, q0, q1)
-    ker = np.array([K._seg_dist(a, b, c, d) for a, b, c, d in zip(p0, p1, q0, q1)])
+    ker = np.array([K._seg_dist(*a, *b, *c, *d) for a, b, c, d in zip(p0, p1, q0, q1)])
     assert np.max(np.abs(got - ref)) < 1e-9
     assert np.max(np.abs(ker - ref)) < 1e-9
     # touching segments: distance 0

@@ -22,11 +22,12 @@ from motioncue.stewart.limits import (CLAMP_BOX, CLAMP_NONFINITE, CLAMP_SPEED, C
 PoseChecks = namedtuple("PoseChecks", "F Mj base_axes platform_axes lo hi cos_b cos_p need Ln use_hold G hold_lim")
 
 
-@njit(cache=True, inline="always")
-def _seg_dist(p0, p1, q0, q1) -> float:
-    d1x, d1y, d1z = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
-    d2x, d2y, d2z = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
-    rx, ry, rz = p0[0] - q0[0], p0[1] - q0[1], p0[2] - q0[2]
+@njit(cache=True)
+def _seg_dist(p0x, p0y, p0z, p1x, p1y, p1z, q0x, q0y, q0z, q1x, q1y, q1z) -> float:
+    """The distance between segments p0-p1 and q0-q1 (points as scalars: no array views to count)."""
+    d1x, d1y, d1z = p1x - p0x, p1y - p0y, p1z - p0z
+    d2x, d2y, d2z = q1x - q0x, q1y - q0y, q1z - q0z
+    rx, ry, rz = p0x - q0x, p0y - q0y, p0z - q0z
     a = d1x * d1x + d1y * d1y + d1z * d1z
     e = d2x * d2x + d2y * d2y + d2z * d2z
     f = d2x * rx + d2y * ry + d2z * rz
@@ -46,13 +47,13 @@ def _seg_dist(p0, p1, q0, q1) -> float:
         t = 1.0
         s = (b - c) / a
         s = clip(s, 0.0, 1.0)
-    dx = (p0[0] + d1x * s) - (q0[0] + d2x * t)
-    dy = (p0[1] + d1y * s) - (q0[1] + d2y * t)
-    dz = (p0[2] + d1z * s) - (q0[2] + d2z * t)
+    dx = (p0x + d1x * s) - (q0x + d2x * t)
+    dy = (p0y + d1y * s) - (q0y + d2y * t)
+    dz = (p0z + d1z * s) - (q0z + d2z * t)
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _pose_mask(P, n, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, Ln, use_hold, G, hold_lim, L, top):
     """Bitmask of the static limits pose row ``n`` of P violates; its leg lengths into L[n] (``top``: (6, 3) scratch)."""
     for k in range(6):
@@ -83,7 +84,8 @@ def _pose_mask(P, n, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need
             mask |= LIM_JOINT
     for i in range(6):
         for j in range(i + 1, 6):
-            if _seg_dist(F[i], top[i], F[j], top[j]) < need:
+            if _seg_dist(F[i, 0], F[i, 1], F[i, 2], top[i, 0], top[i, 1], top[i, 2],
+                         F[j, 0], F[j, 1], F[j, 2], top[j, 0], top[j, 1], top[j, 2]) < need:
                 mask |= LIM_CLEARANCE
     if use_hold:
         for i in range(6):
@@ -122,7 +124,7 @@ def _ok_one(P, chk, L_row, prev_L, vstep, speed, top):
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _ok_at(t, start, end, neutral, chk, prev_L, vstep, speed, P, L_row, top):
     """Is the candidate start + t (end - start) feasible?"""
     for i in range(6):
