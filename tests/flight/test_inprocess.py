@@ -134,12 +134,15 @@ def test_fused_flight_equals_the_per_stage_flight(dsg, platform):
 def test_the_chain_runs_its_chunks_beside_the_source(dsg, platform, monkeypatch):
     """The compiled chunks run in a second thread while the source is stepped for the next one:
     each chunk only after its rows were kept and the chunk before it ended, in order."""
+    import sys
     import threading
     import time
 
     from motioncue.flight.chain import CueChain
+    from motioncue.flight.inprocess import SWITCH_INTERVAL_S
 
-    seen, overlapped, kept, run, keep_at = [], [], [0], CueChain.run, CueChain.keep_at
+    seen, overlapped, switch, kept, run, keep_at = [], [], [], [0], CueChain.run, CueChain.keep_at
+    before = sys.getswitchinterval()
 
     def spy(self, m):
         seen.append((threading.current_thread() is threading.main_thread(), self.k, m, kept[0]))
@@ -147,6 +150,7 @@ def test_the_chain_runs_its_chunks_beside_the_source(dsg, platform, monkeypatch)
         while kept[0] <= self.k + m and time.monotonic() < t_end:
             time.sleep(0.001)
         overlapped.append(kept[0] > self.k + m)
+        switch.append(sys.getswitchinterval())
         run(self, m)
 
     def keep_spy(self, row, s):
@@ -162,12 +166,15 @@ def test_the_chain_runs_its_chunks_beside_the_source(dsg, platform, monkeypatch)
     assert seen[-1][1] + seen[-1][2] == len(res.t)
     assert all(n_kept >= k + m for _, k, m, n_kept in seen)            # a chunk runs on rows already kept
     assert all(overlapped[:-1]) and not overlapped[-1]                # ... while the next ones are kept
+    assert set(switch) == {min(before, SWITCH_INTERVAL_S)} and sys.getswitchinterval() == before   # restored
 
 
 def test_an_error_in_the_chains_thread_ends_the_flight_with_it(dsg, platform, monkeypatch):
+    import sys
+
     from motioncue.flight.chain import CueChain
 
-    calls = []
+    calls, before = [], sys.getswitchinterval()
 
     def broken(self, m):
         calls.append(m)
@@ -177,6 +184,7 @@ def test_an_error_in_the_chains_thread_ends_the_flight_with_it(dsg, platform, mo
     with pytest.raises(RuntimeError, match="chain chunk failed"):
         fly("c172_takeoff", make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=6.0)
     assert len(calls) == 1                           # the source stops at the next chunk: no chunk after the failed one
+    assert sys.getswitchinterval() == before         # the interpreter's switch interval restored on the way out
 
 
 def test_plot_envelope_keeps_every_bucket_extreme_in_time_order():

@@ -37,6 +37,8 @@ LOG_COLUMNS = (
     + ["req_x_m", "req_y_m", "req_z_m", "req_roll_rad", "req_pitch_rad", "req_yaw_rad"]
     + ["f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s", "on_ground", "clamp_limits"]
 )
+#: the interpreter's thread switch interval while the chain runs beside the source (s; Python's default 5 ms)
+SWITCH_INTERVAL_S = 5e-4
 #: the motion effects' contribution to the clamp's request (m, rad; platform frame), when a run has effects
 EFFECT_COLUMNS = ["effect_x_m", "effect_y_m", "effect_z_m", "effect_roll_rad", "effect_pitch_rad", "effect_yaw_rad"]
 
@@ -116,6 +118,9 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
     releases the GIL and runs in a second thread while this one steps the source for the next
     chunk (the aircraft does not depend on the platform): the same calls in the same order on
     the same rows, so the same numbers, in about the time of the slower of the two on two cores.
+    Meanwhile the interpreter's thread switch interval is :data:`SWITCH_INTERVAL_S` (restored after):
+    the chain's thread needs the GIL around each compiled call, and at Python's default 5 ms it
+    waited that long behind this thread's JSBSim loop (19 % slower flights, measured).
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -126,6 +131,9 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
         step_times is None and chunk > 1 and chain.compiled) else None
     pending = None
     stopped = done = False
+    switch = sys.getswitchinterval()
+    if pool is not None:
+        sys.setswitchinterval(min(switch, SWITCH_INTERVAL_S))
     try:
         while not done and row < cap:
             if stop():
@@ -164,6 +172,7 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
     finally:
         if pool is not None:
             pool.shutdown(wait=True)        # an error of this thread's: the chain's chunk still ends first
+            sys.setswitchinterval(switch)
     return t_fdm, stopped
 
 
