@@ -182,13 +182,12 @@ class CueChain:
     @property
     def compiled(self) -> bool:
         """Can :meth:`run` take whole chunks as one compiled call (washout and loop compiled, fused)?"""
-        return self.fused and self._parts() is not None
+        return self.fused and hasattr(self.washout, "kernel_io") and self.loop.fusable
 
     def _parts(self):
-        io = self.washout.kernel_io() if hasattr(self.washout, "kernel_io") else None
-        if io is None or not self.loop.fusable:
+        if not hasattr(self.washout, "kernel_io") or not self.loop.fusable:
             return None
-        return io, self.clamp.kernel_state(), self.loop.fused_args()
+        return self.washout.kernel_io(), self.clamp.kernel_state(), self.loop.fused_args()
 
     # ------------------------------------------------------------------ control periods
     def _compilable(self, n_max: int) -> bool:
