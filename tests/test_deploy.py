@@ -193,5 +193,7 @@ def test_sysusers_files_are_accepted(tmp_path):
     assert out.returncode == 0, out.stderr
     passwd = (tmp_path / "etc" / "passwd").read_text()
     for h in HOSTS:
-        for user in sysusers(h):
-            assert re.search(rf"^{user}:x:\d+:\d+:", passwd, re.M)
+        run_as = {get(u, "Service", "User") for u in units_of(h).values()}   # from the units, not the files
+        assert run_as and sysusers(h) == run_as, (h, run_as, sysusers(h))
+        for user in run_as:
+            assert re.search(rf"^{user}:x:\d+:\d+:", passwd, re.M), (h, user)
