@@ -25,7 +25,7 @@ def test_bench_quick_reports_every_key():
         assert 0 < v["p50"] <= v["p99"], key
     for key in ("loop_1khz", "loop_1khz_empty_body", "loop_1khz_idle_poll"):
         lp = r[key]
-        assert lp["periods"] + lp["missed"] >= 2900 and 0 <= lp["missed"] and lp["overruns"] <= max(lp["missed"], 0)
+        assert lp["periods"] + lp["missed"] >= 1450 and 0 <= lp["missed"] and lp["overruns"] <= max(lp["missed"], 0)
         assert lp["jitter_p99_us"] >= 0 and lp["scheduler"]
     assert "idle-polled" in r["loop_1khz_idle_poll"]["scheduler"]      # the poller really ran (Linux)
     assert "idle-polled" not in r["loop_1khz"]["scheduler"]           # off by default

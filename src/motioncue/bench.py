@@ -560,23 +560,23 @@ def run_bench(quick: bool = False, user: str | None = None, password: str | None
     ik, clamp_t = bench_ik(pl)
     by_rig = {}
     for name in dict.fromkeys((rig.name, "paper", "full-size")):       # the bench's rig first, then both
-        by_rig[name] = bench_mpc(sc, rig if name == rig.name else load_rig(platform=name), 10.0 if quick else 30.0)
+        by_rig[name] = bench_mpc(sc, rig if name == rig.name else load_rig(platform=name), 4.0 if quick else 30.0)
     out["mpc_solve_us"] = by_rig[rig.name]
     out["mpc_solve_by_rig_us"] = by_rig
     out["ik_poses_per_s"] = ik
     out["ik_clamp_single_us"] = clamp_t
-    out["loop_1khz"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, physical=phys)
-    out["loop_1khz_empty_body"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, work=False, physical=phys)
+    out["loop_1khz"] = bench_loop_1khz(d, pl, 1.5 if quick else 10.0, physical=phys)
+    out["loop_1khz_empty_body"] = bench_loop_1khz(d, pl, 1.5 if quick else 10.0, work=False, physical=phys)
     rt_cfg = realtime_config(d).model_copy(update={"idle_poll": True})
-    out["loop_1khz_idle_poll"] = bench_loop_1khz(d, pl, 3.0 if quick else 10.0, rt_cfg=rt_cfg, physical=phys)
+    out["loop_1khz_idle_poll"] = bench_loop_1khz(d, pl, 1.5 if quick else 10.0, rt_cfg=rt_cfg, physical=phys)
     ep = f"tcp/127.0.0.1:{free_port()}"
     sup = Supervisor(ep, "bench", quiet=True, user=user, password=password)
     try:
         sup.start_router()
         out["zenoh_hop_latency_us"] = bench_hop(ep, 1000 if quick else 3000, user, password)
-        out["zenoh_hop_latency_120hz_us"] = bench_hop(ep, 300 if quick else 900, user, password, gap_s=1.0 / 120.0)
+        out["zenoh_hop_latency_120hz_us"] = bench_hop(ep, 150 if quick else 900, user, password, gap_s=1.0 / 120.0)
         with tempfile.TemporaryDirectory() as tmp:
-            chain, loop_service, hops, smooth, source = bench_chain(ep, d, pl, 4.0 if quick else 12.0, Path(tmp),
+            chain, loop_service, hops, smooth, source = bench_chain(ep, d, pl, 3.0 if quick else 12.0, Path(tmp),
                                                                     user, password, platform)
         out["chain_latency_us"] = chain
         # the chain's one deliberate delay, named: the controller holds each target PACING_DELAY_PERIODS

@@ -54,11 +54,15 @@ def stage(tmp_path_factory):
     try:
         sup.start_router()
         session = open_session("client", [ep])
+        # the stage announces itself once its pose targets have a subscriber (node.wait_matching: 20 s,
+        # which this fixture waited out before)
+        downstream = session.declare_subscriber(KEYS.pose_target, Fifo())
         sup.start_stage("washout", ["--lockstep", "--effects", str(config_dir() / "effects.yaml")])
         ok = _wait(lambda: any(True for r in session.liveliness().get(KEYS.health("washout"), timeout=0.5)), 60.0,
                    step=0.2)
         assert ok, (logs / "washout.log").read_text()
         yield {"session": session, "sup": sup, "logs": logs}
+        downstream.undeclare()
     finally:
         if session is not None:
             session.close()

@@ -1,4 +1,4 @@
-"""A bounded soak (30 s in the suite, MOTIONCUE_SOAK_S to change) of the real-time service: steady command flow and memory.
+"""A bounded soak (20 s in the suite, MOTIONCUE_SOAK_S to change) of the real-time service: steady command flow and memory.
 
 No wall-clock rate is asserted at its nominal value (the machine is shared): every 10 s window
 must carry commands at no less than 50 Hz (1 kHz nominal), i.e. the loop never stalls; the
@@ -21,8 +21,9 @@ from _support.net import kill_leftovers, start_router, stop_process
 pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
 
 KEYS = Keys("sim")
-# 30 s in the suite (three 10 s windows); a long soak: MOTIONCUE_SOAK_S=3600 pytest tests/service/test_soak.py
-SOAK_S = float(os.environ.get("MOTIONCUE_SOAK_S", "30"))
+# 20 s in the suite (two 10 s windows: the suite's longest test was this one at 30 s and a 10 s settle);
+# a long soak: MOTIONCUE_SOAK_S=3600 pytest tests/service/test_soak.py
+SOAK_S = float(os.environ.get("MOTIONCUE_SOAK_S", "20"))
 
 
 def _rss_mb(pid: int) -> float:
@@ -68,7 +69,7 @@ def test_soak_rate_and_memory_stay_steady(tmp_path):
         assert engaged
         pids = _stage_pids(port)
         assert {"plant", "controller", "kinematics", "washout"} <= set(pids)
-        time.sleep(10.0)
+        time.sleep(5.0)                  # past the engagement's first allocations
         rss0 = {n: _rss_mb(p) for n, p in pids.items() if n != "fdm"}
         windows, peaks = [], []
         t_start = time.monotonic()
