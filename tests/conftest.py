@@ -28,33 +28,58 @@ RIG_GROUP = pytest.mark.xdist_group("rig")
 
 
 def _starts_a_rig(item) -> bool:
-    return item.get_closest_marker("wallclock") is not None or item.get_closest_marker("rig") is not None
+    return any(item.get_closest_marker(m) is not None for m in ("wallclock", "rig", "alone"))
 
 
-#: The rig group runs alone: while one worker runs it, the other worker's tests wait (an flock on a
-#: file the controller names: exclusive across the rig group, shared around every other test). On the
-#: 2-core CI machine a CPU-bound test beside the rig's processes starved them (a controller missing
-#: READY for 60 s, a console drawing 16 frames/s, a starved plant at its end stops), and the run on
-#: two workers took longer than one process. Once the rig group is done both workers share the rest.
+#: Tests that measure the machine's timing (missed control periods, frame rates, command rates,
+#: latencies; marked ``alone``) run with nothing beside them: an flock on a file the controller names,
+#: exclusive for them, shared around every other test. On the 2-core CI machine a CPU-bound test
+#: beside the rig's processes starved them (a controller missing READY for 60 s, a console drawing
+#: 16 frames/s, a starved plant at its end stops), so every rig test ran alone, and the other worker
+#: sat idle through the rig group (about 80 % of the suite's wall time, mostly waits on the wall
+#: clock). The other rig tests now share the machine with tests that start no rig, and those run at
+#: nice 19: the rig's processes (nice 0, the 1 kHz loops SCHED_FIFO) take the CPU whenever they want it.
 _RIG_LOCK_KEY = "motioncue_rig_lock"
+#: the niceness of a worker while it runs a test that starts no rig
+IDLE_NICE = 19
+
+
+def _kind(item) -> str:
+    """``alone`` (measures timing), ``rig`` (starts a rig's processes) or ``other``."""
+    if item.get_closest_marker("alone") is not None:
+        return "alone"
+    return "rig" if _starts_a_rig(item) else "other"
 
 
 class _RigPhase:
-    """This process's hold on the rig lock: exclusive from the first rig test to the next other one."""
+    """This process's hold on the rig lock (exclusive for an ``alone`` test, else shared) and its niceness."""
 
     def __init__(self, path: str):
         self.fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
         self.exclusive = False
+        self.nice0 = os.getpriority(os.PRIO_PROCESS, 0)
 
-    def before(self, starts_a_rig: bool) -> None:
-        if starts_a_rig and not self.exclusive:
-            fcntl.flock(self.fd, fcntl.LOCK_EX)
-            self.exclusive = True
-        elif not starts_a_rig:
-            if self.exclusive:
-                fcntl.flock(self.fd, fcntl.LOCK_UN)
-                self.exclusive = False
-            fcntl.flock(self.fd, fcntl.LOCK_SH)
+    def _renice(self, nice: int) -> bool:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)       # this thread: the one that runs the tests
+            return True
+        except OSError:                                    # lowering it back needs CAP_SYS_NICE
+            return False
+
+    def before(self, kind: str) -> None:
+        if kind == "other":
+            self._renice(max(self.nice0, IDLE_NICE))
+        elif os.getpriority(os.PRIO_PROCESS, 0) != self.nice0 and not self._renice(self.nice0):
+            kind = "alone"                 # cannot start a rig at its own priority: then nothing beside it
+        if kind == "alone":
+            if not self.exclusive:
+                fcntl.flock(self.fd, fcntl.LOCK_EX)
+                self.exclusive = True
+            return
+        if self.exclusive:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            self.exclusive = False
+        fcntl.flock(self.fd, fcntl.LOCK_SH)
 
     def after(self) -> None:
         if not self.exclusive:
@@ -89,7 +114,7 @@ def pytest_configure_node(node):
 def pytest_runtest_protocol(item, nextitem):
     phase = item.config._rig_phase
     if phase is not None:
-        phase.before(_starts_a_rig(item))
+        phase.before(_kind(item))
     try:
         yield
     finally:
@@ -103,8 +128,9 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(WALLCLOCK_RERUN)
         if _starts_a_rig(item):
             item.add_marker(RIG_GROUP)
-    # the rig group first: it is the longest serial chain, so it starts at once on one worker
-    items.sort(key=lambda it: not _starts_a_rig(it))
+    # the rig group first (the alone tests first in it): it is the longest serial chain, so it starts at
+    # once on one worker, and a worker that runs it has not been reniced for the other tests yet
+    items.sort(key=lambda it: {"alone": 0, "rig": 1, "other": 2}[_kind(it)])
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -9,7 +9,8 @@ from click.testing import CliRunner
 from motioncue.cli import main
 
 
-@pytest.mark.rig                       # it starts rigs and times the 1 kHz loop: one at a time with the others
+@pytest.mark.rig
+@pytest.mark.alone                     # it starts rigs and times the 1 kHz loop: nothing beside it
 def test_bench_quick_reports_every_key():
     res = CliRunner().invoke(main, ["bench", "--quick", "--json"], catch_exceptions=False)
     assert res.exit_code == 0, res.output

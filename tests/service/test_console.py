@@ -34,7 +34,7 @@ from _support.net import wait_for
 
 #: one rig, one page, in file order: a test builds on the one before, so none is rerun (a rerun of the first
 #: waited 240 s for an engagement whose 60 s flight had ended)
-pytestmark = [pytest.mark.wallclock, pytest.mark.sequence]
+pytestmark = [pytest.mark.wallclock, pytest.mark.sequence, pytest.mark.alone]    # frame rates, missed periods
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run", "--disable-quic", "--disable-dev-shm-usage"]

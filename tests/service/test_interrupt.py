@@ -243,6 +243,10 @@ def test_fly_sigint_when_engaged_parks_and_writes_what_was_flown(run, tmp_path, 
     r = run("fly", "--connect", "{ep}", "--out", str(out))          # with the plots
     r.join()
     assert r.mode({wire.Mode.ENGAGED}), "never engaged"
+    # the run's own first progress line before the signal (the controller's ENGAGED, seen here, can come
+    # before the run prints it: on a loaded machine 3 s after it were not always enough, and the test
+    # then checked the order of lines that were never printed)
+    r.line(r"flight \d+\.\d / 60\.0 s simulated", 60.0)
     time.sleep(3.0)
     r.signal(signal.SIGINT)
     assert r.finish() == 130

@@ -8,7 +8,7 @@ import pytest
 from motioncue.errors import ConfigError
 from motioncue.service.rt import PeriodicClock, RealtimeCfg, enter_realtime, leave_realtime, wait_until
 
-pytestmark = pytest.mark.rig          # times real-time loops: one such test at a time (tests/conftest.py)
+pytestmark = [pytest.mark.rig, pytest.mark.alone]      # times real-time loops: nothing beside them
 
 
 class FakeClock:

@@ -18,7 +18,7 @@ from motioncue.service.transport import Fifo, Keys, open_session
 
 from _support.net import kill_leftovers, start_router, stop_process
 
-pytestmark = pytest.mark.rig          # starts a rig's processes: one such test at a time (tests/conftest.py)
+pytestmark = [pytest.mark.rig, pytest.mark.alone]      # a command rate and memory over time: nothing beside it
 
 KEYS = Keys("sim")
 # 20 s in the suite (two 10 s windows: the suite's longest test was this one at 30 s and a 10 s settle);

@@ -29,7 +29,8 @@ from motioncue.service.wire import FLAG_MEASUREMENT_LOST
 REASON = netns_unavailable()
 # two rigs in namespaces: every test of the module is in the rig group (tests/conftest.py), so none runs
 # beside another worker's test (CI, stop 33: its tests outside the group lost READY for 60 s)
-pytestmark = [pytest.mark.skipif(REASON is not None, reason=REASON or ""), pytest.mark.rig]
+pytestmark = [pytest.mark.skipif(REASON is not None, reason=REASON or ""), pytest.mark.rig,
+              pytest.mark.alone]                   # the control rate across the hosts, a partition's timing
 
 PROBE = Path(__file__).with_name("zprobe.py")
 SCENARIO = "c172_takeoff"
