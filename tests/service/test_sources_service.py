@@ -121,7 +121,10 @@ def paper():
     return rg, load_perception(rg.profile.perception_path)
 
 
+# the sender's sleep-paced 120 Hz against the fdm's is a timing measurement: alone (beside the other
+# worker's tests, a clean clone's run saw 66 % of the periods one step on, against its 75 %)
 @pytest.mark.wallclock
+@pytest.mark.alone
 def test_flightgear_packets_from_jsbsim_fly_like_the_scripted_flight(tmp_path, paper):
     rg, pcfg = paper
     udp = _free_udp_port()
