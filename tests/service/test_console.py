@@ -396,15 +396,17 @@ def _tail(path: Path, n: int = 15) -> str:
 
 
 def _release(page, tmp: Path) -> str:
-    """Click release and wait for the answer the page shows (acknowledged, not acknowledged, not sent): it.
+    """Click release, wait for the page's answer to it (acknowledged, not acknowledged or not sent) and return it.
 
     The console waits at most 5 s for the controller (server.ESTOP_TIMEOUT_S); 60 s here leaves room for
     a starved machine, and a page still waiting after them fails with what the console and the controller
     logged."""
+    ack = "document.getElementById('ack').textContent"
+    before = page.evaluate(ack)
     page.click("#release")
-    settled = "!document.getElementById('ack').textContent.includes('waiting')"
+    settled = f"b => {ack} !== b && !{ack}.includes('waiting')"
     try:
-        page.wait_for_function(settled, timeout=60000)
+        page.wait_for_function(settled, arg=before, timeout=60000)
     except Exception as exc:  # noqa: BLE001 - playwright's TimeoutError, with the logs
         pytest.fail(f"no answer to the release within 60 s ({exc}); the page shows {page.inner_text('#ack')!r}\n"
                     f"console.log:\n{_tail(tmp / 'console.log')}\ncontroller.log:\n"
