@@ -243,11 +243,17 @@ def test_fly_sigint_when_engaged_parks_and_writes_what_was_flown(run, tmp_path, 
     r = run("fly", "--connect", "{ep}", "--out", str(out))          # with the plots
     r.join()
     assert r.mode({wire.Mode.ENGAGED}), "never engaged"
-    # the run's own first progress line before the signal (the controller's ENGAGED, seen here, can come
-    # before the run prints it: on a loaded machine 3 s after it were not always enough, and the test
-    # then checked the order of lines that were never printed)
-    r.line(r"flight \d+\.\d / 60\.0 s simulated", 60.0)
-    time.sleep(3.0)
+    # a progress line after the run's own "engaged" before the signal: the controller's ENGAGED, seen
+    # here, can come before the run prints it, and its first progress line before or after it (two clean
+    # clones' runs: "engaged" after "flight 0.0 / 60.0", then the signal 3 s later, before the next one)
+    def engaged_then_progress() -> bool:
+        try:
+            r.in_order("engaged", r"flight \d+\.\d / 60\.0 s simulated")
+            return True
+        except AssertionError:
+            return False
+    assert _wait(engaged_then_progress, 60.0), "\n".join(r.err)
+    time.sleep(3.0)                                  # more than 2 s flown, whichever line came first
     r.signal(signal.SIGINT)
     assert r.finish() == 130
     after = r.after_signal()
