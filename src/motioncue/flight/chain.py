@@ -185,7 +185,7 @@ class CueChain:
         return self.fused and hasattr(self.washout, "kernel_io") and self.loop.fusable
 
     def _parts(self):
-        if not hasattr(self.washout, "kernel_io") or not self.loop.fusable:
+        if not self.compiled:
             return None
         return self.washout.kernel_io(), self.clamp.kernel_state(), self.loop.fused_args()
 
