@@ -147,14 +147,21 @@ class Run:
         text = "\n".join(self.err + self.out)
         assert "Traceback" not in text, text
 
-    def in_order(self, *patterns) -> None:
-        """Each pattern matches a stderr line after the previous pattern's line."""
+    def out_of_order(self, *patterns) -> str | None:
+        """None when each pattern matches a stderr line after the previous pattern's line, else what is missing."""
         i = -1
         for pat in patterns:
             rx = re.compile(pat)
             nxt = next((k for k in range(i + 1, len(self.err)) if rx.search(self.err[k])), None)
-            assert nxt is not None, f"no line matching {pat!r} after line {i}; stderr:\n" + "\n".join(self.err)
+            if nxt is None:
+                return f"no line matching {pat!r} after line {i}"
             i = nxt
+        return None
+
+    def in_order(self, *patterns) -> None:
+        """Each pattern matches a stderr line after the previous pattern's line."""
+        why = self.out_of_order(*patterns)
+        assert why is None, f"{why}; stderr:\n" + "\n".join(self.err)
 
 
 @pytest.fixture(scope="module")
@@ -246,13 +253,8 @@ def test_fly_sigint_when_engaged_parks_and_writes_what_was_flown(run, tmp_path, 
     # a progress line after the run's own "engaged" before the signal: the controller's ENGAGED, seen
     # here, can come before the run prints it, and its first progress line before or after it (two clean
     # clones' runs: "engaged" after "flight 0.0 / 60.0", then the signal 3 s later, before the next one)
-    def engaged_then_progress() -> bool:
-        try:
-            r.in_order("engaged", r"flight \d+\.\d / 60\.0 s simulated")
-            return True
-        except AssertionError:
-            return False
-    assert _wait(engaged_then_progress, 60.0), "\n".join(r.err)
+    assert _wait(lambda: r.out_of_order("engaged", r"flight \d+\.\d / 60\.0 s simulated") is None, 60.0), \
+        "\n".join(r.err)
     time.sleep(3.0)                                  # more than 2 s flown, whichever line came first
     r.signal(signal.SIGINT)
     assert r.finish() == 130
