@@ -86,8 +86,11 @@ def test_each_host_runs_its_own_stages_and_no_plant_beside_a_driver(host):
         assert "stage plant" not in get(u, "Service", "ExecStart")
     if host == "motion-host":
         assert "plant" not in units and "driver" in units
-    # one-host set: everything including the simulated plant, no driver
-    assert {p.name[len("motioncue-"):-len(".service")] for p in (SYSTEMD / "one-host").glob("*.service")} == ONE_HOST
+
+
+def test_the_one_host_set_runs_every_stage_with_the_simulated_plant():
+    """One host: everything including the simulated plant, no driver (checked once, not per host above)."""
+    assert set(units_of("one-host")) == ONE_HOST
 
 
 @pytest.mark.parametrize("host", sorted(HOSTS))
@@ -114,8 +117,10 @@ def test_every_process_has_its_own_user_and_zenoh_login(host):
 
 @pytest.mark.parametrize("host", [*sorted(HOSTS), "one-host"])
 def test_every_option_in_the_units_exists_in_its_command(host):
-    drv_help = subprocess.run([sys.executable, str(ROOT / "examples" / "ideal_actuator_driver.py"), "--help"],
-                              capture_output=True, text=True, timeout=60).stdout
+    drv = subprocess.run([sys.executable, str(ROOT / "examples" / "ideal_actuator_driver.py"), "--help"],
+                         capture_output=True, text=True, timeout=60)
+    assert drv.returncode == 0 and "--" in drv.stdout, drv.stderr      # else every driver option reads unknown
+    drv_help = drv.stdout
     for p in (SYSTEMD / host).glob("*.service"):
         argv = shlex.split(get(parse_unit(p), "Service", "ExecStart"))
         opts = [a for a in argv if a.startswith("--")]
