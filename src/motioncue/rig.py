@@ -102,12 +102,15 @@ class Rig:
         The profile it came from (None for the bare :func:`load_design` / :func:`platform_for` path).
     physical : PhysicalPlatform, optional
         The physical description, for profiles built from one.
+    choice : PlatformChoice, optional
+        The ``--platform`` choice it was selected by (:func:`motioncue.flight.selection.select_platform`).
     """
 
     design: Design
     platform: Platform
     profile: Profile | None = None
     physical: object | None = None
+    choice: object | None = None
 
     @property
     def name(self) -> str:
@@ -123,6 +126,15 @@ class Rig:
     def plant_physics(self):
         """The physical platform when the simulated plant is the nonlinear one, else None."""
         return self.physical if self.plant_kind == "nonlinear" else None
+
+    @property
+    def perception_path(self) -> str | None:
+        """The profile's perception YAML; None (no profile): config/perception.yaml."""
+        return str(self.profile.perception_path) if self.profile is not None else None
+
+    def fly_kwargs(self) -> dict:
+        """Extra keyword arguments of :func:`motioncue.flight.inprocess.fly` for this rig's simulated plant."""
+        return {} if self.plant_physics is None else {"physical": self.plant_physics}
 
     def control_loop(self, **kw):
         """A :class:`~motioncue.control.loop.ControlLoop` with the profile's simulated plant."""

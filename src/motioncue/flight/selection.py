@@ -15,10 +15,14 @@ commands' ``--platform NAME|PATH`` accepts.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from motioncue.errors import ConfigError
+
+if TYPE_CHECKING:
+    from motioncue.rig import Rig
 
 #: the platform names this build knows: the shipped profiles (config/platforms/)
 PLATFORM_NAMES = ("full-size", "paper")
@@ -104,37 +108,8 @@ def _platform_choice(spec: str | None) -> PlatformChoice:
                       "(or a platform geometry YAML path)")
 
 
-@dataclass(frozen=True)
-class SelectedRig:
-    """What the chain runs on for one platform choice.
-
-    Attributes
-    ----------
-    choice : PlatformChoice
-    design : Design
-        The controller design (SI).
-    platform : Platform
-        Geometry and limits, with the leg capability of the design's model.
-    physical : object or None
-        The physical description driving a nonlinear simulated plant (``plant: nonlinear``
-        profiles); None: the design's linear model is the plant.
-    perception_path : str or None
-        The platform's perception YAML; None: config/perception.yaml.
-    """
-
-    choice: PlatformChoice
-    design: object
-    platform: object
-    physical: object | None = None
-    perception_path: str | None = None
-
-    def fly_kwargs(self) -> dict:
-        """Extra keyword arguments of :func:`motioncue.flight.inprocess.fly` for this rig."""
-        return {} if self.physical is None else {"physical": self.physical}
-
-
 @functools.lru_cache(maxsize=8)
-def select_platform(spec: str | None) -> SelectedRig:
+def select_platform(spec: str | None) -> Rig:
     """Build the controller design and platform for a specification (cached per process).
 
     Parameters
@@ -144,26 +119,25 @@ def select_platform(spec: str | None) -> SelectedRig:
 
     Returns
     -------
-    SelectedRig
-        The validated choice, the controller design (SI) and the platform geometry and
-        limits built against the design's linear model and voltage limit.
+    Rig
+        The controller design (SI), the platform geometry and limits built against the design's
+        linear model and voltage limit, the profile (none for a bare geometry file) and the
+        validated choice (``choice``).
 
     Raises
     ------
     ConfigError
         Unknown name, missing file, or a file that does not validate (key and file named).
     """
-    from motioncue.rig import load_design, load_rig, platform_for
+    from motioncue.rig import Rig, load_design, load_rig, platform_for  # noqa: F811 (Rig: at run time)
 
     choice = _platform_choice(spec)
     if choice.spec == DEFAULT_PLATFORM or Path(choice.spec).suffix in (".yaml", ".yml") \
             and Path(choice.spec).name != "profile.yaml":
         d = load_design(None)
         pl = platform_for(d, None if choice.spec == DEFAULT_PLATFORM else choice.spec)
-        return SelectedRig(choice, d, pl)
-    rig = load_rig(None, choice.spec)
-    return SelectedRig(choice, rig.design, rig.platform, physical=rig.plant_physics,
-                       perception_path=str(rig.profile.perception_path))
+        return Rig(d, pl, choice=choice)
+    return replace(load_rig(None, choice.spec), choice=choice)
 
 
 def select_platforms(specs) -> list[PlatformChoice]:
@@ -323,7 +297,6 @@ __all__ = [
     "DEFAULT_PLATFORM",
     "PLATFORM_NAMES",
     "PlatformChoice",
-    "SelectedRig",
     "WASHOUT_WORDS",
     "WashoutChoice",
     "profile_washout_path",

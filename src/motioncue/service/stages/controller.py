@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,7 +16,7 @@ from motioncue.control.loop import ControlLoop, periods_through
 from motioncue.control.pacing import MeasurementGate, TargetPacer
 from motioncue.control.safety import Action, SafetyPolicy
 from motioncue.service import wire
-from motioncue.service.node import Node, StageOptions, _zenoh, log
+from motioncue.service.node import Node, _zenoh, log
 from motioncue.service.rt import PeriodicClock, enter_realtime, realtime_config
 from motioncue.service.transport import Fifo, Ring
 
@@ -39,16 +38,10 @@ def warm(rig, dt_s: float) -> ControlLoop:
     return cl
 
 
-@dataclass(frozen=True)
-class ControllerOptions(StageOptions):
-    """The controller stage's options: the common ones; its safety settings are controller.yaml ``safety:``."""
-
-
 class ControllerNode(Node):
     """The 1 kHz loop: shaper + observer + eigenstructure controller, with the safety policy."""
 
-    name = "controller"
-    Options = ControllerOptions
+    name = "controller"     # its options: the common ones (its safety settings: controller.yaml ``safety:``)
 
     def loop(self) -> int:
         """Design, compile, then run the loop in real time or lockstep until stopped (parks first)."""

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from motioncue.service import wire
-from dataclasses import dataclass
 
-from motioncue.service.node import Node, StageOptions
+from motioncue.service.node import Node
 
 
 def warm(rig, dt_s: float) -> None:
@@ -17,16 +16,10 @@ def warm(rig, dt_s: float) -> None:
     WorkspaceClamp(rig.platform, float(dt_s)).step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0]))
 
 
-@dataclass(frozen=True)
-class KinematicsOptions(StageOptions):
-    """The kinematics stage's options: the common ones (platform, controller YAML for its limits, FDM step)."""
-
-
 class KinematicsNode(Node):
     """``platform/pose_target`` -> IK + workspace clamp -> ``legs/target``."""
 
-    name = "kinematics"
-    Options = KinematicsOptions
+    name = "kinematics"     # its options: the common ones (platform, controller YAML for limits, FDM step)
 
     def loop(self) -> int:
         """Clamp every pose target and publish its legs target until stopped."""
