@@ -42,9 +42,10 @@ limits:
   # the platform's static hold-voltage budget (its linear model) the plan's poses may need, as QP rows
   # linearised with the legs; the rest absorbs the linearisation
   hold_voltage_fraction: 0.95
-# OSQP: 200 iterations; a solve stopped at 200 with its constraints met is applied
-# (suboptimal, counted in `unfinished`) instead of braking: p99 11.9 ms on the 2-core machine,
-# under half the 25 ms period (400 iterations, unfinished ones braking: 21.5 ms; docs/cueing.md)
+# OSQP: 200 iterations; a solve stopped at 200, or in real time at its time budget (null: a
+# quarter of the 25 ms period), with its constraints met is applied (suboptimal, counted in
+# `unfinished`) instead of braking (400 iterations, unfinished ones braking: p99 21.5 ms;
+# docs/cueing.md, docs/performance.md)
 solver: {max_iter: 200, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25,
          polish: true, accept_feasible: true}
 fallback_bandwidth_rad_s: 1.5    # a failed or late solve: brake the plan to neutral at this bandwidth

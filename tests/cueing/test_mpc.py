@@ -48,6 +48,19 @@ def at_rest(n):
     return f, np.zeros((n, 3))
 
 
+class _Info:
+    """What the washout reads of an OSQP result's ``info`` (times in s)."""
+
+    def __init__(self, status, prim_res=1e-5, update_s=0.0, solve_s=0.001, polish_s=0.0):
+        self.status_val, self.prim_res = status, prim_res
+        self.update_time, self.solve_time, self.polish_time = update_s, solve_s, polish_s
+
+
+class _Result:
+    def __init__(self, x, info):
+        self.x, self.info = x, info
+
+
 def test_at_rest_the_platform_stays_at_neutral(platform, mpc_cfg):
     wo = make_washout(mpc_cfg, DT, platform)
     out = run(wo, *at_rest(240))
@@ -146,12 +159,8 @@ def test_a_failed_solve_brakes_to_neutral_and_is_counted(platform, mpc_cfg, monk
     p0 = wo.projections
     assert displaced > 1e-4 and f0 <= 1
 
-    class Failed:
-        class info:
-            status_val = -2     # OSQP_MAX_ITER_REACHED
-        x = None
-
-    monkeypatch.setattr(wo.solver.osqp, "solve", lambda raise_error=False: Failed())
+    failed = _Result(None, _Info(-2))      # an unknown status, no solution
+    monkeypatch.setattr(wo.solver.osqp, "solve", lambda raise_error=False: failed)
     out = run(wo, f[120:], w[120:])
     assert wo.failures - f0 == 480 // wo.solve_every and wo.fallback
     assert np.all(np.isfinite(out))
@@ -178,7 +187,72 @@ def test_in_real_time_a_solve_stops_at_its_budget_and_falls_back_counted(platfor
     wo = make_washout(c, DT, platform)
     assert wo.solver.osqp.settings.time_limit >= 1e9       # OSQP's own default: no limit
     out = run(wo, f, w)
-    assert wo.timeouts == 0 and wo.overruns + wo.failures == wo.solves > 0 and np.max(np.abs(out)) > 0.0
+    assert wo.timeouts == 0 and wo.overruns == wo.solves > wo.failures and np.max(np.abs(out)) > 0.0
+
+
+def test_the_default_budget_is_a_quarter_of_the_solve_period(platform, mpc_cfg):
+    wo = make_washout(mpc_cfg, DT, platform, realtime=True)
+    assert wo.T_solve == pytest.approx(1.0 / 40.0) and wo.budget_s == pytest.approx(0.25 / 40.0)
+    c = cfg(**{**FREE, "solver.time_budget_s": 0.004})
+    assert make_washout(c, DT, platform, realtime=True).budget_s == 0.004
+
+
+def _fake_solve(monkeypatch, wo, info, extra_s: float, x):
+    """OSQP's solve replaced: returns ``info`` after a wall time of OSQP's counted time plus ``extra_s``."""
+    import time as _time
+
+    def solve(raise_error=False):
+        t_end = _time.perf_counter() + info.update_time + info.solve_time + extra_s
+        while _time.perf_counter() < t_end:        # bounded: a few milliseconds
+            pass
+        return _Result(x, info)
+
+    monkeypatch.setattr(wo.solver.osqp, "solve", solve)
+
+
+def test_a_usable_solution_later_than_the_budget_is_applied_and_counted(platform, monkeypatch):
+    """The solve has blocked the step already: braking would only discard the plan. A solved plan that came 3 ms
+    after a 2 ms budget (its polishing, say, outside OSQP's limit) is applied, counted in ``overruns``, not
+    ``failures``; the next solve's OSQP limit leaves room for that tail."""
+    c = cfg(**{**FREE, "solver.time_budget_s": 0.002})
+    wo = make_washout(c, DT, platform, realtime=True)
+    f, w = at_rest(30)
+    f[:, 0] = 1.0
+    run(wo, f, w)
+    f0, o0, t0 = wo.failures, wo.overruns, wo.timeouts
+    x = np.zeros(wo.qp.P.shape[0])
+    x[wo.qp.iu:wo.qp.iu + 6] = 0.01
+    _fake_solve(monkeypatch, wo, _Info(1, solve_s=0.0005), 0.003, x)
+    wo.solver.tail_s = 0.0
+    assert wo._solve(wo._in.copy()) is True
+    np.testing.assert_allclose(wo.u_now, 0.01)
+    assert (wo.failures, wo.overruns, wo.timeouts) == (f0, o0 + 1, t0)
+    # the tail (wall time beyond what OSQP's limit counts) is remembered, up to half the budget
+    assert wo.solver.tail_s >= 0.003
+    assert wo.solver.osqp_limit_s() == pytest.approx(0.001)
+    wo.solver.tail_s = 0.0004
+    assert wo.solver.osqp_limit_s() == pytest.approx(0.0016)
+    wo.solver.solve(wo.qp, None, False)
+    assert wo.solver.osqp.settings.time_limit == pytest.approx(0.0016)   # handed to OSQP before the solve
+
+
+def test_a_plan_osqp_calls_solved_at_its_time_limit_counts_as_a_timeout(platform, monkeypatch):
+    """At its time limit OSQP makes an approximate check and may report "solved inaccurate" (status 2): the
+    solve was still stopped by the limit, so it is counted in ``timeouts`` (and applied: its status is usable)."""
+    c = cfg(**{**FREE, "solver.time_budget_s": 0.002})
+    wo = make_washout(c, DT, platform, realtime=True)
+    f, w = at_rest(30)
+    f[:, 0] = 1.0
+    run(wo, f, w)
+    wo.solver.tail_s = 0.0
+    f0, t0 = wo.failures, wo.timeouts
+    x = np.zeros(wo.qp.P.shape[0])
+    _fake_solve(monkeypatch, wo, _Info(2, update_s=0.0005, solve_s=0.0015), 0.0, x)
+    assert wo._solve(wo._in.copy()) is True
+    assert (wo.failures, wo.timeouts) == (f0, t0 + 1)
+    _fake_solve(monkeypatch, wo, _Info(2, update_s=0.0002, solve_s=0.0005), 0.0, x)   # well inside: not a timeout
+    assert wo._solve(wo._in.copy()) is True
+    assert wo.timeouts == t0 + 1
 
 
 def test_leg_jacobian_matches_an_independent_finite_difference(platform):
@@ -380,14 +454,9 @@ def test_the_tracking_cost_is_the_cabins_own_force_and_rate_error(platform):
         wo.u_now[:] = 0.0                          # the smoothness term's previous input, the same too
         captured = {}
 
-        class Failed:
-            class info:
-                status_val = -2
-            x = None
-
         def grab(raise_error=False, wo=wo, captured=captured):
             captured["q"] = wo.qp.q.copy()
-            return Failed()
+            return _Result(None, _Info(-2))
         wo.solver.osqp.solve = grab
         wo._solve(wo._in.copy())
         wo.captured = captured
@@ -441,17 +510,9 @@ def test_an_unfinished_but_feasible_solve_is_applied_and_counted(platform, monke
     x = np.zeros(wo.qp.P.shape[0])
     x[wo.qp.iu:wo.qp.iu + 6] = 0.01               # a recognisable first input
 
-    class Info:
-        status_val = status                       # OSQP_MAX_ITER_REACHED / OSQP_TIME_LIMIT_REACHED
-
-    Info.prim_res = prim_res
     t0 = wo.timeouts
-
-    class Stopped:
-        info = Info
-
-    Stopped.x = x
-    monkeypatch.setattr(wo.solver.osqp, "solve", lambda raise_error=False: Stopped())
+    stopped = _Result(x, _Info(status, prim_res))   # OSQP_MAX_ITER_REACHED / OSQP_TIME_LIMIT_REACHED
+    monkeypatch.setattr(wo.solver.osqp, "solve", lambda raise_error=False: stopped)
     assert wo._solve(wo._in.copy()) is applied
     assert wo.timeouts == t0 + (status == 8)
     if applied:

@@ -33,12 +33,13 @@ state the linearisation puts just outside).
 The QP is solved with OSQP every ``1 / solve_rate_hz`` (fixed P, or new P values with the
 adaptive weights; q, l, u and the Jacobian values updated; warm start; the first solve of a run
 gets ten times the iterations), and its first acceleration is applied until the next solve. In
-real time (the zenoh stage) a solve is also bounded in time: OSQP stops at the time budget
-(``solver.time_budget_s``, default half the solve period; counted in ``timeouts``), and the
-stopped plan is applied only under ``solver.accept_feasible`` with its constraints met. If a
-solve fails, times out unaccepted or overruns its budget, the washout brakes the platform to
-neutral (a critically damped, limited fade) and counts it (``failures``, ``overruns``); the next
-good solve takes over again. Outputs are always finite and inside the configured excursion (a plan
+real time (the zenoh stage) a solve is also bounded in time: OSQP stops so that the solve ends
+within the time budget (``solver.time_budget_s``, default a quarter of the solve period; counted in
+``timeouts``), and the stopped plan is applied only under ``solver.accept_feasible`` with its
+constraints met. If a solve fails or times out unaccepted, the washout brakes the platform to
+neutral (a critically damped, limited fade) and counts it (``failures``); the next good solve
+takes over again. A usable solution that took longer than the budget is applied and counted
+(``overruns``): the solve has blocked the step already, and braking would only discard it. Outputs are always finite and inside the configured excursion (a plan
 that an extreme input pushed past the softened bounds is projected back onto them, counted in
 ``projections``); the workspace clamp downstream still guarantees every platform limit.
 

@@ -191,7 +191,7 @@ class Predictor(Strict):
 
 
 class Solver(Strict):
-    """OSQP settings, the time budget of one solve (s; null: half the solve period), and how often (s) the
+    """OSQP settings, the time budget of one solve (s; null: a quarter of the solve period), and how often (s) the
     leg constraints are linearised again about the current pose (new Jacobian values refactor the KKT).
 
     Parameters
@@ -201,9 +201,10 @@ class Solver(Strict):
     eps_abs, eps_rel : float
         OSQP's absolute and relative tolerances.
     time_budget_s : float or None
-        Largest time one solve may take in real time; null: half the solve period. In real time
-        OSQP stops there (``timeouts``); offline solves run to their end (results do not depend
-        on the machine's load).
+        Largest time one solve may take in real time; null: a quarter of the solve period
+        (``washout.BUDGET_FRACTION``). In real time OSQP stops so that the solve ends there
+        (``timeouts``); offline solves run to their end (results do not depend on the machine's
+        load).
     relinearize_s : float
         Linearise the leg rows about the current pose again after this long.
     polish : bool

@@ -322,18 +322,34 @@ class BoundedSolver:
     budget_s : float
         The time one solve may take (s).
     realtime : bool
-        OSQP stops at the budget, and a later solve is discarded; offline every solution is kept
-        (overruns are counted either way).
+        OSQP stops so that the whole solve ends within the budget; offline solves run to their
+        end (results do not depend on the machine's load). Either way a solution is applied
+        whenever it is usable (solved, or stopped with its constraints met under
+        ``accept_feasible``), also one that took longer than the budget: the solve has already
+        blocked the washout's step, and braking instead would throw the plan away for nothing.
+        Solves longer than the budget are counted (``overruns``).
     """
+
+    #: the part of a solve OSQP's time limit does not count (polishing, this wrapper), as a fraction of the budget at
+    #: most: the rest of the budget is OSQP's limit
+    TAIL_MAX_FRACTION = 0.5
+    #: per solve, the tail estimate (the slowest recent tail) decays by this factor
+    TAIL_DECAY = 0.99
 
     def __init__(self, cfg: Solver, period_s: float, budget_s: float, realtime: bool):
         self.cfg, self.period_s, self.budget_s, self.realtime = cfg, period_s, budget_s, realtime
+        self.tail_s = 0.0
         self.reset()
 
     def reset(self) -> None:
-        """Counters and solve times cleared (OSQP's warm start kept)."""
+        """Counters and solve times cleared (OSQP's warm start and the tail estimate kept)."""
         self.solves = self.failures = self.unfinished = self.timeouts = self.overruns = 0
         self.solve_times_s: list[float] = []
+
+    def osqp_limit_s(self) -> float:
+        """OSQP's time limit for the next real-time solve: the budget less the recent tail (what OSQP's limit does
+        not count: polishing a solved plan, this wrapper), and never less than half the budget."""
+        return self.budget_s - min(self.tail_s, self.TAIL_MAX_FRACTION * self.budget_s)
 
     def setup(self, qp: QP) -> None:
         """A new OSQP problem of ``qp`` as built (P, q, A, l, u): at construction, and after a new cost."""
@@ -348,7 +364,7 @@ class BoundedSolver:
 
     def solve(self, qp: QP, Px: np.ndarray | None, new_A: bool) -> np.ndarray | None:
         """Solve ``qp`` with its new q, l, u (and ``Ax`` with ``new_A``, P's values ``Px`` unless None): the
-        solution, or None for one not to apply (a failure, or in real time one over the budget)."""
+        solution, or None for one not to apply (a failure)."""
         t0 = time.perf_counter()
         if Px is not None:
             self.osqp.update(q=qp.q, l=qp.l, u=qp.u, Ax=qp.Ax, Px=Px)
@@ -359,32 +375,36 @@ class BoundedSolver:
         cold = self.solves == 0
         if cold:        # the first solve of a run starts from nothing: more iterations than a warm one
             self.osqp.update_settings(max_iter=10 * self.cfg.max_iter)
+        limit = self.osqp_limit_s() if self.realtime else 0.0
+        if self.realtime:   # OSQP's limit counts the updates above and its iterations
+            self.osqp.update_settings(time_limit=limit)
         res = self.osqp.solve(raise_error=False)
         if cold:
             self.osqp.update_settings(max_iter=self.cfg.max_iter)
         dt = time.perf_counter() - t0
         self.solve_times_s.append(dt)
         self.solves += 1
-        return self._outcome(res, dt)
+        i = res.info
+        counted = i.update_time + i.solve_time                  # what OSQP's limit counted
+        self.tail_s = max(self.TAIL_DECAY * self.tail_s, dt - counted)
+        return self._outcome(res, dt, self.realtime and counted >= limit)
 
-    def _outcome(self, res, dt: float) -> np.ndarray | None:
-        """Count the solve's outcome; its solution if it is to be applied."""
+    def _outcome(self, res, dt: float, at_limit: bool = False) -> np.ndarray | None:
+        """Count the solve's outcome; its solution if it is to be applied. ``at_limit``: OSQP ran until its time
+        limit (its status may still say solved, inaccurately: the approximate check it makes there)."""
         status = res.info.status_val
         finite = res.x is not None and bool(np.all(np.isfinite(res.x)))
         ok = status in (1, 2) and finite
-        timed_out = status == 8                 # OSQP_TIME_LIMIT_REACHED (real time only)
+        timed_out = status == 8 or at_limit     # OSQP_TIME_LIMIT_REACHED (real time only)
         self.timeouts += timed_out
         if (not ok and self.cfg.accept_feasible and status in (7, 8) and finite
                 and res.info.prim_res <= self.cfg.eps_abs):
             self.unfinished += 1            # stopped at max_iter or the time budget, primal feasible: applied
             ok = True
+        self.overruns += dt > self.budget_s
         if not ok:
             self.failures += 1
             return None
-        if dt > self.budget_s:
-            self.overruns += 1
-            if self.realtime and not timed_out:     # a timed-out solve stopped at the budget by design
-                return None
         return res.x
 
     def report(self, projections: int) -> str:

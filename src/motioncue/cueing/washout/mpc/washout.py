@@ -15,6 +15,11 @@ from motioncue.errors import ConfigError
 from motioncue.stewart.frames import body_to_platform
 from motioncue.stewart.geometry import Platform
 
+#: a real-time solve's default time budget, as a fraction of the solve period (``solver.time_budget_s: null``): a
+#: quarter leaves the stage's other work three quarters. Flown time-bounded at this budget the four tuned flights
+#: scored within 0.005 of their unbounded (offline) mean NRMSE on both rigs (docs/performance.md, "MPC").
+BUDGET_FRACTION = 0.25
+
 
 class MPCWashout:
     """The model-predictive washout (the package's docstring): ``pose = step(f_pilot_body_mps2, omega_body_rad_s)``.
@@ -29,9 +34,8 @@ class MPCWashout:
     perception : PerceptionConfig, optional
         Vestibular models; default: ``cfg.perception`` or config/perception.yaml.
     realtime : bool
-        A solve over its time budget is discarded (fallback) only in real time (the zenoh stage);
-        offline runs keep every solution, so their results do not depend on the machine's load
-        (overruns are counted either way).
+        Solves stop at their time budget (the zenoh stage); offline they run to their end, so that
+        results do not depend on the machine's load (solves over the budget are counted either way).
 
     Its parts: ``model`` (:class:`~.model.PredictionModel`), ``legs``
     (:class:`~.linearise.LegLinearisation`), ``qp`` (:class:`~.qp.QP`) and ``solver``
@@ -43,7 +47,7 @@ class MPCWashout:
     failures = property(lambda self: self.solver.failures, doc="Solves braked for (failed, or late in real time).")
     unfinished = property(lambda self: self.solver.unfinished, doc="Solves stopped early, feasible, applied.")
     timeouts = property(lambda self: self.solver.timeouts, doc="Solves OSQP stopped at the time budget.")
-    overruns = property(lambda self: self.solver.overruns, doc="Solves longer than the time budget.")
+    overruns = property(lambda self: self.solver.overruns, doc="Solves longer than the time budget (applied if usable).")
     solve_times_s = property(lambda self: self.solver.solve_times_s, doc="Every solve's time (s).")
 
     def __init__(self, cfg: MPCConfig, dt_s: float, platform: Platform | None = None,
@@ -57,7 +61,7 @@ class MPCWashout:
         self.g = cfg.g_mps2
         self.solve_every, self.T_solve, self.dts = horizon(cfg.solve_rate_hz, cfg.horizon_s, cfg.step_s, self.dt_s)
         self.N = len(self.dts)
-        self.budget_s = cfg.solver.time_budget_s or 0.5 * self.T_solve
+        self.budget_s = cfg.solver.time_budget_s or BUDGET_FRACTION * self.T_solve
         self._relin_every = max(1, int(round(cfg.solver.relinearize_s / self.dt_s)))
         self._lp_a = 1.0 - np.exp(-self.dt_s / cfg.predictor.lowpass_time_s)
         self._ms_a = 1.0 - np.exp(-self.dt_s / cfg.weights.adaptive.time_constant_s)
