@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motioncue.flight.plots import pyplot, save_figure
 from motioncue.flight.selection import (
     PlatformChoice,
     WashoutChoice,
@@ -467,15 +468,6 @@ def gap_table(gaps: dict) -> list[str]:
     return out
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def heatmap(out: Path, rows: list[dict]) -> str:
     """evaluation_heatmap.png: nrmse per combination (rows) and channel (columns), annotated.
 
@@ -483,7 +475,7 @@ def heatmap(out: Path, rows: list[dict]) -> str:
     shows nrmse and the correlation. One row per combination: a library of scenarios grows
     the figure downwards, as a page is read, instead of into a strip too wide to read.
     """
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.colors import TwoSlopeNorm
 
     labels = [f"{r['scenario']}  {r['platform']} / {r['washout']}" for r in rows]
@@ -515,14 +507,12 @@ def heatmap(out: Path, rows: list[dict]) -> str:
     cb.set_label("nrmse of the perceived signal (1.0 = no motion)")
     ax.set_title("Perceived-cue error per channel and combination (lower is better)")
     p = Path(out) / "evaluation_heatmap.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return str(p)
+    return save_figure(fig, p, 110)
 
 
 def perceived_plot(out: Path, row: dict, series: dict) -> str:
     """perceived_<scenario>_<platform>_<washout>.png: perceived aircraft vs simulator, six channels."""
-    plt = _plt()
+    plt = pyplot()
     t = series["t"]
     fig, axs = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
     names_f = ["surge f_x (m/s²)", "sway f_y, left (m/s²)", "heave f_z, up (m/s²)"]
@@ -546,9 +536,7 @@ def perceived_plot(out: Path, row: dict, series: dict) -> str:
     fig.suptitle(f"{row['scenario']} on {row['platform']} with {row['washout']}: perceived cues "
                  f"(mean nrmse {_fmt(row['mean_nrmse'], '.3f')}, limit violations {row['limit_violations']})")
     p = Path(out) / f"perceived_{_safe(row['scenario'])}_{_safe(row['platform'])}_{_safe(row['washout'])}.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return str(p)
+    return save_figure(fig, p, 90)
 
 
 __all__ = [

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from motioncue.cueing.fdm import FDM_DT_S
+from motioncue.flight.plots import pyplot, save_figure
 from motioncue.flight.selection import select_platform, select_washouts
 from motioncue.flight.workers import completed, progress_bar
 
@@ -496,15 +497,6 @@ def _clean(x):
     return x
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _bode_axes(ax_g, ax_p, r: dict, commanded: bool = True) -> None:
     w = np.array(r["frequencies_rad_s"])
     hit = np.array(r["limits_hit"], bool)
@@ -526,7 +518,7 @@ def _bode_axes(ax_g, ax_p, r: dict, commanded: bool = True) -> None:
 
 def bode_figure(out: Path, r: dict, report: dict) -> str:
     """omct_<test>.png: gain, phase and the platform's extra phase lag against frequency."""
-    plt = _plt()
+    plt = pyplot()
     fig, (ag, ap, al) = plt.subplots(3, 1, figsize=(7, 8.5), sharex=True, constrained_layout=True)
     _bode_axes(ag, ap, r)
     w = np.array(r["frequencies_rad_s"])
@@ -541,14 +533,12 @@ def bode_figure(out: Path, r: dict, report: dict) -> str:
     ag.set_title(f"OMCT {r['name']}: {r['output']} / {r['input']}\n{report['platform']} with {report['washout']}; "
                  f"input {r['input_amplitude']:.3g} {r['input_amplitude_unit']}", fontsize=10)
     p = Path(out) / f"omct_{re.sub(r'[^A-Za-z0-9_]+', '_', r['name'])}.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    return str(p)
+    return save_figure(fig, p, 100)
 
 
 def overview_figure(out: Path, results: list[dict], report: dict) -> str:
     """omct_overview.png: every test's gain and phase, direct tests above, cross-couplings below."""
-    plt = _plt()
+    plt = pyplot()
     direct = [r for r in results if "_to_" not in r["name"]]
     cross = [r for r in results if "_to_" in r["name"]]
     ncol = max(len(direct), len(cross), 1)
@@ -573,9 +563,7 @@ def overview_figure(out: Path, results: list[dict], report: dict) -> str:
     axs[0, 0].legend(fontsize=6)
     fig.suptitle(f"OMCT, {report['platform']} with {report['washout']}: achieved (solid) and commanded (dashed)")
     p = Path(out) / "omct_overview.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return str(p)
+    return save_figure(fig, p, 90)
 
 
 __all__ = [

@@ -191,9 +191,9 @@ def plot_experiment(res: dict, out_dir: Path, voltage_limit_v: float = 12.0) -> 
     ``..._errors.png``: the length errors (vs the governed target when governed);
     ``..._voltages.png``: the six motor voltages against the limit.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from motioncue.flight.plots import pyplot, save_figure
+
+    plt = pyplot()
 
     s = res["_series"]
     t, L, Lik, Lcmd, U = s["t_s"], s["L_m"], s["L_ik_m"], s["L_cmd_m"], s["u_v"]
@@ -210,9 +210,7 @@ def plot_experiment(res: dict, out_dir: Path, voltage_limit_v: float = 12.0) -> 
         ax.grid(alpha=0.3)
         ax.legend(ncol=4, fontsize=7)
         p = out_dir / f"{base}_{suffix}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        paths.append(str(p))
+        paths.append(save_figure(fig, p, 110))
 
     def lengths(ax):
         for i in range(6):

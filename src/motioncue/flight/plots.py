@@ -8,13 +8,21 @@ from pathlib import Path
 import numpy as np
 
 
-def _plt():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (files, no display), imported when a figure is first drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig, path, dpi: int) -> str:
+    """Write ``fig`` to ``path`` at ``dpi`` and close it; the path written."""
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return str(path)
 
 
 #: samples per line kept for drawing: a min/max envelope of this many buckets (the figures are
@@ -78,11 +86,8 @@ class _Figures:
 
     def save(self, fig, filename: str, kind: str) -> str:
         """Lay the figure out, write it to ``out/filename``, close it; the path written."""
-        p = self.out / filename
         _layout(fig, kind)
-        fig.savefig(p, dpi=100)
-        self.plt.close(fig)
-        return str(p)
+        return save_figure(fig, self.out / filename, 100)
 
 
 def _cues_figure(f: _Figures) -> str:
@@ -216,7 +221,7 @@ def flight_plots(out: Path, res, series: dict, pl, summary: dict, control: dict 
     """
     from motioncue.flight import controllog
 
-    plt = _plt()
+    plt = pyplot()
     control = controllog.data_of(res) if control is None else control
     f = _Figures(plt, out, res, series, pl, summary, control)
     return [draw(f) for draw in (_cues_figure, _perceived_figure, _legs_figure, _voltages_figure, _pose_figure)]

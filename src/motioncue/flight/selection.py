@@ -146,15 +146,8 @@ def select_platforms(specs) -> list[PlatformChoice]:
     Raises :class:`ConfigError` naming the culprit for an unknown platform, a missing or
     invalid file, an empty selection or two specifications with the same label.
     """
-    if specs is None:
-        specs = [None]
-    if isinstance(specs, str):
-        specs = [specs]
-    if len(specs) == 0:
-        raise ConfigError("--platform: empty selection (give at least one platform, or none for the default)")
-    out = []
-    for s in specs:
-        out.append(select_platform(s).choice)
+    specs = _selection(specs, [None], "--platform", "one platform, or none for the default")
+    out = [select_platform(s).choice for s in specs]
     _unique([c.name for c in out], [c.spec for c in out], "--platform")
     return out
 
@@ -220,12 +213,7 @@ def select_washouts(paths, overrides=(), platforms=None) -> list[WashoutChoice]:
     """
     from motioncue.cueing.washout import load_washout_config
 
-    if paths is None:
-        paths = [None]
-    if isinstance(paths, (str, Path)):
-        paths = [paths]
-    if len(paths) == 0:
-        raise ConfigError("--washout: empty selection (give at least one washout YAML, or none for the default)")
+    paths = _selection(paths, [None], "--washout", "one washout YAML, or none for the default")
     specs = [None] if platforms is None else ([platforms] if isinstance(platforms, str) else list(platforms))
     specs = specs or [None]
     out = []
@@ -264,10 +252,7 @@ def select_scenarios(names):
 
     if names is None:
         return list_scenarios(include_jsbsim=False)
-    if isinstance(names, str):
-        names = [names]
-    if len(names) == 0:
-        raise ConfigError("--scenario: empty selection (give at least one scenario, or none for every shipped one)")
+    names = _selection(names, None, "--scenario", "one scenario, or none for every shipped one")
     out = []
     for n in names:
         if not str(n).strip():
@@ -283,6 +268,18 @@ def select_scenarios(names):
         out.append(resolve_scenario(n))
     _unique([s.name for s in out], [str(s.script) for s in out], "--scenario")
     return out
+
+
+def _selection(given, default: list | None, flag: str, hint: str) -> list:
+    """A repeatable option's values as a list: None is ``default``, one value (a str or Path) a list of it; an
+    empty selection is refused naming ``flag`` ("give at least ``hint``")."""
+    if given is None:
+        return list(default)
+    if isinstance(given, (str, Path)):
+        return [given]
+    if len(given) == 0:
+        raise ConfigError(f"{flag}: empty selection (give at least {hint})")
+    return list(given)
 
 
 def _unique(labels: list[str], sources: list[str], flag: str) -> None:

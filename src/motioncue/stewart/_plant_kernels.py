@@ -137,19 +137,14 @@ def nl_derivative(s, u, F, Mj, cM, IM, scal, ds, work):
         Mt[a, a] += m
         for b in range(3):
             Mt[3 + a, 3 + b] += Icg[a, b] + m * ((cc if a == b else 0.0) - c[a] * c[b])
-    # -m [c]x in the upper right, m [c]x lower left
-    Mt[0, 4] += m * cz
-    Mt[0, 5] += -m * cy
-    Mt[1, 3] += -m * cz
-    Mt[1, 5] += m * cx
-    Mt[2, 3] += m * cy
-    Mt[2, 4] += -m * cx
-    Mt[4, 0] += m * cz
-    Mt[5, 0] += -m * cy
-    Mt[3, 1] += -m * cz
-    Mt[5, 1] += m * cx
-    Mt[3, 2] += m * cy
-    Mt[4, 2] += -m * cx
+    # -m [c]x in the upper right, its transpose m [c]x in the lower left ([c]x[a, a+1] = -c[a+2], [c]x[a, a+2] = c[a+1])
+    for a in range(3):
+        a1 = (a + 1) % 3
+        a2 = (a + 2) % 3
+        Mt[a, 3 + a1] += m * c[a2]
+        Mt[a, 3 + a2] += -m * c[a1]
+        Mt[3 + a1, a] += m * c[a2]
+        Mt[3 + a2, a] += -m * c[a1]
     # bias: [m w x (w x c); w x (Icg w) + m c x (w x (w x c))]
     ux = wy * cz - wz * cy
     uy = wz * cx - wx * cz
