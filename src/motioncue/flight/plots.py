@@ -90,54 +90,45 @@ class _Figures:
         return save_figure(fig, self.out / filename, 100)
 
 
-def _cues_figure(f: _Figures) -> str:
-    """cues.png: aircraft vs platform (achieved) specific force deviation and angular rate."""
+def _pairs_grid(f: _Figures, filename: str, title: str, labels: tuple[str, str], keys: tuple[str, str, str, str],
+                ylabels: tuple[list, list], bands: tuple[list, list] | None = None) -> str:
+    """A 3 x 2 grid of aircraft-against-simulator pairs: specific force (left, m/s²; series ``keys[0]``
+    against ``keys[1]``) and angular rate (right, deg/s; ``keys[2]`` against ``keys[3]``), per axis;
+    ``bands``: each panel's +- band (left m/s², right deg/s), grey behind the lines."""
     t, series = f.t, f.series
     fig, axs = f.plt.subplots(3, 2, figsize=(12, 8), sharex=True)
-    for i in range(3):
-        ax = axs[i, 0]
-        _line(ax, t, series["aircraft_df"][:, i], lw=0.8, label="aircraft")
-        _line(ax, t, series["sim_df"][:, i], lw=0.8, label="platform (achieved)")
-        ax.set_ylabel(f"f {_FORCE_AXES[i]} - g e_z (m/s²)")
-        ax.grid(alpha=0.3)
-        ax = axs[i, 1]
-        _line(ax, t, np.rad2deg(series["aircraft_w"][:, i]), lw=0.8, label="aircraft")
-        _line(ax, t, np.rad2deg(series["sim_w"][:, i]), lw=0.8, label="platform (achieved)")
-        ax.set_ylabel(f"{_RATE_AXES[i]} rate (deg/s)")
-        ax.grid(alpha=0.3)
+    for c, (ka, ks, scale) in enumerate(((keys[0], keys[1], 1.0), (keys[2], keys[3], np.rad2deg(1.0)))):
+        for i in range(3):
+            ax = axs[i, c]
+            _line(ax, t, series[ka][:, i] * scale, lw=0.8, label=labels[0])
+            _line(ax, t, series[ks][:, i] * scale, lw=0.8, label=labels[1])
+            if bands is not None:
+                ax.axhspan(-bands[c][i], bands[c][i], color="0.85", zorder=0)
+            ax.set_ylabel(ylabels[c][i])
+            ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8)
     axs[2, 0].set_xlabel("time (s)")
     axs[2, 1].set_xlabel("time (s)")
-    fig.suptitle(f"{f.name}: cues at the pilot's head, cabin axes (x fwd, y left, z up)")
-    return f.save(fig, "cues.png", "grid")
+    fig.suptitle(f"{f.name}: {title}")
+    return f.save(fig, filename, "grid")
+
+
+def _cues_figure(f: _Figures) -> str:
+    """cues.png: aircraft vs platform (achieved) specific force deviation and angular rate."""
+    return _pairs_grid(f, "cues.png", "cues at the pilot's head, cabin axes (x fwd, y left, z up)",
+                       ("aircraft", "platform (achieved)"), ("aircraft_df", "sim_df", "aircraft_w", "sim_w"),
+                       ([f"f {a} - g e_z (m/s²)" for a in _FORCE_AXES], [f"{a} rate (deg/s)" for a in _RATE_AXES]))
 
 
 def _perceived_figure(f: _Figures) -> str:
     """perceived.png: the perceived signals, aircraft and simulator, with the thresholds."""
-    t, series = f.t, f.series
-    fig, axs = f.plt.subplots(3, 2, figsize=(12, 8), sharex=True)
     perc = f.summary["perception"]
-    for i, ax_name in enumerate(["x", "y", "z"]):
-        ax = axs[i, 0]
-        _line(ax, t, series["perc_ac_f"][:, i], lw=0.8, label="aircraft, perceived")
-        _line(ax, t, series["perc_sim_f"][:, i], lw=0.8, label="simulator, perceived")
-        thr = perc[f"specific_force_{ax_name}"]["threshold"]
-        ax.axhspan(-thr, thr, color="0.85", zorder=0)
-        ax.set_ylabel(f"otolith {_FORCE_AXES[i]} (m/s²)")
-        ax.grid(alpha=0.3)
-    for i, ax_name in enumerate(_RATE_AXES):
-        ax = axs[i, 1]
-        _line(ax, t, np.rad2deg(series["perc_ac_w"][:, i]), lw=0.8, label="aircraft, perceived")
-        _line(ax, t, np.rad2deg(series["perc_sim_w"][:, i]), lw=0.8, label="simulator, perceived")
-        thr = np.rad2deg(perc[f"rate_{ax_name}"]["threshold"])
-        ax.axhspan(-thr, thr, color="0.85", zorder=0)
-        ax.set_ylabel(f"canal {ax_name} (deg/s)")
-        ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=8)
-    axs[2, 0].set_xlabel("time (s)")
-    axs[2, 1].set_xlabel("time (s)")
-    fig.suptitle(f"{f.name}: perceived motion (grey band: perception threshold)")
-    return f.save(fig, "perceived.png", "grid")
+    bands = ([perc[f"specific_force_{a}"]["threshold"] for a in "xyz"],
+             [np.rad2deg(perc[f"rate_{a}"]["threshold"]) for a in _RATE_AXES])
+    ylabels = ([f"otolith {a} (m/s²)" for a in _FORCE_AXES], [f"canal {a} (deg/s)" for a in _RATE_AXES])
+    return _pairs_grid(f, "perceived.png", "perceived motion (grey band: perception threshold)",
+                       ("aircraft, perceived", "simulator, perceived"),
+                       ("perc_ac_f", "perc_sim_f", "perc_ac_w", "perc_sim_w"), ylabels, bands)
 
 
 def _legs_figure(f: _Figures) -> str:
