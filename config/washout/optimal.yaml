@@ -1,25 +1,32 @@
 # The offline optimum of a known flight (cueing/washout/optimal.py, docs/cueing.md): the MPC of
 # mpc.yaml next to this file with the flight's true future in place of its prediction.
-# Same cost, weights, perception models and platform constraints, so evaluate's optimal row
-# is the best these costs can give on that flight; keep it equal to mpc.yaml but for algorithm and
-# score_weights (tests/flight/test_optimal.py).
+# The same perception models, platform constraints and other weights, so evaluate's optimal row
+# bounds what the MPC can give on that flight; keep it equal to mpc.yaml but for algorithm, the
+# score_* keys and the horizon (tests/flight/test_optimal.py).
 # Model-predictive washout (cueing/washout/mpc/, docs/cueing.md): minimises the perceived-cue
 # error (otolith and canal models of config/perception.yaml) within the platform's limits, solved
 # with OSQP. Frames: docs/conventions.md (platform frame x fwd, y left, z up).
 algorithm: optimal
 # The paper rig's optimum weighs each channel by the flight's own perceived cue (evaluate's nrmse
-# denominator; cueing/washout/optimal.py), times mpc.yaml's channel weights: with mpc.yaml's cost
-# (the threshold-normalised weights alone) the 20 s c172_takeoff scored 1.054, worse than the classical
-# 0.945 and the MPC 0.988 (heave 1.65, pitch 1.41: channels with little cue on a takeoff roll, cheap
-# in the cost and dear in the score); with score_weights 0.822 with the weights below, 0.836 with
-# unit weights (docs/cueing.md).
+# denominator; cueing/washout/optimal.py), every channel alike, as the score does: with mpc.yaml's
+# cost (the threshold-normalised weights alone) the 20 s c172_takeoff scored 1.054, worse than the
+# classical 0.945 and the MPC 0.988 (heave 1.65, pitch 1.41: channels with little cue on a takeoff
+# roll, cheap in the cost and dear in the score). With mpc.yaml's channel weights on top (pitch 30,
+# roll 10, sway 3) it traded surge for pitch 30:1 and scored worse than the causal MPC on three of
+# the four tuned flights (b737 turn 1.259 against 0.853: a 15 deg pitch drift to follow the
+# turn's sustained pitch rate, surge nrmse 3.2); with equal weights and a 6 s horizon it is below
+# the MPC and the classical on all four (docs/cueing.md, "The offline optimum").
 score_weights: true
+score_channel_weights: equal
 g_mps2: 9.80665
 perception: null                 # vestibular models: null = config/perception.yaml
 specific_force_scale: 1.0        # aircraft specific force (gravity removed) and rates, scaled
 rate_scale: 1.0
-horizon_s: 2.0                   # prediction horizon (s): the first step is the solve period,
-step_s: 0.1                      # the rest of this length (s)
+# horizon: the first step is the solve period, the rest step_s long. The optimum sees 6 s of the
+# flight (mpc.yaml: 2 s): at 2 s it followed the aircraft's pitch rate into a tilt whose surge cost
+# came after its horizon; 10 s at 0.2 s and 6 s at 0.1 s scored within 0.006 of it (docs/cueing.md)
+horizon_s: 6.0
+step_s: 0.2
 solve_rate_hz: 40.0              # one QP every 1/40 s (every 3 FDM periods at 120 Hz)
 # The aircraft's future is unknown: hold its current motion over the horizon (hold), let it
 # decay to zero with decay_time_s (decay), or hold its slow part (a low-pass of the past input,

@@ -49,8 +49,9 @@ def test_the_bare_words_mean_the_platforms_own_files():
 
 
 def test_the_shipped_optimal_files_are_their_mpc_files_but_for_the_algorithm():
-    """The optimum bounds the MPC with the same weights and constraints (the files say so); only how the
-    channels' errors are normalised (score_weights) may differ."""
+    """The optimum bounds the MPC with the same perception models, constraints and other weights (the files
+    say so); only how the channels' errors are weighed (the score_* keys) and how far it sees (a horizon at
+    least the MPC's) may differ."""
     import yaml
 
     for mpc, opt in ((config_dir() / "washout" / "mpc.yaml", config_dir() / "washout" / "optimal.yaml"),
@@ -59,7 +60,27 @@ def test_the_shipped_optimal_files_are_their_mpc_files_but_for_the_algorithm():
         a, b = yaml.safe_load(mpc.read_text()), yaml.safe_load(opt.read_text())
         assert a.pop("algorithm") == "mpc" and b.pop("algorithm") == "optimal"
         assert isinstance(b.pop("score_weights"), bool)
+        assert b.pop("score_channel_weights", "mpc") in ("mpc", "equal")
+        assert b.pop("horizon_s") >= a.pop("horizon_s")
+        assert b.pop("step_s") > 0 and a.pop("step_s") > 0
         assert a == b, opt
+
+
+def test_equal_channel_weights_drop_the_mpcs_channel_multipliers(motion):
+    """score_channel_weights: equal: each channel's perceived weight is the score's factor alone (no 30 on
+    pitch): the weights' ratios to the mpc variant are the MPC's channel weights, inverted."""
+    from motioncue.cueing.washout import load_washout_config
+    from motioncue.cueing.washout.optimal import OptimalWashout
+    from motioncue.rig import load_rig
+
+    pl = load_rig(platform="paper").platform
+    base = load_washout_config(profile_word_path("optimal", "paper"))
+    eq = OptimalWashout(base, motion.dt_s, pl)
+    eq.set_future(motion)
+    mp = OptimalWashout(base.model_copy(update={"score_channel_weights": "mpc"}), motion.dt_s, pl)
+    mp.set_future(motion)
+    np.testing.assert_allclose(np.diag(mp.Wy0) / np.diag(eq.Wy0), base.weights.perceived.array(), rtol=1e-12)
+    assert base.weights.perceived.rate_pitch == 30.0       # the multiplier the equal weights leave out
 
 
 # ----------------------------------------------------------------------------- gap_closed
@@ -214,7 +235,8 @@ def test_score_weights_are_the_flights_own_perceived_cue(motion):
                                                                            pc.threshold_rate_deg_s.yaw])))
     m = np.maximum(rms / thr, cfg.score_floor) ** 2
     assert np.allclose(w.score_factors, m.mean() / m, rtol=0.03)
-    assert np.allclose(np.diag(w.Wy0), cfg.weights.perceived.array() / thr ** 2 * w.score_factors, rtol=1e-12)
+    assert cfg.score_channel_weights == "equal"      # the paper's: every channel alike, as the score
+    assert np.allclose(np.diag(w.Wy0), 1.0 / thr ** 2 * w.score_factors, rtol=1e-12)
     off = make_washout(load_washout_config(profile_word_path("optimal", "full-size")), motion.dt_s,
                        load_rig(platform="full-size").platform)
     off.set_future(motion)

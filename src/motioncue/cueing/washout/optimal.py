@@ -22,7 +22,9 @@ MPC's weights the optimum of the cost scored worse than the classical washout on
 denominator instead: perceived weight ``w_c * mean(m) / m_c``, ``m_c = max(rms_c / thr_c,
 score_floor)^2`` with ``rms_c`` the aircraft's perceived RMS over the whole flight (the MPC's
 vestibular models), so the perceived part of the cost is, up to one factor, the sum over the
-channels of ``w_c nrmse_c^2``.
+channels of ``w_c nrmse_c^2``. With ``score_channel_weights: equal`` every ``w_c`` is 1: the score
+weighs the channels alike, and with the MPC's (30 on pitch, 10 on roll on the paper rig) the
+optimum traded surge for pitch and scored worse than the causal MPC (docs/cueing.md).
 
 What it bounds (docs/cueing.md): what knowing the future buys with these costs and constraints.
 docs/cueing.md shows how close to optimal the receding horizon is (a longer horizon and a finer
@@ -50,6 +52,9 @@ class OptimalConfig(MPCConfig):
     #: smallest aircraft perceived RMS counted by score_weights, in units of the channel's threshold
     #: (caps the weight of a channel without a cue: the score counts only its false cues)
     score_floor: float = Field(0.1, gt=0)
+    #: with score_weights, the channels' relative weights: ``mpc`` the MPC's ``weights.perceived``, ``equal``
+    #: all alike, as evaluate's mean nrmse weighs them (module docstring)
+    score_channel_weights: Literal["mpc", "equal"] = "mpc"
 
 
 class OptimalWashout(MPCWashout):
@@ -85,7 +90,8 @@ class OptimalWashout(MPCWashout):
         rms = np.sqrt(ms / max(len(U), 1))
         m = np.maximum(rms / self.thr, self.cfg.score_floor) ** 2
         self.score_factors = m.mean() / m
-        self.Wy0 = np.diag(self.cfg.weights.perceived.array() / self.thr ** 2 * self.score_factors)
+        w = np.ones(6) if self.cfg.score_channel_weights == "equal" else self.cfg.weights.perceived.array()
+        self.Wy0 = np.diag(w / self.thr ** 2 * self.score_factors)
         self.Wy = self.Wy0.copy()
         self.qp.P = self.qp.cost_matrix(self.Wy)
         self.solver.setup(self.qp)
