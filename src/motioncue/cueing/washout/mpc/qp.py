@@ -309,6 +309,12 @@ class QP:
                 r += 2
 
 
+#: OSQP's iterations between rho updates. OSQP's default (0) picks it from the first solve's time against its
+#: setup time, which made offline results depend on the machine and its load (the paper MPC's 737 approach 0.842
+#: in one run, 0.843 in another); 50 is what it picked for every shipped MPC and optimum on the 2-core VM
+ADAPTIVE_RHO_INTERVAL = 50
+
+
 class BoundedSolver:
     """OSQP on a :class:`QP`: warm started, the first solve of a run with ten times the iterations, in real
     time stopped at the time budget; it counts every outcome since the last :meth:`reset`.
@@ -359,7 +365,7 @@ class BoundedSolver:
         s = self.cfg
         self.osqp.setup(qp.P, qp.q, qp.A, qp.l, qp.u, verbose=False, warm_starting=True,
                         polishing=s.polish, max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel,
-                        check_termination=5, adaptive_rho=True, scaling=10,
+                        check_termination=5, adaptive_rho=True, adaptive_rho_interval=ADAPTIVE_RHO_INTERVAL, scaling=10,
                         **({"time_limit": self.budget_s} if self.realtime else {}))   # offline: OSQP's 1e10 s
 
     def solve(self, qp: QP, Px: np.ndarray | None, new_A: bool) -> np.ndarray | None:
