@@ -338,3 +338,27 @@ def test_up_leaves_the_rig_to_the_zygote(monkeypatch):
     assert up._check_rig(types.SimpleNamespace(preloaded_rig=lambda: facts), "paper") == facts
     with pytest.raises(AssertionError, match="up loaded the rig itself"):
         up._check_rig(types.SimpleNamespace(preloaded_rig=lambda: None), "paper")
+
+
+@pytest.mark.parametrize("cold", [True, False])
+def test_up_says_once_that_it_compiles_while_the_zygote_compiles(cold):
+    """``up`` on a cold cache tells the operator what it is waiting for (issue 28), once; warm, nothing."""
+    from motioncue.flight import up
+
+    zyg = types.SimpleNamespace(cold=cold, warming=True, COMPILE_NOTICE=zg.Zygote.COMPILE_NOTICE)
+    said, loops = [], []
+
+    class Stop:                                  # set after a bounded number of supervision loops
+        def is_set(self):
+            return len(loops) >= 5
+
+        def wait(self, t):
+            loops.append(t)
+            zyg.warming = len(loops) < 3         # warm after the second loop
+            return self.is_set()
+
+    sup = types.SimpleNamespace(zygote=zyg, poll=lambda: [])
+    up._supervise(sup, Stop(), False, types.SimpleNamespace(poll=lambda: None), None, said.append)
+    assert len(loops) == 5
+    assert said == ([zg.Zygote.COMPILE_NOTICE] if cold else [])
+    assert "compiling them" in zg.Zygote.COMPILE_NOTICE        # what motioncue bench's cold_runs looks for

@@ -158,8 +158,14 @@ def _start(sup, stop, opts: UpOptions, prof: list[str], washout_yaml: str, fdm_s
 
 
 def _supervise(sup, stop, restart: bool, watch: ModeWatch, tap, say) -> None:
-    """Until ``stop``: report dead stages (restarting them with ``restart``), mode changes, and record."""
+    """Until ``stop``: report dead stages (restarting them with ``restart``), mode changes, and record; while the
+    stages' zygote compiles their kernels (a cold cache), say so once."""
+    told = False
     while not stop.is_set():
+        z = getattr(sup, "zygote", None)
+        if not told and z is not None and z.cold and z.warming:
+            say(z.COMPILE_NOTICE)
+            told = True
         for n, rc in sup.poll():
             if n == "fdm" and rc == 0:
                 say("fdm: the source ended; the platform fades to neutral (Ctrl-C parks and stops)")

@@ -323,8 +323,7 @@ def wait_tokens(session, keys: Keys, stages, timeout_s: float, sup: Supervisor |
         if z is not None and z.warming and time.monotonic() - t_start < ZYGOTE_COMPILE_LIMIT_S:
             t0 = time.monotonic()            # the stages are not started before it is warm
             if z.cold and not told and say is not None:
-                say("first run of these kernels: compiling them for the stages once (cached afterwards; "
-                    "up to a minute on a 2-core machine)")
+                say(z.COMPILE_NOTICE)
                 told = True
         have = alive_tokens(session, keys, 0.5)
         if all(s in have for s in stages):

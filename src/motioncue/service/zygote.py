@@ -117,6 +117,10 @@ class Zygote:
         Where the zygote's own messages go.
     """
 
+    #: what ``fly`` and ``up`` tell the operator while it compiles the kernels (:attr:`cold`)
+    COMPILE_NOTICE = ("first run of these kernels: compiling them for the stages once (cached afterwards; "
+                      "up to a minute on a 2-core machine)")
+
     def __init__(self, env: dict, stderr=None):
         env = dict(env, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
         env.setdefault("PYTHONUNBUFFERED", "1")      # the children's stdio are the zygote's: stage logs unbuffered
