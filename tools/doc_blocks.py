@@ -466,3 +466,20 @@ def cueing_numbers(c: Context) -> str:
     import cueing_figures
 
     return cueing_figures.numbers_body(*cueing_figures.load_saved())
+
+
+def _optimum_table(evaluation: str, classical_from: str | None = None) -> str:
+    import optimum_table
+
+    return optimum_table.render(ROOT / evaluation, None if classical_from is None else ROOT / classical_from)
+
+
+def paper_optimal_23(c: Context) -> str:
+    """docs/figures/sweeps/paper_optimal_23.md: the paper rig's MPC and optimum on every shipped flight (issue 26)."""
+    return _optimum_table("docs/figures/sweeps/paper_optimal_23/evaluation.json",
+                          "docs/figures/evaluate/paper/evaluation.json")
+
+
+def full_size_optimal_23(c: Context) -> str:
+    """docs/figures/sweeps/full-size_optimal_23.md: the full-size washouts and optimum on every shipped flight."""
+    return _optimum_table("docs/figures/sweeps/full-size_optimal_23/evaluation.json")

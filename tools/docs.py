@@ -47,6 +47,8 @@ BLOCKS = {
     "docs/washout.md": {"washout-keys": b.washout_keys},
     "docs/platforms.md": {"platforms-model": b.platforms_model},
     "docs/figures/cueing_numbers.md": {"cueing-numbers": b.cueing_numbers},
+    "docs/figures/sweeps/paper_optimal_23.md": {"paper-optimal-23": b.paper_optimal_23},
+    "docs/figures/sweeps/full-size_optimal_23.md": {"full-size-optimal-23": b.full_size_optimal_23},
 }
 
 #: the generators too slow for the check: what each writes, and its command (each takes ``--help``)
