@@ -247,7 +247,7 @@ def test_a_plan_osqp_calls_solved_at_its_time_limit_counts_as_a_timeout(platform
     wo.solver.tail_s = 0.0
     f0, t0 = wo.failures, wo.timeouts
     x = np.zeros(wo.qp.P.shape[0])
-    _fake_solve(monkeypatch, wo, _Info(2, update_s=0.0005, solve_s=0.0015), 0.0, x)
+    _fake_solve(monkeypatch, wo, _Info(2, update_s=0.0005, solve_s=0.0016), 0.0, x)   # OSQP counted 2.1 ms
     assert wo._solve(wo._in.copy()) is True
     assert (wo.failures, wo.timeouts) == (f0, t0 + 1)
     _fake_solve(monkeypatch, wo, _Info(2, update_s=0.0002, solve_s=0.0005), 0.0, x)   # well inside: not a timeout

@@ -68,7 +68,7 @@ def test_the_shipped_optimal_files_are_their_mpc_files_but_for_the_algorithm():
 
 def test_equal_channel_weights_drop_the_mpcs_channel_multipliers(motion):
     """score_channel_weights: equal: each channel's perceived weight is the score's factor alone (no 30 on
-    pitch): the weights' ratios to the mpc variant are the MPC's channel weights, inverted."""
+    pitch): the mpc variant's weights over the equal ones are the MPC's channel weights."""
     from motioncue.cueing.washout import load_washout_config
     from motioncue.cueing.washout.optimal import OptimalWashout
     from motioncue.rig import load_rig

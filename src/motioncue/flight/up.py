@@ -162,7 +162,7 @@ def _supervise(sup, stop, restart: bool, watch: ModeWatch, tap, say) -> None:
     stages' zygote compiles their kernels (a cold cache), say so once."""
     told = False
     while not stop.is_set():
-        z = getattr(sup, "zygote", None)
+        z = sup.zygote
         if not told and z is not None and z.cold and z.warming:
             say(z.COMPILE_NOTICE)
             told = True
