@@ -64,4 +64,4 @@ limits:
 # docs/cueing.md, docs/performance.md)
 solver: {max_iter: 200, eps_abs: 1.0e-3, eps_rel: 1.0e-3, time_budget_s: null, relinearize_s: 0.25,
          polish: true, accept_feasible: true}
-fallback_bandwidth_rad_s: 1.5    # a failed or late solve: brake the plan to neutral at this bandwidth
+fallback_bandwidth_rad_s: 1.5    # a failed or unusable solve: brake the plan to neutral at this bandwidth
