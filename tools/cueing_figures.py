@@ -104,7 +104,8 @@ def _omct_table(rep: dict) -> list[str]:
     return lines + [""]
 
 
-def _false(r: dict) -> float:
+def false_cues(r: dict) -> float:
+    """A result row's false cues: the sum over the six channels of the false-cue fraction."""
     return sum(r["channels"][c]["false_cue_fraction"] for c in CHANNELS)
 
 
@@ -128,10 +129,10 @@ def targets_table(evs: dict) -> list[str]:
             red = 1.0 - m["mean_nrmse"] / c["mean_nrmse"]
             tv = "-" if t is None else f"{t['mean_nrmse']:.3f}"
             below = "-" if t is None else ("yes" if m["mean_nrmse"] < t["mean_nrmse"] else "no")
-            tf = "-" if t is None else f"{_false(t):.3f}"
+            tf = "-" if t is None else f"{false_cues(t):.3f}"
             tl = "-" if t is None else str(t["limit_violations"])
             out.append(f"| {s} | {c['mean_nrmse']:.3f} | {tv} | {m['mean_nrmse']:.3f} | {red:.1%} | {below} | "
-                       f"{_false(c):.3f} / {tf} / {_false(m):.3f} | {c['limit_violations']} / {tl} / "
+                       f"{false_cues(c):.3f} / {tf} / {false_cues(m):.3f} | {c['limit_violations']} / {tl} / "
                        f"{m['limit_violations']} |")
         means = {}
         for w in ("classical", "washout_tuned", "mpc"):
@@ -243,7 +244,7 @@ def optimal_table(platform: str, ev: dict) -> list[str]:
         ok = "yes" if o["mean_nrmse"] <= min(c["mean_nrmse"], m["mean_nrmse"]) else "no"
         out.append(f"| {s} | {c['mean_nrmse']:.3f} ({c['limit_violations']}) | {m['mean_nrmse']:.3f} "
                    f"({m['limit_violations']}) | {o['mean_nrmse']:.3f} ({o['limit_violations']}) | "
-                   f"{_f(gap, '.0%')} | {ok} | {_false(c):.2f} / {_false(m):.2f} / {_false(o):.2f} |")
+                   f"{_f(gap, '.0%')} | {ok} | {false_cues(c):.2f} / {false_cues(m):.2f} / {false_cues(o):.2f} |")
     means = {w: [by[(s, w)]["mean_nrmse"] for s in ev["scenarios"] if (s, w) in by] for w in OPTIMAL_WASHOUTS}
     if all(len(v) == len(ev["scenarios"]) for v in means.values()):
         gm = None if g is None else g["washouts"]["mpc"]["mean"]

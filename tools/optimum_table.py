@@ -17,51 +17,62 @@ import argparse
 import json
 import statistics
 import sys
+from pathlib import Path
 
-TUNED = ("c172_takeoff", "c172_approach_touchdown", "b737_turn_turbulence", "b737_approach_stall_config")
+ROOT = Path(__file__).resolve().parents[1]
+for _p in (ROOT / "src", ROOT / "tools"):
+    if str(_p) not in sys.path:
+        sys.path.insert(0, str(_p))
+
+from cueing_figures import OPTIMAL_SCENARIOS, OPTIMAL_WASHOUTS, false_cues  # noqa: E402
+
+from motioncue.flight.evaluate import gap_closed  # noqa: E402
+
+#: the flights the shipped washouts were chosen on
+TUNED = tuple(OPTIMAL_SCENARIOS)
 
 
-def rows_of(path: str) -> dict:
-    """{scenario: {washout: (mean nrmse, summed false-cue fraction)}} of a saved evaluation.json."""
-    out: dict = {}
-    for r in json.load(open(path))["results"]:
-        fc = sum((c.get("false_cue_fraction") or 0.0) for c in r["channels"].values())
-        out.setdefault(r["scenario"], {})[r["washout"]] = (r["mean_nrmse"], fc)
-    return out
+def rows_of(evaluation, classical_from=None) -> list[dict]:
+    """The result rows of a saved evaluation.json, the classical ones from ``classical_from`` when given."""
+    rows = [r for r in json.load(open(evaluation))["results"] if r["washout"] != "none"]
+    if classical_from:
+        rows = [r for r in rows if r["washout"] != "classical"]
+        rows += [r for r in json.load(open(classical_from))["results"] if r["washout"] == "classical"]
+    return rows
 
 
-def table(rows: dict, tuned) -> list[str]:
-    """The markdown lines (module docstring)."""
+def table(rows: list[dict], tuned) -> list[str]:
+    """The markdown lines (module docstring); the gap is evaluate's own (:func:`gap_closed`)."""
+    gaps = gap_closed(rows, OPTIMAL_WASHOUTS)
+    (platform, g), = gaps.items()
+    mpc_gap = g["washouts"]["mpc"]["scenarios"]
+    by = {(r["scenario"], r["washout"]): r for r in rows}
     lines = ["| scenario | tuned on | classical | mpc | optimal | gap closed by mpc | optimal <= min(classical, mpc) "
              "| false cues classical / mpc / optimal |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    gaps: dict = {True: [], False: []}
-    for s, v in sorted(rows.items()):
-        (k, fk), (m, fm), (o, fo) = v["classical"], v["mpc"], v["optimal"]
-        g = (k - m) / (k - o) if k - o > 1e-3 else None
-        if g is not None:
-            gaps[s in tuned].append(g)
-        lines.append(f"| {s} | {'yes' if s in tuned else ''} | {k:.3f} | {m:.3f} | {o:.3f} | "
-                     f"{'-' if g is None else f'{100 * g:.0f}%'} | {'yes' if o <= min(m, k) else 'no'} | "
-                     f"{fk:.2f} / {fm:.2f} / {fo:.2f} |")
-    mean = {w: statistics.mean(v[w][0] for v in rows.values()) for w in ("classical", "mpc", "optimal")}
-    lines.append(f"| mean of the {len(rows)} | | {mean['classical']:.3f} | {mean['mpc']:.3f} | {mean['optimal']:.3f} "
-                 f"| | | |")
+    split: dict = {True: [], False: []}
+    for s in sorted(mpc_gap):
+        c, m, o = (by[(s, w)] for w in OPTIMAL_WASHOUTS)
+        k, mm, oo = c["mean_nrmse"], m["mean_nrmse"], o["mean_nrmse"]
+        gap = mpc_gap[s]
+        if gap is not None:
+            split[s in tuned].append(gap)
+        lines.append(f"| {s} | {'yes' if s in tuned else ''} | {k:.3f} | {mm:.3f} | {oo:.3f} | "
+                     f"{'-' if gap is None else f'{100 * gap:.0f}%'} | {'yes' if oo <= min(mm, k) else 'no'} | "
+                     f"{false_cues(c):.2f} / {false_cues(m):.2f} / {false_cues(o):.2f} |")
+    mean = {w: statistics.mean(by[(s, w)]["mean_nrmse"] for s in mpc_gap) for w in OPTIMAL_WASHOUTS}
+    lines.append(f"| mean of the {len(mpc_gap)} | | {mean['classical']:.3f} | {mean['mpc']:.3f} "
+                 f"| {mean['optimal']:.3f} | | | |")
     for flag, what in ((True, "tuned on"), (False, "not tuned on")):
-        if gaps[flag]:
-            lines.append(f"\nGap closed by the MPC, flights {what}: mean {100 * statistics.mean(gaps[flag]):.0f} %, "
-                         f"median {100 * statistics.median(gaps[flag]):.0f} % ({len(gaps[flag])} flights).")
+        if split[flag]:
+            lines.append(f"\nGap closed by the MPC, flights {what}: mean {100 * statistics.mean(split[flag]):.0f} %, "
+                         f"median {100 * statistics.median(split[flag]):.0f} % ({len(split[flag])} flights).")
     return lines
 
 
 def render(evaluation, classical_from=None, tuned=TUNED) -> str:
     """The table of a saved run (module docstring), ending in a newline: what ``main`` prints and the
     sweep pages' generated blocks hold (tools/docs.py)."""
-    rows = rows_of(evaluation)
-    if classical_from:
-        other = rows_of(classical_from)
-        for s, v in rows.items():
-            v["classical"] = other[s]["classical"]
-    return "\n".join(table(rows, set(tuned))) + "\n"
+    return "\n".join(table(rows_of(evaluation, classical_from), set(tuned))) + "\n"
 
 
 def main(argv=None) -> int:
