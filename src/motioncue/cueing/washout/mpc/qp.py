@@ -381,8 +381,9 @@ class BoundedSolver:
         cold = self.solves == 0
         if cold:        # the first solve of a run starts from nothing: more iterations than a warm one
             self.osqp.update_settings(max_iter=10 * self.cfg.max_iter)
-        limit = self.osqp_limit_s() if self.realtime else 0.0
-        if self.realtime:   # OSQP's limit counts the updates above and its iterations
+        limit = None                # offline: OSQP's own (no limit)
+        if self.realtime:           # OSQP's limit counts the updates above and its iterations
+            limit = self.osqp_limit_s()
             self.osqp.update_settings(time_limit=limit)
         res = self.osqp.solve(raise_error=False)
         if cold:
@@ -393,7 +394,7 @@ class BoundedSolver:
         i = res.info
         counted = i.update_time + i.solve_time                  # what OSQP's limit counted
         self.tail_s = max(self.TAIL_DECAY * self.tail_s, dt - counted)
-        return self._outcome(res, dt, self.realtime and counted >= limit)
+        return self._outcome(res, dt, limit is not None and counted >= limit)
 
     def _outcome(self, res, dt: float, at_limit: bool = False) -> np.ndarray | None:
         """Count the solve's outcome; its solution if it is to be applied. ``at_limit``: OSQP ran until its time
