@@ -84,13 +84,21 @@ def test_each_host_runs_its_own_stages_and_no_plant_beside_a_driver(host):
     for name, u in units.items():
         assert get(u, "Unit", "PartOf") == target and get(u, "Install", "WantedBy") == target, name
         assert "stage plant" not in get(u, "Service", "ExecStart")
-    if host == "motion-host":
-        assert "plant" not in units and "driver" in units
 
 
 def test_the_one_host_set_runs_every_stage_with_the_simulated_plant():
     """One host: everything including the simulated plant, no driver (checked once, not per host above)."""
     assert set(units_of("one-host")) == ONE_HOST
+
+
+def test_no_shipped_unit_set_runs_a_simulated_plant_beside_a_driver():
+    """Of every set in deploy/systemd/ (the files, not this module's tables): a host with the hardware driver
+    has no simulated plant, and each set has one of the two."""
+    sets = {d.name: set(units_of(d.name)) for d in SYSTEMD.iterdir() if d.is_dir()}
+    assert set(sets) == {*HOSTS, "one-host"}
+    for name, units in sets.items():
+        assert not {"plant", "driver"} <= units, name
+    assert sum("driver" in u for u in sets.values()) == 1 and sum("plant" in u for u in sets.values()) == 1
 
 
 @pytest.mark.parametrize("host", sorted(HOSTS))
