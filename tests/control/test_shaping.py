@@ -47,10 +47,16 @@ def _run(platform, dsg, L0, target, seconds, compiled=True):
 
 
 def _check_move(platform, dsg, L0, Lt, R, Rd, Rdd):
-    """Every property a move from rest must have; returns the finishing period."""
+    """Every property a move from rest must have; returns the finishing period.
+
+    The relative tolerances have a floor at the float resolution of a leg length (`res`, a few ulp
+    of ~0.9 m, 4.4e-16 m): a move of a few tenths of a micrometre cannot be resolved to 1e-9 of
+    itself beside the length it is added to. The floor matters only for sub-micrometre moves.
+    """
     Ln = platform.neutral_lengths_m
     move = Lt - L0
     D = float(np.abs(move).max())
+    res = 4 * float(np.spacing(np.abs(Lt).max()))
     if D < 1e-12:
         assert np.abs(R - L0).max() <= 1e-12            # nothing to do: it stays put
         return 0
@@ -60,7 +66,7 @@ def _check_move(platform, dsg, L0, Lt, R, Rd, Rdd):
     assert off_line <= 1e-9 * D + 1e-12
     assert off_line <= 0.01 * D
     # never overshoots: the progress along the line is monotone and never passes 1
-    assert np.all(s <= 1.0 + 1e-12) and np.all(np.diff(s) >= -1e-12)
+    assert np.all(s <= 1.0 + 1e-12 + res / D) and np.all(np.diff(s) >= -1e-12 - res / D)
     # never exceeds the hold guard (nor the stroke)
     hold = np.abs((R - Ln) @ platform.hold_gain.T).max(axis=1)
     assert hold.max() <= platform.hold_voltage_limit_v + 1e-9
@@ -75,7 +81,9 @@ def _check_move(platform, dsg, L0, Lt, R, Rd, Rdd):
     assert dV <= 2 * platform.accel_voltage_v / N * (1 + 1e-9)
     # all legs finish together: each leg's remaining fraction falls below 1e-9 in the same period
     if D > 0:
-        done = [int(np.argmax(np.abs(R[:, i] - Lt[i]) <= 1e-9 * abs(move[i]))) for i in range(6) if abs(move[i]) > 1e-6 * D]
+        near = np.abs(R - Lt) <= np.maximum(1e-9 * np.abs(move), res)
+        assert near[-1].all(), "a leg never reached its target"
+        done = [int(np.argmax(near[:, i])) for i in range(6) if abs(move[i]) > 1e-6 * D]
         assert max(done) - min(done) <= 1, done
         assert np.abs(R[-1] - Lt).max() <= 1e-12 + 1e-12 * D
         return max(done)
@@ -100,11 +108,7 @@ def _safe_point(platform, x):
     return sh.project(np.asarray(x, float), np.empty(6)).copy()
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(start=st.lists(st.floats(-0.1, 0.1), min_size=6, max_size=6),
-       goal=st.lists(st.floats(-0.1, 0.1), min_size=6, max_size=6),
-       pattern=st.sampled_from(["any", "heave", "one_leg", "small"]))
-def test_random_moves(dsg, platform, start, goal, pattern):
+def _random_move(platform, dsg, start, goal, pattern):
     g = np.array(goal)
     if pattern == "heave":
         g = np.full(6, g[0])
@@ -126,7 +130,23 @@ def test_random_moves(dsg, platform, start, goal, pattern):
     for k in range(n):
         R[k] = sh.step(pt) + Ln
         Rd[k], Rdd[k] = sh.rd, sh.rdd
-    _check_move(platform, dsg, p0 + Ln, pt + Ln, R, Rd, Rdd)
+    return _check_move(platform, dsg, p0 + Ln, pt + Ln, R, Rd, Rdd)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(start=st.lists(st.floats(-0.1, 0.1), min_size=6, max_size=6),
+       goal=st.lists(st.floats(-0.1, 0.1), min_size=6, max_size=6),
+       pattern=st.sampled_from(["any", "heave", "one_leg", "small"]))
+def test_random_moves(dsg, platform, start, goal, pattern):
+    _random_move(platform, dsg, start, goal, pattern)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_move_of_a_few_ulps_finishes_every_leg_together(dsg, platform, sign):
+    """Hypothesis's falsifying move (CI, d11729e): one leg 6e-8 m away, beside 0.9 m lengths."""
+    start = [0.0625, 0.0, sign * 5.960464477539063e-08, 0.09375, 0.03125, 0.0]
+    goal = [0.0625, 0.0, 0.0, 0.09375, 0.03125, 0.0]
+    assert _random_move(platform, dsg, start, goal, "any") > 0
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
