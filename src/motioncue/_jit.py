@@ -1,7 +1,8 @@
-"""Numeric helpers shared by every part's compiled kernels (numba, inlined).
+"""Numeric helpers shared by every part's compiled kernels (numba, inlined), and the decorator
+of the allocation-free kernels.
 
 Each exists once: the ZOH model step ``predict`` (also y = C x + D u), ``clip`` / ``clip_sym``
-the ZYX rotation ``rot_zyx`` and the SISO response ``ss_response``.
+the ZYX rotation ``rot_zyx`` and the SISO response ``ss_response``; :func:`kernel`.
 """
 
 from __future__ import annotations
@@ -10,6 +11,19 @@ import math
 
 import numpy as np
 from numba import njit
+
+
+def kernel(fn=None, **options):
+    """``numba.njit(cache=True, _nrt=False)``: a kernel that works on arrays it is given and allocates none.
+
+    Without numba's reference counting (NRT) of the arrays a call gets, a call is no longer an
+    atomic increment and decrement per array argument: a control period (shaper, observer,
+    controller, plant: ~60 array arguments) 2.7 -> 1.3-1.6 us on the development VM, with the same
+    numbers bit for bit (docs/performance.md). A kernel so compiled cannot allocate (numba refuses to
+    compile one that does); the callers keep the arrays alive. ``options`` go to ``njit`` (``nogil``).
+    """
+    opts = {"cache": True, "_nrt": False, **options}
+    return njit(**opts) if fn is None else njit(**opts)(fn)
 
 
 @njit(cache=True, inline="always")

@@ -141,7 +141,7 @@ def test_the_chain_runs_its_chunks_beside_the_source(dsg, platform, monkeypatch)
     from motioncue.flight.chain import CueChain
     from motioncue.flight.inprocess import SWITCH_INTERVAL_S
 
-    seen, overlapped, switch, kept, run, keep_at = [], [], [], [0], CueChain.run, CueChain.keep_at
+    seen, overlapped, switch, kept, run, keep_at = [], [], [], [0], CueChain.control, CueChain.keep_at
     before = sys.getswitchinterval()
 
     def spy(self, m):
@@ -157,7 +157,7 @@ def test_the_chain_runs_its_chunks_beside_the_source(dsg, platform, monkeypatch)
         keep_at(self, row, s)
         kept[0] = max(kept[0], row + 1)
 
-    monkeypatch.setattr(CueChain, "run", spy)
+    monkeypatch.setattr(CueChain, "control", spy)
     monkeypatch.setattr(CueChain, "keep_at", keep_spy)
     res = fly("c172_takeoff", make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=6.0)
     assert len(seen) >= 3 and not any(main for main, *_ in seen)       # never on the source's thread
@@ -180,7 +180,7 @@ def test_an_error_in_the_chains_thread_ends_the_flight_with_it(dsg, platform, mo
         calls.append(m)
         raise RuntimeError("chain chunk failed")
 
-    monkeypatch.setattr(CueChain, "run", broken)
+    monkeypatch.setattr(CueChain, "control", broken)
     with pytest.raises(RuntimeError, match="chain chunk failed"):
         fly("c172_takeoff", make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=6.0)
     assert len(calls) == 1                           # the source stops at the next chunk: no chunk after the failed one

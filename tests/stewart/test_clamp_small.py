@@ -338,7 +338,7 @@ def test_static_clamp_keeps_the_largest_feasible_fraction(platform, oracle, whic
 
 
 def test_the_fused_chains_kernel_state_clamps_like_step(platform, oracle):
-    """kernel_state() is what flight._fused.chain_chunk runs clamp_step on, updating the state in place:
+    """kernel_state() is what flight._fused.cue_chunk runs clamp_step on, updating the state in place:
     the same outputs as step() on a fresh clamp, every one inside the oracle's limits."""
     reqs = _requests(platform, oracle, 1.0, np.random.default_rng(31), 2)
     ref = WorkspaceClamp(platform, FDM_DT)

@@ -13,7 +13,7 @@ import math
 
 from numba import njit
 
-from motioncue._jit import clip_sym
+from motioncue._jit import clip_sym, kernel
 from motioncue._jit import predict as _predict
 from motioncue.control.tolerances import TOL as _TOL
 from motioncue.control.tolerances import TOL_M as _TOL_M
@@ -100,7 +100,7 @@ def _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_
     return _in_safe(p, use_bounds, lo, hi, use_hold, G, hold_v)
 
 
-@njit(cache=True)
+@kernel
 def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work, target,
                 vmax, amax, T, use_macc, Macc, vbudget, use_bounds, lo, hi, use_hold, G, hold_v,
                 interpolate, n_interval_max, guard_hold, use_S, S):
@@ -240,7 +240,7 @@ def shaper_step(r, rd, rdd, w, wd, W, Wd, Wdd, g, g_from, last_in, istate, work,
         rdd[i] = s2 / N
 
 
-@njit(cache=True)
+@kernel
 def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
     """One period of the steady-state Kalman observer: predict with ``u_prev``, correct with ``y``; x in place."""
     n = x.shape[0]
@@ -258,7 +258,7 @@ def observer_step(x, xp, inn, Phi, Gam, H, L, y, u_prev):
         x[i] = xp[i] + s
 
 
-@njit(cache=True)
+@kernel
 def _saturate_about(u, du, u0, vmax, keep_direction):
     """u = u0 + f du within +-vmax: f = 1 if it fits, else the largest f that keeps every leg inside
     (direction of du kept), or each leg clipped alone; returns True when saturated."""
@@ -283,7 +283,7 @@ def _saturate_about(u, du, u0, vmax, keep_direction):
     return sat
 
 
-@njit(cache=True)
+@kernel
 def controller_step(u, u_raw, z, xh, r, rd, rdd, y, use_ff, Pinv, B6inv, Mq, Mv, K1, K2, K2inv, E, track_in_y,
                     vmax, T, method, aw_gain, xr, qv, tmp6, use_u0, u0, u_dev):
     """One period of :class:`motioncue.control.controller.TrackingController` (same operations, in place).
@@ -379,7 +379,7 @@ def controller_step(u, u_raw, z, xh, r, rd, rdd, y, use_ff, Pinv, B6inv, Mq, Mv,
     return sat
 
 
-@njit(cache=True)
+@kernel
 def plant_step(x, xn, y, Phi, Gam, H, c, u):
     """x+ = Phi x + Gam u + c (c: a constant disturbance, Gam' bias), y = H x+."""
     n = x.shape[0]
@@ -393,7 +393,7 @@ def plant_step(x, xn, y, Phi, Gam, H, c, u):
         y[i] = s
 
 
-@njit(cache=True)
+@kernel
 def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
     """``n`` control periods on one leg target: shaper, observer, controller, plant, with logging.
 

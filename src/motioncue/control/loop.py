@@ -172,7 +172,7 @@ class ControlLoop:
 
     @property
     def fusable(self) -> bool:
-        """Can whole runs of periods go through one compiled call (control._kernels.run_periods / flight._fused.chain_chunk)?
+        """Can whole runs of periods go through one compiled call (control._kernels.run_periods / flight._fused.control_chunk)?
 
         Yes with shaping, the steady-state observer and a simulated noise-free plant.
         """
@@ -180,7 +180,7 @@ class ControlLoop:
         return self.shaping and self._fast_obs and p is not None and p.noise == 0.0
 
     def fused_args(self) -> tuple:
-        """The loop's state and matrices in the order control._kernels.run_periods / flight._fused.chain_chunk take them."""
+        """The loop's state and matrices in the order control._kernels.run_periods / flight._fused.control_chunk take them."""
         o, c, p = self.observer, self.ctrl, self.plant
         return (self.neutral, self._sh_state, self._sh_args,
                 (o.x, o._xp, o._innov), (o.Phi, o.Gam, o.H, o.L), (c.u, c.u_raw, c.z), self._ctrl_args,

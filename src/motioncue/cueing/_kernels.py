@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numba import njit
 
-from motioncue._jit import clip_sym, rot_zyx
+from motioncue._jit import clip_sym, kernel, rot_zyx
 from motioncue._jit import predict as _predict
 
 
@@ -21,7 +21,7 @@ def _lin_step(x, xn, Ad, Bd, C, D, u, y):
         x[i] = xn[i]
 
 
-@njit(cache=True)
+@kernel
 def washout_step(fb, wb, last_f, last_w, pose, tilt, g, t_gain, t_lim, r_gain, r_lim, tilt_on, tilt_rate, tilt_lim,
                  tx, txn, tA, tB, tC, tD, lx, lxn, lA, lB, lC, lD, rx, rxn, rA, rB, rC, rD, work):
     """One classical-washout period (mirrors ClassicalWashout.step); returns the count of non-finite inputs."""

@@ -593,7 +593,7 @@ class RetunableEffects:
 def add_effect(pose: np.ndarray, effect: np.ndarray, out: np.ndarray) -> np.ndarray:
     """``out = pose + effect`` per axis, keeping ``pose``'s exact value (also -0.0) where the effect is 0.
 
-    Mirrors the fused kernel (flight._fused.chain_chunk): with every effect zero the clamp's
+    Mirrors the fused kernel (flight._fused.cue_chunk): with every effect zero the clamp's
     request is bit for bit the washout's pose, so runs without effects are unchanged.
     """
     for i in range(6):

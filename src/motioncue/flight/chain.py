@@ -12,11 +12,13 @@ controller stage uses too). Over zenoh the stages hold the same parts.
 Two ways through the same parts, with the same numbers (tests/flight/test_inprocess.py):
 
 * :meth:`CueChain.step`, one FDM period through each part's ``step``;
-* :meth:`CueChain.run`, a chunk of FDM periods: while the policy follows the targets
-  (:attr:`SafetyPolicy.following`: engaged on them, nothing pending) and every part has a
-  compiled kernel, the chunk is one compiled call (:func:`motioncue.flight._fused.chain_chunk`);
-  otherwise it is :meth:`step` per period. Control periods on a followed target run as one
-  compiled call of the loop (:meth:`ControlLoop.run_periods`) when the loop allows it.
+* :meth:`CueChain.run`, a chunk of FDM periods in two parts: :meth:`CueChain.cue` (washout,
+  effects, clamp: one compiled call, :func:`motioncue.flight._fused.cue_chunk`, where the
+  washout has a kernel) and :meth:`CueChain.control` (while the policy follows the targets,
+  :attr:`SafetyPolicy.following`: engaged on them, nothing pending, and the loop is compiled:
+  one compiled call, :func:`motioncue.flight._fused.control_chunk`; otherwise each period
+  through the policy). The cue does not depend on the platform, so a runner may cue the next
+  chunk while this one is in its control periods (flight.inprocess._run_source does).
 
 Where a compiled stretch ran, the policy is told afterwards (:meth:`SafetyPolicy.followed`)
 and the stretch's measurements (one per FDM period) are checked as the policy checks each
@@ -42,6 +44,8 @@ CHUNK = 256
 #: per-stage time keys of :meth:`CueChain.step` (``timed``) and of the compiled chunks
 STEP_TIME_KEYS = ("fdm", "washout", "kinematics", "controller+plant")
 FUSED_TIME_KEY = "washout+kinematics+controller+plant (fused)"
+#: the compiled cue chunks' share, kept apart from the control chunks' (they may run in two threads)
+CUE_TIME_KEY = "cue (fused)"
 
 
 class _EffectsRecorder:
@@ -153,6 +157,7 @@ class CueChain:
         self.elog = _EffectsRecorder(effects, n_fdm) if effects is not None else None
         self.fused = bool(fused)
         self._req = np.zeros(6)
+        self._target_dev = np.zeros(pl.neutral_lengths_m.shape[0])
         self._events: list[str] = []
         self.reset()
 
@@ -172,6 +177,8 @@ class CueChain:
         self.limits: list[str] = []
         self.times = dict.fromkeys(STEP_TIME_KEYS[1:], 0.0)
         self.times[FUSED_TIME_KEY] = 0.0
+        self.times[CUE_TIME_KEY] = 0.0
+        self.kc = 0                   # FDM periods cued (washout, effects, clamp): self.k <= self.kc
         self._events = []
 
     @property
@@ -181,13 +188,9 @@ class CueChain:
 
     @property
     def compiled(self) -> bool:
-        """Can :meth:`run` take whole chunks as one compiled call (washout and loop compiled, fused)?"""
+        """Can :meth:`run` take whole chunks as two compiled calls, :meth:`cue` and :meth:`control`
+        (washout and loop compiled, fused)?"""
         return self.fused and hasattr(self.washout, "kernel_io") and self.loop.fusable
-
-    def _parts(self):
-        if not self.compiled:
-            return None
-        return self.washout.kernel_io(), self.clamp.kernel_state(), self.loop.fused_args()
 
     # ------------------------------------------------------------------ control periods
     def _compilable(self, n_max: int) -> bool:
@@ -258,7 +261,20 @@ class CueChain:
 
     def step_kept(self, timed: dict | None = None) -> None:
         """The FDM period kept in log row ``self.k`` (:meth:`keep`) through every part (see :meth:`step`)."""
-        k, lg = self.k, self.log
+        k, t = self.k, self.times
+        j0 = self.j
+        w0, k0, c0 = t["washout"], t["kinematics"], t["controller+plant"]
+        if self.kc == k:
+            self._cue_row(k)
+        self._control_row(k)
+        if timed is not None:
+            timed["washout"][k] = t["washout"] - w0
+            timed["kinematics"][k] = t["kinematics"] - k0
+            timed["control_period"][k] = (t["controller+plant"] - c0) / max(self.j - j0, 1)
+
+    def _cue_row(self, k: int) -> None:
+        """Washout, effects and clamp of log row ``k`` through each part's ``step`` (timed)."""
+        lg = self.log
         clock = time.perf_counter
         c1 = clock()
         pose = self.washout.step(lg.f[k], lg.w[k])
@@ -267,68 +283,96 @@ class CueChain:
         c2 = clock()
         cr = self.clamp.step(pose)
         c3 = clock()
-        j0 = self.j
-        self._control(k, cr.lengths_m, cr.pose_offset, float(lg.t[k]))
-        c4 = clock()
-        self._log_fdm_row(k, pose, cr.pose_offset, cr.lengths_m)
+        c = lg.cols
+        c["pose_req"][k] = pose
+        c["pose_cmd"][k] = cr.pose_offset
+        c["leg_target"][k] = cr.lengths_m
         self.limits.append("|".join(cr.limits))
-        self.k = k + 1
-        t = self.times
-        t["washout"] += c2 - c1
-        t["kinematics"] += c3 - c2
-        t["controller+plant"] += c4 - c3
-        if timed is not None:
-            timed["washout"][k] = c2 - c1
-            timed["kinematics"][k] = c3 - c2
-            timed["control_period"][k] = (c4 - c3) / max(self.j - j0, 1)
+        self.kc = k + 1
+        self.times["washout"] += c2 - c1
+        self.times["kinematics"] += c3 - c2
 
-    def _log_fdm_row(self, k: int, req, pose_cmd, legs_m) -> None:
-        c, lp = self.log.cols, self.loop
-        c["pose_cmd"][k] = pose_cmd
-        c["pose_req"][k] = req
-        c["leg_target"][k] = legs_m
+    def _control_row(self, k: int) -> None:
+        """The control periods of the cued log row ``k`` (:meth:`_control`) and the row's logs (timed)."""
+        lg, lp = self.log, self.loop
+        c0 = time.perf_counter()
+        c = lg.cols
+        self._control(k, c["leg_target"][k], c["pose_cmd"][k], float(lg.t[k]))
+        self.times["controller+plant"] += time.perf_counter() - c0
         c["leg_meas"][k] = lp.measured_lengths_m
         c["leg_true"][k] = lp.plant.leg_lengths_m
         c["u"][k] = lp.u
+        self.k = k + 1
 
     def run(self, m: int) -> None:
-        """The ``m`` FDM periods kept in log rows ``self.k`` on (:meth:`keep`): one compiled call
-        while the policy follows the targets and every part is compiled, else per period."""
+        """The ``m`` FDM periods kept in log rows ``self.k`` on (:meth:`keep`): :meth:`cue`, then
+        :meth:`control`."""
+        self.cue(self.k + m - self.kc)
+        self.control(m)
+
+    @property
+    def cue_compiled(self) -> bool:
+        """Does :meth:`cue` take whole chunks as one compiled call (a compiled washout, fused)?"""
+        return self.fused and hasattr(self.washout, "kernel_io")
+
+    def cue(self, m: int) -> None:
+        """The cue (washout, effects, clamp) of the ``m`` FDM periods kept from log row ``self.kc``
+        on: one compiled call where the washout has a kernel, else per period. It does not depend
+        on the platform, so it may run ahead of :meth:`control` (in another thread: the rows it
+        writes are not the ones the control reads)."""
+        if m <= 0:
+            return
+        if not self.cue_compiled:
+            for k in range(self.kc, self.kc + m):
+                self._cue_row(k)
+            return
+        from motioncue.flight._fused import CueLogs, cue_chunk
+
+        lg, k = self.log, self.kc
+        c0 = time.perf_counter()
+        c = lg.cols
+        eff = np.zeros((1, 6)) if self.elog is None else self.elog.run(k, m)
+        self.bad_inputs += cue_chunk(m, k, lg.f[k:k + m], lg.w[k:k + m], self.washout.kernel_io(),
+                                     self.clamp.kernel_state(), CueLogs(c["pose_req"], c["pose_cmd"], c["leg_target"],
+                                                                        lg.bits), eff, self.elog is not None, self._req)
+        self.clamp.count_bits(lg.bits[k:k + m])
+        names = {int(b): "|".join(self.clamp.limit_names(int(b))) for b in np.unique(lg.bits[k:k + m])}
+        self.limits.extend(names[b] for b in lg.bits[k:k + m].tolist())
+        self.kc = k + m
+        self.times[CUE_TIME_KEY] += time.perf_counter() - c0
+
+    def control(self, m: int) -> None:
+        """The control periods of the ``m`` cued FDM periods from log row ``self.k`` on: one compiled
+        call while the policy follows the targets and the loop is compiled, else per period."""
         k0, end = self.k, self.k + m
+        if end > self.kc:
+            raise ValueError(f"control of rows {k0}..{end - 1}, but only rows up to {self.kc - 1} are cued")
         longest = self._longest_from(k0, end)
         while self.k < end and not self._compilable(int(longest[self.k - k0])):
-            self.step_kept()
-        parts = self._parts() if self.k < end else None
-        if parts is None:
+            self._control_row(self.k)
+        if self.k < end and not (self.fused and self.loop.fusable):
             while self.k < end:
-                self.step_kept()
-            return
-        self._run_compiled(end - self.k, parts)
+                self._control_row(self.k)
+        if self.k < end:
+            self._control_compiled(end - self.k)
 
     def _longest_from(self, k: int, end: int) -> np.ndarray:
         """For each row i of k .. end - 1: the most control periods one FDM period of rows i .. end - 1 covers."""
         n = np.diff(periods_through(self.log.t[k:end], self.dt_s, self.T), prepend=self.j)
         return np.maximum.accumulate(n[::-1])[::-1]
 
-    def _run_compiled(self, m: int, parts) -> None:
-        from motioncue.flight._fused import FusedLogs, chain_chunk
+    def _control_compiled(self, m: int) -> None:
+        from motioncue.flight._fused import ControlLogs, control_chunk
 
         lg, k = self.log, self.k
         c0 = time.perf_counter()
-        wo, cp, loop_args = parts
         c = lg.cols
-        out = FusedLogs(c["pose_req"], c["pose_cmd"], c["leg_target"], c["leg_meas"], c["leg_true"], c["u"], lg.bits,
-                        lg.r, lg.u, lg.l_true)
         c_end = periods_through(lg.t[k:k + m], self.dt_s, self.T)
-        eff = np.zeros((1, 6)) if self.elog is None else self.elog.run(k, m)
         j0 = self.j
-        self.j, bad, sat = chain_chunk(m, k, j0, lg.m, lg.f[k:k + m], lg.w[k:k + m], c_end, wo, cp, loop_args, out,
-                                       eff, self.elog is not None, self._req)
+        self.j, sat = control_chunk(m, k, j0, lg.m, c_end, c["leg_target"], self.loop.fused_args(),
+                                    ControlLogs(c["leg_meas"], c["leg_true"], c["u"], lg.r, lg.u, lg.l_true),
+                                    self._target_dev)
         self.loop.after_fused(self.j - j0, sat)
-        self.bad_inputs += bad
-        self.clamp.count_bits(lg.bits[k:k + m])
-        names = {int(b): "|".join(self.clamp.limit_names(int(b))) for b in np.unique(lg.bits[k:k + m])}
-        self.limits.extend(names[b] for b in lg.bits[k:k + m].tolist())
         self.k = k + m
         if self.j > j0:
             self._followed(c["pose_cmd"][k + m - 1].copy(), c["leg_target"][k + m - 1].copy(),

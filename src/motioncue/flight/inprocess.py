@@ -114,11 +114,13 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
     """Step ``fdm`` in chunks of ``chunk`` samples through ``chain`` until the source ends,
     ``duration`` passes, the log is full or ``stop()``; returns (seconds in the FDM, stopped).
 
-    Where the chain takes a chunk as one compiled call (:attr:`CueChain.compiled`), that call
-    releases the GIL and runs in a second thread while this one steps the source for the next
-    chunk (the aircraft does not depend on the platform): the same calls in the same order on
-    the same rows, so the same numbers, in about the time of the slower of the two on two cores.
-    Meanwhile the interpreter's thread switch interval is :data:`SWITCH_INTERVAL_S` (restored after):
+    Where the chain takes a chunk as compiled calls (:attr:`CueChain.compiled`), the chunk's
+    control periods (:meth:`CueChain.control`, which releases the GIL) run in a second thread
+    while this one steps the source for the next chunk and computes that chunk's cue
+    (:meth:`CueChain.cue`: washout, effects, clamp; the aircraft and the cue do not depend on the
+    platform): the same calls in the same order on the same rows, so the same numbers, in about
+    the time of the slower of the two on two cores. Meanwhile the interpreter's thread switch
+    interval is :data:`SWITCH_INTERVAL_S` (restored after):
     the chain's thread needs the GIL around each compiled call, and at Python's default 5 ms it
     waited that long behind this thread's JSBSim loop (19 % slower flights, measured).
     """
@@ -150,16 +152,18 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
                 m += 1
             c1 = time.perf_counter()
             t_fdm += c1 - c0
+            if not m:
+                break
+            if pool is not None:
+                chain.cue(m)                # the cue of these rows beside the control periods of the chunk before
             if pending is not None:
                 pending.result()            # the chunk before through the chain first (its error raised here)
                 pending = None
-            if not m:
-                break
             if step_times is not None:
                 step_times["fdm"][row] = c1 - c0
                 chain.step_kept(step_times)
             elif pool is not None:
-                pending = pool.submit(chain.run, m)
+                pending = pool.submit(chain.control, m)
             else:
                 chain.run(m)
             row += m

@@ -13,7 +13,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from motioncue._jit import clip, clip_sym, rot_zyx
+from motioncue._jit import clip, clip_sym, kernel, rot_zyx
 from motioncue.stewart.limits import (CLAMP_BOX, CLAMP_NONFINITE, CLAMP_SPEED, CLAMP_STATIC_MASK, CLAMP_STATIC_SHIFT, LIM_CLEARANCE,
                      LIM_HOLD, LIM_JOINT, LIM_NONFINITE, LIM_STROKE)
 
@@ -22,7 +22,7 @@ from motioncue.stewart.limits import (CLAMP_BOX, CLAMP_NONFINITE, CLAMP_SPEED, C
 PoseChecks = namedtuple("PoseChecks", "F Mj base_axes platform_axes lo hi cos_b cos_p need Ln use_hold G hold_lim")
 
 
-@njit(cache=True)
+@kernel
 def _seg_dist(p0x, p0y, p0z, p1x, p1y, p1z, q0x, q0y, q0z, q1x, q1y, q1z) -> float:
     """The distance between segments p0-p1 and q0-q1 (points as scalars: no array views to count)."""
     d1x, d1y, d1z = p1x - p0x, p1y - p0y, p1z - p0z
@@ -53,7 +53,7 @@ def _seg_dist(p0x, p0y, p0z, p1x, p1y, p1z, q0x, q0y, q0z, q1x, q1y, q1z) -> flo
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True)
+@kernel
 def _pose_mask(P, n, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, Ln, use_hold, G, hold_lim, L, top):
     """Bitmask of the static limits pose row ``n`` of P violates; its leg lengths into L[n] (``top``: (6, 3) scratch)."""
     for k in range(6):
@@ -113,7 +113,7 @@ def _mask_one(P, c, L, top):
                       c.use_hold, c.G, c.hold_lim, L, top)
 
 
-@njit(cache=True)
+@kernel
 def _ok_one(P, chk, L_row, prev_L, vstep, speed, top):
     if _mask_one(P, chk, L_row, top) != 0:
         return False
@@ -124,7 +124,7 @@ def _ok_one(P, chk, L_row, prev_L, vstep, speed, top):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _ok_at(t, start, end, neutral, chk, prev_L, vstep, speed, P, L_row, top):
     """Is the candidate start + t (end - start) feasible?"""
     for i in range(6):
@@ -132,7 +132,7 @@ def _ok_at(t, start, end, neutral, chk, prev_L, vstep, speed, P, L_row, top):
     return _ok_one(P, chk, L_row, prev_L, vstep, speed, top)
 
 
-@njit(cache=True)
+@kernel
 def _largest(start, end, neutral, grid, chk, prev_L, vstep, speed, result, P, L_row, top):
     """Mirror of WorkspaceClamp._largest_feasible: 3 grid refinements; result <- start + t (end - start).
 
@@ -165,7 +165,7 @@ def _largest(start, end, neutral, grid, chk, prev_L, vstep, speed, result, P, L_
     return lo
 
 
-@njit(cache=True)
+@kernel
 def _lengths_one(P, F, Mj, out):
     """Joints.lengths for one absolute pose (same operation order as the numpy version)."""
     x, y, z, r, p, w = P[0], P[1], P[2], P[3], P[4], P[5]
@@ -178,14 +178,14 @@ def _lengths_one(P, F, Mj, out):
         out[i] = math.sqrt(vx * vx + vy * vy + vz * vz)
 
 
-@njit(cache=True)
+@kernel
 def lengths_batch(P, F, Mj, out):
     """Joints.lengths for N absolute poses (N, 6) -> out (N, 6): ``_lengths_one`` per pose."""
     for n in range(P.shape[0]):
         _lengths_one(P[n], F, Mj, out[n])
 
 
-@njit(cache=True)
+@kernel
 def clamp_step(req_in, prev, prev_L, box, neutral, vstep, grid, chk, out_pose, out_L, P, L_row, req, res, zeros6,
                Pabs, top):
     """WorkspaceClamp.step in one call: returns (limit bits in limits.CLAMP_LIMITS order, static scale)."""

@@ -17,7 +17,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from motioncue._jit import kernel
 
 S_MASS, S_G, S_KU, S_CD, S_MR, S_LLO, S_LHI, S_KSTOP, S_CSTOP, S_VMAX = range(10)
 
@@ -28,7 +29,7 @@ def make_work() -> tuple:
             np.zeros(6), np.zeros((3, 3)), np.zeros((4, 13)), np.zeros(13), np.zeros(6), np.zeros((3, 3)))
 
 
-@njit(cache=True)
+@kernel
 def _rot(s, R):
     w, x, y, z = s[3], s[4], s[5], s[6]
     nq = math.sqrt(w * w + x * x + y * y + z * z)
@@ -45,7 +46,7 @@ def _rot(s, R):
     return w, x, y, z
 
 
-@njit(cache=True)
+@kernel
 def nl_legs(s, F, Mj, r, n, L, Ld, R):
     """Leg vectors of state s: r_i = R M_i (into r), unit n_i, lengths L, rates Ld."""
     _rot(s, R)
@@ -66,7 +67,7 @@ def nl_legs(s, F, Mj, r, n, L, Ld, R):
         Ld[i] = n[i, 0] * jx + n[i, 1] * jy + n[i, 2] * jz
 
 
-@njit(cache=True)
+@kernel
 def nl_derivative(s, u, F, Mj, cM, IM, scal, ds, work):
     """ds/dt of the nonlinear plant for (already saturated) voltages u."""
     r, n, L, Ld, f, Mt, acc, R = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
@@ -172,7 +173,7 @@ def nl_derivative(s, u, F, Mj, cM, IM, scal, ds, work):
         ds[7 + a] = acc[a]
 
 
-@njit(cache=True)
+@kernel
 def _solve6(A, x):
     """Solve the augmented 6x7 system in place (Gaussian elimination, partial pivoting)."""
     n = 6
@@ -201,7 +202,7 @@ def _solve6(A, x):
         x[i] = t / A[i, i]
 
 
-@njit(cache=True)
+@kernel
 def nl_rk4(s, u, dt, nsub, F, Mj, cM, IM, scal, work):
     """Advance s by dt in nsub RK4 steps with u (saturated) held; quaternion renormalised per step."""
     k = work[8]
@@ -225,7 +226,7 @@ def nl_rk4(s, u, dt, nsub, F, Mj, cM, IM, scal, work):
             s[i] /= nq
 
 
-@njit(cache=True)
+@kernel
 def nl_plant_step(s, xlin, y, H, u_cmd, dt, nsub, F, Mj, cM, IM, scal, Ln, work):
     """One control period of the nonlinear plant.
 

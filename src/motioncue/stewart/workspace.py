@@ -123,7 +123,7 @@ class WorkspaceClamp:
         return self._kbuf
 
     def kernel_state(self) -> tuple:
-        """(state, args, work) in the order flight._fused.chain_chunk takes them; the state is updated in place."""
+        """(state, args, work) in the order flight._fused.cue_chunk takes them; the state is updated in place."""
         pl = self.pl
         self.prev = np.array(self.prev, float)
         self.prev_L = np.array(self.prev_L, float)

@@ -176,7 +176,7 @@ class ClassicalWashout:
                        r.x, r._xn, r.Ad, r.Bd, r.C, r.D, self._work)
 
     def kernel_io(self) -> tuple:
-        """((last_f, last_w, pose, tilt), args) for cueing._kernels.washout_step / flight._fused.chain_chunk."""
+        """((last_f, last_w, pose, tilt), args) for cueing._kernels.washout_step / flight._fused.cue_chunk."""
         return (self._last_f, self._last_w, self.pose, self.tilt), self._kargs
 
     def reset(self) -> None:
