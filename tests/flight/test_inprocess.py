@@ -1,3 +1,4 @@
+import math
 import csv
 import json
 
@@ -205,3 +206,24 @@ def test_plot_envelope_keeps_every_bucket_extreme_in_time_order():
     assert te[-1] == t[-1]                                  # the tail past the last bucket too
     ts, ys = envelope(t[:5000], y[:5000], buckets=1500)
     assert np.array_equal(ts, t[:5000]) and np.array_equal(ys, y[:5000])   # short series unchanged
+
+
+def test_chunks_beside_the_source_ramp_up_and_down():
+    """The first chunk is small (the chain's thread starts early), then CHUNK, and the last ones
+    shrink (the control periods that run alone at the end are few); an endless source never shrinks."""
+    from motioncue.flight.inprocess import FIRST_CHUNK, _chunk_size
+
+    def sizes(n, chunk=256):
+        out, done = [], 0
+        while done < n and len(out) < 1000:
+            m = min(_chunk_size(chunk, done, n - done), n - done)
+            out.append(m)
+            done += m
+        return out
+
+    s = sizes(7194)
+    assert sum(s) == 7194 and max(s) == 256
+    assert s[:5] == [FIRST_CHUNK, FIRST_CHUNK, 2 * FIRST_CHUNK, 4 * FIRST_CHUNK, 256]
+    assert s[-5:] == [141, 70, 35, 32, 4]                     # halving towards the end
+    assert sizes(20) == [20]                                   # a flight shorter than one chunk
+    assert [_chunk_size(256, d, math.inf) for d in (0, 40, 100, 300, 10**6)] == [32, 40, 100, 256, 256]

@@ -37,6 +37,8 @@ LOG_COLUMNS = (
     + ["req_x_m", "req_y_m", "req_z_m", "req_roll_rad", "req_pitch_rad", "req_yaw_rad"]
     + ["f_x_mps2", "f_y_mps2", "f_z_mps2", "p_rad_s", "q_rad_s", "r_rad_s", "on_ground", "clamp_limits"]
 )
+#: the smallest chunk when the chain runs beside the source (_chunk_size: the first, and the last ones)
+FIRST_CHUNK = 32
 #: the interpreter's thread switch interval while the chain runs beside the source (s; Python's default 5 ms)
 SWITCH_INTERVAL_S = 5e-4
 #: the motion effects' contribution to the clamp's request (m, rad; platform frame), when a run has effects
@@ -128,7 +130,8 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
 
     t_fdm = 0.0
     cap = chain.log.n
-    row = chain.k                   # the next row to keep: the chain's own ``k`` moves in its thread
+    row = row0 = chain.k            # the next row to keep: the chain's own ``k`` moves in its thread
+    t_last = 0.0
     pool = ThreadPoolExecutor(1, thread_name_prefix="motioncue-chain") if (
         step_times is None and chunk > 1 and chain.compiled) else None
     pending = None
@@ -143,12 +146,14 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
                 break
             c0 = time.perf_counter()
             m = 0
-            while m < min(chunk, cap - row):
+            size = _chunk_size(chunk, row - row0, (duration - t_last) / fdm.dt_s) if pool is not None else chunk
+            while m < min(size, cap - row):
                 s = fdm.step()
                 if s is None or s.t_s > duration + 1e-9:
                     done = True
                     break
                 chain.keep_at(row + m, s)
+                t_last = s.t_s
                 m += 1
             c1 = time.perf_counter()
             t_fdm += c1 - c0
@@ -178,6 +183,17 @@ def _run_source(fdm, chain, duration: float, chunk: int, stop, step_times: dict 
             pool.shutdown(wait=True)        # an error of this thread's: the chain's chunk still ends first
             sys.setswitchinterval(switch)
     return t_fdm, stopped
+
+
+def _chunk_size(chunk: int, rows_done: int, rows_left: float) -> int:
+    """Rows of the next chunk when the chain runs beside the source: at most ``chunk``, from
+    :data:`FIRST_CHUNK` up (doubling with the rows done), and down to about half the rows left near
+    the end (``rows_left``: the scenario's rest, inf for none), so that the stretches with only one
+    thread at work (the first chunk's source steps, the last chunk's control periods) stay short."""
+    size = min(chunk, max(FIRST_CHUNK, rows_done))
+    if rows_left < 2 * size:
+        size = max(FIRST_CHUNK, int(rows_left) // 2)
+    return min(size, chunk)
 
 
 def _restarts(res: FlightResult) -> int:
