@@ -29,6 +29,7 @@ from motioncue.control.controller import design  # noqa: E402
 from motioncue.cueing.fdm import list_scenarios  # noqa: E402
 from motioncue.cueing.perception import load_perception  # noqa: E402
 from motioncue.cueing.washout import load_washout_config, make_washout  # noqa: E402
+from motioncue.flight.evaluate import channel_metrics, mean_nrmse  # noqa: E402
 from motioncue.flight.inprocess import fly, summarize  # noqa: E402
 from motioncue.rig import load_rig  # noqa: E402
 
@@ -72,9 +73,16 @@ def flight(rig, scenario: str) -> dict:
     return s
 
 
-def perception_ratio(s: dict) -> float:
-    p = s["perception"]
-    return float(np.mean([p[c]["rms_error"] / p[c]["aircraft_rms"] for c in CHANNELS]))
+def perception_ratio(s: dict) -> float | None:
+    """The flight's mean nrmse by evaluate's rule (``flight.evaluate.mean_nrmse``: channels without a cue left out)."""
+    return mean_nrmse(channel_metrics(s["perception"]))
+
+
+def _channel_cell(m: dict) -> str:
+    """A channel's nrmse (correlation) as evaluate reports it: '-' for the nrmse of a channel without a cue."""
+    nr = m["nrmse"]
+    corr = "-" if m["correlation"] is None else f"{m['correlation']:+.2f}"
+    return f"{'-' if nr is None else format(nr, '.2f')} ({corr})"
 
 
 #: the plant's payload in the robustness column of the pole study (the design keeps the nominal model)
@@ -398,7 +406,8 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
     w("Each profile with its own washout (`paper`: config/washout/classical.yaml; `full-size`: its washout.yaml, "
       "opened up for the larger workspace) and its perception settings (head above the platform frame). "
       "Perception: RMS of the perceived error over RMS of the perceived aircraft motion per channel (1.0: a "
-      "platform that never moves), and the correlation; `mean` over the six channels. Lag: the "
+      "platform that never moves), and the correlation; '-' for a channel whose aircraft cue stays below 1 % "
+      "of its perception threshold, and `mean` over the others (`motioncue evaluate`'s `mean_nrmse`). Lag: the "
       "cross-correlation peak (Pearson, each lag over its own overlap) of the achieved pose (forward kinematics of the plant's legs) against the "
       "commanded, clamped pose (`response_lag_s`; '-' where the command spans less than 2 mm or 0.1 deg).\n")
     w("| scenario | profile | violations | clamp events | max stroke use | tracking rms | max abs voltage | "
@@ -416,10 +425,10 @@ def render(rigs, reps, scen, flights, poles, zen) -> str:
       + " --- |" * len(CHANNELS))
     for sc in scen:
         for p in PROFILES:
-            pc = flights[p][sc]["perception"]
-            cells = " | ".join(f"{pc[c]['rms_error'] / pc[c]['aircraft_rms']:.2f} ({pc[c]['correlation']:+.2f})"
-                               for c in CHANNELS)
-            w(f"| {sc} | {p} | {perception_ratio(flights[p][sc]):.3f} | {cells} |")
+            ch = channel_metrics(flights[p][sc]["perception"])
+            cells = " | ".join(_channel_cell(ch[c]) for c in CHANNELS)
+            mean = perception_ratio(flights[p][sc])
+            w(f"| {sc} | {p} | {'-' if mean is None else format(mean, '.3f')} | {cells} |")
     w("")
     if zen is not None:
         w("Over zenoh (`motioncue fly --fast --transport zenoh --platform full-size`, lockstep, every stage its "

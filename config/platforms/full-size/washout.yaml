@@ -13,10 +13,11 @@ tilt:
   enabled: true
   lp_omega_rad_s: 2.0
   lp_zeta: 1.0
-  # above the roll (3.0) and pitch (3.6 deg/s) perception thresholds: felt as rotation. Best of the
-  # rates tried on the four flights this file was chosen on (mean nrmse 0.841; 2.5: 0.848), worst on
-  # all 23 shipped flights (1.059; 2.5: 1.038, tilt off 0.899): docs/figures/sweeps/full-size_tilt_rate.md
-  rate_limit_deg_s: 4.0
+  # below the roll (3.0) and pitch (3.6 deg/s) perception thresholds, per axis, so that the tilt
+  # is not felt as rotation. 4.0 (above them) was the best of the rates tried on the four flights
+  # this file was chosen on (mean nrmse 0.841; 2.5: 0.848) but the worst on all 23 shipped flights
+  # (1.059; 2.5: 1.038; roll + pitch false cues 0.0114 -> 0.0072): docs/figures/sweeps/full-size_tilt_rate.md
+  rate_limit_deg_s: 2.5
   limit_deg: 15.0
 roll:  {gain: 0.5, limit_deg_s: 30.0, hp_omega_rad_s: 1.0, hp_zeta: 1.0, hp_break_rad_s: 0.0}
 pitch: {gain: 0.6, limit_deg_s: 30.0, hp_omega_rad_s: 0.7, hp_zeta: 1.0, hp_break_rad_s: 0.0}
