@@ -1,5 +1,5 @@
-"""Numeric helpers shared by every part's compiled kernels (numba, inlined), and the decorator
-of the allocation-free kernels.
+"""Numeric helpers shared by every part's compiled kernels (numba), and the decorator of the
+allocation-free kernels.
 
 Each exists once: the ZOH model step ``predict`` (also y = C x + D u), ``clip`` / ``clip_sym``
 the ZYX rotation ``rot_zyx`` and the SISO response ``ss_response``; :func:`kernel`.
@@ -21,12 +21,16 @@ def kernel(fn=None, **options):
     controller, plant: ~60 array arguments) 2.7 -> 1.3-1.6 us on the development VM, with the same
     numbers bit for bit (docs/performance.md). A kernel so compiled cannot allocate (numba refuses to
     compile one that does); the callers keep the arrays alive. ``options`` go to ``njit`` (``nogil``).
+
+    The small helpers are kernels too, called rather than inlined at numba's IR level
+    (``inline="always"``): the same speed (LLVM inlines them), a quarter less to compile on a cold
+    cache (the controller stage's kernels 8.7 -> 5.9 s, every stage's together 21.6 -> 16.8 s).
     """
     opts = {"cache": True, "_nrt": False, **options}
     return njit(**opts) if fn is None else njit(**opts)(fn)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def predict(x, u, Phi, Gam, out):
     """out = Phi x + Gam u (the ZOH model step of the observer and the plant; also y = C x + D u)."""
     n = x.shape[0]
@@ -40,19 +44,19 @@ def predict(x, u, Phi, Gam, out):
         out[i] = s
 
 
-@njit(cache=True, inline="always")
+@kernel
 def clip(x: float, lo: float, hi: float) -> float:
     """``x`` limited to [lo, hi] (lo <= hi); NaN passes through, as with numpy.clip."""
     return hi if x > hi else (lo if x < lo else x)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def clip_sym(x: float, lim: float) -> float:
     """``x`` limited to [-lim, lim] (lim >= 0); NaN passes through."""
     return lim if x > lim else (-lim if x < -lim else x)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def rot_zyx(roll: float, pitch: float, yaw: float):
     """The rotation R_platform2base = Rz(yaw) Ry(pitch) Rx(roll), row by row, as a 9-tuple.
 

@@ -21,8 +21,9 @@ from motioncue.service.zygote import STOP_SIGNALS
 #: the stage modules warmed, in the order the supervisor starts them
 WARM_STAGES = ("plant", "controller", "kinematics", "washout", "fdm")
 #: with a cold numba cache (a fresh install) the stages compile in two processes at once, in
-#: groups of about equal compile time (measured on the full-size rig: controller 16 s; plant 8,
-#: kinematics 5, washout 5 s), and the zygote then loads what they cached
+#: groups of about equal compile time (measured on the full-size rig, each stage alone on a cold
+#: cache, session 18's VM: controller 5.9 s, washout 2.1; kinematics 5.1, plant 3.7, fdm 0.1), and
+#: the zygote then loads what they cached
 COLD_GROUPS = (("controller", "washout"), ("plant", "kinematics", "fdm"))
 #: the modules whose compiled kernels the stages run (their cache decides cold or warm)
 KERNEL_MODULES = ("motioncue._jit", "motioncue.control._kernels", "motioncue.cueing._kernels",
@@ -44,8 +45,8 @@ def cache_is_cold() -> bool:
     for name in KERNEL_MODULES:
         for obj in vars(importlib.import_module(name)).values():
             index = getattr(getattr(getattr(obj, "_cache", None), "_cache_file", None), "_load_index", None)
-            if index is None or getattr(obj, "targetoptions", {}).get("inline") == "always":
-                continue                          # not a kernel, or one only ever compiled into its callers
+            if index is None:
+                continue                          # not a kernel
             try:
                 ok = bool(index())                # {} when absent or stale (the source changed)
             except Exception:  # noqa: BLE001 - an unreadable cache is a cold one

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from motioncue._jit import clip_sym, kernel
 from motioncue._jit import predict as _predict
 from motioncue.control.tolerances import TOL as _TOL
@@ -24,7 +22,7 @@ AW_NONE, AW_CLAMP, AW_BACKCALC, AW_DIRECTION = 0, 1, 2, 3
 AW_CODES = {"none": AW_NONE, "clamp": AW_CLAMP, "backcalc": AW_BACKCALC, "direction_backcalc": AW_DIRECTION}
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _stop_speed(d: float, a: float, T: float) -> float:
     if d <= 0.0:
         return 0.0
@@ -33,7 +31,7 @@ def _stop_speed(d: float, a: float, T: float) -> float:
     return (d / T + a * T * n * (n + 1) * 0.5) / (n + 1)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _stop_distance(s: float, a: float, T: float) -> float:
     if s <= 0.0:
         return 0.0
@@ -41,7 +39,7 @@ def _stop_distance(s: float, a: float, T: float) -> float:
     return T * ((n + 1) * s - a * T * n * (n + 1) * 0.5)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _absmax(x) -> float:
     m = 0.0
     for i in range(x.shape[0]):
@@ -50,7 +48,7 @@ def _absmax(x) -> float:
     return m
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _mat_absmax(M, x) -> float:
     """|M x|_inf."""
     m = 0.0
@@ -63,7 +61,7 @@ def _mat_absmax(M, x) -> float:
     return m
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _accel_along(u, amax, use_macc, Macc, vbudget) -> float:
     un = _absmax(u)
     a = amax
@@ -74,7 +72,7 @@ def _accel_along(u, amax, use_macc, Macc, vbudget) -> float:
     return a
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _in_safe(p, use_bounds, lo, hi, use_hold, G, hold_v) -> bool:
     if use_bounds:
         for i in range(p.shape[0]):
@@ -85,7 +83,7 @@ def _in_safe(p, use_bounds, lo, hi, use_hold, G, hold_v) -> bool:
     return True
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _stop_ok(w, v, p, amax, use_macc, Macc, vbudget, T, use_bounds, lo, hi, use_hold, G, hold_v) -> bool:
     """Is the stop point of braking along ``v`` from ``w`` inside the safe set? (p: scratch)"""
     s = _absmax(v)

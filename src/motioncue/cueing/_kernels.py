@@ -12,7 +12,7 @@ from motioncue._jit import clip_sym, kernel, rot_zyx
 from motioncue._jit import predict as _predict
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _lin_step(x, xn, Ad, Bd, C, D, u, y):
     """y = C x + D u, then x <- Ad x + Bd u (one period of a LinearBank)."""
     _predict(x, u, C, D, y)

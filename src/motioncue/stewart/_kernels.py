@@ -106,7 +106,7 @@ def check_poses(P, F, Mj, base_axes, platform_axes, lo, hi, cos_b, cos_p, need, 
                             hold_lim, L, top)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _mask_one(P, c, L, top):
     """The static-limit mask of the one pose P[0] with the platform's PoseChecks ``c``."""
     return _pose_mask(P, 0, c.F, c.Mj, c.base_axes, c.platform_axes, c.lo, c.hi, c.cos_b, c.cos_p, c.need, c.Ln,
