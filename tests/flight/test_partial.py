@@ -17,7 +17,7 @@ from motioncue.cli import main
 from motioncue.cueing.fdm import FlightDynamics
 from motioncue.cueing.perception import load_perception
 from motioncue.cueing.washout import load_washout_config, make_washout
-from motioncue.flight.inprocess import CHUNK, MIN_SAMPLES, STAGE_TIME_KEYS, fly, summarize, write_outputs
+from motioncue.flight.inprocess import CHUNK, FIRST_CHUNK, MIN_SAMPLES, STAGE_TIME_KEYS, fly, summarize, write_outputs
 from motioncue.flight.zenoh_runner import Recording, RecordingError, result_from_recording
 
 ARRAYS = ("t", "pose_cmd", "pose_req", "leg_target", "leg_meas", "leg_true", "u_fdm", "f_body", "w_body", "on_ground")
@@ -52,11 +52,13 @@ def full(dsg, platform):
 
 @pytest.mark.parametrize("fused", [True, False])
 def test_a_stopped_flight_is_a_prefix_of_the_whole_one(dsg, platform, full, fused):
-    n_stop = 3 if fused else 300          # fused: polled per chunk of CHUNK periods; per stage: per period
+    # fused: polled before each chunk (32, 32, 64, 128 rows, then up to CHUNK: inprocess._chunk_size);
+    # per stage: before each period
+    n_stop = 5 if fused else 300
     stop = After(n_stop)
     res = fly("c172_takeoff", make_washout(load_washout_config(), 1 / 120), dsg, platform, max_duration_s=10.0,
               fused=fused, stop=stop)
-    k = (n_stop - 1) * (CHUNK if fused else 1)
+    k = FIRST_CHUNK * (1 + 1 + 2 + 4) if fused else n_stop - 1
     assert res.interrupted and res.stop_reason.startswith("stopped at t = ")
     assert len(res.t) == k < len(full.t)
     assert res.scenario_duration_s == pytest.approx(10.0)
