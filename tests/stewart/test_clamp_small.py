@@ -307,7 +307,7 @@ def test_reset_count_bits_and_limit_names(platform, oracle):
     (state, args, work) = clamp.kernel_state()
     assert state[0] is clamp.prev and state[1] is clamp.prev_L
     assert np.array_equal(args[0], [0.5] * 3 + [1.0] * 3) and args[2] == pytest.approx(platform.leg_max_speed_mps * FDM_DT)
-    assert len(work) == 10 and all(w.shape in ((6,), (1, 6), (6, 3)) for w in work)
+    assert len(work) == 9 and all(w.shape in ((6,), (1, 6), (6, 3)) for w in work)
 
 
 @pytest.mark.parametrize("which", ["shipped", "no_hold", "wide_cones"])
@@ -350,7 +350,7 @@ def test_the_fused_chains_kernel_state_clamps_like_step(platform, oracle):
     assert prev.dtype == float and np.array_equal(prev, start)
     assert np.max(np.abs(prev_L - oracle.lengths(platform.neutral_abs + start)[0])) < 1e-12
     assert (chk.lo, chk.hi) == platform.stroke_bounds(True) and chk.hold_lim == platform.hold_voltage_limit_v
-    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, top, _ = work
+    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, top = work
     last_L = prev_L.copy()
     for q in reqs:
         q_in = np.ascontiguousarray(q, float)

@@ -41,7 +41,7 @@ def cue_chunk(n, k0, f_in, w_in, washout, clamp, logs, eff_in, use_eff, req_in):
     last_f, last_w, pose, tilt = wo_io
     prev, prev_L = cp_state
     box, neutral_abs, vstep, grid, chk = cp_args
-    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, top, _target_dev = cp_work
+    out_pose, out_L, P, L_row, req, res, zeros6, Pabs, top = cp_work
     bad = 0
     nl = out_L.shape[0]
     for i in range(n):

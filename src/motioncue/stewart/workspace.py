@@ -127,7 +127,7 @@ class WorkspaceClamp:
         pl = self.pl
         self.prev = np.array(self.prev, float)
         self.prev_L = np.array(self.prev_L, float)
-        work = (np.empty(6), np.empty(6)) + self._buffers() + (np.empty(6),)
+        work = (np.empty(6), np.empty(6)) + self._buffers()
         return ((self.prev, self.prev_L), (self.box, pl.neutral_abs, pl.leg_max_speed_mps * self.dt, _GRID,
                                            pl.kernel_args(True)), work)
 
