@@ -111,3 +111,27 @@ def test_a_stale_target_fades_the_platform_to_neutral(dsg, platform, fused):
     late = _samples(1, 180, surge=3.0)                # 0.5 s after the last sample
     _feed(ch, late)
     assert ch.policy.mode.name in ("FADING", "READY")
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_the_cue_may_run_ahead_of_the_control_periods_with_the_same_numbers(dsg, platform, fused):
+    """cue() of rows the control has not reached (what fly's source thread does beside the chain's
+    thread) leaves every log as run() row by row gives it; control() of rows not yet cued is refused."""
+    a, b = _chain(dsg, platform, fused), _chain(dsg, platform, fused)
+    samples = _samples(90, surge=1.5)
+    for ch in (a, b):
+        for i, s in enumerate(samples):
+            ch.keep(i, s)
+    a.run(30)
+    a.run(60)
+    b.cue(60)                              # two chunks cued before the first one's control
+    b.control(30)
+    b.cue(30)
+    with pytest.raises(ValueError, match=r"control of rows 30\.\.119, but only rows up to 89 are cued"):
+        b.control(90)
+    b.control(60)
+    assert (a.k, a.j, a.kc) == (b.k, b.j, b.kc) == (90, a.j, 90) and a.j > 700
+    for name, col in a.log.cols.items():
+        np.testing.assert_array_equal(col[:90], b.log.cols[name][:90], err_msg=name)
+    np.testing.assert_array_equal(a.log.u[:a.j], b.log.u[:b.j])
+    assert a.limits == b.limits and len(a.limits) == 90
