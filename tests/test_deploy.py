@@ -75,7 +75,9 @@ def click_options(*path: str) -> set[str]:
 
 
 @pytest.mark.parametrize("host", sorted(HOSTS))
-def test_each_host_runs_its_own_stages_and_no_plant_beside_a_driver(host):
+def test_each_host_runs_its_own_stages_under_its_target(host):
+    """Each host's units are the stages of its table, wanted by and part of its target, and none of them
+    starts the simulated plant under another name (the driver's host: the test below, on the files)."""
     want, target = HOSTS[host]
     units = units_of(host)
     assert set(units) == want
