@@ -392,6 +392,16 @@ def plant_step(x, xn, y, Phi, Gam, H, c, u):
 
 
 @kernel
+def plant_lengths(neutral, E, px, out):
+    """out = neutral + E px: the simulated plant's leg lengths (m) from its state ``px``."""
+    for i in range(out.shape[0]):
+        s = 0.0
+        for j in range(px.shape[0]):
+            s += E[i, j] * px[j]
+        out[i] = neutral[i] + s
+
+
+@kernel
 def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
     """``n`` control periods on one leg target: shaper, observer, controller, plant, with logging.
 
@@ -432,10 +442,7 @@ def run_periods(n, target_dev, loop, r_log, u_log, l_log, j0):
         row = j0 + k
         for i in range(r.shape[0]):
             r_log[row, i] = r[i] + neutral[i]
-            s = 0.0
-            for jj in range(px.shape[0]):
-                s += E[i, jj] * px[jj]
-            l_log[row, i] = neutral[i] + s
+        plant_lengths(neutral, E, px, l_log[row])
         for i in range(m):
             u_log[row, i] = u[i]
     return sat

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections import namedtuple
 
 from motioncue._jit import kernel
-from motioncue.control._kernels import run_periods
+from motioncue.control._kernels import plant_lengths, run_periods
 from motioncue.cueing._kernels import washout_step
 from motioncue.stewart._kernels import clamp_step
 
@@ -95,10 +95,7 @@ def control_chunk(n, k0, j0, m_max, c_end, leg_target, loop, logs, target_dev):
             j += nc
         for q in range(nl):
             leg_meas[k, q] = neutral[q] + py[q]
-            s = 0.0
-            for jj in range(px.shape[0]):
-                s += E[q, jj] * px[jj]
-            leg_true[k, q] = neutral[q] + s
+        plant_lengths(neutral, E, px, leg_true[k])
         for q in range(u.shape[0]):
             u_fdm[k, q] = u[q]
     return j, sat
