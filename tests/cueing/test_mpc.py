@@ -3,32 +3,12 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
-import yaml
 
-from motioncue.config import config_dir
 from motioncue.cueing.washout import load_washout_config, make_washout
 from motioncue.cueing.washout.mpc import NP, leg_jacobian
 from motioncue.errors import ConfigError
 
-DT = 1.0 / 120.0
-G = 9.80665
-MPC_YAML = config_dir() / "washout" / "mpc.yaml"
-
-
-def cfg(**overrides):
-    d = yaml.safe_load(MPC_YAML.read_text())
-    for key, value in overrides.items():
-        node = d
-        *path, last = key.split(".")
-        for k in path:
-            node = node.setdefault(k, {})
-        node[last] = value
-    return load_washout_config(MPC_YAML, data=d)
-
-
-#: every axis free (the shipped paper file holds sway, roll and yaw at neutral: tests of the algorithm
-#: itself need them)
-FREE = {"limits.excursion": {"x": None, "y": None, "z": None, "roll": None, "pitch": None, "yaw": None}}
+from _support.mpc import DT, FREE, G, MPC_YAML, cfg
 
 
 @pytest.fixture(scope="module")

@@ -469,10 +469,13 @@ class AircraftState:
     """One FDM sample, SI, reused between steps (no per-step allocation).
 
     ``effects`` is the sample's :class:`EffectInputs` when the source reads them, else None.
+    ``forecast`` is the aircraft's look-ahead from this sample (:class:`motioncue.cueing.lookahead.Lookahead`:
+    rows of the next samples' ``f_pilot_body_mps2`` and ``omega_body_rad_s``, never changed once made) on
+    the samples a source with a look-ahead forecasts from, else None.
     """
 
     __slots__ = ("t_s", "f_pilot_body_mps2", "omega_body_rad_s", "omega_dot_body_rad_s2", "euler_rad",
-                 "on_ground", "h_agl_m", "vc_mps", "effects")
+                 "on_ground", "h_agl_m", "vc_mps", "effects", "forecast")
 
     def __init__(self):
         self.t_s = 0.0
@@ -484,6 +487,7 @@ class AircraftState:
         self.h_agl_m = 0.0
         self.vc_mps = 0.0
         self.effects: EffectInputs | None = None
+        self.forecast: np.ndarray | None = None
 
     def copy(self) -> "AircraftState":
         """An independent copy (arrays copied)."""
@@ -492,6 +496,7 @@ class AircraftState:
         for k in ("f_pilot_body_mps2", "omega_body_rad_s", "omega_dot_body_rad_s2", "euler_rad"):
             getattr(s, k)[:] = getattr(self, k)
         s.effects = None if self.effects is None else self.effects.copy()
+        s.forecast = self.forecast
         return s
 
 
@@ -512,10 +517,14 @@ class FlightDynamics:
         A JSBSim ``<output>`` file loaded before the initial conditions, e.g. a ``type="FLIGHTGEAR"``
         output that makes this flight send FlightGear's native FDM packets (a stand-in simulator:
         examples/jsbsim_flightgear_sender.py). The aircraft's own outputs stay removed.
+    lookahead : Lookahead, optional
+        Forecast the aircraft from its current state on every ``lookahead.every``-th sample
+        (``state.forecast``; :mod:`motioncue.cueing.lookahead`).
     """
 
     def __init__(self, scenario: Scenario | str | None = None, settle_s: float = 0.05, dt_s: float | None = None,
-                 effect_inputs: bool = False, output_directive: str | None = None):
+                 effect_inputs: bool = False, output_directive: str | None = None, lookahead=None):
+        self.lookahead = lookahead
         self.scenario = scenario if isinstance(scenario, Scenario) else resolve_scenario(scenario)
         self.effect_inputs = bool(effect_inputs)
         self.settle_s = float(settle_s)
@@ -531,6 +540,8 @@ class FlightDynamics:
     def close(self) -> None:
         """Release JSBSim and delete the temporary aircraft overlay folder."""
         self.fdm = None
+        if getattr(self, "lookahead", None) is not None:
+            self.lookahead.close()
         if self._tmp_aircraft:
             shutil.rmtree(self._tmp_aircraft, ignore_errors=True)
             self._tmp_aircraft = None
@@ -613,6 +624,9 @@ class FlightDynamics:
             if not self._run():
                 raise ScenarioError(f"scenario {self.scenario.name!r} ended during its first {self.settle_s} s")
         self._read_prev()
+        self._n = 0
+        if self.lookahead is not None:
+            self.lookahead.attach(fdm, self._tmp_aircraft, root.find("use").get("aircraft"))
 
     def _run(self) -> bool:
         """One JSBSim step; a JSBSim error (a failed trim, ...) becomes a ScenarioError naming the scenario."""
@@ -716,6 +730,9 @@ class FlightDynamics:
             # the inputs of the previous read describe this sample's instant; swap the buffers
             s.effects, self._eff_prev = self._eff_prev, s.effects
         self._read_prev()
+        if self.lookahead is not None:
+            s.forecast = self.lookahead.forecast() if self._n % self.lookahead.every == 0 else None
+        self._n += 1
         return s
 
 
@@ -754,9 +771,11 @@ class RecordedFlight:
 
     @classmethod
     def record(cls, scenario: Scenario | str | None = None, *, effect_inputs: bool = False,
-               max_duration_s: float | None = None) -> "RecordedFlight":
-        """Fly ``scenario`` in JSBSim to its end (or to the first sample after ``max_duration_s``) and keep it."""
-        return cls.from_source(FlightDynamics(scenario, effect_inputs=effect_inputs), max_duration_s)
+               max_duration_s: float | None = None, lookahead=None) -> "RecordedFlight":
+        """Fly ``scenario`` in JSBSim to its end (or to the first sample after ``max_duration_s``) and keep it
+        (with the forecasts of ``lookahead``, if given: :class:`motioncue.cueing.lookahead.Lookahead`)."""
+        return cls.from_source(FlightDynamics(scenario, effect_inputs=effect_inputs, lookahead=lookahead),
+                               max_duration_s)
 
     @classmethod
     def from_source(cls, source, max_duration_s: float | None = None) -> "RecordedFlight":

@@ -111,13 +111,19 @@ class ChainLog:
         self.l_true = np.empty((m, 6))
         self.l_meas = np.empty((m, 6)) if noisy else None     # noise-free: the measured lengths are the plant's
         self.lost = np.zeros(m, bool)
+        self.forecasts: dict[int, np.ndarray] = {}     # row -> the source's look-ahead from it (few rows have one)
 
     def keep_sample(self, i: int, s) -> None:
-        """Row ``i``'s sample: time, specific force, angular rate, on-ground."""
+        """Row ``i``'s sample: time, specific force, angular rate, on-ground, and its look-ahead if it has one."""
         self.t[i] = s.t_s
         self.f[i] = s.f_pilot_body_mps2
         self.w[i] = s.omega_body_rad_s
         self.on_ground[i] = s.on_ground
+        fc = getattr(s, "forecast", None)
+        if fc is not None:
+            self.forecasts[i] = fc
+        elif self.forecasts:
+            self.forecasts.pop(i, None)
 
 
 class CueChain:
@@ -156,6 +162,7 @@ class CueChain:
         self.log = ChainLog(n_fdm, n_ctrl, plant.noise > 0)
         self.elog = _EffectsRecorder(effects, n_fdm) if effects is not None else None
         self.fused = bool(fused)
+        self._takes_forecast = hasattr(washout, "take_forecast")
         self._req = np.zeros(6)
         self._target_dev = np.zeros(pl.neutral_lengths_m.shape[0])
         self._events: list[str] = []
@@ -277,6 +284,10 @@ class CueChain:
         lg = self.log
         clock = time.perf_counter
         c1 = clock()
+        if lg.forecasts and self._takes_forecast:
+            fc = lg.forecasts.get(k)
+            if fc is not None:
+                self.washout.take_forecast(fc)
         pose = self.washout.step(lg.f[k], lg.w[k])
         if self.elog is not None:
             pose = add_effect(pose, self.elog.run(k, 1)[0], self._req)

@@ -73,6 +73,7 @@ class Job:
     effects: str | None = None      # motion-effects YAML flown with (None: no effects)
     motion: object = None           # the scenario's RecordedFlight (None: fly JSBSim in the worker)
     scenario_source: str = "motioncue"   # "replay": scenario_script is a recording (replay:FILE)
+    lookahead: tuple | None = None  # (horizon s, every n samples): record the look-ahead forecasts too
 
 
 def _record(job: Job):
@@ -86,8 +87,28 @@ def _record(job: Job):
         if job.effects is not None:
             raise ScenarioError(f"replay:{job.scenario_script}: a recording carries no effect inputs (no --effects)")
         return RecordedFlight.from_source(ReplaySource(job.scenario_script), job.max_duration_s)
+    from motioncue.cueing.lookahead import Lookahead
+
     sc = Scenario(job.scenario_name, Path(job.scenario_script), "", "motioncue")
-    return RecordedFlight.record(sc, effect_inputs=job.effects is not None, max_duration_s=job.max_duration_s)
+    la = None if job.lookahead is None else Lookahead(*job.lookahead)
+    return RecordedFlight.record(sc, effect_inputs=job.effects is not None, max_duration_s=job.max_duration_s,
+                                 lookahead=la)
+
+
+def _lookahead(jobs: list[Job]) -> tuple | None:
+    """The look-ahead a scenario's recording must carry for its jobs (the longest horizon any of their
+    washouts asks for, every gcd of their solves' samples), or None when none asks."""
+    from motioncue.cueing import FDM_DT_S
+
+    specs = []
+    for j in jobs:
+        spec = getattr(j.washout.for_platform(j.platform.spec).load(), "lookahead_spec", None)
+        spec = spec(FDM_DT_S) if spec is not None else None
+        if spec is not None:
+            specs.append(spec)
+    if not specs:
+        return None
+    return max(h for h, _ in specs), math.gcd(*(e for _, e in specs))
 
 
 def _finite(x):
@@ -313,7 +334,8 @@ def _with_motions(jobs: list[Job], scs: list, n_workers: int) -> list[Job]:
     """The jobs with their scenario's one recorded flight (JSBSim flies each scenario once)."""
     # the aircraft does not depend on the platform or the washout: JSBSim flies each scenario
     # once, and every combination replays that flight (cueing/fdm.py RecordedFlight)
-    firsts = [next(j for j in jobs if j.scenario_name == s.name) for s in scs]
+    firsts = [replace(next(j for j in jobs if j.scenario_name == s.name),
+                      lookahead=_lookahead([j for j in jobs if j.scenario_name == s.name])) for s in scs]
     if n_workers == 1 or len(firsts) == 1:
         motions = [_record(j) for j in firsts]
     else:

@@ -19,6 +19,7 @@ import numpy as np
 
 from motioncue.control.controller import Design
 from motioncue.cueing.fdm import FlightDynamics, Scenario
+from motioncue.cueing.lookahead import for_washout
 from motioncue.stewart.geometry import Platform
 from motioncue.cueing.perception import PerceptionConfig, cue_quality
 from motioncue.flight.chain import CHUNK, CueChain
@@ -73,7 +74,7 @@ def fly(scenario: Scenario | str | None, washout, d: Design, pl: Platform, *, pr
     """
     needs = effects is not None and getattr(effects, "needs_inputs", True)
     fdm = scenario if hasattr(scenario, "step") and hasattr(scenario, "reset") else FlightDynamics(
-        scenario, effect_inputs=needs)
+        scenario, effect_inputs=needs, lookahead=for_washout(washout))
     t0 = time.perf_counter()
     fdm.reset()
     dt = fdm.dt_s

@@ -96,26 +96,9 @@ class OptimalWashout(MPCWashout):
         self.qp.P = self.qp.cost_matrix(self.Wy)
         self.solver.setup(self.qp)
 
-    def _mean_input(self, t0: float, t1: float) -> np.ndarray:
-        U, dt = self._U, self.dt_s
-        n = len(U)
-        i0 = min(max(int(np.floor(t0 / dt + 1e-9)), 0), n - 1)
-        i1 = min(max(int(np.ceil(t1 / dt - 1e-9)), i0 + 1), n)
-        return U[i0:i1].mean(axis=0)
-
     def _predict_aircraft(self, u_ac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The aircraft's perceived signals (N, 6) and rates (N, 3) over the horizon, from its true future."""
-        rates = np.empty((self.N, 3))
-        t = (self.k + 1) * self.dt_s             # the samples after the one just read (index k)
-        lead = None
-        if self.model.lead is not None:
-            lead = self._mean_input(t, t + self.cfg.predictor.lead_s)
-            t += self.cfg.predictor.lead_s
-        for k in range(self.N):
-            self._raw_targets[k] = self._mean_input(t, t + self.dts[k])
-            t += self.dts[k]
-            rates[k] = self._mean_input(t - self.dt_s, t)[3:]
-        return self.model.aircraft_ahead(self.x_ac, self._raw_targets, lead), rates
+        return self._known_ahead(self._U, 0)
 
     def step(self, f_pilot_body_mps2: np.ndarray, omega_body_rad_s: np.ndarray) -> np.ndarray:
         """One FDM period of the known flight (its k-th sample); returns the pose offset (a view, reused)."""

@@ -165,7 +165,7 @@ class Limits(Strict):
 
 
 class Predictor(Strict):
-    """How the aircraft's motion is extrapolated over the horizon: held, decaying to zero, or split.
+    """How the aircraft's motion is extrapolated over the horizon: held, decaying to zero, split, or looked ahead.
 
     Parameters
     ----------
@@ -173,7 +173,15 @@ class Predictor(Strict):
         hold (the current aircraft motion over the whole horizon), decay (to zero), or split: the
         motion's slow part (a first-order low-pass of the past input, time constant
         ``lowpass_time_s``) held, the rest (current minus slow) decaying with ``decay_time_s``. A
-        sustained force or rate is held, an oscillation or a jolt is not.
+        sustained force or rate is held, an oscillation or a jolt is not. lookahead: the aircraft's
+        own flight model flown ahead from its current state with its controls held, where the source
+        is JSBSim (:mod:`motioncue.cueing.lookahead`; the source forecasts at every solve); a solve
+        without a forecast (another source, a failed forecast) predicts as split does (counted in
+        ``forecast_misses``).
+    lookahead_trust_s : float or None
+        lookahead: how far ahead the forecast is trusted: at time t into the plan it weighs
+        ``exp(-t / lookahead_trust_s)``, the split extrapolation the rest (the forecast holds the
+        controls, the pilot does not); null: the forecast over the whole horizon.
     decay_time_s : float
         Time constant of the decay.
     lowpass_time_s : float
@@ -184,10 +192,11 @@ class Predictor(Strict):
         same predictor (so it is still a forecast from the past, never the scenario's future).
     """
 
-    kind: Literal["hold", "decay", "split"] = "hold"
+    kind: Literal["hold", "decay", "split", "lookahead"] = "hold"
     decay_time_s: float = Field(1.0, gt=0)
     lowpass_time_s: float = Field(2.0, gt=0)
     lead_s: float = Field(0.0, ge=0, le=0.2)
+    lookahead_trust_s: float | None = Field(None, gt=0)
 
 
 class Solver(Strict):
@@ -274,3 +283,14 @@ class MPCConfig(Strict):
         if self.step_s >= self.horizon_s:
             raise ValueError(f"step_s must be < horizon_s, got {self.step_s} >= {self.horizon_s}")
         return self
+
+    def lookahead_spec(self, dt_s: float) -> tuple[float, int] | None:
+        """What the source must forecast for ``predictor.kind: lookahead`` at FDM period ``dt_s``: (how far
+        in s: the horizon, the lead and one solve period, so a forecast still covers the next solve; every
+        how many samples: the solve's); None for the other predictors."""
+        if self.predictor.kind != "lookahead":
+            return None
+        from motioncue.cueing.washout.mpc.model import horizon
+
+        every, T_solve, dts = horizon(self.solve_rate_hz, self.horizon_s, self.step_s, dt_s)
+        return float(dts.sum()) + self.predictor.lead_s + T_solve, every

@@ -72,6 +72,7 @@ class MPCWashout:
         self._clamp = WorkspaceClamp(platform, self.dt_s)
         self.legs = LegLinearisation(platform, cfg.limits.hold_voltage_fraction)
         self.model = PredictionModel(pc, self.g, self.dt_s, self.dts, cfg.predictor.lead_s, cfg.gravity_exact)
+        self._trust = self._trust_weights(cfg.predictor)
         self.thr = thresholds(pc)
         self.Wy0 = np.diag(cfg.weights.perceived.array() / self.thr ** 2)
         self.Wy = self.Wy0.copy()
@@ -104,6 +105,10 @@ class MPCWashout:
         self.Wy = self.Wy0.copy()
         self.legs.J = None
         self._k_lin = 0
+        self._fc: np.ndarray | None = None       # the source's latest look-ahead (predictor.kind: lookahead)
+        self._fc_first = 0
+        self.forecasts_used = 0
+        self.forecast_misses = 0
 
     def _inputs(self, f_body, w_body) -> np.ndarray:
         if np.isfinite(f_body).all():
@@ -120,24 +125,121 @@ class MPCWashout:
         self._in[3:] = w * self.cfg.rate_scale
         return self._in
 
-    def _predict_aircraft(self, u_ac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Perceived aircraft signals (N, 6) and rates (N, 3) at the horizon's steps, per the predictor;
-        the inputs per step in ``_raw_targets``."""
+    def _trust_weights(self, pr) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """The forecast's weights per horizon step (inputs at the steps' middles, rates at their ends) and
+        the lead's, ``exp(-t / lookahead_trust_s)`` from the plan's start; None: the forecast alone."""
+        tau = pr.lookahead_trust_s
+        if tau is None:
+            return None
+        ends = pr.lead_s + np.cumsum(self.dts)
+        mids = ends - 0.5 * self.dts
+        return np.exp(-mids / tau)[:, None], np.exp(-ends / tau)[:, None], float(np.exp(-0.5 * pr.lead_s / tau))
+
+    def lookahead_spec(self) -> tuple[float, int] | None:
+        """What a source must forecast for this washout (:meth:`MPCConfig.lookahead_spec`), or None."""
+        return self.cfg.lookahead_spec(self.dt_s)
+
+    def take_forecast(self, forecast: np.ndarray) -> None:
+        """The source's look-ahead from the sample the next :meth:`step` gets (rows of the following
+        samples' ``f_pilot_body_mps2`` and ``omega_body_rad_s``: :mod:`motioncue.cueing.lookahead`), kept
+        as this washout's inputs; used by the solves until a newer one comes or it no longer covers the
+        horizon. Ignored unless ``predictor.kind`` is lookahead."""
+        if self.cfg.predictor.kind != "lookahead":
+            return
+        fc = np.asarray(forecast, float)
+        if fc.ndim != 2 or fc.shape[1] != 6 or not np.isfinite(fc).all():
+            self.forecast_misses += 1
+            return
+        self._fc = self._inputs_of(fc[:, :3], fc[:, 3:])
+        self._fc_first = self.k + 1              # its row 0 is the sample after the next step's
+
+    def _inputs_of(self, f_body: np.ndarray, w_body: np.ndarray) -> np.ndarray:
+        """The prediction model's inputs (rows) for body-axis specific forces and rates (rows)."""
+        u = np.empty((len(f_body), 6))
+        u[:, :3] = (body_to_platform(f_body) - np.array([0.0, 0.0, self.g])) * self.cfg.specific_force_scale
+        u[:, 3:] = body_to_platform(w_body) * self.cfg.rate_scale
+        return u
+
+    def _mean_input(self, U: np.ndarray, first: int, t0: float, t1: float) -> np.ndarray:
+        """Mean of the known inputs ``U`` (row 0: sample ``first``) over the samples in [t0, t1) (s from
+        sample 0; rounded outwards to whole samples, clipped to the rows there are)."""
+        n, dt = len(U), self.dt_s
+        a = min(max(int(np.floor(t0 / dt + 1e-9)) - first, 0), n - 1)
+        b = min(max(int(np.ceil(t1 / dt - 1e-9)) - first, a + 1), n)
+        return U[a:b].mean(axis=0)
+
+    def _known_inputs(self, U: np.ndarray, first: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The inputs per horizon step (N, 6), the rates at the steps' ends (N, 3) and the lead's input from
+        known future inputs ``U`` (row 0: sample ``first``): per step the mean input over that step, exactly
+        as the plan's zero-order hold sees it."""
+        raw, rates = np.empty((self.N, 6)), np.empty((self.N, 3))
+        t = (self.k + 1) * self.dt_s             # the samples after the one just read (index k)
+        lead = None
+        if self.model.lead is not None:
+            lead = self._mean_input(U, first, t, t + self.cfg.predictor.lead_s)
+            t += self.cfg.predictor.lead_s
+        for k in range(self.N):
+            raw[k] = self._mean_input(U, first, t, t + self.dts[k])
+            t += self.dts[k]
+            rates[k] = self._mean_input(U, first, t - self.dt_s, t)[3:]
+        return raw, rates, lead
+
+    def _known_ahead(self, U: np.ndarray, first: int) -> tuple[np.ndarray, np.ndarray]:
+        """Perceived aircraft signals (N, 6) and rates (N, 3) over the horizon from known future inputs ``U``
+        (row 0: sample ``first``, :meth:`_known_inputs`); the inputs per step in ``_raw_targets``."""
+        raw, rates, lead = self._known_inputs(U, first)
+        self._raw_targets[:] = raw
+        return self.model.aircraft_ahead(self.x_ac, self._raw_targets, lead), rates
+
+    def _forecast_covers(self) -> bool:
+        """Does the kept forecast reach over this solve's horizon (and lead)?"""
+        if self._fc is None:
+            return False
+        end = self.k + 1 + (float(sum(self.dts)) + self.cfg.predictor.lead_s) / self.dt_s
+        return self._fc_first <= self.k + 1 and end <= self._fc_first + len(self._fc) + 1e-6
+
+    def _extrapolated(self, u_ac: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The inputs per horizon step, the rates at the steps' ends and the lead's input extrapolated from the
+        past (hold, decay, split; lookahead without a forecast: split)."""
         pr = self.cfg.predictor
         # held part and decaying part of the input: hold (all held), decay (none), split (the low-pass held)
-        held = u_ac if pr.kind == "hold" else (self._u_lp if pr.kind == "split" else np.zeros_like(u_ac))
+        held = u_ac if pr.kind == "hold" else (self._u_lp if pr.kind in ("split", "lookahead") else np.zeros_like(u_ac))
         fast = u_ac - held
         lead = None
         t = 0.0
         if self.model.lead is not None:          # the aircraft lead_s ahead, by the predictor
             t = pr.lead_s
             lead = held + fast * np.exp(-0.5 * t / pr.decay_time_s)
-        rates = np.empty((self.N, 3))
+        raw, rates = np.empty((self.N, 6)), np.empty((self.N, 3))
         for k in range(self.N):
             tm = t + 0.5 * self.dts[k]
-            self._raw_targets[k] = held + fast * np.exp(-tm / pr.decay_time_s)
+            raw[k] = held + fast * np.exp(-tm / pr.decay_time_s)
             t += self.dts[k]
             rates[k] = (held + fast * np.exp(-t / pr.decay_time_s))[3:]
+        return raw, rates, lead
+
+    def _predict_aircraft(self, u_ac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Perceived aircraft signals (N, 6) and rates (N, 3) at the horizon's steps, per the predictor;
+        the inputs per step in ``_raw_targets``. With a forecast (lookahead), the forecast is trusted
+        with weight ``exp(-t / lookahead_trust_s)`` at a step's middle ``t``, the split extrapolation
+        with the rest."""
+        pr = self.cfg.predictor
+        raw, rates, lead = self._extrapolated(u_ac)
+        if pr.kind == "lookahead":
+            if self._forecast_covers():
+                self.forecasts_used += 1
+                fraw, frates, flead = self._known_inputs(self._fc, self._fc_first)
+                if self._trust is None:              # the forecast alone
+                    raw, rates, lead = fraw, frates, flead
+                else:
+                    wr, wt, wl = self._trust
+                    raw += wr * (fraw - raw)
+                    rates += wt * (frates - rates)
+                    if lead is not None:
+                        lead += wl * (flead - lead)
+            else:
+                self.forecast_misses += 1
+        self._raw_targets[:] = raw
         return self.model.aircraft_ahead(self.x_ac, self._raw_targets, lead), rates
 
     def _adapt_weights(self) -> np.ndarray | None:

@@ -1,0 +1,160 @@
+"""A causal look-ahead of the aircraft: its own flight model flown ahead from now, controls held.
+
+The MPC washout's plan needs the aircraft's motion over its horizon; a live flight's future is
+unknown. Where the source is JSBSim, the flight model itself can say where the aircraft is going
+from where it is: :class:`Lookahead` keeps a second JSBSim of the same aircraft (the same silenced
+overlay, the same step, no script, no turbulence), and every ``every`` samples sets it to the
+flight's current state (position, body velocities, attitude, body rates, the steady wind) with the
+flight's current control inputs (every writable ``fcs/``, ``ap/`` and ``guidance/`` property, the
+gear command), and flies it ``horizon_s`` ahead. The samples it returns are the source's own
+(:class:`motioncue.cueing.fdm.AircraftState` fields, time-aligned the same way: the specific force
+after a step with the rates from before it).
+
+Causal by construction: it reads the flight only at the sample it forecasts from; what the script
+does later (its events, its turbulence) is not known to it (tests/cueing/test_lookahead.py changes
+the script after that sample and gets the same forecast).
+
+JSBSim cannot copy an FDM's state (JSBSim-Team/jsbsim#194): ``run_ic`` sets the copy's kinematic
+state but keeps its flight-control actuators, filters and engines where its previous look-ahead
+left them (``FGFDMExec::RunIC`` does not re-initialise the models). Those settle to the held
+controls within the horizon, so they stay close to the flight's; the first forecast flies one
+horizon unseen to warm them. Measured on the c172 approach (a forecast every 0.5 s, 2 s each, RMS
+over the horizon against the flight): surge force 0.39 m/s^2 against 0.71 holding the current
+value, sway 0.36 against 1.21, roll rate 0.013 against 0.072 rad/s (docs/cueing.md).
+
+A forecast costs ``horizon_s / dt`` JSBSim steps (3-5 ms for 2 s on the shipped aircraft). A JSBSim
+error in the copy (a trim, a crash) is not the flight's: that forecast is None and counted in
+``failures``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motioncue.cueing.fdm import FT2M, _import_jsbsim, jsbsim_root
+
+#: the copy's initial conditions from the flight's properties: (ic property, flight property)
+IC_FROM = (("ic/lat-geod-rad", "position/lat-geod-rad"), ("ic/long-gc-rad", "position/long-gc-rad"),
+           ("ic/terrain-elevation-ft", "position/terrain-elevation-asl-ft"), ("ic/h-sl-ft", "position/h-sl-ft"),
+           ("ic/u-fps", "velocities/u-fps"), ("ic/v-fps", "velocities/v-fps"), ("ic/w-fps", "velocities/w-fps"),
+           ("ic/phi-rad", "attitude/phi-rad"), ("ic/theta-rad", "attitude/theta-rad"),
+           ("ic/psi-true-rad", "attitude/psi-rad"), ("ic/p-rad_sec", "velocities/p-rad_sec"),
+           ("ic/q-rad_sec", "velocities/q-rad_sec"), ("ic/r-rad_sec", "velocities/r-rad_sec"))
+#: the steady wind (NED, ft/s) the copy flies in; the flight's turbulence is not known ahead
+WIND = ("atmosphere/wind-north-fps", "atmosphere/wind-east-fps", "atmosphere/wind-down-fps")
+#: the control inputs copied: every writable property under these folders, and these
+CONTROL_FOLDERS = ("fcs/", "ap/", "guidance/")
+CONTROL_EXTRA = ("gear/gear-cmd-norm", "gear/gear-pos-norm")     # the gear command and its transit
+#: what a forecast row holds, as the source's sample: specific force at the pilot (ft/s^2) and inertial body rates
+FORCE = ("accelerations/a-pilot-x-ft_sec2", "accelerations/a-pilot-y-ft_sec2", "accelerations/a-pilot-z-ft_sec2")
+RATES = ("velocities/pi-rad_sec", "velocities/qi-rad_sec", "velocities/ri-rad_sec")
+
+
+def _writable(fdm, folder: str) -> list[str]:
+    """Every read-write property under ``folder`` of a loaded FGFDMExec."""
+    return [line[:-5].strip() for line in fdm.query_property_catalog(folder).splitlines() if line.endswith("(RW)")]
+
+
+class Lookahead:
+    """See the module docstring.
+
+    Parameters
+    ----------
+    horizon_s : float
+        How far each forecast reaches (s).
+    every : int
+        Forecast on every ``every``-th sample (from the first, index 0).
+    """
+
+    def __init__(self, horizon_s: float, every: int = 1):
+        if not horizon_s > 0:
+            raise ValueError(f"Lookahead horizon_s must be > 0 s, got {horizon_s!r}")
+        if int(every) < 1:
+            raise ValueError(f"Lookahead every must be >= 1 sample, got {every!r}")
+        self.horizon_s = float(horizon_s)
+        self.every = int(every)
+        self._copy = None
+        self.forecasts = 0
+        self.failures = 0
+
+    def attach(self, fdm, aircraft_path: str, aircraft: str) -> None:
+        """Build the copy for the flight ``fdm`` (a loaded, initialised FGFDMExec) of ``aircraft``, found
+        in ``aircraft_path`` (the flight's own silenced overlay)."""
+        jsbsim = _import_jsbsim()
+        cp = jsbsim.FGFDMExec(str(jsbsim_root()))
+        cp.set_debug_level(0)
+        cp.set_aircraft_path(aircraft_path)
+        if not cp.load_model(aircraft):
+            raise ValueError(f"Lookahead: JSBSim could not load aircraft {aircraft!r} from {aircraft_path}")
+        self.dt_s = float(fdm.get_delta_t())
+        cp.set_dt(self.dt_s)
+        self.n = max(1, int(round(self.horizon_s / self.dt_s)))
+        pm, cpm = fdm.get_property_manager(), cp.get_property_manager()
+        names = [p for f in CONTROL_FOLDERS for p in _writable(fdm, f)] + [p for p in CONTROL_EXTRA if pm.hasNode(p)]
+        names = [p for p in names if cpm.hasNode(p)]
+        self._controls = [(pm.get_node(p).get_double_value, cpm.get_node(p).set_double_value) for p in names]
+        self._ic = [(pm.get_node(b).get_double_value, cpm.get_node(a).set_double_value) for a, b in IC_FROM]
+        self._wind = [(pm.get_node(p).get_double_value, cpm.get_node(p).set_double_value) for p in WIND]
+        self._f = tuple(cpm.get_node(p).get_double_value for p in FORCE)
+        self._w = tuple(cpm.get_node(p).get_double_value for p in RATES)
+        self._w_flight = tuple(pm.get_node(p).get_double_value for p in RATES)
+        self._copy = cp
+        self._error = jsbsim.BaseError
+        self._warm = False
+        self.forecasts = 0
+        self.failures = 0
+
+    def close(self) -> None:
+        """Release the copy."""
+        self._copy = None
+
+    def _fly(self) -> np.ndarray:
+        cp = self._copy
+        for get, put in self._controls:
+            put(get())
+        for get, put in self._ic:
+            put(get())
+        cp.run_ic()
+        for get, put in self._wind:          # after run_ic: it sets the wind from the (windless) IC
+            put(get())
+        if not self._warm:                   # the copy's engines, actuators and filters from rest: one horizon
+            cp["propulsion/set-running"] = -1
+            for _ in range(self.n):
+                cp.run()
+            self._warm = True
+            return self._fly()
+        out = np.empty((self.n, 6))
+        gx, gy, gz = self._f
+        gp, gq, gr = self._w
+        w = [g() for g in self._w_flight]    # the next sample's rates: the flight's, now
+        for i in range(self.n):
+            cp.run()
+            out[i, 0], out[i, 1], out[i, 2] = gx() * FT2M, gy() * FT2M, gz() * FT2M
+            out[i, 3], out[i, 4], out[i, 5] = w
+            w = [gp(), gq(), gr()]
+        return out
+
+    def forecast(self) -> np.ndarray | None:
+        """The flight's next ``n`` samples from its current state, controls held: rows of the source's
+        ``f_pilot_body_mps2`` (3) and ``omega_body_rad_s`` (3), the first row the sample after the one
+        the flight has just given. None if the copy failed (counted)."""
+        if self._copy is None:
+            raise ValueError("Lookahead.forecast() before attach()")
+        try:
+            out = self._fly()
+        except self._error:
+            self.failures += 1
+            return None
+        if not np.isfinite(out).all():
+            self.failures += 1
+            return None
+        self.forecasts += 1
+        return out
+
+
+def for_washout(washout) -> Lookahead | None:
+    """The look-ahead a washout asks its source for (``washout.lookahead_spec()``: the MPC's with
+    ``predictor.kind: lookahead``), or None."""
+    spec = getattr(washout, "lookahead_spec", None)
+    spec = spec() if spec is not None else None
+    return None if spec is None else Lookahead(*spec)
