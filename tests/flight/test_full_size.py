@@ -101,3 +101,29 @@ def test_lockstep_over_zenoh_equals_in_process_on_full_size(fs):
     assert np.max(np.abs(a.r_ctrl - b.r_ctrl)) <= 1e-9
     assert np.max(np.abs(a.u_ctrl - b.u_ctrl)) <= 1e-7
     assert np.max(np.abs(a.leg_meas - b.leg_meas)) <= 1e-9
+
+
+@pytest.mark.rig
+def test_the_look_ahead_mpc_flies_the_same_over_zenoh_as_in_process(fs):
+    """The fdm stage publishes aircraft/forecast before each solve's state and the washout stage hands it to
+    its MPC: in lockstep the legs equal the in-process flight's, whose look-ahead changes the legs against
+    the split predictor's (so a forecast lost on the way would show)."""
+    from motioncue.config import config_dir
+    from motioncue.cueing.fdm import resolve_scenario
+    from motioncue.flight.zenoh_runner import fly_zenoh
+    from motioncue.service.transport import free_port
+
+    sc = resolve_scenario("c172_approach_touchdown")
+    wpath = str(config_dir() / "platforms" / "full-size" / "mpc.yaml")
+    sets = ("predictor.kind=lookahead",)
+
+    def inproc(overrides):
+        return fly(sc, make_washout(load_washout_config(wpath, overrides=overrides), 1 / 120, fs.platform),
+                   fs.design, fs.platform, physical=fs.plant_physics, max_duration_s=3.0)
+
+    a, split = inproc(sets), inproc(("predictor.kind=split",))
+    assert np.max(np.abs(a.r_ctrl - split.r_ctrl)) > 1e-4
+    b = fly_zenoh(sc, wpath, fs.design, fs.platform, lockstep=True, endpoint=f"tcp/127.0.0.1:{free_port()}",
+                  duration_s=3.0, platform="full-size", washout_set=sets)
+    assert a.r_ctrl.shape == b.r_ctrl.shape
+    assert np.max(np.abs(a.r_ctrl - b.r_ctrl)) <= 1e-9

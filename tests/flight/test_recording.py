@@ -26,6 +26,7 @@ SAMPLES = {
     "legs/measured": wire.LegsMeasured(V(6), 400),
     "estop": wire.Estop(True, 3),
     "aircraft/effect_inputs": wire.EffectInputs(*V(12), np.array([True, False, True]), V(3)),
+    "aircraft/forecast": wire.AircraftForecast(V(12).reshape(2, 6)),
 }
 
 
@@ -134,10 +135,16 @@ def test_bad_paths_are_refused_naming_them(tmp_path):
 def test_the_recorders_decoding_equals_wire_decode_for_every_message_type():
     from motioncue.flight.recorder import _LAYOUT, _fast_wire_message, wire_message
 
-    assert set(_LAYOUT) == set(wire.MsgType) == set(WIRE_KINDS)
+    # the one variable-length message is decoded by wire.decode itself
+    assert set(_LAYOUT) | {wire.MsgType.AIRCRAFT_FORECAST} == set(wire.MsgType) == set(WIRE_KINDS)
     for trial in range(20):
-        for msg in SAMPLES.values():
+        for key, msg in SAMPLES.items():
             b = wire.encode(msg, seq=trial + 1, t_s=trial / 120, wall_time_s=1.7e9 + trial / 7)
+            if isinstance(msg, wire.AircraftForecast):
+                assert _fast_wire_message(b) is None
+                kind, m, _, seq = sample_message(f"motioncue/sim/{key}", b)
+                assert (kind, seq) == ("aircraft_forecast", trial + 1) and m["rows"] == msg.rows.tolist()
+                continue
             t, fast = _fast_wire_message(b)
             assert t == wire.decode(b)[0].type and fast == wire_message(*wire.decode(b))
             assert json.dumps(fast) == json.dumps(wire_message(*wire.decode(b)))     # the same JSON, types too

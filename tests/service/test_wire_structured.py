@@ -27,6 +27,8 @@ DOC = {
     7: ("<18d", "EFFECT_INPUTS"),
 }
 DOC_SIZES = {1: 120, 2: 48, 3: 112, 4: 112, 5: 56, 6: 8, 7: 144}
+# the one variable-length type: rows of 6 doubles, 1 to 1200 of them
+FORECAST, FORECAST_ROW, FORECAST_ROWS = 8, 48, 1200
 MODES = range(7)            # 0 PARKED .. 6 ESTOP
 HDR = "<2sBBIQdd"
 
@@ -44,6 +46,15 @@ def doc_verdict(buf: bytes):
         return "bad magic"
     if ver != 1:
         return "unsupported wire version"
+    if typ == FORECAST:
+        n, rest = divmod(size, FORECAST_ROW)
+        if rest or not 1 <= n <= FORECAST_ROWS or len(buf) != 32 + size:
+            return "payload is"
+        if not (math.isfinite(t_s) and math.isfinite(wall)):
+            return "non-finite time"
+        if not all(map(math.isfinite, struct.unpack_from(f"<{6 * n}d", buf, 32))):
+            return "non-finite value"
+        return None
     if typ not in DOC:
         return "unknown message type"
     fmt, _ = DOC[typ]
@@ -131,6 +142,12 @@ def test_every_version_byte_but_1_is_refused_and_every_type_byte_is_checked(typ)
         buf = doc_header(t, DOC_SIZES[typ]) + body
         if t == typ:
             assert wire.decode(buf)[0].type == t
+        elif t == FORECAST:                                  # whole rows of doubles decode as a forecast
+            if DOC_SIZES[typ] % FORECAST_ROW == 0:
+                assert wire.decode(buf)[0].type == t
+            else:
+                with pytest.raises(wire.WireError, match="AIRCRAFT_FORECAST: payload is"):
+                    wire.decode(buf)
         elif t in DOC:
             with pytest.raises(wire.WireError, match="payload is"):
                 if DOC_SIZES[t] == DOC_SIZES[typ]:          # same size (targets/commands): decodes as the other type
@@ -234,6 +251,10 @@ def test_structured_fuzz_accepts_exactly_what_the_document_allows(buf):
     h, p = wire.decode(buf)
     magic, ver, typ, size, seq, t_s, wall = struct.unpack_from(HDR, buf)
     assert (h.type, h.seq, h.t_s, h.wall_time_s) == (typ, seq, t_s, wall)
+    if typ == FORECAST:
+        assert p.rows.ravel().tolist() == list(struct.unpack_from(f"<{size // 8}d", buf, 32))
+        assert wire.encode(p, h.seq, h.t_s, h.wall_time_s) == buf
+        return
     vals = struct.unpack_from(DOC[typ][0], buf, 32)
     flat = []
     for v in vars(p).values():
@@ -315,3 +336,23 @@ def test_to_json_is_the_listen_contract():
                                        "engage": True, "reason": 5}
     import json
     json.dumps(d)                                            # JSON-ready
+
+
+def test_a_forecast_is_whole_rows_of_six_finite_doubles():
+    rows = np.arange(18, dtype=float).reshape(3, 6) / 7.0
+    buf = wire.encode(wire.AircraftForecast(rows), 5, 1.25, 2.0)
+    assert buf == doc_header(FORECAST, 144, seq=5, t_s=1.25, wall=2.0) + struct.pack("<18d", *rows.ravel())
+    h, p = wire.decode(buf, wire.MsgType.AIRCRAFT_FORECAST)
+    assert (h.type, h.seq) == (FORECAST, 5) and np.array_equal(p.rows, rows)
+    for n in (1, FORECAST_ROWS):                       # the bounds themselves decode
+        wire.decode(doc_header(FORECAST, n * 48) + bytes(n * 48))
+    for size in (0, 47, 49, (FORECAST_ROWS + 1) * 48):
+        with pytest.raises(wire.WireError, match=rf"AIRCRAFT_FORECAST: payload is {size} bytes"):
+            wire.decode(doc_header(FORECAST, size) + bytes(size))
+    bad = rows.copy()
+    bad[2, 4] = math.nan
+    with pytest.raises(wire.WireError, match="AIRCRAFT_FORECAST: non-finite value in payload"):
+        wire.decode(doc_header(FORECAST, 144) + struct.pack("<18d", *bad.ravel()))
+    for shape in ((0, 6), (3, 5), (FORECAST_ROWS + 1, 6)):
+        with pytest.raises(wire.WireError, match=r"AIRCRAFT_FORECAST: rows must be \(1..1200, 6\)"):
+            wire.encode(wire.AircraftForecast(np.zeros(shape)), 1, 0.0)

@@ -40,11 +40,21 @@ IC_FROM = (("ic/lat-geod-rad", "position/lat-geod-rad"), ("ic/long-gc-rad", "pos
            ("ic/phi-rad", "attitude/phi-rad"), ("ic/theta-rad", "attitude/theta-rad"),
            ("ic/psi-true-rad", "attitude/psi-rad"), ("ic/p-rad_sec", "velocities/p-rad_sec"),
            ("ic/q-rad_sec", "velocities/q-rad_sec"), ("ic/r-rad_sec", "velocities/r-rad_sec"))
-#: the steady wind (NED, ft/s) the copy flies in; the flight's turbulence is not known ahead
-WIND = ("atmosphere/wind-north-fps", "atmosphere/wind-east-fps", "atmosphere/wind-down-fps")
-#: the control inputs copied: every writable property under these folders, and these
+#: the wind (NED, ft/s) the copy flies in: the flight's steady wind plus its turbulence now, held (frozen:
+#: the turbulence ahead is not known; without it the copy starts at another angle of attack and sideslip and
+#: forecasts the aircraft's answer to a gust that stops)
+WIND = (("atmosphere/wind-north-fps", "atmosphere/total-wind-north-fps"),
+        ("atmosphere/wind-east-fps", "atmosphere/total-wind-east-fps"),
+        ("atmosphere/wind-down-fps", "atmosphere/total-wind-down-fps"))
+#: the control inputs copied: every writable property under these folders, the propulsion commands
+#: (``propulsion/*_cmd``: magnetos, starter, cutoff) and these
 CONTROL_FOLDERS = ("fcs/", "ap/", "guidance/")
 CONTROL_EXTRA = ("gear/gear-cmd-norm", "gear/gear-pos-norm")     # the gear command and its transit
+#: per engine, whether it runs (set on the copy only where it differs: setting it restarts an engine)
+RUNNING = "propulsion/engine[{i}]/set-running"
+#: the piston engines' magnetos: write-only in JSBSim, so they follow the flight's engines on the copy (off
+#: when none of them runs, both when one does), or a windmilling piston engine the flight stopped restarts there
+MAGNETOS = "propulsion/magneto_cmd"
 #: what a forecast row holds, as the source's sample: specific force at the pilot (ft/s^2) and inertial body rates
 FORCE = ("accelerations/a-pilot-x-ft_sec2", "accelerations/a-pilot-y-ft_sec2", "accelerations/a-pilot-z-ft_sec2")
 RATES = ("velocities/pi-rad_sec", "velocities/qi-rad_sec", "velocities/ri-rad_sec")
@@ -91,10 +101,17 @@ class Lookahead:
         self.n = max(1, int(round(self.horizon_s / self.dt_s)))
         pm, cpm = fdm.get_property_manager(), cp.get_property_manager()
         names = [p for f in CONTROL_FOLDERS for p in _writable(fdm, f)] + [p for p in CONTROL_EXTRA if pm.hasNode(p)]
+        names += [p for p in _writable(fdm, "propulsion/") if p.endswith("_cmd") and p.count("/") == 1]
         names = [p for p in names if cpm.hasNode(p)]
+        n_eng = int(fdm.get_propulsion().get_num_engines())
+        run = [RUNNING.format(i=i) for i in range(n_eng)]
+        self._running = [(pm.get_node(p).get_double_value, cpm.get_node(p).get_double_value,
+                          cpm.get_node(p).set_double_value) for p in run if pm.hasNode(p) and cpm.hasNode(p)]
+        self._magnetos = cpm.get_node(MAGNETOS).set_double_value if cpm.hasNode(MAGNETOS) else None
+        self._any_ran = True
         self._controls = [(pm.get_node(p).get_double_value, cpm.get_node(p).set_double_value) for p in names]
         self._ic = [(pm.get_node(b).get_double_value, cpm.get_node(a).set_double_value) for a, b in IC_FROM]
-        self._wind = [(pm.get_node(p).get_double_value, cpm.get_node(p).set_double_value) for p in WIND]
+        self._wind = [(pm.get_node(b).get_double_value, cpm.get_node(a).set_double_value) for a, b in WIND]
         self._f = tuple(cpm.get_node(p).get_double_value for p in FORCE)
         self._w = tuple(cpm.get_node(p).get_double_value for p in RATES)
         self._w_flight = tuple(pm.get_node(p).get_double_value for p in RATES)
@@ -123,6 +140,15 @@ class Lookahead:
                 cp.run()
             self._warm = True
             return self._fly()
+        any_runs = False
+        for flight, now, put in self._running:
+            runs = flight() > 0.5
+            any_runs |= runs
+            if runs != (now() > 0.5):
+                put(float(runs))
+        if self._magnetos is not None and any_runs != self._any_ran:
+            self._magnetos(3.0 if any_runs else 0.0)
+            self._any_ran = any_runs
         out = np.empty((self.n, 6))
         gx, gy, gz = self._f
         gp, gq, gr = self._w
@@ -158,3 +184,14 @@ def for_washout(washout) -> Lookahead | None:
     spec = getattr(washout, "lookahead_spec", None)
     spec = spec() if spec is not None else None
     return None if spec is None else Lookahead(*spec)
+
+
+def stage_args(washout_yaml, sets, dt_s: float) -> list[str]:
+    """The fdm stage's ``--lookahead-s`` and ``--lookahead-every`` that washout file ``washout_yaml`` (with the
+    ``--set`` overrides ``sets``) asks for at FDM period ``dt_s`` (an MPC with ``predictor.kind: lookahead``),
+    or none."""
+    from motioncue.cueing.washout import load_washout_config
+
+    spec = getattr(load_washout_config(washout_yaml, overrides=tuple(sets)), "lookahead_spec", None)
+    spec = spec(float(dt_s)) if spec is not None else None
+    return [] if spec is None else ["--lookahead-s", repr(spec[0]), "--lookahead-every", str(spec[1])]

@@ -34,6 +34,7 @@ WIRE_KINDS = {
     wire.MsgType.LEGS_MEASURED: "legs_measured",
     wire.MsgType.ESTOP: "estop",
     wire.MsgType.EFFECT_INPUTS: "effect_inputs",
+    wire.MsgType.AIRCRAFT_FORECAST: "aircraft_forecast",
 }
 
 
@@ -92,7 +93,9 @@ def _fast_wire_message(buf: bytes) -> tuple[wire.MsgType, dict] | None:
         mtype = wire.MsgType(typ)
     except ValueError:
         return None
-    st = wire.PAYLOADS[mtype]
+    st = wire.PAYLOADS.get(mtype)
+    if st is None:              # variable length (AIRCRAFT_FORECAST): wire.decode
+        return None
     if ver != wire.VERSION or size != st.size or len(buf) != wire.HEADER_SIZE + st.size:
         return None
     vals = st.unpack_from(buf, wire.HEADER_SIZE)

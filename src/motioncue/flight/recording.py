@@ -100,6 +100,11 @@ _WIRE = {
         "gear_wow": {"type": "array", "items": {"type": "boolean"}, "minItems": 3, "maxItems": 3,
                      "description": "weight on wheels: nose, left main, right main"},
         "gear_compression_velocity_mps": _vec(3, "gear compression velocities, m/s (> 0 compressing)")}),
+    "aircraft_forecast": ("motioncue.AircraftForecast", {
+        "rows": {"type": "array", "items": _vec(6, "f_pilot_body_mps2 (3, m/s^2) and omega_body_rad_s (3, rad/s) "
+                                                   "of one following FDM sample, as in aircraft_state"),
+                 "minItems": 1, "description": "the aircraft's look-ahead from the state of the same seq "
+                                               "(an MPC with predictor.kind: lookahead), first row the next sample"}}),
 }
 
 #: kinds that are not wire messages: kind -> (schema name, properties, required)

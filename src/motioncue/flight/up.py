@@ -144,11 +144,15 @@ def _tap(session, rig: str, record):
 
 def _start(sup, stop, opts: UpOptions, prof: list[str], washout_yaml: str, fdm_src: list[str]) -> None:
     """Start every stage in order (and the console), unless a stop comes first."""
+    from motioncue.cueing import FDM_DT_S
+    from motioncue.cueing.lookahead import stage_args
+
     fx = ["--effects", opts.effects_yaml] if opts.effects_yaml else []
     starts = ([("plant", prof)] if not opts.no_plant else []) + [
         ("controller", prof), ("kinematics", prof),
         ("washout", prof + ["--washout", washout_yaml] + [x for kv in opts.sets for x in ("--set", kv)] + fx),
-        ("fdm", fdm_src + (["--effect-inputs"] if opts.effects_yaml else []))]
+        ("fdm", fdm_src + (["--effect-inputs"] if opts.effects_yaml else [])
+         + (stage_args(washout_yaml, opts.sets, FDM_DT_S) if fdm_src[0] == "--scenario" else []))]
     for name, extra in starts:
         if stop.is_set():
             return

@@ -500,9 +500,20 @@ class _FlightSpec:
             fdm_args = [*ls, "--scenario", str(getattr(self.scenario, "script", self.scenario))]
         if self.effects_yaml:
             fdm_args.append("--effect-inputs")
+        if source is None or source.kind == "jsbsim":
+            fdm_args += _lookahead_args(self.washout_yaml, self.platform, self.washout_set, self.dt)
         if self.duration_s is not None:
             fdm_args += ["--duration", repr(float(self.duration_s))]
         return fdm_args
+
+
+def _lookahead_args(washout_yaml, platform, sets, dt_s: float) -> list[str]:
+    """:func:`motioncue.cueing.lookahead.stage_args` of the washout stage's file (``washout_yaml``, or the profile's)."""
+    from motioncue.cueing.lookahead import stage_args
+    from motioncue.rig import resolve_profile
+
+    path = washout_yaml if washout_yaml is not None else str(resolve_profile(platform)[0].washout_path)
+    return stage_args(path, sets, dt_s)
 
 
 def _fdm_timing(scenario, live: bool, timing, duration_s: float | None, sup: Supervisor) -> tuple[float, float]:

@@ -45,6 +45,12 @@ class Keys:
         return self.key("aircraft/state")
 
     @property
+    def aircraft_forecast(self) -> str:
+        """``motioncue/{rig}/aircraft/forecast`` (fdm -> washout, when the washout looks ahead: an MPC with
+        ``predictor.kind: lookahead``)."""
+        return self.key("aircraft/forecast")
+
+    @property
     def aircraft_effect_inputs(self) -> str:
         """``motioncue/{rig}/aircraft/effect_inputs`` (fdm -> washout, when a run has motion effects)."""
         return self.key("aircraft/effect_inputs")

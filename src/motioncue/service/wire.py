@@ -11,6 +11,9 @@ Little-endian. A 32-byte header, then a fixed-size payload per message type:
     16     8    f64    sim time t_s (s)
     24     8    f64    publisher wall-clock time (s since the Unix epoch)
 
+One message has a payload of variable length: ``AIRCRAFT_FORECAST``, rows of 6 doubles (1 to
+:data:`MAX_FORECAST_ROWS` of them; the header's payload length says how many).
+
 Decoders never raise past a node: :func:`decode` raises :class:`WireError` (a
 ``MotioncueError``) with the reason, and nodes count and drop such samples.
 Non-finite numbers are rejected: a command or target must never carry NaN.
@@ -49,6 +52,7 @@ class MsgType(IntEnum):
     LEGS_MEASURED = 5
     ESTOP = 6
     EFFECT_INPUTS = 7
+    AIRCRAFT_FORECAST = 8
 
 
 #: flags of a leg command
@@ -64,6 +68,10 @@ PAYLOADS = {
     MsgType.ESTOP: struct.Struct("<II"),
     MsgType.EFFECT_INPUTS: struct.Struct("<18d"),
 }
+
+#: AIRCRAFT_FORECAST: at most this many rows (10 s at 120 Hz)
+MAX_FORECAST_ROWS = 1200
+_FORECAST_ROW = 48          # 6 doubles
 
 LIMIT_BITS = CLAMP_LIMITS    # bit i of LegsTarget.limits_mask (stewart.limits, the one registry)
 
@@ -176,6 +184,16 @@ class EffectInputs:
                          *np.asarray(self.gear_wow, float), *self.gear_compression_velocity_mps], float)
 
 
+@dataclass
+class AircraftForecast:
+    """aircraft/forecast: the aircraft's look-ahead from the state of the same seq (motioncue.cueing.lookahead).
+
+    ``rows`` (n, 6): per following FDM sample, ``f_pilot_body_mps2`` (3) and ``omega_body_rad_s`` (3), as
+    in AIRCRAFT_STATE; the first row is the sample after the state's.
+    """
+    rows: np.ndarray
+
+
 def _header(t: MsgType, seq: int, t_s: float, wall: float | None, size: int) -> bytes:
     return HEADER.pack(MAGIC, VERSION, int(t), size, seq, t_s, time.time() if wall is None else wall)
 
@@ -204,6 +222,12 @@ def encode(msg, seq: int, t_s: float, wall_time_s: float | None = None) -> bytes
     elif isinstance(msg, EffectInputs):
         t = MsgType.EFFECT_INPUTS
         body = PAYLOADS[t].pack(*msg.values())
+    elif isinstance(msg, AircraftForecast):
+        t = MsgType.AIRCRAFT_FORECAST
+        rows = np.ascontiguousarray(msg.rows, _F8)
+        if rows.ndim != 2 or rows.shape[1] != 6 or not 1 <= rows.shape[0] <= MAX_FORECAST_ROWS:
+            raise WireError(f"AIRCRAFT_FORECAST: rows must be (1..{MAX_FORECAST_ROWS}, 6), got {rows.shape}")
+        body = rows.tobytes()
     else:
         raise TypeError(f"cannot encode {type(msg).__name__}")
     return _header(t, seq, t_s, wall_time_s, len(body)) + body
@@ -244,6 +268,8 @@ def decode(buf: bytes, expect: MsgType | None = None):
         raise WireError(f"unknown message type {typ}")
     if expect is not None and mtype is not expect:
         raise WireError(f"expected a {expect.name} message, got {mtype.name}")
+    if mtype is MsgType.AIRCRAFT_FORECAST:
+        return _decode_forecast(buf, n_buf, size, seq, t_s, wall)
     st, nd = _LAYOUT[mtype]
     if size != st.size or n_buf != HEADER_SIZE + st.size:
         raise WireError(f"{mtype.name}: payload is {n_buf - HEADER_SIZE} bytes (header says {size}), expected {st.size}")
@@ -275,6 +301,20 @@ def decode(buf: bytes, expect: MsgType | None = None):
     else:
         p = Estop(ints[0] != 0, ints[1])
     return h, p
+
+
+def _decode_forecast(buf, n_buf: int, size: int, seq: int, t_s: float, wall: float):
+    """The variable-length AIRCRAFT_FORECAST (see :func:`decode`)."""
+    n, rest = divmod(size, _FORECAST_ROW)
+    if size != n_buf - HEADER_SIZE or rest or not 1 <= n <= MAX_FORECAST_ROWS:
+        raise WireError(f"AIRCRAFT_FORECAST: payload is {n_buf - HEADER_SIZE} bytes (header says {size}), expected "
+                        f"1 to {MAX_FORECAST_ROWS} rows of {_FORECAST_ROW}")
+    if not (math.isfinite(t_s) and math.isfinite(wall)):
+        raise WireError("AIRCRAFT_FORECAST: non-finite time in header")
+    rows = np.frombuffer(buf, _F8, 6 * n, HEADER_SIZE).reshape(n, 6).copy()
+    if not np.isfinite(rows).all():
+        raise WireError("AIRCRAFT_FORECAST: non-finite value in payload")
+    return Header(MsgType.AIRCRAFT_FORECAST, seq, t_s, wall), AircraftForecast(rows)
 
 
 def to_json(key: str, h: Header, p) -> dict:

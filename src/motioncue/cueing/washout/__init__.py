@@ -203,6 +203,10 @@ class RetunableWashout:
         self._k = 0
         self.retunes += 1
 
+    def take_forecast(self, forecast) -> None:
+        """The source's look-ahead (:meth:`MPCWashout.take_forecast`) to every washout in use that takes one."""
+        _give_forecast((self.active, self.old), forecast)
+
     def step(self, f_pilot_body_mps2, omega_body_rad_s):
         """The (blended) pose target for this FDM period (see :meth:`Washout.step`)."""
         new = self.active.step(f_pilot_body_mps2, omega_body_rad_s)
@@ -219,12 +223,22 @@ class RetunableWashout:
         return self.pose
 
 
+def _give_forecast(washouts, forecast) -> None:
+    for w in washouts:
+        take = getattr(w, "take_forecast", None)
+        if take is not None:
+            take(forecast)
+
+
 class _Frozen:
     """An interrupted blend, itself still blending, used as the 'old' side of a new blend."""
 
     def __init__(self, pose, old, active, x):
         self.old, self.active, self.x0 = old, active, x
         self.out = pose
+
+    def take_forecast(self, forecast) -> None:
+        _give_forecast((self.old, self.active), forecast)
 
     def step(self, f, w):
         a = self.old.step(f, w)

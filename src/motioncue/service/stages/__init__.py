@@ -30,6 +30,8 @@ def _check_flags(name: str, flags: dict) -> None:
     sets = tuple(flags.get("washout_set") or ())
     if sets and name != "washout":
         raise MotioncueError("--set only applies to the washout stage")
+    if flags.get("lookahead_s") and name != "fdm":
+        raise MotioncueError("--lookahead-s only applies to the fdm stage")
     if name == "washout":
         from motioncue.cueing.washout import load_washout_config
 

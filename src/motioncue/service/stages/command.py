@@ -38,6 +38,11 @@ class _StageCommand(ReportErrors, click.Command):
 @click.option("--effects", "effects_yaml", type=click.Path(dir_okay=False), default=None,
               help="washout: add the motion effects of this YAML (needs an fdm stage with --effect-inputs)")
 @click.option("--effect-inputs", is_flag=True, help="fdm: also publish aircraft/effect_inputs (for --effects)")
+@click.option("--lookahead-s", "lookahead_s", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="fdm, a JSBSim scenario: also publish aircraft/forecast, the aircraft flown this far ahead (s) "
+                   "from its state, controls held (for an MPC washout with predictor.kind: lookahead)")
+@click.option("--lookahead-every", "lookahead_every", type=click.IntRange(min=1), default=1, show_default=True,
+              help="fdm: forecast on every n-th sample (the MPC's solve)")
 @click.option("--dt", "dt_s", type=float, default=FDM_DT_S, show_default=True, help="FDM step (s)")
 @click.option("--config", type=click.Path(dir_okay=False), default=None, help="controller YAML")
 @click.option("--platform", default=None, help=PLATFORM_HELP + " [default: paper]")
@@ -50,13 +55,14 @@ class _StageCommand(ReportErrors, click.Command):
                    "the controller's 1 kHz loop thread (controller.yaml realtime:) and the simulated plant's "
                    "command thread are real time either way")
 def stage_cmd(name, connect, rig, zenoh_config, lockstep, scenario, duration, no_wait_ready, source, end_after_s,
-              washout_yaml, sets, effects_yaml, effect_inputs, dt_s, config, platform, start, sensor_noise_m,
-              exit_with_parent, user, password_file, realtime):
+              washout_yaml, sets, effects_yaml, effect_inputs, lookahead_s, lookahead_every, dt_s, config, platform,
+              start, sensor_noise_m, exit_with_parent, user, password_file, realtime):
     """Run one stage of the chain as a zenoh node: fdm, washout, kinematics, controller or plant."""
     sys.exit(run_stage(name, connect=list(connect) or None, rig=rig, zenoh_config=zenoh_config, lockstep=lockstep,
                        user=user, password_file=password_file, scenario=scenario, duration=duration,
                        wait_ready=not no_wait_ready, source=source, end_after_s=end_after_s, washout=washout_yaml,
-                       washout_set=tuple(sets), effects=effects_yaml, effect_inputs=effect_inputs, dt_s=dt_s,
+                       washout_set=tuple(sets), effects=effects_yaml, effect_inputs=effect_inputs,
+                       lookahead_s=lookahead_s, lookahead_every=lookahead_every, dt_s=dt_s,
                        config=config, platform=platform, start=start, sensor_noise_m=sensor_noise_m,
                        exit_with_parent=exit_with_parent, realtime=realtime))
 

@@ -44,6 +44,14 @@ class FdmOptions(StageOptions):
     effect_inputs : bool
         Also publish ``aircraft/effect_inputs`` (EFFECT_INPUTS) before each state: what the
         washout stage's motion effects need.
+    lookahead_s : float, optional
+        A JSBSim scenario: also publish ``aircraft/forecast`` (AIRCRAFT_FORECAST) before the state on
+        every ``lookahead_every``-th sample: the aircraft flown this far ahead (s) from that state with
+        its controls held (:mod:`motioncue.cueing.lookahead`), for an MPC washout with
+        ``predictor.kind: lookahead``. Other sources have no flight model to fly ahead: nothing is
+        published (the washout then predicts as ``split`` does, counted).
+    lookahead_every : int
+        Forecast on every n-th sample (the MPC's solve period in FDM samples).
     """
 
     scenario: str | None = None
@@ -51,6 +59,8 @@ class FdmOptions(StageOptions):
     wait_ready: bool = True
     ready_timeout_s: float = 60.0
     effect_inputs: bool = False
+    lookahead_s: float | None = None
+    lookahead_every: int = 1
     source: str | None = None
     end_after_s: float | None = None
 
@@ -83,14 +93,20 @@ class FdmNode(Node):
             from motioncue.cueing.sources import make_replay
 
             fdm = make_replay(spec, float(x.dt_s))
+            if x.lookahead_s:
+                log(self.name, f"source {spec.text}: a recording has no flight model to fly ahead: no aircraft/forecast")
         else:
             from motioncue.cueing.fdm import FlightDynamics
+            from motioncue.cueing.lookahead import Lookahead
 
-            fdm = FlightDynamics(spec.target if spec is not None else x.scenario, effect_inputs=x.effect_inputs)
+            la = Lookahead(x.lookahead_s, x.lookahead_every) if x.lookahead_s else None
+            fdm = FlightDynamics(spec.target if spec is not None else x.scenario, effect_inputs=x.effect_inputs,
+                                 lookahead=la)
         fdm.reset()
         duration = x.duration or fdm.end_time_s
         pub = self.publisher(self.keys.aircraft_state)
         pub_fx = self.publisher(self.keys.aircraft_effect_inputs) if x.effect_inputs else None
+        pub_fc = self.publisher(self.keys.aircraft_forecast) if getattr(fdm, "lookahead", None) is not None else None
         cmds = Fifo() if self.args.lockstep else Latest()
         sub = self.subscribe(self.keys.sync_period if self.args.lockstep else self.keys.legs_command, cmds)
         self.announce()
@@ -125,6 +141,8 @@ class FdmNode(Node):
                         time.sleep(delay)
                 if pub_fx is not None:      # first: the washout pairs it with the state of the same seq
                     pub_fx.put(wire.encode(wire.EffectInputs.from_inputs(s.effects), seq, s.t_s))
+                if pub_fc is not None and s.forecast is not None:      # first too, for the same reason
+                    pub_fc.put(wire.encode(wire.AircraftForecast(s.forecast), seq, s.t_s))
                 pub.put(wire.encode(msg, seq, s.t_s))
                 n += 1
                 if self.args.lockstep and not self._wait_period(cmds, seq):
@@ -134,7 +152,9 @@ class FdmNode(Node):
             fdm.close()
             if sub is not None:
                 sub.undeclare()
-        log(self.name, f"scenario done: {n} samples published")
+        la = getattr(fdm, "lookahead", None)
+        extra = f", {la.forecasts} forecasts ({la.failures} failed)" if la is not None else ""
+        log(self.name, f"scenario done: {n} samples published{extra}")
         return 0
 
     def _wait_ready(self, cmds, timeout_s: float) -> bool:

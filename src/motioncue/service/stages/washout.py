@@ -94,13 +94,60 @@ CURRENT_SUFFIX = "config/washout/current"
 class _PoseTargets:
     """Turns each aircraft state (with its effect inputs) into a published pose target; restarts after a gap."""
 
-    def __init__(self, name: str, wo, fx, pub, dt: float):
+    def __init__(self, name: str, wo, fx, pub, dt: float, lockstep: bool = False):
         """Targets of washout ``wo`` (and effects ``fx``) put on ``pub``; no state seen yet."""
         self.name, self.wo, self.fx, self.pub, self.dt = name, wo, fx, pub, dt
+        self.lockstep = bool(lockstep)   # lockstep: a solve's state always waits for its forecast (deterministic)
+        self.seen = False                # a forecast came: the fdm forecasts, so states wait for theirs
         self.last_t = None
+        self.forecasts: dict[int, np.ndarray] = {}      # seq -> the fdm's look-ahead from that state
+        self.pending = None          # a state waiting for its forecast: (header, state, inputs, since)
+        self.late = 0                # states that went without the forecast they waited for
+        self._spec_of = (None, None)
+
+    def _forecast_every(self) -> int | None:
+        """Every how many FDM samples the washout in use wants a forecast (None: it does not look ahead)."""
+        active = getattr(self.wo, "active", self.wo)
+        if self._spec_of[0] is not active:
+            spec = getattr(active, "lookahead_spec", None)
+            spec = spec() if spec is not None else None
+            self._spec_of = (active, None if spec is None else spec[1])
+        return self._spec_of[1]
+
+    def on_forecast(self, h, m) -> None:
+        """``aircraft/forecast`` of FDM step ``h.seq``: kept for its state (published before it, but the two keys'
+        samples may come in either order: a state waiting for it goes now)."""
+        self.forecasts[h.seq] = m.rows
+        self.seen = True
+        for old in [k for k in self.forecasts if k < h.seq - 16]:
+            del self.forecasts[old]
+        if self.pending is not None and self.pending[0].seq == h.seq:
+            ph, ps, pi, _ = self.pending
+            self.pending = None
+            self._step(ph, ps, pi)
+
+    def flush(self, max_wait_s: float = 0.0) -> None:
+        """A state that has waited ``max_wait_s`` (s) for its forecast goes without it (counted in ``late``)."""
+        if self.pending is not None and time.monotonic() - self.pending[3] >= max_wait_s:
+            ph, ps, pi, _ = self.pending
+            self.pending = None
+            self.late += 1
+            self._step(ph, ps, pi)
 
     def __call__(self, h, s, inputs) -> None:
-        """One aircraft state ``s`` of header ``h``: the washout (and effects) stepped, its pose target put."""
+        """One aircraft state ``s`` of header ``h``: the washout (and effects) stepped, its pose target put; a
+        state the fdm forecasts from (every n-th, when the washout looks ahead) waits for its forecast until
+        it comes, the next state comes or 0.2 s pass (:meth:`flush`)."""
+        if self.pending is not None:
+            self.flush()
+        every = self._forecast_every()
+        if (every is not None and (self.seen or self.lockstep) and (h.seq - 1) % every == 0
+                and h.seq not in self.forecasts):
+            self.pending = (h, s, inputs, time.monotonic())
+            return
+        self._step(h, s, inputs)
+
+    def _step(self, h, s, inputs) -> None:
         wo, dt, last_t = self.wo, self.dt, self.last_t
         if last_t is not None and (h.t_s - last_t > RESTART_GAP_S or h.t_s < last_t - 1e-9):
             # a live source that was silent or jumped (or a restarted fdm stage): the controller has
@@ -111,6 +158,10 @@ class _PoseTargets:
         elif last_t is not None and abs((h.t_s - last_t) - dt) > 1e-6 and h.t_s > last_t:
             log(self.name, f"FDM step {h.t_s - last_t:.6f} s differs from the washout's {dt:.6f} s")
         self.last_t = h.t_s
+        if self.forecasts:
+            fc = self.forecasts.pop(h.seq, None)
+            if fc is not None:
+                wo.take_forecast(fc)
         pose = wo.step(s.f_pilot_body_mps2, s.omega_body_rad_s)
         if self.fx is not None:
             pose = self.fx.add(pose, inputs)
@@ -183,7 +234,7 @@ class WashoutNode(Node):
         pub = self.publisher(self.keys.pose_target)
         status = self.publisher(self.keys.config_washout_status, express=False, realtime=False)
         fx = _StageEffects(self, dt, x.effects) if x.effects else None
-        process = _PoseTargets(self.name, wo, fx, pub, dt)
+        process = _PoseTargets(self.name, wo, fx, pub, dt, lockstep=self.args.lockstep)
         if fx is None:
             sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, lambda h, s: process(h, s, None))
             sub_fx = None
@@ -191,6 +242,7 @@ class WashoutNode(Node):
             sub = self.on_each(self.keys.aircraft_state, wire.MsgType.AIRCRAFT_STATE, lambda h, s: fx.on_state(h, s, process))
             sub_fx = self.on_each(self.keys.aircraft_effect_inputs, wire.MsgType.EFFECT_INPUTS,
                                   lambda h, m: fx.on_inputs(h, m, process))
+        sub_fc = self.on_each(self.keys.aircraft_forecast, wire.MsgType.AIRCRAFT_FORECAST, process.on_forecast)
         sub_cfg = self.subscribe(self.keys.config_washout, tunes)
         qry = self.session.declare_queryable(self.keys.key(CURRENT_SUFFIX), lambda q: self._reply_current(q, wo))
         self.wait_matching([pub])
@@ -200,11 +252,15 @@ class WashoutNode(Node):
             watched.append((x.effects, fx.retune))
         self._serve(_Live(wo, tunes, status, sets, fx, process), watched)
         sub.undeclare()
+        sub_fc.undeclare()
         sub_cfg.undeclare()
         qry.undeclare()
         report = getattr(wo.active, "solver_report", None)
         if report is not None:
             log(self.name, report())            # the MPC's fallbacks and solve times of this run
+        if process.late:
+            log(self.name, f"{process.late} states went without the forecast they waited for 0.2 s (does the fdm "
+                           f"stage run with --lookahead-s?)")
         if fx is not None:
             sub_fx.undeclare()
             fx.close()
@@ -216,6 +272,8 @@ class WashoutNode(Node):
         mtimes = {p: Path(p).stat().st_mtime for p, _ in watched if p}
         last_check = time.monotonic()
         while not self.stop.wait(0.05):
+            with self.lock:
+                live.process.flush(max_wait_s=0.2)     # a state whose forecast never came goes without it
             # live tuning: a put on config/washout (config/effects), or a YAML file changing on disk
             for text in live.tunes.drain():
                 self._retune(live.wo, text.decode("utf-8", "replace"), self.keys.config_washout, live.status, live.sets)

@@ -272,8 +272,12 @@ class MPCWashout:
         return True
 
     def solver_report(self) -> str:
-        """The solves since the last reset, one line: counts of every fallback and the solve times."""
-        return self.solver.report(self.projections)
+        """The solves since the last reset, one line: counts of every fallback and the solve times (and, looking
+        ahead, how many solves had the source's forecast)."""
+        line = self.solver.report(self.projections)
+        if self.cfg.predictor.kind == "lookahead":
+            line += f"; forecasts used {self.forecasts_used}, solves without one {self.forecast_misses}"
+        return line
 
     def _brake(self) -> None:
         """Critically damped, limited fade of the plan to neutral (the safe path)."""
