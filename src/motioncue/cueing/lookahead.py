@@ -52,6 +52,11 @@ CONTROL_FOLDERS = ("fcs/", "ap/", "guidance/")
 CONTROL_EXTRA = ("gear/gear-cmd-norm", "gear/gear-pos-norm")     # the gear command and its transit
 #: per engine, whether it runs (set on the copy only where it differs: setting it restarts an engine)
 RUNNING = "propulsion/engine[{i}]/set-running"
+#: per engine, the state the copy takes from the flight where JSBSim lets it be set: a turbine's spools (N1, N2
+#: in %). run_ic leaves a turbine in its trim phase, and the first step after it sets the spools to their
+#: steady state at the throttle: they are set again after that step (the 737's stall recovery, thrust ramping
+#: up: without it the copy's samples were 2.3 m/s^2 above the flight's)
+SPOOLS = ("propulsion/engine[{i}]/n1", "propulsion/engine[{i}]/n2")
 #: the piston engines' magnetos: write-only in JSBSim, so they follow the flight's engines on the copy (off
 #: when none of them runs, both when one does), or a windmilling piston engine the flight stopped restarts there
 MAGNETOS = "propulsion/magneto_cmd"
@@ -107,6 +112,9 @@ class Lookahead:
         run = [RUNNING.format(i=i) for i in range(n_eng)]
         self._running = [(pm.get_node(p).get_double_value, cpm.get_node(p).get_double_value,
                           cpm.get_node(p).set_double_value) for p in run if pm.hasNode(p) and cpm.hasNode(p)]
+        spools = [p.format(i=i) for i in range(n_eng) for p in SPOOLS]
+        self._spools = [(pm.get_node(p).get_double_value, cpm.get_node(p).set_double_value)
+                        for p in spools if pm.hasNode(p) and cpm.hasNode(p)]
         self._magnetos = cpm.get_node(MAGNETOS).set_double_value if cpm.hasNode(MAGNETOS) else None
         self._any_ran = True
         self._controls = [(pm.get_node(p).get_double_value, cpm.get_node(p).set_double_value) for p in names]
@@ -155,6 +163,9 @@ class Lookahead:
         w = [g() for g in self._w_flight]    # the next sample's rates: the flight's, now
         for i in range(self.n):
             cp.run()
+            if i == 0:
+                for get, put in self._spools:    # after the trim phase's step (SPOOLS)
+                    put(get())
             out[i, 0], out[i, 1], out[i, 2] = gx() * FT2M, gy() * FT2M, gz() * FT2M
             out[i, 3], out[i, 4], out[i, 5] = w
             w = [gp(), gq(), gr()]
