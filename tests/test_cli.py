@@ -131,6 +131,8 @@ def test_washout_command_plans_the_mpc_against_the_named_platform(tmp_path):
     for name in ("paper", "full-size"):
         res = run("washout", str(inp), "-o", str(tmp_path / f"{name}.csv"), "--platform", name, "--washout", mpc)
         assert res.exit_code == 0, res.output
+        # the file's look-ahead has no flight model here: said, and every solve (160 of 480 samples) split
+        assert "no flight model to fly ahead: its 160 solves predicted as split" in res.output
         out[name] = np.loadtxt(tmp_path / f"{name}.csv", delimiter=",", skiprows=1)[:, 1:]
     res = run("washout", str(inp), "-o", str(tmp_path / "default.csv"), "--washout", mpc)
     assert res.exit_code == 0, res.output

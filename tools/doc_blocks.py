@@ -419,6 +419,9 @@ def bench_last(c: Context, path: Path | None = None) -> str:
         rows.append((f"MPC ({rig}) solves / stopped at the budget / braked for", [f"{k}.solves", f"{k}.timeouts",
                                                                                  f"{k}.failures"], "n", "counted",
                      None))
+        if get(f"{k}.forecast_us.p50") is not None:       # a look-ahead MPC (the full-size profile's)
+            rows.append((f"MPC ({rig}) look-ahead forecast (the fdm stage, per solve) p50 / p99 / max",
+                         [f"{k}.forecast_us.p50", f"{k}.forecast_us.p99", f"{k}.forecast_us.max"], "ms", "said", None))
     rows += [
         ("`startup_time_s`: `up` launch to ENGAGED (full-size, the raise included)", ["startup_time_s.to_engaged"],
          "s", "<= 4 s", lambda v: v[0] <= 4.0),
@@ -483,3 +486,10 @@ def paper_optimal_23(c: Context) -> str:
 def full_size_optimal_23(c: Context) -> str:
     """docs/figures/sweeps/full-size_optimal_23.md: the full-size washouts and optimum on every shipped flight."""
     return _optimum_table("docs/figures/sweeps/full-size_optimal_23/evaluation.json")
+
+
+def full_size_lookahead(c: Context) -> str:
+    """docs/figures/sweeps/full-size_lookahead.md: the MPC's look-ahead against its split predictor (issue 26)."""
+    import lookahead_sweep
+
+    return lookahead_sweep.table("full-size")

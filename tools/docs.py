@@ -49,6 +49,7 @@ BLOCKS = {
     "docs/figures/cueing_numbers.md": {"cueing-numbers": b.cueing_numbers},
     "docs/figures/sweeps/paper_optimal_23.md": {"paper-optimal-23": b.paper_optimal_23},
     "docs/figures/sweeps/full-size_optimal_23.md": {"full-size-optimal-23": b.full_size_optimal_23},
+    "docs/figures/sweeps/full-size_lookahead.md": {"full-size-lookahead": b.full_size_lookahead},
 }
 
 #: the generators too slow for the check: what each writes, and its command (each takes ``--help``)
@@ -61,6 +62,10 @@ SLOW = {
     "docs/figures/mpc_bound.md": "PYTHONPATH=src python3 tools/mpc_bound.py    # the MPC with an oracle",
     "docs/figures/realtime_full-size.md": "PYTHONPATH=src python3 tools/realtime_doc.py    # real-time flights",
     "docs/figures/bench/last.json (read by bench-last)": "motioncue bench --runs 3 --json",
+    "docs/figures/sweeps/full-size_lookahead/ (read by full-size-lookahead)":
+        "PYTHONPATH=src python3 tools/lookahead_sweep.py --platform full-size    # 5 evaluations of 23 flights",
+    "docs/figures/sweeps/full-size_lookahead.md, its forecast table":
+        "PYTHONPATH=src python3 tools/lookahead_sweep.py --fidelity",
 }
 
 BEGIN, END = "<!-- BEGIN generated:{} -->", "<!-- END generated:{} -->"

@@ -503,29 +503,39 @@ def bench_mpc(scenario, rig, seconds: float) -> dict:
     from motioncue.cueing.washout import load_washout_config, make_washout
     from motioncue.flight.selection import profile_word_path
 
-    pl = rig.platform
+    from motioncue.cueing.lookahead import for_washout
 
-    fdm = FlightDynamics(scenario)
+    pl = rig.platform
+    wo = make_washout(load_washout_config(profile_word_path("mpc", rig.name)), FDM_DT_S, pl, realtime=True)
+    la = for_washout(wo)                 # a look-ahead MPC: the source forecasts, as the fdm stage does
+    fdm = FlightDynamics(scenario, lookahead=la)
     fdm.reset()
-    f, w = [], []
+    f, w, fc = [], [], []
     for _ in range(int(seconds / FDM_DT_S)):
         s = fdm.step()
         if s is None:
             break
         f.append(s.f_pilot_body_mps2.copy())
         w.append(s.omega_body_rad_s.copy())
+        fc.append(s.forecast)
     fdm.close()
-    wo = make_washout(load_washout_config(profile_word_path("mpc", rig.name)), FDM_DT_S, pl, realtime=True)
-    for fk, wk in zip(f, w):
+    for fk, wk, ck in zip(f, w, fc):
+        if ck is not None:
+            wo.take_forecast(ck)
         wo.step(fk, wk)
     t = np.array(wo.solve_times_s) * 1e6
     period_us = wo.T_solve * 1e6
     p50, p99 = np.percentile(t, [50, 99]) if len(t) else (float("nan"), float("nan"))
     mx = float(t.max()) if len(t) else float("nan")
-    return {"p50": float(p50), "p99": float(p99), "max": mx,
-            "solves": int(len(t)), "failures": wo.failures, "timeouts": wo.timeouts, "unfinished": wo.unfinished,
-            "overruns": wo.overruns, "period_us": period_us,
-            "p99_vs_half_period": float(p99 / (0.5 * period_us)), "max_vs_period": mx / period_us}
+    out = {"p50": float(p50), "p99": float(p99), "max": mx,
+           "solves": int(len(t)), "failures": wo.failures, "timeouts": wo.timeouts, "unfinished": wo.unfinished,
+           "overruns": wo.overruns, "period_us": period_us,
+           "p99_vs_half_period": float(p99 / (0.5 * period_us)), "max_vs_period": mx / period_us}
+    if la is not None:                   # the fdm stage's own cost of it, per solve (before the state goes out)
+        ft = np.array(la.times_s) * 1e6
+        out["forecast_us"] = {"p50": float(np.percentile(ft, 50)), "p99": float(np.percentile(ft, 99)),
+                              "max": float(ft.max()), "forecasts": int(len(ft)), "failures": la.failures}
+    return out
 
 
 def run_bench(quick: bool = False, user: str | None = None, password: str | None = None,

@@ -445,6 +445,9 @@ def washout_cmd(input_csv, output_csv, washout_yaml, sets, platform):
         io_lines.append(",".join([f"{row[0]:.9g}"] + [f"{x:.9g}" for x in pose]))
     atomic_write_text(output_csv, "\n".join(out) + "\n")
     click.echo(f"wrote {len(data)} poses to {output_csv}", err=True)
+    if getattr(wo, "lookahead_spec", lambda: None)() is not None:
+        click.echo(f"note: the MPC's predictor looks ahead, and recorded motion has no flight model to fly ahead: "
+                   f"its {wo.forecast_misses} solves predicted as split does (its fallback)", err=True)
 
 
 @main.command("fly")

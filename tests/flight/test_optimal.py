@@ -50,8 +50,9 @@ def test_the_bare_words_mean_the_platforms_own_files():
 
 def test_the_shipped_optimal_files_are_their_mpc_files_but_for_the_algorithm():
     """The optimum bounds the MPC with the same perception models, constraints and other weights (the files
-    say so); only how the channels' errors are weighed (the score_* keys) and how far it sees (a horizon at
-    least the MPC's) may differ."""
+    say so); only how the channels' errors are weighed (the score_* keys), how far it sees (a horizon at
+    least the MPC's) and how the MPC predicts the aircraft (the optimum knows it: only the lead is shared)
+    may differ."""
     import yaml
 
     for mpc, opt in ((config_dir() / "washout" / "mpc.yaml", config_dir() / "washout" / "optimal.yaml"),
@@ -63,6 +64,7 @@ def test_the_shipped_optimal_files_are_their_mpc_files_but_for_the_algorithm():
         assert b.pop("score_channel_weights", "mpc") in ("mpc", "equal")
         assert b.pop("horizon_s") >= a.pop("horizon_s")
         assert b.pop("step_s") > 0 and a.pop("step_s") > 0
+        assert a.pop("predictor").get("lead_s") == b.pop("predictor").get("lead_s")
         assert a == b, opt
 
 

@@ -10,14 +10,21 @@ rate_scale: 1.0
 horizon_s: 2.0                   # prediction horizon (s): the first step is the solve period,
 step_s: 0.1                      # the rest of this length (s)
 solve_rate_hz: 40.0              # one QP every 1/40 s (every 3 FDM periods at 120 Hz)
-# The aircraft's future is unknown. Holding its current motion over 2 s made the plan commit to
-# ground-roll oscillations that reverse within a second (the c172 rollout: sway nrmse 1.6 to 2.0,
-# reversed); letting all of it decay over 1 s made it expect a sustained force to end, so it parked
-# at its surge bound (+0.2 m for the whole takeoff) instead of tilting. split: the motion's slow
-# part (a 1.5 s low-pass of the past input) is held, the rest decays within 0.3 s; lead_s: the
-# plan's step k is compared with the aircraft 0.06 s after it (the platform's command-to-motion
-# latency, 3 to 5 FDM frames measured on the c172 approach), by the same predictor.
-predictor: {kind: split, lowpass_time_s: 1.5, decay_time_s: 0.3, lead_s: 0.06}
+# The aircraft's future is unknown, but where the source is JSBSim its flight model can fly ahead:
+# lookahead (cueing/lookahead.py) flies a second JSBSim of the aircraft from its state at every solve
+# with its controls held, 2.1 s ahead, and the plan trusts that forecast with weight exp(-t / 2 s) at
+# t into the plan, the split extrapolation below with the rest (the pilot does not hold the controls).
+# Chosen on all 23 shipped flights, not on the four (docs/figures/sweeps/full-size_lookahead.md):
+# the MPC's mean nrmse 0.943 (split) -> 0.893 there (trust 0.5 s: 0.918, 1 s: 0.900, the forecast
+# alone: 0.903), on the four 0.769 -> 0.702. Without a forecast (a live simulator, a recording, the
+# OMCT's sinusoids) every solve predicts as split: holding the aircraft's current motion over 2 s made
+# the plan commit to ground-roll oscillations that reverse within a second (the c172 rollout: sway
+# nrmse 1.6 to 2.0, reversed); letting all of it decay over 1 s made it expect a sustained force to
+# end, so it parked at its surge bound (+0.2 m for the whole takeoff) instead of tilting. split: the
+# motion's slow part (a 1.5 s low-pass of the past input) is held, the rest decays within 0.3 s;
+# lead_s: the plan's step k is compared with the aircraft 0.06 s after it (the platform's
+# command-to-motion latency, 3 to 5 FDM frames measured on the c172 approach), by the same predictor.
+predictor: {kind: lookahead, lookahead_trust_s: 2.0, lowpass_time_s: 1.5, decay_time_s: 0.3, lead_s: 0.06}
 weights:
   # perceived error per channel, in units of that channel's perception threshold (squared).
   # A false rotation is what the canals notice first and what this rig's tilt produces: roll 10x,

@@ -29,6 +29,9 @@ error in the copy (a trim, a crash) is not the flight's: that forecast is None a
 
 from __future__ import annotations
 
+import collections
+import time
+
 import numpy as np
 
 from motioncue.cueing.fdm import FT2M, _import_jsbsim, jsbsim_root
@@ -65,6 +68,10 @@ FORCE = ("accelerations/a-pilot-x-ft_sec2", "accelerations/a-pilot-y-ft_sec2", "
 RATES = ("velocities/pi-rad_sec", "velocities/qi-rad_sec", "velocities/ri-rad_sec")
 
 
+#: how many forecasts' wall times a Lookahead keeps (``times_s``: the last 4 min at 40 Hz)
+TIMES_KEPT = 10_000
+
+
 def _writable(fdm, folder: str) -> list[str]:
     """Every read-write property under ``folder`` of a loaded FGFDMExec."""
     return [line[:-5].strip() for line in fdm.query_property_catalog(folder).splitlines() if line.endswith("(RW)")]
@@ -91,6 +98,7 @@ class Lookahead:
         self._copy = None
         self.forecasts = 0
         self.failures = 0
+        self.times_s: collections.deque = collections.deque(maxlen=TIMES_KEPT)
 
     def attach(self, fdm, aircraft_path: str, aircraft: str) -> None:
         """Build the copy for the flight ``fdm`` (a loaded, initialised FGFDMExec) of ``aircraft``, found
@@ -128,6 +136,7 @@ class Lookahead:
         self._warm = False
         self.forecasts = 0
         self.failures = 0
+        self.times_s.clear()           # the last TIMES_KEPT forecasts' wall times (s)
 
     def close(self) -> None:
         """Release the copy."""
@@ -177,11 +186,14 @@ class Lookahead:
         the flight has just given. None if the copy failed (counted)."""
         if self._copy is None:
             raise ValueError("Lookahead.forecast() before attach()")
+        t0 = time.perf_counter()
         try:
             out = self._fly()
         except self._error:
             self.failures += 1
             return None
+        finally:
+            self.times_s.append(time.perf_counter() - t0)
         if not np.isfinite(out).all():
             self.failures += 1
             return None

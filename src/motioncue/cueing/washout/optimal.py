@@ -56,6 +56,10 @@ class OptimalConfig(MPCConfig):
     #: all alike, as evaluate's mean nrmse weighs them (module docstring)
     score_channel_weights: Literal["mpc", "equal"] = "mpc"
 
+    def lookahead_spec(self, dt_s: float) -> None:
+        """None: the optimum reads the flight itself (:meth:`OptimalWashout.set_future`), no source's forecast."""
+        return None
+
 
 class OptimalWashout(MPCWashout):
     """See the module docstring."""

@@ -16,7 +16,12 @@ The aircraft's perceived signals come from the same vestibular models run on the
 the horizon holds the current aircraft motion (``predictor.kind: hold``), lets it decay to
 zero with a configured time constant (``decay``), or holds its slow part (a low-pass of the past
 input) and lets the rest decay (``split``), optionally compared ``lead_s`` ahead of the plan (the
-platform's latency); the scenario's future is never used.
+platform's latency); the scenario's future is never used. Where the source is JSBSim,
+``lookahead`` takes the source's forecast instead (:mod:`motioncue.cueing.lookahead`: the aircraft's
+own flight model flown ahead from its current state with its controls held, made at the sample of
+every solve and handed over with :meth:`MPCWashout.take_forecast`), trusted with weight
+``exp(-t / lookahead_trust_s)`` at t into the plan and the split extrapolation with the rest; a
+solve without one predicts as split does (``forecast_misses``).
 
 Cost per horizon step: perceived-error weights (per channel, normalised by the perception
 thresholds; optionally scaled by the aircraft's past cue per channel, ``weights.adaptive``),
