@@ -9,7 +9,8 @@ Flies ``motioncue evaluate --platform P --washout mpc --no-plots`` on every ship
 ``predictor.kind=split`` and once per trust time with ``predictor.kind=lookahead`` and
 ``predictor.lookahead_trust_s`` (``none``: the forecast over the whole horizon), each saved as
 docs/figures/sweeps/<P>_lookahead/<label>/evaluation.json; the classical and optimal rows come from
-docs/figures/sweeps/<P>_optimal_23/evaluation.json (the same flights). ``--table`` prints the table of
+docs/figures/sweeps/<P>_optimal_23/evaluation.json (the same flights; the paper's classical rows from
+docs/figures/evaluate/paper/evaluation.json, as tools/optimum_table.py takes them). ``--table`` prints the table of
 the saved runs: per flight the mean nrmse of each, and per variant the mean over the 23 and over the four
 the files were chosen on, the gap closed on those four, the flights worse than the classical and those
 whose false cues exceed the classical's + 0.05. docs/figures/sweeps/<P>_lookahead.md holds it as a
@@ -68,6 +69,8 @@ def table(platform: str) -> str:
     """The markdown table of the saved runs (module docstring), ending in a newline."""
     base = SWEEPS / f"{platform}_optimal_23" / "evaluation.json"
     cl, opt = _rows(base, "classical"), _rows(base, "optimal")
+    if not cl:              # the paper sweep keeps its classical rows in the profile's own evaluate run
+        cl = _rows(ROOT / "docs" / "figures" / "evaluate" / platform / "evaluation.json", "classical")
     runs = sorted((SWEEPS / f"{platform}_lookahead").glob("*/evaluation.json"),
                   key=lambda p: (p.parent.name != "split", p.parent.name))
     variants = {p.parent.name: _rows(p, "mpc") for p in runs}

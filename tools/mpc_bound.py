@@ -44,31 +44,12 @@ VARIANTS = (
 
 
 def _oracle(w, motion) -> None:
-    """Replace ``w``'s causal prediction by the recorded future (per horizon step: the mean input)."""
+    """Replace ``w``'s causal prediction by the recorded future (per horizon step: the mean input; the
+    MPC's own known-future predictor, which the offline optimum uses too)."""
     w.reset()
     U = np.array([w._inputs(s.f_pilot_body_mps2, s.omega_body_rad_s).copy() for s in motion.states])
     w.reset()
-    dt, n = w.dt_s, len(U)
-
-    def mean_input(t0: float, t1: float) -> np.ndarray:
-        i0 = min(max(int(np.floor(t0 / dt + 1e-9)), 0), n - 1)
-        i1 = min(max(int(np.ceil(t1 / dt - 1e-9)), i0 + 1), n)
-        return U[i0:i1].mean(axis=0)
-
-    def predict(u_ac):
-        rates = np.empty((w.N, 3))
-        t = (w.k + 1) * dt               # the samples after the one just read (index w.k)
-        lead = None
-        if w.model.lead is not None:
-            lead = mean_input(t, t + w.cfg.predictor.lead_s)
-            t += w.cfg.predictor.lead_s
-        for k in range(w.N):
-            w._raw_targets[k] = mean_input(t, t + w.dts[k])
-            t += w.dts[k]
-            rates[k] = mean_input(t - dt, t)[3:]
-        return w.model.aircraft_ahead(w.x_ac, w._raw_targets, lead), rates
-
-    w._predict_aircraft = predict        # an instance attribute: survives fly()'s reset()
+    w._predict_aircraft = lambda u_ac: w._known_ahead(U, 0)     # an instance attribute: survives fly()'s reset()
 
 
 def _fly(job):
@@ -92,10 +73,15 @@ def _fly(job):
             "channels": {k: c["nrmse"] for k, c in ch.items()}}
 
 
-def _record(name):
+def _record(job):
+    """A scenario's flight, with the look-ahead forecasts the MPC file asks for (its causal column)."""
     from motioncue.cueing.fdm import RecordedFlight, resolve_scenario
+    from motioncue.cueing.lookahead import Lookahead
+    from motioncue.cueing.washout import load_washout_config
 
-    return RecordedFlight.record(resolve_scenario(name))
+    name, mpc, dt_s = job
+    spec = load_washout_config(mpc).lookahead_spec(dt_s)
+    return RecordedFlight.record(resolve_scenario(name), lookahead=None if spec is None else Lookahead(*spec))
 
 
 def _fmt(x):
@@ -118,7 +104,9 @@ def main(argv=None) -> int:
     names = [s.name for s in list_scenarios(include_jsbsim=False)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as pool:
-        motions = dict(zip(names, pool.map(_record, names)))
+        from motioncue.cueing import FDM_DT_S
+
+        motions = dict(zip(names, pool.map(_record, [(n, str(mpc), FDM_DT_S) for n in names])))
         jobs = [(a.platform, str(classical), (), n, motions[n], False) for n in names]
         jobs += [(a.platform, str(mpc), (), n, motions[n], False) for n in names]
         jobs += [(a.platform, str(mpc), v, n, motions[n], True) for v in VARIANTS for n in names]

@@ -180,3 +180,19 @@ def test_a_lookahead_flight_in_process_feeds_every_solve(dsg, platform):
     wo = make_washout(cfg(**FREE, **{"predictor.kind": "lookahead"}), DT, platform)
     fly("c172_takeoff", wo, dsg, platform, max_duration_s=1.0)
     assert wo.solves > 30 and wo.forecasts_used == wo.solves and wo.forecast_misses == 0
+
+
+def test_the_fdm_stage_is_asked_for_the_look_ahead_the_washout_file_wants():
+    """``fly`` and ``up`` start the fdm stage with what the washout stage's file asks (stage_args): the
+    full-size MPC's horizon (one 25 ms solve period, then twenty 0.1 s steps) + its 0.06 s lead + one solve
+    period, every solve's 3 samples; nothing for a classical file or the MPC overridden back to split."""
+    from motioncue.config import config_dir
+    from motioncue.cueing.lookahead import stage_args
+
+    fs = config_dir() / "platforms" / "full-size"
+    args = stage_args(fs / "mpc.yaml", (), DT)
+    assert args[0] == "--lookahead-s" and float(args[1]) == pytest.approx(3 * DT + 20 * 0.1 + 0.06 + 3 * DT)
+    assert args[2:] == ["--lookahead-every", "3"]
+    assert stage_args(fs / "washout.yaml", (), DT) == []
+    assert stage_args(fs / "mpc.yaml", ("predictor.kind=split",), DT) == []
+    assert stage_args(fs / "optimal.yaml", (), DT) == []            # the optimum knows the flight itself
