@@ -493,3 +493,10 @@ def full_size_lookahead(c: Context) -> str:
     import lookahead_sweep
 
     return lookahead_sweep.table("full-size")
+
+
+def paper_lookahead(c: Context) -> str:
+    """docs/figures/sweeps/paper_lookahead.md: the paper rig's MPC look-ahead against its split predictor."""
+    import lookahead_sweep
+
+    return lookahead_sweep.table("paper")

@@ -50,6 +50,7 @@ BLOCKS = {
     "docs/figures/sweeps/paper_optimal_23.md": {"paper-optimal-23": b.paper_optimal_23},
     "docs/figures/sweeps/full-size_optimal_23.md": {"full-size-optimal-23": b.full_size_optimal_23},
     "docs/figures/sweeps/full-size_lookahead.md": {"full-size-lookahead": b.full_size_lookahead},
+    "docs/figures/sweeps/paper_lookahead.md": {"paper-lookahead": b.paper_lookahead},
 }
 
 #: the generators too slow for the check: what each writes, and its command (each takes ``--help``)
@@ -64,6 +65,8 @@ SLOW = {
     "docs/figures/bench/last.json (read by bench-last)": "motioncue bench --runs 3 --json",
     "docs/figures/sweeps/full-size_lookahead/ (read by full-size-lookahead)":
         "PYTHONPATH=src python3 tools/lookahead_sweep.py --platform full-size    # 5 evaluations of 23 flights",
+    "docs/figures/sweeps/paper_lookahead/ (read by paper-lookahead)":
+        "PYTHONPATH=src python3 tools/lookahead_sweep.py --platform paper --trust 1.0 --trust 2.0",
     "docs/figures/sweeps/full-size_lookahead.md, its forecast table":
         "PYTHONPATH=src python3 tools/lookahead_sweep.py --fidelity",
 }

@@ -9,12 +9,18 @@ rate_scale: 1.0
 horizon_s: 2.0                   # prediction horizon (s): the first step is the solve period,
 step_s: 0.1                      # the rest of this length (s)
 solve_rate_hz: 40.0              # one QP every 1/40 s (every 3 FDM periods at 120 Hz)
-# The aircraft's future is unknown: hold its current motion over the horizon (hold), let it
-# decay to zero with decay_time_s (decay), or hold its slow part (a low-pass of the past input,
-# lowpass_time_s) and let the rest decay (split). hold committed the plan to a ground-roll
-# oscillation that reverses within a second; decay made it expect every sustained force to end.
+# The aircraft's future is unknown, but where the source is JSBSim its flight model can fly ahead:
+# lookahead (cueing/lookahead.py) flies a second JSBSim of the aircraft from its state at every
+# solve with its controls held and the plan trusts that forecast with weight exp(-t / 2 s) at t into
+# the plan, the split extrapolation with the rest. Chosen on all 23 shipped flights
+# (docs/figures/sweeps/paper_lookahead.md): mean nrmse 0.948 (split) -> 0.916 (trust 1 s: 0.919), on
+# the four tuned flights 0.881 -> 0.867. Without a forecast (a live simulator, a recording) every
+# solve predicts as split: hold its current motion over the horizon (hold), let it decay to zero
+# with decay_time_s (decay), or hold its slow part (a low-pass of the past input, lowpass_time_s)
+# and let the rest decay (split). hold committed the plan to a ground-roll oscillation that
+# reverses within a second; decay made it expect every sustained force to end.
 # lead_s: the plan's step k is compared with the aircraft lead_s after it (the platform's latency).
-predictor: {kind: split, lowpass_time_s: 1.5, decay_time_s: 0.3, lead_s: 0.06}
+predictor: {kind: lookahead, lookahead_trust_s: 2.0, lowpass_time_s: 1.5, decay_time_s: 0.3, lead_s: 0.06}
 weights:
   # perceived error per channel, in units of that channel's perception threshold (squared); a false
   # rotation (what tilt produces) counts 10x on roll, 30x on pitch, a false lateral force 3x (issue 15)
