@@ -117,7 +117,7 @@ def test_the_true_future_as_the_forecast_plans_as_the_offline_optimum(platform):
     flight's true future itself; a look-ahead MPC given that future as its forecast at every solve (trusted over
     the whole horizon) plans the same poses, bit for bit, as long as the horizon is inside the flight (past its
     end the optimum averages the samples there are)."""
-    c = cfg(**FREE, **{"predictor.kind": "lookahead", "predictor.lead_s": 0.05})
+    c = cfg(**FREE, **{"predictor.kind": "lookahead", "predictor.lookahead_trust_s": None, "predictor.lead_s": 0.05})
     f, w = _inputs(600, 7)
     spec = for_washout(make_washout(c, DT, platform))
     n_fc = int(round(spec.horizon_s / DT))

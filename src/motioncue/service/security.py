@@ -92,7 +92,7 @@ def read_credentials(credentials_file: str | Path) -> dict[str, str]:
 #: Keys (after ``motioncue/{rig}/``) every authenticated session may put or delete on: all
 #: of motioncue's data keys except ``legs/command``. tests/test_security.py checks that this
 #: list covers every key of :class:`motioncue.transport.Keys`.
-DATA_KEY_SUFFIXES = ("aircraft/state", "aircraft/effect_inputs", "platform/pose_target", "legs/target",
+DATA_KEY_SUFFIXES = ("aircraft/state", "aircraft/effect_inputs", "aircraft/forecast", "platform/pose_target", "legs/target",
                      "legs/measured", "estop", "config/washout", "config/washout/status", "config/effects",
                      "config/effects/status", "sync/period_done", "source/status")
 _DECLARATIONS = ["declare_subscriber", "declare_queryable", "query", "reply", "liveliness_token",
