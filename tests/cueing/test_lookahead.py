@@ -196,3 +196,38 @@ def test_the_fdm_stage_is_asked_for_the_look_ahead_the_washout_file_wants():
     assert stage_args(fs / "washout.yaml", (), DT) == []
     assert stage_args(fs / "mpc.yaml", ("predictor.kind=split",), DT) == []
     assert stage_args(fs / "optimal.yaml", (), DT) == []            # the optimum knows the flight itself
+
+
+def test_a_failing_copy_costs_its_forecast_not_the_flight():
+    """The copy's run_ic failing, or an exception in it, gives no forecast (counted); the flight's own samples
+    go on unchanged."""
+    la = Lookahead(0.5, every=10)
+    f = FlightDynamics("b737_turn_turbulence", lookahead=la)
+    f.reset()
+    try:
+        assert f.step().forecast is not None and la.forecasts == 1
+
+        class Broken:
+            def run_ic(self):
+                return False
+
+        real, la._copy = la._copy, Broken()
+        got = [f.step() for _ in range(20)]
+        assert all(s is not None for s in got) and all(s.forecast is None for s in got)
+        assert la.failures == 2 and la.forecasts == 1               # samples 10 and 20
+
+        class Raising(Broken):
+            def run_ic(self):
+                raise RuntimeError("JSBSim threw")
+
+        la._copy = Raising()
+        assert f.step() is not None and la.failures == 2           # sample 21: none asked
+        for _ in range(9):
+            s = f.step()
+        assert s.forecast is None and la.failures == 3
+        la._copy = real
+        for _ in range(10):
+            s = f.step()
+        assert s.forecast is not None and la.forecasts == 2          # back once the copy works
+    finally:
+        f.close()

@@ -3,28 +3,30 @@
 The MPC washout's plan needs the aircraft's motion over its horizon; a live flight's future is
 unknown. Where the source is JSBSim, the flight model itself can say where the aircraft is going
 from where it is: :class:`Lookahead` keeps a second JSBSim of the same aircraft (the same silenced
-overlay, the same step, no script, no turbulence), and every ``every`` samples sets it to the
-flight's current state (position, body velocities, attitude, body rates, the steady wind) with the
-flight's current control inputs (every writable ``fcs/``, ``ap/`` and ``guidance/`` property, the
-gear command), and flies it ``horizon_s`` ahead. The samples it returns are the source's own
-(:class:`motioncue.cueing.fdm.AircraftState` fields, time-aligned the same way: the specific force
-after a step with the rates from before it).
+overlay, the same step, no script, no turbulence model), and every ``every`` samples sets it to the
+flight's current state (position, body velocities, attitude, body rates; the wind of that instant,
+turbulence included, held) with the flight's current control inputs (every writable ``fcs/``, ``ap/``
+and ``guidance/`` property, the propulsion commands, the gear command and transit; the engines'
+running state and a turbine's spools), and flies it ``horizon_s`` ahead. The samples it returns are
+the source's own (:class:`motioncue.cueing.fdm.AircraftState` fields, time-aligned the same way: the
+specific force after a step with the rates from before it).
 
 Causal by construction: it reads the flight only at the sample it forecasts from; what the script
-does later (its events, its turbulence) is not known to it (tests/cueing/test_lookahead.py changes
-the script after that sample and gets the same forecast).
+does later (its events, its pilot, its turbulence) is not known to it (tests/cueing/test_lookahead.py
+changes the script after that sample and gets the same forecast).
 
 JSBSim cannot copy an FDM's state (JSBSim-Team/jsbsim#194): ``run_ic`` sets the copy's kinematic
 state but keeps its flight-control actuators, filters and engines where its previous look-ahead
 left them (``FGFDMExec::RunIC`` does not re-initialise the models). Those settle to the held
 controls within the horizon, so they stay close to the flight's; the first forecast flies one
-horizon unseen to warm them. Measured on the c172 approach (a forecast every 0.5 s, 2 s each, RMS
-over the horizon against the flight): surge force 0.39 m/s^2 against 0.71 holding the current
-value, sway 0.36 against 1.21, roll rate 0.013 against 0.072 rad/s (docs/cueing.md).
+horizon unseen to warm them. Where they did not (a turbine's spools, a piston's magnetos, the
+turbulence), the constants below say what is set and why. How close the forecasts come to the
+flights: docs/figures/sweeps/full-size_lookahead.md ("The forecasts themselves": on the c172
+approach sway 0.23 m/s^2 RMS over 2 s against 1.25 for holding the present sample).
 
-A forecast costs ``horizon_s / dt`` JSBSim steps (3-5 ms for 2 s on the shipped aircraft). A JSBSim
-error in the copy (a trim, a crash) is not the flight's: that forecast is None and counted in
-``failures``.
+A forecast costs ``horizon_s / dt`` JSBSim steps (3-6 ms for 2.1 s on the shipped aircraft). Any
+error in the copy (a JSBSim exception, a failed ``run_ic``, a non-finite sample) is not the flight's:
+that forecast is None and counted in ``failures``; the flight goes on.
 """
 
 from __future__ import annotations
@@ -132,7 +134,6 @@ class Lookahead:
         self._w = tuple(cpm.get_node(p).get_double_value for p in RATES)
         self._w_flight = tuple(pm.get_node(p).get_double_value for p in RATES)
         self._copy = cp
-        self._error = jsbsim.BaseError
         self._warm = False
         self.forecasts = 0
         self.failures = 0
@@ -148,7 +149,8 @@ class Lookahead:
             put(get())
         for get, put in self._ic:
             put(get())
-        cp.run_ic()
+        if not cp.run_ic():
+            raise RuntimeError("run_ic of the look-ahead copy failed")
         for get, put in self._wind:          # after run_ic: it sets the wind from the (windless) IC
             put(get())
         if not self._warm:                   # the copy's engines, actuators and filters from rest: one horizon
@@ -189,7 +191,7 @@ class Lookahead:
         t0 = time.perf_counter()
         try:
             out = self._fly()
-        except self._error:
+        except Exception:                    # noqa: BLE001 - the copy's failure is never the flight's
             self.failures += 1
             return None
         finally:
