@@ -231,3 +231,22 @@ def test_a_failing_copy_costs_its_forecast_not_the_flight():
         assert s.forecast is not None and la.forecasts == 2          # back once the copy works
     finally:
         f.close()
+
+
+def test_the_blend_weighs_the_forecast_by_its_trust_in_closed_form(platform):
+    """Closed form: an aircraft at rest (split extrapolates zero inputs) and a constant forecast c give per
+    horizon step the input c exp(-t_mid / tau) (t_mid: the step's middle from the plan's start, after the
+    lead) and the rate at the step's end c exp(-t_end / tau)."""
+    tau, lead = 0.7, 0.05
+    wo = make_washout(cfg(**FREE, **{"predictor.kind": "lookahead", "predictor.lookahead_trust_s": tau,
+                                     "predictor.lead_s": lead}), DT, platform)
+    n_fc = int(round(for_washout(wo).horizon_s / DT))
+    rows = np.tile([1.0, 0.0, -G, 0.0, 0.2, 0.0], (n_fc, 1))        # body: +1 m/s^2 surge, 0.2 rad/s pitch
+    wo.take_forecast(rows)
+    _, rates = wo._predict_aircraft(np.zeros(6))
+    ends = lead + np.cumsum(wo.dts)
+    mids = ends - 0.5 * wo.dts
+    np.testing.assert_allclose(wo._raw_targets[:, 0], 1.0 * np.exp(-mids / tau), rtol=1e-12)
+    np.testing.assert_allclose(wo._raw_targets[:, 4], -0.2 * np.exp(-mids / tau), rtol=1e-12)   # body q -> platform -pitch
+    np.testing.assert_allclose(rates[:, 1], -0.2 * np.exp(-ends / tau), rtol=1e-12)
+    assert np.abs(wo._raw_targets[:, [1, 2, 3, 5]]).max() < 1e-12 and wo.forecasts_used == 1
