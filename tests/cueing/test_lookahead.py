@@ -250,3 +250,22 @@ def test_the_blend_weighs_the_forecast_by_its_trust_in_closed_form(platform):
     np.testing.assert_allclose(wo._raw_targets[:, 4], -0.2 * np.exp(-mids / tau), rtol=1e-12)   # body q -> platform -pitch
     np.testing.assert_allclose(rates[:, 1], -0.2 * np.exp(-ends / tau), rtol=1e-12)
     assert np.abs(wo._raw_targets[:, [1, 2, 3, 5]]).max() < 1e-12 and wo.forecasts_used == 1
+
+
+def test_a_hostile_forecast_keeps_the_plan_inside_the_excursion(platform):
+    """A forecast is data from another process (aircraft/forecast): one of huge values, or of the wrong
+    shape, never moves the plan outside the configured excursion; the wrong shape is refused and counted."""
+    wo = make_washout(cfg(**FREE, **{"predictor.kind": "lookahead"}), DT, platform)
+    n_fc = int(round(for_washout(wo).horizon_s / DT))
+    rng = np.random.default_rng(11)
+    f, w = _inputs(360, 12)
+
+    def hostile(k):
+        if k % 9 == 0:
+            return np.zeros((n_fc, 5))                              # wrong shape: refused
+        return rng.choice([-1.0, 1.0], (n_fc, 6)) * 10.0 ** rng.integers(2, 12, (n_fc, 6))
+
+    out = _run_with_forecasts(wo, f, w, hostile)
+    assert np.all(np.isfinite(out))
+    assert np.all(np.abs(out) <= wo.p_max * (1 + 1e-3) + 1e-6)
+    assert wo.forecast_misses >= 120 // 3 and wo.forecasts_used > 0
