@@ -203,6 +203,14 @@ class Lookahead:
         return out
 
 
+def config_spec(cfg, dt_s: float) -> tuple[float, int] | None:
+    """What a washout configuration asks its source to forecast at FDM period ``dt_s`` (the MPC's
+    :meth:`~motioncue.cueing.washout.mpc.MPCConfig.lookahead_spec`: horizon in s, every how many samples),
+    or None (another algorithm, or another predictor)."""
+    spec = getattr(cfg, "lookahead_spec", None)
+    return None if spec is None else spec(float(dt_s))
+
+
 def for_washout(washout) -> Lookahead | None:
     """The look-ahead a washout asks its source for (``washout.lookahead_spec()``: the MPC's with
     ``predictor.kind: lookahead``), or None."""
@@ -217,6 +225,5 @@ def stage_args(washout_yaml, sets, dt_s: float) -> list[str]:
     or none."""
     from motioncue.cueing.washout import load_washout_config
 
-    spec = getattr(load_washout_config(washout_yaml, overrides=tuple(sets)), "lookahead_spec", None)
-    spec = spec(float(dt_s)) if spec is not None else None
+    spec = config_spec(load_washout_config(washout_yaml, overrides=tuple(sets)), dt_s)
     return [] if spec is None else ["--lookahead-s", repr(spec[0]), "--lookahead-every", str(spec[1])]

@@ -99,13 +99,10 @@ def _lookahead(jobs: list[Job]) -> tuple | None:
     """The look-ahead a scenario's recording must carry for its jobs (the longest horizon any of their
     washouts asks for, every gcd of their solves' samples), or None when none asks."""
     from motioncue.cueing import FDM_DT_S
+    from motioncue.cueing.lookahead import config_spec
 
-    specs = []
-    for j in jobs:
-        spec = getattr(j.washout.for_platform(j.platform.spec).load(), "lookahead_spec", None)
-        spec = spec(FDM_DT_S) if spec is not None else None
-        if spec is not None:
-            specs.append(spec)
+    specs = [config_spec(j.washout.for_platform(j.platform.spec).load(), FDM_DT_S) for j in jobs]
+    specs = [s for s in specs if s is not None]
     if not specs:
         return None
     return max(h for h, _ in specs), math.gcd(*(e for _, e in specs))

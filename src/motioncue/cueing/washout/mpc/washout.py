@@ -73,6 +73,7 @@ class MPCWashout:
         self.legs = LegLinearisation(platform, cfg.limits.hold_voltage_fraction)
         self.model = PredictionModel(pc, self.g, self.dt_s, self.dts, cfg.predictor.lead_s, cfg.gravity_exact)
         self._trust = self._trust_weights(cfg.predictor)
+        self._reach_s = float(sum(self.dts)) + cfg.predictor.lead_s     # how far a solve reads the aircraft ahead
         self.thr = thresholds(pc)
         self.Wy0 = np.diag(cfg.weights.perceived.array() / self.thr ** 2)
         self.Wy = self.Wy0.copy()
@@ -195,7 +196,7 @@ class MPCWashout:
         """Does the kept forecast reach over this solve's horizon (and lead)?"""
         if self._fc is None:
             return False
-        end = self.k + 1 + (float(sum(self.dts)) + self.cfg.predictor.lead_s) / self.dt_s
+        end = self.k + 1 + self._reach_s / self.dt_s
         return self._fc_first <= self.k + 1 and end <= self._fc_first + len(self._fc) + 1e-6
 
     def _extrapolated(self, u_ac: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
